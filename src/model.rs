@@ -28,10 +28,12 @@ impl Dimension {
     pub const ACCELERATION: Dimension = Dimension { length: 1, time: -2, angle: 0 };
     pub const ANGULAR_RATE: Dimension = Dimension { length: 0, time: -1, angle: 1 };
 
+    #[allow(clippy::should_implement_trait)]
     pub fn mul(self, o: Dimension) -> Dimension {
         Dimension { length: self.length + o.length, time: self.time + o.time, angle: self.angle + o.angle }
     }
 
+    #[allow(clippy::should_implement_trait)]
     pub fn div(self, o: Dimension) -> Dimension {
         Dimension { length: self.length - o.length, time: self.time - o.time, angle: self.angle - o.angle }
     }
