@@ -45,6 +45,13 @@ codes! {
     // ---- E04xx: runtime (owned by hj/) ----------------------------------------------------
 
     // ---- E05xx: cache and results (owned by verify/) --------------------------------------
+    E0501 => "the offline-tube cache cannot be opened, read or written",
+    E0502 => "the results directory cannot be written",
+    E0503 => "a results directory cannot be read (missing or malformed report, manifest or tube)",
+    E0504 => "a figure cannot be rendered or written",
+    // Warnings of verify/ (cache and results) use W05xx, so they never collide with hj's W04xx.
+    W0501 => "corrupt offline-tube cache entry ignored and recomputed",
+    W0502 => "the offline-tube cache is unavailable; continuing without it",
 
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
 

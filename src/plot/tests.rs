@@ -1,0 +1,158 @@
+//! Figures rendered from a synthetic results directory: a T-shaped road, three vehicles whose
+//! tubes are disks moving over time on an (x, y, θ) grid, written by the real results writer.
+//! Set `ISLC_PLOT_TEST_OUT=DIR` to keep the figures for looking at them.
+
+use super::*;
+use crate::verify::output::tests::sample_report;
+use crate::verify::output::{AxisInfo, ResultsWriter, project_tube_xy};
+use ndarray::{Array, Array2, IxDyn};
+use std::collections::BTreeSet;
+
+const N: usize = 41;
+const NT: usize = 11;
+
+fn axes() -> Vec<AxisInfo> {
+    let ax = |name: &str, unit: &str, lo: f64, hi: f64, count, periodic| AxisInfo {
+        name: name.into(),
+        unit: unit.into(),
+        bounds: [lo, hi],
+        count,
+        periodic,
+    };
+    vec![
+        ax("x", "m", -1.2, 1.2, N, false),
+        ax("y", "m", -1.2, 1.2, N, false),
+        ax("theta", "rad", -std::f64::consts::PI, std::f64::consts::PI, 8, true),
+    ]
+}
+
+fn coord(k: usize) -> f64 {
+    -1.2 + 2.4 * k as f64 / (N - 1) as f64
+}
+
+/// Signed distance to the T-intersection's roads (west/east arm y ∈ [0.2, 1.1], stem x ∈ [-0.5, 0.5]).
+fn road(x: f64, y: f64) -> f32 {
+    let horizontal = (0.2 - y).max(y - 1.1);
+    let stem = (-0.5 - x).max(x - 0.5).max(y - 0.5);
+    horizontal.min(stem) as f32
+}
+
+/// A tube of disks of radius `r` whose centre moves along `path(t)`, with a heading-dependent
+/// offset so that the x–y projection (min over θ) differs from any single θ slice.
+fn disk_tube(path: impl Fn(f64) -> (f64, f64), r: f64) -> ndarray::ArrayD<f32> {
+    Array::from_shape_fn(IxDyn(&[NT, N, N, 8]), |ix| {
+        let t = ix[0] as f64 / (NT - 1) as f64;
+        let (cx, cy) = path(t);
+        let (x, y) = (coord(ix[1]), coord(ix[2]));
+        let theta = -std::f64::consts::PI + ix[3] as f64 * std::f64::consts::TAU / 8.0;
+        let d = ((x - cx).powi(2) + (y - cy).powi(2)).sqrt() - r;
+        (d + 0.08 * (1.0 + theta.cos())).max(f64::from(road(x, y))) as f32
+    })
+}
+
+fn write_scene(dir: &Path) {
+    let names = vec!["V1".to_string(), "V2".to_string(), "V3".to_string()];
+    let times: Vec<f64> = (0..NT).map(|k| k as f64 * 0.5).collect();
+    let mut w = ResultsWriter::create(dir, axes(), [0, 1], times, names).unwrap();
+    let road_xy = Array2::from_shape_fn((N, N), |(i, j)| road(coord(i), coord(j)));
+    w.write_region(None, RegionKind::Road, &road_xy.view()).unwrap();
+
+    // V1: east arm westbound, left turn into the stem southbound.
+    let v1 = |t: f64| if t < 0.5 { (0.9 - 1.8 * t, 0.8) } else { (0.0, 0.8 - 3.2 * (t - 0.5)) };
+    // V2: stem northbound, left turn into the west arm.
+    let v2 = |t: f64| if t < 0.5 { (0.25, -0.9 + 2.8 * t) } else { (0.25 - 2.2 * (t - 0.5), 0.6) };
+    // V3: west arm eastbound, straight.
+    let v3 = |t: f64| (-0.85 + 1.7 * t, 0.35);
+    let c1 = disk_tube(v1, 0.25);
+    let c2 = disk_tube(v2, 0.22);
+    let c3 = disk_tube(v3, 0.2);
+    for (name, c) in [("V1", &c1), ("V2", &c2), ("V3", &c3)] {
+        // The satisfaction set is a larger disk than the corridor.
+        let sat =
+            Array::from_shape_fn(c.raw_dim(), |ix| (c[&ix] - 0.12).max(road(coord(ix[1]), coord(ix[2]))));
+        w.write_tube(name, TubeKind::Satisfaction, &sat.view()).unwrap();
+        w.write_tube(name, TubeKind::Corridor, &c.view()).unwrap();
+    }
+    // Danger sets: projected higher-priority corridors, pointwise min, inflated by 0.1.
+    let p1 = project_tube_xy(&c1.view(), [0, 1]);
+    let p2 = project_tube_xy(&c2.view(), [0, 1]);
+    w.write_xy_tube("V2", TubeKind::Danger, &p1.mapv(|v| v - 0.1).view()).unwrap();
+    let d3 = ndarray::Zip::from(&p1).and(&p2).map_collect(|&a, &b| a.min(b) - 0.1);
+    w.write_xy_tube("V3", TubeKind::Danger, &d3.view()).unwrap();
+
+    let rect = |x0: f64, x1: f64, y0: f64, y1: f64| vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]];
+    for (name, entry, exit) in [
+        ("V1", rect(0.7, 1.1, 0.6, 1.0), rect(-0.4, -0.1, -1.0, -0.7)),
+        ("V2", rect(0.0, 0.5, -1.2, -0.7), rect(-1.0, -0.7, 0.7, 1.0)),
+        ("V3", rect(-1.0, -0.7, 0.2, 0.5), rect(0.7, 1.0, 0.2, 0.5)),
+    ] {
+        w.add_box(name, BoxKind::Entry, entry).unwrap();
+        w.add_box(name, BoxKind::Exit, exit).unwrap();
+    }
+    let mut report = sample_report([true, true]);
+    let mut v3 = report.vehicles[1].clone();
+    v3.name = "V3".into();
+    v3.feasible = false;
+    report.vehicles.push(v3);
+    w.finish(&report).unwrap();
+}
+
+fn decode(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
+    let px = buf[..info.buffer_size()].chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    (info.width, info.height, px)
+}
+
+#[test]
+fn figures_are_written_with_non_trivial_content() {
+    let dir = tempfile::tempdir().unwrap();
+    write_scene(dir.path());
+    let keep = std::env::var_os("ISLC_PLOT_TEST_OUT").map(PathBuf::from);
+    let files = plot_dir(dir.path(), keep.as_deref()).unwrap();
+    let names: Vec<String> =
+        files.iter().map(|f| f.file_name().unwrap().to_string_lossy().into_owned()).collect();
+    assert_eq!(names, ["V1.png", "V2.png", "V3.png", "all_vehicles.png"]);
+    for (rank, f) in files.iter().enumerate() {
+        let (w, h, px) = decode(f);
+        assert_eq!((w, h), (3 * PANEL, TITLE_H + 2 * PANEL + LEGEND_H));
+        let colours: BTreeSet<[u8; 3]> = px.iter().copied().collect();
+        assert!(colours.len() > 50, "{}: only {} colours", f.display(), colours.len());
+        let drawn = px.iter().filter(|&&p| p != BACKGROUND).count() as f64 / px.len() as f64;
+        assert!((0.15..0.85).contains(&drawn), "{}: {drawn} of the pixels drawn", f.display());
+        // Each vehicle's outline colour is present, exactly, on many pixels.
+        let vehicles: Vec<usize> = if rank < 3 { vec![rank] } else { vec![0, 1, 2] };
+        for v in vehicles {
+            let n = px.iter().filter(|&&p| p == PALETTE[v]).count();
+            assert!(n > 500, "{}: colour of V{} on {n} pixels", f.display(), v + 1);
+        }
+        // Road fill is visible.
+        assert!(px.iter().filter(|&&p| p == ROAD_FILL).count() > 10_000);
+    }
+    // Danger (its grey outline) appears in V2's and V3's figures, not in V1's (it has none;
+    // the few pixels of that grey there are anti-aliased text).
+    let grey = |f: &Path| decode(f).2.iter().filter(|&&p| p == DANGER).count();
+    assert!(grey(&files[0]) < 200, "{}", grey(&files[0]));
+    assert!(grey(&files[1]) > 2000 && grey(&files[2]) > 2000, "{} {}", grey(&files[1]), grey(&files[2]));
+}
+
+#[test]
+fn default_output_dir_and_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    // No manifest: a results error, reported as E0503.
+    let e = plot_dir(dir.path(), None).unwrap_err();
+    assert_eq!(e.into_diagnostic().code, Code::E0503);
+    write_scene(dir.path());
+    let files = plot_dir(dir.path(), None).unwrap();
+    assert!(files.iter().all(|f| f.starts_with(dir.path().join("plots")) && f.is_file()));
+}
+
+#[test]
+fn panel_times_spread_over_the_horizon() {
+    assert_eq!(panel_samples(51, 6), vec![0, 10, 20, 30, 40, 50]);
+    assert_eq!(panel_samples(11, 6), vec![0, 2, 4, 6, 8, 10]);
+    assert_eq!(panel_samples(4, 6), vec![0, 1, 2, 3]);
+}

@@ -1,0 +1,597 @@
+//! The offline-tube cache: reach-avoid tubes on disk, addressed by content.
+//!
+//! The optimizer computes a key for every offline tube: a hex SHA-256 over everything that
+//! determines the tube (model and parameters, grid, sets, horizon, samples, scheme, precision).
+//! This module stores and finds tubes under that key; it never interprets it, except to check
+//! that it is a plain hex string (so it is safe as a file name).
+//!
+//! # Entry format (version [`FORMAT_VERSION`])
+//!
+//! One file per entry, named `<key>.v<FORMAT_VERSION>.tube` in the cache directory, so an islc
+//! with another format version simply never sees an entry of this one (a miss, not an error):
+//!
+//! ```text
+//! offset  size  content
+//! 0       8     magic  b"ISLCTUBE"
+//! 8       4     format version, u32 little-endian (must equal FORMAT_VERSION)
+//! 12      4     header length H, u32 little-endian
+//! 16      H     header: UTF-8 JSON {"key", "dtype": "<f4", "shape": [n_times, n_1, ...],
+//!               "payload_bytes", "meta": <caller's JSON>}
+//! 16+H    P     payload: the tube's values, f32 little-endian, C (row-major) order
+//! 16+H+P  32    SHA-256 of every byte before it (magic, version, header, payload)
+//! ```
+//!
+//! A file whose checksum, length, magic, version, header, dtype, shape or key does not match is
+//! reported as [`CacheLookup::Corrupt`] and never returned as data; the caller warns
+//! ([`crate::diagnostic::Code::W0501`], see [`corrupt_entry_warning`]) and recomputes, and its
+//! [`Cache::put`] then replaces the bad file.
+//!
+//! # Atomicity and concurrency
+//!
+//! [`Cache::put`] writes the whole entry into a temporary file in the cache directory, flushes
+//! it to disk and renames it onto the final name. A rename within one directory is atomic, so
+//! a reader sees either no entry, the previous complete entry or the new complete entry, never
+//! a partial one. Two processes writing the same key each write their own temporary file; the
+//! last rename wins, and both contents are complete and (being the same content-addressed
+//! computation) equivalent. Temporary files are named `.tmp-*` and deleted on failure.
+
+use std::fs::{self, File};
+use std::io::{self, BufReader, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
+
+use ndarray::{ArrayD, ArrayViewD, IxDyn};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
+
+/// Version of the on-disk entry format. Bump it whenever the layout above, the meaning of the
+/// values, or anything the key does not cover but the tube depends on changes: old entries
+/// then become invisible (their file names carry the old version).
+pub const FORMAT_VERSION: u32 = 1;
+
+const MAGIC: &[u8; 8] = b"ISLCTUBE";
+const CHECKSUM_LEN: usize = 32;
+/// Largest accepted header; guards against allocating for a garbage length field.
+const MAX_HEADER: u32 = 1 << 24;
+/// Longest accepted key (a SHA-512 in hex is 128 characters).
+const MAX_KEY_LEN: usize = 128;
+/// Values are streamed through a buffer of this many bytes when reading and writing.
+const CHUNK: usize = 1 << 20;
+
+/// An open cache directory.
+#[derive(Clone, Debug)]
+pub struct Cache {
+    dir: PathBuf,
+}
+
+/// A tube found in the cache, with the JSON the writer stored beside it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CachedTube {
+    /// The tube, shape `[n_times, n_1, ..., n_d]`, exactly as written.
+    pub values: ArrayD<f32>,
+    /// The caller's metadata given to [`Cache::put`].
+    pub meta: serde_json::Value,
+}
+
+/// Result of a lookup.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CacheLookup {
+    /// A complete entry whose checksum verified.
+    Hit(CachedTube),
+    /// No entry for this key (in this format version).
+    Miss,
+    /// An entry exists but cannot be trusted; the string says why (for the W0501 warning).
+    Corrupt(String),
+}
+
+/// Failures of the cache itself (not of an entry: a bad entry is [`CacheLookup::Corrupt`]).
+#[derive(Debug, thiserror::Error)]
+pub enum CacheError {
+    #[error("cannot create or open cache directory `{}`: {source}", dir.display())]
+    Dir { dir: PathBuf, source: io::Error },
+    #[error("`{}` exists but is not a directory", dir.display())]
+    NotADirectory { dir: PathBuf },
+    #[error("invalid cache key `{key}`: keys are 1 to 128 lowercase hex digits")]
+    InvalidKey { key: String },
+    #[error("cannot write cache entry `{}`: {source}", path.display())]
+    Write { path: PathBuf, source: io::Error },
+    #[error("cannot read cache entry `{}`: {source}", path.display())]
+    Read { path: PathBuf, source: io::Error },
+    #[error("cannot store a tube of shape {shape:?}: {reason}")]
+    BadTube { shape: Vec<usize>, reason: String },
+}
+
+impl IntoDiagnostic for CacheError {
+    fn into_diagnostic(self) -> Diagnostic {
+        let help = match &self {
+            CacheError::Dir { .. } | CacheError::NotADirectory { .. } => {
+                "choose another directory with `--cache DIR`, or run with `--no-cache`"
+            }
+            CacheError::InvalidKey { .. } | CacheError::BadTube { .. } => {
+                "this is a bug in islc; please report it with the input that triggered it"
+            }
+            CacheError::Write { .. } | CacheError::Read { .. } => {
+                "check the cache directory's permissions and free space, or run with `--no-cache`"
+            }
+        };
+        Diagnostic::error(Code::E0501, "offline-tube cache failed")
+            .with_note(self.to_string())
+            .with_help(help)
+    }
+}
+
+/// The warning the caller emits when [`Cache::get`] returns [`CacheLookup::Corrupt`]; the tube
+/// is then recomputed and the entry rewritten.
+pub fn corrupt_entry_warning(path: &Path, reason: &str) -> Diagnostic {
+    Diagnostic::warning(Code::W0501, "corrupt offline-tube cache entry ignored")
+        .with_note(format!("entry `{}`: {reason}", path.display()))
+        .with_note("the tube is recomputed and the entry rewritten")
+}
+
+/// The warning the caller emits when the cache cannot be opened (e.g. the default location is
+/// not writable) and the run goes on without it; `--cache DIR` given explicitly should instead
+/// be an error ([`CacheError::into_diagnostic`]).
+pub fn cache_unavailable_warning(err: &CacheError) -> Diagnostic {
+    Diagnostic::warning(Code::W0502, "offline-tube cache unavailable; continuing without it")
+        .with_note(err.to_string())
+        .with_note("every offline tube is computed and none is stored")
+        .with_help("choose a writable directory with `--cache DIR`, or silence this with `--no-cache`")
+}
+
+/// The header stored in every entry (see the module docs).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Header {
+    key: String,
+    dtype: String,
+    shape: Vec<usize>,
+    payload_bytes: u64,
+    meta: serde_json::Value,
+}
+
+const DTYPE: &str = "<f4";
+
+impl Cache {
+    /// Opens (creating it and its parents if needed) a cache directory.
+    pub fn open(dir: impl Into<PathBuf>) -> Result<Cache, CacheError> {
+        let dir = dir.into();
+        if dir.exists() && !dir.is_dir() {
+            return Err(CacheError::NotADirectory { dir });
+        }
+        fs::create_dir_all(&dir).map_err(|source| CacheError::Dir { dir: dir.clone(), source })?;
+        Ok(Cache { dir })
+    }
+
+    /// The default cache location: `$ISLC_CACHE_DIR`, else `$XDG_CACHE_HOME/islc`, else
+    /// `$HOME/.cache/islc`, else `.islc-cache` in the working directory. Empty variables
+    /// count as unset.
+    pub fn default_dir() -> PathBuf {
+        let var = |name: &str| std::env::var_os(name).filter(|v| !v.is_empty()).map(PathBuf::from);
+        default_dir_from(var("ISLC_CACHE_DIR"), var("XDG_CACHE_HOME"), var("HOME"))
+    }
+
+    /// The directory this cache lives in.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The file an entry for `key` has (whether or not it exists).
+    pub fn entry_path(&self, key: &str) -> Result<PathBuf, CacheError> {
+        check_key(key)?;
+        Ok(self.dir.join(format!("{key}.v{FORMAT_VERSION}.tube")))
+    }
+
+    /// Looks `key` up. I/O errors other than "not found" while reading an existing entry are
+    /// reported as [`CacheLookup::Corrupt`] too: the entry cannot be used either way.
+    pub fn get(&self, key: &str) -> Result<CacheLookup, CacheError> {
+        let path = self.entry_path(key)?;
+        let file = match File::open(&path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(CacheLookup::Miss),
+            Err(source) => return Err(CacheError::Read { path, source }),
+        };
+        Ok(match read_entry(file, key) {
+            Ok(tube) => CacheLookup::Hit(tube),
+            Err(EntryError::Invalid(reason)) => CacheLookup::Corrupt(reason),
+            Err(EntryError::Io(e)) if e.kind() == io::ErrorKind::UnexpectedEof => {
+                CacheLookup::Corrupt("the file is truncated".into())
+            }
+            Err(EntryError::Io(e)) => CacheLookup::Corrupt(format!("read failed: {e}")),
+        })
+    }
+
+    /// Stores `values` (shape `[n_times, n_1, ..., n_d]`, any memory layout) under `key`,
+    /// atomically replacing any previous entry. `meta` is stored alongside (e.g. what the key
+    /// was computed from, for humans inspecting the cache).
+    pub fn put(
+        &self,
+        key: &str,
+        values: &ArrayViewD<f32>,
+        meta: &serde_json::Value,
+    ) -> Result<(), CacheError> {
+        let path = self.entry_path(key)?;
+        let shape = values.shape().to_vec();
+        if shape.is_empty() {
+            return Err(CacheError::BadTube { shape, reason: "a tube has at least a time axis".into() });
+        }
+        let payload_bytes = (values.len() as u64) * 4;
+        let header =
+            Header { key: key.to_string(), dtype: DTYPE.into(), shape, payload_bytes, meta: meta.clone() };
+        let header = serde_json::to_vec(&header).expect("invariant: a header always serializes");
+        let header_len = u32::try_from(header.len()).ok().filter(|&n| n <= MAX_HEADER).ok_or_else(|| {
+            CacheError::BadTube { shape: values.shape().to_vec(), reason: "metadata too large".into() }
+        })?;
+        let write_err = |source| CacheError::Write { path: path.clone(), source };
+
+        let mut tmp = tempfile::Builder::new().prefix(".tmp-").tempfile_in(&self.dir).map_err(write_err)?;
+        {
+            let mut w = HashingWriter {
+                inner: BufWriter::with_capacity(CHUNK, tmp.as_file_mut()),
+                hash: Sha256::new(),
+            };
+            w.write_all(MAGIC).map_err(write_err)?;
+            w.write_all(&FORMAT_VERSION.to_le_bytes()).map_err(write_err)?;
+            w.write_all(&header_len.to_le_bytes()).map_err(write_err)?;
+            w.write_all(&header).map_err(write_err)?;
+            let mut buf = Vec::with_capacity(CHUNK);
+            for &v in values.iter() {
+                buf.extend_from_slice(&v.to_le_bytes());
+                if buf.len() >= CHUNK {
+                    w.write_all(&buf).map_err(write_err)?;
+                    buf.clear();
+                }
+            }
+            w.write_all(&buf).map_err(write_err)?;
+            let digest = w.hash.finalize();
+            w.inner.write_all(&digest).map_err(write_err)?;
+            w.inner.flush().map_err(write_err)?;
+        }
+        tmp.as_file().sync_all().map_err(write_err)?;
+        match tmp.persist(&path) {
+            Ok(_) => Ok(()),
+            // On platforms where renaming onto an open file fails, a concurrent writer of the
+            // same key has just put an equivalent complete entry there: that is success.
+            Err(_) if path.is_file() => Ok(()),
+            Err(e) => Err(write_err(e.error)),
+        }
+    }
+
+    /// Deletes the entry for `key`, if any.
+    pub fn remove(&self, key: &str) -> Result<(), CacheError> {
+        let path = self.entry_path(key)?;
+        match fs::remove_file(&path) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(()),
+            Err(source) => Err(CacheError::Write { path, source }),
+        }
+    }
+}
+
+fn default_dir_from(islc: Option<PathBuf>, xdg: Option<PathBuf>, home: Option<PathBuf>) -> PathBuf {
+    if let Some(d) = islc {
+        d
+    } else if let Some(x) = xdg {
+        x.join("islc")
+    } else if let Some(h) = home {
+        h.join(".cache").join("islc")
+    } else {
+        PathBuf::from(".islc-cache")
+    }
+}
+
+fn check_key(key: &str) -> Result<(), CacheError> {
+    let ok = !key.is_empty()
+        && key.len() <= MAX_KEY_LEN
+        && key.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b));
+    if ok { Ok(()) } else { Err(CacheError::InvalidKey { key: key.to_string() }) }
+}
+
+struct HashingWriter<W: Write> {
+    inner: W,
+    hash: Sha256,
+}
+
+impl<W: Write> Write for HashingWriter<W> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hash.update(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+enum EntryError {
+    Invalid(String),
+    Io(io::Error),
+}
+
+impl From<io::Error> for EntryError {
+    fn from(e: io::Error) -> EntryError {
+        EntryError::Io(e)
+    }
+}
+
+fn invalid<T>(reason: impl Into<String>) -> Result<T, EntryError> {
+    Err(EntryError::Invalid(reason.into()))
+}
+
+/// Reads and verifies one entry; the values are returned only once the checksum matched.
+fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
+    let file_len = file.metadata()?.len();
+    let mut r = BufReader::with_capacity(CHUNK, file);
+    let mut hash = Sha256::new();
+    let mut read_hashed = |r: &mut BufReader<File>, buf: &mut [u8]| -> io::Result<()> {
+        r.read_exact(buf)?;
+        hash.update(&*buf);
+        Ok(())
+    };
+
+    let mut fixed = [0u8; 16];
+    read_hashed(&mut r, &mut fixed)?;
+    if &fixed[..8] != MAGIC {
+        return invalid("not an islc tube cache entry (bad magic bytes)");
+    }
+    let version = u32::from_le_bytes(fixed[8..12].try_into().expect("invariant: 4 bytes"));
+    if version != FORMAT_VERSION {
+        return invalid(format!("format version {version} in a file named for version {FORMAT_VERSION}"));
+    }
+    let header_len = u32::from_le_bytes(fixed[12..16].try_into().expect("invariant: 4 bytes"));
+    if header_len > MAX_HEADER || 16 + u64::from(header_len) > file_len {
+        return invalid(format!("header length {header_len} does not fit the file ({file_len} bytes)"));
+    }
+    let mut header = vec![0u8; header_len as usize];
+    read_hashed(&mut r, &mut header)?;
+    let header: Header = match serde_json::from_slice(&header) {
+        Ok(h) => h,
+        Err(e) => return invalid(format!("unreadable header: {e}")),
+    };
+    if header.key != key {
+        return invalid(format!("entry holds key `{}`", header.key));
+    }
+    if header.dtype != DTYPE {
+        return invalid(format!("dtype `{}`, expected `{DTYPE}`", header.dtype));
+    }
+    let count = header.shape.iter().try_fold(1u64, |acc, &n| acc.checked_mul(n as u64));
+    if header.shape.is_empty() || count.and_then(|c| c.checked_mul(4)) != Some(header.payload_bytes) {
+        return invalid(format!(
+            "shape {:?} does not match the payload size {} bytes",
+            header.shape, header.payload_bytes
+        ));
+    }
+    let expected_len = 16 + u64::from(header_len) + header.payload_bytes + CHECKSUM_LEN as u64;
+    if file_len != expected_len {
+        return invalid(format!(
+            "the file has {file_len} bytes, expected {expected_len} (truncated or extended)"
+        ));
+    }
+
+    let count = (header.payload_bytes / 4) as usize;
+    let mut values = Vec::with_capacity(count);
+    let mut buf = vec![0u8; CHUNK];
+    let mut left = header.payload_bytes as usize;
+    while left > 0 {
+        let n = left.min(CHUNK);
+        read_hashed(&mut r, &mut buf[..n])?;
+        values.extend(
+            buf[..n].chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().expect("invariant: 4 bytes"))),
+        );
+        left -= n;
+    }
+    let mut stored = [0u8; CHECKSUM_LEN];
+    r.read_exact(&mut stored)?;
+    if hash.finalize().as_slice() != stored {
+        return invalid("checksum mismatch (the entry was modified or damaged)");
+    }
+    let values = ArrayD::from_shape_vec(IxDyn(&header.shape), values)
+        .map_err(|e| EntryError::Invalid(format!("shape error: {e}")))?;
+    Ok(CachedTube { values, meta: header.meta })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{Array, ArrayD, IxDyn};
+    use serde_json::json;
+
+    const KEY: &str = "0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef";
+
+    fn tube() -> ArrayD<f32> {
+        Array::from_shape_fn(IxDyn(&[5, 7, 6, 3]), |ix| {
+            (ix[0] as f32) * 0.5 - (ix[1] as f32) + (ix[2] as f32) * 0.25 + ix[3] as f32 * 1e-3
+        })
+    }
+
+    fn put_sample(cache: &Cache) -> ArrayD<f32> {
+        let t = tube();
+        cache.put(KEY, &t.view(), &json!({"model": "bicycle", "n": 3})).unwrap();
+        t
+    }
+
+    #[test]
+    fn round_trip_keeps_values_shape_and_meta() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path().join("nested/cache")).unwrap();
+        let t = put_sample(&cache);
+        match cache.get(KEY).unwrap() {
+            CacheLookup::Hit(hit) => {
+                assert_eq!(hit.values, t);
+                assert_eq!(hit.meta, json!({"model": "bicycle", "n": 3}));
+            }
+            other => panic!("expected a hit, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn non_standard_layout_is_stored_in_logical_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let t = tube();
+        let permuted = t.view().permuted_axes(IxDyn(&[0, 2, 1, 3]));
+        cache.put(KEY, &permuted, &json!(null)).unwrap();
+        let CacheLookup::Hit(hit) = cache.get(KEY).unwrap() else { panic!("expected a hit") };
+        assert_eq!(hit.values, permuted);
+    }
+
+    #[test]
+    fn missing_key_is_a_miss_and_bad_keys_are_rejected() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        assert_eq!(cache.get(KEY).unwrap(), CacheLookup::Miss);
+        for bad in ["", "../etc/passwd", "ABCDEF", "12 34", &"a".repeat(129)] {
+            assert!(matches!(cache.get(bad), Err(CacheError::InvalidKey { .. })), "{bad}");
+        }
+    }
+
+    #[test]
+    fn every_corrupted_byte_is_detected() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let t = tube();
+        cache.put(KEY, &t.view(), &json!({})).unwrap();
+        let path = cache.entry_path(KEY).unwrap();
+        let good = fs::read(&path).unwrap();
+        // Flip one bit at positions spread over magic, version, header, payload and checksum.
+        let step = (good.len() / 97).max(1);
+        for pos in (0..good.len()).step_by(step).chain([good.len() - 1, 9, 13]) {
+            let mut bad = good.clone();
+            bad[pos] ^= 0x10;
+            fs::write(&path, &bad).unwrap();
+            match cache.get(KEY).unwrap() {
+                CacheLookup::Corrupt(reason) => assert!(!reason.is_empty()),
+                other => panic!("byte {pos} flipped but got {other:?}"),
+            }
+        }
+        fs::write(&path, &good).unwrap();
+        assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Hit(_)));
+    }
+
+    #[test]
+    fn truncated_and_extended_files_are_detected() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        put_sample(&cache);
+        let path = cache.entry_path(KEY).unwrap();
+        let good = fs::read(&path).unwrap();
+        for len in [0, 5, 16, 40, good.len() / 2, good.len() - 1] {
+            fs::write(&path, &good[..len]).unwrap();
+            assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Corrupt(_)), "length {len}");
+        }
+        let mut longer = good.clone();
+        longer.push(0);
+        fs::write(&path, &longer).unwrap();
+        assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Corrupt(_)));
+    }
+
+    #[test]
+    fn corrupt_entry_is_replaced_by_put() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        put_sample(&cache);
+        let path = cache.entry_path(KEY).unwrap();
+        fs::write(&path, b"garbage").unwrap();
+        assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Corrupt(_)));
+        let t = put_sample(&cache);
+        let CacheLookup::Hit(hit) = cache.get(KEY).unwrap() else { panic!("expected a hit") };
+        assert_eq!(hit.values, t);
+        let w = corrupt_entry_warning(&path, "checksum mismatch");
+        assert_eq!(w.code, Code::W0501);
+        assert!(w.notes[0].contains("checksum mismatch"));
+    }
+
+    #[test]
+    fn other_format_versions_are_invisible_or_rejected() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        put_sample(&cache);
+        let path = cache.entry_path(KEY).unwrap();
+        let good = fs::read(&path).unwrap();
+        // An entry of another version, under its own name, is simply not found.
+        fs::rename(&path, dir.path().join(format!("{KEY}.v{}.tube", FORMAT_VERSION + 1))).unwrap();
+        assert_eq!(cache.get(KEY).unwrap(), CacheLookup::Miss);
+        // A file named for this version with another version inside (even with a recomputed
+        // checksum) is rejected, not trusted.
+        let mut other = good.clone();
+        other[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+        let n = other.len() - CHECKSUM_LEN;
+        let digest = Sha256::digest(&other[..n]);
+        other[n..].copy_from_slice(&digest);
+        fs::write(&path, &other).unwrap();
+        match cache.get(KEY).unwrap() {
+            CacheLookup::Corrupt(reason) => assert!(reason.contains("format version"), "{reason}"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn an_entry_under_the_wrong_name_is_rejected() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        put_sample(&cache);
+        let other_key = "ff";
+        fs::copy(cache.entry_path(KEY).unwrap(), cache.entry_path(other_key).unwrap()).unwrap();
+        assert!(matches!(cache.get(other_key).unwrap(), CacheLookup::Corrupt(r) if r.contains("holds key")));
+    }
+
+    #[test]
+    fn writes_leave_no_partial_file_under_the_final_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let big = Array::from_shape_fn(IxDyn(&[8, 64, 64, 16]), |ix| ix[1] as f32 - ix[2] as f32);
+        let path = cache.entry_path(KEY).unwrap();
+        std::thread::scope(|s| {
+            let writer = s.spawn(|| {
+                for _ in 0..4 {
+                    cache.put(KEY, &big.view(), &json!({})).unwrap();
+                }
+            });
+            // While the writer runs, the final name is either absent or a complete entry.
+            while !writer.is_finished() {
+                match cache.get(KEY).unwrap() {
+                    CacheLookup::Miss => {}
+                    CacheLookup::Hit(hit) => assert_eq!(hit.values, big),
+                    CacheLookup::Corrupt(r) => panic!("a reader saw a partial entry: {r}"),
+                }
+            }
+            writer.join().unwrap();
+        });
+        assert!(path.is_file());
+        let names: Vec<_> = fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names.len(), 1, "temporary files left behind: {names:?}");
+    }
+
+    #[test]
+    fn concurrent_writers_of_one_key_leave_one_complete_entry() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let t = tube();
+        std::thread::scope(|s| {
+            for _ in 0..6 {
+                s.spawn(|| cache.put(KEY, &t.view(), &json!({})).unwrap());
+            }
+        });
+        let CacheLookup::Hit(hit) = cache.get(KEY).unwrap() else { panic!("expected a hit") };
+        assert_eq!(hit.values, t);
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn default_dir_follows_the_documented_order() {
+        let p = |s: &str| Some(PathBuf::from(s));
+        assert_eq!(default_dir_from(p("/c"), p("/x"), p("/h")), PathBuf::from("/c"));
+        assert_eq!(default_dir_from(None, p("/x"), p("/h")), PathBuf::from("/x/islc"));
+        assert_eq!(default_dir_from(None, None, p("/h")), PathBuf::from("/h/.cache/islc"));
+        assert_eq!(default_dir_from(None, None, None), PathBuf::from(".islc-cache"));
+    }
+
+    #[test]
+    fn a_file_in_place_of_the_directory_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("file");
+        fs::write(&f, b"x").unwrap();
+        let err = Cache::open(&f).unwrap_err();
+        assert!(matches!(err, CacheError::NotADirectory { .. }));
+        assert_eq!(err.into_diagnostic().code, Code::E0501);
+    }
+}

@@ -1,0 +1,318 @@
+//! Progress of the runtime's passes, for `islc verify`.
+//!
+//! The runtime knows nothing of terminals: it calls a `FnMut(done, total)` once per output time
+//! sample it has finished ([`SampleProgress`]; any such closure implements it). The executor
+//! makes one [`PassProgress`] per pass from a [`Progress`] and hands the runtime
+//! [`PassProgress::callback`]. What the user sees depends on the [`ProgressMode`]:
+//!
+//! - [`ProgressMode::Bars`] (stderr is a terminal): an indicatif bar per pass with samples done,
+//!   elapsed time and ETA, left on screen when the pass ends;
+//! - [`ProgressMode::Lines`] (stderr is not a terminal, e.g. CI logs): plain lines
+//!   `V2 online: 10/31 samples, 3.1 s, ETA 6.5 s`, at most about ten per pass (the first
+//!   sample and each further tenth), and a closing `V2 online: 31 samples in 9.6 s`;
+//! - [`ProgressMode::Quiet`] (`--quiet`): nothing.
+
+use std::io::{self, IsTerminal, Write};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use super::output::PassKind;
+
+/// Anything the runtime can report finished output samples to.
+pub trait SampleProgress {
+    /// `done` of `total` output samples are finished (`1 ≤ done ≤ total`).
+    fn sample_done(&mut self, done: usize, total: usize);
+}
+
+impl<F: FnMut(usize, usize)> SampleProgress for F {
+    fn sample_done(&mut self, done: usize, total: usize) {
+        self(done, total)
+    }
+}
+
+/// How progress is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProgressMode {
+    Bars,
+    Lines,
+    Quiet,
+}
+
+impl ProgressMode {
+    /// `Quiet` when `quiet`, else `Bars` when stderr is a terminal, else `Lines`.
+    pub fn auto(quiet: bool) -> ProgressMode {
+        if quiet {
+            ProgressMode::Quiet
+        } else if io::stderr().is_terminal() {
+            ProgressMode::Bars
+        } else {
+            ProgressMode::Lines
+        }
+    }
+}
+
+type Sink = Arc<Mutex<Box<dyn Write + Send>>>;
+
+/// Makes one [`PassProgress`] per pass.
+#[derive(Clone)]
+pub struct Progress {
+    mode: ProgressMode,
+    sink: Sink,
+}
+
+impl std::fmt::Debug for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Progress").field("mode", &self.mode).finish_non_exhaustive()
+    }
+}
+
+impl Progress {
+    /// Progress on stderr.
+    pub fn new(mode: ProgressMode) -> Progress {
+        Progress { mode, sink: Arc::new(Mutex::new(Box::new(io::stderr()))) }
+    }
+
+    /// Plain lines (`Lines` mode) or nothing (`Quiet`) written to `sink` instead of stderr; in
+    /// `Bars` mode the bars still draw on stderr, and `sink` receives nothing.
+    pub fn with_sink(mode: ProgressMode, sink: Box<dyn Write + Send>) -> Progress {
+        Progress { mode, sink: Arc::new(Mutex::new(sink)) }
+    }
+
+    pub fn mode(&self) -> ProgressMode {
+        self.mode
+    }
+
+    /// Starts reporting a pass of `total` output samples, labelled `<vehicle> <kind>`.
+    pub fn pass(&self, vehicle: &str, kind: PassKind, total: usize) -> PassProgress {
+        let label = format!("{vehicle} {kind}");
+        let inner = match self.mode {
+            ProgressMode::Quiet => Inner::Quiet,
+            ProgressMode::Lines => Inner::Lines { sink: self.sink.clone(), printed_tenths: None },
+            ProgressMode::Bars => {
+                let bar = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr());
+                let style = ProgressStyle::with_template(
+                    "{prefix:>12} [{bar:30.cyan/blue}] {pos:>3}/{len} samples  {elapsed:>4}  ETA {eta:>4}",
+                )
+                .expect("invariant: the template is valid")
+                .progress_chars("=> ");
+                bar.set_style(style);
+                bar.set_prefix(label.clone());
+                Inner::Bar(bar)
+            }
+        };
+        PassProgress { label, total, done: 0, started: Instant::now(), inner, finished: false }
+    }
+
+    /// Reports a pass that was not run because its result came from the offline cache.
+    pub fn cached(&self, vehicle: &str, kind: PassKind, load_time: Duration) {
+        let line = format!("{vehicle} {kind}: from cache in {:.2} s", load_time.as_secs_f64());
+        match self.mode {
+            ProgressMode::Quiet => {}
+            ProgressMode::Lines => write_line(&self.sink, &line),
+            ProgressMode::Bars => {
+                let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+                bar.println(line);
+            }
+        }
+    }
+}
+
+fn write_line(sink: &Sink, line: &str) {
+    // A closed or failing stderr must not stop the computation: progress is best-effort.
+    if let Ok(mut w) = sink.lock() {
+        let _ = writeln!(w, "{line}");
+        let _ = w.flush();
+    }
+}
+
+enum Inner {
+    Quiet,
+    Lines { sink: Sink, printed_tenths: Option<usize> },
+    Bar(ProgressBar),
+}
+
+/// Progress of one pass; feed it with [`update`](Self::update) (or the runtime with
+/// [`callback`](Self::callback)) and close it with [`finish`](Self::finish).
+pub struct PassProgress {
+    label: String,
+    total: usize,
+    done: usize,
+    started: Instant,
+    inner: Inner,
+    finished: bool,
+}
+
+impl std::fmt::Debug for PassProgress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PassProgress").field("label", &self.label).field("done", &self.done).finish()
+    }
+}
+
+impl PassProgress {
+    /// `done` of `total` samples are finished. `total` may differ from the one given at the
+    /// start (a pass that learns its length late); `done` is clamped to `total`.
+    pub fn update(&mut self, done: usize, total: usize) {
+        self.total = total;
+        self.done = done.min(total);
+        match &mut self.inner {
+            Inner::Quiet => {}
+            Inner::Bar(bar) => {
+                bar.set_length(total as u64);
+                bar.set_position(self.done as u64);
+            }
+            Inner::Lines { sink, printed_tenths } => {
+                if total == 0 || self.done == 0 {
+                    return;
+                }
+                let tenths = self.done * 10 / total;
+                if printed_tenths.is_none_or(|p| tenths > p) && self.done < total {
+                    *printed_tenths = Some(tenths);
+                    let elapsed = self.started.elapsed().as_secs_f64();
+                    let eta = elapsed / self.done as f64 * (total - self.done) as f64;
+                    let line = format!(
+                        "{}: {}/{} samples, {elapsed:.1} s, ETA {eta:.1} s",
+                        self.label, self.done, total
+                    );
+                    write_line(sink, &line);
+                }
+            }
+        }
+    }
+
+    /// The closure to hand to the runtime.
+    pub fn callback(&mut self) -> impl FnMut(usize, usize) + '_ {
+        move |done, total| self.update(done, total)
+    }
+
+    /// Samples reported so far.
+    pub fn done(&self) -> usize {
+        self.done
+    }
+
+    /// Ends the pass and returns its wall-clock time since [`Progress::pass`].
+    pub fn finish(mut self) -> Duration {
+        self.finished = true;
+        let elapsed = self.started.elapsed();
+        let line = format!("{}: {} samples in {:.2} s", self.label, self.done, elapsed.as_secs_f64());
+        match &self.inner {
+            Inner::Quiet => {}
+            Inner::Lines { sink, .. } => write_line(sink, &line),
+            Inner::Bar(bar) => bar.finish(),
+        }
+        elapsed
+    }
+}
+
+impl SampleProgress for PassProgress {
+    fn sample_done(&mut self, done: usize, total: usize) {
+        self.update(done, total)
+    }
+}
+
+impl Drop for PassProgress {
+    fn drop(&mut self) {
+        // A pass that ends without `finish` (an error) leaves its bar where it stopped.
+        if !self.finished
+            && let Inner::Bar(bar) = &self.inner
+        {
+            bar.abandon();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `Write` whose contents the test can read afterwards.
+    #[derive(Clone, Default)]
+    struct Shared(Arc<Mutex<Vec<u8>>>);
+
+    impl Write for Shared {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Shared {
+        fn text(&self) -> String {
+            String::from_utf8(self.0.lock().unwrap().clone()).unwrap()
+        }
+    }
+
+    /// What a runtime does: report each finished sample through a generic callback.
+    fn fake_runtime(total: usize, progress: &mut impl SampleProgress) {
+        for k in 1..=total {
+            progress.sample_done(k, total);
+        }
+    }
+
+    #[test]
+    fn lines_mode_prints_about_ten_lines_and_a_closing_one() {
+        let out = Shared::default();
+        let p = Progress::with_sink(ProgressMode::Lines, Box::new(out.clone()));
+        let mut pass = p.pass("V2", PassKind::Online, 31);
+        fake_runtime(31, &mut pass.callback());
+        assert_eq!(pass.done(), 31);
+        pass.finish();
+        let text = out.text();
+        let lines: Vec<&str> = text.lines().collect();
+        assert!(lines[0].starts_with("V2 online: 1/31 samples, "), "{text}");
+        assert!(lines[1].starts_with("V2 online: 4/31 samples, "), "{text}");
+        assert!(lines.len() >= 10 && lines.len() <= 11, "{text}");
+        assert!(lines.iter().all(|l| l.starts_with("V2 online: ")));
+        assert!(lines.last().unwrap().starts_with("V2 online: 31 samples in "), "{text}");
+        assert!(lines[..lines.len() - 1].iter().all(|l| l.contains("ETA")));
+    }
+
+    #[test]
+    fn short_passes_print_every_sample() {
+        let out = Shared::default();
+        let p = Progress::with_sink(ProgressMode::Lines, Box::new(out.clone()));
+        let mut pass = p.pass("V1", PassKind::Offline, 3);
+        fake_runtime(3, &mut |d, t| pass.update(d, t));
+        pass.finish();
+        let text = out.text();
+        assert_eq!(text.lines().count(), 3, "{text}");
+        assert!(text.contains("V1 offline: 2/3 samples"));
+        p.cached("V1", PassKind::Offline, Duration::from_millis(250));
+        assert!(out.text().ends_with("V1 offline: from cache in 0.25 s\n"));
+    }
+
+    #[test]
+    fn quiet_mode_prints_nothing() {
+        let out = Shared::default();
+        let p = Progress::with_sink(ProgressMode::Quiet, Box::new(out.clone()));
+        let mut pass = p.pass("V3", PassKind::Corridor, 51);
+        fake_runtime(51, &mut pass);
+        pass.finish();
+        p.cached("V3", PassKind::Offline, Duration::ZERO);
+        assert_eq!(out.text(), "");
+    }
+
+    #[test]
+    fn bars_mode_tracks_position_and_never_writes_the_sink() {
+        let out = Shared::default();
+        let p = Progress::with_sink(ProgressMode::Bars, Box::new(out.clone()));
+        let mut pass = p.pass("V1", PassKind::Offline, 10);
+        fake_runtime(7, &mut pass);
+        assert_eq!(pass.done(), 7);
+        pass.update(12, 10);
+        assert_eq!(pass.done(), 10, "done is clamped to total");
+        let t = pass.finish();
+        assert!(t < Duration::from_secs(60));
+        assert_eq!(out.text(), "");
+    }
+
+    #[test]
+    fn auto_mode_respects_quiet() {
+        assert_eq!(ProgressMode::auto(true), ProgressMode::Quiet);
+        assert_ne!(ProgressMode::auto(false), ProgressMode::Quiet);
+    }
+}
