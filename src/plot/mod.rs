@@ -4,12 +4,13 @@
 //! optional `report.json`, `.npy` tubes). Output, in `--out` (default `DIR/plots`):
 //!
 //! - `<vehicle>.png` for each vehicle: a 2 × 3 grid of x–y panels at six sample times spread
-//!   over the horizon. Each panel shows the vehicle's satisfaction tube at that time projected
-//!   on x–y (minimum over the other axes, so a point is coloured iff the vehicle can be there
-//!   with *some* heading and speed), in the vehicle's colour with its zero level set outlined;
-//!   the road (or the vehicle's projected constraint) in beige with a dark outline; the danger
-//!   set (the higher-priority corridors this vehicle must avoid) in grey; the vehicle's entry
-//!   box (solid) and exit box (dashed). The title gives the verdict from `report.json`.
+//!   over the horizon. Each panel shows the vehicle's satisfaction tube (the offline tube, or
+//!   the corridor, when no satisfaction tube was saved) at that time projected on x–y (minimum
+//!   over the other axes, so a point is coloured iff the vehicle can be there with *some*
+//!   heading and speed), in the vehicle's colour with its zero level set outlined; the road
+//!   (and the vehicle's projected constraint, when saved) in beige with a dark outline; the
+//!   danger set (the higher-priority corridors this vehicle must avoid) in grey; the vehicle's
+//!   entry box (solid) and exit box (dashed). The title gives the verdict from `report.json`.
 //! - `all_vehicles.png`: the same six times with every vehicle's corridor (or satisfaction
 //!   tube when no corridor was saved) overlaid, one colour per vehicle, with a legend.
 //!
@@ -125,6 +126,7 @@ pub fn plot_dir(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>, PlotErro
         let sat = manifest
             .tube(vehicle, TubeKind::Satisfaction)
             .or_else(|| manifest.tube(vehicle, TubeKind::Offline))
+            .or_else(|| manifest.tube(vehicle, TubeKind::Corridor))
             .ok_or_else(|| PlotError::NoTube { vehicle: vehicle.clone() })?;
         let sat_xy = load_xy(dir, &manifest, sat)?;
         let danger =
@@ -438,9 +440,9 @@ fn vehicle_figure(
         if let Some(c) = constraint {
             layers.push(Layer {
                 values: c.view(),
-                fill: blend3(ROAD_FILL, colour, 0.12),
+                fill: blend3(ROAD_FILL, colour, 0.15),
                 alpha: 1.0,
-                outline: None,
+                outline: Some(blend3(ROAD_LINE, colour, 0.4)),
             });
         }
         if let Some(d) = danger {
@@ -471,7 +473,7 @@ fn vehicle_figure(
         items.push((Swatch::Fill(ROAD_FILL), "road".into()));
     }
     if constraint.is_some() {
-        items.push((Swatch::Fill(blend3(ROAD_FILL, colour, 0.12)), "constraint".into()));
+        items.push((Swatch::Fill(blend3(ROAD_FILL, colour, 0.15)), format!("{vehicle} constraint")));
     }
     items.push((Swatch::Line(colour, false), "entry box".into()));
     items.push((Swatch::Line(colour, true), "exit box".into()));

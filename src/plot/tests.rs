@@ -57,6 +57,17 @@ fn write_scene(dir: &Path) {
     let road_xy = Array2::from_shape_fn((N, N), |(i, j)| road(coord(i), coord(j)));
     w.write_region(None, RegionKind::Road, &road_xy.view()).unwrap();
 
+    // V1's constraint: east arm westbound lane (y ≥ 0.6), the crossing box, the stem's
+    // southbound lane (x ≤ 0).
+    let v1_lanes = Array2::from_shape_fn((N, N), |(i, j)| {
+        let (x, y) = (coord(i), coord(j));
+        let east = (0.6 - y).max(y - 1.1).max(-x);
+        let crossing = (x.abs() - 0.5).max((0.2 - y).max(y - 1.1));
+        let stem = (-0.5 - x).max(x).max(y - 0.5);
+        east.min(crossing).min(stem) as f32
+    });
+    w.write_region(Some("V1"), RegionKind::Constraint, &v1_lanes.view()).unwrap();
+
     // V1: east arm westbound, left turn into the stem southbound.
     let v1 = |t: f64| if t < 0.5 { (0.9 - 1.8 * t, 0.8) } else { (0.0, 0.8 - 3.2 * (t - 0.5)) };
     // V2: stem northbound, left turn into the west arm.

@@ -311,6 +311,23 @@ mod tests {
     }
 
     #[test]
+    fn progress_can_move_to_the_runtimes_threads() {
+        fn is_send<T: Send>(_: &T) {}
+        let p = Progress::with_sink(ProgressMode::Quiet, Box::new(io::sink()));
+        let mut pass = p.pass("V1", PassKind::Online, 2);
+        is_send(&pass);
+        let cb = pass.callback();
+        is_send(&cb);
+        std::thread::scope(|s| {
+            s.spawn(move || {
+                let mut cb = cb;
+                cb(1, 2);
+            });
+        });
+        assert_eq!(pass.done(), 1);
+    }
+
+    #[test]
     fn auto_mode_respects_quiet() {
         assert_eq!(ProgressMode::auto(true), ProgressMode::Quiet);
         assert_ne!(ProgressMode::auto(false), ProgressMode::Quiet);
