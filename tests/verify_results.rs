@@ -207,3 +207,47 @@ fn cache_throughput_at_reference_size() {
     assert_eq!(xy.shape(), &[51, 31, 31]);
     println!("put {put:?}, get {get:?}, x-y projection {proj:?} for {} MB", tube.len() * 4 / 1_000_000);
 }
+
+/// numpy loads the saved tubes directly, with the manifest's shape and dtype. Runs where a
+/// `python3` with numpy exists (`python3` on PATH, then `/usr/bin/python3`); elsewhere it says
+/// so on stderr and checks nothing more than the Rust-side round trip above.
+#[test]
+fn numpy_loads_the_tubes() {
+    let Some(python) = ["python3", "/usr/bin/python3"].into_iter().find(|p| {
+        std::process::Command::new(p).args(["-c", "import numpy"]).output().is_ok_and(|o| o.status.success())
+    }) else {
+        eprintln!("numpy_loads_the_tubes: no python3 with numpy here; skipped");
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let cache = Cache::open(tmp.path().join("cache")).unwrap();
+    let out = tmp.path().join("results");
+    verify_once(&cache, &out);
+    let manifest = output::read_manifest(&out).unwrap();
+    let script = r#"
+import json, sys, numpy as np
+d = sys.argv[1]
+m = json.load(open(d + "/manifest.json"))
+for t in m["tubes"]:
+    a = np.load(d + "/" + t["file"])
+    assert a.dtype == np.float32, (t["file"], a.dtype)
+    assert list(a.shape) == t["shape"], (t["file"], a.shape, t["shape"])
+    assert a.dtype.str == t["dtype"], (a.dtype.str, t["dtype"])
+    print(t["file"], repr(float(a.astype(np.float64).sum())), repr(float(a.flat[12345 % a.size])))
+"#;
+    let o = std::process::Command::new(python).args(["-c", script]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), manifest.tubes.len());
+    for (line, entry) in lines.iter().zip(&manifest.tubes) {
+        let a = manifest.load_tube(&out, entry).unwrap();
+        let sum: f64 = a.iter().map(|&v| f64::from(v)).sum();
+        let probe = f64::from(a.iter().nth(12345 % a.len()).copied().unwrap());
+        let fields: Vec<&str> = line.split(' ').collect();
+        assert_eq!(fields[0], entry.file);
+        let py_sum: f64 = fields[1].parse().unwrap();
+        assert!((py_sum - sum).abs() <= 1e-6 * sum.abs().max(1.0), "{line} vs {sum}");
+        assert_eq!(fields[2].parse::<f64>().unwrap(), probe, "{line}");
+    }
+}

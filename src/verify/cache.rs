@@ -576,6 +576,41 @@ mod tests {
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+
+        /// Any shape and any f32 bit pattern (NaN payloads, infinities, signed zeros) comes
+        /// back bit for bit; flipping any one bit of the file is detected.
+        #[test]
+        fn round_trip_is_bit_exact_and_any_flip_is_caught(
+            shape in proptest::collection::vec(1usize..5, 1..5),
+            seed in proptest::prelude::any::<u64>(),
+            flip in proptest::prelude::any::<proptest::sample::Index>(),
+            bit in 0u8..8,
+        ) {
+            let n: usize = shape.iter().product();
+            let mut state = seed | 1;
+            let bits: Vec<u32> = (0..n).map(|_| {
+                state ^= state << 13; state ^= state >> 7; state ^= state << 17;
+                state as u32
+            }).collect();
+            let values = ArrayD::from_shape_vec(IxDyn(&shape), bits.iter().map(|&b| f32::from_bits(b)).collect()).unwrap();
+            let dir = tempfile::tempdir().unwrap();
+            let cache = Cache::open(dir.path()).unwrap();
+            cache.put("ab12", &values.view(), &json!({"seed": seed})).unwrap();
+            let CacheLookup::Hit(hit) = cache.get("ab12").unwrap() else { panic!("expected a hit") };
+            let back: Vec<u32> = hit.values.iter().map(|v| v.to_bits()).collect();
+            proptest::prop_assert_eq!(hit.values.shape(), &shape[..]);
+            proptest::prop_assert_eq!(back, bits);
+            let path = cache.entry_path("ab12").unwrap();
+            let mut bytes = fs::read(&path).unwrap();
+            let pos = flip.index(bytes.len());
+            bytes[pos] ^= 1 << bit;
+            fs::write(&path, &bytes).unwrap();
+            proptest::prop_assert!(matches!(cache.get("ab12").unwrap(), CacheLookup::Corrupt(_)), "flip at {}", pos);
+        }
+    }
+
     #[test]
     fn default_dir_follows_the_documented_order() {
         let p = |s: &str| Some(PathBuf::from(s));
