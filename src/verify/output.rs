@@ -32,7 +32,7 @@ use ndarray_npy::{ReadNpyExt, WriteNpyExt};
 use serde::{Deserialize, Serialize};
 
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
-use crate::model::{GridAxis, StateVar};
+use crate::model::{GridAxis, SetExpr, StateVar};
 
 /// Every vehicle's specification is feasible.
 pub const EXIT_FEASIBLE: i32 = 0;
@@ -777,6 +777,57 @@ pub fn project_xy(values: &ArrayViewD<f32>, position_axes: [usize; 2]) -> Array2
     p.into_dimensionality::<Ix2>().expect("invariant: two kept axes").as_standard_layout().to_owned()
 }
 
+/// The x–y outline of a box-like set, for [`ResultsWriter::add_box`]: the set's projection on
+/// the position axes `[px, py]` as a polygon (counter-clockwise), clipped to `bounds`
+/// (`[[x_lo, x_hi], [y_lo, y_hi]]`, e.g. the grid's). Handles [`SetExpr::Box`],
+/// [`SetExpr::Interval`], [`SetExpr::Full`], a [`SetExpr::Polygon`] in the x–y plane, and
+/// intersections of axis-aligned ones; constraints on the other axes (heading, speed) do not
+/// change the projection and are ignored. Returns `None` for any other set (unions, balls,
+/// complements, ...), or an empty projection; plot those from an x–y region array instead.
+pub fn xy_outline(set: &SetExpr, position_axes: [usize; 2], bounds: [[f64; 2]; 2]) -> Option<Vec<[f64; 2]>> {
+    if let SetExpr::Polygon { axes, vertices } = set {
+        return if *axes == position_axes {
+            Some(vertices.clone())
+        } else if *axes == [position_axes[1], position_axes[0]] {
+            // Swapping the coordinates mirrors the polygon: reverse to stay counter-clockwise.
+            Some(vertices.iter().rev().map(|&[a, b]| [b, a]).collect())
+        } else {
+            None
+        };
+    }
+    let [[x0, x1], [y0, y1]] = xy_rect(set, position_axes, bounds)?;
+    if x0 >= x1 || y0 >= y1 {
+        return None;
+    }
+    Some(vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+}
+
+/// The axis-aligned rectangle of an axis-aligned set's projection, or `None`.
+fn xy_rect(set: &SetExpr, [px, py]: [usize; 2], bounds: [[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> {
+    let clip = |r: [[f64; 2]; 2], axis: usize, lo: f64, hi: f64| {
+        let mut r = r;
+        for (k, p) in [px, py].into_iter().enumerate() {
+            if axis == p {
+                r[k] = [r[k][0].max(lo), r[k][1].min(hi)];
+            }
+        }
+        r
+    };
+    match set {
+        SetExpr::Full => Some(bounds),
+        SetExpr::Interval { axis, lo, hi } => Some(clip(bounds, *axis, *lo, *hi)),
+        SetExpr::AngleInterval { axis, .. } if *axis != px && *axis != py => Some(bounds),
+        SetExpr::Box { axes, lo, hi } => {
+            Some(axes.iter().zip(lo.iter().zip(hi)).fold(bounds, |r, (&a, (&l, &h))| clip(r, a, l, h)))
+        }
+        SetExpr::Intersection(parts) => parts.iter().try_fold(bounds, |r, part| {
+            let p = xy_rect(part, [px, py], bounds)?;
+            Some([[r[0][0].max(p[0][0]), r[0][1].min(p[0][1])], [r[1][0].max(p[1][0]), r[1][1].min(p[1][1])]])
+        }),
+        _ => None,
+    }
+}
+
 // ---- human summary -----------------------------------------------------------------------
 
 fn secs(s: f64) -> String {
@@ -1111,6 +1162,50 @@ pub(crate) mod tests {
         let s = project_xy(&t.index_axis(Axis(0), 0).into_dyn(), [2, 0]);
         assert_eq!(s.shape(), &[5, 3]);
         assert_eq!(s[[4, 2]], 24.0);
+    }
+
+    #[test]
+    fn outlines_of_box_like_sets() {
+        let b = [[-1.2, 1.2], [-1.2, 1.2]];
+        // entry1 of the reference scenario, with a heading and a speed constraint.
+        let entry = SetExpr::Intersection(vec![
+            SetExpr::Box { axes: vec![0, 1], lo: vec![-1.0, 0.2], hi: vec![-0.7, 0.5] },
+            SetExpr::AngleInterval { axis: 2, lo: -0.6, hi: 0.6 },
+            SetExpr::Interval { axis: 4, lo: 0.4, hi: f64::INFINITY },
+        ]);
+        assert_eq!(
+            xy_outline(&entry, [0, 1], b),
+            Some(vec![[-1.0, 0.2], [-0.7, 0.2], [-0.7, 0.5], [-1.0, 0.5]])
+        );
+        // Half-infinite intervals are clipped to the grid; swapped position axes swap the box.
+        let arm = SetExpr::Intersection(vec![
+            SetExpr::Interval { axis: 0, lo: f64::NEG_INFINITY, hi: 0.0 },
+            SetExpr::Interval { axis: 1, lo: 0.2, hi: 1.1 },
+        ]);
+        assert_eq!(xy_outline(&arm, [0, 1], b), Some(vec![[-1.2, 0.2], [0.0, 0.2], [0.0, 1.1], [-1.2, 1.1]]));
+        assert_eq!(xy_outline(&arm, [1, 0], b), Some(vec![[0.2, -1.2], [1.1, -1.2], [1.1, 0.0], [0.2, 0.0]]));
+        // Polygons in the plane pass through (swapped: still counter-clockwise).
+        let tri = SetExpr::Polygon { axes: [0, 1], vertices: vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]] };
+        assert_eq!(xy_outline(&tri, [0, 1], b), Some(vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]));
+        let swapped = xy_outline(&tri, [1, 0], b).unwrap();
+        let area2: f64 = (0..3)
+            .map(|k| {
+                let ([ax, ay], [bx, by]) = (swapped[k], swapped[(k + 1) % 3]);
+                ax * by - bx * ay
+            })
+            .sum();
+        assert!(area2 > 0.0, "{swapped:?}");
+        // Disjoint boxes, unions and balls have no box outline.
+        let disjoint = SetExpr::Intersection(vec![
+            SetExpr::Interval { axis: 0, lo: -1.0, hi: -0.5 },
+            SetExpr::Interval { axis: 0, lo: 0.5, hi: 1.0 },
+        ]);
+        assert_eq!(xy_outline(&disjoint, [0, 1], b), None);
+        assert_eq!(xy_outline(&SetExpr::Union(vec![entry.clone(), arm]), [0, 1], b), None);
+        let ball = SetExpr::Ball { axes: vec![0, 1], center: vec![0.0, 0.0], radius: 0.3 };
+        assert_eq!(xy_outline(&ball, [0, 1], b), None);
+        // A heading interval on a position axis is not axis-aligned in x–y terms.
+        assert_eq!(xy_outline(&SetExpr::AngleInterval { axis: 0, lo: 0.0, hi: 1.0 }, [0, 1], b), None);
     }
 
     #[test]
