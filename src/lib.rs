@@ -15,5 +15,6 @@
 
 pub mod check;
 pub mod diagnostic;
+pub mod hj;
 pub mod model;
 pub mod source;

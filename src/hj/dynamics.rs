@@ -1,0 +1,239 @@
+//! The model's dynamics `ż = f(z) + G(z) u + H(z) w` evaluated **once** onto the grid.
+//!
+//! Each coefficient (`f_i`, `G_ij`, `H_ik`) and each dissipation coefficient `α_i` is stored
+//! over only the axes it depends on (`Expr::states`), e.g. `v·cos θ` as a `n_θ × n_v` table:
+//! the tables are tiny, stay in cache, and the hot loop reads a contiguous row (when the
+//! coefficient depends on the last axis) or one broadcast scalar. No expression interpreter
+//! runs in the time-stepping loop.
+
+use super::{Dissipation, Grid, Real, SolveError};
+use crate::model::{Expr, Model};
+
+/// One coefficient over the grid, stored over the axes it depends on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Coef<T> {
+    Zero,
+    Const(T),
+    /// `data` is C-order over the dependent axes; `strides[a]` is the element stride of grid
+    /// axis `a` in `data` (0 for axes it does not depend on). When the last grid axis is a
+    /// dependent axis its stride is 1, so a grid row is a contiguous slice of `data`.
+    Table {
+        data: Vec<T>,
+        strides: Vec<usize>,
+        last: bool,
+    },
+}
+
+/// A coefficient along one grid row (fixed outer indices, all of the last axis).
+#[derive(Clone, Copy, Debug)]
+pub enum RowCoef<'a, T> {
+    Zero,
+    Scalar(T),
+    Slice(&'a [T]),
+}
+
+impl<T: Real> Coef<T> {
+    /// Tabulate a function of the state over the axes in `deps` (sorted).
+    fn tabulate(grid: &Grid, deps: &[usize], mut f: impl FnMut(&[f64]) -> f64) -> Result<Coef<T>, Vec<f64>> {
+        let d = grid.dim();
+        let mut strides = vec![0; d];
+        let mut size = 1;
+        for &a in deps.iter().rev() {
+            strides[a] = size;
+            size *= grid.shape()[a];
+        }
+        let mut data = Vec::with_capacity(size);
+        let mut z = vec![0.0; d];
+        let mut idx = vec![0usize; deps.len()];
+        for _ in 0..size {
+            for (k, &a) in deps.iter().enumerate() {
+                z[a] = grid.coords[a][idx[k]];
+            }
+            let v = f(&z);
+            if !v.is_finite() {
+                return Err(z);
+            }
+            data.push(T::from_f64(v));
+            for k in (0..deps.len()).rev() {
+                idx[k] += 1;
+                if idx[k] < grid.shape()[deps[k]] {
+                    break;
+                }
+                idx[k] = 0;
+            }
+        }
+        Ok(Coef::Table { data, strides, last: deps.last() == Some(&(d - 1)) })
+    }
+
+    fn from_expr(grid: &Grid, e: &Expr, scale: f64, what: &str) -> Result<Coef<T>, SolveError> {
+        match e.as_const() {
+            Some(c) if c * scale == 0.0 => Ok(Coef::Zero),
+            Some(c) if (c * scale).is_finite() => Ok(Coef::Const(T::from_f64(c * scale))),
+            Some(_) => Err(SolveError::NonFiniteDynamics { what: what.into(), state: vec![] }),
+            None => Self::tabulate(grid, &e.states(), |z| scale * e.eval(z))
+                .map_err(|state| SolveError::NonFiniteDynamics { what: what.into(), state }),
+        }
+    }
+
+    /// This coefficient along the row whose outer indices are `outer` (one per axis but the last).
+    #[inline]
+    pub fn row(&self, outer: &[usize], n: usize) -> RowCoef<'_, T> {
+        match self {
+            Coef::Zero => RowCoef::Zero,
+            Coef::Const(c) => RowCoef::Scalar(*c),
+            Coef::Table { data, strides, last } => {
+                let base: usize = outer.iter().zip(strides).map(|(i, s)| i * s).sum();
+                if *last { RowCoef::Slice(&data[base..base + n]) } else { RowCoef::Scalar(data[base]) }
+            }
+        }
+    }
+
+    /// The value at the node with multi-index `idx` (`f64`).
+    pub fn at(&self, idx: &[usize]) -> f64 {
+        match self {
+            Coef::Zero => 0.0,
+            Coef::Const(c) => c.to_f64(),
+            Coef::Table { data, strides, .. } => {
+                data[idx.iter().zip(strides).map(|(i, s)| i * s).sum::<usize>()].to_f64()
+            }
+        }
+    }
+}
+
+/// An input (control or disturbance) column: its coefficients in every state equation and its
+/// bounds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputColumn<T> {
+    /// `coef[i]` = `G_ij` (or `H_ik`) for state `i`.
+    pub coef: Vec<Coef<T>>,
+    pub lo: T,
+    pub hi: T,
+}
+
+/// Dynamics tabulated on one grid, with the dissipation coefficients and the CFL rate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dynamics<T> {
+    pub f: Vec<Coef<T>>,
+    /// Control columns (minimizing).
+    pub controls: Vec<InputColumn<T>>,
+    /// Disturbance columns (maximizing).
+    pub disturbances: Vec<InputColumn<T>>,
+    /// Lax-Friedrichs coefficients `α_i(z)`.
+    pub alpha: Vec<Coef<T>>,
+    /// `max_z Σ_i α_i(z) / Δ_i` (1/s): the CFL time step is `cfl / rate`.
+    pub cfl_rate: f64,
+    /// Whether `f, G, H` were negated (forward tubes solve the time-reversed dynamics).
+    pub reversed: bool,
+}
+
+impl<T: Real> Dynamics<T> {
+    /// Tabulate `model`'s dynamics on `grid` with the reference's global Lax-Friedrichs
+    /// coefficients `α_i = |f_i| + Σ_j |G_ij| max|u_j| + Σ_k |H_ik| max|w_k|`.
+    pub fn new(model: &Model, grid: &Grid) -> Result<Dynamics<T>, SolveError> {
+        Self::build(model, grid, Dissipation::Global, false)
+    }
+
+    /// As [`Dynamics::new`], choosing the dissipation and whether to reverse time
+    /// (`ż = −f − G u − H w`, for forward tubes).
+    pub fn build(
+        model: &Model,
+        grid: &Grid,
+        dissipation: Dissipation,
+        reversed: bool,
+    ) -> Result<Dynamics<T>, SolveError> {
+        let d = grid.dim();
+        let dy = &model.dynamics;
+        if model.dim() != d || dy.f.len() != d || dy.g.len() != d || dy.h.len() != d {
+            return Err(SolveError::DimensionMismatch { grid: d, model: model.dim() });
+        }
+        let s = if reversed { -1.0 } else { 1.0 };
+        for b in model.inputs.iter().chain(&model.disturbances) {
+            if !(b.lo.is_finite() && b.hi.is_finite() && b.lo <= b.hi) {
+                return Err(SolveError::BadInputBounds { name: b.name.clone(), lo: b.lo, hi: b.hi });
+            }
+        }
+        let f = (0..d)
+            .map(|i| Coef::from_expr(grid, &dy.f[i], s, &format!("f[{i}]")))
+            .collect::<Result<Vec<_>, _>>()?;
+        let column = |rows: &Vec<Vec<Expr>>, j: usize, b: &crate::model::BoundedVar, tag: &str| {
+            let coef = (0..d)
+                .map(|i| match rows[i].get(j) {
+                    Some(e) => Coef::from_expr(grid, e, s, &format!("{tag}[{i}][{j}]")),
+                    None => Ok(Coef::Zero),
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok::<_, SolveError>(InputColumn { coef, lo: T::from_f64(b.lo), hi: T::from_f64(b.hi) })
+        };
+        let controls = (0..model.inputs.len())
+            .map(|j| column(&dy.g, j, &model.inputs[j], "g"))
+            .collect::<Result<Vec<_>, _>>()?;
+        let disturbances = (0..model.disturbances.len())
+            .map(|k| column(&dy.h, k, &model.disturbances[k], "h"))
+            .collect::<Result<Vec<_>, _>>()?;
+
+        // α_i over the union of the axes of row i's expressions, evaluated in f64.
+        let mut alpha = Vec::with_capacity(d);
+        let bounds = |vars: &[crate::model::BoundedVar]| -> Vec<(f64, f64)> {
+            vars.iter().map(|b| (b.lo, b.hi)).collect()
+        };
+        let (ub, wb) = (bounds(&model.inputs), bounds(&model.disturbances));
+        for i in 0..d {
+            let gi: Vec<&Expr> = dy.g[i].iter().take(ub.len()).collect();
+            let hi: Vec<&Expr> = dy.h[i].iter().take(wb.len()).collect();
+            let mut deps = dy.f[i].states();
+            gi.iter().chain(&hi).for_each(|e| deps.extend(e.states()));
+            deps.sort_unstable();
+            deps.dedup();
+            let a = Coef::tabulate(grid, &deps, |z| {
+                let fi = dy.f[i].eval(z);
+                let terms = gi.iter().zip(&ub).chain(hi.iter().zip(&wb));
+                match dissipation {
+                    Dissipation::Global => {
+                        fi.abs()
+                            + terms.map(|(e, (lo, hi))| e.eval(z).abs() * lo.abs().max(hi.abs())).sum::<f64>()
+                    }
+                    Dissipation::Local => {
+                        // max over the input box of |f_i + G_i u + H_i w|: centre plus radius.
+                        let (mut c, mut r) = (fi, 0.0);
+                        for (e, (lo, hi)) in terms {
+                            let g = e.eval(z);
+                            c += g * (lo + hi) / 2.0;
+                            r += g.abs() * (hi - lo) / 2.0;
+                        }
+                        c.abs() + r
+                    }
+                }
+            })
+            .map_err(|state| SolveError::NonFiniteDynamics { what: format!("alpha[{i}]"), state })?;
+            alpha.push(a);
+        }
+
+        // max_z Σ α_i/Δ_i over the union of all α axes.
+        let mut deps: Vec<usize> = Vec::new();
+        for i in 0..d {
+            deps.extend(dy.f[i].states());
+            dy.g[i].iter().chain(&dy.h[i]).for_each(|e| deps.extend(e.states()));
+        }
+        deps.sort_unstable();
+        deps.dedup();
+        let mut rate = 0.0f64;
+        let mut idx_full = vec![0usize; d];
+        let size: usize = deps.iter().map(|&a| grid.shape()[a]).product();
+        let mut idx = vec![0usize; deps.len()];
+        for _ in 0..size {
+            for (k, &a) in deps.iter().enumerate() {
+                idx_full[a] = idx[k];
+            }
+            let r: f64 = (0..d).map(|i| alpha[i].at(&idx_full) / grid.spacing[i]).sum();
+            rate = rate.max(r);
+            for k in (0..deps.len()).rev() {
+                idx[k] += 1;
+                if idx[k] < grid.shape()[deps[k]] {
+                    break;
+                }
+                idx[k] = 0;
+            }
+        }
+        Ok(Dynamics { f, controls, disturbances, alpha, cfl_rate: rate, reversed })
+    }
+}

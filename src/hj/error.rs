@@ -1,0 +1,44 @@
+//! Errors of the HJ runtime. Numeric helpers know no source spans: the caller (the verify
+//! stage) attaches the `Origin` of the failing TLT node and turns these into diagnostics
+//! (codes `E04xx`).
+
+use thiserror::Error;
+
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum SolveError {
+    #[error("grid axis {axis} has {n} nodes; at least 2 are needed")]
+    AxisTooSmall { axis: usize, n: usize },
+    #[error("grid axis {axis} has bounds [{lo}, {hi}], which is not a non-empty finite interval")]
+    BadAxisBounds { axis: usize, lo: f64, hi: f64 },
+    #[error("the grid has {grid} axes but the model has {model} states")]
+    DimensionMismatch { grid: usize, model: usize },
+    #[error("an array has shape {found:?}, but the grid has shape {expected:?}")]
+    ShapeMismatch { expected: Vec<usize>, found: Vec<usize> },
+    #[error("the set refers to axis {axis}, but the grid has only {dim} axes")]
+    SetAxisOutOfRange { axis: usize, dim: usize },
+    #[error("the dynamics are not finite at state {state:?} (entry {what})")]
+    NonFiniteDynamics { what: String, state: Vec<f64> },
+    #[error("input `{name}` has bounds [{lo}, {hi}]; they must be finite with lo <= hi")]
+    BadInputBounds { name: String, lo: f64, hi: f64 },
+    #[error("CFL number {cfl} is outside (0, 1]")]
+    CflOutOfRange { cfl: f64 },
+    #[error(
+        "the CFL condition needs time steps of {dt:.3e} s, {steps} sub-steps for one output interval of \
+         {interval} s (limit {limit}); coarsen the grid or lower the speeds"
+    )]
+    TooManySteps { dt: f64, interval: f64, steps: u64, limit: u64 },
+    #[error("the time samples are invalid: horizon {horizon} s, step {step} s")]
+    BadTimeSpec { horizon: f64, step: f64 },
+    #[error("value function became non-finite at t = {time} s (output sample {sample}); {count} nodes")]
+    NonFinite { sample: usize, time: f64, count: usize },
+    #[error("the tube needs {needed} bytes of memory, beyond the limit of {limit} bytes")]
+    MemoryLimit { needed: u64, limit: u64 },
+    #[error("the projection keeps axes {axes:?}, which are not distinct axes of a {dim}-D grid")]
+    BadProjection { axes: Vec<usize>, dim: usize },
+    #[error("a forward tube needs dynamics built reversed, and a backward one forward (forward: {forward})")]
+    ReversalMismatch { forward: bool },
+    #[error("the problem has no {what}")]
+    MissingSet { what: &'static str },
+    #[error("inflation needs a 2-D set and a finite radius >= 0 (got {dim}-D, radius {radius})")]
+    BadInflation { dim: usize, radius: f64 },
+}

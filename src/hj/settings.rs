@@ -1,0 +1,141 @@
+//! Solver settings: the spatial scheme, the time integrator, the dissipation, the CFL number
+//! and the resource limits; [`SolverSettings::with_accuracy`] gives the reference's presets.
+
+use super::SolveError;
+use serde::{Deserialize, Serialize};
+
+/// The accuracy presets of `hj_reachability.SolverSettings.with_accuracy`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Accuracy {
+    /// First-order upwind + forward Euler (TVD-RK1).
+    Low,
+    /// ENO2 + TVD-RK2.
+    Medium,
+    /// WENO3 + TVD-RK3.
+    High,
+    /// WENO5 + TVD-RK3 (the reference's default `SolverSettings()`).
+    VeryHigh,
+}
+
+impl Accuracy {
+    pub const ALL: [Accuracy; 4] = [Accuracy::Low, Accuracy::Medium, Accuracy::High, Accuracy::VeryHigh];
+
+    /// The reference's name: `low`, `medium`, `high`, `very_high`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Accuracy::Low => "low",
+            Accuracy::Medium => "medium",
+            Accuracy::High => "high",
+            Accuracy::VeryHigh => "very_high",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Accuracy> {
+        Accuracy::ALL.into_iter().find(|a| a.name() == s)
+    }
+}
+
+/// Upwind first-derivative approximations (left and right), as in
+/// `hj_reachability.finite_differences.upwind_first`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Scheme {
+    /// First-order one-sided differences (WENO1).
+    Upwind1,
+    /// Second-order ENO (Osher & Shu 1991).
+    Eno2,
+    /// Third-order WENO (Jiang & Peng 2000), ε = 1e-6.
+    Weno3,
+    /// Fifth-order WENO (Jiang & Shu 1996), ε = 1e-6.
+    Weno5,
+}
+
+impl Scheme {
+    /// Ghost cells each side (the stencil half-width).
+    pub fn ghosts(self) -> usize {
+        match self {
+            Scheme::Upwind1 => 1,
+            Scheme::Eno2 | Scheme::Weno3 => 2,
+            Scheme::Weno5 => 3,
+        }
+    }
+}
+
+/// Total-variation-diminishing Runge-Kutta (Shu & Osher 1988).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum TimeIntegrator {
+    Rk1,
+    Rk2,
+    Rk3,
+}
+
+/// Lax-Friedrichs dissipation coefficients.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Dissipation {
+    /// The reference's "global" LF: per node and axis, `α_i = |f_i| + Σ|G_ij| max|u_j| + Σ|H_ik| max|w_k|`.
+    Global,
+    /// The tight per-node bound `α_i = max_{u,w} |f_i + G_i u + H_i w|` (less smearing when
+    /// input boxes are not symmetric about zero; equal to `Global` when they are and `f_i` is 0).
+    Local,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverSettings {
+    pub scheme: Scheme,
+    pub integrator: TimeIntegrator,
+    pub dissipation: Dissipation,
+    /// CFL number in (0, 1]; 0.75 by default.
+    pub cfl: f64,
+    /// Refuse to allocate a tube (plus work arrays) beyond this many bytes.
+    pub memory_limit: u64,
+    /// Refuse a problem needing more CFL sub-steps than this for one output interval.
+    pub max_steps_per_interval: u64,
+}
+
+impl Default for SolverSettings {
+    /// The reference's default (`very_high`).
+    fn default() -> Self {
+        SolverSettings::with_accuracy(Accuracy::VeryHigh)
+    }
+}
+
+impl SolverSettings {
+    pub fn with_accuracy(a: Accuracy) -> SolverSettings {
+        let (scheme, integrator) = match a {
+            Accuracy::Low => (Scheme::Upwind1, TimeIntegrator::Rk1),
+            Accuracy::Medium => (Scheme::Eno2, TimeIntegrator::Rk2),
+            Accuracy::High => (Scheme::Weno3, TimeIntegrator::Rk3),
+            Accuracy::VeryHigh => (Scheme::Weno5, TimeIntegrator::Rk3),
+        };
+        SolverSettings {
+            scheme,
+            integrator,
+            dissipation: Dissipation::Global,
+            cfl: 0.75,
+            memory_limit: 8 << 30,
+            max_steps_per_interval: 100_000,
+        }
+    }
+
+    pub fn cfl(mut self, cfl: f64) -> Self {
+        self.cfl = cfl;
+        self
+    }
+
+    pub fn dissipation(mut self, d: Dissipation) -> Self {
+        self.dissipation = d;
+        self
+    }
+
+    pub fn memory_limit(mut self, bytes: u64) -> Self {
+        self.memory_limit = bytes;
+        self
+    }
+
+    /// Validate the parameters (called by every solve).
+    pub fn check(&self) -> Result<(), SolveError> {
+        if !(self.cfl > 0.0 && self.cfl <= 1.0) {
+            return Err(SolveError::CflOutOfRange { cfl: self.cfl });
+        }
+        Ok(())
+    }
+}

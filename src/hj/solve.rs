@@ -1,0 +1,318 @@
+//! The time-stepping driver: problems (backward reach tube, reach-avoid, invariance, forward
+//! tube, online re-solve), CFL sub-steps between output samples, TVD Runge-Kutta, the value
+//! post-processor once per full step, guards, and progress reporting.
+
+use super::kernel::{self, Layout, Post, Scratch, StageCoefs};
+use super::stencil::{Eno2, Stencil, Upwind1, Weno3, Weno5};
+use super::{Dynamics, Grid, Real, Scheme, SolveError, SolverSettings, TimeIntegrator, Tube};
+use crate::model::TimeSpec;
+use ndarray::{ArrayD, ArrayViewD, IxDyn};
+use std::time::Instant;
+
+/// A target or constraint surface: fixed, or given per output sample.
+pub enum TimeField<'a, T> {
+    /// No set (no target term / no constraint).
+    None,
+    /// The same surface at every sample.
+    Constant(ArrayViewD<'a, T>),
+    /// `fill(k, out)` writes the surface of output sample `k` (time `k·step`) into `out`
+    /// (C-order, the grid's size). Used for sub-steps in `(t_k, t_{k+1}]` … see [`solve`].
+    PerSample(&'a (dyn Fn(usize, &mut [T]) + Sync)),
+}
+
+/// What to compute. Value functions are `≤ 0` inside sets (targets `l`, constraints `g > 0`
+/// where violated).
+pub enum Problem<'a, T> {
+    /// Backward reachable tube of `target`: `V(T) = l`, Hamiltonian post-processor `min(·, 0)`.
+    /// A time-varying target also applies `V ← min(V, l(t))` after every full step.
+    BackwardReach { target: TimeField<'a, T> },
+    /// Reach-avoid tube `R(G; C)`: `V(T) = max(min(seed, l), g)` (`seed` defaults to `l`), and
+    /// `V ← max(min(V, l(t)), g(t))` after every full step (the double-obstacle VI as the
+    /// reference's value post-processor writes it). With `terminal = V_offline(t_b)` and a
+    /// horizon of `t_b` this is the online re-solve of a split tube.
+    ReachAvoid { target: TimeField<'a, T>, constraint: TimeField<'a, T>, terminal: Option<ArrayViewD<'a, T>> },
+    /// Robust control invariance `RCI(C)` over the horizon: `V(T) = g`, `V ← max(V, g(t))`.
+    Invariance { constraint: TimeField<'a, T> },
+    /// Forward reachable tube from `initial` (requires dynamics built with `reversed = true`);
+    /// the tube's sample `k` is the set reachable within `[0, t_k]`.
+    ForwardReach { initial: ArrayViewD<'a, T> },
+}
+
+/// Reported after every output sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    /// Output samples done (1 = the terminal/initial sample), out of `samples`.
+    pub done: usize,
+    pub samples: usize,
+    /// The time of the sample just computed.
+    pub time: f64,
+    /// CFL sub-steps so far.
+    pub steps: u64,
+}
+
+/// Counters of one solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolveStats {
+    /// Full (Runge-Kutta) steps.
+    pub steps: u64,
+    /// Stage evaluations (`steps × stages`).
+    pub stages: u64,
+    /// The CFL time step of full steps (s).
+    pub dt: f64,
+    /// Wall time of the time stepping (s), excluding setup.
+    pub wall_s: f64,
+}
+
+fn check_shape<T>(a: &ArrayViewD<'_, T>, grid: &Grid) -> Result<(), SolveError> {
+    if a.shape() != grid.shape() {
+        return Err(SolveError::ShapeMismatch { expected: grid.shape().to_vec(), found: a.shape().to_vec() });
+    }
+    Ok(())
+}
+
+/// A field resolved to contiguous C-order data for one sample.
+struct FieldBuf<'f, 'a, T> {
+    field: &'f TimeField<'a, T>,
+    constant: Option<Vec<T>>,
+    buf: Vec<T>,
+}
+
+impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
+    fn new(field: &'f TimeField<'a, T>, grid: &Grid) -> Result<Self, SolveError> {
+        let n = grid.num_nodes();
+        Ok(match field {
+            TimeField::None => FieldBuf { field, constant: None, buf: Vec::new() },
+            TimeField::Constant(a) => {
+                check_shape(a, grid)?;
+                FieldBuf { field, constant: Some(a.iter().copied().collect()), buf: Vec::new() }
+            }
+            TimeField::PerSample(_) => FieldBuf { field, constant: None, buf: vec![T::ZERO; n] },
+        })
+    }
+
+    fn is_some(&self) -> bool {
+        !matches!(self.field, TimeField::None)
+    }
+
+    fn is_varying(&self) -> bool {
+        matches!(self.field, TimeField::PerSample(_))
+    }
+
+    /// Load sample `k` and return its data.
+    fn load(&mut self, k: usize) -> Option<&[T]> {
+        match self.field {
+            TimeField::None => None,
+            TimeField::Constant(_) => self.constant.as_deref(),
+            TimeField::PerSample(f) => {
+                f(k, &mut self.buf);
+                Some(&self.buf)
+            }
+        }
+    }
+}
+
+/// Solve `problem` on `grid` with `dynamics` over the samples of `times`, backward from the
+/// last sample (forward from the first for [`Problem::ForwardReach`]).
+///
+/// Between consecutive output samples the solver takes CFL sub-steps
+/// `dt = cfl / max_z Σ_i α_i(z)/Δ_i` (the dissipation coefficients do not depend on the values
+/// for affine dynamics, so this is one number per solve, as the reference measures it at each
+/// step's first stage), the last one clipped to land on the sample. Time-varying targets and
+/// constraints use, for every sub-step of the interval `(t_k, t_{k+1})`, the surface of the
+/// sample `k` the interval ends on (backward in time). `progress` is called after each sample.
+pub fn solve<T: Real>(
+    grid: &Grid,
+    dynamics: &Dynamics<T>,
+    settings: &SolverSettings,
+    times: &TimeSpec,
+    problem: &Problem<'_, T>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Tube<T>, SolveError> {
+    settings.check()?;
+    if !(times.step > 0.0 && times.horizon >= 0.0 && times.step.is_finite() && times.horizon.is_finite()) {
+        return Err(SolveError::BadTimeSpec { horizon: times.horizon, step: times.step });
+    }
+    if dynamics.f.len() != grid.dim() {
+        return Err(SolveError::DimensionMismatch { grid: grid.dim(), model: dynamics.f.len() });
+    }
+    let samples = times.num_samples();
+    let nn = grid.num_nodes();
+    let bytes = |count: usize| (count as u64) * (nn as u64) * (std::mem::size_of::<T>() as u64);
+    let needed = bytes(samples + 5);
+    if needed > settings.memory_limit {
+        return Err(SolveError::MemoryLimit { needed, limit: settings.memory_limit });
+    }
+    let dt_cfl = if dynamics.cfl_rate > 0.0 { settings.cfl / dynamics.cfl_rate } else { f64::INFINITY };
+    let steps_per = (times.step / dt_cfl).ceil().max(1.0) as u64;
+    if steps_per > settings.max_steps_per_interval {
+        return Err(SolveError::TooManySteps {
+            dt: dt_cfl,
+            interval: times.step,
+            steps: steps_per,
+            limit: settings.max_steps_per_interval,
+        });
+    }
+
+    let none = TimeField::None;
+    let (target, constraint, seed, brt, forward) = match problem {
+        Problem::BackwardReach { target } => (target, &none, None, true, false),
+        Problem::ReachAvoid { target, constraint, terminal } => {
+            (target, constraint, terminal.as_ref(), false, false)
+        }
+        Problem::Invariance { constraint } => (&none, constraint, None, false, false),
+        Problem::ForwardReach { initial } => (&none, &none, Some(initial), true, true),
+    };
+    if forward != dynamics.reversed {
+        return Err(SolveError::ReversalMismatch { forward });
+    }
+    if let Some(s) = seed {
+        check_shape(s, grid)?;
+    }
+    let mut lbuf = FieldBuf::new(target, grid)?;
+    let mut gbuf = FieldBuf::new(constraint, grid)?;
+    if matches!(problem, Problem::BackwardReach { .. }) && !lbuf.is_some() {
+        return Err(SolveError::MissingSet { what: "target" });
+    }
+    if matches!(problem, Problem::Invariance { .. }) && !gbuf.is_some() {
+        return Err(SolveError::MissingSet { what: "constraint" });
+    }
+    // BRT with a fixed target: the reference applies no value post-processor.
+    let brt_post_target = brt && lbuf.is_varying();
+
+    let last = samples - 1;
+    let mut tube = vec![T::ZERO; samples * nn];
+    // Terminal value.
+    let mut v: Vec<T> = match seed {
+        Some(s) => s.iter().copied().collect(),
+        None => match lbuf.load(last) {
+            Some(l) => l.to_vec(),
+            None => match gbuf.load(last) {
+                Some(g) => g.to_vec(),
+                None => return Err(SolveError::MissingSet { what: "target or constraint" }),
+            },
+        },
+    };
+    if !forward {
+        let combine = seed.is_some() || gbuf.is_some();
+        if let (true, Some(l)) = (combine, lbuf.load(last)) {
+            v.iter_mut().zip(l).for_each(|(x, &l)| *x = x.min(l));
+        }
+        if let Some(g) = gbuf.load(last) {
+            v.iter_mut().zip(g).for_each(|(x, &g)| *x = x.max(g));
+        }
+    }
+    let slot = |k: usize| if forward { last - k } else { k };
+    let check_finite = |v: &[T], k: usize| -> Result<(), SolveError> {
+        let count = v.iter().filter(|x| !x.is_finite()).count();
+        if count > 0 {
+            return Err(SolveError::NonFinite { sample: slot(k), time: times.sample(slot(k)), count });
+        }
+        Ok(())
+    };
+    check_finite(&v, last)?;
+    tube[slot(last) * nn..(slot(last) + 1) * nn].copy_from_slice(&v);
+    let mut stats = SolveStats { dt: dt_cfl.min(times.step), ..SolveStats::default() };
+    progress(&Progress { done: 1, samples, time: times.sample(slot(last)), steps: 0 });
+
+    let lay = Layout::<T>::new(
+        grid.shape(),
+        &(0..grid.dim()).map(|a| grid.is_periodic(a)).collect::<Vec<_>>(),
+        &grid.spacing,
+    );
+    let mut scratch: Vec<Scratch<T>> = (0..lay.num_chunks())
+        .map(|_| Scratch::new(&lay, dynamics.controls.len(), dynamics.disturbances.len()))
+        .collect();
+    let mut a = vec![T::ZERO; nn];
+    let mut b = vec![T::ZERO; nn];
+    let start = Instant::now();
+    let stages = match settings.integrator {
+        TimeIntegrator::Rk1 => 1,
+        TimeIntegrator::Rk2 => 2,
+        TimeIntegrator::Rk3 => 3,
+    };
+    for k in (0..last).rev() {
+        // Surfaces of the sample this interval ends on.
+        let l = if brt && !brt_post_target { None } else { lbuf.load(k) };
+        let g = gbuf.load(k);
+        let post = Post { target: l, constraint: g };
+        let length = times.sample(k + 1) - times.sample(k);
+        let mut done = 0.0f64;
+        loop {
+            let rest = length - done;
+            let (h, finished) = if rest <= dt_cfl * (1.0 + 1e-12) { (rest, true) } else { (dt_cfl, false) };
+            let args = StepArgs { lay: &lay, dy: dynamics, dt: T::from_f64(h), brt, post };
+            step(settings.scheme, settings.integrator, &args, &mut v, &mut a, &mut b, &mut scratch);
+            stats.steps += 1;
+            stats.stages += stages;
+            done += h;
+            if finished {
+                break;
+            }
+        }
+        check_finite(&v, k)?;
+        tube[slot(k) * nn..(slot(k) + 1) * nn].copy_from_slice(&v);
+        progress(&Progress { done: last - k + 1, samples, time: times.sample(slot(k)), steps: stats.steps });
+    }
+    stats.wall_s = start.elapsed().as_secs_f64();
+    let mut shape = vec![samples];
+    shape.extend_from_slice(grid.shape());
+    let values = ArrayD::from_shape_vec(IxDyn(&shape), tube)
+        .map_err(|_| SolveError::ShapeMismatch { expected: shape.clone(), found: vec![samples * nn] })?;
+    Ok(Tube { values, times: (0..samples).map(|k| times.sample(k)).collect(), stats })
+}
+
+struct StepArgs<'x, T> {
+    lay: &'x Layout<T>,
+    dy: &'x Dynamics<T>,
+    dt: T,
+    brt: bool,
+    post: Post<'x, T>,
+}
+
+fn step<T: Real>(
+    scheme: Scheme,
+    integ: TimeIntegrator,
+    args: &StepArgs<'_, T>,
+    v: &mut Vec<T>,
+    a: &mut Vec<T>,
+    b: &mut Vec<T>,
+    scratch: &mut [Scratch<T>],
+) {
+    match scheme {
+        Scheme::Upwind1 => step_with::<T, Upwind1>(integ, args, v, a, b, scratch),
+        Scheme::Eno2 => step_with::<T, Eno2>(integ, args, v, a, b, scratch),
+        Scheme::Weno3 => step_with::<T, Weno3>(integ, args, v, a, b, scratch),
+        Scheme::Weno5 => step_with::<T, Weno5>(integ, args, v, a, b, scratch),
+    }
+}
+
+/// One full TVD-RK step (Shu & Osher 1988) with the value post-processor fused into the last
+/// stage; the result is left in `v`.
+fn step_with<T: Real, S: Stencil>(
+    integ: TimeIntegrator,
+    x: &StepArgs<'_, T>,
+    v: &mut Vec<T>,
+    a: &mut Vec<T>,
+    b: &mut Vec<T>,
+    scratch: &mut [Scratch<T>],
+) {
+    let c = |c0: f64, c1: f64| StageCoefs { c0: T::from_f64(c0), c1: T::from_f64(c1), dt: x.dt, brt: x.brt };
+    let none = Post::default();
+    match integ {
+        TimeIntegrator::Rk1 => {
+            kernel::stage::<T, S>(x.lay, x.dy, v, v, c(0.0, 1.0), x.post, a, scratch);
+            std::mem::swap(v, a);
+        }
+        TimeIntegrator::Rk2 => {
+            kernel::stage::<T, S>(x.lay, x.dy, v, v, c(0.0, 1.0), none, a, scratch);
+            kernel::stage::<T, S>(x.lay, x.dy, a, v, c(0.5, 0.5), x.post, b, scratch);
+            std::mem::swap(v, b);
+        }
+        TimeIntegrator::Rk3 => {
+            kernel::stage::<T, S>(x.lay, x.dy, v, v, c(0.0, 1.0), none, a, scratch);
+            kernel::stage::<T, S>(x.lay, x.dy, a, v, c(0.75, 0.25), none, b, scratch);
+            kernel::stage::<T, S>(x.lay, x.dy, b, v, c(1.0 / 3.0, 2.0 / 3.0), x.post, a, scratch);
+            std::mem::swap(v, a);
+        }
+    }
+}

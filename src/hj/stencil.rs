@@ -1,0 +1,180 @@
+//! Upwind left/right first derivatives along one axis, for one grid row at a time.
+//!
+//! `rows[g + m]` holds the values at offset `m ∈ [-g, g]` along the axis (ghost rows already
+//! filled); every row has the same length `n` (the nodes of the row, along the contiguous last
+//! axis). With divided differences `D_k = (V_{k+1} - V_k)/Δ` the schemes are those of
+//! `hj_reachability.finite_differences.upwind_first` (see `REFERENCE-SOLVER.md`):
+//! first order `p⁻ = D_{-1}`, `p⁺ = D_0`; ENO2 (Osher & Shu 1991); WENO3 (Jiang & Peng 2000);
+//! WENO5 (Jiang & Shu 1996), all with ε = 1e-6 unscaled. Each writes the central gradient
+//! `p̄ = (p⁻ + p⁺)/2` into `pb` and the jump `p⁺ − p⁻` into `dp`. The loops run over contiguous
+//! slices of equal length so the compiler vectorizes them.
+
+use super::Real;
+
+pub(crate) const MAX_G: usize = 3;
+pub(crate) const MAX_ROWS: usize = 2 * MAX_G + 1;
+const EPS: f64 = 1e-6;
+
+pub(crate) trait Stencil {
+    /// Ghost cells per side.
+    const G: usize;
+    fn row<T: Real>(rows: &[&[T]; MAX_ROWS], inv_dx: T, pb: &mut [T], dp: &mut [T]);
+}
+
+pub(crate) struct Upwind1;
+pub(crate) struct Eno2;
+pub(crate) struct Weno3;
+pub(crate) struct Weno5;
+
+impl Stencil for Upwind1 {
+    const G: usize = 1;
+    #[inline(always)]
+    fn row<T: Real>(rows: &[&[T]; MAX_ROWS], s: T, pb: &mut [T], dp: &mut [T]) {
+        let n = pb.len();
+        let (rm1, r0, rp1) = (&rows[0][..n], &rows[1][..n], &rows[2][..n]);
+        let dp = &mut dp[..n];
+        let half = T::from_f64(0.5);
+        for j in 0..n {
+            let l = (r0[j] - rm1[j]) * s;
+            let r = (rp1[j] - r0[j]) * s;
+            pb[j] = (l + r) * half;
+            dp[j] = r - l;
+        }
+    }
+}
+
+impl Stencil for Eno2 {
+    const G: usize = 2;
+    #[inline(always)]
+    fn row<T: Real>(rows: &[&[T]; MAX_ROWS], s: T, pb: &mut [T], dp: &mut [T]) {
+        let n = pb.len();
+        let (rm2, rm1, r0, rp1, rp2) =
+            (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n], &rows[4][..n]);
+        let dp = &mut dp[..n];
+        let (half, c15) = (T::from_f64(0.5), T::from_f64(1.5));
+        for j in 0..n {
+            let dm2 = (rm1[j] - rm2[j]) * s;
+            let dm1 = (r0[j] - rm1[j]) * s;
+            let d0 = (rp1[j] - r0[j]) * s;
+            let d1 = (rp2[j] - rp1[j]) * s;
+            // Candidate approximations: left-biased a0, central a1, right-biased a2.
+            let a0 = -half * dm2 + c15 * dm1;
+            let a1 = half * dm1 + half * d0;
+            let a2 = c15 * d0 - half * d1;
+            let (s0, s1, s2) = ((dm1 - dm2).abs(), (d0 - dm1).abs(), (d1 - d0).abs());
+            // The reference's ties: the left derivative keeps a0, the right one keeps a1.
+            let l = if s1 < s0 { a1 } else { a0 };
+            let r = if s2 < s1 { a2 } else { a1 };
+            pb[j] = (l + r) * half;
+            dp[j] = r - l;
+        }
+    }
+}
+
+impl Stencil for Weno3 {
+    const G: usize = 2;
+    #[inline(always)]
+    fn row<T: Real>(rows: &[&[T]; MAX_ROWS], s: T, pb: &mut [T], dp: &mut [T]) {
+        let n = pb.len();
+        let (rm2, rm1, r0, rp1, rp2) =
+            (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n], &rows[4][..n]);
+        let dp = &mut dp[..n];
+        let (half, c15, two, eps) = (T::from_f64(0.5), T::from_f64(1.5), T::from_f64(2.0), T::from_f64(EPS));
+        for j in 0..n {
+            let dm2 = (rm1[j] - rm2[j]) * s;
+            let dm1 = (r0[j] - rm1[j]) * s;
+            let d0 = (rp1[j] - r0[j]) * s;
+            let d1 = (rp2[j] - rp1[j]) * s;
+            let a0 = -half * dm2 + c15 * dm1;
+            let a1 = half * dm1 + half * d0;
+            let a2 = c15 * d0 - half * d1;
+            let q0 = (dm1 - dm2) * (dm1 - dm2) + eps;
+            let q1 = (d0 - dm1) * (d0 - dm1) + eps;
+            let q2 = (d1 - d0) * (d1 - d0) + eps;
+            let (q0, q1, q2) = (q0 * q0, q1 * q1, q2 * q2);
+            // Left: weights (1/3)/q0 on a0 and (2/3)/q1 on a1, normalized: one division.
+            let l = (q1 * a0 + two * q0 * a1) / (q1 + two * q0);
+            // Right: (2/3)/q1 on a1 and (1/3)/q2 on a2.
+            let r = (two * q2 * a1 + q1 * a2) / (two * q2 + q1);
+            pb[j] = (l + r) * half;
+            dp[j] = r - l;
+        }
+    }
+}
+
+#[inline(always)]
+fn weno5_side<T: Real>(v1: T, v2: T, v3: T, v4: T, v5: T) -> T {
+    let c = |x: f64| T::from_f64(x);
+    let p1 = c(1.0 / 3.0) * v1 - c(7.0 / 6.0) * v2 + c(11.0 / 6.0) * v3;
+    let p2 = c(-1.0 / 6.0) * v2 + c(5.0 / 6.0) * v3 + c(1.0 / 3.0) * v4;
+    let p3 = c(1.0 / 3.0) * v3 + c(5.0 / 6.0) * v4 - c(1.0 / 6.0) * v5;
+    let sq = |x: T| x * x;
+    let k13 = c(13.0 / 12.0);
+    let k14 = c(0.25);
+    let b1 = k13 * sq(v1 - c(2.0) * v2 + v3) + k14 * sq(v1 - c(4.0) * v2 + c(3.0) * v3);
+    let b2 = k13 * sq(v2 - c(2.0) * v3 + v4) + k14 * sq(v2 - v4);
+    let b3 = k13 * sq(v3 - c(2.0) * v4 + v5) + k14 * sq(c(3.0) * v3 - c(4.0) * v4 + v5);
+    let eps = c(EPS);
+    let a1 = c(0.1) / sq(b1 + eps);
+    let a2 = c(0.6) / sq(b2 + eps);
+    let a3 = c(0.3) / sq(b3 + eps);
+    (a1 * p1 + a2 * p2 + a3 * p3) / (a1 + a2 + a3)
+}
+
+impl Stencil for Weno5 {
+    const G: usize = 3;
+    #[inline(always)]
+    fn row<T: Real>(rows: &[&[T]; MAX_ROWS], s: T, pb: &mut [T], dp: &mut [T]) {
+        let n = pb.len();
+        let (rm3, rm2, rm1, r0) = (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n]);
+        let (rp1, rp2, rp3) = (&rows[4][..n], &rows[5][..n], &rows[6][..n]);
+        let dp = &mut dp[..n];
+        let half = T::from_f64(0.5);
+        for j in 0..n {
+            let dm3 = (rm2[j] - rm3[j]) * s;
+            let dm2 = (rm1[j] - rm2[j]) * s;
+            let dm1 = (r0[j] - rm1[j]) * s;
+            let d0 = (rp1[j] - r0[j]) * s;
+            let d1 = (rp2[j] - rp1[j]) * s;
+            let d2 = (rp3[j] - rp2[j]) * s;
+            let l = weno5_side(dm3, dm2, dm1, d0, d1);
+            let r = weno5_side(d2, d1, d0, dm1, dm2);
+            pb[j] = (l + r) * half;
+            dp[j] = r - l;
+        }
+    }
+}
+
+/// Left and right derivatives of a 1-D array with the given scheme and boundary rule (the
+/// same code path as the last axis of the solver). For tests against the reference and for
+/// diagnostics; `values.len() >= 2`.
+pub fn upwind_1d(scheme: super::Scheme, values: &[f64], dx: f64, periodic: bool) -> (Vec<f64>, Vec<f64>) {
+    let n = values.len();
+    let g = scheme.ghosts();
+    let mut pad = vec![0.0; n + 2 * g];
+    pad[g..g + n].copy_from_slice(values);
+    for j in 1..=g {
+        if periodic {
+            pad[g - j] = values[(n as isize - j as isize).rem_euclid(n as isize) as usize];
+            pad[g + n - 1 + j] = values[(j - 1) % n];
+        } else {
+            let jf = j as f64;
+            pad[g - j] = values[0] + values[0].sign0() * (values[1] - values[0]).abs() * jf;
+            pad[g + n - 1 + j] =
+                values[n - 1] + values[n - 1].sign0() * (values[n - 1] - values[n - 2]).abs() * jf;
+        }
+    }
+    let mut rows: [&[f64]; MAX_ROWS] = [values; MAX_ROWS];
+    for (slot, rw) in rows.iter_mut().enumerate().take(2 * g + 1) {
+        *rw = &pad[slot..slot + n];
+    }
+    let (mut pb, mut dp) = (vec![0.0; n], vec![0.0; n]);
+    let s = 1.0 / dx;
+    match scheme {
+        super::Scheme::Upwind1 => Upwind1::row(&rows, s, &mut pb, &mut dp),
+        super::Scheme::Eno2 => Eno2::row(&rows, s, &mut pb, &mut dp),
+        super::Scheme::Weno3 => Weno3::row(&rows, s, &mut pb, &mut dp),
+        super::Scheme::Weno5 => Weno5::row(&rows, s, &mut pb, &mut dp),
+    }
+    pb.iter().zip(&dp).map(|(&p, &d)| (p - d / 2.0, p + d / 2.0)).unzip()
+}

@@ -1,0 +1,397 @@
+//! Numeric tests of the HJ runtime against analytic solutions (not snapshot-based).
+
+mod hj_common;
+
+use hj_common::*;
+use islc::hj::{
+    self, Accuracy, Dynamics, Grid, Problem, Progress, SolveError, SolverSettings, TimeField, surface,
+};
+use islc::model::{BinaryOp, Expr, GridSpec, SetExpr, TimeSpec, UnaryOp};
+use ndarray::ArrayD;
+
+fn no_progress(_: &Progress) {}
+
+/// ż = u, |u_i| ≤ 1 in `d` dimensions.
+fn single_integrator(d: usize) -> islc::model::Model {
+    let g = (0..d).map(|i| (0..d).map(|j| c(if i == j { 1.0 } else { 0.0 })).collect()).collect();
+    model(
+        &vec![None; d],
+        (0..d).map(|i| var(&format!("u{i}"), -1.0, 1.0)).collect(),
+        vec![],
+        vec![c(0.0); d],
+        g,
+        vec![vec![]; d],
+    )
+}
+
+#[test]
+fn single_integrator_box_target_grows_by_t_per_axis() {
+    let spec = GridSpec { axes: vec![axis(-1.0, 1.0, 41, false), axis(-1.0, 1.0, 41, false)] };
+    let grid = Grid::new(&spec).expect("grid");
+    let target = SetExpr::Box { axes: vec![0, 1], lo: vec![-0.2, -0.2], hi: vec![0.2, 0.2] };
+    let l: ArrayD<f64> = surface::evaluate(&target, &grid).expect("surface");
+    let dy = Dynamics::<f64>::new(&single_integrator(2), &grid).expect("dynamics");
+    let times = TimeSpec { horizon: 0.5, step: 0.25 };
+    for acc in Accuracy::ALL {
+        let tube = hj::solve(
+            &grid,
+            &dy,
+            &SolverSettings::with_accuracy(acc),
+            &times,
+            &Problem::BackwardReach { target: TimeField::Constant(l.view()) },
+            &mut no_progress,
+        )
+        .expect("solve");
+        assert_eq!(tube.values.shape(), &[3, 41, 41]);
+        let mut worst: f64 = 0.0;
+        for (k, &t) in [0.5, 0.25, 0.0].iter().enumerate() {
+            // Exact (Hopf-Lax): V(z, t) = max_i(max(|z_i| − τ, 0)) − 0.2 with τ = T − t.
+            let v = tube.at(k);
+            for i in 8..33 {
+                for j in 8..33 {
+                    let (x, y) = (grid.coords[0][i], grid.coords[1][j]);
+                    let exact = (x.abs() - t).max(0.0).max((y.abs() - t).max(0.0)) - 0.2;
+                    worst = worst.max((v[[i, j]] - exact).abs());
+                }
+            }
+        }
+        // Kinks of the max-form give O(dx) errors; dx = 0.05.
+        // The max-form has kinks, where Lax-Friedrichs smears by O(dx) (dx = 0.05).
+        assert!(worst < 0.1, "{acc:?}: max error {worst}");
+        // The set itself: [-0.7, 0.7]^2 at t = 0, exactly on nodes.
+        let v0 = tube.at(0);
+        let inside = |x: f64| x.abs() <= 0.7 + 1e-9;
+        for i in 0..41 {
+            for j in 0..41 {
+                let (x, y) = (grid.coords[0][i], grid.coords[1][j]);
+                let far = (x.abs() - 0.7).abs() > 0.051 && (y.abs() - 0.7).abs() > 0.051;
+                if far {
+                    assert_eq!(v0[[i, j]] <= 0.0, inside(x) && inside(y), "{acc:?} at ({x}, {y})");
+                }
+            }
+        }
+    }
+}
+
+/// ż = u · z/|z| with u ∈ [−1, 1]: isotropic radial speed 1; the ball grows to radius r + t.
+#[test]
+fn ball_under_isotropic_speed_grows_to_radius_r_plus_t() {
+    let norm =
+        un(UnaryOp::Sqrt, bin(BinaryOp::Add, bin(BinaryOp::Mul, s(0), s(0)), bin(BinaryOp::Mul, s(1), s(1))));
+    let m = model(
+        &[None, None],
+        vec![var("u", -1.0, 1.0)],
+        vec![],
+        vec![c(0.0), c(0.0)],
+        vec![vec![bin(BinaryOp::Div, s(0), norm.clone())], vec![bin(BinaryOp::Div, s(1), norm)]],
+        vec![vec![], vec![]],
+    );
+    // Even node counts: the origin (where z/|z| is undefined) is not a node.
+    let spec = GridSpec { axes: vec![axis(-1.0, 1.0, 50, false), axis(-1.0, 1.0, 50, false)] };
+    let grid = Grid::new(&spec).expect("grid");
+    let ball = SetExpr::Ball { axes: vec![0, 1], center: vec![0.0, 0.0], radius: 0.3 };
+    let l: ArrayD<f64> = surface::evaluate(&ball, &grid).expect("surface");
+    let dy = Dynamics::<f64>::new(&m, &grid).expect("dynamics");
+    let tube = hj::solve(
+        &grid,
+        &dy,
+        &SolverSettings::with_accuracy(Accuracy::High),
+        &TimeSpec { horizon: 0.4, step: 0.1 },
+        &Problem::BackwardReach { target: TimeField::Constant(l.view()) },
+        &mut no_progress,
+    )
+    .expect("solve");
+    let v0 = tube.at(0);
+    let mut worst: f64 = 0.0;
+    for i in 0..50 {
+        for j in 0..50 {
+            let r = grid.coords[0][i].hypot(grid.coords[1][j]);
+            if r < 0.95 {
+                worst = worst.max((v0[[i, j]] - ((r - 0.4).max(0.0) - 0.3)).abs());
+            }
+        }
+    }
+    assert!(worst < 0.03, "max |V - (|z| - 0.7)| = {worst}");
+}
+
+/// Linear advection ẋ = 1 on a periodic domain, no post-processing: V(x, 0) = V_T(x + T).
+fn advection_error(n: usize, acc: Accuracy) -> f64 {
+    use std::f64::consts::PI;
+    let spec = GridSpec { axes: vec![axis(0.0, 2.0 * PI, n, true)] };
+    let grid = Grid::new(&spec).expect("grid");
+    let m = model(&[Some(2.0 * PI)], vec![], vec![], vec![c(1.0)], vec![vec![]], vec![vec![]]);
+    let dy = Dynamics::<f64>::new(&m, &grid).expect("dynamics");
+    let seed = ArrayD::from_shape_fn(ndarray::IxDyn(&[n]), |ix| grid.coords[0][ix[0]].sin());
+    let tube = hj::solve(
+        &grid,
+        &dy,
+        &SolverSettings::with_accuracy(acc).cfl(0.5),
+        &TimeSpec { horizon: 1.0, step: 1.0 },
+        &Problem::ReachAvoid {
+            target: TimeField::None,
+            constraint: TimeField::None,
+            terminal: Some(seed.view()),
+        },
+        &mut no_progress,
+    )
+    .expect("solve");
+    let v0 = tube.at(0);
+    (0..n).map(|i| (v0[[i]] - (grid.coords[0][i] + 1.0).sin()).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn error_shrinks_at_the_schemes_order() {
+    // (preset, minimal observed order over two refinements).
+    for (acc, order) in
+        [(Accuracy::Low, 0.85), (Accuracy::Medium, 1.6), (Accuracy::High, 1.8), (Accuracy::VeryHigh, 2.8)]
+    {
+        let e: Vec<f64> = [40, 80, 160].iter().map(|&n| advection_error(n, acc)).collect();
+        let p1 = (e[0] / e[1]).log2();
+        let p2 = (e[1] / e[2]).log2();
+        assert!(p1 > order && p2 > order, "{acc:?}: errors {e:?}, orders {p1:.2} {p2:.2}");
+    }
+}
+
+#[test]
+fn one_and_many_threads_give_identical_bits() {
+    let spec = bicycle_grid(9, 9, 5, 5);
+    let grid = Grid::new(&spec).expect("grid");
+    let target = SetExpr::Box { axes: vec![0, 1], lo: vec![-0.4, -1.0], hi: vec![-0.1, -0.7] };
+    let obstacle = SetExpr::Ball { axes: vec![0, 1], center: vec![0.0, 0.0], radius: 0.3 };
+    let l: ArrayD<f32> = surface::evaluate(&target, &grid).expect("surface");
+    let g: ArrayD<f32> = surface::evaluate(&SetExpr::Complement(Box::new(obstacle)), &grid).expect("surface");
+    let dy = Dynamics::<f32>::new(&bicycle(), &grid).expect("dynamics");
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+        pool.install(|| {
+            hj::solve(
+                &grid,
+                &dy,
+                &SolverSettings::with_accuracy(Accuracy::High),
+                &TimeSpec { horizon: 1.0, step: 0.2 },
+                &Problem::ReachAvoid {
+                    target: TimeField::Constant(l.view()),
+                    constraint: TimeField::Constant(g.view()),
+                    terminal: None,
+                },
+                &mut no_progress,
+            )
+            .expect("solve")
+        })
+    };
+    let (a, b) = (run(1), run(3));
+    assert_eq!(a.values.shape(), b.values.shape());
+    assert!(a.values.iter().zip(b.values.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(a.values.iter().any(|&x| x < 0.0));
+}
+
+#[test]
+fn cfl_time_steps_match_the_reference_measurements() {
+    // REFERENCE-SOLVER.md: 11x11x11x5x5: 0.0343211; 21x21x21x7x11: 0.0190523; 31x31x31x7x11: 0.0153456.
+    for ((nxy, nde, nv), want) in
+        [((11, 5, 5), 0.0343211), ((21, 7, 11), 0.0190523), ((31, 7, 11), 0.0153456)]
+    {
+        let grid = Grid::new(&bicycle_grid(nxy, nxy, nde, nv)).expect("grid");
+        let dy = Dynamics::<f32>::new(&bicycle(), &grid).expect("dynamics");
+        let dt = 0.75 / dy.cfl_rate;
+        assert!((dt - want).abs() < 2e-7, "{nxy}: dt {dt} vs {want}");
+    }
+}
+
+#[test]
+fn invariance_keeps_the_viability_kernel_of_a_double_integrator() {
+    // ẋ = v, v̇ = u, |u| ≤ 1, C = {|x| ≤ 1}: the kernel is v² ≤ 2(1 − x·sign v).
+    let spec = GridSpec { axes: vec![axis(-1.5, 1.5, 61, false), axis(-2.0, 2.0, 61, false)] };
+    let grid = Grid::new(&spec).expect("grid");
+    let m = model(
+        &[None, None],
+        vec![var("u", -1.0, 1.0)],
+        vec![],
+        vec![s(1), c(0.0)],
+        vec![vec![c(0.0)], vec![c(1.0)]],
+        vec![vec![], vec![]],
+    );
+    let dy = Dynamics::<f64>::new(&m, &grid).expect("dynamics");
+    let cset = SetExpr::Interval { axis: 0, lo: -1.0, hi: 1.0 };
+    // g > 0 where the constraint is violated: the implicit surface of C itself.
+    let g: ArrayD<f64> = surface::evaluate(&cset, &grid).expect("surface");
+    let tube = hj::solve(
+        &grid,
+        &dy,
+        &SolverSettings::with_accuracy(Accuracy::High),
+        &TimeSpec { horizon: 3.0, step: 0.5 },
+        &Problem::Invariance { constraint: TimeField::Constant(g.view()) },
+        &mut no_progress,
+    )
+    .expect("solve");
+    let v0 = tube.at(0);
+    let (mut agree, mut total) = (0, 0);
+    for i in 0..61 {
+        for j in 0..61 {
+            let (x, v) = (grid.coords[0][i], grid.coords[1][j]);
+            let margin = 2.0 * (1.0 - x * v.signum()) - v * v;
+            if x.abs() <= 1.0 && margin.abs() < 0.3 {
+                continue; // near the kernel's boundary
+            }
+            let exact = x.abs() <= 1.0 && margin >= 0.0;
+            total += 1;
+            agree += usize::from((v0[[i, j]] <= 0.0) == exact);
+        }
+    }
+    assert!(agree as f64 >= 0.99 * total as f64, "{agree}/{total}");
+}
+
+#[test]
+fn forward_tube_of_a_drifting_box_moves_and_grows() {
+    // ż = (1, 0) + u, |u_i| ≤ 0.5: from [-0.1, 0.1]^2 the reachable set at t is
+    // [-0.1 + 0.5t, 0.1 + 1.5t] × [-0.1 - 0.5t, 0.1 + 0.5t].
+    let spec = GridSpec { axes: vec![axis(-1.0, 2.0, 61, false), axis(-1.5, 1.5, 61, false)] };
+    let grid = Grid::new(&spec).expect("grid");
+    let m = model(
+        &[None, None],
+        vec![var("u0", -0.5, 0.5), var("u1", -0.5, 0.5)],
+        vec![],
+        vec![c(1.0), c(0.0)],
+        vec![vec![c(1.0), c(0.0)], vec![c(0.0), c(1.0)]],
+        vec![vec![], vec![]],
+    );
+    let dy = Dynamics::<f64>::build(&m, &grid, hj::Dissipation::Global, true).expect("dynamics");
+    let x0 = SetExpr::Box { axes: vec![0, 1], lo: vec![-0.1, -0.1], hi: vec![0.1, 0.1] };
+    let l: ArrayD<f64> = surface::evaluate(&x0, &grid).expect("surface");
+    let tube = hj::solve(
+        &grid,
+        &dy,
+        &SolverSettings::with_accuracy(Accuracy::High),
+        &TimeSpec { horizon: 1.0, step: 0.5 },
+        &Problem::ForwardReach { initial: l.view() },
+        &mut no_progress,
+    )
+    .expect("solve");
+    // Sample 0 is the initial set; sample 2 (t = 1) the tube up to t = 1.
+    assert!(tube.at(0).iter().zip(l.iter()).all(|(a, b)| a == b));
+    let v = tube.at(2);
+    let probe = |x: f64, y: f64| hj::interpolate(&grid, v.view(), &[x, y]);
+    assert!(probe(1.4, 0.0) < 0.0 && probe(1.7, 0.0) > 0.0);
+    assert!(probe(0.5, 0.45) < 0.0 && probe(0.5, 0.75) > 0.0);
+    assert!(probe(-0.1, 0.0) < 0.0 && probe(-0.35, 0.0) > 0.0);
+    // Wrongly oriented dynamics are refused.
+    let fwd = Dynamics::<f64>::new(&m, &grid).expect("dynamics");
+    let err = hj::solve(
+        &grid,
+        &fwd,
+        &SolverSettings::default(),
+        &TimeSpec { horizon: 1.0, step: 0.5 },
+        &Problem::ForwardReach { initial: l.view() },
+        &mut no_progress,
+    );
+    assert!(matches!(err, Err(SolveError::ReversalMismatch { forward: true })));
+}
+
+#[test]
+fn online_resolve_with_a_time_varying_constraint_and_progress() {
+    // 1-D: ż = u, |u| ≤ 1, target x ∈ [0.8, 1]; a danger interval that sweeps away over time.
+    let spec = GridSpec { axes: vec![axis(-1.0, 1.0, 81, false)] };
+    let grid = Grid::new(&spec).expect("grid");
+    let dy = Dynamics::<f64>::new(&single_integrator(1), &grid).expect("dynamics");
+    let l: ArrayD<f64> =
+        surface::evaluate(&SetExpr::Interval { axis: 0, lo: 0.8, hi: 1.0 }, &grid).expect("surface");
+    let times = TimeSpec { horizon: 1.0, step: 0.25 };
+    let danger = |k: usize, out: &mut [f64]| {
+        // Danger [0.2, 0.4] for samples 0..=2 (t ≤ 0.5), none afterwards.
+        let set = if k <= 2 { SetExpr::Interval { axis: 0, lo: 0.2, hi: 0.4 } } else { SetExpr::Empty };
+        let g = surface::evaluate::<f64>(
+            &SetExpr::Complement(Box::new(SetExpr::Complement(Box::new(set)))),
+            &grid,
+        )
+        .expect("surface");
+        out.iter_mut().zip(g.iter()).for_each(|(o, &v)| *o = -v);
+    };
+    let seed = l.mapv(|v| v - 0.25); // a terminal value from an offline tube
+    let mut seen = Vec::new();
+    let tube = hj::solve(
+        &grid,
+        &dy,
+        &SolverSettings::with_accuracy(Accuracy::High),
+        &times,
+        &Problem::ReachAvoid {
+            target: TimeField::Constant(l.view()),
+            constraint: TimeField::PerSample(&danger),
+            terminal: Some(seed.view()),
+        },
+        &mut |p: &Progress| seen.push((p.done, p.time)),
+    )
+    .expect("solve");
+    assert_eq!(seen, vec![(1, 1.0), (2, 0.75), (3, 0.5), (4, 0.25), (5, 0.0)]);
+    // Terminal: min(seed, l) = seed, no danger at the last sample.
+    assert!(tube.at(4).iter().zip(seed.iter()).all(|(a, b)| (a - b).abs() < 1e-12));
+    let v0 = tube.at(0);
+    let at = |x: f64| hj::interpolate(&grid, v0.view(), &[x]);
+    // Inside the danger zone at t = 0: violated.
+    assert!(at(0.3) > 0.0);
+    // The sub-steps of (t_2, t_3) = (0.5, 0.75) use sample 2's danger, so left of the zone the
+    // way is blocked until t = 0.75; the remaining 0.25 s cannot reach the seed's zero level
+    // x = 0.55 from x < 0.2. Right of the zone everything reaches it.
+    assert!(at(0.1) > 0.0 && at(-0.3) > 0.0);
+    assert!(at(0.5) < 0.0 && at(0.95) < 0.0);
+    // Without the danger, x ≥ 0.55 − 1 = −0.45 reaches it.
+    let free = hj::solve(
+        &grid,
+        &dy,
+        &SolverSettings::with_accuracy(Accuracy::High),
+        &times,
+        &Problem::ReachAvoid {
+            target: TimeField::Constant(l.view()),
+            constraint: TimeField::None,
+            terminal: Some(seed.view()),
+        },
+        &mut |_: &Progress| {},
+    )
+    .expect("solve");
+    let f0 = free.at(0);
+    let at_free = |x: f64| hj::interpolate(&grid, f0.view(), &[x]);
+    assert!(at_free(0.1) < 0.0 && at_free(-0.3) < 0.0 && at_free(-0.6) > 0.0);
+}
+
+#[test]
+fn guards_report_errors_instead_of_panicking() {
+    let spec = GridSpec { axes: vec![axis(-1.0, 1.0, 21, false)] };
+    let grid = Grid::new(&spec).expect("grid");
+    let dy = Dynamics::<f32>::new(&single_integrator(1), &grid).expect("dynamics");
+    let l: ArrayD<f32> =
+        surface::evaluate(&SetExpr::Interval { axis: 0, lo: 0.0, hi: 0.2 }, &grid).expect("surface");
+    let times = TimeSpec { horizon: 1.0, step: 0.5 };
+    let p = Problem::BackwardReach { target: TimeField::Constant(l.view()) };
+    let bad_cfl = SolverSettings::default().cfl(1.5);
+    assert!(matches!(
+        hj::solve(&grid, &dy, &bad_cfl, &times, &p, &mut no_progress),
+        Err(SolveError::CflOutOfRange { .. })
+    ));
+    let tiny = SolverSettings::default().memory_limit(100);
+    assert!(matches!(
+        hj::solve(&grid, &dy, &tiny, &times, &p, &mut no_progress),
+        Err(SolveError::MemoryLimit { .. })
+    ));
+    let few = SolverSettings { max_steps_per_interval: 3, ..SolverSettings::default() };
+    assert!(matches!(
+        hj::solve(&grid, &dy, &few, &times, &p, &mut no_progress),
+        Err(SolveError::TooManySteps { .. })
+    ));
+    let mut nan = l.clone();
+    nan[[3]] = f32::NAN;
+    let pn = Problem::BackwardReach { target: TimeField::Constant(nan.view()) };
+    assert!(matches!(
+        hj::solve(&grid, &dy, &SolverSettings::default(), &times, &pn, &mut no_progress),
+        Err(SolveError::NonFinite { sample: 2, count: 1, .. })
+    ));
+    let wrong = ArrayD::<f32>::zeros(ndarray::IxDyn(&[20]));
+    let pw = Problem::BackwardReach { target: TimeField::Constant(wrong.view()) };
+    assert!(matches!(
+        hj::solve(&grid, &dy, &SolverSettings::default(), &times, &pw, &mut no_progress),
+        Err(SolveError::ShapeMismatch { .. })
+    ));
+    // Dynamics that blow up on the grid.
+    let m =
+        model(&[None], vec![], vec![], vec![bin(BinaryOp::Div, c(1.0), s(0))], vec![vec![]], vec![vec![]]);
+    assert!(matches!(Dynamics::<f32>::new(&m, &grid), Err(SolveError::NonFiniteDynamics { .. })));
+    let _ = Expr::Const(0.0);
+}
