@@ -16,4 +16,6 @@
 pub mod check;
 pub mod diagnostic;
 pub mod model;
+pub mod opt;
 pub mod source;
+pub mod tlt;

@@ -41,6 +41,9 @@ codes! {
     // ---- E02xx: names, types, units, models (owned by check/) -----------------------------
 
     // ---- E03xx: lowering and TLT (owned by tlt/ and opt/) ---------------------------------
+    E0301 => "`not` applied to `until` cannot be computed with reach-avoid tubes",
+    E0302 => "time window of a temporal operator lies outside the horizon",
+    E0303 => "bounded temporal operator nested inside another temporal operator",
 
     // ---- E04xx: runtime (owned by hj/) ----------------------------------------------------
 
@@ -49,6 +52,9 @@ codes! {
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
 
     // ---- W03xx: TLT lints (owned by tlt/ and opt/) ----------------------------------------
+    W0301 => "satisfaction set is over-approximated: a feasible verdict would be unsound",
+    W0302 => "satisfaction set has no approximation guarantee (mix of under and over)",
+    W0303 => "specification folds to the empty set: the vehicle can never satisfy it",
 
     // ---- W04xx: runtime warnings (owned by hj/ and verify/) -------------------------------
 }

@@ -1,0 +1,69 @@
+//! Stable content hashes of cacheable (danger-free) tubes.
+//!
+//! The key is SHA-256 over a canonical JSON serialization of everything that determines the
+//! tube's value function: the cache format version, the numerical scheme, the model (name,
+//! parameters, states, inputs, disturbances, dynamics), the grid, the horizon and sampling,
+//! and the tube's subtree with its set expressions. Names, spans, node ids and origins are
+//! left out, so renaming a set or moving it in the file keeps the key; `serde_json` writes
+//! f64 deterministically (shortest round-trip form), and struct fields in declaration order.
+//!
+//! The compiler does not know the runtime's scheme or precision, so the plan's hashes use
+//! [`SCHEME_PLACEHOLDER`]; the runtime recomputes the key with [`content_hash`] and its real
+//! scheme id (e.g. `"weno3-tvdrk3-lf-cfl0.75-f32"`).
+
+use crate::tlt::ir::{NodeId, NodeKind, Tlt};
+use serde_json::{Value, json};
+use sha2::{Digest, Sha256};
+
+/// Bumped whenever the canonical form or the meaning of a cached tube changes.
+pub const CACHE_FORMAT_VERSION: u32 = 1;
+
+/// The scheme id the compiler puts into plan hashes.
+pub const SCHEME_PLACEHOLDER: &str = "default";
+
+/// The canonical form of the subtree at `id` (children inlined, no ids, names or spans).
+pub fn canonical(tlt: &Tlt, id: NodeId) -> Value {
+    let c = |x: NodeId| canonical(tlt, x);
+    match tlt.kind(id) {
+        NodeKind::Set(leaf) => json!({ "set": leaf.expr }),
+        NodeKind::Danger { vehicles } => json!({ "danger": vehicles }),
+        NodeKind::Complement { of } => json!({ "complement": c(*of) }),
+        NodeKind::Intersection { of } => {
+            json!({ "intersection": of.iter().map(|&x| c(x)).collect::<Vec<_>>() })
+        }
+        NodeKind::Union { of } => json!({ "union": of.iter().map(|&x| c(x)).collect::<Vec<_>>() }),
+        NodeKind::Reach { target, constraint, window } => {
+            json!({ "reach": { "target": c(*target), "constraint": c(*constraint), "window": window } })
+        }
+        NodeKind::Rci { constraint, window } => {
+            json!({ "rci": { "constraint": c(*constraint), "window": window } })
+        }
+        NodeKind::Forward { source, constraint, window } => {
+            json!({ "forward": { "source": c(*source), "constraint": c(*constraint), "window": window } })
+        }
+        NodeKind::Online { offline, target, constraint, danger } => json!({ "online": {
+            "offline": c(*offline), "target": c(*target), "constraint": c(*constraint), "danger": danger } }),
+    }
+}
+
+/// The full canonical key of the tube at `id` computed with `scheme`.
+pub fn canonical_key(tlt: &Tlt, id: NodeId, scheme: &str) -> Value {
+    let node = tlt.node(id);
+    let def = &tlt.models[node.model.0 as usize];
+    json!({
+        "format": CACHE_FORMAT_VERSION,
+        "scheme": scheme,
+        "model": def.model,
+        "grid": def.grid,
+        "time": { "horizon": tlt.time.horizon, "step": tlt.time.step, "samples": tlt.time.num_samples() },
+        "tube": canonical(tlt, id),
+    })
+}
+
+/// `sha256:<64 hex digits>` of the canonical key.
+pub fn content_hash(tlt: &Tlt, id: NodeId, scheme: &str) -> String {
+    let bytes = serde_json::to_vec(&canonical_key(tlt, id, scheme)).unwrap_or_default();
+    let digest = Sha256::digest(&bytes);
+    let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
+    format!("sha256:{hex}")
+}

@@ -1,0 +1,104 @@
+//! Facts the TLT stage and the optimizer report, and their wording (the only English here).
+
+use super::ir::{Approx, NodeId};
+use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
+use crate::source::Span;
+
+/// What lowering or the optimizer found wrong (or suspicious) about a specification.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TltError {
+    /// `¬(a U b)` (also `¬(a U[I] b)`): the release operator has no reach-avoid tube.
+    NegatedUntil { span: Span, not_span: Option<Span> },
+    /// A bounded operator's window is not inside `[0, horizon]` (or is empty).
+    WindowOutsideHorizon { span: Span, lo: f64, hi: f64, horizon: f64 },
+    /// A bounded operator below another temporal operator: its window would be relative to a
+    /// time the runtime does not track.
+    NestedBounded { span: Span, outer: Span },
+    /// A vehicle's satisfaction set is over-approximated (or has no guarantee), because of the
+    /// node `culprit` (written at `culprit_span`, when it has a place in the source).
+    Approximated {
+        vehicle: String,
+        vehicle_span: Span,
+        approx: Approx,
+        culprit: NodeId,
+        culprit_op: &'static str,
+        culprit_why: &'static str,
+        culprit_span: Option<Span>,
+    },
+    /// The specification folded to the empty set.
+    Unsatisfiable { vehicle: String, spec_span: Span },
+}
+
+impl IntoDiagnostic for TltError {
+    fn into_diagnostic(self) -> Diagnostic {
+        match self {
+            TltError::NegatedUntil { span, not_span } => {
+                let d = Diagnostic::error(Code::E0301, "negated `until` cannot be computed")
+                    .with_primary(span, "this `until` is under a negation")
+                    .with_note(
+                        "negation is pushed down to the atoms; `not (a until b)` becomes `(not b) release \
+                         (not a)`, which no reach-avoid tube computes",
+                    )
+                    .with_help(
+                        "state what must hold instead, e.g. `always not b` (never reach `b`) or \
+                         `always (a or not b)`",
+                    );
+                match not_span {
+                    Some(n) if n != span => d.with_secondary(n, "negated here"),
+                    _ => d,
+                }
+            }
+            TltError::WindowOutsideHorizon { span, lo, hi, horizon } => {
+                Diagnostic::error(Code::E0302, "time window lies outside the horizon")
+                    .with_primary(span, format!("window [{lo} s, {hi} s]"))
+                    .with_note(format!("tubes are computed on [0 s, {horizon} s]; a window must satisfy 0 ≤ lo ≤ hi ≤ horizon"))
+                    .with_help("shrink the window, or lengthen the horizon in the `time` declaration")
+            }
+            TltError::NestedBounded { span, outer } => Diagnostic::error(
+                Code::E0303,
+                "bounded temporal operator inside another temporal operator",
+            )
+            .with_primary(span, "this window would be relative to the time the outer operator is evaluated")
+            .with_secondary(outer, "inside this temporal operator")
+            .with_note("windows are absolute times from the start of the horizon; only top-level bounded operators have one")
+            .with_help("move the bounded operator to the top level of the specification, or drop its window"),
+            TltError::Approximated {
+                vehicle,
+                vehicle_span,
+                approx,
+                culprit,
+                culprit_op,
+                culprit_why,
+                culprit_span,
+            } => {
+                let (code, headline) = if approx == Approx::Over {
+                    (Code::W0301, format!("satisfaction set of vehicle `{vehicle}` is over-approximated"))
+                } else {
+                    (Code::W0302, format!("satisfaction set of vehicle `{vehicle}` has no approximation guarantee"))
+                };
+                let label = format!("{culprit} ({culprit_op}): {culprit_why}");
+                let d = Diagnostic::warning(code, headline);
+                let d = match culprit_span {
+                    Some(s) => d.with_primary(s, label).with_secondary(vehicle_span, "vehicle declared here"),
+                    None => d.with_primary(vehicle_span, label),
+                };
+                d.with_note(if approx == Approx::Over {
+                    "the computed set may contain states from which the specification cannot be met: a \
+                     `feasible` verdict would be unsound"
+                } else {
+                    "the computed set mixes under- and over-approximations: neither verdict is sound"
+                })
+                .with_help(
+                    "write the specification as `eventually goal and always rules and always not conflict(..)` \
+                     so the optimizer can turn it into one exact reach-avoid tube",
+                )
+            }
+            TltError::Unsatisfiable { vehicle, spec_span } => Diagnostic::warning(
+                Code::W0303,
+                format!("specification of vehicle `{vehicle}` can never be satisfied"),
+            )
+            .with_primary(spec_span, "this folds to the empty set")
+            .with_help("check for contradictory sets (e.g. an empty intersection) or `false`"),
+        }
+    }
+}
