@@ -158,8 +158,16 @@ pub fn simplify(e: &SetExpr) -> SetExpr {
             let mut out = Vec::new();
             for x in xs {
                 match simplify(x) {
-                    SetExpr::Union(inner) if union => out.extend(inner),
-                    SetExpr::Intersection(inner) if !union => out.extend(inner),
+                    SetExpr::Union(inner) if union => inner.into_iter().for_each(|s| {
+                        if !out.contains(&s) {
+                            out.push(s)
+                        }
+                    }),
+                    SetExpr::Intersection(inner) if !union => inner.into_iter().for_each(|s| {
+                        if !out.contains(&s) {
+                            out.push(s)
+                        }
+                    }),
                     SetExpr::Full if union => return SetExpr::Full,
                     SetExpr::Empty if !union => return SetExpr::Empty,
                     SetExpr::Full | SetExpr::Empty => {}

@@ -229,3 +229,6 @@ fn why_over(kind: &NodeKind) -> &'static str {
         _ => "the approximation is introduced here",
     }
 }
+
+#[cfg(test)]
+mod tests;

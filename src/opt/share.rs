@@ -4,7 +4,8 @@
 //! commutative operands compared as sets, set leaves compared by expression (not by name).
 //! Two vehicles with the same model, goal and rules therefore share one offline tube, which
 //! the runtime computes (or loads from the cache) once. The first node of a class (lowest id,
-//! i.e. highest in the bottom-up order) is kept with its origin.
+//! i.e. highest in the bottom-up order) is kept with its origin. Intersections and unions whose
+//! children became one node lose the duplicates (`x ∩ x = x`).
 
 use super::Pass;
 use crate::diagnostic::Diagnostics;
@@ -22,6 +23,23 @@ impl Pass for Share {
         // Only looked up, never iterated: output order comes from the arena.
         let mut seen: HashMap<String, crate::tlt::NodeId> = HashMap::new();
         *tlt = tlt.rebuild(|new, _, old, kind| {
+            // Children that became one node: `x ∩ x = x ∪ x = x`.
+            let kind = match kind {
+                NodeKind::Intersection { of } | NodeKind::Union { of } if has_duplicates(&of) => {
+                    let union = matches!(old.kind, NodeKind::Union { .. });
+                    let mut uniq = Vec::new();
+                    for c in of {
+                        if !uniq.contains(&c) {
+                            uniq.push(c);
+                        }
+                    }
+                    if uniq.len() == 1 {
+                        return uniq[0];
+                    }
+                    if union { NodeKind::Union { of: uniq } } else { NodeKind::Intersection { of: uniq } }
+                }
+                k => k,
+            };
             let key = content_key(&kind, old.model.0);
             if let Some(&id) = seen.get(&key) {
                 return id;
@@ -31,6 +49,10 @@ impl Pass for Share {
             id
         });
     }
+}
+
+fn has_duplicates(of: &[crate::tlt::NodeId]) -> bool {
+    of.iter().enumerate().any(|(i, c)| of[..i].contains(c))
 }
 
 /// The content of a node with already-shared children, as a string key.

@@ -441,14 +441,22 @@ impl Tlt {
     /// Whether a tube's `constraint` makes it an over-approximation: the constraint is a
     /// temporal formula (staying inside another formula's satisfaction set pointwise does not
     /// mean that formula is satisfied along the trajectory). A union that holds the tube's own
-    /// target is harmless (`a U b` is `R(b; a ∪ b)`: once in `b` the tube has arrived).
+    /// target (or the target itself) is harmless (`a U b` is `R(b; a ∪ b)`: once in `b` the
+    /// tube has arrived).
     fn temporal_constraint(&self, constraint: NodeId, target: Option<NodeId>) -> bool {
         let c = self.node(constraint);
-        if !c.temporal {
+        if !c.temporal || Some(constraint) == target {
             return false;
         }
-        match (&c.kind, target) {
-            (NodeKind::Union { of }, Some(t)) => of.iter().any(|&k| k != t && self.node(k).temporal),
+        // The target's own parts (folding may have flattened `a ∪ (b₁ ∪ b₂)`).
+        let part_of_target = |k: NodeId| match target {
+            Some(t) => k == t || matches!(self.kind(t), NodeKind::Union { of } if of.contains(&k)),
+            None => false,
+        };
+        match &c.kind {
+            NodeKind::Union { of } if target.is_some() => {
+                of.iter().any(|&k| !part_of_target(k) && self.node(k).temporal)
+            }
             _ => true,
         }
     }

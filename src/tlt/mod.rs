@@ -20,6 +20,8 @@ pub mod print;
 pub mod validate;
 
 #[cfg(test)]
+mod proptests;
+#[cfg(test)]
 pub(crate) mod testing;
 
 pub use error::TltError;

@@ -41,7 +41,7 @@ pub fn set_expr(e: &SetExpr, model: &Model) -> String {
             let parts: Vec<String> = is
                 .iter()
                 .zip(lo.iter().zip(hi))
-                .map(|(&i, (l, h))| format!("{} ∈ [{}, {}]", ax(i), num(*l), num(*h)))
+                .map(|(&i, (l, h))| set_expr(&SetExpr::Interval { axis: i, lo: *l, hi: *h }, model))
                 .collect();
             parts.join(" ∧ ")
         }

@@ -126,6 +126,12 @@ impl F<'_> {
     fn mk(&mut self, kind: FormulaKind) -> Formula {
         Formula { kind, span: self.0.next() }
     }
+    pub fn mk_true(&mut self) -> Formula {
+        self.mk(FormulaKind::True)
+    }
+    pub fn mk_false(&mut self) -> Formula {
+        self.mk(FormulaKind::False)
+    }
     pub fn atom(&mut self, s: u32) -> Formula {
         self.mk(FormulaKind::Atom(SetId(s)))
     }
@@ -154,8 +160,8 @@ impl F<'_> {
 
 /// The paper's T-intersection (ISL.md §4): three bicycles, priority V1 > V2 > V3, each
 /// `◇exit ∧ □(lane ∨ lane ∨ crossing) ∧ □¬conflict(higher)` (V1 without the conflict term).
-/// With `goal_is_exit = false`, every goal is a separate set `goalN` equal to the exit's box
-/// but not the declared exit.
+/// With `goal_is_exit = false`, every goal is a separate set `goalN`: the exit's box at a
+/// speed of at least 0.5 m/s, which is not the declared exit.
 pub fn reference_hir_with(goal_is_exit: bool) -> Hir {
     let mut sp = Spans::new();
     let model = ModelDef { model: bicycle(0.32), grid: grid(), span: sp.next(), grid_span: sp.next() };
@@ -187,16 +193,17 @@ pub fn reference_hir_with(goal_is_exit: bool) -> Hir {
         ("lane(west, west)", lane(west_arm(), y_hi(), west())), // 10
         ("lane(west, east)", lane(west_arm(), y_lo(), east())), // 11
         ("lane(east, east)", lane(east_arm(), y_lo(), east())), // 12
-        ("goal1", xy_box([-1.0, -0.7], [0.7, 1.0])),   // 13
-        ("goal2", xy_box([-0.4, -0.1], [-1.0, -0.7])), // 14
-        ("goal3", xy_box([0.7, 1.0], [0.2, 0.5])),     // 15
+        ("goal1", SetExpr::Intersection(vec![xy_box([-1.0, -0.7], [0.7, 1.0]), speed(0.5)])), // 13
+        ("goal2", SetExpr::Intersection(vec![xy_box([-0.4, -0.1], [-1.0, -0.7]), speed(0.5)])), // 14
+        ("goal3", SetExpr::Intersection(vec![xy_box([0.7, 1.0], [0.2, 0.5]), speed(0.5)])), // 15
     ];
     let sets: Vec<SetDef> = exprs
         .into_iter()
         .map(|(name, expr)| SetDef { name: name.into(), model: ModelId(0), expr, span: sp.next() })
         .collect();
     // (name, entry, exit, goal-if-not-exit, lanes, higher)
-    let specs: [(&str, u32, u32, u32, [u32; 2], &[u32]); 3] =
+    type Spec<'a> = (&'a str, u32, u32, u32, [u32; 2], &'a [u32]);
+    let specs: [Spec; 3] =
         [("V1", 2, 4, 14, [7, 8], &[]), ("V2", 1, 3, 13, [9, 10], &[0]), ("V3", 0, 5, 15, [11, 12], &[0, 1])];
     let mut vehicles = Vec::new();
     for (name, entry, exit, goal, lanes, higher) in specs {

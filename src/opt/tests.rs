@@ -1,0 +1,317 @@
+//! Unit tests of the middle end on programmatically built HIR (the paper's scenario and
+//! variants), independent of the front end.
+
+use super::*;
+use crate::check::hir::{FormulaKind, Interval, VehicleId};
+use crate::diagnostic::Code;
+use crate::tlt::ir::{Approx, NodeKind, TubeWindow};
+use crate::tlt::testing::{F, reference_hir, reference_hir_with, single};
+use crate::tlt::{lower, print, validate};
+
+/// Run a pipeline pass by pass, validating after lowering and after every pass.
+fn run_validated(hir: &crate::check::hir::Hir, pipeline: &str) -> (Tlt, Tlt, Diagnostics) {
+    let (lowered, mut diags) = lower(hir);
+    validate(&lowered).unwrap_or_else(|v| panic!("after lowering: {v:?}"));
+    let mut t = lowered.clone();
+    for p in PassManager::pipeline(pipeline).unwrap().passes() {
+        p.run(&mut t, &mut diags);
+        validate(&t).unwrap_or_else(|v| panic!("after {}: {v:?}", p.name));
+    }
+    (lowered, t, diags)
+}
+
+fn codes(d: &Diagnostics) -> Vec<Code> {
+    d.clone().sorted().iter().map(|d| d.code).collect()
+}
+
+#[test]
+fn lowered_reference_is_over_approximated_at_the_conjunction() {
+    let hir = reference_hir();
+    let (t, diags) = lower(&hir);
+    assert!(diags.is_empty());
+    validate(&t).unwrap();
+    for (i, v) in t.vehicles.iter().enumerate() {
+        let sat = t.node(v.satisfaction);
+        assert!(matches!(sat.kind, NodeKind::Intersection { .. }), "{}", v.name);
+        assert_eq!(sat.approx, Approx::Over, "{}", v.name);
+        // The conjunction itself introduced it, and it points at the specification.
+        assert_eq!(culprit(&t, v.satisfaction), v.satisfaction);
+        assert_eq!(sat.origin.span(), Some(hir.vehicles[i].spec.span));
+    }
+    let mut d = Diagnostics::new();
+    lint(&t, &mut d);
+    assert_eq!(codes(&d), vec![Code::W0301; 3]);
+}
+
+#[test]
+fn default_pipeline_gives_one_exact_tube_per_vehicle() {
+    let hir = reference_hir();
+    let (_, t, diags) = run_validated(&hir, "default");
+    assert!(diags.is_empty(), "{diags:?}");
+    let plan = Plan::build(&t);
+    let names: Vec<&str> = plan.vehicles.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(names, ["V1", "V2", "V3"]);
+    for v in &plan.vehicles {
+        assert_eq!(v.approx, Approx::Exact, "{}", v.name);
+        let off = v.tube.offline.as_ref().expect("offline segment");
+        assert!(off.hash.starts_with("sha256:") && off.hash.len() == 71);
+        assert!(off.shared_with.is_empty(), "{} shares its offline tube", v.name);
+        // The offline segment is R(exit; C) with the declared exit as target, no danger.
+        let NodeKind::Reach { target, constraint, window: TubeWindow::Horizon } = *t.kind(off.node) else {
+            panic!("{}: offline is not a reach tube", v.name)
+        };
+        assert_eq!(target, t.vehicles[v.vehicle.0 as usize].exit);
+        assert!(!t.contains_danger(constraint));
+        // Exactly one offline-tube step per vehicle.
+        let n_off = v.steps.iter().filter(|s| matches!(s.op, plan::Op::OfflineTube { .. })).count();
+        assert_eq!(n_off, 1, "{}", v.name);
+    }
+    let v1 = plan.vehicle("V1").unwrap();
+    assert_eq!(v1.tube.kind, "reach");
+    assert!(v1.tube.online.is_none());
+    assert!(!v1.steps.iter().any(|s| matches!(s.op, plan::Op::OnlineTube { .. } | plan::Op::Danger { .. })));
+    assert_eq!(v1.corridor_used_by, ["V2", "V3"]);
+    for (name, from) in [("V2", vec!["V1"]), ("V3", vec!["V1", "V2"])] {
+        let v = plan.vehicle(name).unwrap();
+        assert_eq!(v.tube.kind, "offline+online");
+        assert_eq!(v.tube.online.as_ref().unwrap().danger_from, from);
+        let NodeKind::Online { constraint, .. } = t.kind(v.satisfaction) else { panic!() };
+        // C ∩ Dᶜ
+        let NodeKind::Intersection { of } = t.kind(*constraint) else { panic!("{name}") };
+        assert!(of.iter().any(|c| matches!(t.kind(*c), NodeKind::Complement { .. })));
+        // Steps in phase order: sets, offline, danger, online, corridor.
+        let phases: Vec<plan::Phase> = v.steps.iter().map(|s| s.phase).collect();
+        assert!(phases.windows(2).all(|w| w[0] <= w[1]), "{name}: {phases:?}");
+        assert!(phases.contains(&plan::Phase::Online) && phases.contains(&plan::Phase::Corridor));
+    }
+    let mut d = Diagnostics::new();
+    lint(&t, &mut d);
+    assert!(d.is_empty());
+}
+
+#[test]
+fn plan_steps_are_topological_and_self_contained() {
+    let (_, t, _) = run_validated(&reference_hir(), "default");
+    let plan = Plan::build(&t);
+    let mut done = std::collections::BTreeSet::new();
+    for v in &plan.vehicles {
+        for s in &v.steps {
+            for c in t.kind(s.node).children() {
+                assert!(done.contains(&c), "{}: {} uses {c} before it is computed", v.name, s.node);
+            }
+            if let plan::Op::Danger { corridors, .. } = &s.op {
+                for c in corridors {
+                    assert!(done.contains(c), "danger before corridor {c}");
+                }
+            }
+            assert!(done.insert(s.node), "{} computed twice", s.node);
+        }
+    }
+    assert_eq!(plan.models.len(), 1);
+    assert_eq!(plan.samples, 51);
+    let json = serde_json::to_string(&plan).unwrap();
+    assert!(json.contains("\"op\":\"eval-set\"") && json.contains("\"op\":\"online-tube\""));
+}
+
+#[test]
+fn goal_that_is_not_the_exit_verifies_soundly_via_rci() {
+    let hir = reference_hir_with(false);
+    let (lowered, t, _) = run_validated(&hir, "default");
+    assert!(lowered.vehicles.iter().all(|v| lowered.node(v.satisfaction).approx == Approx::Over));
+    for v in &t.vehicles {
+        let sat = t.node(v.satisfaction);
+        assert_eq!(sat.approx, Approx::Exact, "{}", v.name);
+        // c U (g ∧ RCI(c)): the target holds an invariance tube.
+        let target = match &sat.kind {
+            NodeKind::Reach { target, .. } => *target,
+            k => panic!("{}: {k:?}", v.name),
+        };
+        let NodeKind::Intersection { of } = t.kind(target) else {
+            panic!("{}: {}", v.name, print::text(&t, None, None))
+        };
+        assert!(of.iter().any(|c| matches!(t.kind(*c), NodeKind::Rci { .. })));
+    }
+}
+
+#[test]
+fn identical_vehicles_share_one_offline_tube() {
+    // V3 gets V2's goal and rules (and V2's entry): the offline tubes coincide.
+    let mut hir = reference_hir();
+    let v2 = hir.vehicles[1].clone();
+    hir.vehicles[2].exit = v2.exit;
+    hir.vehicles[2].entry = v2.entry;
+    let FormulaKind::And(mut xs) = v2.spec.kind.clone() else { panic!() };
+    xs[2] = match &hir.vehicles[2].spec.kind {
+        FormulaKind::And(ys) => ys[2].clone(),
+        _ => panic!(),
+    };
+    hir.vehicles[2].spec.kind = FormulaKind::And(xs);
+    let (_, t, _) = run_validated(&hir, "default");
+    let plan = Plan::build(&t);
+    let o2 = plan.vehicle("V2").unwrap().tube.offline.clone().unwrap();
+    let o3 = plan.vehicle("V3").unwrap().tube.offline.clone().unwrap();
+    assert_eq!(o2.node, o3.node);
+    assert_eq!(o2.shared_with, ["V3"]);
+    assert!(plan.vehicle("V3").unwrap().reuses.contains(&o2.node));
+    // ...but their online segments differ (different danger).
+    assert_ne!(plan.vehicle("V2").unwrap().satisfaction, plan.vehicle("V3").unwrap().satisfaction);
+    // V1's offline tube is shared with nothing.
+    assert!(plan.vehicle("V1").unwrap().tube.offline.as_ref().unwrap().shared_with.is_empty());
+}
+
+#[test]
+fn content_hash_ignores_names_and_tracks_grid() {
+    let (_, t, _) = run_validated(&reference_hir(), "default");
+    let p = Plan::build(&t);
+    let h = |p: &Plan| p.vehicles[0].tube.offline.clone().unwrap().hash;
+    // Deterministic across builds.
+    assert_eq!(h(&p), h(&Plan::build(&run_validated(&reference_hir(), "default").1)));
+    let mut renamed = reference_hir();
+    for s in &mut renamed.sets {
+        s.name = format!("renamed_{}", s.name);
+    }
+    assert_eq!(h(&p), h(&Plan::build(&run_validated(&renamed, "default").1)));
+    let mut finer = reference_hir();
+    finer.models[0].grid.axes[0].n = 41;
+    assert_ne!(h(&p), h(&Plan::build(&run_validated(&finer, "default").1)));
+    // Another scheme, another key.
+    let off = p.vehicles[0].tube.offline.as_ref().unwrap().node;
+    assert_ne!(hash::content_hash(&t, off, "default"), hash::content_hash(&t, off, "weno3-f32"));
+}
+
+#[test]
+fn each_pass_alone() {
+    // merge-always: □a ∧ □b → □(a ∧ b), exact; the conjunction with ◇ stays over.
+    let hir = single(|f: &mut F| {
+        let (a, b, g) = (f.atom(7), f.atom(6), f.atom(4));
+        let (aa, ab, eg) = (f.always(a), f.always(b), f.ev(g));
+        f.and(vec![eg, aa, ab])
+    });
+    let (_, t, _) = run_validated(&hir, "none");
+    let mut m = t.clone();
+    let mut d = Diagnostics::new();
+    PassManager::from_names(&["merge-always"]).unwrap().run(&mut m, &mut d);
+    validate(&m).unwrap();
+    let NodeKind::Intersection { of } = m.kind(m.vehicles[0].satisfaction) else { panic!() };
+    assert_eq!(of.len(), 2);
+    assert_eq!(m.node(m.vehicles[0].satisfaction).approx, Approx::Over);
+    // reach-avoid on the same: one exact tube c U g (exit2 is V1's exit).
+    PassManager::from_names(&["reach-avoid"]).unwrap().run(&mut m, &mut d);
+    validate(&m).unwrap();
+    let sat = m.node(m.vehicles[0].satisfaction);
+    assert_eq!(sat.approx, Approx::Exact);
+    let NodeKind::Reach { target, .. } = sat.kind else { panic!() };
+    assert_eq!(m.kind(target).as_set().unwrap().set, Some(m.vehicles[0].exit_set));
+    assert!(matches!(sat.origin, crate::tlt::Origin::Derived { pass: "reach-avoid", .. }));
+}
+
+#[test]
+fn fold_sets_folds_constants() {
+    // (a ∧ true) ∨ false ∧ □ true → a, and □¬false vanishes.
+    let hir = single(|f: &mut F| {
+        let a = f.atom(6);
+        let t = f.mk_true();
+        let fa = f.mk_false();
+        let conj = f.and(vec![a, t]);
+        let disj = f.or(vec![conj, fa]);
+        let nf = f.mk_false();
+        let nnf = f.not(nf);
+        let alw = f.always(nnf);
+        f.and(vec![disj, alw])
+    });
+    let (_, t, _) = run_validated(&hir, "none");
+    let mut m = t.clone();
+    PassManager::from_names(&["fold-sets"]).unwrap().run(&mut m, &mut Diagnostics::new());
+    validate(&m).unwrap();
+    let sat = m.kind(m.vehicles[0].satisfaction);
+    assert_eq!(sat.as_set().map(|l| l.name.as_str()), Some("crossing"), "{sat:?}");
+}
+
+#[test]
+fn split_online_seeds_from_a_danger_free_offline_tube() {
+    let (_, t, _) = run_validated(&reference_hir(), "none");
+    let mut m = t.clone();
+    PassManager::from_names(&["reach-avoid", "split-online"]).unwrap().run(&mut m, &mut Diagnostics::new());
+    validate(&m).unwrap();
+    assert!(matches!(m.kind(m.vehicles[0].satisfaction), NodeKind::Reach { .. }));
+    for v in &m.vehicles[1..] {
+        let NodeKind::Online { offline, danger, .. } = m.kind(v.satisfaction) else { panic!("{}", v.name) };
+        assert!(!m.contains_danger(*offline));
+        assert!(!danger.is_empty());
+        assert_eq!(m.node(v.satisfaction).approx, Approx::Exact);
+    }
+}
+
+#[test]
+fn negated_until_nested_and_out_of_horizon_windows_are_errors() {
+    let hir = single(|f: &mut F| {
+        let (a, b) = (f.atom(6), f.atom(4));
+        let u = f.until(a, b);
+        f.not(u)
+    });
+    assert_eq!(codes(&lower(&hir).1), [Code::E0301]);
+    let hir = single(|f: &mut F| {
+        let g = f.atom(4);
+        let mut e = f.ev(g);
+        e.kind = match e.kind {
+            FormulaKind::Eventually(x, _) => FormulaKind::Eventually(x, Some(Interval { lo: 2.0, hi: 12.0 })),
+            k => k,
+        };
+        e
+    });
+    assert_eq!(codes(&lower(&hir).1), [Code::E0302]);
+    let hir = single(|f: &mut F| {
+        let g = f.atom(4);
+        let mut e = f.ev(g);
+        e.kind = match e.kind {
+            FormulaKind::Eventually(x, _) => FormulaKind::Eventually(x, Some(Interval { lo: 2.0, hi: 4.0 })),
+            k => k,
+        };
+        f.always(e)
+    });
+    assert_eq!(codes(&lower(&hir).1), [Code::E0303]);
+    assert!(analyze(&hir, "default").unwrap().diagnostics.has_errors());
+}
+
+#[test]
+fn bounded_operators_are_time_varying() {
+    let hir = single(|f: &mut F| {
+        let g = f.atom(4);
+        let mut e = f.ev(g);
+        if let FormulaKind::Eventually(_, w) = &mut e.kind {
+            *w = Some(Interval { lo: 2.0, hi: 4.0 });
+        }
+        e
+    });
+    let (t, d) = lower(&hir);
+    assert!(d.is_empty());
+    let sat = t.node(t.vehicles[0].satisfaction);
+    assert_eq!(sat.time, crate::tlt::TimeVariance::Varying);
+    assert!(matches!(sat.kind, NodeKind::Reach { window: TubeWindow::Within { lo: 2.0, hi: 4.0 }, .. }));
+}
+
+#[test]
+fn unknown_pipeline_and_pass_are_usage_errors() {
+    assert!(matches!(PassManager::pipeline("fast"), Err(OptError::UnknownPipeline { .. })));
+    assert!(matches!(PassManager::from_names(&["nnf"]), Err(OptError::UnknownPass { .. })));
+    let names: Vec<&str> = registry().iter().map(|p| p.name).collect();
+    for (_, ps) in PIPELINES {
+        assert!(ps.iter().all(|p| names.contains(p)));
+    }
+    for p in registry() {
+        assert!(p.name.chars().all(|c| c.is_ascii_lowercase() || c == '-'), "{}", p.name);
+        assert!(!p.description.is_empty());
+    }
+}
+
+#[test]
+fn printed_forms_of_the_reference_scenario() {
+    let a = analyze(&reference_hir(), "default").unwrap();
+    insta::assert_snapshot!("reference_lowered", print::text(&a.lowered, None, None));
+    insta::assert_snapshot!("reference_optimized", print::text(&a.optimized, None, None));
+    insta::assert_snapshot!("reference_plan", a.plan.text(None));
+    let dot = print::dot(&a.optimized, Some(VehicleId(1)));
+    assert!(dot.starts_with("digraph tlt {") && dot.contains("\"v_V2\"") && !dot.contains("\"v_V1\""));
+    let json = print::json(&a.optimized, None);
+    assert_eq!(json["vehicles"][1]["approx"], "exact");
+}
