@@ -15,7 +15,10 @@
 
 pub mod check;
 pub mod diagnostic;
+pub mod hj;
 pub mod model;
+pub mod opt;
 pub mod plot;
 pub mod source;
+pub mod tlt;
 pub mod verify;
