@@ -14,6 +14,8 @@
 #![warn(clippy::todo, clippy::dbg_macro)]
 
 pub mod check;
+pub mod cli;
 pub mod diagnostic;
 pub mod model;
 pub mod source;
+pub mod syntax;

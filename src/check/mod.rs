@@ -1,3 +1,452 @@
-//! Stage 2: names, types, units, models -> typed HIR. (Front end owns this module.)
+//! Stage 2: names, types, units, models -> typed HIR.
+//!
+//! Input: the root source (and every module it `use`s, loaded through a [`Loader`] and
+//! registered in the [`SourceMap`]); output: a [`hir::Hir`] when there are no errors, and every
+//! diagnostic found, sorted. The checker never stops at the first error: a failed expression
+//! becomes `None` (a poison value) and checking goes on with the next item.
+//!
+//! Passes, in order:
+//! 1. load modules (stdlib sources are embedded, [`stdlib`]); parse each ([`crate::syntax`]);
+//! 2. collect the global scope (models, sets, constants share one namespace; vehicles another);
+//! 3. evaluate constants (cycles are reported), validate every model declaration once with its
+//!    defaults ([`models`]: units, one equation per state, affine dynamics `f + G u + H w`);
+//! 4. validate every set definition once ([`sets`]: a set lives in one model's state space);
+//! 5. vehicles ([`vehicles`]): model instance, grid, entry/exit/windows, spec ([`formula`],
+//!    including the LTL-fragment check), priority and `conflict(...)`;
+//! 6. lints ([`lints`]) on the finished HIR.
 
+pub mod expr;
+pub mod formula;
 pub mod hir;
+pub mod lints;
+pub mod models;
+pub mod sets;
+pub mod stdlib;
+pub mod units;
+pub mod vehicles;
+
+use crate::diagnostic::{Code, Diagnostic, Diagnostics};
+use crate::model::{Dimension, GridSpec, Model};
+use crate::source::{SourceId, SourceMap, Span};
+use crate::syntax::{self, ast};
+use expr::{Binding, Scope};
+use hir::{Hir, ModelDef, ModelId, SetDef, SetId};
+use indexmap::IndexMap;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// Where `use "file.isl";` reads files from. The library does no I/O itself.
+pub trait Loader {
+    fn load(&self, path: &Path) -> std::io::Result<String>;
+}
+
+/// Reads modules from disk; paths are already joined to the including file's directory.
+pub struct FsLoader;
+
+impl Loader for FsLoader {
+    fn load(&self, path: &Path) -> std::io::Result<String> {
+        std::fs::read_to_string(path)
+    }
+}
+
+/// A loader that finds nothing (for sources without file imports, e.g. tests).
+pub struct NoLoader;
+
+impl Loader for NoLoader {
+    fn load(&self, path: &Path) -> std::io::Result<String> {
+        Err(std::io::Error::new(std::io::ErrorKind::NotFound, format!("{} not available", path.display())))
+    }
+}
+
+/// Check `root` and everything it uses. `Some(hir)` iff there are no errors. Stdlib modules are
+/// registered in `map` under `<stdlib/...>`.
+pub fn check_source(map: &mut SourceMap, root: SourceId, loader: &dyn Loader) -> (Option<Hir>, Diagnostics) {
+    let mut diags = Diagnostics::new();
+    let files = load_modules(map, root, loader, &mut diags);
+    let map: &SourceMap = map;
+    let mut cx = Cx::new(map, root, diags);
+    let hir = cx.run(&files);
+    let ok = !cx.diags.has_errors();
+    (hir.filter(|_| ok), cx.diags)
+}
+
+/// Parse the root and, transitively, every module it uses.
+fn load_modules(
+    map: &mut SourceMap,
+    root: SourceId,
+    loader: &dyn Loader,
+    diags: &mut Diagnostics,
+) -> Vec<(SourceId, ast::File)> {
+    let mut out = Vec::new();
+    let mut queue = vec![root];
+    let mut seen = BTreeSet::from([root]);
+    while let Some(id) = queue.pop() {
+        let (file, ds) = syntax::parse(map, id);
+        diags.extend(ds);
+        let Some(file) = file else { continue };
+        for item in &file.items {
+            let ast::Item::Use(u) = item else { continue };
+            let target = match &u.target {
+                ast::UseTarget::Module(path) => {
+                    let segs: Vec<&str> = path.iter().map(|i| i.name.as_str()).collect();
+                    let found = (segs.first() == Some(&"std")).then(|| stdlib::lookup(&segs[1..])).flatten();
+                    match found {
+                        Some((file, text)) => {
+                            let name = stdlib::display_name(file);
+                            Some(map.find(&name).unwrap_or_else(|| map.add(name, text, true)))
+                        }
+                        None => {
+                            let written = segs.join("::");
+                            let mut d =
+                                Diagnostic::error(Code::E0222, format!("module `{written}` not found"))
+                                    .with_primary(u.target_span, "no such module")
+                                    .with_note(format!(
+                                        "the standard library has: {}",
+                                        stdlib::module_paths().join(", ")
+                                    ));
+                            let paths = stdlib::module_paths();
+                            if let Some(s) = suggest(&written, paths.iter().map(String::as_str)) {
+                                d = d.with_help(format!("did you mean `{s}`?"));
+                            }
+                            if segs.first() != Some(&"std") {
+                                d = d.with_help(
+                                    "to use a file, write its path in quotes: `use \"lanes.isl\";`",
+                                );
+                            }
+                            diags.push(d);
+                            None
+                        }
+                    }
+                }
+                ast::UseTarget::File(rel) => {
+                    let including = &map.get(id).name;
+                    let path: PathBuf = if map.get(id).is_stdlib {
+                        PathBuf::from(rel)
+                    } else {
+                        Path::new(including).parent().map_or_else(|| PathBuf::from(rel), |d| d.join(rel))
+                    };
+                    let name = path.to_string_lossy().into_owned();
+                    match map.find(&name) {
+                        Some(s) => Some(s),
+                        None => match loader.load(&path) {
+                            Ok(text) => Some(map.add(name, text, false)),
+                            Err(e) => {
+                                diags.push(
+                                    Diagnostic::error(Code::E0222, format!("cannot read module `{rel}`"))
+                                        .with_primary(u.target_span, e.to_string())
+                                        .with_note(format!("looked for `{name}`"))
+                                        .with_help("paths are relative to the file that contains the `use`"),
+                                );
+                                None
+                            }
+                        },
+                    }
+                }
+            };
+            if let Some(t) = target
+                && seen.insert(t)
+            {
+                queue.push(t);
+            }
+        }
+        out.push((id, file));
+    }
+    out.sort_by_key(|(id, _)| *id);
+    out
+}
+
+/// The best did-you-mean candidate for `name`, if any is close enough.
+pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<String> {
+    let mut best: Option<(f64, &str)> = None;
+    for c in candidates {
+        if c == name {
+            continue;
+        }
+        let d = strsim::damerau_levenshtein(&name.to_lowercase(), &c.to_lowercase());
+        let limit = (name.chars().count().max(3) / 3).max(1);
+        if d <= limit {
+            let score = d as f64 - strsim::jaro_winkler(name, c) * 0.5;
+            if best.is_none_or(|(b, _)| score < b) {
+                best = Some((score, c));
+            }
+        }
+    }
+    best.map(|(_, c)| c.to_string())
+}
+
+/// A concrete model (a declaration with every parameter bound) and its grid.
+#[derive(Clone, Debug)]
+pub struct Instance {
+    pub decl: String,
+    pub key: Vec<u64>,
+    pub def: ModelDef,
+}
+
+/// The checker's state.
+pub struct Cx<'a> {
+    pub map: &'a SourceMap,
+    pub root: SourceId,
+    pub diags: Diagnostics,
+    pub models: IndexMap<String, &'a ast::ModelDecl>,
+    pub sets: IndexMap<String, &'a ast::SetDecl>,
+    pub const_decls: IndexMap<String, &'a ast::ConstDecl>,
+    /// Evaluated constants (`None` after an error).
+    pub consts: IndexMap<String, Option<(f64, Dimension)>>,
+    pub grids: IndexMap<String, &'a ast::GridDecl>,
+    pub vehicles: Vec<&'a ast::VehicleDecl>,
+    pub horizons: Vec<&'a ast::HorizonDecl>,
+    pub priorities: Vec<&'a ast::PriorityDecl>,
+    pub clearances: Vec<&'a ast::ClearanceDecl>,
+    /// Each model declaration built with its defaults (`None` when it has errors).
+    pub decl_models: BTreeMap<String, Option<Model>>,
+    pub grid_cache: BTreeMap<String, Option<(GridSpec, Span)>>,
+    pub instances: Vec<Instance>,
+    pub hir_sets: Vec<SetDef>,
+    /// Named sets used by a vehicle (directly or through other sets).
+    pub used_sets: BTreeSet<String>,
+}
+
+impl<'a> Cx<'a> {
+    fn new(map: &'a SourceMap, root: SourceId, diags: Diagnostics) -> Cx<'a> {
+        Cx {
+            map,
+            root,
+            diags,
+            models: IndexMap::new(),
+            sets: IndexMap::new(),
+            const_decls: IndexMap::new(),
+            consts: IndexMap::new(),
+            grids: IndexMap::new(),
+            vehicles: Vec::new(),
+            horizons: Vec::new(),
+            priorities: Vec::new(),
+            clearances: Vec::new(),
+            decl_models: BTreeMap::new(),
+            grid_cache: BTreeMap::new(),
+            instances: Vec::new(),
+            hir_sets: Vec::new(),
+            used_sets: BTreeSet::new(),
+        }
+    }
+
+    /// The source text under a span, with runs of whitespace collapsed (for set names).
+    pub fn text(&self, span: Span) -> String {
+        let t = self.map.get(span.source).text.get(span.range()).unwrap_or("");
+        t.split_whitespace().collect::<Vec<_>>().join(" ")
+    }
+
+    pub fn is_set_name(&self, name: &str) -> bool {
+        self.sets.contains_key(name)
+    }
+
+    fn run(&mut self, files: &'a [(SourceId, ast::File)]) -> Option<Hir> {
+        self.collect(files);
+        self.eval_consts();
+        let names: Vec<String> = self.models.keys().cloned().collect();
+        for name in &names {
+            let decl = self.models[name];
+            let m = self.validate_model(decl);
+            self.decl_models.insert(name.clone(), m);
+        }
+        for name in self.grids.keys().cloned().collect::<Vec<_>>() {
+            let g = self.grids[&name];
+            if !self.models.contains_key(&name) {
+                let cands: Vec<&str> = self.models.keys().map(String::as_str).collect();
+                let mut d = Diagnostic::error(Code::E0201, format!("grid for unknown model `{name}`"))
+                    .with_primary(g.model.span, "no model of this name");
+                if let Some(s) = suggest(&name, cands) {
+                    d = d.with_help(format!("did you mean `{s}`?"));
+                }
+                self.diags.push(d);
+            } else {
+                self.grid_of(&name);
+            }
+        }
+        self.check_set_definitions();
+        let hir = self.vehicles_and_priority();
+        if let Some(h) = &hir {
+            self.lints(h);
+        }
+        self.unused_sets();
+        hir
+    }
+
+    fn collect(&mut self, files: &'a [(SourceId, ast::File)]) {
+        let mut first: BTreeMap<String, Span> = BTreeMap::new();
+        let mut vfirst: BTreeMap<String, Span> = BTreeMap::new();
+        for (id, file) in files {
+            let is_root = *id == self.root;
+            for item in &file.items {
+                let name = match item {
+                    ast::Item::Model(m) => Some(&m.name),
+                    ast::Item::Set(s) => Some(&s.name),
+                    ast::Item::Const(c) => Some(&c.name),
+                    _ => None,
+                };
+                if let Some(n) = name {
+                    if let Some(prev) = first.get(&n.name) {
+                        self.diags.push(
+                            Diagnostic::error(Code::E0202, format!("`{}` is defined twice", n.name))
+                                .with_primary(n.span, "defined again here")
+                                .with_secondary(*prev, "first defined here")
+                                .with_help(
+                                    "models, sets and constants share one namespace; rename one of them",
+                                ),
+                        );
+                        continue;
+                    }
+                    first.insert(n.name.clone(), n.span);
+                }
+                match item {
+                    ast::Item::Use(_) => {}
+                    ast::Item::Model(m) => {
+                        self.models.insert(m.name.name.clone(), m);
+                    }
+                    ast::Item::Set(s) => {
+                        self.sets.insert(s.name.name.clone(), s);
+                    }
+                    ast::Item::Const(c) => {
+                        self.const_decls.insert(c.name.name.clone(), c);
+                    }
+                    ast::Item::Grid(g) => {
+                        if let Some(prev) = self.grids.get(&g.model.name) {
+                            self.diags.push(
+                                Diagnostic::error(
+                                    Code::E0202,
+                                    format!("two grids for model `{}`", g.model.name),
+                                )
+                                .with_primary(g.model.span, "second grid")
+                                .with_secondary(prev.model.span, "first grid"),
+                            );
+                        } else {
+                            self.grids.insert(g.model.name.clone(), g);
+                        }
+                    }
+                    _ if !is_root => {
+                        self.diags.push(
+                            Diagnostic::error(
+                                Code::E0225,
+                                "only models, grids, constants and sets can be imported",
+                            )
+                            .with_primary(item.span(), "not allowed in a module")
+                            .with_help("move vehicles, priority, horizon and clearance to the main file"),
+                        );
+                    }
+                    ast::Item::Vehicle(v) => {
+                        if let Some(prev) = vfirst.get(&v.name.name) {
+                            self.diags.push(
+                                Diagnostic::error(
+                                    Code::E0202,
+                                    format!("vehicle `{}` is defined twice", v.name.name),
+                                )
+                                .with_primary(v.name.span, "defined again here")
+                                .with_secondary(*prev, "first defined here"),
+                            );
+                            continue;
+                        }
+                        vfirst.insert(v.name.name.clone(), v.name.span);
+                        self.vehicles.push(v);
+                    }
+                    ast::Item::Horizon(h) => self.horizons.push(h),
+                    ast::Item::Priority(p) => self.priorities.push(p),
+                    ast::Item::Clearance(c) => self.clearances.push(c),
+                }
+            }
+        }
+        for (what, spans) in [
+            ("horizon", self.horizons.iter().map(|h| h.span).collect::<Vec<_>>()),
+            ("priority", self.priorities.iter().map(|h| h.span).collect()),
+            ("clearance", self.clearances.iter().map(|h| h.span).collect()),
+        ] {
+            for s in spans.iter().skip(1) {
+                self.diags.push(
+                    Diagnostic::error(Code::E0202, format!("`{what}` is declared twice"))
+                        .with_primary(*s, "second declaration")
+                        .with_secondary(spans[0], "first declaration"),
+                );
+            }
+        }
+    }
+
+    /// A scope holding the global constants.
+    pub fn const_scope(&self, context: &'static str) -> Scope {
+        let mut s = Scope::new(context);
+        for (n, v) in &self.consts {
+            if let Some((x, d)) = v {
+                s.bind(n, Binding::Value(*x, *d));
+            }
+        }
+        s
+    }
+
+    fn eval_consts(&mut self) {
+        let names: Vec<String> = self.const_decls.keys().cloned().collect();
+        for n in names {
+            let mut stack = Vec::new();
+            self.eval_const(&n, &mut stack);
+        }
+    }
+
+    fn eval_const(&mut self, name: &str, stack: &mut Vec<String>) -> Option<(f64, Dimension)> {
+        if let Some(v) = self.consts.get(name) {
+            return *v;
+        }
+        let decl = *self.const_decls.get(name)?;
+        if stack.iter().any(|s| s == name) {
+            self.diags.push(
+                Diagnostic::error(Code::E0223, format!("constant `{name}` is defined in terms of itself"))
+                    .with_primary(decl.name.span, "cyclic definition")
+                    .with_note(format!("cycle: {} -> {name}", stack.join(" -> "))),
+            );
+            return None;
+        }
+        stack.push(name.to_string());
+        let mut refs = Vec::new();
+        names_in_expr(&decl.value, &mut refs);
+        for r in refs {
+            if self.const_decls.contains_key(&r.name) {
+                self.eval_const(&r.name, stack);
+            }
+        }
+        stack.pop();
+        let scope = self.const_scope("a constant");
+        let v = self.term(&decl.value, &scope).and_then(|t| {
+            let c = t.constant();
+            c.map(|c| (c, t.dim))
+        });
+        self.consts.insert(name.to_string(), v);
+        v
+    }
+
+    /// Register a set of the HIR (deduplicated by name and model).
+    pub fn register_set(
+        &mut self,
+        name: String,
+        model: ModelId,
+        expr: crate::model::SetExpr,
+        span: Span,
+    ) -> SetId {
+        if let Some(i) = self.hir_sets.iter().position(|s| s.name == name && s.model == model) {
+            return SetId(i as u32);
+        }
+        self.hir_sets.push(SetDef { name, model, expr, span });
+        SetId(self.hir_sets.len() as u32 - 1)
+    }
+}
+
+/// Every name an expression reads (not function names).
+pub fn names_in_expr<'e>(e: &'e ast::Expr, out: &mut Vec<&'e ast::Ident>) {
+    match &e.kind {
+        ast::ExprKind::Quantity { .. } => {}
+        ast::ExprKind::Name(i) => out.push(i),
+        ast::ExprKind::Call { args, .. } => args.iter().for_each(|a| names_in_expr(a, out)),
+        ast::ExprKind::Neg(a) | ast::ExprKind::WithUnit(a, _) => names_in_expr(a, out),
+        ast::ExprKind::Binary(_, a, b) => {
+            names_in_expr(a, out);
+            names_in_expr(b, out)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -37,8 +37,38 @@ codes! {
 
     // ---- E01xx: syntax (owned by syntax/) --------------------------------------------------
     E0101 => "syntax error",
+    E0102 => "missing `;`",
+    E0103 => "unknown unit",
+    E0104 => "C-style operator (`&&`, `||`, `!`, `->`) instead of `and`, `or`, `not`, `implies`",
+    E0105 => "unterminated block comment",
+    E0106 => "input too deeply nested or too long",
 
     // ---- E02xx: names, types, units, models (owned by check/) -----------------------------
+    E0201 => "unknown name",
+    E0202 => "name defined twice",
+    E0203 => "dimension mismatch",
+    E0204 => "wrong kind of name (a set where a number is expected, a model where a set is, ...)",
+    E0205 => "dynamics not affine in inputs and disturbances",
+    E0206 => "state without exactly one dynamics equation",
+    E0207 => "wrong arguments (count, names, missing values)",
+    E0208 => "set mixes state variables of two models, or is used with the wrong model",
+    E0209 => "invalid grid (count, bounds, missing or extra axis)",
+    E0210 => "periodicity mismatch between a state and its grid axis",
+    E0211 => "invalid horizon or sampling step",
+    E0212 => "bounds out of order or empty interval",
+    E0213 => "polygon not convex or degenerate",
+    E0214 => "priority order does not name every vehicle exactly once",
+    E0215 => "`conflict` refers to a vehicle that is not of higher priority",
+    E0216 => "vehicle without exactly one entry, exit and spec",
+    E0217 => "temporal formula outside the fragment the backend computes",
+    E0218 => "`conflict` outside `always not conflict(...)`",
+    E0219 => "set expression not of a supported shape (not linear in the state, bad tuple)",
+    E0220 => "missing declaration (grid of a model, horizon)",
+    E0221 => "time bound or window outside the horizon",
+    E0222 => "module not found",
+    E0223 => "cyclic definition",
+    E0224 => "value not a constant or out of range",
+    E0225 => "item not allowed here (e.g. a vehicle in an imported module)",
 
     // ---- E03xx: lowering and TLT (owned by tlt/ and opt/) ---------------------------------
 
@@ -47,6 +77,12 @@ codes! {
     // ---- E05xx: cache and results (owned by verify/) --------------------------------------
 
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
+    W0101 => "set is empty",
+    W0102 => "set narrower than one grid cell",
+    W0103 => "goal not reachable by any road region",
+    W0104 => "goal outside the grid",
+    W0105 => "memory estimate of the solve over the limit",
+    W0201 => "set declared but never used",
 
     // ---- W03xx: TLT lints (owned by tlt/ and opt/) ----------------------------------------
 

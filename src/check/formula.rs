@@ -1,0 +1,271 @@
+//! Specifications: LTL formulas over sets -> [`hir::Formula`], and the fragment check.
+//!
+//! # The supported fragment
+//! The runtime computes temporal operators as reach-avoid tubes over *sets*, so:
+//! - `eventually[a, b] φ`, `always[a, b] φ` and `φ until[a, b] ψ` are accepted when `φ`, `ψ`
+//!   are state formulas (sets and `and`/`or`/`not`/`minus`/`implies` of sets);
+//! - temporal operators may be combined with `and` and `or` (and appear on the right of
+//!   `implies`), at the top of the formula;
+//! - a temporal operator under another one (`□◇a`, `◇□a`, `◇(a U b)`) is rejected: its tube's
+//!   target or constraint would itself be temporal;
+//! - a negated temporal operator (`¬◇a`, `¬□a`, `¬(a U b)`, also on the left of `implies`) is
+//!   rejected: negation is pushed to the sets (negation normal form) and there is no dual
+//!   operator for `U` in the backend; for `¬◇a` and `¬□a` the help line gives the equivalent
+//!   `□¬a` / `◇¬a`;
+//! - `conflict(...)` may appear only negated inside `always` (`□¬conflict(higher)`): the
+//!   danger set of higher-priority vehicles is avoided, never sought.
+
+use super::Cx;
+use super::hir::{Formula, FormulaKind, Interval, ModelId, VehicleId};
+use super::sets::SetEnv;
+use crate::diagnostic::{Code, Diagnostic};
+use crate::model::{Dimension, Model};
+use crate::source::Span;
+use crate::syntax::ast::{Logic, LogicKind, TimeBound};
+
+/// What a formula of one vehicle may refer to.
+pub struct VehicleScope<'v> {
+    pub name: &'v str,
+    pub model_id: ModelId,
+    pub model: Model,
+    /// Vehicles above this one, highest first (names and ids).
+    pub higher: Vec<(String, VehicleId)>,
+    /// Every vehicle, for `conflict(V)` resolution.
+    pub all: Vec<String>,
+    pub horizon: f64,
+}
+
+fn op_name(k: &LogicKind) -> &'static str {
+    match k {
+        LogicKind::Until(..) => "until",
+        LogicKind::Eventually(..) => "eventually",
+        _ => "always",
+    }
+}
+
+impl Cx<'_> {
+    /// Check that a spec lies in the fragment the backend computes (see the module docs).
+    pub fn fragment(&mut self, l: &Logic, negated: bool, outer: Option<(&'static str, Span)>) {
+        match &l.kind {
+            LogicKind::Not(a) => self.fragment(a, !negated, outer),
+            LogicKind::And(a, b) | LogicKind::Or(a, b) => {
+                self.fragment(a, negated, outer);
+                self.fragment(b, negated, outer);
+            }
+            LogicKind::Minus(a, b) => {
+                self.fragment(a, negated, outer);
+                self.fragment(b, !negated, outer);
+            }
+            LogicKind::Implies(a, b) => {
+                self.fragment(a, !negated, outer);
+                self.fragment(b, negated, outer);
+            }
+            LogicKind::Until(..) | LogicKind::Eventually(..) | LogicKind::Always(..) => {
+                let name = op_name(&l.kind);
+                if negated {
+                    let (headline, help) = match &l.kind {
+                        LogicKind::Eventually(..) => (
+                            "negated `eventually` is not supported",
+                            "write `always not ...` instead: ¬◇a is □¬a",
+                        ),
+                        LogicKind::Always(..) => (
+                            "negated `always` is not supported",
+                            "write `eventually not ...` instead: ¬□a is ◇¬a",
+                        ),
+                        _ => (
+                            "negated `until` is not supported",
+                            "¬(a U b) has no reach-avoid tube; state what must hold instead, e.g. `always not b`",
+                        ),
+                    };
+                    self.diags.push(
+                        Diagnostic::error(Code::E0217, headline)
+                            .with_primary(l.op_span, format!("this `{name}` is under a negation"))
+                            .with_note("negation is pushed to the sets (negation normal form); it cannot pass a temporal operator here")
+                            .with_help(help),
+                    );
+                    return;
+                }
+                if let Some((o, s)) = outer {
+                    self.diags.push(
+                        Diagnostic::error(Code::E0217, format!("`{name}` inside `{o}` is not supported"))
+                            .with_primary(l.op_span, format!("nested `{name}`"))
+                            .with_secondary(s, format!("inside this `{o}`"))
+                            .with_note("the backend computes each temporal operator as one tube whose target and constraint are sets")
+                            .with_help("combine temporal operators with `and`/`or` at the top level, e.g. `eventually g and always c`"),
+                    );
+                    return;
+                }
+                let here = Some((name, l.op_span));
+                match &l.kind {
+                    LogicKind::Until(a, b, _) => {
+                        self.fragment(a, false, here);
+                        self.fragment(b, false, here);
+                    }
+                    LogicKind::Eventually(a, _) | LogicKind::Always(a, _) => self.fragment(a, false, here),
+                    _ => {}
+                }
+            }
+            LogicKind::Conflict { .. } if !(negated && matches!(outer, Some(("always", _)))) => {
+                self.diags.push(
+                    Diagnostic::error(
+                        Code::E0218,
+                        "`conflict(...)` must appear as `always not conflict(...)`",
+                    )
+                    .with_primary(l.span, "the danger set can only be avoided")
+                    .with_help("write `always not conflict(higher)`"),
+                );
+            }
+            _ => {}
+        }
+    }
+
+    fn time_bound(&mut self, tb: &Option<TimeBound>, horizon: f64) -> Option<Option<Interval>> {
+        let Some(tb) = tb else { return Some(None) };
+        let scope = self.const_scope("a time bound");
+        let lo = self.constant(&tb.lo, &scope, "a time bound", Dimension::TIME);
+        let hi = self.constant(&tb.hi, &scope, "a time bound", Dimension::TIME);
+        let (lo, hi) = (lo?, hi?);
+        if lo > hi {
+            self.diags.push(Diagnostic::error(Code::E0212, "time bounds are out of order").with_primary(
+                tb.span,
+                format!("{} s is after {} s", super::sets::fmt(lo), super::sets::fmt(hi)),
+            ));
+            return None;
+        }
+        if lo < 0.0 || hi > horizon + 1e-9 {
+            self.diags.push(
+                Diagnostic::error(Code::E0221, "time bound outside the horizon")
+                    .with_primary(tb.span, format!("the horizon is [0 s, {} s]", super::sets::fmt(horizon))),
+            );
+            return None;
+        }
+        Some(Some(Interval { lo, hi }))
+    }
+
+    /// Convert a (fragment-checked) spec to the HIR.
+    pub fn formula(&mut self, l: &Logic, v: &VehicleScope<'_>) -> Option<Formula> {
+        let span = l.span;
+        let kind = match &l.kind {
+            LogicKind::Bool(true) => FormulaKind::True,
+            LogicKind::Bool(false) => FormulaKind::False,
+            LogicKind::Not(a) => FormulaKind::Not(Box::new(self.formula(a, v)?)),
+            LogicKind::And(a, b) | LogicKind::Minus(a, b) => {
+                let fa = self.formula(a, v);
+                let fb = self.formula(b, v);
+                let (fa, fb) = (fa?, fb?);
+                let fb = if matches!(l.kind, LogicKind::Minus(..)) {
+                    Formula { span: fb.span, kind: FormulaKind::Not(Box::new(fb)) }
+                } else {
+                    fb
+                };
+                let mut xs = Vec::new();
+                for f in [fa, fb] {
+                    match f.kind {
+                        FormulaKind::And(ys) => xs.extend(ys),
+                        k => xs.push(Formula { kind: k, span: f.span }),
+                    }
+                }
+                FormulaKind::And(xs)
+            }
+            LogicKind::Or(a, b) => {
+                let fa = self.formula(a, v);
+                let fb = self.formula(b, v);
+                let mut xs = Vec::new();
+                for f in [fa?, fb?] {
+                    match f.kind {
+                        FormulaKind::Or(ys) => xs.extend(ys),
+                        k => xs.push(Formula { kind: k, span: f.span }),
+                    }
+                }
+                FormulaKind::Or(xs)
+            }
+            LogicKind::Implies(a, b) => {
+                let fa = self.formula(a, v);
+                let fb = self.formula(b, v);
+                FormulaKind::Implies(Box::new(fa?), Box::new(fb?))
+            }
+            LogicKind::Until(a, b, tb) => {
+                let fa = self.formula(a, v);
+                let fb = self.formula(b, v);
+                let t = self.time_bound(tb, v.horizon);
+                FormulaKind::Until(Box::new(fa?), Box::new(fb?), t?)
+            }
+            LogicKind::Eventually(a, tb) => {
+                let fa = self.formula(a, v);
+                let t = self.time_bound(tb, v.horizon);
+                FormulaKind::Eventually(Box::new(fa?), t?)
+            }
+            LogicKind::Always(a, tb) => {
+                let fa = self.formula(a, v);
+                let t = self.time_bound(tb, v.horizon);
+                FormulaKind::Always(Box::new(fa?), t?)
+            }
+            LogicKind::Conflict { higher, vehicles } => {
+                if *higher {
+                    if v.higher.is_empty() {
+                        // The highest-priority vehicle has no danger set: `conflict(higher)` is false.
+                        FormulaKind::False
+                    } else {
+                        FormulaKind::Conflict(v.higher.iter().map(|(_, id)| *id).collect())
+                    }
+                } else {
+                    let mut ids = Vec::new();
+                    let mut ok = true;
+                    for n in vehicles {
+                        if let Some((_, id)) = v.higher.iter().find(|(h, _)| *h == n.name) {
+                            if !ids.contains(id) {
+                                ids.push(*id);
+                            }
+                        } else if v.all.contains(&n.name) {
+                            let why = if n.name == v.name {
+                                "a vehicle cannot conflict with itself".to_string()
+                            } else {
+                                format!("`{}` comes after `{}` in the priority order", n.name, v.name)
+                            };
+                            self.diags.push(
+                                Diagnostic::error(
+                                    Code::E0215,
+                                    format!("`{}` may only avoid vehicles of higher priority, not `{}`", v.name, n.name),
+                                )
+                                .with_primary(n.span, why)
+                                .with_note("lower-priority vehicles avoid higher ones; the reverse would make the order cyclic")
+                                .with_help(if v.higher.is_empty() {
+                                    format!("`{}` has the highest priority: remove this conflict", v.name)
+                                } else {
+                                    format!(
+                                        "vehicles above `{}`: {}",
+                                        v.name,
+                                        v.higher.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
+                                    )
+                                }),
+                            );
+                            ok = false;
+                        } else {
+                            let mut d =
+                                Diagnostic::error(Code::E0201, format!("unknown vehicle `{}`", n.name))
+                                    .with_primary(n.span, "no vehicle of this name");
+                            if let Some(s) = super::suggest(&n.name, v.all.iter().map(String::as_str)) {
+                                d = d.with_help(format!("did you mean `{s}`?"));
+                            }
+                            self.diags.push(d);
+                            ok = false;
+                        }
+                    }
+                    if !ok {
+                        return None;
+                    }
+                    FormulaKind::Conflict(ids)
+                }
+            }
+            LogicKind::Compare { .. }
+            | LogicKind::In { .. }
+            | LogicKind::TupleIn { .. }
+            | LogicKind::SetRef { .. } => {
+                let e = self.set_expr(l, &v.model, &SetEnv::default())?;
+                let id = self.register_set(self.text(l.span), v.model_id, e, l.span);
+                FormulaKind::Atom(id)
+            }
+        };
+        Some(Formula { kind, span })
+    }
+}

@@ -1,0 +1,590 @@
+//! Models: declarations -> concrete [`Model`]s with affine dynamics, and their grids.
+//!
+//! A model declaration is checked once with its parameter defaults ([`Cx::validate_model`]);
+//! each vehicle then instantiates it with its own arguments ([`Cx::instance`]). Equal
+//! bindings share one [`ModelDef`]. The dynamics `x' = rhs` are checked for dimension
+//! (`rhs` must have the dimension of the state per second) and split into
+//! `ż = f(z) + G(z) u + H(z) w` ([`super::expr::affine`]); the offending term is named otherwise.
+
+use super::expr::{self, Binding, Scope, Var};
+use super::units::compatible;
+use super::{Cx, Instance, suggest};
+use crate::diagnostic::{Code, Diagnostic, Diagnostics};
+use crate::model::{AffineDynamics, BoundedVar, Dimension, GridAxis, GridSpec, Model, StateVar};
+use crate::source::Span;
+use crate::syntax::ast;
+use hir::{ModelDef, ModelId};
+
+use super::hir;
+
+impl Cx<'_> {
+    /// A type annotation's dimension and display unit.
+    pub fn ty(&mut self, t: &ast::Type) -> Option<(Dimension, String)> {
+        match &t.kind {
+            ast::TypeKind::Dimension(name, unit) => {
+                let d = super::units::dimension_named(&name.name)?;
+                match unit {
+                    Some(u) => {
+                        let uv = self.unit(u)?;
+                        if !compatible(d, uv.dim) || (d.angle != uv.dim.angle) {
+                            self.diags.push(
+                                Diagnostic::error(
+                                    Code::E0203,
+                                    format!("unit `{}` is not a unit of {}", u.text, d.describe()),
+                                )
+                                .with_primary(u.span, format!("this is {}", expr::dim_unit(uv.dim)))
+                                .with_help(format!("write `[{}]`", super::units::example_unit(d))),
+                            );
+                            return None;
+                        }
+                        Some((d, u.text.clone()))
+                    }
+                    None => Some((d, d.si_unit())),
+                }
+            }
+            ast::TypeKind::Unit(u) => {
+                let uv = self.unit(u)?;
+                Some((uv.dim, u.text.clone()))
+            }
+        }
+    }
+
+    /// Check a model declaration with its defaults (a missing default counts as 1 for this
+    /// check only). `None` when the declaration has errors.
+    pub fn validate_model(&mut self, decl: &ast::ModelDecl) -> Option<Model> {
+        let mut bound = Vec::new();
+        let mut ok = true;
+        for p in &decl.params {
+            let Some((dim, _)) = self.ty(&p.ty) else {
+                ok = false;
+                continue;
+            };
+            let v = match &p.default {
+                Some(e) => {
+                    let scope = self.const_scope("a parameter default");
+                    let what = format!("the default of `{}`", p.name.name);
+                    self.constant(e, &scope, &what, dim)
+                }
+                None => Some(1.0),
+            };
+            match v {
+                Some(v) => bound.push((p.name.name.clone(), v)),
+                None => ok = false,
+            }
+        }
+        let errors = self.diags.error_count();
+        let m = self.build_model(decl, &bound);
+        (ok && self.diags.error_count() == errors).then_some(m).flatten()
+    }
+
+    /// Build a model with every parameter bound (SI values, declaration order).
+    fn build_model(&mut self, decl: &ast::ModelDecl, bound: &[(String, f64)]) -> Option<Model> {
+        let errors = self.diags.error_count();
+        let mut seen: Vec<(String, Span)> = Vec::new();
+        let mut dup = |cx: &mut Self, id: &ast::Ident| {
+            if let Some((_, prev)) = seen.iter().find(|(n, _)| *n == id.name) {
+                cx.diags.push(
+                    Diagnostic::error(
+                        Code::E0202,
+                        format!("`{}` is declared twice in model `{}`", id.name, decl.name.name),
+                    )
+                    .with_primary(id.span, "declared again here")
+                    .with_secondary(*prev, "first declared here"),
+                );
+            } else {
+                seen.push((id.name.clone(), id.span));
+            }
+        };
+        let mut pscope = Scope::new("a model's input bounds");
+        let mut param_dims = Vec::new();
+        for p in &decl.params {
+            dup(self, &p.name);
+            let dim = self.ty(&p.ty).map(|t| t.0);
+            if let (Some(dim), Some((_, v))) = (dim, bound.iter().find(|(n, _)| *n == p.name.name)) {
+                pscope.bind(&p.name.name, Binding::Value(*v, dim));
+                param_dims.push((p.name.name.clone(), dim));
+            }
+        }
+        let consts = self.const_scope("");
+        pscope.names.extend(consts.names.iter().cloned());
+
+        let mut states = Vec::new();
+        for s in &decl.states {
+            dup(self, &s.name);
+            let Some((dim, unit)) = self.ty(&s.ty) else { continue };
+            let period = match s.periodic {
+                Some(span) if dim != Dimension::ANGLE => {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0210,
+                            format!("state `{}` is periodic but not an angle", s.name.name),
+                        )
+                        .with_primary(span, format!("`{}` is {}", s.name.name, dim.describe()))
+                        .with_help("only angles (period 2π) can be periodic"),
+                    );
+                    None
+                }
+                Some(_) => Some(std::f64::consts::TAU),
+                None => None,
+            };
+            states.push(StateVar { name: s.name.name.clone(), dimension: dim, unit, period });
+        }
+        let mut bounded = |cx: &mut Self, ds: &[ast::BoundedDecl], what: &str| -> Vec<BoundedVar> {
+            let mut out = Vec::new();
+            for b in ds {
+                dup(cx, &b.name);
+                let Some((dim, unit)) = cx.ty(&b.ty) else { continue };
+                let w = format!("a bound of {what} `{}`", b.name.name);
+                let Some((lo, hi)) = cx.constant_interval(&b.bounds, &pscope, &w, dim) else { continue };
+                if lo > hi {
+                    cx.diags.push(
+                        Diagnostic::error(
+                            Code::E0212,
+                            format!("bounds of {what} `{}` are out of order", b.name.name),
+                        )
+                        .with_primary(b.bounds.span, format!("lower bound {lo} is above upper bound {hi}"))
+                        .with_help("write the lower bound first"),
+                    );
+                    continue;
+                }
+                out.push(BoundedVar { name: b.name.name.clone(), dimension: dim, unit, lo, hi });
+            }
+            out
+        };
+        let inputs = bounded(self, &decl.inputs, "input");
+        let disturbances = bounded(self, &decl.disturbances, "disturbance");
+        if self.diags.error_count() > errors {
+            return None;
+        }
+
+        // Dynamics.
+        let mut scope = Scope::new("the dynamics");
+        for (n, d) in &param_dims {
+            if let Some((_, v)) = bound.iter().find(|(m, _)| m == n) {
+                scope.bind(n, Binding::Value(*v, *d));
+            }
+        }
+        for (i, s) in states.iter().enumerate() {
+            scope.bind(&s.name, Binding::Var(Var::State(i), s.dimension));
+        }
+        for (j, u) in inputs.iter().enumerate() {
+            scope.bind(&u.name, Binding::Var(Var::Input(j), u.dimension));
+        }
+        for (k, w) in disturbances.iter().enumerate() {
+            scope.bind(&w.name, Binding::Var(Var::Disturbance(k), w.dimension));
+        }
+        scope.names.extend(consts.names.iter().cloned());
+        let (ni, nd) = (inputs.len(), disturbances.len());
+        let mut eqs: Vec<Option<(Span, expr::Affine)>> = vec![None; states.len()];
+        let mut seen_eq: Vec<Option<Span>> = vec![None; states.len()];
+        for eq in &decl.equations {
+            let Some(i) = states.iter().position(|s| s.name == eq.state.name) else {
+                let names: Vec<&str> = states.iter().map(|s| s.name.as_str()).collect();
+                let mut d = Diagnostic::error(
+                    Code::E0201,
+                    format!("`{}` is not a state of model `{}`", eq.state.name, decl.name.name),
+                )
+                .with_primary(eq.state.span, "not a state");
+                if let Some(s) = suggest(&eq.state.name, names) {
+                    d = d.with_help(format!("did you mean `{s}`?"));
+                } else {
+                    d = d.with_help(format!("declare it: `state {}: length [m];`", eq.state.name));
+                }
+                self.diags.push(d);
+                continue;
+            };
+            if let Some(prev) = seen_eq[i] {
+                self.diags.push(
+                    Diagnostic::error(Code::E0206, format!("state `{}` has two equations", eq.state.name))
+                        .with_primary(eq.span, "second equation")
+                        .with_secondary(prev, "first equation")
+                        .with_help("every state has exactly one equation `x' = ...`"),
+                );
+                continue;
+            }
+            seen_eq[i] = Some(eq.span);
+            let Some(t) = self.term(&eq.rhs, &scope) else { continue };
+            let want = states[i].dimension.per_time();
+            if !compatible(want, t.dim) {
+                let what = format!("the right-hand side of `{}'`", eq.state.name);
+                self.diags.push(expr::mismatch(t.span, &what, want, t.dim).with_note(format!(
+                    "`{}` is {}, so `{}'` is {} per second",
+                    eq.state.name,
+                    expr::describe(states[i].dimension),
+                    eq.state.name,
+                    expr::describe(states[i].dimension)
+                )));
+                continue;
+            }
+            match expr::affine(&t, ni, nd) {
+                Ok(a) => eqs[i] = Some((eq.span, a)),
+                Err(span) => {
+                    let text = self.text(span);
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0205,
+                            format!("the dynamics of `{}'` are not affine in the inputs and disturbances", eq.state.name),
+                        )
+                        .with_primary(span, format!("`{text}` is not affine in the inputs"))
+                        .with_note("islc needs ż = f(z) + G(z)·u + H(z)·w: an input or disturbance may only be multiplied by a function of the state")
+                        .with_help("make the nonlinear quantity a state and its rate the input (as `delta' = s` does for steering)"),
+                    );
+                }
+            }
+        }
+        for (i, s) in decl.states.iter().enumerate() {
+            if seen_eq.get(i).is_some_and(|e| e.is_none()) {
+                self.diags.push(
+                    Diagnostic::error(Code::E0206, format!("state `{}` has no equation", s.name.name))
+                        .with_primary(s.name.span, "declared here without dynamics")
+                        .with_help(format!("add `{}' = ...;` to model `{}`", s.name.name, decl.name.name)),
+                );
+            }
+        }
+        let mut position = None;
+        for (k, p) in decl.positions.iter().enumerate() {
+            if k > 0 {
+                self.diags.push(
+                    Diagnostic::error(Code::E0202, "`position` is declared twice")
+                        .with_primary(p.span, "second declaration")
+                        .with_secondary(decl.positions[0].span, "first declaration"),
+                );
+                continue;
+            }
+            let mut ax = [0usize; 2];
+            let mut good = true;
+            for (slot, id) in [&p.x, &p.y].into_iter().enumerate() {
+                match states.iter().position(|s| s.name == id.name) {
+                    Some(i) if states[i].dimension == Dimension::LENGTH => ax[slot] = i,
+                    Some(i) => {
+                        self.diags.push(expr::mismatch(
+                            id.span,
+                            "a position coordinate",
+                            Dimension::LENGTH,
+                            states[i].dimension,
+                        ));
+                        good = false;
+                    }
+                    None => {
+                        let names: Vec<&str> = states.iter().map(|s| s.name.as_str()).collect();
+                        let mut d = Diagnostic::error(Code::E0201, format!("`{}` is not a state", id.name))
+                            .with_primary(id.span, "not a state of this model");
+                        if let Some(s) = suggest(&id.name, names) {
+                            d = d.with_help(format!("did you mean `{s}`?"));
+                        }
+                        self.diags.push(d);
+                        good = false;
+                    }
+                }
+            }
+            if good {
+                position = Some(ax);
+            }
+        }
+        if self.diags.error_count() > errors {
+            return None;
+        }
+        let mut f = Vec::new();
+        let mut g = Vec::new();
+        let mut h = Vec::new();
+        for e in eqs {
+            let (_, a) = e.expect("invariant: every state has an equation when there are no errors");
+            f.push(a.f);
+            g.push(a.g);
+            h.push(a.h);
+        }
+        Some(Model {
+            name: decl.name.name.clone(),
+            params: bound.to_vec(),
+            states,
+            inputs,
+            disturbances,
+            dynamics: AffineDynamics { f, g, h },
+            position,
+        })
+    }
+
+    /// The checked grid of a model declaration (memoized). `None` when it is missing or wrong.
+    pub fn grid_of(&mut self, model: &str) -> Option<(GridSpec, Span)> {
+        if let Some(g) = self.grid_cache.get(model) {
+            return g.clone();
+        }
+        let r = self.build_grid(model);
+        self.grid_cache.insert(model.to_string(), r.clone());
+        r
+    }
+
+    fn build_grid(&mut self, model: &str) -> Option<(GridSpec, Span)> {
+        let g = *self.grids.get(model)?;
+        let m = self.decl_models.get(model).cloned().flatten()?;
+        let errors = self.diags.error_count();
+        let mut axes: Vec<Option<(GridAxis, Span)>> = vec![None; m.states.len()];
+        let scope = self.const_scope("a grid bound");
+        for a in &g.axes {
+            let Some(i) = m.state_index(&a.name.name) else {
+                let names: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
+                let mut d = Diagnostic::error(
+                    Code::E0201,
+                    format!("`{}` is not a state of model `{model}`", a.name.name),
+                )
+                .with_primary(a.name.span, "no such state")
+                .with_note(format!("the states of `{model}` are {}", names.join(", ")));
+                if let Some(s) = suggest(&a.name.name, names) {
+                    d = d.with_help(format!("did you mean `{s}`?"));
+                }
+                self.diags.push(d);
+                continue;
+            };
+            if let Some((_, prev)) = &axes[i] {
+                self.diags.push(
+                    Diagnostic::error(Code::E0202, format!("two grid axes for state `{}`", a.name.name))
+                        .with_primary(a.span, "second axis")
+                        .with_secondary(*prev, "first axis"),
+                );
+                continue;
+            }
+            let st = &m.states[i];
+            let what = format!("a bound of axis `{}`", st.name);
+            let Some((lo, hi)) = self.constant_interval(&a.bounds, &scope, &what, st.dimension) else {
+                continue;
+            };
+            let n = match a.count.parse::<usize>() {
+                Ok(n) if (2..=1_000_000).contains(&n) => n,
+                _ => {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0209,
+                            format!("axis `{}` needs 2 to 1000000 nodes", st.name),
+                        )
+                        .with_primary(a.count_span, format!("{} nodes", a.count))
+                        .with_help("a grid axis needs at least two nodes"),
+                    );
+                    continue;
+                }
+            };
+            if lo >= hi {
+                self.diags.push(
+                    Diagnostic::error(Code::E0212, format!("bounds of axis `{}` are out of order", st.name))
+                        .with_primary(
+                            a.bounds.span,
+                            format!("lower bound {lo} is not below upper bound {hi}"),
+                        )
+                        .with_help("write the lower bound first"),
+                );
+                continue;
+            }
+            if a.bounds.lo_open {
+                self.diags.push(
+                    Diagnostic::error(Code::E0209, "a grid axis starts at a node")
+                        .with_primary(a.bounds.span, "open lower end")
+                        .with_help("write `[lo, hi]`, or `[lo, hi)` for a periodic axis"),
+                );
+                continue;
+            }
+            let periodic = a.bounds.hi_open;
+            match (st.period, periodic) {
+                (Some(_), false) => {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0210,
+                            format!("state `{}` is periodic, but its axis is closed", st.name),
+                        )
+                        .with_primary(a.bounds.span, "closed at both ends")
+                        .with_help("a periodic axis excludes its endpoint: write `[-pi, pi)`"),
+                    );
+                    continue;
+                }
+                (None, true) => {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0210,
+                            format!("axis `{}` is periodic, but the state is not", st.name),
+                        )
+                        .with_primary(a.bounds.span, "`)` makes the axis periodic")
+                        .with_help(format!("write `]`, or declare `state {}: ... periodic;`", st.name)),
+                    );
+                    continue;
+                }
+                (Some(p), true) if ((hi - lo) - p).abs() > 1e-9 * p => {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0210,
+                            format!("periodic axis `{}` must span one period", st.name),
+                        )
+                        .with_primary(a.bounds.span, format!("spans {:.6} rad, the period is 2π", hi - lo))
+                        .with_help("write `[-pi, pi)`"),
+                    );
+                    continue;
+                }
+                _ => {}
+            }
+            axes[i] = Some((GridAxis { lo, hi, n, periodic }, a.span));
+        }
+        if self.diags.error_count() > errors {
+            return None;
+        }
+        let mut out = Vec::new();
+        for (i, a) in axes.into_iter().enumerate() {
+            match a {
+                Some((a, _)) => out.push(a),
+                None => {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0209,
+                            format!("the grid of `{model}` has no axis for state `{}`", m.states[i].name),
+                        )
+                        .with_primary(g.model.span, "incomplete grid")
+                        .with_help(format!("add `{}: [lo, hi] / count;`", m.states[i].name)),
+                    );
+                }
+            }
+        }
+        if out.len() != m.states.len() {
+            return None;
+        }
+        Some((GridSpec { axes: out }, g.span))
+    }
+
+    /// The concrete model of `decl_name` bound with a vehicle's arguments (deduplicated).
+    pub fn instance(&mut self, model: &ast::Ident, args: &[ast::Arg], use_span: Span) -> Option<ModelId> {
+        let Some(decl) = self.models.get(&model.name).copied() else {
+            let cands: Vec<&str> = self.models.keys().map(String::as_str).collect();
+            let mut d = Diagnostic::error(Code::E0201, format!("unknown model `{}`", model.name))
+                .with_primary(model.span, "no model of this name");
+            if let Some(s) = suggest(&model.name, cands) {
+                d = d.with_help(format!("did you mean `{s}`?"));
+            }
+            if super::stdlib::lookup(&["models", &model.name]).is_some() {
+                d = d.with_help(format!(
+                    "the standard library has it: add `use std::models::{};`",
+                    model.name
+                ));
+            }
+            self.diags.push(d);
+            return None;
+        };
+        let validated = self.decl_models.get(&model.name).cloned().flatten();
+        // Bind arguments to parameters.
+        let mut values: Vec<Option<f64>> = vec![None; decl.params.len()];
+        let scope = self.const_scope("a model argument");
+        let mut positional = 0;
+        let mut ok = true;
+        for a in args {
+            let idx = match &a.name {
+                Some(n) => match decl.params.iter().position(|p| p.name.name == n.name) {
+                    Some(i) => i,
+                    None => {
+                        let cands: Vec<&str> = decl.params.iter().map(|p| p.name.name.as_str()).collect();
+                        let mut d = Diagnostic::error(
+                            Code::E0207,
+                            format!("model `{}` has no parameter `{}`", model.name, n.name),
+                        )
+                        .with_primary(n.span, "unknown parameter")
+                        .with_secondary(decl.name.span, "model declared here");
+                        if let Some(s) = suggest(&n.name, cands.iter().copied()) {
+                            d = d.with_help(format!("did you mean `{s}`?"));
+                        } else {
+                            d = d.with_note(format!("parameters: {}", cands.join(", ")));
+                        }
+                        self.diags.push(d);
+                        ok = false;
+                        continue;
+                    }
+                },
+                None => {
+                    positional += 1;
+                    positional - 1
+                }
+            };
+            let Some(p) = decl.params.get(idx) else {
+                self.diags.push(
+                    Diagnostic::error(
+                        Code::E0207,
+                        format!(
+                            "model `{}` takes {} arguments, but more were given",
+                            model.name,
+                            decl.params.len()
+                        ),
+                    )
+                    .with_primary(a.span, "extra argument"),
+                );
+                ok = false;
+                continue;
+            };
+            if values[idx].is_some() {
+                self.diags.push(
+                    Diagnostic::error(Code::E0207, format!("parameter `{}` is given twice", p.name.name))
+                        .with_primary(a.span, "given again here"),
+                );
+                ok = false;
+                continue;
+            }
+            let Some((dim, _)) = self.ty(&p.ty) else {
+                ok = false;
+                continue;
+            };
+            let what = format!("argument `{}`", p.name.name);
+            match self.constant(&a.value, &scope, &what, dim) {
+                Some(v) => values[idx] = Some(v),
+                None => ok = false,
+            }
+        }
+        let mut bound = Vec::new();
+        for (i, p) in decl.params.iter().enumerate() {
+            let v = match values[i] {
+                Some(v) => Some(v),
+                None => match &p.default {
+                    Some(_) => validated.as_ref().and_then(|m| m.params.get(i).map(|x| x.1)),
+                    None => {
+                        self.diags.push(
+                            Diagnostic::error(
+                                Code::E0207,
+                                format!("missing argument `{}` of model `{}`", p.name.name, model.name),
+                            )
+                            .with_primary(use_span, format!("`{}` has no default", p.name.name))
+                            .with_secondary(p.span, "parameter declared here"),
+                        );
+                        ok = false;
+                        None
+                    }
+                },
+            };
+            if let Some(v) = v {
+                bound.push((p.name.name.clone(), v));
+            }
+        }
+        let validated = validated?;
+        if !ok {
+            return None;
+        }
+        let key: Vec<u64> = bound.iter().map(|(_, v)| v.to_bits()).collect();
+        if let Some(i) = self.instances.iter().position(|x| x.decl == model.name && x.key == key) {
+            return Some(ModelId(i as u32));
+        }
+        // Build with the arguments; an error here comes from the values (e.g. bounds out of order).
+        let saved = std::mem::replace(&mut self.diags, Diagnostics::new());
+        let m = self.build_model(decl, &bound);
+        let scratch = std::mem::replace(&mut self.diags, saved);
+        for d in scratch.sorted() {
+            self.diags.push(d.with_secondary(use_span, "with these arguments"));
+        }
+        let m = m?;
+        let _ = validated;
+        let Some((grid, grid_span)) = self.grid_of(&model.name) else {
+            if !self.grids.contains_key(&model.name) {
+                self.diags.push(
+                    Diagnostic::error(Code::E0220, format!("model `{}` has no grid", model.name))
+                        .with_primary(model.span, "used here")
+                        .with_help(format!("add `grid {} {{ ... }}` with one axis per state", model.name)),
+                );
+            }
+            return None;
+        };
+        self.instances.push(Instance {
+            decl: model.name.clone(),
+            key,
+            def: ModelDef { model: m, grid, span: decl.span, grid_span },
+        });
+        Some(ModelId(self.instances.len() as u32 - 1))
+    }
+}

@@ -1,0 +1,882 @@
+//! Sets: set expressions over one model's state -> [`SetExpr`] in SI units.
+//!
+//! A set lives in exactly one model's state space. For a named set that model is inferred from
+//! the state variables it names (transitively through the sets it uses); naming states of two
+//! different models is an error (E0208). A set is elaborated against the model of each vehicle
+//! that uses it, with its parameters bound (`heading(pi/2)`), so the same definition can serve
+//! several parameterisations of a model.
+//!
+//! Shapes: `e <= f` and chains `a <= e <= b` (intervals and half-planes; `e - f` must be
+//! linear in the state), `e in [lo, hi]` (a wrapping angle interval on a periodic state),
+//! `(x, y) in box(...)`, `ball(centre, r)`, `polygon(p1, p2, ...)` (convex, either orientation;
+//! stored counter-clockwise), and `and or not minus implies` (also `∧ ∨ ¬ ∖ →`).
+
+use super::expr::{self, Binding, Scope, Term, Var};
+use super::units::compatible;
+use super::{Cx, names_in_expr, suggest};
+use crate::diagnostic::{Code, Diagnostic, Diagnostics};
+use crate::model::{Dimension, Model, SetExpr};
+use crate::source::Span;
+use crate::syntax::ast::{self, Logic, LogicKind};
+use std::f64::consts::{PI, TAU};
+
+/// Parameters bound for one elaboration, plus the chain of sets being expanded (for cycles).
+#[derive(Clone, Debug, Default)]
+pub struct SetEnv {
+    pub locals: Vec<(String, f64, Dimension)>,
+    pub stack: Vec<String>,
+}
+
+/// Wrap an angle into `[-π, π)`.
+pub fn wrap_angle(a: f64) -> f64 {
+    (a + PI).rem_euclid(TAU) - PI
+}
+
+fn flatten_into(out: &mut Vec<SetExpr>, e: SetExpr, inter: bool) {
+    match e {
+        SetExpr::Intersection(xs) if inter => xs.into_iter().for_each(|x| flatten_into(out, x, inter)),
+        SetExpr::Union(xs) if !inter => xs.into_iter().for_each(|x| flatten_into(out, x, inter)),
+        e => out.push(e),
+    }
+}
+
+fn inter(a: SetExpr, b: SetExpr) -> SetExpr {
+    let mut v = Vec::new();
+    flatten_into(&mut v, a, true);
+    flatten_into(&mut v, b, true);
+    SetExpr::Intersection(v)
+}
+
+fn union(a: SetExpr, b: SetExpr) -> SetExpr {
+    let mut v = Vec::new();
+    flatten_into(&mut v, a, false);
+    flatten_into(&mut v, b, false);
+    SetExpr::Union(v)
+}
+
+impl Cx<'_> {
+    /// The scope of an expression inside a set over `model`.
+    pub fn set_scope(&self, model: &Model, env: &SetEnv) -> Scope {
+        let mut s = Scope::new("a set");
+        for (n, v, d) in &env.locals {
+            s.bind(n, Binding::Value(*v, *d));
+        }
+        for (i, st) in model.states.iter().enumerate() {
+            s.bind(&st.name, Binding::Var(Var::State(i), st.dimension));
+        }
+        for u in &model.inputs {
+            s.bind(&u.name, Binding::Forbidden("input"));
+        }
+        for w in &model.disturbances {
+            s.bind(&w.name, Binding::Forbidden("disturbance"));
+        }
+        for (n, _) in &model.params {
+            s.bind(n, Binding::Forbidden("model parameter"));
+        }
+        s.names.extend(self.const_scope("").names);
+        s
+    }
+
+    /// Elaborate a set expression over `model`. `None` after an error.
+    pub fn set_expr(&mut self, l: &Logic, model: &Model, env: &SetEnv) -> Option<SetExpr> {
+        Some(match &l.kind {
+            LogicKind::Bool(true) => SetExpr::Full,
+            LogicKind::Bool(false) => SetExpr::Empty,
+            LogicKind::Not(a) => SetExpr::Complement(Box::new(self.set_expr(a, model, env)?)),
+            LogicKind::And(a, b) => {
+                let (a, b) = (self.set_expr(a, model, env), self.set_expr(b, model, env));
+                inter(a?, b?)
+            }
+            LogicKind::Or(a, b) => {
+                let (a, b) = (self.set_expr(a, model, env), self.set_expr(b, model, env));
+                union(a?, b?)
+            }
+            LogicKind::Minus(a, b) => {
+                let (a, b) = (self.set_expr(a, model, env), self.set_expr(b, model, env));
+                inter(a?, SetExpr::Complement(Box::new(b?)))
+            }
+            LogicKind::Implies(a, b) => {
+                let (a, b) = (self.set_expr(a, model, env), self.set_expr(b, model, env));
+                union(SetExpr::Complement(Box::new(a?)), b?)
+            }
+            LogicKind::Until(..) | LogicKind::Eventually(..) | LogicKind::Always(..) => {
+                let op = match &l.kind {
+                    LogicKind::Until(..) => "until",
+                    LogicKind::Eventually(..) => "eventually",
+                    _ => "always",
+                };
+                self.diags.push(
+                    Diagnostic::error(Code::E0217, format!("temporal operator `{op}` inside a set"))
+                        .with_primary(l.op_span, "a set describes states, not behaviours over time")
+                        .with_help("use temporal operators in a vehicle's `spec`, over named sets"),
+                );
+                return None;
+            }
+            LogicKind::Conflict { .. } => {
+                self.diags.push(
+                    Diagnostic::error(Code::E0218, "`conflict(...)` inside a set")
+                        .with_primary(l.span, "the danger set exists only while the vehicles are solved")
+                        .with_help("write `always not conflict(higher)` in the vehicle's `spec`"),
+                );
+                return None;
+            }
+            LogicKind::Compare { first, rest } => self.compare(first, rest, model, env)?,
+            LogicKind::In { expr, interval } => self.in_interval(expr, interval, model, env)?,
+            LogicKind::TupleIn { vars, shape, shape_span } => {
+                self.tuple_in(vars, shape, *shape_span, model, env)?
+            }
+            LogicKind::SetRef { name, args } => self.set_ref(name, args, l.span, model, env)?,
+        })
+    }
+
+    fn compare(
+        &mut self,
+        first: &ast::Expr,
+        rest: &[(ast::CmpOp, ast::Expr)],
+        model: &Model,
+        env: &SetEnv,
+    ) -> Option<SetExpr> {
+        let scope = self.set_scope(model, env);
+        let mut terms = vec![self.term(first, &scope)];
+        for (_, e) in rest {
+            terms.push(self.term(e, &scope));
+        }
+        let terms: Vec<Term> = terms.into_iter().collect::<Option<_>>()?;
+        let mut parts = Vec::new();
+        for (k, (op, _)) in rest.iter().enumerate() {
+            let (a, b) = (&terms[k], &terms[k + 1]);
+            if !compatible(a.dim, b.dim) {
+                self.diags.push(
+                    Diagnostic::error(
+                        Code::E0203,
+                        format!("cannot compare {} with {}", expr::describe(a.dim), expr::describe(b.dim)),
+                    )
+                    .with_primary(b.span, format!("this is {}", expr::dim_unit(b.dim)))
+                    .with_secondary(a.span, format!("this is {}", expr::dim_unit(a.dim)))
+                    .with_help(if b.dim == Dimension::NONE || a.dim == Dimension::NONE {
+                        format!(
+                            "write a unit, e.g. `{}`",
+                            super::units::example_unit(if a.dim == Dimension::NONE { b.dim } else { a.dim })
+                        )
+                    } else {
+                        "both sides of a comparison must have the same dimension".to_string()
+                    }),
+                );
+                return None;
+            }
+            // a <= b  <=>  a - b <= 0 ;  a >= b  <=>  b - a <= 0
+            let (lhs, rhs) = match op {
+                ast::CmpOp::Le | ast::CmpOp::Lt => (a, b),
+                _ => (b, a),
+            };
+            let span = a.span.to(b.span);
+            let d = Term {
+                kind: expr::TermKind::Binary(
+                    crate::model::BinaryOp::Sub,
+                    Box::new(lhs.clone()),
+                    Box::new(rhs.clone()),
+                ),
+                dim: a.dim,
+                span,
+            };
+            let (coeffs, k) = self.linear_or_report(&d)?;
+            parts.push(halfspace(coeffs, -k));
+        }
+        Some(if parts.len() == 1 { parts.remove(0) } else { SetExpr::Intersection(parts) })
+    }
+
+    fn linear_or_report(&mut self, t: &Term) -> Option<(Vec<(usize, f64)>, f64)> {
+        match expr::linear(t) {
+            Ok((m, k)) => Some((m.into_iter().filter(|(_, c)| *c != 0.0).collect(), k)),
+            Err(span) => {
+                let text = self.text(span);
+                self.diags.push(
+                    Diagnostic::error(Code::E0219, format!("`{text}` is not linear in the state"))
+                        .with_primary(span, "nonlinear term")
+                        .with_note("a comparison must be a half-space `a*x + b*y <= c`")
+                        .with_help("for a disk write `(x, y) in ball((cx, cy) m, r m)`"),
+                );
+                None
+            }
+        }
+    }
+
+    fn in_interval(
+        &mut self,
+        e: &ast::Expr,
+        iv: &ast::Interval,
+        model: &Model,
+        env: &SetEnv,
+    ) -> Option<SetExpr> {
+        let scope = self.set_scope(model, env);
+        let t = self.term(e, &scope);
+        let ends = self.interval_terms(iv, &scope);
+        let (t, (lo_t, hi_t)) = (t?, ends?);
+        let what = format!("a bound of `{}`", self.text(e.span));
+        let lo = self.constant_of(&lo_t, &what, t.dim);
+        let hi = self.constant_of(&hi_t, &what, t.dim);
+        let (lo, hi) = (lo?, hi?);
+        let (coeffs, k) = self.linear_or_report(&t)?;
+        if let [(axis, c)] = coeffs[..]
+            && c == 1.0
+            && k == 0.0
+            && let Some(p) = model.states[axis].period
+        {
+            // A wrapping angle interval: from lo counter-clockwise to hi.
+            if hi - lo >= p - 1e-12 {
+                return Some(SetExpr::Full);
+            }
+            return Some(SetExpr::AngleInterval { axis, lo: wrap_angle(lo), hi: wrap_angle(hi) });
+        }
+        if lo > hi {
+            self.diags.push(
+                Diagnostic::error(Code::E0212, "interval bounds are out of order")
+                    .with_primary(
+                        iv.span,
+                        format!("lower bound {} is above upper bound {}", fmt(lo), fmt(hi)),
+                    )
+                    .with_help("write the lower bound first (only intervals of a periodic angle may wrap)"),
+            );
+            return None;
+        }
+        if let [(axis, c)] = coeffs[..] {
+            let (a, b) = ((lo - k) / c, (hi - k) / c);
+            return Some(SetExpr::Interval { axis, lo: a.min(b), hi: a.max(b) });
+        }
+        let neg: Vec<(usize, f64)> = coeffs.iter().map(|(i, c)| (*i, -c)).collect();
+        Some(SetExpr::Intersection(vec![halfspace(coeffs, hi - k), halfspace(neg, k - lo)]))
+    }
+
+    fn tuple_vars(&mut self, vars: &[ast::Ident], model: &Model) -> Option<Vec<usize>> {
+        let mut axes = Vec::new();
+        let mut ok = true;
+        for v in vars {
+            match model.state_index(&v.name) {
+                Some(i) if axes.contains(&i) => {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0219,
+                            format!("state `{}` appears twice in the tuple", v.name),
+                        )
+                        .with_primary(v.span, "repeated"),
+                    );
+                    ok = false;
+                }
+                Some(i) => axes.push(i),
+                None => {
+                    let names: Vec<&str> = model.states.iter().map(|s| s.name.as_str()).collect();
+                    let mut d = Diagnostic::error(
+                        Code::E0201,
+                        format!("`{}` is not a state of model `{}`", v.name, model.name),
+                    )
+                    .with_primary(v.span, "not a state");
+                    if let Some(s) = suggest(&v.name, names.iter().copied()) {
+                        d = d.with_help(format!("did you mean `{s}`?"));
+                    } else {
+                        d = d.with_note(format!("the states are {}", names.join(", ")));
+                    }
+                    self.diags.push(d);
+                    ok = false;
+                }
+            }
+        }
+        ok.then_some(axes)
+    }
+
+    fn point(&mut self, p: &ast::Point, dims: &[Dimension], scope: &Scope) -> Option<Vec<f64>> {
+        if p.coords.len() != dims.len() {
+            self.diags.push(
+                Diagnostic::error(
+                    Code::E0219,
+                    format!(
+                        "a point here has {} coordinates, but this one has {}",
+                        dims.len(),
+                        p.coords.len()
+                    ),
+                )
+                .with_primary(p.span, "wrong number of coordinates"),
+            );
+            return None;
+        }
+        let unit = match &p.unit {
+            Some(u) => Some(self.unit(u)?),
+            None => None,
+        };
+        let mut out = Vec::new();
+        let mut ok = true;
+        for (c, d) in p.coords.iter().zip(dims) {
+            let Some(t) = self.term(c, scope) else {
+                ok = false;
+                continue;
+            };
+            let t = match unit {
+                Some(u) if t.dim == Dimension::NONE => {
+                    let span = t.span;
+                    let f = Term { kind: expr::TermKind::Const(u.factor), dim: u.dim, span };
+                    Term {
+                        kind: expr::TermKind::Binary(crate::model::BinaryOp::Mul, Box::new(t), Box::new(f)),
+                        dim: u.dim,
+                        span,
+                    }
+                }
+                _ => t,
+            };
+            match self.constant_of(&t, "a coordinate", *d) {
+                Some(v) => out.push(v),
+                None => ok = false,
+            }
+        }
+        ok.then_some(out)
+    }
+
+    fn tuple_in(
+        &mut self,
+        vars: &[ast::Ident],
+        shape: &ast::Shape,
+        shape_span: Span,
+        model: &Model,
+        env: &SetEnv,
+    ) -> Option<SetExpr> {
+        let axes = self.tuple_vars(vars, model)?;
+        let dims: Vec<Dimension> = axes.iter().map(|&i| model.states[i].dimension).collect();
+        let scope = self.set_scope(model, env);
+        match shape {
+            ast::Shape::Box(ivs) => {
+                if ivs.len() != axes.len() {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0219,
+                            format!(
+                                "a box over {} variables needs {} intervals, found {}",
+                                axes.len(),
+                                axes.len(),
+                                ivs.len()
+                            ),
+                        )
+                        .with_primary(shape_span, format!("{} intervals", ivs.len())),
+                    );
+                    return None;
+                }
+                let (mut lo, mut hi) = (Vec::new(), Vec::new());
+                let mut ok = true;
+                for ((iv, d), v) in ivs.iter().zip(&dims).zip(vars) {
+                    let what = format!("a bound of `{}`", v.name);
+                    match self.constant_interval(iv, &scope, &what, *d) {
+                        Some((a, b)) if a <= b => {
+                            lo.push(a);
+                            hi.push(b);
+                        }
+                        Some((a, b)) => {
+                            self.diags.push(
+                                Diagnostic::error(Code::E0212, "box bounds are out of order")
+                                    .with_primary(
+                                        iv.span,
+                                        format!("lower bound {} is above upper bound {}", fmt(a), fmt(b)),
+                                    )
+                                    .with_help("write the lower bound first"),
+                            );
+                            ok = false;
+                        }
+                        None => ok = false,
+                    }
+                }
+                ok.then_some(SetExpr::Box { axes, lo, hi })
+            }
+            ast::Shape::Ball { center, radius } => {
+                if dims.iter().any(|d| *d != dims[0]) {
+                    self.diags.push(
+                        Diagnostic::error(Code::E0203, "a ball needs variables of one dimension")
+                            .with_primary(vars[0].span.to(vars[vars.len() - 1].span), "mixed dimensions"),
+                    );
+                    return None;
+                }
+                let c = self.point(center, &dims, &scope);
+                let r = self.constant(radius, &scope, "the radius", dims[0]);
+                let (c, r) = (c?, r?);
+                if r <= 0.0 {
+                    self.diags.push(
+                        Diagnostic::error(Code::E0212, "the radius of a ball must be positive")
+                            .with_primary(radius.span, format!("radius {}", fmt(r))),
+                    );
+                    return None;
+                }
+                Some(SetExpr::Ball { axes, center: c, radius: r })
+            }
+            ast::Shape::Polygon(points) => {
+                if axes.len() != 2 {
+                    self.diags.push(
+                        Diagnostic::error(Code::E0219, "a polygon lies in the plane of two variables")
+                            .with_primary(shape_span, format!("{} variables given", axes.len())),
+                    );
+                    return None;
+                }
+                let mut vs = Vec::new();
+                for p in points {
+                    if let Some(v) = self.point(p, &dims, &scope) {
+                        vs.push(([v[0], v[1]], p.span));
+                    } else {
+                        return None;
+                    }
+                }
+                let vertices = self.convex_ccw(&vs, shape_span)?;
+                Some(SetExpr::Polygon { axes: [axes[0], axes[1]], vertices })
+            }
+        }
+    }
+
+    /// Check that the vertices form a convex polygon; return them counter-clockwise.
+    fn convex_ccw(&mut self, vs: &[([f64; 2], Span)], span: Span) -> Option<Vec<[f64; 2]>> {
+        let n = vs.len();
+        if n < 3 {
+            self.diags.push(
+                Diagnostic::error(Code::E0213, "a polygon needs at least three vertices")
+                    .with_primary(span, format!("{n} vertices")),
+            );
+            return None;
+        }
+        let cross = |k: usize| {
+            let [ax, ay] = vs[k].0;
+            let [bx, by] = vs[(k + 1) % n].0;
+            let [cx, cy] = vs[(k + 2) % n].0;
+            (bx - ax) * (cy - by) - (by - ay) * (cx - bx)
+        };
+        let area: f64 = (0..n)
+            .map(|k| {
+                let [ax, ay] = vs[k].0;
+                let [bx, by] = vs[(k + 1) % n].0;
+                ax * by - bx * ay
+            })
+            .sum::<f64>()
+            / 2.0;
+        let scale = vs.iter().map(|(p, _)| p[0].abs().max(p[1].abs())).fold(1e-12, f64::max);
+        if area.abs() <= 1e-12 * scale * scale {
+            self.diags.push(
+                Diagnostic::error(Code::E0213, "the polygon has no area")
+                    .with_primary(span, "its vertices are on one line"),
+            );
+            return None;
+        }
+        let sign = area.signum();
+        let mut turning = 0.0;
+        for k in 0..n {
+            let c = cross(k);
+            if c * sign < -1e-12 * scale * scale {
+                let at = vs[(k + 1) % n].1;
+                self.diags.push(
+                    Diagnostic::error(Code::E0213, "the polygon is not convex")
+                        .with_primary(at, "the boundary turns the other way at this vertex")
+                        .with_note(
+                            "islc computes polygons as an intersection of half-planes, which needs convexity",
+                        )
+                        .with_help("split it into convex polygons joined with `or`"),
+                );
+                return None;
+            }
+            let [ax, ay] = vs[k].0;
+            let [bx, by] = vs[(k + 1) % n].0;
+            let [cx, cy] = vs[(k + 2) % n].0;
+            let (ux, uy, wx, wy) = (bx - ax, by - ay, cx - bx, cy - by);
+            turning += (ux * wy - uy * wx).atan2(ux * wx + uy * wy);
+        }
+        if (turning.abs() - TAU).abs() > 1e-6 {
+            self.diags.push(
+                Diagnostic::error(Code::E0213, "the polygon crosses itself")
+                    .with_primary(span, "its boundary winds more than once")
+                    .with_help("list the vertices in order around the polygon"),
+            );
+            return None;
+        }
+        let mut out: Vec<[f64; 2]> = vs.iter().map(|(p, _)| *p).collect();
+        if sign < 0.0 {
+            out.reverse();
+        }
+        Some(out)
+    }
+
+    fn set_ref(
+        &mut self,
+        name: &ast::Ident,
+        args: &[ast::Arg],
+        span: Span,
+        model: &Model,
+        env: &SetEnv,
+    ) -> Option<SetExpr> {
+        if env.locals.iter().any(|(n, _, _)| *n == name.name) || self.consts.contains_key(&name.name) {
+            self.diags.push(
+                Diagnostic::error(Code::E0204, format!("`{}` is a number, not a set", name.name))
+                    .with_primary(name.span, "expected a set")
+                    .with_help(format!("compare it with a state, e.g. `theta >= {}`", name.name)),
+            );
+            return None;
+        }
+        let Some(decl) = self.sets.get(&name.name).copied() else {
+            let mut d;
+            if model.state_index(&name.name).is_some() {
+                d = Diagnostic::error(Code::E0204, format!("`{}` is a state variable, not a set", name.name))
+                    .with_primary(name.span, "expected a set")
+                    .with_help(format!("compare it: `{} >= ...` or `{} in [lo, hi]`", name.name, name.name));
+            } else if self.models.contains_key(&name.name)
+                || self.vehicles.iter().any(|v| v.name.name == name.name)
+            {
+                d = Diagnostic::error(Code::E0204, format!("`{}` is not a set", name.name))
+                    .with_primary(name.span, "expected a set");
+            } else {
+                d = Diagnostic::error(Code::E0201, format!("unknown set `{}`", name.name))
+                    .with_primary(name.span, "no set of this name");
+                let cands: Vec<&str> = self.sets.keys().map(String::as_str).collect();
+                if let Some(s) = suggest(&name.name, cands) {
+                    d = d.with_help(format!("did you mean `{s}`?"));
+                }
+            }
+            self.diags.push(d);
+            return None;
+        };
+        if let Some(k) = env.stack.iter().position(|s| *s == name.name) {
+            let cycle = env.stack[k..].join(" -> ");
+            self.diags.push(
+                Diagnostic::error(Code::E0223, format!("set `{}` is defined in terms of itself", name.name))
+                    .with_primary(name.span, "used inside its own definition")
+                    .with_note(format!("cycle: {cycle} -> {}", name.name)),
+            );
+            return None;
+        }
+        // The set must live in this model's state space.
+        let homes = self.home_models(&name.name);
+        if let Some(homes) = &homes
+            && !homes.is_empty()
+            && !homes.contains(&model.name)
+        {
+            self.diags.push(
+                Diagnostic::error(
+                    Code::E0208,
+                    format!(
+                        "set `{}` is over model `{}`, but it is used with model `{}`",
+                        name.name, homes[0], model.name
+                    ),
+                )
+                .with_primary(span, format!("used with `{}` here", model.name))
+                .with_secondary(decl.name.span, format!("names states of `{}`", homes[0])),
+            );
+            return None;
+        }
+        self.used_sets.insert(name.name.clone());
+        let locals = self.bind_set_args(decl, args, span, model, env)?;
+        let mut inner = SetEnv { locals, stack: env.stack.clone() };
+        inner.stack.push(name.name.clone());
+        self.set_expr(&decl.body, model, &inner)
+    }
+
+    fn bind_set_args(
+        &mut self,
+        decl: &ast::SetDecl,
+        args: &[ast::Arg],
+        span: Span,
+        model: &Model,
+        env: &SetEnv,
+    ) -> Option<Vec<(String, f64, Dimension)>> {
+        let mut scope = Scope::new("a set argument");
+        for (n, v, d) in &env.locals {
+            scope.bind(n, Binding::Value(*v, *d));
+        }
+        for st in &model.states {
+            scope.bind(&st.name, Binding::Forbidden("state variable"));
+        }
+        scope.names.extend(self.const_scope("").names);
+        let mut values: Vec<Option<f64>> = vec![None; decl.params.len()];
+        let mut ok = true;
+        let mut positional = 0;
+        for a in args {
+            let idx = match &a.name {
+                Some(n) => match decl.params.iter().position(|p| p.name.name == n.name) {
+                    Some(i) => i,
+                    None => {
+                        let cands: Vec<&str> = decl.params.iter().map(|p| p.name.name.as_str()).collect();
+                        let mut d = Diagnostic::error(
+                            Code::E0207,
+                            format!("set `{}` has no parameter `{}`", decl.name.name, n.name),
+                        )
+                        .with_primary(n.span, "unknown parameter");
+                        if let Some(s) = suggest(&n.name, cands) {
+                            d = d.with_help(format!("did you mean `{s}`?"));
+                        }
+                        self.diags.push(d);
+                        ok = false;
+                        continue;
+                    }
+                },
+                None => {
+                    positional += 1;
+                    positional - 1
+                }
+            };
+            let Some(p) = decl.params.get(idx) else {
+                self.diags.push(
+                    Diagnostic::error(
+                        Code::E0207,
+                        format!(
+                            "set `{}` takes {} argument{}, but {} were given",
+                            decl.name.name,
+                            decl.params.len(),
+                            if decl.params.len() == 1 { "" } else { "s" },
+                            args.len()
+                        ),
+                    )
+                    .with_primary(a.span, "extra argument")
+                    .with_secondary(decl.name.span, "set defined here"),
+                );
+                ok = false;
+                continue;
+            };
+            let Some((dim, _)) = self.ty(&p.ty) else {
+                ok = false;
+                continue;
+            };
+            let what = format!("argument `{}`", p.name.name);
+            match self.constant(&a.value, &scope, &what, dim) {
+                Some(v) => values[idx] = Some(v),
+                None => ok = false,
+            }
+        }
+        let mut out = Vec::new();
+        for (p, v) in decl.params.iter().zip(values) {
+            let Some((dim, _)) = self.ty(&p.ty) else {
+                ok = false;
+                continue;
+            };
+            let v = match (v, &p.default) {
+                (Some(v), _) => Some(v),
+                (None, Some(e)) => {
+                    let sc = self.const_scope("a parameter default");
+                    let what = format!("the default of `{}`", p.name.name);
+                    self.constant(e, &sc, &what, dim)
+                }
+                (None, None) => {
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0207,
+                            format!("missing argument `{}` of set `{}`", p.name.name, decl.name.name),
+                        )
+                        .with_primary(span, format!("`{}` has no default", p.name.name))
+                        .with_secondary(p.span, "parameter declared here"),
+                    );
+                    None
+                }
+            };
+            match v {
+                Some(v) => out.push((p.name.name.clone(), v, dim)),
+                None => ok = false,
+            }
+        }
+        ok.then_some(out)
+    }
+
+    /// The models whose states include every state variable the set names (transitively).
+    /// `None` when the set is unknown or cyclic.
+    pub fn home_models(&self, set: &str) -> Option<Vec<String>> {
+        let mut names = Vec::new();
+        let mut stack = Vec::new();
+        self.free_state_names(set, &mut names, &mut stack)?;
+        let homes = self
+            .models
+            .iter()
+            .filter(|(_, m)| names.iter().all(|(n, _)| m.states.iter().any(|s| s.name.name == *n)))
+            .map(|(k, _)| k.clone())
+            .collect();
+        Some(homes)
+    }
+
+    /// State-variable names (those some model declares) used by a set, with their spans.
+    fn free_state_names(
+        &self,
+        set: &str,
+        out: &mut Vec<(String, Span)>,
+        stack: &mut Vec<String>,
+    ) -> Option<()> {
+        let decl = self.sets.get(set)?;
+        if stack.iter().any(|s| s == set) {
+            return None;
+        }
+        stack.push(set.to_string());
+        let params: Vec<&str> = decl.params.iter().map(|p| p.name.name.as_str()).collect();
+        let mut idents = Vec::new();
+        let mut refs = Vec::new();
+        logic_names(&decl.body, &mut idents, &mut refs);
+        for i in idents {
+            if params.contains(&i.name.as_str()) || self.const_decls.contains_key(&i.name) {
+                continue;
+            }
+            if self.models.values().any(|m| m.states.iter().any(|s| s.name.name == i.name))
+                && !out.iter().any(|(n, _)| *n == i.name)
+            {
+                out.push((i.name.clone(), i.span));
+            }
+        }
+        for r in refs {
+            if self.sets.contains_key(&r.name) {
+                self.free_state_names(&r.name, out, stack)?;
+            }
+        }
+        stack.pop();
+        Some(())
+    }
+
+    /// Check every set definition once: one model's state space, and the body elaborates.
+    pub fn check_set_definitions(&mut self) {
+        let names: Vec<String> = self.sets.keys().cloned().collect();
+        for name in names {
+            let decl = self.sets[&name];
+            let mut states = Vec::new();
+            if self.free_state_names(&name, &mut states, &mut Vec::new()).is_none() {
+                // A cycle: elaborate to report it.
+                if let Some(m) = self.decl_models.values().flatten().next().cloned() {
+                    let env = SetEnv { locals: Vec::new(), stack: vec![name.clone()] };
+                    let mut scratch = self.scratch(|cx| cx.set_expr(&decl.body, &m, &env));
+                    scratch.retain(|d| d.code == Code::E0223);
+                    self.diags.extend(scratch);
+                }
+                continue;
+            }
+            let homes = self.home_models(&name).unwrap_or_default();
+            if homes.is_empty() && !states.is_empty() {
+                // Find two names no single model has together.
+                let owner = |n: &str| -> Vec<String> {
+                    self.models
+                        .iter()
+                        .filter(|(_, m)| m.states.iter().any(|s| s.name.name == n))
+                        .map(|(k, _)| k.clone())
+                        .collect()
+                };
+                let first = &states[0];
+                let a = owner(&first.0);
+                let other = states.iter().find(|(n, _)| !owner(n).iter().any(|m| a.contains(m)));
+                if let Some((n2, s2)) = other {
+                    let b = owner(n2);
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0208,
+                            format!(
+                                "set `{name}` mixes state variables of models `{}` and `{}`",
+                                a.join("`, `"),
+                                b.join("`, `")
+                            ),
+                        )
+                        .with_primary(*s2, format!("`{n2}` is a state of `{}`", b.join("`, `")))
+                        .with_secondary(first.1, format!("`{}` is a state of `{}`", first.0, a.join("`, `")))
+                        .with_note("a set lives in the state space of exactly one model"),
+                    );
+                }
+                continue;
+            }
+            // Elaborate once against the first home model with its defaults; with placeholder
+            // values for parameters without defaults only errors of names and dimensions count.
+            let home = homes.first().cloned().or_else(|| self.decl_models.keys().next().cloned());
+            let Some(m) = home.and_then(|h| self.decl_models.get(&h).cloned().flatten()) else { continue };
+            let mut locals = Vec::new();
+            let mut placeholder = false;
+            for p in &decl.params {
+                let Some((dim, _)) = self.ty(&p.ty) else { continue };
+                let v = match &p.default {
+                    Some(e) => {
+                        let sc = self.const_scope("a parameter default");
+                        let what = format!("the default of `{}`", p.name.name);
+                        self.constant(e, &sc, &what, dim)
+                    }
+                    None => None,
+                };
+                if v.is_none() {
+                    placeholder = true;
+                }
+                locals.push((p.name.name.clone(), v.unwrap_or(0.0), dim));
+            }
+            let env = SetEnv { locals, stack: vec![name.clone()] };
+            let mut scratch = self.scratch(|cx| cx.set_expr(&decl.body, &m, &env));
+            if placeholder {
+                scratch.retain(|d| !matches!(d.code, Code::E0212 | Code::E0213 | Code::E0224));
+            }
+            self.diags.extend(scratch);
+        }
+    }
+
+    /// Run `f` with a fresh diagnostics sink and return what it reported.
+    pub fn scratch<T>(&mut self, f: impl FnOnce(&mut Self) -> T) -> Vec<crate::diagnostic::Diagnostic> {
+        let saved = std::mem::replace(&mut self.diags, Diagnostics::new());
+        let used = self.used_sets.clone();
+        let _ = f(self);
+        self.used_sets = used;
+        std::mem::replace(&mut self.diags, saved).sorted()
+    }
+
+    /// Warn about sets of the main file that no vehicle uses (only when it has vehicles).
+    pub fn unused_sets(&mut self) {
+        if self.vehicles.is_empty() {
+            return;
+        }
+        let unused: Vec<(String, Span)> = self
+            .sets
+            .iter()
+            .filter(|(n, d)| d.span.source == self.root && !self.used_sets.contains(*n))
+            .map(|(n, d)| (n.clone(), d.name.span))
+            .collect();
+        for (n, span) in unused {
+            self.diags.push(
+                Diagnostic::warning(Code::W0201, format!("set `{n}` is never used"))
+                    .with_primary(span, "declared here")
+                    .with_help("use it in a vehicle's entry, exit or spec, or remove it"),
+            );
+        }
+    }
+}
+
+pub fn fmt(x: f64) -> String {
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.to_string() }
+}
+
+/// `Σ c_i z_i <= rhs` in its simplest form.
+fn halfspace(coeffs: Vec<(usize, f64)>, rhs: f64) -> SetExpr {
+    match coeffs[..] {
+        [] => {
+            if rhs >= 0.0 {
+                SetExpr::Full
+            } else {
+                SetExpr::Empty
+            }
+        }
+        [(axis, c)] if c > 0.0 => SetExpr::Interval { axis, lo: f64::NEG_INFINITY, hi: rhs / c },
+        [(axis, c)] => SetExpr::Interval { axis, lo: rhs / c, hi: f64::INFINITY },
+        _ => SetExpr::HalfSpace { coeffs, rhs },
+    }
+}
+
+/// Names read in value positions, and names of sets referenced.
+pub fn logic_names<'e>(l: &'e Logic, idents: &mut Vec<&'e ast::Ident>, refs: &mut Vec<&'e ast::Ident>) {
+    match &l.kind {
+        LogicKind::Compare { first, rest } => {
+            names_in_expr(first, idents);
+            rest.iter().for_each(|(_, e)| names_in_expr(e, idents));
+        }
+        LogicKind::In { expr, interval } => {
+            names_in_expr(expr, idents);
+            names_in_expr(&interval.lo, idents);
+            names_in_expr(&interval.hi, idents);
+        }
+        LogicKind::TupleIn { vars, .. } => idents.extend(vars.iter()),
+        LogicKind::SetRef { name, args } => {
+            refs.push(name);
+            args.iter().for_each(|a| names_in_expr(&a.value, idents));
+        }
+        LogicKind::Conflict { .. } | LogicKind::Bool(_) => {}
+        LogicKind::Not(a) | LogicKind::Eventually(a, _) | LogicKind::Always(a, _) => {
+            logic_names(a, idents, refs)
+        }
+        LogicKind::And(a, b)
+        | LogicKind::Or(a, b)
+        | LogicKind::Minus(a, b)
+        | LogicKind::Implies(a, b)
+        | LogicKind::Until(a, b, _) => {
+            logic_names(a, idents, refs);
+            logic_names(b, idents, refs);
+        }
+    }
+}

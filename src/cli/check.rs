@@ -1,0 +1,100 @@
+//! `islc check FILE... [--format human|json|short] [--deny-warnings] [--color auto|always|never]`
+
+use super::{ColorChoice, EXIT_ERRORS, EXIT_OK, EXIT_USAGE, Format};
+use crate::check::{FsLoader, check_source};
+use crate::diagnostic::{Diagnostic, render};
+use crate::source::SourceMap;
+use std::io::Write;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct CheckArgs {
+    /// The `.isl` files to check
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Output format of the diagnostics
+    #[arg(long, value_enum, default_value = "human")]
+    pub format: Format,
+    /// Treat warnings as errors (exit 1 when there are any)
+    #[arg(long)]
+    pub deny_warnings: bool,
+    /// Colour of human output
+    #[arg(long, value_enum, default_value = "auto")]
+    pub color: ColorChoice,
+}
+
+/// Read a source file; `Err` is a user-facing message (missing file, directory, not UTF-8).
+pub fn read_source(path: &std::path::Path) -> Result<String, String> {
+    if path.is_dir() {
+        return Err(format!("`{}` is a directory, not an .isl file", path.display()));
+    }
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "`{}` is not valid UTF-8 (invalid byte at offset {})",
+            path.display(),
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
+/// Check one file: its source map and sorted diagnostics.
+pub fn check_file(path: &std::path::Path) -> Result<(SourceMap, Vec<Diagnostic>), String> {
+    let text = read_source(path)?;
+    let mut map = SourceMap::new();
+    let id = map.add(path.display().to_string(), text, false);
+    let (_, diags) = check_source(&mut map, id, &FsLoader);
+    Ok((map, diags.sorted()))
+}
+
+pub fn run(a: &CheckArgs) -> i32 {
+    let mut code = EXIT_OK;
+    let mut json_docs = Vec::new();
+    let color = a.color.enabled();
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let mut totals = (0usize, 0usize);
+    for path in &a.files {
+        let (map, diags) = match check_file(path) {
+            Ok(x) => x,
+            Err(msg) => {
+                eprintln!("islc: error: {msg}");
+                code = EXIT_USAGE;
+                continue;
+            }
+        };
+        let errors = diags.iter().filter(|d| d.is_error()).count();
+        let warnings = diags.len() - errors;
+        totals.0 += errors;
+        totals.1 += warnings;
+        if (errors > 0 || (a.deny_warnings && warnings > 0)) && code == EXIT_OK {
+            code = EXIT_ERRORS;
+        }
+        match a.format {
+            Format::Human => {
+                eprint!("{}", render::human(&map, &diags, color));
+                if errors + warnings > 0 {
+                    eprintln!("{}: {}", path.display(), summary(errors, warnings));
+                }
+            }
+            Format::Short => {
+                let _ = write!(out, "{}", render::short(&map, &diags));
+            }
+            Format::Json => json_docs.extend(diags.iter().map(|d| render::json_value(&map, d))),
+        }
+    }
+    if a.format == Format::Json {
+        let doc = serde_json::json!({"diagnostics": json_docs, "errors": totals.0, "warnings": totals.1});
+        let _ = writeln!(out, "{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
+    }
+    code
+}
+
+fn summary(errors: usize, warnings: usize) -> String {
+    let plural = |n: usize, w: &str| format!("{n} {w}{}", if n == 1 { "" } else { "s" });
+    match (errors, warnings) {
+        (0, w) => plural(w, "warning"),
+        (e, 0) => plural(e, "error"),
+        (e, w) => format!("{}, {}", plural(e, "error"), plural(w, "warning")),
+    }
+}

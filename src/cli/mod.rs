@@ -1,0 +1,75 @@
+//! The `islc` command line (clap). Exit codes: 0 no errors; 1 errors (or warnings with
+//! `--deny-warnings`); 2 usage or I/O error.
+//!
+//! Each subcommand lives in its own file; `check` is [`check`].
+
+pub mod check;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+#[derive(Parser, Debug)]
+#[command(name = "islc", version, about = "The Intersection Safety Language compiler and toolchain")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Parse, check and lint `.isl` files (no PDE solve).
+    Check(check::CheckArgs),
+}
+
+/// How diagnostics are printed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    /// rustc-style reports with source excerpts (to stderr)
+    Human,
+    /// one JSON document for editors (to stdout)
+    Json,
+    /// `file:line:col: severity[code]: message`, one per line (to stdout)
+    Short,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ColorChoice {
+    Auto,
+    Always,
+    Never,
+}
+
+impl ColorChoice {
+    pub fn enabled(self) -> bool {
+        use std::io::IsTerminal;
+        match self {
+            ColorChoice::Always => true,
+            ColorChoice::Never => false,
+            ColorChoice::Auto => std::env::var_os("NO_COLOR").is_none() && std::io::stderr().is_terminal(),
+        }
+    }
+}
+
+/// Exit status of a command.
+pub const EXIT_OK: i32 = 0;
+pub const EXIT_ERRORS: i32 = 1;
+pub const EXIT_USAGE: i32 = 2;
+
+/// Run the command line and return the process exit code.
+pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_USAGE } else { EXIT_OK };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match cli.command {
+        Command::Check(a) => check::run(&a),
+    }
+}
+
+/// The binary's entry point.
+pub fn main() {
+    std::process::exit(run(std::env::args_os()));
+}
