@@ -17,5 +17,7 @@ pub mod check;
 pub mod cli;
 pub mod diagnostic;
 pub mod model;
+pub mod plot;
 pub mod source;
 pub mod syntax;
+pub mod verify;
