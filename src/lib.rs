@@ -14,11 +14,13 @@
 #![warn(clippy::todo, clippy::dbg_macro)]
 
 pub mod check;
+pub mod cli;
 pub mod diagnostic;
 pub mod hj;
 pub mod model;
 pub mod opt;
 pub mod plot;
 pub mod source;
+pub mod syntax;
 pub mod tlt;
 pub mod verify;
