@@ -4,6 +4,8 @@
 //! Each subcommand lives in its own file; `check` is [`check`].
 
 pub mod check;
+pub mod plot;
+pub mod verify;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
@@ -18,6 +20,11 @@ pub struct Cli {
 pub enum Command {
     /// Parse, check and lint `.isl` files (no PDE solve).
     Check(check::CheckArgs),
+    /// Verify a scenario: solve every vehicle's tubes, write results, print verdicts
+    /// (exit 0 all feasible, 3 some infeasible, 1 errors, 2 usage).
+    Verify(verify::VerifyArgs),
+    /// Draw PNG figures of an `islc verify` results directory.
+    Plot(plot::PlotArgs),
 }
 
 /// How diagnostics are printed.
@@ -66,6 +73,8 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
     };
     match cli.command {
         Command::Check(a) => check::run(&a),
+        Command::Verify(a) => verify::run(&a),
+        Command::Plot(a) => plot::run(&a),
     }
 }
 

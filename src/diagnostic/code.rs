@@ -82,9 +82,12 @@ codes! {
     E0502 => "the results directory cannot be written",
     E0503 => "a results directory cannot be read (missing or malformed report, manifest or tube)",
     E0504 => "a figure cannot be rendered or written",
+    E0505 => "a pass of `islc verify` failed in the HJ runtime",
+    E0506 => "the plan uses a construct the executor cannot run",
     // Warnings of verify/ (cache and results) use W05xx, so they never collide with hj's W04xx.
     W0501 => "corrupt offline-tube cache entry ignored and recomputed",
     W0502 => "the offline-tube cache is unavailable; continuing without it",
+    W0503 => "a vehicle has no arrival window: its corridor is empty",
 
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
     W0101 => "set is empty",

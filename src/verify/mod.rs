@@ -16,5 +16,8 @@
 //! [`output::EXIT_ERROR`]) are defined in [`output`] and recorded in every report.
 
 pub mod cache;
+pub mod field;
 pub mod output;
 pub mod progress;
+pub mod run;
+pub mod window;

@@ -1,0 +1,203 @@
+//! `islc verify FILE [--out DIR] [--grid AXIS=N,... | --grid-scale F] [--threads N]
+//! [--cache DIR | --no-cache] [--accuracy low|medium|high|very_high] [--format human|json]
+//! [--quiet] [--color auto|always|never]`
+//!
+//! Exit codes: 0 every vehicle feasible; 3 the run completed and some vehicle is infeasible;
+//! 1 errors in the file or in the run; 2 usage or I/O errors (unreadable file, bad `--grid`).
+
+use super::check::read_source;
+use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
+use crate::check::{FsLoader, check_source};
+use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
+use crate::hj::Accuracy;
+use crate::source::SourceMap;
+use crate::verify::cache::{Cache, cache_unavailable_warning};
+use crate::verify::output::human_summary;
+use crate::verify::progress::{Progress, ProgressMode};
+use crate::verify::run::{GridOverride, RunOptions, VerifyError, verify};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AccuracyArg {
+    Low,
+    Medium,
+    High,
+    VeryHigh,
+}
+
+impl AccuracyArg {
+    fn get(self) -> Accuracy {
+        match self {
+            AccuracyArg::Low => Accuracy::Low,
+            AccuracyArg::Medium => Accuracy::Medium,
+            AccuracyArg::High => Accuracy::High,
+            AccuracyArg::VeryHigh => Accuracy::VeryHigh,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReportFormat {
+    /// a table per vehicle (stdout)
+    Human,
+    /// the report as JSON (stdout)
+    Json,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct VerifyArgs {
+    /// The `.isl` file to verify
+    pub file: PathBuf,
+    /// Results directory [default: `islc-out/<file stem>`]
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override grid node counts, e.g. `x=11,y=11,theta=11,delta=5,v=5`
+    #[arg(long, conflicts_with = "grid_scale")]
+    pub grid: Option<String>,
+    /// Scale every axis' node count by F (rounded, at least 2)
+    #[arg(long)]
+    pub grid_scale: Option<f64>,
+    /// Worker threads [default: all cores]
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Offline-tube cache directory [default: $ISLC_CACHE_DIR, $XDG_CACHE_HOME/islc or ~/.cache/islc]
+    #[arg(long, conflicts_with = "no_cache")]
+    pub cache: Option<PathBuf>,
+    /// Do not read or write the offline-tube cache
+    #[arg(long)]
+    pub no_cache: bool,
+    /// Numerical scheme preset (hj_reachability's `with_accuracy`)
+    #[arg(long, value_enum, default_value = "high")]
+    pub accuracy: AccuracyArg,
+    /// Output format of the summary
+    #[arg(long, value_enum, default_value = "human")]
+    pub format: ReportFormat,
+    /// No progress output
+    #[arg(long)]
+    pub quiet: bool,
+    /// Colour of diagnostics
+    #[arg(long, value_enum, default_value = "auto")]
+    pub color: ColorChoice,
+}
+
+fn default_out(file: &Path) -> PathBuf {
+    let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
+    PathBuf::from("islc-out").join(stem)
+}
+
+pub fn run(a: &VerifyArgs) -> i32 {
+    let started = Instant::now();
+    let color = a.color.enabled();
+    let text = match read_source(&a.file) {
+        Ok(t) => t,
+        Err(msg) => {
+            eprintln!("islc: error: {msg}");
+            return EXIT_USAGE;
+        }
+    };
+    let over = match (&a.grid, a.grid_scale) {
+        (Some(g), _) => match GridOverride::parse_counts(g) {
+            Ok(o) => Some(o),
+            Err(msg) => {
+                eprintln!("islc: error: invalid --grid: {msg}");
+                return EXIT_USAGE;
+            }
+        },
+        (None, Some(f)) => Some(GridOverride::Scale(f)),
+        (None, None) => None,
+    };
+    let mut map = SourceMap::new();
+    let id = map.add(a.file.display().to_string(), text, false);
+    let (hir, diags) = check_source(&mut map, id, &FsLoader);
+    let diags = diags.sorted();
+    let print = |ds: &[Diagnostic]| {
+        if !ds.is_empty() {
+            eprint!("{}", render::human(&map, ds, color));
+        }
+    };
+    let Some(mut hir) = hir else {
+        print(&diags);
+        return EXIT_ERRORS;
+    };
+    print(&diags);
+    let mut overridden = false;
+    if let Some(o) = &over {
+        match o.apply(&mut hir) {
+            Ok(c) => overridden = c,
+            Err(msg) => {
+                eprintln!("islc: error: invalid --grid: {msg}");
+                return EXIT_USAGE;
+            }
+        }
+    }
+    let cache = if a.no_cache {
+        None
+    } else if let Some(dir) = &a.cache {
+        match Cache::open(dir) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                print(&[e.into_diagnostic()]);
+                return EXIT_ERRORS;
+            }
+        }
+    } else {
+        match Cache::open(Cache::default_dir()) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                print(&[cache_unavailable_warning(&e)]);
+                None
+            }
+        }
+    };
+    let opts = RunOptions {
+        accuracy: a.accuracy.get(),
+        cache,
+        out: Some(a.out.clone().unwrap_or_else(|| default_out(&a.file))),
+        input: a.file.display().to_string(),
+        grid_overridden: overridden,
+    };
+    let progress = Progress::new(ProgressMode::auto(a.quiet));
+    let result = match a.threads {
+        Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build() {
+            Ok(pool) => pool.install(|| verify(&hir, &opts, &progress)),
+            Err(e) => {
+                eprintln!("islc: error: cannot start {n} threads: {e}");
+                return EXIT_USAGE;
+            }
+        },
+        None => verify(&hir, &opts, &progress),
+    };
+    let mut outcome = match result {
+        Ok(o) => o,
+        Err(VerifyError::Analysis(ds)) => {
+            print(&ds);
+            return EXIT_ERRORS;
+        }
+        Err(e) => {
+            print(&[e.into_diagnostic()]);
+            return EXIT_ERRORS;
+        }
+    };
+    // Middle-end warnings carry spans; runtime warnings (W05xx) have none.
+    print(&outcome.warnings);
+    outcome.report.total_seconds = started.elapsed().as_secs_f64();
+    if let Some(dir) = &opts.out {
+        // Rewrite the report with the total including parsing and checking.
+        let path = dir.join(crate::verify::output::REPORT_FILE);
+        if let Err(e) = std::fs::write(&path, outcome.report.to_json()) {
+            eprintln!("islc: error: cannot write `{}`: {e}", path.display());
+            return EXIT_ERRORS;
+        }
+    }
+    match a.format {
+        ReportFormat::Human => {
+            print!("{}", human_summary(&outcome.report));
+            if let Some(dir) = &opts.out {
+                println!("results in {}", dir.display());
+            }
+        }
+        ReportFormat::Json => println!("{}", outcome.report.to_json()),
+    }
+    outcome.report.exit_code
+}

@@ -1,0 +1,1210 @@
+//! The executor of `islc verify`: runs an optimized [`Plan`] with the HJ runtime, vehicle by
+//! vehicle in priority order (ISL.md §3 "Runtime", the paper's §3 "Computational Approaches"
+//! and the passes of its public code), and produces the [`Report`] and the results directory.
+//!
+//! Per vehicle, the plan's steps are interpreted in order; node values are [`Field`]s:
+//! 1. **sets**: implicit surfaces on the model's grid; fixed set operations fold at once.
+//! 2. **offline**: `R(G; C)` over the whole horizon (`ReachAvoid`, constant target and
+//!    constraint), looked up in the [`Cache`] under a key that extends the plan's content hash
+//!    with the runtime's scheme, precision and the grid actually used (`--grid` changes it); a
+//!    miss is solved and stored; a corrupt entry is reported (W0501) and recomputed.
+//! 3. **danger**: every higher-priority corridor projected on `(x, y)` (min over the other axes,
+//!    per sample), the pointwise minimum over vehicles, inflated by the clearance with
+//!    [`hj::tube::inflate_2d`] (exact Euclidean; clearance 0 = none). It stays an x–y field
+//!    (`[n_times, n_x, n_y]`) broadcast lazily per sample.
+//! 4. **online**: `t_a` is the first sample at which `{V_off ≤ 0}` meets the danger set, `t_b`
+//!    one sample past the last (capped at the horizon). `ReachAvoid` over `[0, t_b]` with target
+//!    `G`, constraint `C ∩ Dᶜ` given per sample, and terminal value `V_off(t_b)`; the
+//!    satisfaction tube is the online one for `t ≤ t_b` and the offline one after. No overlap:
+//!    no online pass, `t_a = t_b = null`.
+//! 5. **corridor** (the paper's passes 3 and 4): departure target `sat ∩ entry`; departure
+//!    window by [`window::resolve`]; forward tube from the departure target, released only
+//!    inside the window, constrained to the satisfaction tube (solved as a backward
+//!    reach-avoid problem of the time-reversed model, with every field time-reversed); arrival
+//!    target `forward ∩ exit` and its window by the same rule; backward reach-avoid tube to the
+//!    arrival target inside its window, constrained to the forward tube, from the departure
+//!    start to the arrival end; the corridor is that tube (`max` with the forward tube, which it
+//!    already lies in), `+big` (empty) outside `[departure start, arrival end]`.
+//! 6. **verdict**: feasible iff `sat ∩ entry` is non-empty on a departure window
+//!    (the vehicle's window rule over the samples where it is non-empty). `entry_fraction` is
+//!    the fraction of the entry set's grid nodes inside the satisfaction set at the window's
+//!    first sample; without a window, the largest such fraction over all samples.
+//!
+//! Memory: a value is dropped after the last step that reads it; a corridor that only later
+//! danger sets read is kept as its x–y projection. On the reference grid (2.29 M nodes, one
+//! 51-sample f32 tube = 468 MB) at most about five tubes are alive at once.
+
+use super::cache::{Cache, CacheError, CacheLookup, corrupt_entry_warning};
+use super::field::Field;
+use super::output::{
+    self, AxisInfo, BoxKind, CacheInfo, Manifest, OutputError, PassKind, PassReport, RegionKind, Report,
+    ResultsWriter, RunInfo, SchemeInfo, TimeInfo, TubeKind, VehicleReport,
+};
+use super::progress::Progress;
+use super::window::{self, SampleRange};
+use crate::check::hir::{Hir, ModelId};
+use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, Severity};
+use crate::hj::{self, Accuracy, Dynamics, Grid, Problem, Scheme, SolveError, SolverSettings, TimeField};
+use crate::model::{AffineDynamics, Expr, GridSpec, Model, SetExpr, TimeSpec, UnaryOp};
+use crate::opt::plan::{Op, Plan, Step, VehiclePlan};
+use crate::tlt::ir::{NodeId, TubeWindow};
+use ndarray::{Array2, Array3, ArrayD, Axis, IxDyn};
+use rayon::prelude::*;
+use serde_json::json;
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Bumped when the executor's meaning of an offline tube changes (part of the cache key).
+pub const EXECUTOR_VERSION: u32 = 1;
+
+/// How to run.
+#[derive(Debug)]
+pub struct RunOptions {
+    pub accuracy: Accuracy,
+    /// `None`: `--no-cache` (or the cache is unavailable).
+    pub cache: Option<Cache>,
+    /// The results directory; `None` writes no files.
+    pub out: Option<PathBuf>,
+    /// The input file as given (recorded in the report).
+    pub input: String,
+    /// Whether `--grid` / `--grid-scale` changed the file's grid.
+    pub grid_overridden: bool,
+}
+
+/// A finished run.
+#[derive(Debug)]
+pub struct Outcome {
+    pub report: Report,
+    /// Warnings of the middle end (W03xx) and of the run (W05xx), in order.
+    pub warnings: Vec<Diagnostic>,
+    /// The manifest written, when there is a results directory.
+    pub manifest: Option<Manifest>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum VerifyError {
+    #[error("the specification has errors")]
+    Analysis(Vec<Diagnostic>),
+    #[error("{vehicle}: the {pass} pass failed: {source}")]
+    Solve { vehicle: String, pass: PassKind, source: SolveError },
+    #[error(transparent)]
+    Cache(#[from] CacheError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("{vehicle}: {what}")]
+    Unsupported { vehicle: String, what: String },
+}
+
+impl IntoDiagnostic for VerifyError {
+    fn into_diagnostic(self) -> Diagnostic {
+        match self {
+            VerifyError::Analysis(mut ds) => {
+                ds.retain(Diagnostic::is_error);
+                ds.into_iter()
+                    .next()
+                    .unwrap_or_else(|| Diagnostic::internal("analysis failed without an error diagnostic"))
+            }
+            VerifyError::Solve { vehicle, pass, source } => {
+                Diagnostic::error(Code::E0505, format!("the {pass} pass of `{vehicle}` failed"))
+                    .with_note(source.to_string())
+                    .with_help(
+                        "coarsen the grid with `--grid AXIS=N,...` or `--grid-scale F`, or check the model",
+                    )
+            }
+            VerifyError::Cache(e) => e.into_diagnostic(),
+            VerifyError::Output(e) => e.into_diagnostic(),
+            VerifyError::Unsupported { vehicle, what } => {
+                Diagnostic::error(Code::E0506, format!("`{vehicle}` cannot be executed: {what}"))
+                    .with_help("simplify the specification, or run `islc tlt` to see the plan")
+            }
+        }
+    }
+}
+
+/// `--grid AXIS=N,...` or `--grid-scale F`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GridOverride {
+    Counts(Vec<(String, usize)>),
+    Scale(f64),
+}
+
+impl GridOverride {
+    /// Parse `x=11,y=11,theta=11`.
+    pub fn parse_counts(s: &str) -> Result<GridOverride, String> {
+        let mut out = Vec::new();
+        for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (name, n) = part
+                .split_once('=')
+                .ok_or_else(|| format!("`{part}` is not AXIS=N (e.g. `--grid x=11,y=11`)"))?;
+            let n: usize =
+                n.trim().parse().map_err(|_| format!("`{}` in `{part}` is not a node count", n.trim()))?;
+            if n < 2 {
+                return Err(format!("axis `{}` needs at least 2 nodes, not {n}", name.trim()));
+            }
+            out.push((name.trim().to_string(), n));
+        }
+        if out.is_empty() {
+            return Err("`--grid` needs at least one AXIS=N".into());
+        }
+        Ok(GridOverride::Counts(out))
+    }
+
+    /// Apply to every model of `hir`; returns whether anything changed. Unknown axis names are
+    /// an error.
+    pub fn apply(&self, hir: &mut Hir) -> Result<bool, String> {
+        let mut changed = false;
+        match self {
+            GridOverride::Counts(counts) => {
+                for (name, n) in counts {
+                    let mut found = false;
+                    for m in &mut hir.models {
+                        if let Some(i) = m.model.state_index(name) {
+                            found = true;
+                            changed |= m.grid.axes[i].n != *n;
+                            m.grid.axes[i].n = *n;
+                        }
+                    }
+                    if !found {
+                        let known: Vec<String> = hir
+                            .models
+                            .iter()
+                            .flat_map(|m| m.model.states.iter().map(|s| s.name.clone()))
+                            .collect::<std::collections::BTreeSet<_>>()
+                            .into_iter()
+                            .collect();
+                        return Err(format!("no grid axis `{name}` (axes: {})", known.join(", ")));
+                    }
+                }
+            }
+            GridOverride::Scale(f) => {
+                if !(f.is_finite() && *f > 0.0) {
+                    return Err(format!("grid scale {f} must be a positive number"));
+                }
+                for m in &mut hir.models {
+                    for a in &mut m.grid.axes {
+                        let n = ((a.n as f64) * f).round().max(2.0) as usize;
+                        changed |= n != a.n;
+                        a.n = n;
+                    }
+                }
+            }
+        }
+        Ok(changed)
+    }
+}
+
+/// Lower and optimize `hir` (the default pipeline), then execute the plan.
+pub fn verify(hir: &Hir, opts: &RunOptions, progress: &Progress) -> Result<Outcome, VerifyError> {
+    let analysis = crate::opt::analyze(hir, "default")
+        .map_err(|e| VerifyError::Analysis(vec![Diagnostic::internal(e.to_string())]))?;
+    let diags = analysis.diagnostics.sorted();
+    if diags.iter().any(Diagnostic::is_error) {
+        return Err(VerifyError::Analysis(diags));
+    }
+    let mut outcome = execute(&analysis.plan, opts, progress)?;
+    let mut warnings: Vec<Diagnostic> =
+        diags.into_iter().filter(|d| d.severity == Severity::Warning).collect();
+    let mut lines: Vec<String> = warnings.iter().map(warning_line).collect();
+    lines.append(&mut outcome.report.warnings);
+    outcome.report.warnings = lines;
+    warnings.append(&mut outcome.warnings);
+    outcome.warnings = warnings;
+    Ok(outcome)
+}
+
+/// `W0501: message (note; note)`.
+pub fn warning_line(d: &Diagnostic) -> String {
+    let mut s = format!("{}: {}", d.code, d.message);
+    if !d.notes.is_empty() {
+        s.push_str(&format!(" ({})", d.notes.join("; ")));
+    }
+    s
+}
+
+/// The scheme id used in cache keys and reports, e.g. `weno3-tvdrk3-global-lf-cfl0.75-f32`.
+pub fn scheme_id(s: &SolverSettings) -> String {
+    format!(
+        "{}-{}-{}-cfl{}-f32",
+        scheme_name(s.scheme),
+        format!("{:?}", s.integrator).to_lowercase().replace("rk", "tvdrk"),
+        match s.dissipation {
+            hj::Dissipation::Global => "global-lf",
+            hj::Dissipation::Local => "local-lf",
+        },
+        s.cfl
+    )
+}
+
+fn scheme_name(s: Scheme) -> &'static str {
+    match s {
+        Scheme::Upwind1 => "upwind1",
+        Scheme::Eno2 => "eno2",
+        Scheme::Weno3 => "weno3",
+        Scheme::Weno5 => "weno5",
+    }
+}
+
+/// The cache key of an offline tube: SHA-256 (hex) over the plan's content hash, the scheme
+/// id, the precision, the grid actually used and the format versions.
+pub fn cache_key(plan_hash: &str, scheme: &str, grid: &GridSpec) -> String {
+    let canon = json!({
+        "plan_hash": plan_hash,
+        "scheme": scheme,
+        "precision": "f32",
+        "grid": grid,
+        "cache_format": super::cache::FORMAT_VERSION,
+        "executor": EXECUTOR_VERSION,
+    });
+    let digest = Sha256::digest(canon.to_string().as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+struct ModelCtx {
+    model: Model,
+    spec: GridSpec,
+    grid: Grid,
+    shape: Vec<usize>,
+    forward: Dynamics<f32>,
+    /// The time-reversed model's dynamics (built on first use).
+    reversed: Option<Dynamics<f32>>,
+    big: f32,
+}
+
+/// The model with `f`, `G`, `H` negated: its backward tubes are the original's forward tubes.
+fn time_reversed(model: &Model) -> Model {
+    let neg = |e: &Expr| match e.as_const() {
+        Some(c) => Expr::Const(-c),
+        None => Expr::Unary(UnaryOp::Neg, Box::new(e.clone())),
+    };
+    let d = &model.dynamics;
+    Model {
+        dynamics: AffineDynamics {
+            f: d.f.iter().map(neg).collect(),
+            g: d.g.iter().map(|r| r.iter().map(neg).collect()).collect(),
+            h: d.h.iter().map(|r| r.iter().map(neg).collect()).collect(),
+        },
+        ..model.clone()
+    }
+}
+
+type SampleFn<'a> = dyn Fn(usize, &mut [f32]) + Sync + 'a;
+
+/// One solve: `samples` output samples, sample `s` of every field given by the closures.
+struct SolveSpec<'a> {
+    vehicle: &'a str,
+    kind: PassKind,
+    model: ModelId,
+    reversed: bool,
+    samples: usize,
+    target: Option<&'a SampleFn<'a>>,
+    constraint: Option<&'a SampleFn<'a>>,
+    terminal: Option<ndarray::ArrayViewD<'a, f32>>,
+}
+
+#[derive(Default)]
+struct VehicleState {
+    passes: Vec<PassReport>,
+    t_a: Option<f64>,
+    t_b: Option<f64>,
+    danger: Option<Arc<Array3<f32>>>,
+    /// The forward corridor tube: (its constraint node, value, departure window).
+    forward: Option<(NodeId, Field, Option<SampleRange>)>,
+    departure: Option<SampleRange>,
+    arrival: Option<SampleRange>,
+    corridor_seconds: f64,
+    corridor_ran: bool,
+}
+
+struct Exec<'a> {
+    opts: &'a RunOptions,
+    progress: &'a Progress,
+    settings: SolverSettings,
+    scheme: String,
+    models: BTreeMap<ModelId, ModelCtx>,
+    values: BTreeMap<NodeId, Field>,
+    exprs: BTreeMap<NodeId, SetExpr>,
+    /// Per node: (global index of the last step or vehicle end reading it, whether every read
+    /// after the owner's end is a danger step).
+    last_use: BTreeMap<NodeId, usize>,
+    non_danger_use: BTreeMap<NodeId, usize>,
+    warnings: Vec<Diagnostic>,
+    samples: usize,
+    step: f64,
+}
+
+fn operands(op: &Op) -> Vec<NodeId> {
+    match op {
+        Op::EvalSet { .. } => vec![],
+        Op::Complement { of } => vec![*of],
+        Op::Intersection { of } | Op::Union { of } => of.clone(),
+        Op::OfflineTube { target, constraint, .. } | Op::Tube { target, constraint, .. } => {
+            target.iter().copied().chain([*constraint]).collect()
+        }
+        Op::Danger { corridors, .. } => corridors.clone(),
+        Op::OnlineTube { offline, target, constraint, .. } => vec![*offline, *target, *constraint],
+        Op::ForwardTube { source, constraint, .. } => vec![*source, *constraint],
+        Op::BackwardTube { target, constraint, .. } => vec![*target, *constraint],
+    }
+}
+
+/// Nodes a vehicle's end (verdict and outputs) reads.
+fn end_reads(v: &VehiclePlan) -> Vec<NodeId> {
+    let mut r = vec![v.satisfaction, v.entry, v.exit, v.corridor];
+    if let Some(o) = &v.tube.offline {
+        r.push(o.node);
+    }
+    for s in &v.steps {
+        if let Op::OfflineTube { constraint, .. } = &s.op {
+            r.push(*constraint);
+        }
+        if matches!(s.op, Op::Danger { .. }) {
+            r.push(s.node);
+        }
+    }
+    r
+}
+
+/// Execute `plan`. Every vehicle must use the same grid (the results directory has one).
+pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Outcome, VerifyError> {
+    let started = Instant::now();
+    let settings = SolverSettings::with_accuracy(opts.accuracy);
+    let mut ex = Exec {
+        opts,
+        progress,
+        scheme: scheme_id(&settings),
+        settings,
+        models: BTreeMap::new(),
+        values: BTreeMap::new(),
+        exprs: BTreeMap::new(),
+        last_use: BTreeMap::new(),
+        non_danger_use: BTreeMap::new(),
+        warnings: Vec::new(),
+        samples: plan.samples,
+        step: plan.time.step,
+    };
+    // Liveness: global indices of steps, with one extra index per vehicle end.
+    let mut g = 0usize;
+    for v in &plan.vehicles {
+        for s in &v.steps {
+            for n in operands(&s.op) {
+                ex.last_use.insert(n, g);
+                if !matches!(s.op, Op::Danger { .. }) {
+                    ex.non_danger_use.insert(n, g);
+                }
+            }
+            g += 1;
+        }
+        for n in end_reads(v) {
+            ex.last_use.entry(n).and_modify(|e| *e = (*e).max(g)).or_insert(g);
+            ex.non_danger_use.entry(n).and_modify(|e| *e = (*e).max(g)).or_insert(g);
+        }
+        g += 1;
+    }
+    for pm in &plan.models {
+        let grid = Grid::new(&pm.grid).map_err(|source| VerifyError::Solve {
+            vehicle: plan.vehicles.first().map(|v| v.name.clone()).unwrap_or_default(),
+            pass: PassKind::Offline,
+            source,
+        })?;
+        let forward = Dynamics::new(&pm.model, &grid).map_err(|source| VerifyError::Solve {
+            vehicle: pm.model.name.clone(),
+            pass: PassKind::Offline,
+            source,
+        })?;
+        ex.models.insert(
+            pm.id,
+            ModelCtx {
+                model: pm.model.clone(),
+                spec: pm.grid.clone(),
+                shape: grid.shape().to_vec(),
+                big: grid.big() as f32,
+                grid,
+                forward,
+                reversed: None,
+            },
+        );
+    }
+    let first = plan.vehicles.first().ok_or_else(|| VerifyError::Unsupported {
+        vehicle: "-".into(),
+        what: "the scenario has no vehicle".into(),
+    })?;
+    let m0 = &ex.models[&first.model];
+    let position = m0.model.position.ok_or_else(|| VerifyError::Unsupported {
+        vehicle: first.name.clone(),
+        what: format!("model `{}` declares no position axes (x, y)", m0.model.name),
+    })?;
+    for v in &plan.vehicles {
+        let m = &ex.models[&v.model];
+        if m.spec != m0.spec || m.model.position != Some(position) {
+            return Err(VerifyError::Unsupported {
+                vehicle: v.name.clone(),
+                what: "every vehicle must use the same grid and position axes".into(),
+            });
+        }
+    }
+    let axes: Vec<AxisInfo> =
+        m0.model.states.iter().zip(&m0.spec.axes).map(|(s, a)| AxisInfo::new(s, a)).collect();
+    let times: Vec<f64> = (0..plan.samples).map(|k| plan.time.sample(k)).collect();
+    let mut writer = match &opts.out {
+        Some(dir) => Some(ResultsWriter::create(
+            dir,
+            axes.clone(),
+            position,
+            times,
+            plan.vehicles.iter().map(|v| v.name.clone()).collect(),
+        )?),
+        None => None,
+    };
+    let mut road: Option<Array2<f32>> = None;
+    let mut reports = Vec::new();
+    let mut g = 0usize;
+    for v in &plan.vehicles {
+        let mut st = VehicleState::default();
+        for s in &v.steps {
+            ex.step(v, s, g, &mut st)?;
+            ex.release(g, false);
+            g += 1;
+        }
+        let report = ex.finish_vehicle(v, &mut st, writer.as_mut(), &mut road, position)?;
+        reports.push(report);
+        ex.release(g, true);
+        g += 1;
+    }
+    if let (Some(w), Some(r)) = (writer.as_mut(), &road) {
+        w.write_region(None, RegionKind::Road, &r.view())?;
+    }
+    let s = &ex.settings;
+    let run = RunInfo {
+        input: opts.input.clone(),
+        grid: axes,
+        grid_overridden: opts.grid_overridden,
+        times: TimeInfo { horizon: plan.time.horizon, step: plan.time.step, samples: plan.samples },
+        scheme: SchemeInfo {
+            space: scheme_name(s.scheme).into(),
+            time: format!("{:?}", s.integrator).to_lowercase().replace("rk", "tvd-rk"),
+            dissipation: match s.dissipation {
+                hj::Dissipation::Global => "global-lax-friedrichs".into(),
+                hj::Dissipation::Local => "local-lax-friedrichs".into(),
+            },
+            cfl: s.cfl,
+            precision: "f32".into(),
+        },
+        threads: rayon::current_num_threads(),
+        cache: CacheInfo {
+            enabled: opts.cache.is_some(),
+            dir: opts.cache.as_ref().map(|c| c.dir().display().to_string()),
+        },
+    };
+    let warnings = std::mem::take(&mut ex.warnings);
+    let report = Report::new(
+        run,
+        reports,
+        started.elapsed().as_secs_f64(),
+        warnings.iter().map(warning_line).collect(),
+    );
+    let manifest = match writer {
+        Some(w) => Some(w.finish(&report)?),
+        None => None,
+    };
+    Ok(Outcome { report, warnings, manifest })
+}
+
+impl Exec<'_> {
+    fn ctx(&self, m: ModelId) -> &ModelCtx {
+        &self.models[&m]
+    }
+
+    fn value(&self, v: &VehiclePlan, n: NodeId) -> Result<Field, VerifyError> {
+        self.values.get(&n).cloned().ok_or_else(|| VerifyError::Unsupported {
+            vehicle: v.name.clone(),
+            what: format!("{n} is read before it is computed (internal error)"),
+        })
+    }
+
+    /// Drop values nobody reads after global index `g`; at a vehicle's end, keep a corridor that
+    /// only danger steps read as its x–y projection.
+    fn release(&mut self, g: usize, vehicle_end: bool) {
+        let dead: Vec<NodeId> =
+            self.values.keys().copied().filter(|n| self.last_use.get(n).is_none_or(|&u| u <= g)).collect();
+        for n in dead {
+            self.values.remove(&n);
+        }
+        if !vehicle_end {
+            return;
+        }
+        let Some(position) = self.models.values().next().and_then(|m| m.model.position) else { return };
+        let project: Vec<NodeId> = self
+            .values
+            .iter()
+            .filter(|(n, f)| {
+                self.non_danger_use.get(n).is_none_or(|&u| u <= g) && matches!(f, Field::Tube(_))
+            })
+            .map(|(n, _)| *n)
+            .collect();
+        for n in project {
+            if let Some(Field::Tube(t)) = self.values.remove(&n) {
+                let xy = output::project_tube_xy(&t.view(), position);
+                self.values.insert(n, Field::Xy { xy: Arc::new(xy), axes: position });
+            }
+        }
+    }
+
+    fn solve(&mut self, s: SolveSpec<'_>) -> Result<(ArrayD<f32>, f64), VerifyError> {
+        let err = |source| VerifyError::Solve { vehicle: s.vehicle.to_string(), pass: s.kind, source };
+        if s.reversed && self.models[&s.model].reversed.is_none() {
+            let ctx = &self.models[&s.model];
+            let rev = Dynamics::new(&time_reversed(&ctx.model), &ctx.grid).map_err(err)?;
+            self.models.get_mut(&s.model).expect("invariant: model exists").reversed = Some(rev);
+        }
+        let ctx = &self.models[&s.model];
+        let dy =
+            if s.reversed { ctx.reversed.as_ref().expect("invariant: built above") } else { &ctx.forward };
+        let times = TimeSpec { horizon: (s.samples - 1) as f64 * self.step, step: self.step };
+        let problem = match (s.target, s.terminal) {
+            (None, None) => Problem::Invariance { constraint: tf(s.constraint) },
+            (target, terminal) => {
+                Problem::ReachAvoid { target: tf(target), constraint: tf(s.constraint), terminal }
+            }
+        };
+        let mut pp = self.progress.pass(s.vehicle, s.kind, s.samples);
+        let started = Instant::now();
+        let tube = {
+            let mut cb = |p: &hj::Progress| pp.update(p.done, p.samples);
+            hj::solve(&ctx.grid, dy, &self.settings, &times, &problem, &mut cb).map_err(err)?
+        };
+        pp.finish();
+        Ok((tube.values, started.elapsed().as_secs_f64()))
+    }
+
+    fn step(
+        &mut self,
+        v: &VehiclePlan,
+        s: &Step,
+        g: usize,
+        st: &mut VehicleState,
+    ) -> Result<(), VerifyError> {
+        let ctx = self.ctx(v.model);
+        let (shape, big, samples) = (ctx.shape.clone(), ctx.big, self.samples);
+        let value = match &s.op {
+            Op::EvalSet { model, expr, .. } => {
+                let grid = &self.ctx(*model).grid;
+                let a = hj::surface::evaluate::<f32>(expr, grid).map_err(|source| VerifyError::Solve {
+                    vehicle: v.name.clone(),
+                    pass: PassKind::Offline,
+                    source,
+                })?;
+                self.exprs.insert(s.node, expr.clone());
+                Field::Static(Arc::new(a))
+            }
+            Op::Complement { of } => self.value(v, *of)?.complement(),
+            Op::Union { of } => Field::union(of.iter().map(|n| self.value(v, *n)).collect::<Result<_, _>>()?),
+            Op::Intersection { of } => self.intersection(v, g, of)?,
+            Op::OfflineTube { tube, target, constraint, window, hash } => {
+                let key = cache_key(hash, &self.scheme, &self.ctx(v.model).spec);
+                if let Some((f, secs)) = self.cached(v, &key)? {
+                    st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: true });
+                    f
+                } else {
+                    let (values, secs) =
+                        self.whole_tube(v, PassKind::Offline, tube, *target, *constraint, *window)?;
+                    st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: false });
+                    if let Some(cache) = &self.opts.cache {
+                        let meta = json!({
+                            "plan_hash": hash, "scheme": self.scheme, "vehicle": v.name,
+                            "grid": self.ctx(v.model).spec,
+                        });
+                        if let Err(e) = cache.put(&key, &values.view(), &meta) {
+                            self.warnings.push(super::cache::cache_unavailable_warning(&e));
+                        }
+                    }
+                    Field::Tube(Arc::new(values))
+                }
+            }
+            Op::Tube { tube, target, constraint, window } => {
+                let kind = if s.phase == crate::opt::plan::Phase::Corridor {
+                    PassKind::Corridor
+                } else {
+                    PassKind::Online
+                };
+                let (values, secs) = self.whole_tube(v, kind, tube, *target, *constraint, *window)?;
+                if kind == PassKind::Corridor {
+                    st.corridor_seconds += secs;
+                    st.corridor_ran = true;
+                } else {
+                    st.passes.push(PassReport { kind, seconds: secs, cached: false });
+                }
+                Field::Tube(Arc::new(values))
+            }
+            Op::Danger { corridors, clearance, .. } => self.danger(v, corridors, *clearance, st)?,
+            Op::OnlineTube { offline, target, constraint, .. } => {
+                self.online(v, *offline, *target, *constraint, st)?
+            }
+            Op::ForwardTube { source, constraint, window } => {
+                self.forward_tube(v, *source, *constraint, *window, st)?
+            }
+            Op::BackwardTube { target, constraint, window } => {
+                let tgt0 = self.value(v, *target)?;
+                // Inside a corridor: reach the exit inside the forward tube, staying in it.
+                let (con, start) = match &st.forward {
+                    Some((c, f, Some(w))) if c == constraint => (f.clone(), w.first),
+                    Some((c, _, None)) if c == constraint => {
+                        self.values.insert(s.node, Field::Tube(Arc::new(empty_tube(samples, &shape, big))));
+                        return Ok(());
+                    }
+                    _ => (self.value(v, *constraint)?, 0),
+                };
+                let arrive = Field::intersection(vec![tgt0, con.clone()]);
+                let mut buf = vec![0f32; shape.iter().product()];
+                let mask: Vec<bool> =
+                    (0..samples).map(|k| k >= start && arrive.nonempty_at(k, &shape, &mut buf)).collect();
+                drop(buf);
+                let win = window::resolve(*window, &mask, self.step);
+                if st.forward.as_ref().is_some_and(|(c, _, _)| c == constraint) {
+                    st.arrival = win;
+                    if win.is_none() {
+                        self.warnings.push(
+                            Diagnostic::warning(Code::W0503, format!("`{}` has no arrival window", v.name))
+                                .with_note("its forward tube never meets the exit for long enough")
+                                .with_note(
+                                    "its corridor is empty: lower-priority vehicles see no danger from it",
+                                ),
+                        );
+                    }
+                }
+                let tube = match win {
+                    None => empty_tube(samples, &shape, big),
+                    Some(w) => {
+                        let tgt = |sub: usize, out: &mut [f32]| {
+                            let k = start + sub;
+                            if w.contains(k) { arrive.fill(k, &shape, out) } else { out.fill(big) }
+                        };
+                        let cst = |sub: usize, out: &mut [f32]| con.fill(start + sub, &shape, out);
+                        let (sub, secs) = self.solve(SolveSpec {
+                            vehicle: &v.name,
+                            kind: PassKind::Corridor,
+                            model: v.model,
+                            reversed: false,
+                            samples: w.last - start + 1,
+                            target: Some(&tgt),
+                            constraint: Some(&cst),
+                            terminal: None,
+                        })?;
+                        st.corridor_seconds += secs;
+                        st.corridor_ran = true;
+                        embed(sub, samples, &shape, big, |k| (k >= start && k <= w.last).then(|| k - start))
+                    }
+                };
+                Field::Tube(Arc::new(tube))
+            }
+        };
+        self.values.insert(s.node, value);
+        Ok(())
+    }
+
+    /// Intersection; when every operand is a tube read for the last time, computed in place.
+    fn intersection(&mut self, v: &VehiclePlan, g: usize, of: &[NodeId]) -> Result<Field, VerifyError> {
+        let fields: Vec<Field> = of.iter().map(|n| self.value(v, *n)).collect::<Result<_, _>>()?;
+        if fields.len() < 2 || !fields.iter().all(|f| matches!(f, Field::Tube(_))) {
+            return Ok(Field::intersection(fields));
+        }
+        drop(fields);
+        let mut tubes: Vec<Arc<ArrayD<f32>>> = Vec::new();
+        for n in of {
+            let dies = self.last_use.get(n).is_some_and(|&u| u <= g);
+            let f = if dies { self.values.remove(n) } else { self.values.get(n).cloned() };
+            if let Some(Field::Tube(t)) = f {
+                tubes.push(t);
+            }
+        }
+        let mut it = tubes.into_iter();
+        let mut acc = Arc::unwrap_or_clone(it.next().expect("invariant: at least two operands"));
+        for t in it {
+            let (a, b) = (acc.as_slice_mut(), t.as_slice());
+            match (a, b) {
+                (Some(a), Some(b)) => a.par_iter_mut().zip(b.par_iter()).for_each(|(x, &y)| *x = x.max(y)),
+                _ => ndarray::Zip::from(&mut acc).and(&*t).for_each(|x, &y| *x = x.max(y)),
+            }
+        }
+        Ok(Field::Tube(Arc::new(acc)))
+    }
+
+    fn cached(&mut self, v: &VehiclePlan, key: &str) -> Result<Option<(Field, f64)>, VerifyError> {
+        let Some(cache) = &self.opts.cache else { return Ok(None) };
+        let started = Instant::now();
+        let mut expected = vec![self.samples];
+        expected.extend_from_slice(&self.ctx(v.model).shape);
+        match cache.get(key)? {
+            CacheLookup::Hit(t) if t.values.shape() == expected.as_slice() => {
+                let secs = started.elapsed();
+                self.progress.cached(&v.name, PassKind::Offline, secs);
+                Ok(Some((Field::Tube(Arc::new(t.values)), secs.as_secs_f64())))
+            }
+            CacheLookup::Hit(t) => {
+                let reason = format!("shape {:?}, expected {expected:?}", t.values.shape());
+                self.warnings.push(corrupt_entry_warning(&cache.entry_path(key)?, &reason));
+                Ok(None)
+            }
+            CacheLookup::Miss => Ok(None),
+            CacheLookup::Corrupt(reason) => {
+                self.warnings.push(corrupt_entry_warning(&cache.entry_path(key)?, &reason));
+                Ok(None)
+            }
+        }
+    }
+}
+
+impl Exec<'_> {
+    /// A tube over the whole horizon: `reach` (reach-avoid) or `rci` (invariance), with a
+    /// bounded window turning the target (or constraint) on only at the samples inside it.
+    fn whole_tube(
+        &mut self,
+        v: &VehiclePlan,
+        kind: PassKind,
+        tube: &str,
+        target: Option<NodeId>,
+        constraint: NodeId,
+        window: TubeWindow,
+    ) -> Result<(ArrayD<f32>, f64), VerifyError> {
+        let ctx = self.ctx(v.model);
+        let (shape, big) = (ctx.shape.clone(), ctx.big);
+        let step = self.step;
+        let inside = move |k: usize| match window {
+            TubeWindow::Horizon => true,
+            TubeWindow::Within { lo, hi } => {
+                let t = k as f64 * step;
+                t >= lo - 1e-9 && t <= hi + 1e-9
+            }
+            TubeWindow::WithinEarliest { .. } => true,
+        };
+        if matches!(window, TubeWindow::WithinEarliest { .. }) {
+            return Err(VerifyError::Unsupported {
+                vehicle: v.name.clone(),
+                what: "a tube other than a corridor has an 'earliest feasible' window".into(),
+            });
+        }
+        let con = self.value(v, constraint)?;
+        let rci = tube == "rci";
+        let tgt = match target {
+            Some(t) if !rci => Some(self.value(v, t)?),
+            _ => None,
+        };
+        let cst = |k: usize, out: &mut [f32]| {
+            if rci && !inside(k) { out.fill(-big) } else { con.fill(k, &shape, out) }
+        };
+        let tg = |k: usize, out: &mut [f32]| match &tgt {
+            Some(t) if inside(k) => t.fill(k, &shape, out),
+            _ => out.fill(big),
+        };
+        self.solve(SolveSpec {
+            vehicle: &v.name,
+            kind,
+            model: v.model,
+            reversed: false,
+            samples: self.samples,
+            target: if rci { None } else { Some(&tg) },
+            constraint: Some(&cst),
+            terminal: None,
+        })
+    }
+
+    /// The forward corridor tube from `source ∩ constraint`, released inside the departure
+    /// window, staying in `constraint`: the backward reach-avoid tube of the time-reversed
+    /// model with time-reversed fields. It is solved in chunks of [`FORWARD_CHUNK`] samples,
+    /// each seeded with the last value of the one before (the recurrence is Markov in `V`, so
+    /// this is exactly the one-piece solve), and stops once the arrival window of the corridor's
+    /// backward tube (the plan's next corridor step with the same constraint) is decided;
+    /// later samples stay empty: the corridor ends with the arrival window.
+    fn forward_tube(
+        &mut self,
+        v: &VehiclePlan,
+        source: NodeId,
+        constraint: NodeId,
+        window: TubeWindow,
+        st: &mut VehicleState,
+    ) -> Result<Field, VerifyError> {
+        let ctx = self.ctx(v.model);
+        let (shape, big, samples, step) = (ctx.shape.clone(), ctx.big, self.samples, self.step);
+        let src = self.value(v, source)?;
+        let con = self.value(v, constraint)?;
+        let release = Field::intersection(vec![src, con.clone()]);
+        let mut buf = vec![0f32; shape.iter().product()];
+        let mask: Vec<bool> = (0..samples).map(|k| release.nonempty_at(k, &shape, &mut buf)).collect();
+        let win = window::resolve(window, &mask, step);
+        let Some(w) = win else {
+            st.forward = Some((constraint, Field::Tube(Arc::new(empty_tube(samples, &shape, big))), None));
+            return Ok(Field::Tube(Arc::new(empty_tube(samples, &shape, big))));
+        };
+        // The arrival rule, when the plan's backward corridor tube follows.
+        let arrival = v.steps.iter().find_map(|s| match &s.op {
+            Op::BackwardTube { target, constraint: c, window } if *c == constraint => {
+                Some((*target, *window))
+            }
+            _ => None,
+        });
+        let exit = match arrival {
+            Some((t, _)) => Some(self.value(v, t)?),
+            None => None,
+        };
+        let last = samples - 1;
+        let mut full = empty_tube(samples, &shape, big);
+        let mut arrive = vec![false; samples];
+        let mut k0 = w.first;
+        let mut seed: Option<ArrayD<f32>> = None;
+        loop {
+            let k1 = (k0 + FORWARD_CHUNK).min(last);
+            let tgt = |sub: usize, out: &mut [f32]| {
+                let k = k1 - sub;
+                if w.contains(k) { release.fill(k, &shape, out) } else { out.fill(big) }
+            };
+            let cst = |sub: usize, out: &mut [f32]| con.fill(k1 - sub, &shape, out);
+            let (sub, secs) = self.solve(SolveSpec {
+                vehicle: &v.name,
+                kind: PassKind::Corridor,
+                model: v.model,
+                reversed: true,
+                samples: k1 - k0 + 1,
+                target: Some(&tgt),
+                constraint: Some(&cst),
+                terminal: seed.as_ref().map(|a| a.view()),
+            })?;
+            st.corridor_seconds += secs;
+            st.corridor_ran = true;
+            for k in k0..=k1 {
+                full.index_axis_mut(Axis(0), k).assign(&sub.index_axis(Axis(0), k1 - k));
+            }
+            seed = Some(sub.index_axis(Axis(0), 0).to_owned());
+            if k1 == last {
+                break;
+            }
+            // Stop once the arrival window cannot change any more.
+            let decided = match (arrival, &exit) {
+                (Some((_, rule)), Some(exit)) => {
+                    for (k, flag) in arrive.iter_mut().enumerate().take(k1 + 1).skip(k0) {
+                        let here = full.index_axis(Axis(0), k);
+                        exit.fill(k, &shape, &mut buf);
+                        let here = here.as_slice().expect("invariant: rows of a C-order tube are contiguous");
+                        *flag = buf.par_iter().zip(here.par_iter()).any(|(&e, &f)| e.max(f) <= 0.0);
+                    }
+                    match rule {
+                        TubeWindow::Horizon => false,
+                        TubeWindow::Within { hi, .. } => (k1 as f64) * step >= hi - 1e-9,
+                        TubeWindow::WithinEarliest { .. } => {
+                            window::resolve(rule, &arrive[..=k1], step).is_some_and(|a| a.last < k1)
+                        }
+                    }
+                }
+                _ => false,
+            };
+            if decided {
+                break;
+            }
+            k0 = k1;
+        }
+        let f = Field::Tube(Arc::new(full));
+        st.forward = Some((constraint, f.clone(), win));
+        Ok(f)
+    }
+
+    /// The x–y projection of a node's value, `[n_times, n_x, n_y]`.
+    fn xy_of(
+        &self,
+        v: &VehiclePlan,
+        n: NodeId,
+        position: [usize; 2],
+    ) -> Result<Arc<Array3<f32>>, VerifyError> {
+        Ok(match self.value(v, n)? {
+            Field::Xy { xy, axes } if axes == position => xy,
+            Field::Tube(t) => Arc::new(output::project_tube_xy(&t.view(), position)),
+            f => {
+                let t = f.to_tube(self.samples, &self.ctx(v.model).shape);
+                Arc::new(output::project_tube_xy(&t.view(), position))
+            }
+        })
+    }
+
+    fn position(&self, v: &VehiclePlan) -> Result<[usize; 2], VerifyError> {
+        let ctx = self.ctx(v.model);
+        ctx.model.position.ok_or_else(|| VerifyError::Unsupported {
+            vehicle: v.name.clone(),
+            what: format!("model `{}` declares no position axes (x, y)", ctx.model.name),
+        })
+    }
+
+    /// The danger set from higher-priority corridors: projected on x–y, pointwise minimum,
+    /// inflated by the clearance.
+    fn danger(
+        &mut self,
+        v: &VehiclePlan,
+        corridors: &[NodeId],
+        clearance: f64,
+        st: &mut VehicleState,
+    ) -> Result<Field, VerifyError> {
+        let position = self.position(v)?;
+        let mut acc: Option<Array3<f32>> = None;
+        for &c in corridors {
+            let xy = self.xy_of(v, c, position)?;
+            match &mut acc {
+                None => acc = Some((*xy).clone()),
+                Some(a) => ndarray::Zip::from(a).and(&*xy).for_each(|x, &y| *x = x.min(y)),
+            }
+        }
+        let ctx = self.ctx(v.model);
+        let mut d = acc.unwrap_or_else(|| {
+            let [nx, ny] = [ctx.shape[position[0]], ctx.shape[position[1]]];
+            Array3::from_elem((self.samples, nx, ny), ctx.big)
+        });
+        if clearance > 0.0 {
+            let h = [ctx.grid.spacing[position[0]], ctx.grid.spacing[position[1]]];
+            for mut plane in d.axis_iter_mut(Axis(0)) {
+                let grown = hj::inflate_2d(plane.view(), h, clearance).map_err(|source| {
+                    VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
+                })?;
+                plane.assign(&grown);
+            }
+        }
+        let d = Arc::new(d);
+        st.danger = Some(match st.danger.take() {
+            None => d.clone(),
+            Some(prev) => {
+                let mut m = (*prev).clone();
+                ndarray::Zip::from(&mut m).and(&*d).for_each(|x, &y| *x = x.min(y));
+                Arc::new(m)
+            }
+        });
+        Ok(Field::Xy { xy: d, axes: position })
+    }
+
+    /// The online segment: `t_a`, `t_b` from the overlap of the offline tube with the danger
+    /// set, then the re-solve over `[0, t_b]` seeded with `V_off(t_b)`.
+    fn online(
+        &mut self,
+        v: &VehiclePlan,
+        offline: NodeId,
+        target: NodeId,
+        constraint: NodeId,
+        st: &mut VehicleState,
+    ) -> Result<Field, VerifyError> {
+        let position = self.position(v)?;
+        let shape = self.ctx(v.model).shape.clone();
+        let off = self.value(v, offline)?.to_tube(self.samples, &shape);
+        let danger = st.danger.clone().ok_or_else(|| VerifyError::Unsupported {
+            vehicle: v.name.clone(),
+            what: "an online tube without a danger set".into(),
+        })?;
+        let off_xy = output::project_tube_xy(&off.view(), position);
+        let overlap: Vec<usize> = (0..self.samples)
+            .filter(|&k| {
+                ndarray::Zip::from(off_xy.index_axis(Axis(0), k))
+                    .and(danger.index_axis(Axis(0), k))
+                    .fold(false, |acc, &a, &b| acc || a.max(b) <= 0.0)
+            })
+            .collect();
+        let (Some(&ka), Some(&kl)) = (overlap.first(), overlap.last()) else {
+            return Ok(Field::Tube(off));
+        };
+        let kb = (kl + 1).min(self.samples - 1);
+        st.t_a = Some(ka as f64 * self.step);
+        st.t_b = Some(kb as f64 * self.step);
+        let tgt = self.value(v, target)?;
+        let con = self.value(v, constraint)?;
+        let tg = |k: usize, out: &mut [f32]| tgt.fill(k, &shape, out);
+        let cs = |k: usize, out: &mut [f32]| con.fill(k, &shape, out);
+        let seed = off.index_axis(Axis(0), kb);
+        let (sub, secs) = self.solve(SolveSpec {
+            vehicle: &v.name,
+            kind: PassKind::Online,
+            model: v.model,
+            reversed: false,
+            samples: kb + 1,
+            target: Some(&tg),
+            constraint: Some(&cs),
+            terminal: Some(seed),
+        })?;
+        st.passes.push(PassReport { kind: PassKind::Online, seconds: secs, cached: false });
+        let mut sat = (*off).clone();
+        sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..kb + 1)).assign(&sub);
+        Ok(Field::Tube(Arc::new(sat)))
+    }
+
+    /// Verdict, report and outputs of one vehicle.
+    fn finish_vehicle(
+        &mut self,
+        v: &VehiclePlan,
+        st: &mut VehicleState,
+        writer: Option<&mut ResultsWriter>,
+        road: &mut Option<Array2<f32>>,
+        position: [usize; 2],
+    ) -> Result<VehicleReport, VerifyError> {
+        let shape = self.ctx(v.model).shape.clone();
+        let sat = self.value(v, v.satisfaction)?;
+        let entry = self.value(v, v.entry)?.sample(0, &shape);
+        let entry = entry.as_slice().map(<[f32]>::to_vec).unwrap_or_else(|| entry.iter().copied().collect());
+        let in_entry = entry.iter().filter(|&&e| e <= 0.0).count();
+        let mut buf = vec![0f32; entry.len()];
+        let counts: Vec<usize> = (0..self.samples)
+            .map(|k| {
+                sat.fill(k, &shape, &mut buf);
+                buf.par_iter().zip(entry.par_iter()).filter(|(s, e)| **s <= 0.0 && **e <= 0.0).count()
+            })
+            .collect();
+        drop(buf);
+        let mask: Vec<bool> = counts.iter().map(|&c| c > 0).collect();
+        let dep = window::resolve(v.departure, &mask, self.step);
+        let frac = |c: usize| if in_entry == 0 { 0.0 } else { c as f64 / in_entry as f64 };
+        let entry_fraction = match dep {
+            Some(w) => frac(counts[w.first]),
+            None => counts.iter().map(|&c| frac(c)).fold(0.0, f64::max),
+        };
+        st.departure = dep;
+        let mut passes = std::mem::take(&mut st.passes);
+        if st.corridor_ran {
+            passes.push(PassReport { kind: PassKind::Corridor, seconds: st.corridor_seconds, cached: false });
+        }
+        if let Some(w) = writer {
+            let t = sat.to_tube(self.samples, &shape);
+            w.write_tube(&v.name, TubeKind::Satisfaction, &t.view())?;
+            drop(t);
+            if let Some(o) = &v.tube.offline
+                && let Some(f) = self.values.get(&o.node)
+            {
+                let t = f.to_tube(self.samples, &shape);
+                w.write_tube(&v.name, TubeKind::Offline, &t.view())?;
+            }
+            if let Some(f) = self.values.get(&v.corridor) {
+                let t = f.to_tube(self.samples, &shape);
+                w.write_tube(&v.name, TubeKind::Corridor, &t.view())?;
+            }
+            if let Some(d) = &st.danger {
+                w.write_xy_tube(&v.name, TubeKind::Danger, &d.view())?;
+            }
+            let g = &self.ctx(v.model).spec;
+            let bounds = [
+                [g.axes[position[0]].lo, g.axes[position[0]].hi],
+                [g.axes[position[1]].lo, g.axes[position[1]].hi],
+            ];
+            for (node, kind) in [(v.entry, BoxKind::Entry), (v.exit, BoxKind::Exit)] {
+                if let Some(poly) =
+                    self.exprs.get(&node).and_then(|e| output::xy_outline(e, position, bounds))
+                {
+                    w.add_box(&v.name, kind, poly)?;
+                }
+            }
+            let constraint = v.steps.iter().find_map(|s| match &s.op {
+                Op::OfflineTube { constraint, .. } | Op::Tube { constraint, .. } => Some(*constraint),
+                _ => None,
+            });
+            if let Some(Field::Static(c)) = constraint.and_then(|c| self.values.get(&c)) {
+                let xy = output::project_xy(&c.view(), position);
+                w.write_region(Some(&v.name), RegionKind::Constraint, &xy.view())?;
+                match road {
+                    None => *road = Some(xy),
+                    Some(r) => ndarray::Zip::from(r).and(&xy).for_each(|a, &b| *a = a.min(b)),
+                }
+            }
+        }
+        Ok(VehicleReport {
+            name: v.name.clone(),
+            feasible: dep.is_some(),
+            entry_fraction,
+            t_a: st.t_a,
+            t_b: st.t_b,
+            departure: dep.map(|w| w.seconds(self.step)),
+            arrival: st.arrival.map(|w| w.seconds(self.step)),
+            passes,
+        })
+    }
+}
+
+fn tf<'a>(f: Option<&'a SampleFn<'a>>) -> TimeField<'a, f32> {
+    match f {
+        Some(f) => TimeField::PerSample(f),
+        None => TimeField::None,
+    }
+}
+
+/// Samples per forward-tube chunk (the forward tube stops once the arrival window is known).
+const FORWARD_CHUNK: usize = 5;
+
+/// A tube that is empty (`+big`) at every sample.
+fn empty_tube(samples: usize, shape: &[usize], big: f32) -> ArrayD<f32> {
+    let mut full = vec![samples];
+    full.extend_from_slice(shape);
+    ArrayD::from_elem(IxDyn(&full), big)
+}
+
+/// A full tube whose sample `k` is `sub`'s sample `map(k)`, and empty where `map` is `None`.
+fn embed(
+    sub: ArrayD<f32>,
+    samples: usize,
+    shape: &[usize],
+    big: f32,
+    map: impl Fn(usize) -> Option<usize>,
+) -> ArrayD<f32> {
+    let mut out = empty_tube(samples, shape, big);
+    for k in 0..samples {
+        if let Some(s) = map(k) {
+            out.index_axis_mut(Axis(0), k).assign(&sub.index_axis(Axis(0), s));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::GridAxis;
+
+    #[test]
+    fn grid_overrides_parse_apply_and_reject_bad_input() {
+        let o = GridOverride::parse_counts("x=11, y=9").expect("valid");
+        assert_eq!(o, GridOverride::Counts(vec![("x".into(), 11), ("y".into(), 9)]));
+        assert!(GridOverride::parse_counts("x").unwrap_err().contains("AXIS=N"));
+        assert!(GridOverride::parse_counts("x=1").unwrap_err().contains("at least 2"));
+        assert!(GridOverride::parse_counts("x=a").is_err());
+        assert!(GridOverride::parse_counts("").is_err());
+        let mut hir = crate::tlt::testing::reference_hir();
+        assert_eq!(o.apply(&mut hir), Ok(true));
+        assert_eq!(hir.models[0].grid.shape(), vec![11, 9, 31, 7, 11]);
+        assert_eq!(o.apply(&mut hir), Ok(false), "already that size");
+        let e = GridOverride::Counts(vec![("q".into(), 3)]).apply(&mut hir).unwrap_err();
+        assert!(e.contains("no grid axis `q`") && e.contains("theta"), "{e}");
+        assert_eq!(GridOverride::Scale(0.5).apply(&mut hir), Ok(true));
+        assert_eq!(hir.models[0].grid.shape(), vec![6, 5, 16, 4, 6]);
+        assert!(GridOverride::Scale(-1.0).apply(&mut hir).is_err());
+    }
+
+    #[test]
+    fn cache_keys_cover_scheme_and_grid_and_are_plain_hex() {
+        let g = crate::tlt::testing::grid();
+        let k = cache_key("sha256:abc", "weno3-tvdrk3-global-lf-cfl0.75-f32", &g);
+        assert_eq!(k.len(), 64);
+        assert!(k.chars().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase()));
+        assert_eq!(k, cache_key("sha256:abc", "weno3-tvdrk3-global-lf-cfl0.75-f32", &g));
+        assert_ne!(k, cache_key("sha256:abd", "weno3-tvdrk3-global-lf-cfl0.75-f32", &g));
+        assert_ne!(k, cache_key("sha256:abc", "weno5-tvdrk3-global-lf-cfl0.75-f32", &g));
+        let mut g2 = g.clone();
+        g2.axes[0] = GridAxis { n: 11, ..g2.axes[0] };
+        assert_ne!(k, cache_key("sha256:abc", "weno3-tvdrk3-global-lf-cfl0.75-f32", &g2));
+        assert_eq!(
+            scheme_id(&SolverSettings::with_accuracy(Accuracy::High)),
+            "weno3-tvdrk3-global-lf-cfl0.75-f32"
+        );
+    }
+
+    #[test]
+    fn the_time_reversed_model_negates_every_coefficient() {
+        let m = crate::tlt::testing::bicycle(0.32);
+        let r = time_reversed(&m);
+        let z = [0.1, -0.2, 0.7, 0.3, 0.8];
+        for i in 0..5 {
+            assert_eq!(r.dynamics.f[i].eval(&z), -m.dynamics.f[i].eval(&z));
+            for j in 0..2 {
+                assert_eq!(r.dynamics.g[i][j].eval(&z), -m.dynamics.g[i][j].eval(&z));
+            }
+        }
+        assert_eq!(r.states, m.states);
+    }
+}

@@ -1,0 +1,324 @@
+//! `islc verify` end to end on coarse grids: the examples checked by the front end, optimized,
+//! executed with the HJ runtime, written, read back and plotted; the offline cache across
+//! runs (hits, a priority change, a corrupt entry); the command line's exit codes.
+
+use islc::check::hir::Hir;
+use islc::check::{FsLoader, check_source};
+use islc::diagnostic::Code;
+use islc::hj::Accuracy;
+use islc::source::SourceMap;
+use islc::verify::cache::Cache;
+use islc::verify::output::{self, Manifest, PassKind, Report, TubeKind};
+use islc::verify::progress::{Progress, ProgressMode};
+use islc::verify::run::{GridOverride, Outcome, RunOptions, verify};
+use ndarray::{ArrayD, Axis};
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A coarse override of the reference grid (31 × 31 × 31 × 7 × 11 in the file).
+const T_GRID: &str = "x=11,y=11,theta=11,delta=5,v=5";
+
+fn example(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name)
+}
+
+fn load(name: &str, grid: Option<&str>) -> Hir {
+    load_edited(name, grid, |t| t)
+}
+
+/// An example with its text changed by `edit`.
+fn load_edited(name: &str, grid: Option<&str>, edit: impl FnOnce(String) -> String) -> Hir {
+    let path = example(name);
+    let text = edit(std::fs::read_to_string(&path).expect("example exists"));
+    let mut map = SourceMap::new();
+    let id = map.add(path.display().to_string(), text, false);
+    let (hir, diags) = check_source(&mut map, id, &FsLoader);
+    let mut hir = hir.unwrap_or_else(|| panic!("{name} checks: {:?}", diags.sorted()));
+    if let Some(g) = grid {
+        GridOverride::parse_counts(g).expect("valid override").apply(&mut hir).expect("axes exist");
+    }
+    hir
+}
+
+fn run(hir: &Hir, cache: Option<&Path>, out: Option<&Path>) -> Outcome {
+    let opts = RunOptions {
+        accuracy: Accuracy::High,
+        cache: cache.map(|c| Cache::open(c).expect("cache opens")),
+        out: out.map(Path::to_path_buf),
+        input: "test.isl".into(),
+        grid_overridden: false,
+    };
+    verify(hir, &opts, &Progress::new(ProgressMode::Quiet)).expect("verify runs")
+}
+
+fn passes(r: &Report, vehicle: &str, kind: PassKind) -> Vec<bool> {
+    let v = r.vehicles.iter().find(|v| v.name == vehicle).expect("vehicle reported");
+    v.passes.iter().filter(|p| p.kind == kind).map(|p| p.cached).collect()
+}
+
+fn tube(m: &Manifest, dir: &Path, vehicle: &str, kind: TubeKind) -> ArrayD<f32> {
+    let e = m.tube(vehicle, kind).unwrap_or_else(|| panic!("{vehicle} {kind:?} saved"));
+    m.load_tube(dir, e).expect("tube loads")
+}
+
+fn nonempty(t: &ArrayD<f32>, k: usize) -> bool {
+    t.index_axis(Axis(0), k).iter().any(|&x| x <= 0.0)
+}
+
+#[test]
+fn crossing_example_verdicts_results_and_plots() {
+    let hir = load("crossing_2d.isl", None);
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("out");
+    let o = run(&hir, None, Some(&out));
+    let r = &o.report;
+    // A has the road to itself; B waits for A's corridor to clear the junction.
+    let names: Vec<&str> = r.vehicles.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(names, ["A", "B"]);
+    assert!(r.vehicles.iter().all(|v| v.feasible), "{r:?}");
+    assert_eq!(r.exit_code, 0);
+    let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
+    assert_eq!((a.t_a, a.t_b), (None, None), "A has no higher-priority vehicle");
+    assert_eq!(passes(r, "A", PassKind::Online), Vec::<bool>::new());
+    let (ta, tb) = (b.t_a.expect("B meets A's corridor"), b.t_b.expect("t_b"));
+    assert!(0.0 <= ta && ta < tb && tb <= 4.0 + 1e-9, "{ta} {tb}");
+    assert_eq!(passes(r, "B", PassKind::Online), [false]);
+    for v in &r.vehicles {
+        assert!(v.entry_fraction > 0.0 && v.entry_fraction <= 1.0, "{v:?}");
+        let d = v.departure.expect("departure window");
+        assert!(d[0] <= d[1]);
+        assert_eq!(passes(r, &v.name, PassKind::Offline), [false]);
+        assert_eq!(passes(r, &v.name, PassKind::Corridor), [false]);
+    }
+    // B departs in its explicit window [0 s, 2 s].
+    let d = b.departure.expect("window");
+    assert!(d[0] >= 0.0 && d[1] <= 2.0 + 1e-9, "{d:?}");
+
+    // report.json and manifest.json read back; shapes of every saved tube.
+    let back = output::read_report(&out).expect("report");
+    assert_eq!((back.exit_code, &back.warnings, back.vehicles.len()), (r.exit_code, &r.warnings, 2));
+    for (x, y) in back.vehicles.iter().zip(&r.vehicles) {
+        assert_eq!(
+            (&x.name, x.feasible, x.t_a.is_some(), x.passes.len()),
+            (&y.name, y.feasible, y.t_a.is_some(), y.passes.len())
+        );
+    }
+    let m = output::read_manifest(&out).expect("manifest");
+    let written = o.manifest.as_ref().expect("manifest returned");
+    assert_eq!(
+        (&m.tubes, &m.regions, &m.boxes, &m.axes),
+        (&written.tubes, &written.regions, &written.boxes, &written.axes)
+    );
+    assert!(m.times.iter().zip(&written.times).all(|(a, b)| (a - b).abs() < 1e-12));
+    assert_eq!(m.axes.iter().map(|a| (a.name.as_str(), a.count)).collect::<Vec<_>>(), [("x", 41), ("y", 41)]);
+    assert_eq!(m.times.len(), 21);
+    let kinds: BTreeSet<(String, TubeKind)> = m.tubes.iter().map(|t| (t.vehicle.clone(), t.kind)).collect();
+    for v in ["A", "B"] {
+        for k in [TubeKind::Satisfaction, TubeKind::Offline, TubeKind::Corridor] {
+            assert!(kinds.contains(&(v.into(), k)), "{v} {k:?}");
+        }
+    }
+    assert!(
+        kinds.contains(&("B".into(), TubeKind::Danger)) && !kinds.contains(&("A".into(), TubeKind::Danger))
+    );
+
+    // Semantics visible in the arrays. B's satisfaction tube is the offline one from t_b on.
+    let kb = (tb / 0.2).round() as usize;
+    let (sat_b, off_b) =
+        (tube(&m, &out, "B", TubeKind::Satisfaction), tube(&m, &out, "B", TubeKind::Offline));
+    assert_eq!(sat_b.shape(), [21, 41, 41]);
+    for k in kb..21 {
+        assert_eq!(sat_b.index_axis(Axis(0), k), off_b.index_axis(Axis(0), k), "sample {k}");
+    }
+    assert_ne!(sat_b, off_b, "the online pass changed B's tube before t_b");
+    // A's corridor lies in its satisfaction set and is empty after its arrival window.
+    let (cor_a, sat_a) =
+        (tube(&m, &out, "A", TubeKind::Corridor), tube(&m, &out, "A", TubeKind::Satisfaction));
+    ndarray::Zip::from(&cor_a).and(&sat_a).for_each(|&c, &s| assert!(c > 0.0 || s <= 0.0));
+    // B's horizon is short: it reaches its exit only at the last samples, so it may have no
+    // arrival window; the run says so (W0503).
+    let w0503 = o.warnings.iter().any(|d| d.code == Code::W0503);
+    assert_eq!(w0503, b.arrival.is_none(), "{:?}", o.warnings);
+    let arr = a.arrival.expect("A arrives");
+    let end = (arr[1] / 0.2).round() as usize;
+    assert!(nonempty(&cor_a, end) && (end + 1..21).all(|k| !nonempty(&cor_a, k)));
+    // B's danger set covers A's corridor (inflated by the clearance) at every sample.
+    let e = m.tube("B", TubeKind::Danger).expect("danger saved");
+    assert_eq!(e.shape, [21, 41, 41]);
+    let danger = m.load_tube(&out, e).expect("danger loads");
+    ndarray::Zip::from(&cor_a).and(&danger).for_each(|&c, &d| assert!(c > 0.0 || d <= 0.0));
+    assert!(danger.iter().filter(|&&d| d <= 0.0).count() > cor_a.iter().filter(|&&c| c <= 0.0).count());
+
+    // Figures with content.
+    let files = islc::plot::plot_dir(&out, None).expect("plots");
+    assert_eq!(files.len(), 3);
+    for f in &files {
+        let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(f).expect("png")));
+        let mut reader = dec.read_info().expect("png header");
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).expect("png frame");
+        let colours: BTreeSet<&[u8]> = buf[..info.buffer_size()].chunks_exact(3).collect();
+        assert!(colours.len() > 20, "{}: {} colours", f.display(), colours.len());
+    }
+}
+
+#[test]
+fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
+    let hir = load("crossing_2d.isl", None);
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (cache, out) = (tmp.path().join("cache"), tmp.path().join("out"));
+    let first = run(&hir, Some(&cache), Some(&out));
+    let sat1 = tube(first.manifest.as_ref().expect("m"), &out, "B", TubeKind::Satisfaction);
+    let second = run(&hir, Some(&cache), Some(&out));
+    for v in ["A", "B"] {
+        assert_eq!(passes(&first.report, v, PassKind::Offline), [false]);
+        assert_eq!(
+            passes(&second.report, v, PassKind::Offline),
+            [true],
+            "{v}: no offline pass the second time"
+        );
+    }
+    let sat2 = tube(second.manifest.as_ref().expect("m"), &out, "B", TubeKind::Satisfaction);
+    assert_eq!(sat1, sat2, "cached tubes give the same result");
+    assert_eq!(second.report.vehicles[1].t_b, first.report.vehicles[1].t_b);
+    assert!(second.warnings.iter().all(|d| d.code != Code::W0501), "{:?}", second.warnings);
+
+    // Corrupt every entry in the middle of its payload.
+    let entries: Vec<PathBuf> = std::fs::read_dir(&cache)
+        .expect("cache dir")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "tube"))
+        .collect();
+    assert_eq!(entries.len(), 2, "{entries:?}");
+    for p in &entries {
+        let mut bytes = std::fs::read(p).expect("read");
+        let i = bytes.len() / 2;
+        bytes[i] ^= 0x55;
+        std::fs::write(p, bytes).expect("write");
+    }
+    let third = run(&hir, Some(&cache), Some(&out));
+    let w: Vec<Code> = third.warnings.iter().map(|d| d.code).filter(|&c| c == Code::W0501).collect();
+    assert_eq!(w, [Code::W0501, Code::W0501]);
+    assert_eq!(third.report.warnings.iter().filter(|l| l.starts_with("W0501")).count(), 2);
+    for v in ["A", "B"] {
+        assert_eq!(passes(&third.report, v, PassKind::Offline), [false], "{v} recomputed");
+    }
+    let sat3 = tube(third.manifest.as_ref().expect("m"), &out, "B", TubeKind::Satisfaction);
+    assert_eq!(sat1, sat3);
+    // The entries were rewritten: the fourth run hits again.
+    let fourth = run(&hir, Some(&cache), None);
+    assert!(fourth.warnings.iter().all(|d| d.code != Code::W0501) && fourth.manifest.is_none());
+    assert_eq!(passes(&fourth.report, "B", PassKind::Offline), [true]);
+}
+
+#[test]
+fn t_intersection_on_a_coarse_grid_and_priority_changes_reuse_the_cache() {
+    let hir = load("t_intersection.isl", Some(T_GRID));
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cache = tmp.path().join("cache");
+    let o = run(&hir, Some(&cache), None);
+    let r = &o.report;
+    let names: Vec<&str> = r.vehicles.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(names, ["V1", "V2", "V3"]);
+    assert_eq!(r.run.grid.iter().map(|a| a.count).collect::<Vec<_>>(), [11, 11, 11, 5, 5]);
+    assert_eq!(r.run.times.samples, 51);
+    assert_eq!(r.run.scheme.space, "weno3");
+    let v1 = &r.vehicles[0];
+    assert!(v1.feasible, "V1 alone in the scene can make its left turn: {v1:?}");
+    assert_eq!((v1.t_a, v1.t_b), (None, None));
+    for v in &r.vehicles {
+        assert_eq!(passes(r, &v.name, PassKind::Offline), [false]);
+        if let (Some(a), Some(b)) = (v.t_a, v.t_b) {
+            assert!(a < b && b <= 10.0 + 1e-9);
+            assert_eq!(passes(r, &v.name, PassKind::Online), [false]);
+        }
+        if v.feasible {
+            assert!(v.departure.is_some() && v.entry_fraction > 0.0);
+        }
+    }
+    assert_eq!(r.exit_code, if r.all_feasible() { 0 } else { 3 });
+
+    // Another priority order changes danger sets, not offline tubes: all three are reused.
+    let swapped = load_edited("t_intersection.isl", Some(T_GRID), |t| {
+        assert!(t.contains("priority V1 > V2 > V3;"));
+        t.replace("priority V1 > V2 > V3;", "priority V2 > V1 > V3;")
+    });
+    let s = run(&swapped, Some(&cache), None);
+    assert_eq!(s.report.vehicles[0].name, "V2");
+    for v in ["V1", "V2", "V3"] {
+        assert_eq!(passes(&s.report, v, PassKind::Offline), [true], "{v}");
+    }
+    // V2 now goes first: no online pass; V1 must avoid V2.
+    assert_eq!(passes(&s.report, "V2", PassKind::Online), Vec::<bool>::new());
+}
+
+#[test]
+fn dubins_merge_with_a_bounded_goal_runs() {
+    let hir = load("dubins_merge.isl", Some("x=21,y=21,theta=15"));
+    let o = run(&hir, None, None);
+    let r = &o.report;
+    assert_eq!(r.vehicles.len(), 3);
+    assert!(r.vehicles[0].feasible, "M departs on the main road with no one ahead: {:?}", r.vehicles[0]);
+    for v in &r.vehicles {
+        assert!(!v.passes.is_empty());
+        assert!(v.passes.iter().all(|p| p.seconds >= 0.0 && !p.cached));
+    }
+}
+
+fn islc(args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_islc")).args(args).output().expect("islc runs");
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn command_line_verify_and_plot() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (out, cache) = (tmp.path().join("out"), tmp.path().join("cache"));
+    let file = example("crossing_2d.isl");
+    let args = |extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = ["verify", file.to_str().expect("utf-8"), "--out"]
+            .iter()
+            .map(|s| s.to_string())
+            .chain([out.display().to_string(), "--cache".into(), cache.display().to_string()])
+            .collect();
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let a = args(&["--format", "json", "--quiet", "--grid", "x=31,y=31", "--threads", "1"]);
+    let (code, stdout, stderr) = islc(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let report: Report = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout} {stderr}"));
+    assert_eq!(code, report.exit_code);
+    assert!(report.run.grid_overridden && report.run.threads == 1);
+    assert_eq!(report.run.grid[0].count, 31);
+    assert!(!stderr.contains("samples"), "--quiet prints no progress: {stderr}");
+    let back = output::read_report(&out).expect("report.json");
+    assert_eq!(
+        back.vehicles.iter().map(|v| v.feasible).collect::<Vec<_>>(),
+        report.vehicles.iter().map(|v| v.feasible).collect::<Vec<_>>()
+    );
+    // Human summary, second run from the cache.
+    let a = args(&["--grid", "x=31,y=31"]);
+    let (code2, stdout, _) = islc(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code2, code);
+    assert!(stdout.contains("(cached)") && stdout.contains("vehicle"), "{stdout}");
+    let (code, stdout, stderr) = islc(&["plot", out.to_str().expect("utf-8")]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("all_vehicles.png"));
+    // Usage errors: exit 2.
+    let (code, _, stderr) = islc(&["verify", "no/such/file.isl"]);
+    assert_eq!(code, 2, "{stderr}");
+    let a = args(&["--grid", "q=3"]);
+    let (code, _, stderr) = islc(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, 2);
+    assert!(stderr.contains("no grid axis `q`"), "{stderr}");
+    // Errors in the file: exit 1.
+    let bad = tmp.path().join("bad.isl");
+    std::fs::write(&bad, "vehicle V1: nothing {}").expect("write");
+    let (code, _, _) = islc(&["verify", bad.to_str().expect("utf-8"), "--no-cache", "--quiet"]);
+    assert_eq!(code, 1);
+}
