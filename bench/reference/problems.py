@@ -107,5 +107,5 @@ def scenario_v1(n_xy=31, n_th=31, n_de=7, n_v=11):
     # crossing box: x in [-0.5, 0.5], y in [0.2, 1.1], v >= 0.7
     cross = np.maximum.reduce([interval(x, -0.5, 0.5), interval(y, 0.2, 1.1), interval(v, 0.7, np.inf)])
     allowed = np.minimum.reduce([east_wb, stem_sb, cross])
-    constraint = -allowed  # > 0 where the rules are violated
+    constraint = allowed  # > 0 where the rules are violated (outside the allowed set)
     return dict(lo=lo, hi=hi, n=n, periodic=per, target=target, constraint=constraint)

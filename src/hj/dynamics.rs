@@ -124,6 +124,36 @@ pub struct Dynamics<T> {
     pub cfl_rate: f64,
     /// Whether `f, G, H` were negated (forward tubes solve the time-reversed dynamics).
     pub reversed: bool,
+    /// The solver's internal axis order: internal axis `k` is state axis `perm[k]`. The
+    /// longest axis is moved last (contiguous) so the kernel's vectorized rows are long; the
+    /// solver permutes inputs and outputs, callers always see state order.
+    pub perm: Vec<usize>,
+    /// The grid in internal axis order (the tables above are over it).
+    pub internal: Grid,
+}
+
+/// The internal axis order for a grid shape: all axes in order except the longest (the last
+/// one among ties), which goes last.
+pub(crate) fn internal_order(shape: &[usize]) -> Vec<usize> {
+    let d = shape.len();
+    let mut last = d - 1;
+    for a in (0..d).rev() {
+        if shape[a] > shape[last] {
+            last = a;
+        }
+    }
+    let mut perm: Vec<usize> = (0..d).filter(|&a| a != last).collect();
+    perm.push(last);
+    perm
+}
+
+fn remap(e: &Expr, inv: &[usize]) -> Expr {
+    match e {
+        Expr::Const(c) => Expr::Const(*c),
+        Expr::State(i) => Expr::State(inv[*i]),
+        Expr::Unary(op, a) => Expr::Unary(*op, Box::new(remap(a, inv))),
+        Expr::Binary(op, a, b) => Expr::Binary(*op, Box::new(remap(a, inv)), Box::new(remap(b, inv))),
+    }
 }
 
 impl<T: Real> Dynamics<T> {
@@ -146,6 +176,34 @@ impl<T: Real> Dynamics<T> {
         if model.dim() != d || dy.f.len() != d || dy.g.len() != d || dy.h.len() != d {
             return Err(SolveError::DimensionMismatch { grid: d, model: model.dim() });
         }
+        let perm = internal_order(grid.shape());
+        let mut inv = vec![0; d];
+        for (k, &a) in perm.iter().enumerate() {
+            inv[a] = k;
+        }
+        let spec = crate::model::GridSpec { axes: perm.iter().map(|&a| grid.axes[a].clone()).collect() };
+        let internal = Grid::new(&spec)?;
+        let mut pm = model.clone();
+        pm.states = perm.iter().map(|&a| model.states[a].clone()).collect();
+        pm.dynamics = crate::model::AffineDynamics {
+            f: perm.iter().map(|&a| remap(&dy.f[a], &inv)).collect(),
+            g: perm.iter().map(|&a| dy.g[a].iter().map(|e| remap(e, &inv)).collect()).collect(),
+            h: perm.iter().map(|&a| dy.h[a].iter().map(|e| remap(e, &inv)).collect()).collect(),
+        };
+        let mut out = Self::build_internal(&pm, &internal, dissipation, reversed)?;
+        out.perm = perm;
+        out.internal = internal;
+        Ok(out)
+    }
+
+    fn build_internal(
+        model: &Model,
+        grid: &Grid,
+        dissipation: Dissipation,
+        reversed: bool,
+    ) -> Result<Dynamics<T>, SolveError> {
+        let d = grid.dim();
+        let dy = &model.dynamics;
         let s = if reversed { -1.0 } else { 1.0 };
         for b in model.inputs.iter().chain(&model.disturbances) {
             if !(b.lo.is_finite() && b.hi.is_finite() && b.lo <= b.hi) {
@@ -234,6 +292,6 @@ impl<T: Real> Dynamics<T> {
                 idx[k] = 0;
             }
         }
-        Ok(Dynamics { f, controls, disturbances, alpha, cfl_rate: rate, reversed })
+        Ok(Dynamics { f, controls, disturbances, alpha, cfl_rate: rate, reversed, perm: (0..d).collect(), internal: grid.clone() })
     }
 }

@@ -70,23 +70,35 @@ fn check_shape<T>(a: &ArrayViewD<'_, T>, grid: &Grid) -> Result<(), SolveError> 
     Ok(())
 }
 
-/// A field resolved to contiguous C-order data for one sample.
+/// Copy a state-order array into the solver's internal axis order (C-order data).
+fn to_internal<T: Real>(a: ArrayViewD<'_, T>, perm: &[usize]) -> Vec<T> {
+    a.permuted_axes(IxDyn(perm)).iter().copied().collect()
+}
+
+/// A field resolved to contiguous internal-order data for one sample.
 struct FieldBuf<'f, 'a, T> {
     field: &'f TimeField<'a, T>,
     constant: Option<Vec<T>>,
     buf: Vec<T>,
+    raw: Vec<T>,
+    shape: Vec<usize>,
+    perm: Vec<usize>,
 }
 
 impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
-    fn new(field: &'f TimeField<'a, T>, grid: &Grid) -> Result<Self, SolveError> {
+    fn new(field: &'f TimeField<'a, T>, grid: &Grid, perm: &[usize]) -> Result<Self, SolveError> {
         let n = grid.num_nodes();
+        let (shape, perm) = (grid.shape().to_vec(), perm.to_vec());
         Ok(match field {
-            TimeField::None => FieldBuf { field, constant: None, buf: Vec::new() },
+            TimeField::None => FieldBuf { field, constant: None, buf: Vec::new(), raw: Vec::new(), shape, perm },
             TimeField::Constant(a) => {
                 check_shape(a, grid)?;
-                FieldBuf { field, constant: Some(a.iter().copied().collect()), buf: Vec::new() }
+                let c = to_internal(a.view(), &perm);
+                FieldBuf { field, constant: Some(c), buf: Vec::new(), raw: Vec::new(), shape, perm }
             }
-            TimeField::PerSample(_) => FieldBuf { field, constant: None, buf: vec![T::ZERO; n] },
+            TimeField::PerSample(_) => {
+                FieldBuf { field, constant: None, buf: vec![T::ZERO; n], raw: vec![T::ZERO; n], shape, perm }
+            }
         })
     }
 
@@ -104,7 +116,15 @@ impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
             TimeField::None => None,
             TimeField::Constant(_) => self.constant.as_deref(),
             TimeField::PerSample(f) => {
-                f(k, &mut self.buf);
+                f(k, &mut self.raw);
+                match ArrayViewD::from_shape(IxDyn(&self.shape), &self.raw) {
+                    Ok(view) => {
+                        for (b, &x) in self.buf.iter_mut().zip(view.permuted_axes(IxDyn(&self.perm)).iter()) {
+                            *b = x;
+                        }
+                    }
+                    Err(_) => unreachable!("invariant: the buffer has the grid's size"),
+                }
                 Some(&self.buf)
             }
         }
@@ -168,8 +188,11 @@ pub fn solve<T: Real>(
     if let Some(s) = seed {
         check_shape(s, grid)?;
     }
-    let mut lbuf = FieldBuf::new(target, grid)?;
-    let mut gbuf = FieldBuf::new(constraint, grid)?;
+    let perm = dynamics.perm.clone();
+    let identity = perm.iter().enumerate().all(|(k, &a)| k == a);
+    let ishape = dynamics.internal.shape().to_vec();
+    let mut lbuf = FieldBuf::new(target, grid, &perm)?;
+    let mut gbuf = FieldBuf::new(constraint, grid, &perm)?;
     if matches!(problem, Problem::BackwardReach { .. }) && !lbuf.is_some() {
         return Err(SolveError::MissingSet { what: "target" });
     }
@@ -183,7 +206,7 @@ pub fn solve<T: Real>(
     let mut tube = vec![T::ZERO; samples * nn];
     // Terminal value.
     let mut v: Vec<T> = match seed {
-        Some(s) => s.iter().copied().collect(),
+        Some(s) => to_internal(s.view(), &perm),
         None => match lbuf.load(last) {
             Some(l) => l.to_vec(),
             None => match gbuf.load(last) {
@@ -209,16 +232,28 @@ pub fn solve<T: Real>(
         }
         Ok(())
     };
+    // Store a sample in state axis order.
+    let store = |tube: &mut [T], k: usize, v: &[T]| {
+        let dst = &mut tube[k * nn..(k + 1) * nn];
+        if identity {
+            dst.copy_from_slice(v);
+        } else if let Ok(view) = ArrayViewD::from_shape(IxDyn(&ishape), v) {
+            let mut inv = vec![0; perm.len()];
+            for (k, &a) in perm.iter().enumerate() {
+                inv[a] = k;
+            }
+            for (d, &x) in dst.iter_mut().zip(view.permuted_axes(IxDyn(&inv)).iter()) {
+                *d = x;
+            }
+        }
+    };
     check_finite(&v, last)?;
-    tube[slot(last) * nn..(slot(last) + 1) * nn].copy_from_slice(&v);
+    store(&mut tube, slot(last), &v);
     let mut stats = SolveStats { dt: dt_cfl.min(times.step), ..SolveStats::default() };
     progress(&Progress { done: 1, samples, time: times.sample(slot(last)), steps: 0 });
 
-    let lay = Layout::<T>::new(
-        grid.shape(),
-        &(0..grid.dim()).map(|a| grid.is_periodic(a)).collect::<Vec<_>>(),
-        &grid.spacing,
-    );
+    let ig = &dynamics.internal;
+    let lay = Layout::<T>::new(ig.shape(), &(0..ig.dim()).map(|a| ig.is_periodic(a)).collect::<Vec<_>>(), &ig.spacing);
     let mut scratch: Vec<Scratch<T>> = (0..lay.num_chunks())
         .map(|_| Scratch::new(&lay, dynamics.controls.len(), dynamics.disturbances.len()))
         .collect();
@@ -250,7 +285,7 @@ pub fn solve<T: Real>(
             }
         }
         check_finite(&v, k)?;
-        tube[slot(k) * nn..(slot(k) + 1) * nn].copy_from_slice(&v);
+        store(&mut tube, slot(k), &v);
         progress(&Progress { done: last - k + 1, samples, time: times.sample(slot(k)), steps: stats.steps });
     }
     stats.wall_s = start.elapsed().as_secs_f64();

@@ -1,0 +1,85 @@
+//! The reference scenario's V1 offline tube (ISL.md §4): 5-D bicycle, 31×31×31×7×11,
+//! 10 s horizon every 0.2 s (51 samples), `high` preset (WENO3 + TVD-RK3 + global LF, CFL 0.75),
+//! f32; target exit2, constraint = east arm westbound lane ∪ stem southbound lane ∪ crossing box.
+//!
+//! ```text
+//! cargo bench --bench offline -- [--grid 31|21|11] [--preset high] [--threads N] [--dump V.npy]
+//! ```
+//! Prints wall time, steps, per-step time and node-updates per second (`nodes × stages / s`).
+//! `--dump` writes V(z, 0) for `bench/reference/side_by_side.py`.
+
+#[path = "../tests/hj_common/mod.rs"]
+mod hj_common;
+
+use hj_common::{bicycle, bicycle_grid};
+use islc::hj::{self, Accuracy, Dynamics, Grid, Problem, Progress, SolverSettings, TimeField, surface};
+use islc::model::{SetExpr, TimeSpec};
+use ndarray::ArrayD;
+use std::f64::consts::PI;
+use std::time::Instant;
+
+fn iv(axis: usize, lo: f64, hi: f64) -> SetExpr {
+    SetExpr::Interval { axis, lo, hi }
+}
+
+/// The V1 road rules of ISL.md §4 (x = 0, y = 1, θ = 2, v = 4).
+fn v1_rules() -> SetExpr {
+    let west = SetExpr::AngleInterval { axis: 2, lo: 4.0 * PI / 5.0, hi: -4.0 * PI / 5.0 };
+    let south = SetExpr::AngleInterval { axis: 2, lo: -PI / 2.0 - PI / 5.0, hi: -PI / 2.0 + PI / 5.0 };
+    let inf = f64::INFINITY;
+    let east_westbound = SetExpr::Intersection(vec![iv(0, 0.0, inf), iv(1, 0.6, 1.1), iv(4, 0.4, inf), west]);
+    let stem_southbound = SetExpr::Intersection(vec![iv(0, -0.5, 0.0), iv(1, -inf, 0.5), iv(4, 0.4, inf), south]);
+    let crossing = SetExpr::Intersection(vec![iv(0, -0.5, 0.5), iv(1, 0.2, 1.1), iv(4, 0.7, inf)]);
+    SetExpr::Union(vec![east_westbound, stem_southbound, crossing])
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let opt = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).cloned();
+    let n: usize = opt("--grid").and_then(|s| s.parse().ok()).unwrap_or(31);
+    let preset = opt("--preset").and_then(|s| Accuracy::from_name(&s)).unwrap_or(Accuracy::High);
+    if let Some(t) = opt("--threads").and_then(|s| s.parse().ok()) {
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().expect("thread pool");
+    }
+    let (nde, nv) = if n <= 11 { (5, 5) } else { (7, 11) };
+    let setup = Instant::now();
+    let grid = Grid::new(&bicycle_grid(n, n, nde, nv)).expect("grid");
+    let target = SetExpr::Box { axes: vec![0, 1], lo: vec![-0.4, -1.0], hi: vec![-0.1, -0.7] };
+    let l: ArrayD<f32> = surface::evaluate(&target, &grid).expect("target");
+    // g > 0 where the rules are violated: the implicit surface of the allowed set itself.
+    let g: ArrayD<f32> = surface::evaluate(&v1_rules(), &grid).expect("constraint");
+    let dy = Dynamics::<f32>::new(&bicycle(), &grid).expect("dynamics");
+    let settings = SolverSettings::with_accuracy(preset);
+    let times = TimeSpec { horizon: 10.0, step: 0.2 };
+    let setup_s = setup.elapsed().as_secs_f64();
+    let mut last_print = Instant::now();
+    let tube = hj::solve(
+        &grid,
+        &dy,
+        &settings,
+        &times,
+        &Problem::ReachAvoid { target: TimeField::Constant(l.view()), constraint: TimeField::Constant(g.view()), terminal: None },
+        &mut |p: &Progress| {
+            if last_print.elapsed().as_secs_f64() > 5.0 || p.done == p.samples {
+                eprintln!("  sample {}/{} (t = {:.1} s), {} steps", p.done, p.samples, p.time, p.steps);
+                last_print = Instant::now();
+            }
+        },
+    )
+    .expect("solve");
+    let st = tube.stats;
+    let nodes = grid.num_nodes() as f64;
+    println!("grid {:?} ({} nodes), preset {}, f32, {} threads", grid.shape(), grid.num_nodes(), preset.name(), rayon::current_num_threads());
+    println!("setup {setup_s:.3} s");
+    println!("wall {:.3} s", st.wall_s);
+    println!("steps {} (dt {:.7} s), stages {}", st.steps, st.dt, st.stages);
+    println!("per step {:.2} ms, per stage {:.2} ms", 1e3 * st.wall_s / st.steps as f64, 1e3 * st.wall_s / st.stages as f64);
+    println!("node-updates/s {:.3e} (per stage)", nodes * st.stages as f64 / st.wall_s);
+    let v0 = tube.at(0);
+    let inside = v0.iter().filter(|&&v| v <= 0.0).count();
+    println!("V(0) <= 0 on {inside} nodes ({:.2}%), min {:.4}", 100.0 * inside as f64 / nodes, v0.iter().fold(f32::INFINITY, |a, &b| a.min(b)));
+    if let Some(path) = opt("--dump") {
+        ndarray_npy::write_npy(&path, &v0.to_owned()).expect("write npy");
+        println!("dumped V(0) to {path}");
+    }
+}
