@@ -28,7 +28,8 @@ fn v1_rules() -> SetExpr {
     let south = SetExpr::AngleInterval { axis: 2, lo: -PI / 2.0 - PI / 5.0, hi: -PI / 2.0 + PI / 5.0 };
     let inf = f64::INFINITY;
     let east_westbound = SetExpr::Intersection(vec![iv(0, 0.0, inf), iv(1, 0.6, 1.1), iv(4, 0.4, inf), west]);
-    let stem_southbound = SetExpr::Intersection(vec![iv(0, -0.5, 0.0), iv(1, -inf, 0.5), iv(4, 0.4, inf), south]);
+    let stem_southbound =
+        SetExpr::Intersection(vec![iv(0, -0.5, 0.0), iv(1, -inf, 0.5), iv(4, 0.4, inf), south]);
     let crossing = SetExpr::Intersection(vec![iv(0, -0.5, 0.5), iv(1, 0.2, 1.1), iv(4, 0.7, inf)]);
     SetExpr::Union(vec![east_westbound, stem_southbound, crossing])
 }
@@ -58,7 +59,11 @@ fn main() {
         &dy,
         &settings,
         &times,
-        &Problem::ReachAvoid { target: TimeField::Constant(l.view()), constraint: TimeField::Constant(g.view()), terminal: None },
+        &Problem::ReachAvoid {
+            target: TimeField::Constant(l.view()),
+            constraint: TimeField::Constant(g.view()),
+            terminal: None,
+        },
         &mut |p: &Progress| {
             if last_print.elapsed().as_secs_f64() > 5.0 || p.done == p.samples {
                 eprintln!("  sample {}/{} (t = {:.1} s), {} steps", p.done, p.samples, p.time, p.steps);
@@ -69,15 +74,29 @@ fn main() {
     .expect("solve");
     let st = tube.stats;
     let nodes = grid.num_nodes() as f64;
-    println!("grid {:?} ({} nodes), preset {}, f32, {} threads", grid.shape(), grid.num_nodes(), preset.name(), rayon::current_num_threads());
+    println!(
+        "grid {:?} ({} nodes), preset {}, f32, {} threads",
+        grid.shape(),
+        grid.num_nodes(),
+        preset.name(),
+        rayon::current_num_threads()
+    );
     println!("setup {setup_s:.3} s");
     println!("wall {:.3} s", st.wall_s);
     println!("steps {} (dt {:.7} s), stages {}", st.steps, st.dt, st.stages);
-    println!("per step {:.2} ms, per stage {:.2} ms", 1e3 * st.wall_s / st.steps as f64, 1e3 * st.wall_s / st.stages as f64);
+    println!(
+        "per step {:.2} ms, per stage {:.2} ms",
+        1e3 * st.wall_s / st.steps as f64,
+        1e3 * st.wall_s / st.stages as f64
+    );
     println!("node-updates/s {:.3e} (per stage)", nodes * st.stages as f64 / st.wall_s);
     let v0 = tube.at(0);
     let inside = v0.iter().filter(|&&v| v <= 0.0).count();
-    println!("V(0) <= 0 on {inside} nodes ({:.2}%), min {:.4}", 100.0 * inside as f64 / nodes, v0.iter().fold(f32::INFINITY, |a, &b| a.min(b)));
+    println!(
+        "V(0) <= 0 on {inside} nodes ({:.2}%), min {:.4}",
+        100.0 * inside as f64 / nodes,
+        v0.iter().fold(f32::INFINITY, |a, &b| a.min(b))
+    );
     if let Some(path) = opt("--dump") {
         ndarray_npy::write_npy(&path, &v0.to_owned()).expect("write npy");
         println!("dumped V(0) to {path}");

@@ -1,10 +1,10 @@
 //! The model's dynamics `ż = f(z) + G(z) u + H(z) w` evaluated **once** onto the grid.
 //!
 //! Each coefficient (`f_i`, `G_ij`, `H_ik`) and each dissipation coefficient `α_i` is stored
-//! over only the axes it depends on (`Expr::states`), e.g. `v·cos θ` as a `n_θ × n_v` table:
-//! the tables are tiny, stay in cache, and the hot loop reads a contiguous row (when the
-//! coefficient depends on the last axis) or one broadcast scalar. No expression interpreter
-//! runs in the time-stepping loop.
+//! over only the axes it depends on (`Expr::states`) plus the two plane axes the kernel walks
+//! (the last two), e.g. `v·cos θ` as a `n_v × n_θ` table: the tables are tiny, stay in cache,
+//! and the hot loop reads one contiguous slice per plane, or one broadcast constant. No
+//! expression interpreter runs in the time-stepping loop.
 
 use super::{Dissipation, Grid, Real, SolveError};
 use crate::model::{Expr, Model};
@@ -14,17 +14,16 @@ use crate::model::{Expr, Model};
 pub enum Coef<T> {
     Zero,
     Const(T),
-    /// `data` is C-order over the dependent axes; `strides[a]` is the element stride of grid
-    /// axis `a` in `data` (0 for axes it does not depend on). When the last grid axis is a
-    /// dependent axis its stride is 1, so a grid row is a contiguous slice of `data`.
+    /// `data` is C-order over the dependent axes, which always include the plane axes (the
+    /// last two grid axes); `strides[a]` is the element stride of grid axis `a` in `data` (0
+    /// for axes it does not depend on). A plane (fixed outer indices) is a contiguous slice.
     Table {
         data: Vec<T>,
         strides: Vec<usize>,
-        last: bool,
     },
 }
 
-/// A coefficient along one grid row (fixed outer indices, all of the last axis).
+/// A coefficient over one plane (fixed outer indices, all of the plane axes).
 #[derive(Clone, Copy, Debug)]
 pub enum RowCoef<'a, T> {
     Zero,
@@ -33,9 +32,14 @@ pub enum RowCoef<'a, T> {
 }
 
 impl<T: Real> Coef<T> {
-    /// Tabulate a function of the state over the axes in `deps` (sorted).
+    /// Tabulate a function of the state over the axes in `deps` plus the grid's plane axes
+    /// (the last two, or the only one), so that every plane is one contiguous slice.
     fn tabulate(grid: &Grid, deps: &[usize], mut f: impl FnMut(&[f64]) -> f64) -> Result<Coef<T>, Vec<f64>> {
         let d = grid.dim();
+        let mut deps = deps.to_vec();
+        deps.extend(d.saturating_sub(2)..d);
+        deps.sort_unstable();
+        deps.dedup();
         let mut strides = vec![0; d];
         let mut size = 1;
         for &a in deps.iter().rev() {
@@ -62,7 +66,7 @@ impl<T: Real> Coef<T> {
                 idx[k] = 0;
             }
         }
-        Ok(Coef::Table { data, strides, last: deps.last() == Some(&(d - 1)) })
+        Ok(Coef::Table { data, strides })
     }
 
     fn from_expr(grid: &Grid, e: &Expr, scale: f64, what: &str) -> Result<Coef<T>, SolveError> {
@@ -75,15 +79,16 @@ impl<T: Real> Coef<T> {
         }
     }
 
-    /// This coefficient along the row whose outer indices are `outer` (one per axis but the last).
+    /// This coefficient over the plane with outer indices `outer` (one per non-plane axis);
+    /// `len` is the plane's size.
     #[inline]
-    pub fn row(&self, outer: &[usize], n: usize) -> RowCoef<'_, T> {
+    pub fn plane(&self, outer: &[usize], len: usize) -> RowCoef<'_, T> {
         match self {
             Coef::Zero => RowCoef::Zero,
             Coef::Const(c) => RowCoef::Scalar(*c),
-            Coef::Table { data, strides, last } => {
+            Coef::Table { data, strides } => {
                 let base: usize = outer.iter().zip(strides).map(|(i, s)| i * s).sum();
-                if *last { RowCoef::Slice(&data[base..base + n]) } else { RowCoef::Scalar(data[base]) }
+                RowCoef::Slice(&data[base..base + len])
             }
         }
     }
@@ -292,6 +297,15 @@ impl<T: Real> Dynamics<T> {
                 idx[k] = 0;
             }
         }
-        Ok(Dynamics { f, controls, disturbances, alpha, cfl_rate: rate, reversed, perm: (0..d).collect(), internal: grid.clone() })
+        Ok(Dynamics {
+            f,
+            controls,
+            disturbances,
+            alpha,
+            cfl_rate: rate,
+            reversed,
+            perm: (0..d).collect(),
+            internal: grid.clone(),
+        })
     }
 }

@@ -7,65 +7,82 @@
 //! ```
 //!
 //! (optionally followed by the value post-processor `max(min(out, l), g)`). The grid is walked
-//! row by row along the contiguous last axis; rows are split into fixed chunks processed in
-//! parallel with rayon, each chunk with its own preallocated scratch, so there is no
+//! plane by plane: a plane is the contiguous block of the last two axes (fixed indices of the
+//! others), so every loop runs over one long contiguous slice. Along an outer axis the
+//! neighbours of a plane are whole planes (or wrapped planes, or ghost planes); along the
+//! second-to-last axis they are row-shifted slices of a padded copy of the plane; along the
+//! last axis, shifted slices of a copy padded per row. Planes are split into fixed chunks
+//! processed in parallel with rayon, each with its own preallocated scratch, so there is no
 //! allocation per step and the result does not depend on the number of threads (every node
-//! is computed by the same arithmetic, and no reduction crosses rows).
+//! is computed by the same arithmetic, and no reduction crosses nodes).
 
 use super::Real;
 use super::dynamics::{Coef, Dynamics, RowCoef};
 use super::stencil::{MAX_G, MAX_ROWS, Stencil};
 use rayon::prelude::*;
 
-/// Geometry of the row walk.
+/// Geometry of the plane walk.
 #[derive(Clone, Debug)]
 pub(crate) struct Layout<T> {
     pub shape: Vec<usize>,
-    /// Row stride (in rows) of each outer axis.
-    pub row_strides: Vec<usize>,
+    /// Plane stride (in planes) of each outer axis (all but the last two).
+    pub plane_strides: Vec<usize>,
     pub periodic: Vec<bool>,
     pub inv_dx: Vec<T>,
-    /// Rows per parallel chunk.
-    pub chunk_rows: usize,
+    /// Rows per plane (the second-to-last axis; 1 for a 1-D grid) and row length.
+    pub rows: usize,
+    pub n: usize,
+    /// Planes per parallel chunk.
+    pub chunk_planes: usize,
 }
 
 impl<T: Real> Layout<T> {
     pub fn new(shape: &[usize], periodic: &[bool], spacing: &[f64]) -> Layout<T> {
         let d = shape.len();
-        let mut row_strides = vec![1usize; d.saturating_sub(1)];
-        for a in (0..d.saturating_sub(2)).rev() {
-            row_strides[a] = row_strides[a + 1] * shape[a + 1];
+        let outer = d.saturating_sub(2);
+        let mut plane_strides = vec![1usize; outer];
+        for a in (0..outer.saturating_sub(1)).rev() {
+            plane_strides[a] = plane_strides[a + 1] * shape[a + 1];
         }
         let n = shape[d - 1];
-        let rows: usize = shape[..d - 1].iter().product();
-        // About 2048 nodes per chunk, and at least 64 chunks when the grid is large enough.
-        let chunk_rows = (2048 / n).clamp(1, rows.div_ceil(64).max(1));
+        let rows = if d >= 2 { shape[d - 2] } else { 1 };
+        let planes: usize = shape[..outer].iter().product();
+        // About 4096 nodes per chunk, and at least 32 chunks when the grid is large enough.
+        let chunk_planes = (4096 / (rows * n)).clamp(1, planes.div_ceil(32).max(1));
         Layout {
             shape: shape.to_vec(),
-            row_strides,
+            plane_strides,
             periodic: periodic.to_vec(),
             inv_dx: spacing.iter().map(|&h| T::from_f64(1.0 / h)).collect(),
-            chunk_rows,
+            rows,
+            n,
+            chunk_planes,
         }
     }
 
-    pub fn n(&self) -> usize {
-        self.shape[self.shape.len() - 1]
+    /// Nodes per plane.
+    pub fn plane(&self) -> usize {
+        self.rows * self.n
     }
 
-    pub fn rows(&self) -> usize {
-        self.shape[..self.shape.len() - 1].iter().product()
+    pub fn planes(&self) -> usize {
+        self.shape[..self.shape.len().saturating_sub(2)].iter().product()
     }
 
     pub fn num_chunks(&self) -> usize {
-        self.rows().div_ceil(self.chunk_rows)
+        self.planes().div_ceil(self.chunk_planes)
     }
 }
 
-/// Per-chunk scratch rows (length `n` each, except `pad`).
+/// Per-chunk scratch (plane-sized buffers).
 #[derive(Clone, Debug)]
 pub(crate) struct Scratch<T> {
-    pad: Vec<T>,
+    /// The plane padded along the second-to-last axis: `(rows + 2g) × n`.
+    padr: Vec<T>,
+    /// The plane padded along the last axis: `rows × (n + 2g)`, and derivative outputs on it.
+    padc: Vec<T>,
+    pbc: Vec<T>,
+    dpc: Vec<T>,
     ghosts: Vec<T>,
     pb: Vec<T>,
     dp: Vec<T>,
@@ -78,16 +95,20 @@ pub(crate) struct Scratch<T> {
 
 impl<T: Real> Scratch<T> {
     pub fn new(lay: &Layout<T>, nu: usize, nw: usize) -> Scratch<T> {
-        let n = lay.n();
+        let (rows, n, len) = (lay.rows, lay.n, lay.plane());
+        let z = T::ZERO;
         Scratch {
-            pad: vec![T::ZERO; n + 2 * MAX_G],
-            ghosts: vec![T::ZERO; MAX_ROWS * n],
-            pb: vec![T::ZERO; n],
-            dp: vec![T::ZERO; n],
-            ham: vec![T::ZERO; n],
-            diss: vec![T::ZERO; n],
-            su: vec![T::ZERO; nu.max(1) * n],
-            sw: vec![T::ZERO; nw.max(1) * n],
+            padr: vec![z; (rows + 2 * MAX_G) * n],
+            padc: vec![z; rows * (n + 2 * MAX_G)],
+            pbc: vec![z; rows * (n + 2 * MAX_G)],
+            dpc: vec![z; rows * (n + 2 * MAX_G)],
+            ghosts: vec![z; MAX_ROWS * len],
+            pb: vec![z; len],
+            dp: vec![z; len],
+            ham: vec![z; len],
+            diss: vec![z; len],
+            su: vec![z; nu.max(1) * len],
+            sw: vec![z; nw.max(1) * len],
             outer: vec![0; lay.shape.len()],
         }
     }
@@ -111,7 +132,8 @@ pub(crate) struct Post<'a, T> {
 }
 
 /// Run one stage over the whole grid. `w` is the field whose derivatives are taken, `base`
-/// the field of the convex combination, `out` the destination (all of the grid's size).
+/// the field of the convex combination, `out` the destination (all of the grid's size, C-order
+/// in the solver's internal axis order).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn stage<T: Real, S: Stencil>(
     lay: &Layout<T>,
@@ -123,21 +145,19 @@ pub(crate) fn stage<T: Real, S: Stencil>(
     out: &mut [T],
     scratch: &mut [Scratch<T>],
 ) {
-    let n = lay.n();
-    let chunk = lay.chunk_rows * n;
+    let len = lay.plane();
+    let chunk = lay.chunk_planes * len;
+    let outer_dims = lay.plane_strides.len();
     out.par_chunks_mut(chunk).zip(scratch.par_iter_mut()).enumerate().for_each(|(c, (out, sc))| {
-        let r0 = c * lay.chunk_rows;
-        // Outer multi-index of the first row of the chunk.
-        let mut rem = r0;
-        for a in 0..lay.row_strides.len() {
-            sc.outer[a] = rem / lay.row_strides[a];
-            rem %= lay.row_strides[a];
+        let p0 = c * lay.chunk_planes;
+        let mut rem = p0;
+        for a in 0..outer_dims {
+            sc.outer[a] = rem / lay.plane_strides[a];
+            rem %= lay.plane_strides[a];
         }
-        for (i, o) in out.chunks_mut(n).enumerate() {
-            let r = r0 + i;
-            row::<T, S>(lay, dy, w, base, k, post, r, o, sc);
-            // Odometer increment of the outer index.
-            for a in (0..lay.row_strides.len()).rev() {
+        for (i, o) in out.chunks_mut(len).enumerate() {
+            plane::<T, S>(lay, dy, w, base, k, post, p0 + i, o, sc);
+            for a in (0..outer_dims).rev() {
                 sc.outer[a] += 1;
                 if sc.outer[a] < lay.shape[a] {
                     break;
@@ -168,136 +188,191 @@ fn add_product<T: Real>(acc: &mut [T], p: &[T], c: RowCoef<'_, T>) {
     }
 }
 
+/// Whether anything moves along `axis` (otherwise its derivatives are not needed).
+fn moves_along<T: Real>(dy: &Dynamics<T>, axis: usize) -> bool {
+    !(matches!(dy.f[axis], Coef::Zero)
+        && matches!(dy.alpha[axis], Coef::Zero)
+        && dy.controls.iter().all(|c| matches!(c.coef[axis], Coef::Zero))
+        && dy.disturbances.iter().all(|c| matches!(c.coef[axis], Coef::Zero)))
+}
+
+/// Ghost values "extrapolated away from zero": `e0 + sign(e0)·|e1 − e0|·j`.
+#[inline(always)]
+fn ghost<T: Real>(out: &mut [T], e0: &[T], e1: &[T], j: usize) {
+    let n = out.len();
+    let (e0, e1) = (&e0[..n], &e1[..n]);
+    let jf = T::from_f64(j as f64);
+    for t in 0..n {
+        out[t] = e0[t] + e0[t].sign0() * (e1[t] - e0[t]).abs() * jf;
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn row<T: Real, S: Stencil>(
+fn plane<T: Real, S: Stencil>(
     lay: &Layout<T>,
     dy: &Dynamics<T>,
     w: &[T],
     base: &[T],
     k: StageCoefs<T>,
     post: Post<'_, T>,
-    r: usize,
+    p: usize,
     out: &mut [T],
     sc: &mut Scratch<T>,
 ) {
-    let n = lay.n();
     let d = lay.shape.len();
     let g = S::G;
-    let Scratch { pad, ghosts, pb, dp, ham, diss, su, sw, outer } = sc;
-    let outer = &outer[..d - 1];
-    let me = &w[r * n..(r + 1) * n];
+    let (rows, n, len) = (lay.rows, lay.n, lay.plane());
+    let Scratch { padr, padc, pbc, dpc, ghosts, pb, dp, ham, diss, su, sw, outer } = sc;
+    let outer_dims = lay.plane_strides.len();
+    let outer = &outer[..outer_dims];
+    let me = &w[p * len..(p + 1) * len];
     ham.fill(T::ZERO);
     diss.fill(T::ZERO);
     su.fill(T::ZERO);
     sw.fill(T::ZERO);
-    let nu = dy.controls.len();
-    let nw = dy.disturbances.len();
 
     let accumulate =
         |axis: usize, pb: &[T], dp: &[T], ham: &mut [T], diss: &mut [T], su: &mut [T], sw: &mut [T]| {
-            add_product(ham, pb, dy.f[axis].row(outer, n));
-            add_product(diss, dp, dy.alpha[axis].row(outer, n));
+            add_product(ham, pb, dy.f[axis].plane(outer, len));
+            add_product(diss, dp, dy.alpha[axis].plane(outer, len));
             for (j, col) in dy.controls.iter().enumerate() {
-                add_product(&mut su[j * n..(j + 1) * n], pb, col.coef[axis].row(outer, n));
+                add_product(&mut su[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len));
             }
             for (j, col) in dy.disturbances.iter().enumerate() {
-                add_product(&mut sw[j * n..(j + 1) * n], pb, col.coef[axis].row(outer, n));
+                add_product(&mut sw[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len));
             }
         };
 
-    // Outer axes: neighbour rows are whole rows of `w` (or wrapped rows, or ghost rows).
-    for a in 0..d - 1 {
-        if matches!(dy.f[a], Coef::Zero)
-            && matches!(dy.alpha[a], Coef::Zero)
-            && dy.controls.iter().all(|c| matches!(c.coef[a], Coef::Zero))
-            && dy.disturbances.iter().all(|c| matches!(c.coef[a], Coef::Zero))
-        {
-            continue; // no transport along this axis
+    // Outer axes: neighbours are whole planes of `w` (or wrapped planes, or ghost planes).
+    for a in 0..outer_dims {
+        if !moves_along(dy, a) {
+            continue;
         }
         let ia = outer[a] as isize;
         let na = lay.shape[a] as isize;
-        let rs = lay.row_strides[a] as isize;
-        let row_at = |idx: isize| -> &[T] {
-            let rr = (r as isize + (idx - ia) * rs) as usize;
-            &w[rr * n..(rr + 1) * n]
+        let ps = lay.plane_strides[a] as isize;
+        let plane_at = |idx: isize| -> &[T] {
+            let q = (p as isize + (idx - ia) * ps) as usize;
+            &w[q * len..(q + 1) * len]
         };
-        // Ghost rows first (they need mutable scratch), then the row table.
         for m in -(g as isize)..=(g as isize) {
             let kk = ia + m;
             if (0..na).contains(&kk) || lay.periodic[a] {
                 continue;
             }
-            let (e0, e1, j) = if kk < 0 {
-                (row_at(0), row_at(1), -kk)
-            } else {
-                (row_at(na - 1), row_at(na - 2), kk - na + 1)
-            };
             let slot = (m + g as isize) as usize;
-            let gr = &mut ghosts[slot * n..(slot + 1) * n];
-            let jf = T::from_f64(j as f64);
-            for t in 0..n {
-                gr[t] = e0[t] + e0[t].sign0() * (e1[t] - e0[t]).abs() * jf;
+            let gr = &mut ghosts[slot * len..(slot + 1) * len];
+            if kk < 0 {
+                ghost(gr, plane_at(0), plane_at(1), (-kk) as usize);
+            } else {
+                ghost(gr, plane_at(na - 1), plane_at(na - 2), (kk - na + 1) as usize);
             }
         }
-        let mut rows: [&[T]; MAX_ROWS] = [me; MAX_ROWS];
+        let mut nb: [&[T]; MAX_ROWS] = [me; MAX_ROWS];
         for m in -(g as isize)..=(g as isize) {
             let kk = ia + m;
             let slot = (m + g as isize) as usize;
-            rows[slot] = if (0..na).contains(&kk) {
-                row_at(kk)
+            nb[slot] = if (0..na).contains(&kk) {
+                plane_at(kk)
             } else if lay.periodic[a] {
-                row_at(kk.rem_euclid(na))
+                plane_at(kk.rem_euclid(na))
             } else {
-                &ghosts[slot * n..(slot + 1) * n]
+                &ghosts[slot * len..(slot + 1) * len]
             };
         }
-        S::row(&rows, lay.inv_dx[a], pb, dp);
+        S::row(&nb, lay.inv_dx[a], pb, dp);
         accumulate(a, pb, dp, ham, diss, su, sw);
     }
 
-    // Last axis: a padded copy of the row.
-    {
-        let a = d - 1;
-        let pad = &mut pad[..n + 2 * g];
-        pad[g..g + n].copy_from_slice(me);
+    // Second-to-last axis: row-shifted slices of the plane padded with g ghost rows each side.
+    if d >= 2 && moves_along(dy, d - 2) {
+        let a = d - 2;
+        let padr = &mut padr[..(rows + 2 * g) * n];
+        padr[g * n..(g + rows) * n].copy_from_slice(me);
         for j in 1..=g {
             if lay.periodic[a] {
-                pad[g - j] = me[(n as isize - j as isize).rem_euclid(n as isize) as usize];
-                pad[g + n - 1 + j] = me[(j - 1) % n];
+                let src_l = (rows as isize - j as isize).rem_euclid(rows as isize) as usize;
+                let src_r = (j - 1) % rows;
+                padr.copy_within((g + src_l) * n..(g + src_l + 1) * n, (g - j) * n);
+                padr.copy_within((g + src_r) * n..(g + src_r + 1) * n, (g + rows - 1 + j) * n);
             } else {
-                let jf = T::from_f64(j as f64);
-                pad[g - j] = me[0] + me[0].sign0() * (me[1] - me[0]).abs() * jf;
-                pad[g + n - 1 + j] = me[n - 1] + me[n - 1].sign0() * (me[n - 1] - me[n - 2]).abs() * jf;
+                let (head, body) = padr.split_at_mut(g * n);
+                let (body, tail) = body.split_at_mut(rows * n);
+                ghost(&mut head[(g - j) * n..(g - j + 1) * n], &body[..n], &body[n..2 * n], j);
+                ghost(
+                    &mut tail[(j - 1) * n..j * n],
+                    &body[(rows - 1) * n..],
+                    &body[(rows - 2) * n..(rows - 1) * n],
+                    j,
+                );
             }
         }
-        let pad: &[T] = pad;
-        let mut rows: [&[T]; MAX_ROWS] = [me; MAX_ROWS];
-        for (slot, rw) in rows.iter_mut().enumerate().take(2 * g + 1) {
-            *rw = &pad[slot..slot + n];
+        let padr: &[T] = padr;
+        let mut nb: [&[T]; MAX_ROWS] = [me; MAX_ROWS];
+        for (slot, r) in nb.iter_mut().enumerate().take(2 * g + 1) {
+            *r = &padr[slot * n..slot * n + len];
         }
-        S::row(&rows, lay.inv_dx[a], pb, dp);
+        S::row(&nb, lay.inv_dx[a], pb, dp);
+        accumulate(a, pb, dp, ham, diss, su, sw);
+    }
+
+    // Last axis: shifted slices of the plane padded per row; derivatives are computed on the
+    // padded layout (the pad positions are discarded) and gathered back.
+    if moves_along(dy, d - 1) {
+        let a = d - 1;
+        let w2 = n + 2 * g;
+        let padc = &mut padc[..rows * w2];
+        for i in 0..rows {
+            let src = &me[i * n..(i + 1) * n];
+            let dst = &mut padc[i * w2..(i + 1) * w2];
+            dst[g..g + n].copy_from_slice(src);
+            for j in 1..=g {
+                if lay.periodic[a] {
+                    dst[g - j] = src[(n as isize - j as isize).rem_euclid(n as isize) as usize];
+                    dst[g + n - 1 + j] = src[(j - 1) % n];
+                } else {
+                    let jf = T::from_f64(j as f64);
+                    dst[g - j] = src[0] + src[0].sign0() * (src[1] - src[0]).abs() * jf;
+                    dst[g + n - 1 + j] =
+                        src[n - 1] + src[n - 1].sign0() * (src[n - 1] - src[n - 2]).abs() * jf;
+                }
+            }
+        }
+        let m = rows * w2 - 2 * g;
+        let padc: &[T] = padc;
+        let mut nb: [&[T]; MAX_ROWS] = [me; MAX_ROWS];
+        for (slot, r) in nb.iter_mut().enumerate().take(2 * g + 1) {
+            *r = &padc[slot..slot + m];
+        }
+        S::row(&nb, lay.inv_dx[a], &mut pbc[..m], &mut dpc[..m]);
+        for i in 0..rows {
+            pb[i * n..(i + 1) * n].copy_from_slice(&pbc[i * w2..i * w2 + n]);
+            dp[i * n..(i + 1) * n].copy_from_slice(&dpc[i * w2..i * w2 + n]);
+        }
         accumulate(a, pb, dp, ham, diss, su, sw);
     }
 
     // Bang-bang inputs at p̄: a minimizing control takes lo where (p̄ᵀG)_j > 0, else hi (ties
     // give hi); a maximizing disturbance takes lo where (p̄ᵀH)_k < 0, else hi.
-    for (j, col) in dy.controls.iter().enumerate().take(nu) {
-        let s = &su[j * n..(j + 1) * n];
-        for t in 0..n {
+    let ham = &mut ham[..len];
+    for (j, col) in dy.controls.iter().enumerate() {
+        let s = &su[j * len..(j + 1) * len];
+        for t in 0..len {
             ham[t] += s[t] * if s[t] > T::ZERO { col.lo } else { col.hi };
         }
     }
-    for (j, col) in dy.disturbances.iter().enumerate().take(nw) {
-        let s = &sw[j * n..(j + 1) * n];
-        for t in 0..n {
+    for (j, col) in dy.disturbances.iter().enumerate() {
+        let s = &sw[j * len..(j + 1) * len];
+        for t in 0..len {
             ham[t] += s[t] * if s[t] < T::ZERO { col.lo } else { col.hi };
         }
     }
     let half = T::from_f64(0.5);
-    let b = &base[r * n..(r + 1) * n];
-    let (ham, diss) = (&ham[..n], &diss[..n]);
-    for t in 0..n {
+    let b = &base[p * len..(p + 1) * len];
+    let diss = &diss[..len];
+    let out = &mut out[..len];
+    for t in 0..len {
         let mut h = ham[t] + diss[t] * half;
         if k.brt {
             h = h.min(T::ZERO);
@@ -305,14 +380,14 @@ fn row<T: Real, S: Stencil>(
         out[t] = k.c0 * b[t] + k.c1 * (me[t] + k.dt * h);
     }
     if let Some(l) = post.target {
-        let l = &l[r * n..(r + 1) * n];
-        for t in 0..n {
+        let l = &l[p * len..(p + 1) * len];
+        for t in 0..len {
             out[t] = out[t].min(l[t]);
         }
     }
     if let Some(gc) = post.constraint {
-        let gc = &gc[r * n..(r + 1) * n];
-        for t in 0..n {
+        let gc = &gc[p * len..(p + 1) * len];
+        for t in 0..len {
             out[t] = out[t].max(gc[t]);
         }
     }

@@ -90,7 +90,9 @@ impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
         let n = grid.num_nodes();
         let (shape, perm) = (grid.shape().to_vec(), perm.to_vec());
         Ok(match field {
-            TimeField::None => FieldBuf { field, constant: None, buf: Vec::new(), raw: Vec::new(), shape, perm },
+            TimeField::None => {
+                FieldBuf { field, constant: None, buf: Vec::new(), raw: Vec::new(), shape, perm }
+            }
             TimeField::Constant(a) => {
                 check_shape(a, grid)?;
                 let c = to_internal(a.view(), &perm);
@@ -253,7 +255,11 @@ pub fn solve<T: Real>(
     progress(&Progress { done: 1, samples, time: times.sample(slot(last)), steps: 0 });
 
     let ig = &dynamics.internal;
-    let lay = Layout::<T>::new(ig.shape(), &(0..ig.dim()).map(|a| ig.is_periodic(a)).collect::<Vec<_>>(), &ig.spacing);
+    let lay = Layout::<T>::new(
+        ig.shape(),
+        &(0..ig.dim()).map(|a| ig.is_periodic(a)).collect::<Vec<_>>(),
+        &ig.spacing,
+    );
     let mut scratch: Vec<Scratch<T>> = (0..lay.num_chunks())
         .map(|_| Scratch::new(&lay, dynamics.controls.len(), dynamics.disturbances.len()))
         .collect();
