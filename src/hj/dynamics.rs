@@ -268,6 +268,8 @@ impl<T: Real> Dynamics<T> {
                 }
             })
             .map_err(|state| SolveError::NonFiniteDynamics { what: format!("alpha[{i}]"), state })?;
+            // Always a plane-expanded table (even when constant), so the kernel fuses the
+            // dissipation into its stencil loop.
             alpha.push(a);
         }
 

@@ -188,6 +188,40 @@ fn add_product<T: Real>(acc: &mut [T], p: &[T], c: RowCoef<'_, T>) {
     }
 }
 
+/// Derivatives along `axis` for a plane, accumulated into the Hamiltonian terms; the
+/// dissipation is fused into the stencil loop when `α` is tabulated.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn fused<T: Real, S: Stencil>(
+    dy: &Dynamics<T>,
+    axis: usize,
+    outer: &[usize],
+    nb: &[&[T]; MAX_ROWS],
+    inv_dx: T,
+    pb: &mut [T],
+    dp: &mut [T],
+    ham: &mut [T],
+    diss: &mut [T],
+    su: &mut [T],
+    sw: &mut [T],
+) {
+    let len = pb.len();
+    match dy.alpha[axis].plane(outer, len) {
+        RowCoef::Slice(alpha) => S::row_fused(nb, inv_dx, pb, dp, alpha, diss),
+        other => {
+            S::row(nb, inv_dx, pb, dp);
+            add_product(diss, dp, other);
+        }
+    }
+    add_product(ham, pb, dy.f[axis].plane(outer, len));
+    for (j, col) in dy.controls.iter().enumerate() {
+        add_product(&mut su[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len));
+    }
+    for (j, col) in dy.disturbances.iter().enumerate() {
+        add_product(&mut sw[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len));
+    }
+}
+
 /// Whether anything moves along `axis` (otherwise its derivatives are not needed).
 fn moves_along<T: Real>(dy: &Dynamics<T>, axis: usize) -> bool {
     !(matches!(dy.f[axis], Coef::Zero)
@@ -281,8 +315,7 @@ fn plane<T: Real, S: Stencil>(
                 &ghosts[slot * len..(slot + 1) * len]
             };
         }
-        S::row(&nb, lay.inv_dx[a], pb, dp);
-        accumulate(a, pb, dp, ham, diss, su, sw);
+        fused::<T, S>(dy, a, outer, &nb, lay.inv_dx[a], pb, dp, ham, diss, su, sw);
     }
 
     // Second-to-last axis: row-shifted slices of the plane padded with g ghost rows each side.
@@ -313,8 +346,7 @@ fn plane<T: Real, S: Stencil>(
         for (slot, r) in nb.iter_mut().enumerate().take(2 * g + 1) {
             *r = &padr[slot * n..slot * n + len];
         }
-        S::row(&nb, lay.inv_dx[a], pb, dp);
-        accumulate(a, pb, dp, ham, diss, su, sw);
+        fused::<T, S>(dy, a, outer, &nb, lay.inv_dx[a], pb, dp, ham, diss, su, sw);
     }
 
     // Last axis: shifted slices of the plane padded per row; derivatives are computed on the
