@@ -43,6 +43,14 @@ codes! {
     // ---- E03xx: lowering and TLT (owned by tlt/ and opt/) ---------------------------------
 
     // ---- E04xx: runtime (owned by hj/) ----------------------------------------------------
+    E0401 => "invalid grid (too few nodes on an axis, or empty bounds)",
+    E0402 => "array shape or dimension does not match the grid",
+    E0403 => "dynamics or input bounds are not finite on the grid",
+    E0404 => "CFL condition: invalid CFL number or too many sub-steps",
+    E0405 => "value function became non-finite",
+    E0406 => "tube would exceed the memory limit",
+    E0407 => "invalid time samples",
+    E0408 => "invalid projection or inflation",
 
     // ---- E05xx: cache and results (owned by verify/) --------------------------------------
 

@@ -2,6 +2,7 @@
 //! stage) attaches the `Origin` of the failing TLT node and turns these into diagnostics
 //! (codes `E04xx`).
 
+use crate::diagnostic::code::Code;
 use thiserror::Error;
 
 #[derive(Clone, Debug, PartialEq, Error)]
@@ -41,4 +42,25 @@ pub enum SolveError {
     MissingSet { what: &'static str },
     #[error("inflation needs a 2-D set and a finite radius >= 0 (got {dim}-D, radius {radius})")]
     BadInflation { dim: usize, radius: f64 },
+}
+
+impl SolveError {
+    /// The diagnostic code the CLI reports this error under.
+    pub fn code(&self) -> Code {
+        use SolveError::*;
+        match self {
+            AxisTooSmall { .. } | BadAxisBounds { .. } => Code::E0401,
+            DimensionMismatch { .. }
+            | ShapeMismatch { .. }
+            | SetAxisOutOfRange { .. }
+            | ReversalMismatch { .. }
+            | MissingSet { .. } => Code::E0402,
+            NonFiniteDynamics { .. } | BadInputBounds { .. } => Code::E0403,
+            CflOutOfRange { .. } | TooManySteps { .. } => Code::E0404,
+            NonFinite { .. } => Code::E0405,
+            MemoryLimit { .. } => Code::E0406,
+            BadTimeSpec { .. } => Code::E0407,
+            BadProjection { .. } | BadInflation { .. } => Code::E0408,
+        }
+    }
 }
