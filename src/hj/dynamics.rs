@@ -1,10 +1,10 @@
 //! The model's dynamics `ż = f(z) + G(z) u + H(z) w` evaluated **once** onto the grid.
 //!
 //! Each coefficient (`f_i`, `G_ij`, `H_ik`) and each dissipation coefficient `α_i` is stored
-//! over only the axes it depends on (`Expr::states`), e.g. `v·cos θ` as a `n_θ × n_v` table:
-//! the tables are tiny, stay in cache, and the hot loop reads a contiguous row (when the
-//! coefficient depends on the last axis) or one broadcast scalar. No expression interpreter
-//! runs in the time-stepping loop.
+//! over only the axes it depends on (`Expr::states`) plus the two plane axes the kernel walks
+//! (the last two), e.g. `v·cos θ` as a `n_v × n_θ` table: the tables are tiny, stay in cache,
+//! and the hot loop reads one contiguous slice per plane, or one broadcast constant. No
+//! expression interpreter runs in the time-stepping loop.
 
 use super::{Dissipation, Grid, Real, SolveError};
 use crate::model::{Expr, Model};
@@ -14,17 +14,16 @@ use crate::model::{Expr, Model};
 pub enum Coef<T> {
     Zero,
     Const(T),
-    /// `data` is C-order over the dependent axes; `strides[a]` is the element stride of grid
-    /// axis `a` in `data` (0 for axes it does not depend on). When the last grid axis is a
-    /// dependent axis its stride is 1, so a grid row is a contiguous slice of `data`.
+    /// `data` is C-order over the dependent axes, which always include the plane axes (the
+    /// last two grid axes); `strides[a]` is the element stride of grid axis `a` in `data` (0
+    /// for axes it does not depend on). A plane (fixed outer indices) is a contiguous slice.
     Table {
         data: Vec<T>,
         strides: Vec<usize>,
-        last: bool,
     },
 }
 
-/// A coefficient along one grid row (fixed outer indices, all of the last axis).
+/// A coefficient over one plane (fixed outer indices, all of the plane axes).
 #[derive(Clone, Copy, Debug)]
 pub enum RowCoef<'a, T> {
     Zero,
@@ -33,9 +32,14 @@ pub enum RowCoef<'a, T> {
 }
 
 impl<T: Real> Coef<T> {
-    /// Tabulate a function of the state over the axes in `deps` (sorted).
+    /// Tabulate a function of the state over the axes in `deps` plus the grid's plane axes
+    /// (the last two, or the only one), so that every plane is one contiguous slice.
     fn tabulate(grid: &Grid, deps: &[usize], mut f: impl FnMut(&[f64]) -> f64) -> Result<Coef<T>, Vec<f64>> {
         let d = grid.dim();
+        let mut deps = deps.to_vec();
+        deps.extend(d.saturating_sub(2)..d);
+        deps.sort_unstable();
+        deps.dedup();
         let mut strides = vec![0; d];
         let mut size = 1;
         for &a in deps.iter().rev() {
@@ -62,7 +66,7 @@ impl<T: Real> Coef<T> {
                 idx[k] = 0;
             }
         }
-        Ok(Coef::Table { data, strides, last: deps.last() == Some(&(d - 1)) })
+        Ok(Coef::Table { data, strides })
     }
 
     fn from_expr(grid: &Grid, e: &Expr, scale: f64, what: &str) -> Result<Coef<T>, SolveError> {
@@ -75,15 +79,16 @@ impl<T: Real> Coef<T> {
         }
     }
 
-    /// This coefficient along the row whose outer indices are `outer` (one per axis but the last).
+    /// This coefficient over the plane with outer indices `outer` (one per non-plane axis);
+    /// `len` is the plane's size.
     #[inline]
-    pub fn row(&self, outer: &[usize], n: usize) -> RowCoef<'_, T> {
+    pub fn plane(&self, outer: &[usize], len: usize) -> RowCoef<'_, T> {
         match self {
             Coef::Zero => RowCoef::Zero,
             Coef::Const(c) => RowCoef::Scalar(*c),
-            Coef::Table { data, strides, last } => {
+            Coef::Table { data, strides } => {
                 let base: usize = outer.iter().zip(strides).map(|(i, s)| i * s).sum();
-                if *last { RowCoef::Slice(&data[base..base + n]) } else { RowCoef::Scalar(data[base]) }
+                RowCoef::Slice(&data[base..base + len])
             }
         }
     }
@@ -124,6 +129,36 @@ pub struct Dynamics<T> {
     pub cfl_rate: f64,
     /// Whether `f, G, H` were negated (forward tubes solve the time-reversed dynamics).
     pub reversed: bool,
+    /// The solver's internal axis order: internal axis `k` is state axis `perm[k]`. The
+    /// longest axis is moved last (contiguous) so the kernel's vectorized rows are long; the
+    /// solver permutes inputs and outputs, callers always see state order.
+    pub perm: Vec<usize>,
+    /// The grid in internal axis order (the tables above are over it).
+    pub internal: Grid,
+}
+
+/// The internal axis order for a grid shape: all axes in order except the longest (the last
+/// one among ties), which goes last.
+pub(crate) fn internal_order(shape: &[usize]) -> Vec<usize> {
+    let d = shape.len();
+    let mut last = d - 1;
+    for a in (0..d).rev() {
+        if shape[a] > shape[last] {
+            last = a;
+        }
+    }
+    let mut perm: Vec<usize> = (0..d).filter(|&a| a != last).collect();
+    perm.push(last);
+    perm
+}
+
+fn remap(e: &Expr, inv: &[usize]) -> Expr {
+    match e {
+        Expr::Const(c) => Expr::Const(*c),
+        Expr::State(i) => Expr::State(inv[*i]),
+        Expr::Unary(op, a) => Expr::Unary(*op, Box::new(remap(a, inv))),
+        Expr::Binary(op, a, b) => Expr::Binary(*op, Box::new(remap(a, inv)), Box::new(remap(b, inv))),
+    }
 }
 
 impl<T: Real> Dynamics<T> {
@@ -146,6 +181,34 @@ impl<T: Real> Dynamics<T> {
         if model.dim() != d || dy.f.len() != d || dy.g.len() != d || dy.h.len() != d {
             return Err(SolveError::DimensionMismatch { grid: d, model: model.dim() });
         }
+        let perm = internal_order(grid.shape());
+        let mut inv = vec![0; d];
+        for (k, &a) in perm.iter().enumerate() {
+            inv[a] = k;
+        }
+        let spec = crate::model::GridSpec { axes: perm.iter().map(|&a| grid.axes[a].clone()).collect() };
+        let internal = Grid::new(&spec)?;
+        let mut pm = model.clone();
+        pm.states = perm.iter().map(|&a| model.states[a].clone()).collect();
+        pm.dynamics = crate::model::AffineDynamics {
+            f: perm.iter().map(|&a| remap(&dy.f[a], &inv)).collect(),
+            g: perm.iter().map(|&a| dy.g[a].iter().map(|e| remap(e, &inv)).collect()).collect(),
+            h: perm.iter().map(|&a| dy.h[a].iter().map(|e| remap(e, &inv)).collect()).collect(),
+        };
+        let mut out = Self::build_internal(&pm, &internal, dissipation, reversed)?;
+        out.perm = perm;
+        out.internal = internal;
+        Ok(out)
+    }
+
+    fn build_internal(
+        model: &Model,
+        grid: &Grid,
+        dissipation: Dissipation,
+        reversed: bool,
+    ) -> Result<Dynamics<T>, SolveError> {
+        let d = grid.dim();
+        let dy = &model.dynamics;
         let s = if reversed { -1.0 } else { 1.0 };
         for b in model.inputs.iter().chain(&model.disturbances) {
             if !(b.lo.is_finite() && b.hi.is_finite() && b.lo <= b.hi) {
@@ -205,6 +268,8 @@ impl<T: Real> Dynamics<T> {
                 }
             })
             .map_err(|state| SolveError::NonFiniteDynamics { what: format!("alpha[{i}]"), state })?;
+            // Always a plane-expanded table (even when constant), so the kernel fuses the
+            // dissipation into its stencil loop.
             alpha.push(a);
         }
 
@@ -234,6 +299,15 @@ impl<T: Real> Dynamics<T> {
                 idx[k] = 0;
             }
         }
-        Ok(Dynamics { f, controls, disturbances, alpha, cfl_rate: rate, reversed })
+        Ok(Dynamics {
+            f,
+            controls,
+            disturbances,
+            alpha,
+            cfl_rate: rate,
+            reversed,
+            perm: (0..d).collect(),
+            internal: grid.clone(),
+        })
     }
 }
