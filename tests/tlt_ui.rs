@@ -47,7 +47,8 @@ fn fixture(path: &Path, stage_dir: &str) -> String {
     if let Some(hir) = &hir {
         let (lowered, lower_diags) = tlt::lower(hir);
         diags.extend(lower_diags.sorted());
-        tlt::validate(&lowered).unwrap_or_else(|v| panic!("{}: invalid after lowering: {v:?}", path.display()));
+        tlt::validate(&lowered)
+            .unwrap_or_else(|v| panic!("{}: invalid after lowering: {v:?}", path.display()));
         trees.push(("lowering".to_string(), print::text(&lowered, Some(&map), None)));
         let mut t = lowered;
         if !diags.has_errors() {
@@ -55,7 +56,8 @@ fn fixture(path: &Path, stage_dir: &str) -> String {
             let pm = PassManager::from_names(&names).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             for p in pm.passes() {
                 p.run(&mut t, &mut diags);
-                tlt::validate(&t).unwrap_or_else(|v| panic!("{}: invalid after {}: {v:?}", path.display(), p.name));
+                tlt::validate(&t)
+                    .unwrap_or_else(|v| panic!("{}: invalid after {}: {v:?}", path.display(), p.name));
                 trees.push((p.name.to_string(), print::text(&t, Some(&map), None)));
             }
             opt::lint(&t, &mut diags);
@@ -69,7 +71,8 @@ fn fixture(path: &Path, stage_dir: &str) -> String {
     } else if file.starts_with("err_") {
         assert!(errors > 0, "{file} must have an error");
     }
-    let mut out = format!("----- SOURCE\n{source}\n----- DIAGNOSTICS\n{}", render::human(&map, &sorted, false));
+    let mut out =
+        format!("----- SOURCE\n{source}\n----- DIAGNOSTICS\n{}", render::human(&map, &sorted, false));
     for (after, text) in trees {
         out.push_str(&format!("\n----- TLT after {after}\n{text}"));
     }
@@ -139,7 +142,10 @@ fn paper_scenario_is_one_exact_tube_per_vehicle() {
 
 #[test]
 fn goal_that_is_not_the_exit_stays_exact_via_rci() {
-    let (map, hir, diags) = load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/ui/opt/ok_reach_avoid_goal_not_exit.isl")));
+    let (map, hir, diags) = load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/ui/opt/ok_reach_avoid_goal_not_exit.isl"
+    )));
     let hir = hir.unwrap_or_else(|| panic!("{}", render::human(&map, &diags.sorted(), false)));
     let a = opt::analyze(&hir, "default").unwrap();
     assert!(!a.diagnostics.has_errors());

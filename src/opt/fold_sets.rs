@@ -119,8 +119,14 @@ fn nary(
         out.push(c);
     }
     // x and not x: ∅ for ∩, full for ∪.
-    let complementary =
-        out.iter().any(|&c| matches!(new.kind(c), NodeKind::Complement { of } if out.contains(of)));
+    // (Leaves compare by expression: `slow or not slow` has two `slow` leaves before `share`.)
+    let same = |a: NodeId, b: NodeId| {
+        a == b
+            || matches!((new.kind(a).as_set(), new.kind(b).as_set()), (Some(x), Some(y)) if x.expr == y.expr)
+    };
+    let complementary = out
+        .iter()
+        .any(|&c| matches!(new.kind(c), NodeKind::Complement { of } if out.iter().any(|&k| same(k, *of))));
     if complementary {
         return constant(new, union, model, derived);
     }

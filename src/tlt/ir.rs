@@ -588,7 +588,12 @@ impl Tlt {
     /// already mapped to new ids, and returns the new id that stands for the old node (usually
     /// `new.add(kind, ..)`, or a rewrite). Vehicle roots are remapped. Unreachable nodes are
     /// dropped, so ids stay dense and printing stays deterministic.
-    pub fn rebuild(&self, mut f: impl FnMut(&mut Tlt, NodeId, &Node, NodeKind) -> NodeId) -> Tlt {
+    pub fn rebuild(&self, f: impl FnMut(&mut Tlt, NodeId, &Node, NodeKind) -> NodeId) -> Tlt {
+        // `f` may add nodes it ends up not using; a second, plain copy drops them.
+        self.rebuild_raw(f).rebuild_raw(|new, _, old, kind| new.add(kind, old.model, old.origin))
+    }
+
+    fn rebuild_raw(&self, mut f: impl FnMut(&mut Tlt, NodeId, &Node, NodeKind) -> NodeId) -> Tlt {
         let reachable = self.reachable_from(&self.roots());
         let mut new = self.empty_like();
         let mut map: Vec<Option<NodeId>> = vec![None; self.nodes.len()];

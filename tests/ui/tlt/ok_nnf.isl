@@ -15,5 +15,5 @@ set start = (x, y) in box([-0.2, 0.2] m, [-0.9, -0.6] m);
 vehicle A: single_integrator {
     entry start;
     exit goal;
-    spec not (eventually not road or always slow) and (road implies not slow);
+    spec eventually not (not goal or slow) and always (road implies not slow);
 }

@@ -8,7 +8,6 @@ grid single_integrator {
 horizon 2 s every 0.5 s;
 
 set road = x in [-0.5, 0.5] m;
-set slow = y <= 0.8 m;
 set goal = (x, y) in box([-0.2, 0.2] m, [0.6, 0.9] m);
 set start = (x, y) in box([-0.2, 0.2] m, [-0.9, -0.6] m);
 
