@@ -14,8 +14,12 @@
 #![warn(clippy::todo, clippy::dbg_macro)]
 
 pub mod check;
+pub mod cli;
 pub mod diagnostic;
 pub mod model;
 pub mod opt;
+pub mod plot;
 pub mod source;
+pub mod syntax;
 pub mod tlt;
+pub mod verify;
