@@ -155,7 +155,9 @@ pub fn emit(
             });
             if stage == Stage::Optimized {
                 let mut plan = serde_json::to_value(&a.plan).unwrap_or_default();
-                if let (Some(name), Some(vs)) = (vehicle, plan.get_mut("vehicles").and_then(|v| v.as_array_mut())) {
+                if let (Some(name), Some(vs)) =
+                    (vehicle, plan.get_mut("vehicles").and_then(|v| v.as_array_mut()))
+                {
                     vs.retain(|v| v["name"] == name);
                 }
                 doc["plan"] = plan;

@@ -1,9 +1,10 @@
 //! `reach-avoid`: `◇g ∧ □c` → one reach-avoid tube (paper §3, "Simplifying the Reachability
 //! Analysis").
 //!
-//! Invariant established: no intersection has both a whole-horizon `reach` child and a
-//! whole-horizon `rci` child. An intersection with exactly one such `reach` `R(G; A)` (for `◇g`,
-//! `A = true`) and `rci` children `RCI(C₁) … RCI(Cₖ)` becomes, with `C = C₁ ∩ … ∩ Cₖ`:
+//! Invariant established: no intersection has exactly one `reach` child and a whole-horizon
+//! `rci` child. An intersection with exactly one `reach` `R(G; A)` (for `◇g`, `A = true`;
+//! its window `I`, if bounded, is kept: the goal is still reached at a time in `I`) and
+//! whole-horizon `rci` children `RCI(C₁) … RCI(Cₖ)` becomes, with `C = C₁ ∩ … ∩ Cₖ`:
 //! - `R(G ∩ RCI(C); A ∩ C)` in general: `(a U g) ∧ □c ≡ (a ∧ c) U (g ∧ □c)`: stay in the
 //!   constraints until the goal, then stay in `c` forever. Exact: the intersection of two
 //!   tubes (over-approximate) becomes a tube over exact children;
@@ -36,15 +37,14 @@ impl Pass for ReachAvoid {
             let NodeKind::Intersection { of } = &kind else {
                 return new.add(kind, old.model, old.origin);
             };
-            let is_reach =
-                |c: NodeId| matches!(new.kind(c), NodeKind::Reach { window: TubeWindow::Horizon, .. });
+            let is_reach = |c: NodeId| matches!(new.kind(c), NodeKind::Reach { .. });
             let is_rci = |c: NodeId| matches!(new.kind(c), NodeKind::Rci { window: TubeWindow::Horizon, .. });
             let reaches: Vec<NodeId> = of.iter().copied().filter(|&c| is_reach(c)).collect();
             let rcis: Vec<NodeId> = of.iter().copied().filter(|&c| is_rci(c)).collect();
             if reaches.len() != 1 || rcis.is_empty() {
                 return new.add(kind, old.model, old.origin);
             }
-            let NodeKind::Reach { target: g, constraint: a, .. } = *new.kind(reaches[0]) else {
+            let NodeKind::Reach { target: g, constraint: a, window } = *new.kind(reaches[0]) else {
                 return new.add(kind, old.model, old.origin);
             };
             let mut cs = Vec::new();
@@ -83,8 +83,7 @@ impl Pass for ReachAvoid {
                     new.add(NodeKind::Rci { constraint: c, window: TubeWindow::Horizon }, model, derived);
                 new.add(NodeKind::Intersection { of: vec![g, inv] }, model, derived)
             };
-            let tube =
-                new.add(NodeKind::Reach { target, constraint, window: TubeWindow::Horizon }, model, derived);
+            let tube = new.add(NodeKind::Reach { target, constraint, window }, model, derived);
             let mut rest: Vec<NodeId> =
                 of.iter().copied().filter(|&x| x != reaches[0] && !rcis.contains(&x)).collect();
             if rest.is_empty() {
