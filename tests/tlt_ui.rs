@@ -188,3 +188,31 @@ fn cli_tlt_json_lists_one_exact_tube_per_vehicle() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("W0301"));
     assert!(!text.contains("vehicle V1"));
 }
+
+#[test]
+fn cli_check_warns_about_an_over_approximated_vehicle() {
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_islc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["check", "tests/ui/opt/ok_two_goals.isl", "--color", "never"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = run(&[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("W0301") && err.contains("satisfaction set of vehicle `A` is over-approximated"),
+        "{err}"
+    );
+    assert_eq!(run(&["--deny-warnings"]).status.code(), Some(1));
+    // The paper's scenario optimizes to exact tubes: no W03xx.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_islc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["check", "examples/t_intersection.isl", "--format", "short"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    assert!(!String::from_utf8_lossy(&out.stdout).contains("W03"));
+}

@@ -315,3 +315,14 @@ fn printed_forms_of_the_reference_scenario() {
     let json = print::json(&a.optimized, None);
     assert_eq!(json["vehicles"][1]["approx"], "exact");
 }
+
+#[test]
+fn unsatisfiable_specification_is_linted() {
+    let hir = single(|f: &mut F| {
+        let no = f.mk_false();
+        f.ev(no)
+    });
+    let a = analyze(&hir, "default").unwrap();
+    assert!(a.optimized.kind(a.optimized.vehicles[0].satisfaction).is_empty_set());
+    assert_eq!(codes(&a.diagnostics), [Code::W0303]);
+}

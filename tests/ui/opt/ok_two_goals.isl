@@ -1,0 +1,20 @@
+// passes: default
+// Two goals cannot be one reach-avoid tube: the intersection stays over-approximate (W0301).
+use std::models::single_integrator;
+
+grid single_integrator {
+    x: [-1, 1] m / 11;
+    y: [-1, 1] m / 11;
+}
+horizon 2 s every 0.5 s;
+
+set road = x in [-0.5, 0.5] m;
+set goal = (x, y) in box([-0.2, 0.2] m, [0.6, 0.9] m);
+set waypoint = (x, y) in box([-0.2, 0.2] m, [-0.1, 0.1] m);
+set start = (x, y) in box([-0.2, 0.2] m, [-0.9, -0.6] m);
+
+vehicle A: single_integrator {
+    entry start;
+    exit goal;
+    spec eventually waypoint and eventually goal and always road;
+}
