@@ -171,7 +171,7 @@ fn cli_tlt_json_lists_one_exact_tube_per_vehicle() {
     assert_eq!(vs.len(), 3);
     for (v, online) in vs.iter().zip([None, Some(vec!["V1"]), Some(vec!["V1", "V2"])]) {
         assert_eq!(v["tube"]["approx"], "exact");
-        assert!(v["tube"]["offline"]["hash"].as_str().unwrap().starts_with("sha256:"));
+        assert_eq!(v["tube"]["offline"]["hash"].as_str().unwrap().len(), 64);
         match online {
             None => assert!(v["tube"]["online"].is_null()),
             Some(from) => assert_eq!(v["tube"]["online"]["danger_from"], serde_json::json!(from)),

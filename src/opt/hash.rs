@@ -60,10 +60,10 @@ pub fn canonical_key(tlt: &Tlt, id: NodeId, scheme: &str) -> Value {
     })
 }
 
-/// `sha256:<64 hex digits>` of the canonical key.
+/// The SHA-256 of the canonical key as 64 lowercase hex digits (a plain hex string, as the
+/// offline cache (`verify::cache`) requires of its keys: it is used as a file name).
 pub fn content_hash(tlt: &Tlt, id: NodeId, scheme: &str) -> String {
     let bytes = serde_json::to_vec(&canonical_key(tlt, id, scheme)).unwrap_or_default();
     let digest = Sha256::digest(&bytes);
-    let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
-    format!("sha256:{hex}")
+    digest.iter().map(|b| format!("{b:02x}")).collect()
 }

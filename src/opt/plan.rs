@@ -399,7 +399,7 @@ impl Plan {
                 } else {
                     format!(" shared with {}", o.shared_with.join(", "))
                 };
-                let _ = writeln!(out, "  offline {} {}{shared}", o.node, o.hash);
+                let _ = writeln!(out, "  offline {} key {}{shared}", o.node, o.hash);
             }
             if let Some(o) = &tube.online {
                 let _ = writeln!(out, "  online {} danger from {}", o.node, o.danger_from.join(", "));
@@ -415,7 +415,7 @@ impl Plan {
                     Op::Intersection { of } => format!("intersection {}", join(of)),
                     Op::Union { of } => format!("union {}", join(of)),
                     Op::OfflineTube { tube, target, constraint, hash, .. } => {
-                        format!("offline-tube {tube}{} constraint {constraint} {hash}", tgt(target))
+                        format!("offline-tube {tube}{} constraint {constraint} key {hash}", tgt(target))
                     }
                     Op::Danger { from, corridors, .. } => {
                         format!("danger from {} (corridors {})", from.join(", "), join(corridors))

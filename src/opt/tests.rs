@@ -54,7 +54,7 @@ fn default_pipeline_gives_one_exact_tube_per_vehicle() {
     for v in &plan.vehicles {
         assert_eq!(v.approx, Approx::Exact, "{}", v.name);
         let off = v.tube.offline.as_ref().expect("offline segment");
-        assert!(off.hash.starts_with("sha256:") && off.hash.len() == 71);
+        assert!(off.hash.len() == 64 && off.hash.chars().all(|c| matches!(c, '0'..='9' | 'a'..='f')));
         assert!(off.shared_with.is_empty(), "{} shares its offline tube", v.name);
         // The offline segment is R(exit; C) with the declared exit as target, no danger.
         let NodeKind::Reach { target, constraint, window: TubeWindow::Horizon } = *t.kind(off.node) else {
