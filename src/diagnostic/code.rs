@@ -74,6 +74,7 @@ codes! {
     E0301 => "`not` applied to `until` cannot be computed with reach-avoid tubes",
     E0302 => "time window of a temporal operator lies outside the horizon",
     E0303 => "bounded temporal operator nested inside another temporal operator",
+    E0304 => "bounded `until` whose window starts after 0 cannot be computed exactly",
 
     // ---- E04xx: runtime (owned by hj/) ----------------------------------------------------
 

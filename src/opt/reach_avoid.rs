@@ -8,8 +8,9 @@
 //! - `R(G ∩ RCI(C); A ∩ C)` in general: `(a U g) ∧ □c ≡ (a ∧ c) U (g ∧ □c)`: stay in the
 //!   constraints until the goal, then stay in `c` forever. Exact: the intersection of two
 //!   tubes (over-approximate) becomes a tube over exact children;
-//! - `R(G; A ∩ C)` when `G` is the declared exit of every vehicle owning the node: reaching
-//!   the exit is leaving the scene, so `□c` only constrains the trace up to the exit.
+//! - `R(G; A ∩ C)` when `G` is the declared exit of every vehicle owning the node and the
+//!   window starts at 0: reaching the exit is leaving the scene, so `□c` only constrains the
+//!   trace up to the exit.
 //!
 //! With `□¬d` among the `rci` children, `C` holds `Dᶜ`: the result is the paper's single tube
 //! `R(G; C ∩ Dᶜ)` per vehicle. Other children of the intersection are kept beside the tube.
@@ -69,7 +70,11 @@ impl Pass for ReachAvoid {
             };
             // Is the goal the declared exit of every vehicle whose tree holds this node?
             let own = &owners[old_id.index()];
-            let goal_is_exit = !own.is_empty()
+            // Only when the first visit to the exit counts: a window from 0 (a visit before a
+            // later window's start would end the trace early).
+            let from_zero = matches!(window, TubeWindow::Horizon | TubeWindow::Within { lo: 0.0, .. });
+            let goal_is_exit = from_zero
+                && !own.is_empty()
                 && own.iter().all(|v| {
                     let (exit_set, exit_expr) = &exits[v.0 as usize];
                     new.kind(g)

@@ -326,3 +326,47 @@ fn unsatisfiable_specification_is_linted() {
     assert!(a.optimized.kind(a.optimized.vehicles[0].satisfaction).is_empty_set());
     assert_eq!(codes(&a.diagnostics), [Code::W0303]);
 }
+
+fn bounded(mut f: crate::check::hir::Formula, lo: f64, hi: f64) -> crate::check::hir::Formula {
+    match &mut f.kind {
+        FormulaKind::Eventually(_, w) | FormulaKind::Always(_, w) | FormulaKind::Until(_, _, w) => {
+            *w = Some(Interval { lo, hi })
+        }
+        _ => panic!("not temporal"),
+    }
+    f
+}
+
+#[test]
+fn bounded_until_needs_a_window_from_zero() {
+    let late = single(|f: &mut F| {
+        let (a, b) = (f.atom(6), f.atom(4));
+        bounded(f.until(a, b), 1.0, 3.0)
+    });
+    assert_eq!(codes(&lower(&late).1), [Code::E0304]);
+    let early = single(|f: &mut F| {
+        let (a, b) = (f.atom(6), f.atom(4));
+        bounded(f.until(a, b), 0.0, 3.0)
+    });
+    let (t, d) = lower(&early);
+    assert!(d.is_empty());
+    assert_eq!(t.node(t.vehicles[0].satisfaction).approx, Approx::Exact);
+}
+
+#[test]
+fn exit_shortcut_only_for_windows_from_zero() {
+    for (lo, shortcut) in [(0.0, true), (2.0, false)] {
+        let hir = single(|f: &mut F| {
+            let (g, c) = (f.atom(4), f.atom(6));
+            let (eg, ac) = (f.ev(g), f.always(c));
+            let eg = bounded(eg, lo, 6.0);
+            f.and(vec![eg, ac])
+        });
+        let (_, t, _) = run_validated(&hir, "default");
+        let sat = t.node(t.vehicles[0].satisfaction);
+        assert_eq!(sat.approx, Approx::Exact);
+        let NodeKind::Reach { target, window, .. } = sat.kind else { panic!() };
+        assert_eq!(window, TubeWindow::Within { lo, hi: 6.0 });
+        assert_eq!(t.kind(target).as_set().is_some(), shortcut, "lo = {lo}");
+    }
+}

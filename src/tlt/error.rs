@@ -14,6 +14,9 @@ pub enum TltError {
     /// A bounded operator below another temporal operator: its window would be relative to a
     /// time the runtime does not track.
     NestedBounded { span: Span, outer: Span },
+    /// `a U[lo, hi] b` with `lo > 0`: a visit to `b` before `lo` does not count, which the
+    /// reach-avoid tube cannot express.
+    LateUntilWindow { span: Span, lo: f64, hi: f64 },
     /// A vehicle's satisfaction set is over-approximated (or has no guarantee), because of the
     /// node `culprit` (written at `culprit_span`, when it has a place in the source).
     Approximated {
@@ -54,6 +57,18 @@ impl IntoDiagnostic for TltError {
                     .with_note(format!("tubes are computed on [0 s, {horizon} s]; a window must satisfy 0 ≤ lo ≤ hi ≤ horizon"))
                     .with_help("shrink the window, or lengthen the horizon in the `time` declaration")
             }
+            TltError::LateUntilWindow { span, lo, hi } => Diagnostic::error(
+                Code::E0304,
+                "bounded `until` with a window that starts after 0 s cannot be computed exactly",
+            )
+            .with_primary(span, format!("window [{lo} s, {hi} s]"))
+            .with_note(
+                "`a until[lo, hi] b` needs `a` until a visit to `b` inside the window; an earlier visit to `b` \
+                 does not count, and a reach-avoid tube cannot tell the two apart",
+            )
+            .with_help(format!(
+                "use a window from 0 s (`until[0 s, {hi} s]`), or the stronger `eventually[{lo} s, {hi} s] b and always a`"
+            )),
             TltError::NestedBounded { span, outer } => Diagnostic::error(
                 Code::E0303,
                 "bounded temporal operator inside another temporal operator",

@@ -15,7 +15,8 @@
 //! | `□[I] c`         | `RCI(c)` on `I`                             |
 //!
 //! Bounded operators (`I` given) become time-varying tubes whose window is absolute; one
-//! below another temporal operator is rejected (E0303), as is `¬(a U b)` (E0301).
+//! below another temporal operator is rejected (E0303), as are `¬(a U b)` (E0301) and
+//! `a U[lo, hi] b` with `lo > 0` and `a ≠ true` (E0304: no tube computes it exactly).
 //! Each vehicle also gets its corridor: the forward tube from its entry set inside its
 //! departure window and the backward tube to its exit inside its arrival window, both inside
 //! its satisfaction set, intersected.
@@ -168,6 +169,14 @@ impl Lower<'_> {
                 let constraint = if self.tlt.kind(constraint).is_full() {
                     constraint
                 } else {
+                    // `R(b; a ∪ b)` is exact because the first visit to `b` is a witness; with a
+                    // window starting at `lo > 0` an earlier visit is not, and `R(b; a)` would
+                    // also demand `a` at the arrival: neither is the formula.
+                    if let TubeWindow::Within { lo, hi } = window
+                        && lo > 0.0
+                    {
+                        self.diags.push(TltError::LateUntilWindow { span, lo, hi });
+                    }
                     self.add(NodeKind::Union { of: vec![constraint, target] }, span)
                 };
                 self.add(NodeKind::Reach { target, constraint, window }, span)

@@ -15,5 +15,5 @@ set start = (x, y) in box([-0.2, 0.2] m, [-0.9, -0.6] m);
 vehicle A: single_integrator {
     entry start depart in [0, 0.5] s;
     exit goal arrive in [1, 2] s;
-    spec (road until[0.5 s, 1.5 s] goal) and always[0 s, 1 s] slow;
+    spec (road until[0 s, 1.5 s] goal) and always[0 s, 1 s] slow and eventually[0.5 s, 2 s] goal;
 }
