@@ -60,7 +60,7 @@ fn fixture(path: &Path, stage_dir: &str) -> String {
                     .unwrap_or_else(|v| panic!("{}: invalid after {}: {v:?}", path.display(), p.name));
                 trees.push((p.name.to_string(), print::text(&t, Some(&map), None)));
             }
-            opt::lint(&t, &mut diags);
+            opt::lint_tree(&t, passes.is_empty(), &mut diags);
         }
     }
     let file = path.file_name().and_then(|f| f.to_str()).unwrap_or_default();

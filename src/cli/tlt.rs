@@ -103,7 +103,7 @@ pub fn stage_diagnostics(a: &Analysis, stage: Stage) -> Diagnostics {
             let mut d = Diagnostics::new();
             d.extend(a.diagnostics.iter().filter(|d| d.is_error()).cloned());
             if !d.has_errors() {
-                opt::lint(&a.lowered, &mut d);
+                opt::lint_tree(&a.lowered, true, &mut d);
             }
             d
         }

@@ -180,6 +180,11 @@ pub fn analyze(hir: &Hir, pipeline: &str) -> Result<Analysis, OptError> {
 /// W03xx: a satisfaction set that is over-approximated or has no guarantee, naming the node
 /// that introduced the approximation; a specification that folded to the empty set.
 pub fn lint(tlt: &Tlt, diags: &mut Diagnostics) {
+    lint_tree(tlt, false, diags)
+}
+
+/// [`lint`], for a tree that is (`before_optimization`) or is not the lowered one.
+pub fn lint_tree(tlt: &Tlt, before_optimization: bool, diags: &mut Diagnostics) {
     let mut order: Vec<usize> = (0..tlt.vehicles.len()).collect();
     let rank = |v: usize| tlt.priority.iter().position(|p| p.0 as usize == v).unwrap_or(usize::MAX);
     order.sort_by_key(|&v| rank(v));
@@ -200,6 +205,7 @@ pub fn lint(tlt: &Tlt, diags: &mut Diagnostics) {
                 culprit_op: node.kind.op_name(),
                 culprit_why: why_over(&node.kind),
                 culprit_span: node.origin.span(),
+                before_optimization,
             });
         }
     }

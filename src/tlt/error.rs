@@ -27,6 +27,8 @@ pub enum TltError {
         culprit_op: &'static str,
         culprit_why: &'static str,
         culprit_span: Option<Span>,
+        /// The tree is the lowered one (before the optimizer), which may remove the cause.
+        before_optimization: bool,
     },
     /// The specification folded to the empty set.
     Unsatisfiable { vehicle: String, spec_span: Span },
@@ -85,6 +87,7 @@ impl IntoDiagnostic for TltError {
                 culprit_op,
                 culprit_why,
                 culprit_span,
+                before_optimization,
             } => {
                 let (code, headline) = if approx == Approx::Over {
                     (Code::W0301, format!("satisfaction set of vehicle `{vehicle}` is over-approximated"))
@@ -103,10 +106,13 @@ impl IntoDiagnostic for TltError {
                 } else {
                     "the computed set mixes under- and over-approximations: neither verdict is sound"
                 })
-                .with_help(
+                .with_help(if before_optimization {
+                    "this is the tree before optimization: `--stage optimized` shows whether the optimizer \
+                     removes the approximation"
+                } else {
                     "write the specification as `eventually goal and always rules and always not conflict(..)` \
-                     so the optimizer can turn it into one exact reach-avoid tube",
-                )
+                     so the optimizer can turn it into one exact reach-avoid tube"
+                })
             }
             TltError::Unsatisfiable { vehicle, spec_span } => Diagnostic::warning(
                 Code::W0303,
