@@ -57,6 +57,8 @@ pub enum Binding {
     Var(Var, Dimension),
     /// A name that exists but may not be used here, with the reason (`"an input"`, ...).
     Forbidden(&'static str),
+    /// A name whose definition had an error (already reported): poisons silently.
+    Poison,
 }
 
 /// Names visible in an expression, innermost first.
@@ -158,6 +160,7 @@ impl Cx<'_> {
             ast::ExprKind::Name(id) => match scope.lookup(&id.name) {
                 Some(Binding::Value(v, d)) => Term { kind: TermKind::Const(*v), dim: *d, span },
                 Some(Binding::Var(v, d)) => Term { kind: TermKind::Var(*v), dim: *d, span },
+                Some(Binding::Poison) => return None,
                 Some(Binding::Forbidden(what)) => {
                     self.diags.push(
                         Diagnostic::error(
@@ -168,15 +171,23 @@ impl Cx<'_> {
                     );
                     return None;
                 }
+                None if self.is_set_name(&id.name) => {
+                    self.diags.push(
+                        Diagnostic::error(Code::E0204, format!("`{}` is a set, not a number", id.name))
+                            .with_primary(id.span, format!("a number is expected in {}", scope.context))
+                            .with_help(format!(
+                                "to combine sets write `and`, `or`: e.g. `... and {}`",
+                                id.name
+                            )),
+                    );
+                    return None;
+                }
                 None => {
                     let cands: Vec<&str> = scope.names.iter().map(|(n, _)| n.as_str()).collect();
                     let mut d = Diagnostic::error(Code::E0201, format!("unknown name `{}`", id.name))
                         .with_primary(id.span, format!("not found in {}", scope.context));
                     if let Some(s) = suggest(&id.name, cands.iter().copied()) {
                         d = d.with_help(format!("did you mean `{s}`?"));
-                    }
-                    if self.is_set_name(&id.name) {
-                        d = d.with_note(format!("`{}` is a set; a number is expected here", id.name));
                     }
                     self.diags.push(d);
                     return None;

@@ -200,7 +200,7 @@ impl Cx<'_> {
                 self.diags.push(
                     Diagnostic::warning(Code::W0101, format!("set `{}` is empty on the grid", set.name))
                         .with_primary(set.span, "lies outside the grid")
-                        .with_secondary(md.grid_span, "the grid"),
+                        .with_secondary(self.head(md.grid_span), "the grid"),
                 );
                 continue;
             }
@@ -223,7 +223,7 @@ impl Cx<'_> {
                             format!("spans {} {} of `{}`", fmt(width), st.dimension.si_unit(), st.name),
                         )
                         .with_secondary(
-                            md.grid_span,
+                            self.head(md.grid_span),
                             format!(
                                 "cells of `{}` are {} {}",
                                 st.name,
@@ -271,7 +271,7 @@ impl Cx<'_> {
                         format!("the goal `{}` of `{}` contains no grid node", exit.name, v.name),
                     )
                     .with_primary(exit.span, "outside the grid, or narrower than a grid cell")
-                    .with_secondary(md.grid_span, "the grid")
+                    .with_secondary(self.head(md.grid_span), "the grid")
                     .with_help("move the goal inside the grid or refine the grid"),
                 );
             } else if !reached {
@@ -307,7 +307,7 @@ impl Cx<'_> {
                     Code::W0105,
                     format!("the solve needs about {:.1} GiB of tube storage", bytes / 1024f64.powi(3)),
                 )
-                .with_primary(md.grid_span, format!("{} nodes × {} samples", md.grid.num_nodes(), hir.time.num_samples()))
+                .with_primary(self.head(md.grid_span), format!("{} nodes × {} samples", md.grid.num_nodes(), hir.time.num_samples()))
                 .with_note(format!(
                     "estimate: samples × nodes × 4 bytes × {TUBES_PER_VEHICLE} tubes per vehicle; the limit is 8 GiB"
                 ))

@@ -235,6 +235,14 @@ impl<'a> Cx<'a> {
         t.split_whitespace().collect::<Vec<_>>().join(" ")
     }
 
+    /// The first line of a declaration, up to its `{` (for labels on multi-line items).
+    pub fn head(&self, span: Span) -> Span {
+        let t = self.map.get(span.source).text.get(span.range()).unwrap_or("");
+        let cut = t.find(['{', '\n']).unwrap_or(t.len());
+        let len = t[..cut].trim_end().len().max(1).min(t.len());
+        Span { end: span.start + len as u32, ..span }
+    }
+
     pub fn is_set_name(&self, name: &str) -> bool {
         self.sets.contains_key(name)
     }
@@ -372,8 +380,9 @@ impl<'a> Cx<'a> {
     pub fn const_scope(&self, context: &'static str) -> Scope {
         let mut s = Scope::new(context);
         for (n, v) in &self.consts {
-            if let Some((x, d)) = v {
-                s.bind(n, Binding::Value(*x, *d));
+            match v {
+                Some((x, d)) => s.bind(n, Binding::Value(*x, *d)),
+                None => s.bind(n, Binding::Poison),
             }
         }
         s
@@ -398,6 +407,7 @@ impl<'a> Cx<'a> {
                     .with_primary(decl.name.span, "cyclic definition")
                     .with_note(format!("cycle: {} -> {name}", stack.join(" -> "))),
             );
+            self.consts.insert(name.to_string(), None);
             return None;
         }
         stack.push(name.to_string());

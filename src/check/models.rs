@@ -356,7 +356,14 @@ impl Cx<'_> {
                             Code::E0209,
                             format!("axis `{}` needs 2 to 1000000 nodes", st.name),
                         )
-                        .with_primary(a.count_span, format!("{} nodes", a.count))
+                        .with_primary(
+                            a.count_span,
+                            if a.count == "1" || a.count == "0" {
+                                format!("only {} node", a.count)
+                            } else {
+                                format!("{} nodes", a.count)
+                            },
+                        )
                         .with_help("a grid axis needs at least two nodes"),
                     );
                     continue;

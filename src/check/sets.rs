@@ -769,8 +769,17 @@ impl Cx<'_> {
             }
             // Elaborate once against the first home model with its defaults; with placeholder
             // values for parameters without defaults only errors of names and dimensions count.
-            let home = homes.first().cloned().or_else(|| self.decl_models.keys().next().cloned());
-            let Some(m) = home.and_then(|h| self.decl_models.get(&h).cloned().flatten()) else { continue };
+            // With no model at all, an empty state space still reports unknown names.
+            let m = match homes.first() {
+                Some(_) => match homes.iter().find_map(|h| self.decl_models.get(h).cloned().flatten()) {
+                    Some(m) => m,
+                    None => continue,
+                },
+                None => match self.decl_models.values().flatten().next() {
+                    Some(m) if !states.is_empty() => m.clone(),
+                    _ => empty_model(),
+                },
+            };
             let mut locals = Vec::new();
             let mut placeholder = false;
             for p in &decl.params {
@@ -808,7 +817,7 @@ impl Cx<'_> {
 
     /// Warn about sets of the main file that no vehicle uses (only when it has vehicles).
     pub fn unused_sets(&mut self) {
-        if self.vehicles.is_empty() {
+        if self.vehicles.is_empty() || self.diags.has_errors() {
             return;
         }
         let unused: Vec<(String, Span)> = self
@@ -831,6 +840,19 @@ pub fn fmt(x: f64) -> String {
     let s = format!("{x:.6}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
     if s == "-0" { "0".into() } else { s.to_string() }
+}
+
+/// A model without states, to check sets that name no state variable.
+fn empty_model() -> Model {
+    Model {
+        name: "(no model)".into(),
+        params: Vec::new(),
+        states: Vec::new(),
+        inputs: Vec::new(),
+        disturbances: Vec::new(),
+        dynamics: crate::model::AffineDynamics { f: Vec::new(), g: Vec::new(), h: Vec::new() },
+        position: None,
+    }
 }
 
 /// `Σ c_i z_i <= rhs` in its simplest form.

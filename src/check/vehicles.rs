@@ -180,6 +180,29 @@ impl Cx<'_> {
         ok.then_some((order, p.span))
     }
 
+    /// The priority order as far as it is valid, then the vehicles it misses (for checking
+    /// `conflict(...)` after a priority error).
+    fn partial_order(&self) -> Vec<VehicleId> {
+        let mut order = Vec::new();
+        if let Some(p) = self.priorities.first() {
+            for id in &p.order {
+                if let Some(i) = self.vehicles.iter().position(|v| v.name.name == id.name) {
+                    let i = VehicleId(i as u32);
+                    if !order.contains(&i) {
+                        order.push(i);
+                    }
+                }
+            }
+        }
+        for i in 0..self.vehicles.len() {
+            let i = VehicleId(i as u32);
+            if !order.contains(&i) {
+                order.push(i);
+            }
+        }
+        order
+    }
+
     /// Vehicles, priority, time and clearance; `None` when something failed.
     pub fn vehicles_and_priority(&mut self) -> Option<Hir> {
         let time = self.time_spec();
@@ -250,16 +273,23 @@ impl Cx<'_> {
             for s in &v.specs {
                 self.fragment(s, false, None);
             }
-            let (Some(model_id), Some(time), Some((order, _))) = (model_id, time.clone(), priority.clone())
-            else {
+            // Keep checking with stand-ins after an error elsewhere, so that one mistake does not
+            // hide the next; the HIR is only built when everything succeeded.
+            if model_id.is_none() || time.is_none() || priority.is_none() || !(e_ok && x_ok && s_ok) {
                 ok = false;
-                continue;
+            }
+            let time = time.clone().unwrap_or(TimeSpec { horizon: 1e9, step: 1.0 });
+            let order = priority.clone().map_or_else(|| self.partial_order(), |p| p.0);
+            let (model_id, model) = match model_id {
+                Some(id) => (id, self.instances[id.0 as usize].def.model.clone()),
+                None => match self.decl_models.get(&v.model.name).cloned().flatten() {
+                    Some(m) => (crate::check::hir::ModelId(u32::MAX), m),
+                    None => continue,
+                },
             };
-            if !(e_ok && x_ok && s_ok) {
-                ok = false;
+            if v.entries.is_empty() || v.exits.is_empty() || v.specs.is_empty() {
                 continue;
             }
-            let model = self.instances[model_id.0 as usize].def.model.clone();
             let k = order.iter().position(|&p| p == me).unwrap_or(0);
             let scope = VehicleScope {
                 name: &v.name.name,

@@ -11,7 +11,7 @@ use pest::error::{ErrorVariant, InputLocation};
 /// What a user would call the thing a rule parses. `None` hides the rule from "expected …".
 pub fn describe(rule: Rule) -> Option<&'static str> {
     Some(match rule {
-        Rule::EOI => "end of file",
+        Rule::EOI => "a declaration (`use`, `model`, `grid`, `horizon`, `set`, `vehicle`, `priority`, ...)",
         Rule::use_decl => "`use`",
         Rule::model_decl => "`model`",
         Rule::grid_decl => "`grid`",
@@ -132,6 +132,11 @@ pub fn from_pest(source: SourceId, text: &str, e: &pest::error::Error<Rule>) -> 
                     words.push(w);
                 }
             }
+            if text[pos..].starts_with("==") {
+                return Diagnostic::error(Code::E0101, "`==` is not an operator of this language")
+                    .with_primary(Span::new(source, pos, pos + 2), "not a comparison")
+                    .with_help("comparisons are `<=` and `>=`; for a single value write `x in [a, a]`");
+            }
             if positives.contains(&Rule::semi) {
                 // Point just after the previous token: that is where the `;` belongs.
                 let before = text[..pos].trim_end().len();
@@ -154,9 +159,6 @@ pub fn from_pest(source: SourceId, text: &str, e: &pest::error::Error<Rule>) -> 
                 Diagnostic::error(Code::E0101, message).with_primary(span, format!("unexpected {found}"));
             if pos >= text.len() {
                 d = d.with_note("the file ends in the middle of a declaration");
-            }
-            if text[pos..].starts_with("==") {
-                d = d.with_help("comparisons are `<=` and `>=`; a point is `x in [a, a]`");
             }
             d
         }

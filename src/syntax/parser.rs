@@ -140,7 +140,8 @@ impl Builder {
                     Item::Clearance(ClearanceDecl { value: self.expr(v), span })
                 }
                 Rule::bad_comment => {
-                    self.push(error::unterminated_comment(self.span(&c)));
+                    let s = self.span(&c);
+                    self.push(error::unterminated_comment(Span { end: s.start + 2, ..s }));
                     continue;
                 }
                 _ => continue, // EOI

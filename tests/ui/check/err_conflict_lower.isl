@@ -1,0 +1,9 @@
+// Vehicles avoid only vehicles of higher priority.
+use std::models::single_integrator;
+grid single_integrator { x: [-2, 2] m / 21; y: [-2, 2] m / 21; }
+horizon 4 s every 0.2 s;
+
+set goal = x >= 1 m;
+priority A > B;
+vehicle A: single_integrator { entry goal; exit goal; spec eventually goal and always not conflict(B); }
+vehicle B: single_integrator { entry goal; exit goal; spec eventually goal and always not conflict(B, C); }

@@ -1,0 +1,9 @@
+use std::models::single_integrator;
+grid single_integrator { x: [-2, 2] m / 21; y: [-2, 2] m / 21; }
+horizon 4 s every 0.2 s;
+
+set goal = x >= 1 m;
+set goal = x >= 1.5 m;
+horizon 2 s every 0.5 s;
+vehicle A: single_integrator { entry goal; exit goal; spec eventually goal; }
+vehicle A: single_integrator { entry goal; exit goal; spec eventually goal; }

@@ -1,0 +1,1 @@
+use "modules/with_vehicle.isl";

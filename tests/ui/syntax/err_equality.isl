@@ -1,0 +1,1 @@
+set point = x == 1 m;

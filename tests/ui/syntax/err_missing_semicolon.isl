@@ -1,0 +1,2 @@
+set a = x <= 3 m
+set b = y >= 2 m;

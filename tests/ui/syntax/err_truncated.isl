@@ -1,0 +1,2 @@
+vehicle V1: bicycle5d {
+    entry entry3 depart within 2.2 s of
