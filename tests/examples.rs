@@ -92,7 +92,10 @@ fn robust(text: &str) {
         for l in d.primary.iter().chain(&d.secondary) {
             let t = &map.get(l.span.source).text;
             assert!(l.span.start <= l.span.end && l.span.end as usize <= t.len(), "{d:?}");
-            assert!(t.is_char_boundary(l.span.start as usize) && t.is_char_boundary(l.span.end as usize), "{d:?}");
+            assert!(
+                t.is_char_boundary(l.span.start as usize) && t.is_char_boundary(l.span.end as usize),
+                "{d:?}"
+            );
         }
     }
     let _ = render::human(&map, &diags, false);
@@ -105,9 +108,52 @@ fn examples() -> Vec<String> {
 }
 
 const TOKENS: &[&str] = &[
-    "(", ")", "[", "]", "{", "}", ";", ",", "and", "or", "not", "□", "◇", "¬", "∧", "U", "until", "->", "&&",
-    "0", "-1e3", "1e999", "m", "km/h", "deg", "s", "pi", "x", "theta", "'", "=", "<=", ">=", "in", "/*", "//",
-    "set", "vehicle", "model", "grid", "conflict(higher)", "eventually[0 s, 1 s]", "\"", "\n", "é", "∖",
+    "(",
+    ")",
+    "[",
+    "]",
+    "{",
+    "}",
+    ";",
+    ",",
+    "and",
+    "or",
+    "not",
+    "□",
+    "◇",
+    "¬",
+    "∧",
+    "U",
+    "until",
+    "->",
+    "&&",
+    "0",
+    "-1e3",
+    "1e999",
+    "m",
+    "km/h",
+    "deg",
+    "s",
+    "pi",
+    "x",
+    "theta",
+    "'",
+    "=",
+    "<=",
+    ">=",
+    "in",
+    "/*",
+    "//",
+    "set",
+    "vehicle",
+    "model",
+    "grid",
+    "conflict(higher)",
+    "eventually[0 s, 1 s]",
+    "\"",
+    "\n",
+    "é",
+    "∖",
 ];
 
 fn floor_boundary(s: &str, mut i: usize) -> usize {
@@ -183,4 +229,15 @@ fn pathological_inputs_do_not_hang_or_overflow() {
     robust(&format!("set a = x <= {};", vec!["1 m"; 3000].join(" + ")));
     robust(&"/*".repeat(1000));
     robust("\u{FEFF}set a = x <= 1 m;");
+}
+
+#[test]
+fn readme_lists_every_code() {
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let missing: Vec<&str> = islc::diagnostic::Code::ALL
+        .iter()
+        .map(|c| c.as_str())
+        .filter(|c| !readme.contains(&format!("| {c} |")))
+        .collect();
+    assert!(missing.is_empty(), "codes missing from README's table: {missing:?}");
 }

@@ -262,7 +262,7 @@ impl Cx<'_> {
             | LogicKind::TupleIn { .. }
             | LogicKind::SetRef { .. } => {
                 let e = self.set_expr(l, &v.model, &SetEnv::default())?;
-                let id = self.register_set(self.text(l.span), v.model_id, e, l.span);
+                let id = self.register_set(self.set_name(l.span), v.model_id, e, l.span);
                 FormulaKind::Atom(id)
             }
         };

@@ -235,6 +235,29 @@ impl<'a> Cx<'a> {
         t.split_whitespace().collect::<Vec<_>>().join(" ")
     }
 
+    /// The display name of a set written at `span`: its text without enclosing parentheses.
+    pub fn set_name(&self, span: Span) -> String {
+        let mut t = self.text(span);
+        while t.starts_with('(') && t.ends_with(')') {
+            let inner = &t[1..t.len() - 1];
+            // Only strip when the parentheses enclose everything: `(a) or (b)` keeps them.
+            let mut depth = 0i32;
+            let balanced = inner.chars().all(|c| {
+                match c {
+                    '(' => depth += 1,
+                    ')' => depth -= 1,
+                    _ => {}
+                }
+                depth >= 0
+            });
+            if !balanced || depth != 0 {
+                break;
+            }
+            t = inner.trim().to_string();
+        }
+        t
+    }
+
     /// The first line of a declaration, up to its `{` (for labels on multi-line items).
     pub fn head(&self, span: Span) -> Span {
         let t = self.map.get(span.source).text.get(span.range()).unwrap_or("");

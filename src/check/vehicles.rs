@@ -303,7 +303,7 @@ impl Cx<'_> {
                 let w = cx.window(&e.window, &time);
                 let s = cx.set_expr(&e.set, &model, &SetEnv::default());
                 let (w, s) = (w?, s?);
-                let id = cx.register_set(cx.text(e.set.span), model_id, s, e.set.span);
+                let id = cx.register_set(cx.set_name(e.set.span), model_id, s, e.set.span);
                 Some((id, w))
             };
             let entry = endpoint(self, &v.entries[0]);
