@@ -235,6 +235,37 @@ impl<'a> Cx<'a> {
         t.split_whitespace().collect::<Vec<_>>().join(" ")
     }
 
+    /// The display name of a set written at `span`: its text without enclosing parentheses.
+    pub fn set_name(&self, span: Span) -> String {
+        let mut t = self.text(span);
+        while t.starts_with('(') && t.ends_with(')') {
+            let inner = &t[1..t.len() - 1];
+            // Only strip when the parentheses enclose everything: `(a) or (b)` keeps them.
+            let mut depth = 0i32;
+            let balanced = inner.chars().all(|c| {
+                match c {
+                    '(' => depth += 1,
+                    ')' => depth -= 1,
+                    _ => {}
+                }
+                depth >= 0
+            });
+            if !balanced || depth != 0 {
+                break;
+            }
+            t = inner.trim().to_string();
+        }
+        t
+    }
+
+    /// The first line of a declaration, up to its `{` (for labels on multi-line items).
+    pub fn head(&self, span: Span) -> Span {
+        let t = self.map.get(span.source).text.get(span.range()).unwrap_or("");
+        let cut = t.find(['{', '\n']).unwrap_or(t.len());
+        let len = t[..cut].trim_end().len().max(1).min(t.len());
+        Span { end: span.start + len as u32, ..span }
+    }
+
     pub fn is_set_name(&self, name: &str) -> bool {
         self.sets.contains_key(name)
     }
@@ -372,8 +403,9 @@ impl<'a> Cx<'a> {
     pub fn const_scope(&self, context: &'static str) -> Scope {
         let mut s = Scope::new(context);
         for (n, v) in &self.consts {
-            if let Some((x, d)) = v {
-                s.bind(n, Binding::Value(*x, *d));
+            match v {
+                Some((x, d)) => s.bind(n, Binding::Value(*x, *d)),
+                None => s.bind(n, Binding::Poison),
             }
         }
         s
@@ -398,6 +430,7 @@ impl<'a> Cx<'a> {
                     .with_primary(decl.name.span, "cyclic definition")
                     .with_note(format!("cycle: {} -> {name}", stack.join(" -> "))),
             );
+            self.consts.insert(name.to_string(), None);
             return None;
         }
         stack.push(name.to_string());
