@@ -11,6 +11,7 @@
 //! [`SCHEME_PLACEHOLDER`]; the runtime recomputes the key with [`content_hash`] and its real
 //! scheme id (e.g. `"weno3-tvdrk3-lf-cfl0.75-f32"`).
 
+use crate::model::SetExpr;
 use crate::tlt::ir::{NodeId, NodeKind, Tlt};
 use serde_json::{Value, json};
 use sha2::{Digest, Sha256};
@@ -25,7 +26,7 @@ pub const SCHEME_PLACEHOLDER: &str = "default";
 pub fn canonical(tlt: &Tlt, id: NodeId) -> Value {
     let c = |x: NodeId| canonical(tlt, x);
     match tlt.kind(id) {
-        NodeKind::Set(leaf) => json!({ "set": leaf.expr }),
+        NodeKind::Set(leaf) => json!({ "set": set_value(&leaf.expr) }),
         NodeKind::Danger { vehicles } => json!({ "danger": vehicles }),
         NodeKind::Complement { of } => json!({ "complement": c(*of) }),
         NodeKind::Intersection { of } => {
@@ -43,6 +44,47 @@ pub fn canonical(tlt: &Tlt, id: NodeId) -> Value {
         }
         NodeKind::Online { offline, target, constraint, danger } => json!({ "online": {
             "offline": c(*offline), "target": c(*target), "constraint": c(*constraint), "danger": danger } }),
+    }
+}
+
+/// A float that keeps its sign at infinity (serde_json writes every non-finite float as `null`,
+/// which would make `x ≥ 0` and an empty `0 ≤ x ≤ -∞` one key).
+fn float(x: f64) -> Value {
+    if x.is_finite() {
+        json!(x)
+    } else if x > 0.0 {
+        json!("inf")
+    } else if x < 0.0 {
+        json!("-inf")
+    } else {
+        json!("nan")
+    }
+}
+
+fn floats(xs: &[f64]) -> Value {
+    Value::Array(xs.iter().map(|&x| float(x)).collect())
+}
+
+/// The canonical form of a set expression (as its serde form, with signed infinities).
+pub fn set_value(e: &SetExpr) -> Value {
+    match e {
+        SetExpr::Empty => json!("empty"),
+        SetExpr::Full => json!("full"),
+        SetExpr::Interval { axis, lo, hi } => json!({ "interval": [axis, float(*lo), float(*hi)] }),
+        SetExpr::AngleInterval { axis, lo, hi } => json!({ "angle": [axis, float(*lo), float(*hi)] }),
+        SetExpr::HalfSpace { coeffs, rhs } => json!({ "halfspace": {
+            "coeffs": coeffs.iter().map(|(i, c)| json!([i, float(*c)])).collect::<Vec<_>>(), "rhs": float(*rhs) } }),
+        SetExpr::Box { axes, lo, hi } => {
+            json!({ "box": { "axes": axes, "lo": floats(lo), "hi": floats(hi) } })
+        }
+        SetExpr::Ball { axes, center, radius } => {
+            json!({ "ball": { "axes": axes, "center": floats(center), "radius": float(*radius) } })
+        }
+        SetExpr::Polygon { axes, vertices } => json!({ "polygon": {
+            "axes": axes, "vertices": vertices.iter().map(|v| floats(v)).collect::<Vec<_>>() } }),
+        SetExpr::Union(xs) => json!({ "union": xs.iter().map(set_value).collect::<Vec<_>>() }),
+        SetExpr::Intersection(xs) => json!({ "intersection": xs.iter().map(set_value).collect::<Vec<_>>() }),
+        SetExpr::Complement(x) => json!({ "complement": set_value(x) }),
     }
 }
 

@@ -58,7 +58,7 @@ fn has_duplicates(of: &[crate::tlt::NodeId]) -> bool {
 /// The content of a node with already-shared children, as a string key.
 fn content_key(kind: &NodeKind, model: u32) -> String {
     let canon = match kind {
-        NodeKind::Set(leaf) => serde_json::json!({ "set": leaf.expr }),
+        NodeKind::Set(leaf) => serde_json::json!({ "set": super::hash::set_value(&leaf.expr) }),
         NodeKind::Intersection { of } | NodeKind::Union { of } => {
             let mut of = of.clone();
             of.sort_unstable();

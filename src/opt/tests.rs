@@ -370,3 +370,11 @@ fn exit_shortcut_only_for_windows_from_zero() {
         assert_eq!(t.kind(target).as_set().is_some(), shortcut, "lo = {lo}");
     }
 }
+
+#[test]
+fn hash_keeps_the_sign_of_infinite_bounds() {
+    use crate::model::SetExpr;
+    let i = |lo, hi| SetExpr::Interval { axis: 0, lo, hi };
+    assert_ne!(hash::set_value(&i(0.0, f64::INFINITY)), hash::set_value(&i(0.0, f64::NEG_INFINITY)));
+    assert_eq!(hash::set_value(&i(0.0, f64::INFINITY))["interval"][2], "inf");
+}
