@@ -47,7 +47,8 @@ fn fixture(path: &Path, stage_dir: &str) -> String {
     if let Some(hir) = &hir {
         let (lowered, lower_diags) = tlt::lower(hir);
         diags.extend(lower_diags.sorted());
-        tlt::validate(&lowered).unwrap_or_else(|v| panic!("{}: invalid after lowering: {v:?}", path.display()));
+        tlt::validate(&lowered)
+            .unwrap_or_else(|v| panic!("{}: invalid after lowering: {v:?}", path.display()));
         trees.push(("lowering".to_string(), print::text(&lowered, Some(&map), None)));
         let mut t = lowered;
         if !diags.has_errors() {
@@ -55,10 +56,11 @@ fn fixture(path: &Path, stage_dir: &str) -> String {
             let pm = PassManager::from_names(&names).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             for p in pm.passes() {
                 p.run(&mut t, &mut diags);
-                tlt::validate(&t).unwrap_or_else(|v| panic!("{}: invalid after {}: {v:?}", path.display(), p.name));
+                tlt::validate(&t)
+                    .unwrap_or_else(|v| panic!("{}: invalid after {}: {v:?}", path.display(), p.name));
                 trees.push((p.name.to_string(), print::text(&t, Some(&map), None)));
             }
-            opt::lint(&t, &mut diags);
+            opt::lint_tree(&t, passes.is_empty(), &mut diags);
         }
     }
     let file = path.file_name().and_then(|f| f.to_str()).unwrap_or_default();
@@ -69,7 +71,8 @@ fn fixture(path: &Path, stage_dir: &str) -> String {
     } else if file.starts_with("err_") {
         assert!(errors > 0, "{file} must have an error");
     }
-    let mut out = format!("----- SOURCE\n{source}\n----- DIAGNOSTICS\n{}", render::human(&map, &sorted, false));
+    let mut out =
+        format!("----- SOURCE\n{source}\n----- DIAGNOSTICS\n{}", render::human(&map, &sorted, false));
     for (after, text) in trees {
         out.push_str(&format!("\n----- TLT after {after}\n{text}"));
     }
@@ -139,7 +142,10 @@ fn paper_scenario_is_one_exact_tube_per_vehicle() {
 
 #[test]
 fn goal_that_is_not_the_exit_stays_exact_via_rci() {
-    let (map, hir, diags) = load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/ui/opt/ok_reach_avoid_goal_not_exit.isl")));
+    let (map, hir, diags) = load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/ui/opt/ok_reach_avoid_goal_not_exit.isl"
+    )));
     let hir = hir.unwrap_or_else(|| panic!("{}", render::human(&map, &diags.sorted(), false)));
     let a = opt::analyze(&hir, "default").unwrap();
     assert!(!a.diagnostics.has_errors());
@@ -165,7 +171,7 @@ fn cli_tlt_json_lists_one_exact_tube_per_vehicle() {
     assert_eq!(vs.len(), 3);
     for (v, online) in vs.iter().zip([None, Some(vec!["V1"]), Some(vec!["V1", "V2"])]) {
         assert_eq!(v["tube"]["approx"], "exact");
-        assert!(v["tube"]["offline"]["hash"].as_str().unwrap().starts_with("sha256:"));
+        assert_eq!(v["tube"]["offline"]["hash"].as_str().unwrap().len(), 64);
         match online {
             None => assert!(v["tube"]["online"].is_null()),
             Some(from) => assert_eq!(v["tube"]["online"]["danger_from"], serde_json::json!(from)),
@@ -181,4 +187,32 @@ fn cli_tlt_json_lists_one_exact_tube_per_vehicle() {
     assert!(text.contains("satisfaction = ") && text.contains("[over, varying]"), "{text}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("W0301"));
     assert!(!text.contains("vehicle V1"));
+}
+
+#[test]
+fn cli_check_warns_about_an_over_approximated_vehicle() {
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_islc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["check", "tests/ui/opt/ok_two_goals.isl", "--color", "never"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = run(&[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("W0301") && err.contains("satisfaction set of vehicle `A` is over-approximated"),
+        "{err}"
+    );
+    assert_eq!(run(&["--deny-warnings"]).status.code(), Some(1));
+    // The paper's scenario optimizes to exact tubes: no W03xx.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_islc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["check", "examples/t_intersection.isl", "--format", "short"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    assert!(!String::from_utf8_lossy(&out.stdout).contains("W03"));
 }

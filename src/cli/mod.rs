@@ -5,6 +5,7 @@
 
 pub mod check;
 pub mod plot;
+pub mod tlt;
 pub mod verify;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -20,6 +21,8 @@ pub struct Cli {
 pub enum Command {
     /// Parse, check and lint `.isl` files (no PDE solve).
     Check(check::CheckArgs),
+    /// Print the Temporal Logic Tree of a file, before or after optimization.
+    Tlt(tlt::TltArgs),
     /// Verify a scenario: solve every vehicle's tubes, write results, print verdicts
     /// (exit 0 all feasible, 3 some infeasible, 1 errors, 2 usage).
     Verify(verify::VerifyArgs),
@@ -73,6 +76,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
     };
     match cli.command {
         Command::Check(a) => check::run(&a),
+        Command::Tlt(a) => tlt::run(&a),
         Command::Verify(a) => verify::run(&a),
         Command::Plot(a) => plot::run(&a),
     }

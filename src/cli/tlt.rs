@@ -103,7 +103,7 @@ pub fn stage_diagnostics(a: &Analysis, stage: Stage) -> Diagnostics {
             let mut d = Diagnostics::new();
             d.extend(a.diagnostics.iter().filter(|d| d.is_error()).cloned());
             if !d.has_errors() {
-                opt::lint(&a.lowered, &mut d);
+                opt::lint_tree(&a.lowered, true, &mut d);
             }
             d
         }
@@ -155,7 +155,9 @@ pub fn emit(
             });
             if stage == Stage::Optimized {
                 let mut plan = serde_json::to_value(&a.plan).unwrap_or_default();
-                if let (Some(name), Some(vs)) = (vehicle, plan.get_mut("vehicles").and_then(|v| v.as_array_mut())) {
+                if let (Some(name), Some(vs)) =
+                    (vehicle, plan.get_mut("vehicles").and_then(|v| v.as_array_mut()))
+                {
                     vs.retain(|v| v["name"] == name);
                 }
                 doc["plan"] = plan;

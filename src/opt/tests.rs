@@ -54,7 +54,7 @@ fn default_pipeline_gives_one_exact_tube_per_vehicle() {
     for v in &plan.vehicles {
         assert_eq!(v.approx, Approx::Exact, "{}", v.name);
         let off = v.tube.offline.as_ref().expect("offline segment");
-        assert!(off.hash.starts_with("sha256:") && off.hash.len() == 71);
+        assert!(off.hash.len() == 64 && off.hash.chars().all(|c| matches!(c, '0'..='9' | 'a'..='f')));
         assert!(off.shared_with.is_empty(), "{} shares its offline tube", v.name);
         // The offline segment is R(exit; C) with the declared exit as target, no danger.
         let NodeKind::Reach { target, constraint, window: TubeWindow::Horizon } = *t.kind(off.node) else {
@@ -314,4 +314,67 @@ fn printed_forms_of_the_reference_scenario() {
     assert!(dot.starts_with("digraph tlt {") && dot.contains("\"v_V2\"") && !dot.contains("\"v_V1\""));
     let json = print::json(&a.optimized, None);
     assert_eq!(json["vehicles"][1]["approx"], "exact");
+}
+
+#[test]
+fn unsatisfiable_specification_is_linted() {
+    let hir = single(|f: &mut F| {
+        let no = f.mk_false();
+        f.ev(no)
+    });
+    let a = analyze(&hir, "default").unwrap();
+    assert!(a.optimized.kind(a.optimized.vehicles[0].satisfaction).is_empty_set());
+    assert_eq!(codes(&a.diagnostics), [Code::W0303]);
+}
+
+fn bounded(mut f: crate::check::hir::Formula, lo: f64, hi: f64) -> crate::check::hir::Formula {
+    match &mut f.kind {
+        FormulaKind::Eventually(_, w) | FormulaKind::Always(_, w) | FormulaKind::Until(_, _, w) => {
+            *w = Some(Interval { lo, hi })
+        }
+        _ => panic!("not temporal"),
+    }
+    f
+}
+
+#[test]
+fn bounded_until_needs_a_window_from_zero() {
+    let late = single(|f: &mut F| {
+        let (a, b) = (f.atom(6), f.atom(4));
+        bounded(f.until(a, b), 1.0, 3.0)
+    });
+    assert_eq!(codes(&lower(&late).1), [Code::E0304]);
+    let early = single(|f: &mut F| {
+        let (a, b) = (f.atom(6), f.atom(4));
+        bounded(f.until(a, b), 0.0, 3.0)
+    });
+    let (t, d) = lower(&early);
+    assert!(d.is_empty());
+    assert_eq!(t.node(t.vehicles[0].satisfaction).approx, Approx::Exact);
+}
+
+#[test]
+fn exit_shortcut_only_for_windows_from_zero() {
+    for (lo, shortcut) in [(0.0, true), (2.0, false)] {
+        let hir = single(|f: &mut F| {
+            let (g, c) = (f.atom(4), f.atom(6));
+            let (eg, ac) = (f.ev(g), f.always(c));
+            let eg = bounded(eg, lo, 6.0);
+            f.and(vec![eg, ac])
+        });
+        let (_, t, _) = run_validated(&hir, "default");
+        let sat = t.node(t.vehicles[0].satisfaction);
+        assert_eq!(sat.approx, Approx::Exact);
+        let NodeKind::Reach { target, window, .. } = sat.kind else { panic!() };
+        assert_eq!(window, TubeWindow::Within { lo, hi: 6.0 });
+        assert_eq!(t.kind(target).as_set().is_some(), shortcut, "lo = {lo}");
+    }
+}
+
+#[test]
+fn hash_keeps_the_sign_of_infinite_bounds() {
+    use crate::model::SetExpr;
+    let i = |lo, hi| SetExpr::Interval { axis: 0, lo, hi };
+    assert_ne!(hash::set_value(&i(0.0, f64::INFINITY)), hash::set_value(&i(0.0, f64::NEG_INFINITY)));
+    assert_eq!(hash::set_value(&i(0.0, f64::INFINITY))["interval"][2], "inf");
 }

@@ -14,6 +14,9 @@ pub enum TltError {
     /// A bounded operator below another temporal operator: its window would be relative to a
     /// time the runtime does not track.
     NestedBounded { span: Span, outer: Span },
+    /// `a U[lo, hi] b` with `lo > 0`: a visit to `b` before `lo` does not count, which the
+    /// reach-avoid tube cannot express.
+    LateUntilWindow { span: Span, lo: f64, hi: f64 },
     /// A vehicle's satisfaction set is over-approximated (or has no guarantee), because of the
     /// node `culprit` (written at `culprit_span`, when it has a place in the source).
     Approximated {
@@ -24,6 +27,8 @@ pub enum TltError {
         culprit_op: &'static str,
         culprit_why: &'static str,
         culprit_span: Option<Span>,
+        /// The tree is the lowered one (before the optimizer), which may remove the cause.
+        before_optimization: bool,
     },
     /// The specification folded to the empty set.
     Unsatisfiable { vehicle: String, spec_span: Span },
@@ -54,6 +59,18 @@ impl IntoDiagnostic for TltError {
                     .with_note(format!("tubes are computed on [0 s, {horizon} s]; a window must satisfy 0 ≤ lo ≤ hi ≤ horizon"))
                     .with_help("shrink the window, or lengthen the horizon in the `time` declaration")
             }
+            TltError::LateUntilWindow { span, lo, hi } => Diagnostic::error(
+                Code::E0304,
+                "bounded `until` with a window that starts after 0 s cannot be computed exactly",
+            )
+            .with_primary(span, format!("window [{lo} s, {hi} s]"))
+            .with_note(
+                "`a until[lo, hi] b` needs `a` until a visit to `b` inside the window; an earlier visit to `b` \
+                 does not count, and a reach-avoid tube cannot tell the two apart",
+            )
+            .with_help(format!(
+                "use a window from 0 s (`until[0 s, {hi} s]`), or the stronger `eventually[{lo} s, {hi} s] b and always a`"
+            )),
             TltError::NestedBounded { span, outer } => Diagnostic::error(
                 Code::E0303,
                 "bounded temporal operator inside another temporal operator",
@@ -70,6 +87,7 @@ impl IntoDiagnostic for TltError {
                 culprit_op,
                 culprit_why,
                 culprit_span,
+                before_optimization,
             } => {
                 let (code, headline) = if approx == Approx::Over {
                     (Code::W0301, format!("satisfaction set of vehicle `{vehicle}` is over-approximated"))
@@ -88,10 +106,13 @@ impl IntoDiagnostic for TltError {
                 } else {
                     "the computed set mixes under- and over-approximations: neither verdict is sound"
                 })
-                .with_help(
+                .with_help(if before_optimization {
+                    "this is the tree before optimization: `--stage optimized` shows whether the optimizer \
+                     removes the approximation"
+                } else {
                     "write the specification as `eventually goal and always rules and always not conflict(..)` \
-                     so the optimizer can turn it into one exact reach-avoid tube",
-                )
+                     so the optimizer can turn it into one exact reach-avoid tube"
+                })
             }
             TltError::Unsatisfiable { vehicle, spec_span } => Diagnostic::warning(
                 Code::W0303,
