@@ -229,6 +229,9 @@ fn pathological_inputs_do_not_hang_or_overflow() {
     robust(&format!("set a = x <= {};", vec!["1 m"; 3000].join(" + ")));
     robust(&"/*".repeat(1000));
     robust("\u{FEFF}set a = x <= 1 m;");
+    let chain: String =
+        (0..3000).map(|i| format!("set s{i} = s{};\nconst c{i} = c{} + 1 m;\n", i + 1, i + 1)).collect();
+    robust(&format!("use std::models::single_integrator;\n{chain}set s3000 = x <= 0 m;\nconst c3000 = 0 m;"));
 }
 
 #[test]

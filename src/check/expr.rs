@@ -157,42 +157,49 @@ impl Cx<'_> {
                 let c = Term { kind: TermKind::Const(u.factor), dim: u.dim, span };
                 Term { kind: TermKind::Binary(BinaryOp::Mul, Box::new(t), Box::new(c)), dim, span }
             }
-            ast::ExprKind::Name(id) => match scope.lookup(&id.name) {
-                Some(Binding::Value(v, d)) => Term { kind: TermKind::Const(*v), dim: *d, span },
-                Some(Binding::Var(v, d)) => Term { kind: TermKind::Var(*v), dim: *d, span },
-                Some(Binding::Poison) => return None,
-                Some(Binding::Forbidden(what)) => {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0204,
-                            format!("{what} `{}` cannot appear in {}", id.name, scope.context),
-                        )
-                        .with_primary(id.span, format!("{what} is not allowed here")),
-                    );
-                    return None;
-                }
-                None if self.is_set_name(&id.name) => {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0204, format!("`{}` is a set, not a number", id.name))
-                            .with_primary(id.span, format!("a number is expected in {}", scope.context))
-                            .with_help(format!(
-                                "to combine sets write `and`, `or`: e.g. `... and {}`",
-                                id.name
-                            )),
-                    );
-                    return None;
-                }
-                None => {
-                    let cands: Vec<&str> = scope.names.iter().map(|(n, _)| n.as_str()).collect();
-                    let mut d = Diagnostic::error(Code::E0201, format!("unknown name `{}`", id.name))
-                        .with_primary(id.span, format!("not found in {}", scope.context));
-                    if let Some(s) = suggest(&id.name, cands.iter().copied()) {
-                        d = d.with_help(format!("did you mean `{s}`?"));
+            ast::ExprKind::Name(id) => {
+                match scope.lookup(&id.name).cloned().or_else(|| self.const_binding(&id.name)) {
+                    Some(Binding::Value(v, d)) => Term { kind: TermKind::Const(v), dim: d, span },
+                    Some(Binding::Var(v, d)) => Term { kind: TermKind::Var(v), dim: d, span },
+                    Some(Binding::Poison) => return None,
+                    Some(Binding::Forbidden(what)) => {
+                        self.diags.push(
+                            Diagnostic::error(
+                                Code::E0204,
+                                format!("{what} `{}` cannot appear in {}", id.name, scope.context),
+                            )
+                            .with_primary(id.span, format!("{what} is not allowed here")),
+                        );
+                        return None;
                     }
-                    self.diags.push(d);
-                    return None;
+                    None if self.is_set_name(&id.name) => {
+                        self.diags.push(
+                            Diagnostic::error(Code::E0204, format!("`{}` is a set, not a number", id.name))
+                                .with_primary(id.span, format!("a number is expected in {}", scope.context))
+                                .with_help(format!(
+                                    "to combine sets write `and`, `or`: e.g. `... and {}`",
+                                    id.name
+                                )),
+                        );
+                        return None;
+                    }
+                    None => {
+                        let cands: Vec<&str> = scope
+                            .names
+                            .iter()
+                            .map(|(n, _)| n.as_str())
+                            .chain(self.consts.keys().map(String::as_str))
+                            .collect();
+                        let mut d = Diagnostic::error(Code::E0201, format!("unknown name `{}`", id.name))
+                            .with_primary(id.span, format!("not found in {}", scope.context));
+                        if let Some(s) = suggest(&id.name, cands.iter().copied()) {
+                            d = d.with_help(format!("did you mean `{s}`?"));
+                        }
+                        self.diags.push(d);
+                        return None;
+                    }
                 }
-            },
+            }
             ast::ExprKind::Neg(a) => {
                 let a = self.term(a, scope)?;
                 let dim = a.dim;

@@ -204,6 +204,14 @@ pub struct Cx<'a> {
     pub hir_sets: Vec<SetDef>,
     /// Named sets used by a vehicle (directly or through other sets).
     pub used_sets: BTreeSet<String>,
+    /// Elaborated parameter-free sets per (set, model, parameter bits), with the sets they use
+    /// transitively; only successes are cached (errors are re-derived and reported once).
+    pub set_cache:
+        std::collections::HashMap<(String, String, Vec<u64>), (crate::model::SetExpr, Vec<String>)>,
+    /// Every named set expanded so far, in order (to record a cached set's dependencies).
+    pub visit_log: Vec<String>,
+    /// [`Cx::home_models`] per set.
+    pub home_cache: BTreeMap<String, Option<Vec<String>>>,
 }
 
 impl<'a> Cx<'a> {
@@ -226,6 +234,9 @@ impl<'a> Cx<'a> {
             instances: Vec::new(),
             hir_sets: Vec::new(),
             used_sets: BTreeSet::new(),
+            set_cache: std::collections::HashMap::new(),
+            visit_log: Vec::new(),
+            home_cache: BTreeMap::new(),
         }
     }
 
@@ -399,16 +410,18 @@ impl<'a> Cx<'a> {
         }
     }
 
-    /// A scope holding the global constants.
+    /// A scope with no local names: only the global constants (which every scope sees, after
+    /// its own names; see [`Cx::term`]).
     pub fn const_scope(&self, context: &'static str) -> Scope {
-        let mut s = Scope::new(context);
-        for (n, v) in &self.consts {
-            match v {
-                Some((x, d)) => s.bind(n, Binding::Value(*x, *d)),
-                None => s.bind(n, Binding::Poison),
-            }
-        }
-        s
+        Scope::new(context)
+    }
+
+    /// A global constant as a binding (`Poison` when its definition had an error).
+    pub fn const_binding(&self, name: &str) -> Option<Binding> {
+        self.consts.get(name).map(|v| match v {
+            Some((x, d)) => Binding::Value(*x, *d),
+            None => Binding::Poison,
+        })
     }
 
     fn eval_consts(&mut self) {
@@ -424,6 +437,18 @@ impl<'a> Cx<'a> {
             return *v;
         }
         let decl = *self.const_decls.get(name)?;
+        if stack.len() >= sets::MAX_DEPTH {
+            self.diags.push(
+                Diagnostic::error(
+                    Code::E0223,
+                    format!("constants refer to constants more than {} levels deep", sets::MAX_DEPTH),
+                )
+                .with_primary(decl.name.span, "too deep here")
+                .with_help("flatten the chain of constant definitions"),
+            );
+            self.consts.insert(name.to_string(), None);
+            return None;
+        }
         if stack.iter().any(|s| s == name) {
             self.diags.push(
                 Diagnostic::error(Code::E0223, format!("constant `{name}` is defined in terms of itself"))

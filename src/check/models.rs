@@ -105,8 +105,6 @@ impl Cx<'_> {
                 param_dims.push((p.name.name.clone(), dim));
             }
         }
-        let consts = self.const_scope("");
-        pscope.names.extend(consts.names.iter().cloned());
 
         let mut states = Vec::new();
         for s in &decl.states {
@@ -173,7 +171,6 @@ impl Cx<'_> {
         for (k, w) in disturbances.iter().enumerate() {
             scope.bind(&w.name, Binding::Var(Var::Disturbance(k), w.dimension));
         }
-        scope.names.extend(consts.names.iter().cloned());
         let (ni, nd) = (inputs.len(), disturbances.len());
         let mut eqs: Vec<Option<(Span, expr::Affine)>> = vec![None; states.len()];
         let mut seen_eq: Vec<Option<Span>> = vec![None; states.len()];

@@ -27,6 +27,10 @@ pub struct SetEnv {
     pub stack: Vec<String>,
 }
 
+/// Deepest chain of sets defined in terms of other sets (and of constants), so that the
+/// recursive checker cannot exhaust the stack.
+pub const MAX_DEPTH: usize = 128;
+
 /// Wrap an angle into `[-π, π)`.
 pub fn wrap_angle(a: f64) -> f64 {
     (a + PI).rem_euclid(TAU) - PI
@@ -73,7 +77,6 @@ impl Cx<'_> {
         for (n, _) in &model.params {
             s.bind(n, Binding::Forbidden("model parameter"));
         }
-        s.names.extend(self.const_scope("").names);
         s
     }
 
@@ -531,6 +534,17 @@ impl Cx<'_> {
             self.diags.push(d);
             return None;
         };
+        if env.stack.len() >= MAX_DEPTH {
+            self.diags.push(
+                Diagnostic::error(
+                    Code::E0223,
+                    format!("sets refer to sets more than {MAX_DEPTH} levels deep"),
+                )
+                .with_primary(name.span, "too deep here")
+                .with_help("flatten the chain of set definitions"),
+            );
+            return None;
+        }
         if let Some(k) = env.stack.iter().position(|s| *s == name.name) {
             let cycle = env.stack[k..].join(" -> ");
             self.diags.push(
@@ -560,10 +574,27 @@ impl Cx<'_> {
             return None;
         }
         self.used_sets.insert(name.name.clone());
+        self.visit_log.push(name.name.clone());
+        let key = (decl.params.is_empty() && args.is_empty()).then(|| {
+            (name.name.clone(), model.name.clone(), model.params.iter().map(|p| p.1.to_bits()).collect())
+        });
+        if let Some(k) = &key
+            && let Some((e, deps)) = self.set_cache.get(k)
+        {
+            let (e, deps) = (e.clone(), deps.clone());
+            self.used_sets.extend(deps);
+            return Some(e);
+        }
+        let start = self.visit_log.len();
         let locals = self.bind_set_args(decl, args, span, model, env)?;
         let mut inner = SetEnv { locals, stack: env.stack.clone() };
         inner.stack.push(name.name.clone());
-        self.set_expr(&decl.body, model, &inner)
+        let e = self.set_expr(&decl.body, model, &inner)?;
+        if let Some(k) = key {
+            let deps = self.visit_log[start..].to_vec();
+            self.set_cache.insert(k, (e.clone(), deps));
+        }
+        Some(e)
     }
 
     fn bind_set_args(
@@ -581,7 +612,6 @@ impl Cx<'_> {
         for st in &model.states {
             scope.bind(&st.name, Binding::Forbidden("state variable"));
         }
-        scope.names.extend(self.const_scope("").names);
         let mut values: Vec<Option<f64>> = vec![None; decl.params.len()];
         let mut ok = true;
         let mut positional = 0;
@@ -672,7 +702,16 @@ impl Cx<'_> {
 
     /// The models whose states include every state variable the set names (transitively).
     /// `None` when the set is unknown or cyclic.
-    pub fn home_models(&self, set: &str) -> Option<Vec<String>> {
+    pub fn home_models(&mut self, set: &str) -> Option<Vec<String>> {
+        if let Some(h) = self.home_cache.get(set) {
+            return h.clone();
+        }
+        let h = self.compute_home_models(set);
+        self.home_cache.insert(set.to_string(), h.clone());
+        h
+    }
+
+    fn compute_home_models(&self, set: &str) -> Option<Vec<String>> {
         let mut names = Vec::new();
         let mut stack = Vec::new();
         self.free_state_names(set, &mut names, &mut stack)?;
@@ -693,7 +732,7 @@ impl Cx<'_> {
         stack: &mut Vec<String>,
     ) -> Option<()> {
         let decl = self.sets.get(set)?;
-        if stack.iter().any(|s| s == set) {
+        if stack.iter().any(|s| s == set) || stack.len() >= MAX_DEPTH {
             return None;
         }
         stack.push(set.to_string());
