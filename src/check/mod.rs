@@ -182,6 +182,9 @@ pub struct Instance {
     pub def: ModelDef,
 }
 
+/// A parameter-free set elaborated over one concrete model: (set, model, parameter bits).
+pub type SetKey = (String, String, Vec<u64>);
+
 /// The checker's state.
 pub struct Cx<'a> {
     pub map: &'a SourceMap,
@@ -206,8 +209,7 @@ pub struct Cx<'a> {
     pub used_sets: BTreeSet<String>,
     /// Elaborated parameter-free sets per (set, model, parameter bits), with the sets they use
     /// transitively; only successes are cached (errors are re-derived and reported once).
-    pub set_cache:
-        std::collections::HashMap<(String, String, Vec<u64>), (crate::model::SetExpr, Vec<String>)>,
+    pub set_cache: std::collections::HashMap<SetKey, (crate::model::SetExpr, Vec<String>)>,
     /// Every named set expanded so far, in order (to record a cached set's dependencies).
     pub visit_log: Vec<String>,
     /// [`Cx::home_models`] per set.
