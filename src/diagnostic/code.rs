@@ -91,8 +91,7 @@ codes! {
     E0502 => "the results directory cannot be written",
     E0503 => "a results directory cannot be read (missing or malformed report, manifest or tube)",
     E0504 => "a figure cannot be rendered or written",
-    E0505 => "a pass of `islc verify` failed in the HJ runtime",
-    E0506 => "the plan uses a construct the executor cannot run",
+    E0505 => "the plan uses a construct the executor cannot run",
     // Warnings of verify/ (cache and results) use W05xx, so they never collide with hj's W04xx.
     W0501 => "corrupt offline-tube cache entry ignored and recomputed",
     W0502 => "the offline-tube cache is unavailable; continuing without it",

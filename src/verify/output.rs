@@ -698,6 +698,12 @@ fn write_atomic(
         f(&mut w).map_err(err)?;
         w.flush().map_err(err)?;
     }
+    // Temporary files are private (0600); results are for everyone who can read the directory.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file().set_permissions(fs::Permissions::from_mode(0o644)).map_err(err)?;
+    }
     tmp.persist(&path).map_err(|e| err(e.error))?;
     Ok(path)
 }

@@ -108,7 +108,8 @@ impl IntoDiagnostic for VerifyError {
                     .unwrap_or_else(|| Diagnostic::internal("analysis failed without an error diagnostic"))
             }
             VerifyError::Solve { vehicle, pass, source } => {
-                Diagnostic::error(Code::E0505, format!("the {pass} pass of `{vehicle}` failed"))
+                let code = source.code();
+                Diagnostic::error(code, format!("the {pass} pass of `{vehicle}` failed"))
                     .with_note(source.to_string())
                     .with_help(
                         "coarsen the grid with `--grid AXIS=N,...` or `--grid-scale F`, or check the model",
@@ -117,7 +118,7 @@ impl IntoDiagnostic for VerifyError {
             VerifyError::Cache(e) => e.into_diagnostic(),
             VerifyError::Output(e) => e.into_diagnostic(),
             VerifyError::Unsupported { vehicle, what } => {
-                Diagnostic::error(Code::E0506, format!("`{vehicle}` cannot be executed: {what}"))
+                Diagnostic::error(Code::E0505, format!("`{vehicle}` cannot be executed: {what}"))
                     .with_help("simplify the specification, or run `islc tlt` to see the plan")
             }
         }
