@@ -30,11 +30,25 @@
 //! [`Problem::Invariance`] (`RCI(C)`), [`Problem::ForwardReach`] (build the dynamics with
 //! `Dynamics::build(.., reversed = true)`).
 //!
-//! # Boundaries and hot loop
-//! Ghost values: periodic wrap, or the reference's "extrapolate away from zero"
-//! `V_0 + sign(V_0)·|V_1 − V_0|·j` with `sign(0) = 0`. One fused pass per Runge-Kutta stage
-//! ([`kernel`]) walks the grid by rows of the contiguous last axis, in parallel chunks with
-//! preallocated scratch, and is deterministic regardless of the number of threads.
+//! # Numerics (as `hj_reachability` 0.7.0)
+//! - Ghost values: periodic wrap, or "extrapolate away from zero" `V_0 + sign(V_0)·|V_1 − V_0|·j`
+//!   with `sign(0) = 0`; left/right derivatives: first order, ENO2, WENO3, WENO5 (ε = 1e-6).
+//! - Hamiltonian at `p̄ = (p⁻ + p⁺)/2` with bang-bang inputs (control minimizes, ties → `hi`;
+//!   disturbance maximizes); global LF per node and axis
+//!   `α_i = |f_i| + Σ|G_ij| max|u_j| + Σ|H_ik| max|w_k|` ([`Dissipation::Local`] is the tight
+//!   per-node bound, an option).
+//! - `dt = cfl / max_z Σ α_i/Δ_i` (one value: `α` does not depend on `V` for affine dynamics),
+//!   the last sub-step of each output interval clipped onto the sample; TVD-RK 1/2/3; the value
+//!   post-processor (target `min`, constraint `max`) once per full step; `min(·, 0)` on the
+//!   Hamiltonian for backward reachable tubes.
+//!
+//! # Hot loop
+//! One fused pass per Runge-Kutta stage (`kernel`): derivatives of all axes, Hamiltonian,
+//! dissipation and the stage's convex combination, walking the grid plane by plane (the block
+//! of the last two axes) in parallel chunks with preallocated scratch; deterministic regardless
+//! of the number of threads (no cross-node reduction). Internally the longest axis is moved
+//! last ([`Dynamics::perm`]) so the contiguous slices are long; inputs and outputs are
+//! permuted, callers always see state order.
 
 // Index loops over equal-length slices are deliberate: they are what LLVM vectorizes.
 #![allow(clippy::needless_range_loop)]
