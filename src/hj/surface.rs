@@ -163,3 +163,64 @@ mod tests {
         ));
     }
 }
+
+#[cfg(test)]
+mod props {
+    use super::*;
+    use crate::model::{GridAxis, GridSpec};
+    use proptest::prelude::*;
+
+    fn grid() -> Grid {
+        Grid::new(&GridSpec {
+            axes: vec![
+                GridAxis { lo: -1.0, hi: 1.0, n: 9, periodic: false },
+                GridAxis { lo: -1.0, hi: 1.0, n: 7, periodic: false },
+            ],
+        })
+        .expect("valid grid")
+    }
+
+    fn leaf() -> impl Strategy<Value = SetExpr> {
+        prop_oneof![
+            (-1.0..1.0f64, 0.0..1.0f64).prop_map(|(lo, w)| SetExpr::Interval { axis: 0, lo, hi: lo + w }),
+            (-1.0..1.0f64, -1.0..1.0f64, 0.05..1.0f64).prop_map(|(cx, cy, r)| SetExpr::Ball {
+                axes: vec![0, 1],
+                center: vec![cx, cy],
+                radius: r
+            }),
+            (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
+                .prop_map(|(a, b, c)| SetExpr::HalfSpace { coeffs: vec![(0, a), (1, b)], rhs: c }),
+            (-1.0..0.0f64, -1.0..0.0f64, 0.1..1.0f64, 0.1..1.0f64).prop_map(|(x, y, w, h)| SetExpr::Box {
+                axes: vec![0, 1],
+                lo: vec![x, y],
+                hi: vec![x + w, y + h]
+            }),
+        ]
+    }
+
+    fn set() -> impl Strategy<Value = SetExpr> {
+        leaf().prop_recursive(3, 12, 3, |inner| {
+            prop_oneof![
+                prop::collection::vec(inner.clone(), 1..3).prop_map(SetExpr::Union),
+                prop::collection::vec(inner.clone(), 1..3).prop_map(SetExpr::Intersection),
+                inner.prop_map(|s| SetExpr::Complement(Box::new(s))),
+            ]
+        })
+    }
+
+    proptest! {
+        /// The implicit surface is ≤ 0 exactly on the set (away from round-off on boundaries).
+        #[test]
+        fn sign_is_membership(s in set()) {
+            let g = grid();
+            let v = evaluate::<f64>(&s, &g).expect("evaluates");
+            let mut z = [0.0; 2];
+            for (flat, &val) in v.iter().enumerate() {
+                g.node(flat, &mut z);
+                if val.abs() > 1e-9 {
+                    prop_assert_eq!(val <= 0.0, s.contains(&z, &|_| None));
+                }
+            }
+        }
+    }
+}
