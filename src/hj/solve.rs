@@ -119,13 +119,10 @@ impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
             TimeField::Constant(_) => self.constant.as_deref(),
             TimeField::PerSample(f) => {
                 f(k, &mut self.raw);
-                match ArrayViewD::from_shape(IxDyn(&self.shape), &self.raw) {
-                    Ok(view) => {
-                        for (b, &x) in self.buf.iter_mut().zip(view.permuted_axes(IxDyn(&self.perm)).iter()) {
-                            *b = x;
-                        }
-                    }
-                    Err(_) => unreachable!("invariant: the buffer has the grid's size"),
+                let view = ArrayViewD::from_shape(IxDyn(&self.shape), &self.raw)
+                    .expect("invariant: the buffer has the grid's size");
+                for (b, &x) in self.buf.iter_mut().zip(view.permuted_axes(IxDyn(&self.perm)).iter()) {
+                    *b = x;
                 }
                 Some(&self.buf)
             }
@@ -239,7 +236,8 @@ pub fn solve<T: Real>(
         let dst = &mut tube[k * nn..(k + 1) * nn];
         if identity {
             dst.copy_from_slice(v);
-        } else if let Ok(view) = ArrayViewD::from_shape(IxDyn(&ishape), v) {
+        } else {
+            let view = ArrayViewD::from_shape(IxDyn(&ishape), v).expect("invariant: v has the grid's size");
             let mut inv = vec![0; perm.len()];
             for (k, &a) in perm.iter().enumerate() {
                 inv[a] = k;
