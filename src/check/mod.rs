@@ -60,6 +60,9 @@ impl Loader for NoLoader {
 
 /// Check `root` and everything it uses. `Some(hir)` iff there are no errors. Stdlib modules are
 /// registered in `map` under `<stdlib/...>`.
+///
+/// A file without vehicles (a library of models and sets) needs no horizon; its HIR has no
+/// vehicles, no models and the placeholder time `horizon 0 s every 1 s`.
 pub fn check_source(map: &mut SourceMap, root: SourceId, loader: &dyn Loader) -> (Option<Hir>, Diagnostics) {
     let mut diags = Diagnostics::new();
     let files = load_modules(map, root, loader, &mut diags);

@@ -123,3 +123,71 @@ fn nonaffine_dynamics_name_the_term() {
     let p = d.primary.as_ref().unwrap();
     assert_eq!(&src[p.span.range()], "a * a");
 }
+
+/// The JSON of a value with every `span` removed.
+fn without_spans(v: serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => serde_json::Value::Object(
+            m.into_iter().filter(|(k, _)| k != "span").map(|(k, v)| (k, without_spans(v))).collect(),
+        ),
+        serde_json::Value::Array(xs) => serde_json::Value::Array(xs.into_iter().map(without_spans).collect()),
+        v => v,
+    }
+}
+
+#[test]
+fn unicode_spelling_of_the_reference_gives_the_same_hir() {
+    let ascii = include_str!("../../examples/t_intersection.isl");
+    let mut uni = String::new();
+    for line in ascii.lines() {
+        let l = if line.trim_start().starts_with("//") {
+            line.to_string()
+        } else {
+            line.replace("eventually ", "◇ ")
+                .replace("always not ", "□ ¬")
+                .replace("always ", "□ ")
+                .replace(" and ", " ∧ ")
+                .replace(" or ", " ∨ ")
+        };
+        uni.push_str(&l);
+        uni.push('\n');
+    }
+    assert_ne!(ascii, uni);
+    let (a, da) = check_text(ascii);
+    let (u, du) = check_text(&uni);
+    assert!(da.is_empty() && du.is_empty(), "{du:#?}");
+    let strip = |h: Hir| {
+        let mut v = without_spans(serde_json::to_value(h).unwrap());
+        // Set names are the source text, which differs in spelling.
+        if let Some(sets) = v.get_mut("sets").and_then(|s| s.as_array_mut()) {
+            for s in sets {
+                s.as_object_mut().unwrap().remove("name");
+            }
+        }
+        v
+    };
+    assert_eq!(strip(a.unwrap()), strip(u.unwrap()));
+}
+
+#[test]
+fn library_files_check_without_vehicles() {
+    let (hir, diags) = check_text("use std::models::dubins3d;\nset east = theta in [-30 deg, 30 deg];\n");
+    assert!(diags.is_empty(), "{diags:#?}");
+    let hir = hir.unwrap();
+    assert!(hir.vehicles.is_empty() && hir.priority.is_empty() && hir.models.is_empty());
+}
+
+#[test]
+fn errors_are_all_reported_and_sorted() {
+    let src = "use std::models::single_integrator;\n\
+               grid single_integrator { x: [-2, 2] m / 21; y: [2, -2] m / 21; }\n\
+               horizon 4 s every 0.3 s;\n\
+               set a = x <= 3 s;\n\
+               set b = zz >= 1 m;\n";
+    let (hir, diags) = check_text(src);
+    assert!(hir.is_none());
+    let codes: Vec<&str> = diags.iter().map(|d| d.code.as_str()).collect();
+    assert_eq!(codes, ["E0212", "E0211", "E0203", "E0201"]);
+    let starts: Vec<u32> = diags.iter().map(|d| d.primary.as_ref().unwrap().span.start).collect();
+    assert!(starts.windows(2).all(|w| w[0] <= w[1]));
+}
