@@ -91,9 +91,12 @@ fn kids<'i>(p: P<'i>) -> impl Iterator<Item = P<'i>> {
 }
 
 impl Builder {
+    /// The pair's span without the trailing whitespace pest keeps after a failed optional
+    /// (`2.2 ` in `within 2.2 of earliest`).
     fn span(&self, p: &P<'_>) -> Span {
         let s = p.as_span();
-        Span::new(self.source, s.start(), s.end())
+        let trimmed = s.as_str().trim_end_matches([' ', '\t', '\r', '\n', '\u{FEFF}']).len();
+        Span::new(self.source, s.start(), s.start() + trimmed)
     }
 
     fn push(&self, d: Diagnostic) {
