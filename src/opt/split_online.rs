@@ -12,7 +12,10 @@
 //!   split is exact.
 //!
 //! Tubes over a window, invariance tubes, and tubes whose target depends on a danger set are
-//! left whole (the runtime computes them online over the whole horizon).
+//! left whole (the runtime computes them online over the whole horizon). The last case is the
+//! non-exit goal `(c ∧ ¬d) U (g ∧ RCI(c ∧ ¬d))`: seeding it at `t_b` would need `t_b` to
+//! also cover the overlaps of the nested invariance tube with the danger set, which the
+//! offline reach tube's overlap alone does not bound.
 
 use super::Pass;
 use super::fold_sets;
