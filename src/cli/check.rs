@@ -43,7 +43,11 @@ pub fn check_file(path: &std::path::Path) -> Result<(SourceMap, Vec<Diagnostic>)
     let text = read_source(path)?;
     let mut map = SourceMap::new();
     let id = map.add(path.display().to_string(), text, false);
-    let (_, diags) = check_source(&mut map, id, &FsLoader);
+    let (hir, mut diags) = check_source(&mut map, id, &FsLoader);
+    // Lower, optimize and lint (E03xx, W03xx); the pipeline name is a constant that exists.
+    if let Some(Ok(a)) = hir.as_ref().map(|h| crate::opt::analyze(h, "default")) {
+        diags.extend(a.diagnostics.sorted());
+    }
     Ok((map, diags.sorted()))
 }
 

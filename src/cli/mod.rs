@@ -4,6 +4,7 @@
 //! Each subcommand lives in its own file; `check` is [`check`].
 
 pub mod check;
+pub mod tlt;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
@@ -18,6 +19,8 @@ pub struct Cli {
 pub enum Command {
     /// Parse, check and lint `.isl` files (no PDE solve).
     Check(check::CheckArgs),
+    /// Print the Temporal Logic Tree of a file, before or after optimization.
+    Tlt(tlt::TltArgs),
 }
 
 /// How diagnostics are printed.
@@ -66,6 +69,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
     };
     match cli.command {
         Command::Check(a) => check::run(&a),
+        Command::Tlt(a) => tlt::run(&a),
     }
 }
 

@@ -71,6 +71,10 @@ codes! {
     E0225 => "item not allowed here (e.g. a vehicle in an imported module)",
 
     // ---- E03xx: lowering and TLT (owned by tlt/ and opt/) ---------------------------------
+    E0301 => "`not` applied to `until` cannot be computed with reach-avoid tubes",
+    E0302 => "time window of a temporal operator lies outside the horizon",
+    E0303 => "bounded temporal operator nested inside another temporal operator",
+    E0304 => "bounded `until` whose window starts after 0 cannot be computed exactly",
 
     // ---- E04xx: runtime (owned by hj/) ----------------------------------------------------
 
@@ -92,6 +96,9 @@ codes! {
     W0201 => "set declared but never used",
 
     // ---- W03xx: TLT lints (owned by tlt/ and opt/) ----------------------------------------
+    W0301 => "satisfaction set is over-approximated: a feasible verdict would be unsound",
+    W0302 => "satisfaction set has no approximation guarantee (mix of under and over)",
+    W0303 => "specification folds to the empty set: the vehicle can never satisfy it",
 
     // ---- W04xx: runtime warnings (owned by hj/ and verify/) -------------------------------
 }
