@@ -322,3 +322,79 @@ fn command_line_verify_and_plot() {
     let (code, _, _) = islc(&["verify", bad.to_str().expect("utf-8"), "--no-cache", "--quiet"]);
     assert_eq!(code, 1);
 }
+
+/// The executor solves forward corridor tubes in chunks, each seeded with the last value of the
+/// one before; that must be exactly the one-piece solve (the reach-avoid recurrence is Markov in
+/// the value function, and every output interval is stepped on its own).
+#[test]
+fn chunked_reach_avoid_solves_equal_the_one_piece_solve() {
+    use islc::hj::{Dynamics, Grid, Problem, SolverSettings, TimeField, solve, surface};
+    use islc::model::{SetExpr, TimeSpec};
+    let hir = load("crossing_2d.isl", Some("x=25,y=25"));
+    let def = &hir.models[0];
+    let grid = Grid::new(&def.grid).expect("grid");
+    let dy = Dynamics::<f32>::new(&def.model, &grid).expect("dynamics");
+    let settings = SolverSettings::with_accuracy(Accuracy::High);
+    let ball = SetExpr::Ball { axes: vec![0, 1], center: vec![0.5, 0.0], radius: 0.4 };
+    let road = SetExpr::Interval { axis: 1, lo: -0.6, hi: 0.6 };
+    let l = surface::evaluate::<f32>(&ball, &grid).expect("target");
+    let g = surface::evaluate::<f32>(&road, &grid).expect("constraint");
+    // A target that moves with the sample, as a released departure set does.
+    let shift = |k: usize, out: &mut [f32]| {
+        for (o, &v) in out.iter_mut().zip(l.iter()) {
+            *o = v + 0.05 * k as f32;
+        }
+    };
+    let whole_field = |s: usize, out: &mut [f32]| shift(s, out);
+    let times = |n: usize| TimeSpec { horizon: (n - 1) as f64 * 0.2, step: 0.2 };
+    let whole = solve(
+        &grid,
+        &dy,
+        &settings,
+        &times(11),
+        &Problem::ReachAvoid {
+            target: TimeField::PerSample(&whole_field),
+            constraint: TimeField::Constant(g.view()),
+            terminal: None,
+        },
+        &mut |_| {},
+    )
+    .expect("solves");
+    // Samples 5..=10 first, then 0..=5 seeded with the value at sample 5.
+    let late = |s: usize, out: &mut [f32]| shift(s + 5, out);
+    let second = solve(
+        &grid,
+        &dy,
+        &settings,
+        &times(6),
+        &Problem::ReachAvoid {
+            target: TimeField::PerSample(&late),
+            constraint: TimeField::Constant(g.view()),
+            terminal: None,
+        },
+        &mut |_| {},
+    )
+    .expect("solves");
+    let seed = second.values.index_axis(Axis(0), 0).to_owned();
+    let first = solve(
+        &grid,
+        &dy,
+        &settings,
+        &times(6),
+        &Problem::ReachAvoid {
+            target: TimeField::PerSample(&whole_field),
+            constraint: TimeField::Constant(g.view()),
+            terminal: Some(seed.view()),
+        },
+        &mut |_| {},
+    )
+    .expect("solves");
+    for k in 0..=10 {
+        let part = if k <= 5 {
+            first.values.index_axis(Axis(0), k)
+        } else {
+            second.values.index_axis(Axis(0), k - 5)
+        };
+        assert_eq!(part, whole.values.index_axis(Axis(0), k), "sample {k}");
+    }
+}
