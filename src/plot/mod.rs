@@ -369,9 +369,9 @@ fn verdict_text(v: Option<&VehicleReport>) -> String {
     let Some(v) = v else { return String::new() };
     let t = |t: Option<f64>| t.map_or_else(|| "none".to_string(), |t| format!("{t:.2} s"));
     format!(
-        " — {}, {:.1}% of the entry set feasible, t_a {}, t_b {}",
+        " — {}, {} of the entry set feasible, t_a {}, t_b {}",
         if v.feasible { "feasible" } else { "INFEASIBLE" },
-        100.0 * v.entry_fraction,
+        output::percent(v.entry_fraction),
         t(v.t_a),
         t(v.t_b)
     )

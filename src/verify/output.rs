@@ -840,6 +840,13 @@ fn secs(s: f64) -> String {
     format!("{s:.2} s")
 }
 
+/// A fraction as a percentage with one decimal, or three significant digits below 0.1 % (so a
+/// tiny but non-empty feasible part never reads as `0.0%`).
+pub fn percent(f: f64) -> String {
+    let p = 100.0 * f;
+    if p > 0.0 && p < 0.05 { format!("{p:.2e}%") } else { format!("{p:.1}%") }
+}
+
 fn opt_time(t: Option<f64>) -> String {
     t.map_or_else(|| "-".to_string(), |t| format!("{t:.2} s"))
 }
@@ -886,7 +893,7 @@ pub fn human_summary(report: &Report) -> String {
         let mut row = vec![
             v.name.clone(),
             if v.feasible { "yes".into() } else { "NO".into() },
-            format!("{:.1}%", 100.0 * v.entry_fraction),
+            percent(v.entry_fraction),
             opt_time(v.t_a),
             opt_time(v.t_b),
         ];
@@ -1016,6 +1023,14 @@ pub(crate) mod tests {
             vec!["V1".into(), "V2".into()],
         )
         .unwrap()
+    }
+
+    #[test]
+    fn percentages_never_round_a_non_empty_part_to_zero() {
+        assert_eq!(percent(0.875), "87.5%");
+        assert_eq!(percent(0.0), "0.0%");
+        assert_eq!(percent(7.856e-5), "7.86e-3%");
+        assert_eq!(percent(1.0), "100.0%");
     }
 
     #[test]
