@@ -16,6 +16,7 @@
 pub mod check;
 pub mod cli;
 pub mod diagnostic;
+pub mod hj;
 pub mod model;
 pub mod opt;
 pub mod plot;

@@ -77,6 +77,14 @@ codes! {
     E0304 => "bounded `until` whose window starts after 0 cannot be computed exactly",
 
     // ---- E04xx: runtime (owned by hj/) ----------------------------------------------------
+    E0401 => "invalid grid (too few nodes on an axis, or empty bounds)",
+    E0402 => "array shape or dimension does not match the grid",
+    E0403 => "dynamics or input bounds are not finite on the grid",
+    E0404 => "CFL condition: invalid CFL number or too many sub-steps",
+    E0405 => "value function became non-finite",
+    E0406 => "tube would exceed the memory limit",
+    E0407 => "invalid time samples",
+    E0408 => "invalid projection or inflation",
 
     // ---- E05xx: cache and results (owned by verify/) --------------------------------------
     E0501 => "the offline-tube cache cannot be opened, read or written",
