@@ -16,6 +16,8 @@
 pub mod check;
 pub mod cli;
 pub mod diagnostic;
+pub mod fmt;
+pub mod lsp;
 pub mod model;
 pub mod plot;
 pub mod source;

@@ -1,4 +1,4 @@
-//! `islc check FILE... [--format human|json|short] [--deny-warnings] [--color auto|always|never]`
+//! `islc check FILE... [--format human|json|short|github] [--deny-warnings] [--color auto|always|never]`
 
 use super::{ColorChoice, EXIT_ERRORS, EXIT_OK, EXIT_USAGE, Format};
 use crate::check::{FsLoader, check_source};
@@ -79,6 +79,9 @@ pub fn run(a: &CheckArgs) -> i32 {
             }
             Format::Short => {
                 let _ = write!(out, "{}", render::short(&map, &diags));
+            }
+            Format::Github => {
+                let _ = write!(out, "{}", render::github(&map, &diags));
             }
             Format::Json => json_docs.extend(diags.iter().map(|d| render::json_value(&map, d))),
         }

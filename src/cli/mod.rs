@@ -18,6 +18,10 @@ pub struct Cli {
 pub enum Command {
     /// Parse, check and lint `.isl` files (no PDE solve).
     Check(check::CheckArgs),
+    /// Format `.isl` files in the canonical layout (or check that they are).
+    Fmt(crate::fmt::cli::FmtArgs),
+    /// Run the Language Server Protocol server on stdin/stdout (for editors).
+    Lsp,
 }
 
 /// How diagnostics are printed.
@@ -29,6 +33,8 @@ pub enum Format {
     Json,
     /// `file:line:col: severity[code]: message`, one per line (to stdout)
     Short,
+    /// GitHub Actions workflow commands (`::error file=...,line=...::message`, to stdout)
+    Github,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -66,6 +72,8 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
     };
     match cli.command {
         Command::Check(a) => check::run(&a),
+        Command::Fmt(a) => crate::fmt::cli::run(&a),
+        Command::Lsp => crate::lsp::run(),
     }
 }
 

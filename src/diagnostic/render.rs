@@ -152,3 +152,62 @@ pub fn json(map: &SourceMap, diags: &[Diagnostic]) -> String {
     let doc = json!({"diagnostics": ds, "errors": errors, "warnings": diags.len() - errors});
     serde_json::to_string_pretty(&doc).unwrap_or_default()
 }
+
+/// Escape the message of a GitHub Actions workflow command.
+fn github_data(s: &str) -> String {
+    s.replace('%', "%25").replace('\r', "%0D").replace('\n', "%0A")
+}
+
+/// Escape a property value of a GitHub Actions workflow command (also `:` and `,`).
+fn github_property(s: &str) -> String {
+    github_data(s).replace(':', "%3A").replace(',', "%2C")
+}
+
+/// GitHub Actions workflow commands, one per diagnostic:
+/// `::error file=F,line=L,col=C,endLine=L2,endColumn=C2,title=E0203::message` (warnings as
+/// `::warning`). Lines and columns are 1-based, columns count Unicode scalar values; help lines
+/// follow the message on their own (escaped) lines.
+pub fn github(map: &SourceMap, diags: &[Diagnostic]) -> String {
+    let mut out = String::new();
+    for d in diags {
+        let mut msg = d.message.clone();
+        for h in &d.help {
+            msg.push_str(&format!("\nhelp: {h}"));
+        }
+        let mut props = Vec::new();
+        if let Some(p) = &d.primary {
+            let src = map.get(p.span.source);
+            let (line, col) = src.line_col(p.span.start as usize);
+            let (end_line, end_col) = src.line_col(p.span.end as usize);
+            props.push(format!("file={}", github_property(&src.name)));
+            props.push(format!("line={line},col={col},endLine={end_line},endColumn={end_col}"));
+        }
+        props.push(format!("title={}", github_property(d.code.as_str())));
+        out.push_str(&format!("::{} {}::{}\n", severity(d.severity), props.join(","), github_data(&msg)));
+    }
+    out
+}
+
+#[cfg(test)]
+mod github_tests {
+    use super::*;
+    use crate::diagnostic::Code;
+    use crate::source::Span;
+
+    #[test]
+    fn github_commands_escape_data_and_properties() {
+        let mut map = SourceMap::new();
+        let id = map.add("dir,a:b%.isl", "set f = □ ◇ x;\n", false);
+        let x = map.get(id).text.find('x').unwrap_or(0);
+        let d = Diagnostic::error(Code::E0001, "100% wrong\r\nreally")
+            .with_primary(Span::new(id, x, x + 1), "here")
+            .with_help("write y");
+        let w = Diagnostic::warning(Code::E0001, "no place");
+        let out = github(&map, &[d, w]);
+        assert_eq!(
+            out,
+            "::error file=dir%2Ca%3Ab%25.isl,line=1,col=13,endLine=1,endColumn=14,title=E0001::100%25 wrong%0D%0Areally%0Ahelp: write y\n\
+             ::warning title=E0001::no place\n"
+        );
+    }
+}

@@ -1,0 +1,346 @@
+//! `islc lsp`: a Language Server Protocol server over stdio (`lsp-server` + `lsp-types`).
+//!
+//! Capabilities: full-text sync with diagnostics published on open, change and save (the
+//! checker's codes and messages; ranges in UTF-16 columns as LSP counts them); hover (kind,
+//! owning model, dimension and unit, declaration text, where it is defined); go to definition,
+//! also into the standard library; document symbols (models with their parameters, states,
+//! inputs and disturbances, sets, constants, vehicles); completion of keywords and of every
+//! name declared in the document or in what it loads; whole-document formatting via
+//! [`crate::fmt`] (a file with syntax errors is left untouched).
+//!
+//! Stdlib sources have no file on disk: on a definition request into `<stdlib/...>`, the
+//! module is written (once, atomically) to `$TMPDIR/islc-stdlib-<version>/...` and a `file:`
+//! URI of that copy is returned. The copy is read-only by convention; editing it changes nothing.
+//!
+//! Every request is answered from the analysis of the last text received; the analysis is
+//! total (see [`analysis`]), so a half-typed file never takes the server down.
+
+pub mod analysis;
+pub mod uri;
+
+use crate::check::FsLoader;
+use crate::diagnostic::{Diagnostic, Severity};
+use crate::source::{SourceMap, Span};
+use analysis::{Analysis, DefKind, KEYWORDS, offset_of};
+use lsp_server::{Connection, Message, Notification, Request, Response};
+use lsp_types as lt;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+
+/// Run the server on stdin/stdout; the process exit code.
+pub fn run() -> i32 {
+    let (conn, io) = Connection::stdio();
+    let code = match serve(&conn) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("islc lsp: {e}");
+            1
+        }
+    };
+    drop(conn);
+    if let Err(e) = io.join() {
+        eprintln!("islc lsp: {e}");
+    }
+    code
+}
+
+fn capabilities() -> lt::ServerCapabilities {
+    lt::ServerCapabilities {
+        text_document_sync: Some(lt::TextDocumentSyncCapability::Options(lt::TextDocumentSyncOptions {
+            open_close: Some(true),
+            change: Some(lt::TextDocumentSyncKind::FULL),
+            save: Some(lt::TextDocumentSyncSaveOptions::Supported(true)),
+            ..Default::default()
+        })),
+        hover_provider: Some(lt::HoverProviderCapability::Simple(true)),
+        definition_provider: Some(lt::OneOf::Left(true)),
+        document_symbol_provider: Some(lt::OneOf::Left(true)),
+        document_formatting_provider: Some(lt::OneOf::Left(true)),
+        completion_provider: Some(lt::CompletionOptions::default()),
+        position_encoding: Some(lt::PositionEncodingKind::UTF16),
+        ..Default::default()
+    }
+}
+
+struct Server<'c> {
+    conn: &'c Connection,
+    /// Open documents by URI: the analysis of their last text.
+    docs: BTreeMap<String, Analysis>,
+}
+
+fn serve(conn: &Connection) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    conn.initialize(serde_json::to_value(capabilities())?)?;
+    let mut s = Server { conn, docs: BTreeMap::new() };
+    for msg in &conn.receiver {
+        match msg {
+            Message::Request(req) => {
+                if conn.handle_shutdown(&req)? {
+                    return Ok(());
+                }
+                let resp = s.request(&req);
+                conn.sender.send(Message::Response(resp))?;
+            }
+            Message::Notification(n) => s.notification(&n)?,
+            Message::Response(_) => {}
+        }
+    }
+    Ok(())
+}
+
+fn param<T: serde::de::DeserializeOwned>(v: &Value) -> Option<T> {
+    serde_json::from_value(v.clone()).ok()
+}
+
+/// The LSP range of a span in its source.
+fn range(map: &SourceMap, span: Span) -> lt::Range {
+    let src = map.get(span.source);
+    let (l0, c0) = src.line_col_utf16(span.start as usize);
+    let (l1, c1) = src.line_col_utf16(span.end as usize);
+    lt::Range::new(lt::Position::new(l0 as u32, c0 as u32), lt::Position::new(l1 as u32, c1 as u32))
+}
+
+impl Server<'_> {
+    fn notification(&mut self, n: &Notification) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        let (uri, text) = match n.method.as_str() {
+            "textDocument/didOpen" => match param::<lt::DidOpenTextDocumentParams>(&n.params) {
+                Some(p) => (p.text_document.uri.as_str().to_string(), p.text_document.text),
+                None => return Ok(()),
+            },
+            "textDocument/didChange" => match param::<lt::DidChangeTextDocumentParams>(&n.params) {
+                // Full sync: the last change holds the whole text.
+                Some(p) => match p.content_changes.into_iter().last() {
+                    Some(c) => (p.text_document.uri.as_str().to_string(), c.text),
+                    None => return Ok(()),
+                },
+                None => return Ok(()),
+            },
+            "textDocument/didSave" => match param::<lt::DidSaveTextDocumentParams>(&n.params) {
+                Some(p) => {
+                    let uri = p.text_document.uri.as_str().to_string();
+                    let text = match (p.text, self.docs.get(&uri)) {
+                        (Some(t), _) => t,
+                        (None, Some(a)) => a.text().to_string(),
+                        (None, None) => return Ok(()),
+                    };
+                    (uri, text)
+                }
+                None => return Ok(()),
+            },
+            "textDocument/didClose" => {
+                if let Some(p) = param::<lt::DidCloseTextDocumentParams>(&n.params) {
+                    let uri = p.text_document.uri.as_str().to_string();
+                    self.docs.remove(&uri);
+                    self.publish(&uri, Vec::new())?;
+                }
+                return Ok(());
+            }
+            _ => return Ok(()),
+        };
+        let name = uri::to_path(&uri).map_or_else(|| uri.clone(), |p| p.display().to_string());
+        let a = Analysis::new(&name, &text, &FsLoader);
+        let diags = a.diagnostics.iter().map(|d| lsp_diagnostic(&a, &uri, d)).collect();
+        self.docs.insert(uri.clone(), a);
+        self.publish(&uri, diags)
+    }
+
+    fn publish(
+        &self,
+        uri: &str,
+        diagnostics: Vec<Value>,
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        let params = json!({"uri": uri, "diagnostics": diagnostics});
+        let n = Notification::new("textDocument/publishDiagnostics".to_string(), params);
+        self.conn.sender.send(Message::Notification(n))?;
+        Ok(())
+    }
+
+    fn request(&self, req: &Request) -> Response {
+        let doc_uri = req.params.pointer("/textDocument/uri").and_then(Value::as_str).unwrap_or("");
+        let Some(a) = self.docs.get(doc_uri) else {
+            let known = [
+                "textDocument/hover",
+                "textDocument/definition",
+                "textDocument/documentSymbol",
+                "textDocument/completion",
+                "textDocument/formatting",
+            ];
+            if known.contains(&req.method.as_str()) {
+                return Response::new_ok(req.id.clone(), Value::Null);
+            }
+            return Response::new_err(
+                req.id.clone(),
+                lsp_server::ErrorCode::MethodNotFound as i32,
+                format!("unsupported request `{}`", req.method),
+            );
+        };
+        let pos = param::<lt::Position>(req.params.get("position").unwrap_or(&Value::Null))
+            .map(|p| offset_of(a.text(), p.line, p.character));
+        let result = match req.method.as_str() {
+            "textDocument/hover" => pos.and_then(|o| a.def_at(o).map(|d| (o, d))).map(|(o, d)| {
+                let r = a.use_at(o).map(|u| range(&a.map, u.ident.span));
+                json!({"contents": {"kind": "markdown", "value": a.hover(d)}, "range": r})
+            }),
+            "textDocument/definition" => pos.and_then(|o| a.def_at(o)).and_then(|d| {
+                let uri = location_uri(&a.map, d.span, doc_uri)?;
+                Some(json!({"uri": uri, "range": range(&a.map, d.span)}))
+            }),
+            "textDocument/documentSymbol" => Some(symbols(a)),
+            "textDocument/completion" => Some(completion(a)),
+            "textDocument/formatting" => {
+                let opts = crate::fmt::Options::default();
+                match crate::fmt::format_source(&a.map, a.root, &opts) {
+                    Ok(text) if text != a.text() => {
+                        let end = a.map.get(a.root).line_col_utf16(a.text().len());
+                        Some(json!([{
+                            "range": {"start": {"line": 0, "character": 0},
+                                      "end": {"line": end.0, "character": end.1}},
+                            "newText": text,
+                        }]))
+                    }
+                    Ok(_) => Some(json!([])),
+                    Err(_) => None, // syntax errors: nothing to do, the diagnostics say why
+                }
+            }
+            other => {
+                return Response::new_err(
+                    req.id.clone(),
+                    lsp_server::ErrorCode::MethodNotFound as i32,
+                    format!("unsupported request `{other}`"),
+                );
+            }
+        };
+        Response::new_ok(req.id.clone(), result.unwrap_or(Value::Null))
+    }
+}
+
+/// The URI of a source: the document itself, a file it loads, or a materialized stdlib copy.
+fn location_uri(map: &SourceMap, span: Span, doc_uri: &str) -> Option<String> {
+    let src = map.get(span.source);
+    if span.source.0 == 0 {
+        return Some(doc_uri.to_string());
+    }
+    if src.is_stdlib {
+        let path = uri::materialize_stdlib(&src.name, &src.text).ok()?;
+        return Some(uri::from_path(&path));
+    }
+    let p = std::path::Path::new(&src.name);
+    let abs = if p.is_absolute() { p.to_path_buf() } else { std::env::current_dir().ok()?.join(p) };
+    Some(uri::from_path(&abs))
+}
+
+fn lsp_diagnostic(a: &Analysis, uri: &str, d: &Diagnostic) -> Value {
+    let severity = match d.severity {
+        Severity::Error => 1,
+        Severity::Warning => 2,
+    };
+    let mut message = d.message.clone();
+    // A diagnostic whose place is in another source (a loaded file, the stdlib) is shown at the
+    // top of the document, naming where it is.
+    let r = match &d.primary {
+        Some(p) if p.span.source == a.root => range(&a.map, p.span),
+        Some(p) => {
+            let src = a.map.get(p.span.source);
+            let (line, col) = src.line_col(p.span.start as usize);
+            message = format!("{message} (in {}:{line}:{col})", src.name);
+            lt::Range::default()
+        }
+        None => lt::Range::default(),
+    };
+    if let Some(p) = &d.primary {
+        if !p.message.is_empty() {
+            message.push_str(&format!("\n{}", p.message));
+        }
+    }
+    for n in &d.notes {
+        message.push_str(&format!("\nnote: {n}"));
+    }
+    for h in &d.help {
+        message.push_str(&format!("\nhelp: {h}"));
+    }
+    let related: Vec<Value> = d
+        .secondary
+        .iter()
+        .filter_map(|l| {
+            let u = location_uri(&a.map, l.span, uri)?;
+            Some(json!({"location": {"uri": u, "range": range(&a.map, l.span)}, "message": l.message}))
+        })
+        .collect();
+    json!({
+        "range": r,
+        "severity": severity,
+        "code": d.code.as_str(),
+        "source": "islc",
+        "message": message,
+        "relatedInformation": related,
+    })
+}
+
+fn symbol_kind(k: DefKind) -> u32 {
+    // LSP SymbolKind numbers.
+    match k {
+        DefKind::Model => 5,                          // Class
+        DefKind::ModelParam | DefKind::SetParam => 7, // Property
+        DefKind::State => 8,                          // Field
+        DefKind::Input | DefKind::Disturbance => 13,  // Variable
+        DefKind::Set => 12,                           // Function
+        DefKind::Const => 14,                         // Constant
+        DefKind::Vehicle => 23,                       // Struct
+    }
+}
+
+/// Models (with their parameters and variables), sets, constants and vehicles of the document.
+fn symbols(a: &Analysis) -> Value {
+    let root_defs: Vec<_> = a.defs.iter().filter(|d| d.span.source == a.root).collect();
+    let sym = |d: &analysis::Def, children: Vec<Value>| {
+        json!({
+            "name": d.name,
+            "detail": d.kind.word(),
+            "kind": symbol_kind(d.kind),
+            "range": range(&a.map, d.decl),
+            "selectionRange": range(&a.map, d.span),
+            "children": children,
+        })
+    };
+    let mut out = Vec::new();
+    for d in &root_defs {
+        match d.kind {
+            DefKind::Model | DefKind::Set => {
+                let kids = root_defs
+                    .iter()
+                    .filter(|c| c.owner.as_deref() == Some(d.name.as_str()) && c.kind != DefKind::Vehicle)
+                    .filter(|c| (d.kind == DefKind::Set) == (c.kind == DefKind::SetParam))
+                    .filter(|c| d.decl.start <= c.decl.start && c.decl.end <= d.decl.end)
+                    .map(|c| sym(c, Vec::new()))
+                    .collect();
+                out.push(sym(d, kids));
+            }
+            DefKind::Const | DefKind::Vehicle => out.push(sym(d, Vec::new())),
+            _ => {}
+        }
+    }
+    Value::Array(out)
+}
+
+fn completion(a: &Analysis) -> Value {
+    let mut items: BTreeMap<String, Value> = BTreeMap::new();
+    for d in &a.defs {
+        let kind = match d.kind {
+            DefKind::Model => 7,
+            DefKind::Vehicle => 22,
+            DefKind::Set => 3,
+            DefKind::Const => 21,
+            _ => 6,
+        };
+        let detail = match &d.owner {
+            Some(o) => format!("{} of {o}", d.kind.word()),
+            None => d.kind.word().to_string(),
+        };
+        items
+            .entry(d.name.clone())
+            .or_insert_with(|| json!({"label": d.name, "kind": kind, "detail": detail}));
+    }
+    for k in KEYWORDS {
+        items.entry(k.to_string()).or_insert_with(|| json!({"label": k, "kind": 14, "detail": "keyword"}));
+    }
+    json!({"isIncomplete": false, "items": items.into_values().collect::<Vec<_>>()})
+}
