@@ -258,3 +258,37 @@ fn find(text: &str, needle: &str, delta: usize) -> (usize, usize) {
     let line = text[..at].matches('\n').count();
     (line, text[line_start..at].encode_utf16().count() + delta)
 }
+
+/// `islc check --format github`: one workflow command per diagnostic, for CI annotations.
+#[test]
+fn check_format_github_for_ci() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("v2,bad.isl");
+    let example = std::fs::read_to_string("examples/t_intersection.isl").expect("example");
+    let text = example.replace("∨ crossing) ∧ □ ¬conflict", "∨ crosing) ∧ □ ¬conflict");
+    assert_ne!(text, example);
+    std::fs::write(&path, &text).expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_islc"))
+        .args(["check", "--format", "github"])
+        .arg(&path)
+        .output()
+        .expect("runs islc");
+    assert_eq!(out.status.code(), Some(1));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 1, "{stdout}");
+    let line = text.lines().position(|l| l.contains("crosing)")).expect("line") + 1;
+    // 1-based columns counting characters: `crosing` starts at character 62 of its line.
+    let file = path.display().to_string().replace(',', "%2C");
+    let head = format!("::error file={file},line={line},col=62,endLine={line},endColumn=69,title=E02");
+    assert!(lines[0].starts_with(&head), "{}\nexpected prefix {head}", lines[0]);
+    assert!(lines[0].contains("::") && lines[0].contains("crosing"), "{}", lines[0]);
+    assert!(!lines[0].contains('\n') && !lines[0].contains('\r'));
+    // Clean files print nothing and exit 0.
+    let out = Command::new(env!("CARGO_BIN_EXE_islc"))
+        .args(["check", "--format", "github", "examples/t_intersection.isl"])
+        .output()
+        .expect("runs islc");
+    assert_eq!(out.status.code(), Some(0));
+    assert!(out.stdout.is_empty());
+}

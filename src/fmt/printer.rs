@@ -224,6 +224,18 @@ impl<'a> Printer<'a> {
             self.out.extend(head);
             return;
         }
+        // A comment right after the `{` on its line stays there.
+        if let Some(k) = self.comments.iter().position(|c| c.start >= brace) {
+            let cm = &self.comments[k];
+            let same_line = self.src.get(brace..cm.start).is_some_and(|s| !s.contains('\n'));
+            if !self.used[k] && same_line && !cm.text.contains('\n') && cm.end <= close {
+                if let Some(last) = head.last_mut() {
+                    last.push_str("  ");
+                    last.push_str(&cm.text);
+                }
+                self.used[k] = true;
+            }
+        }
         self.out.extend(head);
         self.block(indent + 1, brace, close, &kids);
         self.line(indent, "}".to_string());

@@ -164,10 +164,10 @@ impl Analysis {
             let of = if d.kind == DefKind::SetParam { "set" } else { "model" };
             s.push_str(&format!(" of {of} `{o}`"));
         }
-        if d.kind == DefKind::Set {
-            if let Some(m) = self.set_model(&d.name) {
-                s.push_str(&format!(" over model `{m}`"));
-            }
+        if d.kind == DefKind::Set
+            && let Some(m) = self.set_model(&d.name)
+        {
+            s.push_str(&format!(" over model `{m}`"));
         }
         match d.ty.as_ref().map(|t| &t.kind) {
             Some(TypeKind::Dimension(dim, Some(u))) => {

@@ -246,10 +246,10 @@ fn lsp_diagnostic(a: &Analysis, uri: &str, d: &Diagnostic) -> Value {
         }
         None => lt::Range::default(),
     };
-    if let Some(p) = &d.primary {
-        if !p.message.is_empty() {
-            message.push_str(&format!("\n{}", p.message));
-        }
+    if let Some(p) = &d.primary
+        && !p.message.is_empty()
+    {
+        message.push_str(&format!("\n{}", p.message));
     }
     for n in &d.notes {
         message.push_str(&format!("\nnote: {n}"));
