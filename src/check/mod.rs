@@ -60,6 +60,9 @@ impl Loader for NoLoader {
 
 /// Check `root` and everything it uses. `Some(hir)` iff there are no errors. Stdlib modules are
 /// registered in `map` under `<stdlib/...>`.
+///
+/// A file without vehicles (a library of models and sets) needs no horizon; its HIR has no
+/// vehicles, no models and the placeholder time `horizon 0 s every 1 s`.
 pub fn check_source(map: &mut SourceMap, root: SourceId, loader: &dyn Loader) -> (Option<Hir>, Diagnostics) {
     let mut diags = Diagnostics::new();
     let files = load_modules(map, root, loader, &mut diags);
@@ -182,6 +185,9 @@ pub struct Instance {
     pub def: ModelDef,
 }
 
+/// A parameter-free set elaborated over one concrete model: (set, model, parameter bits).
+pub type SetKey = (String, String, Vec<u64>);
+
 /// The checker's state.
 pub struct Cx<'a> {
     pub map: &'a SourceMap,
@@ -206,8 +212,7 @@ pub struct Cx<'a> {
     pub used_sets: BTreeSet<String>,
     /// Elaborated parameter-free sets per (set, model, parameter bits), with the sets they use
     /// transitively; only successes are cached (errors are re-derived and reported once).
-    pub set_cache:
-        std::collections::HashMap<(String, String, Vec<u64>), (crate::model::SetExpr, Vec<String>)>,
+    pub set_cache: std::collections::HashMap<SetKey, (crate::model::SetExpr, Vec<String>)>,
     /// Every named set expanded so far, in order (to record a cached set's dependencies).
     pub visit_log: Vec<String>,
     /// [`Cx::home_models`] per set.

@@ -4,6 +4,7 @@
 //! Each subcommand lives in its own file; `check` is [`check`].
 
 pub mod check;
+pub mod tlt;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
@@ -18,6 +19,8 @@ pub struct Cli {
 pub enum Command {
     /// Parse, check and lint `.isl` files (no PDE solve).
     Check(check::CheckArgs),
+    /// Print the Temporal Logic Tree of a file, before or after optimization.
+    Tlt(tlt::TltArgs),
     /// Format `.isl` files in the canonical layout (or check that they are).
     Fmt(crate::fmt::cli::FmtArgs),
     /// Run the Language Server Protocol server on stdin/stdout (for editors).
@@ -72,6 +75,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
     };
     match cli.command {
         Command::Check(a) => check::run(&a),
+        Command::Tlt(a) => tlt::run(&a),
         Command::Fmt(a) => crate::fmt::cli::run(&a),
         Command::Lsp => crate::lsp::run(),
     }
