@@ -1,8 +1,8 @@
 //! `islc fmt`: snapshots of `tests/ui/fmt/*.isl` in the three operator styles, and over every
 //! example, stdlib module and `ok_*` UI fixture (plus the fmt fixtures): idempotence
 //! (`fmt(fmt(x)) == fmt(x)`), comments kept (same comments, same order), the same AST (spans
-//! aside), and — for files that check — the same checked HIR (spans and the whitespace of
-//! display names aside). A property test prints random formulas with every parenthesis and
+//! aside), and — for files that check — the same checked HIR and the same lowered TLT (spans
+//! and the whitespace of display names aside). A property test prints random formulas with every parenthesis and
 //! checks that the formatter's minimal parentheses parse back to the same tree.
 
 use islc::check::{FsLoader, check_source};
@@ -30,21 +30,38 @@ fn ast_shape(text: &str) -> String {
     re.replace_all(&dbg, "_").into_owned()
 }
 
-/// The checked HIR as JSON without spans; `None` when the file does not check.
-fn hir_shape(name: &str, text: &str, keep_names: bool) -> Option<serde_json::Value> {
+/// The TLT's text form without source positions (and, unless `keep_names`, without set
+/// names, which are source text for anonymous sets and so change with `--ascii`/`--unicode`).
+fn tlt_shape(hir: &islc::check::hir::Hir, keep_names: bool) -> String {
+    let (tlt, _) = islc::tlt::lower(hir);
+    let text = islc::tlt::print::text(&tlt, None, None);
+    let origin = regex::Regex::new(r"\b(src|from) \S+").expect("regex");
+    let text = origin.replace_all(&text, "$1 _").into_owned();
+    if keep_names {
+        text.split_whitespace().collect()
+    } else {
+        let names = regex::Regex::new(r"set .*? = ").expect("regex");
+        names.replace_all(&text, "set _ = ").into_owned()
+    }
+}
+
+/// The checked HIR as JSON without spans, and its TLT; `None` when the file does not check.
+fn hir_shape(name: &str, text: &str, keep_names: bool) -> Option<(serde_json::Value, String)> {
     let mut map = SourceMap::new();
     let id = map.add(name, text, false);
     let (hir, _) = check_source(&mut map, id, &FsLoader);
-    let mut v = serde_json::to_value(hir?).expect("HIR serializes");
+    let hir = hir?;
+    let tlt = tlt_shape(&hir, keep_names);
+    let mut v = serde_json::to_value(hir).expect("HIR serializes");
     fn strip(v: &mut serde_json::Value, keep_names: bool) {
         match v {
             serde_json::Value::Object(m) => {
                 m.retain(|k, _| k != "span" && !k.ends_with("_span"));
                 for (k, x) in m.iter_mut() {
-                    if k == "name" {
-                        if let serde_json::Value::String(s) = x {
-                            *s = if keep_names { s.split_whitespace().collect() } else { String::new() };
-                        }
+                    if k == "name"
+                        && let serde_json::Value::String(s) = x
+                    {
+                        *s = if keep_names { s.split_whitespace().collect() } else { String::new() };
                     }
                     strip(x, keep_names);
                 }
@@ -54,7 +71,7 @@ fn hir_shape(name: &str, text: &str, keep_names: bool) -> Option<serde_json::Val
         }
     }
     strip(&mut v, keep_names);
-    Some(v)
+    Some((v, tlt))
 }
 
 fn comment_texts(text: &str) -> Vec<String> {
@@ -124,10 +141,13 @@ fn idempotent_and_meaning_preserving_over_the_corpus() {
             assert_eq!(ast_shape(&once), ast, "{name} {style:?}: the AST changed:\n{once}");
             let keep = style == OpStyle::Keep;
             let before = hir_shape(&name, &text, keep);
-            if before.is_some() {
+            if let Some((_, tlt)) = &before {
                 checked += usize::from(keep);
+                if name.starts_with("examples") {
+                    assert!(tlt.contains("vehicle") && tlt.contains("satisfaction"), "{name}: empty TLT");
+                }
             }
-            assert_eq!(hir_shape(&name, &once, keep), before, "{name} {style:?}: the HIR changed");
+            assert_eq!(hir_shape(&name, &once, keep), before, "{name} {style:?}: the HIR or TLT changed");
         }
     }
     // Examples, stdlib-using fixtures: most of the corpus checks, so the HIR comparison bites.

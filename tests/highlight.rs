@@ -89,10 +89,11 @@ fn tokenize(pats: &[Pattern], text: &str) -> Vec<Option<String>> {
                     Pattern::Match { re, .. } => re,
                     Pattern::Block { begin, .. } => begin,
                 };
-                if let Some(m) = re.find_at(line, i) {
-                    if m.end() > m.start() && best.is_none_or(|b| m.start() < b.0) {
-                        best = Some((m.start(), m.end(), k));
-                    }
+                if let Some(m) = re.find_at(line, i)
+                    && m.end() > m.start()
+                    && best.is_none_or(|b| m.start() < b.0)
+                {
+                    best = Some((m.start(), m.end(), k));
                 }
             }
             let Some((start, end, k)) = best else { break };
