@@ -168,6 +168,15 @@ fn editor_session() {
     let c0 = def["range"]["start"]["character"].as_u64().unwrap_or(0) as usize;
     assert!(copy.lines().nth(l).is_some_and(|s| s[c0..].starts_with("bicycle5d")), "{def}");
 
+    // Definition and hover on the `use` path: the module's source.
+    let (ul, uc) = find(&text, "use std::models::bicycle5d;", 18);
+    let def = c.request("textDocument/definition", pos(&uri, ul, uc));
+    assert_eq!(def["uri"], json!(target), "{def}");
+    assert_eq!(def["range"]["start"], json!({"line": 0, "character": 0}), "{def}");
+    let h = c.request("textDocument/hover", pos(&uri, ul, uc));
+    let md = h["contents"]["value"].as_str().unwrap_or_default();
+    assert!(md.contains("**module** `<stdlib/models/bicycle5d.isl>`"), "{md}");
+
     // Document symbols: models are in the stdlib, so sets and vehicles here.
     let syms = c.request("textDocument/documentSymbol", json!({"textDocument": {"uri": uri}}));
     let names: Vec<&str> =

@@ -21,6 +21,8 @@ pub enum DefKind {
     SetParam,
     Const,
     Vehicle,
+    /// A loaded module (a stdlib module or a `use "file.isl"`): its whole source.
+    Module,
 }
 
 impl DefKind {
@@ -35,6 +37,7 @@ impl DefKind {
             DefKind::SetParam => "set parameter",
             DefKind::Const => "constant",
             DefKind::Vehicle => "vehicle",
+            DefKind::Module => "module",
         }
     }
 }
@@ -75,6 +78,8 @@ pub enum Role {
     ModelArg,
     /// A state of the model `scope` (grid axes, `position`, equations).
     State,
+    /// The path of `use std::a::b;` (`scope` is the module's source name).
+    Module,
     /// Anything else: sets, constants, state variables, parameters.
     Value,
 }
@@ -98,6 +103,20 @@ impl Analysis {
         let mut defs = Vec::new();
         let mut uses = Vec::new();
         let ids: Vec<SourceId> = map.iter().map(|(id, _)| id).collect();
+        for &id in &ids {
+            if id != root {
+                let src = map.get(id);
+                let first = src.text.find('\n').unwrap_or(src.text.len());
+                defs.push(Def {
+                    name: src.name.clone(),
+                    kind: DefKind::Module,
+                    span: Span::new(id, 0, 0),
+                    decl: Span::new(id, 0, first),
+                    owner: None,
+                    ty: None,
+                });
+            }
+        }
         for id in ids {
             let (file, _) = syntax::parse(&map, id);
             if let Some(file) = file {
@@ -136,6 +155,9 @@ impl Analysis {
             Role::Decl => self.defs.iter().find(|d| d.span == sp),
             Role::Model => named(&[DefKind::Model]),
             Role::Vehicle => named(&[DefKind::Vehicle]),
+            Role::Module => {
+                self.defs.iter().find(|d| d.kind == DefKind::Module && Some(&d.name) == u.scope.as_ref())
+            }
             Role::ModelArg => in_scope(&[DefKind::ModelParam]),
             Role::State => in_scope(&[DefKind::State]).or_else(|| named(&[DefKind::State])),
             Role::Value => in_scope(&[
@@ -222,7 +244,15 @@ impl Indexer<'_> {
     fn file(&mut self, f: &File) {
         for item in &f.items {
             match item {
-                Item::Use(_) => {}
+                Item::Use(u) => {
+                    if let UseTarget::Module(path) = &u.target {
+                        let segs: Vec<&str> = path.iter().skip(1).map(|i| i.name.as_str()).collect();
+                        let name = crate::check::stdlib::display_name(&format!("{}.isl", segs.join("/")));
+                        for i in path {
+                            self.use_(i, Some(&name), Role::Module);
+                        }
+                    }
+                }
                 Item::Model(m) => {
                     let o = Some(m.name.name.as_str());
                     self.def(&m.name, DefKind::Model, m.span, None, None);

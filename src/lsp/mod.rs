@@ -285,6 +285,7 @@ fn symbol_kind(k: DefKind) -> u32 {
         DefKind::Set => 12,                           // Function
         DefKind::Const => 14,                         // Constant
         DefKind::Vehicle => 23,                       // Struct
+        DefKind::Module => 2,                         // Module
     }
 }
 
@@ -323,7 +324,7 @@ fn symbols(a: &Analysis) -> Value {
 
 fn completion(a: &Analysis) -> Value {
     let mut items: BTreeMap<String, Value> = BTreeMap::new();
-    for d in &a.defs {
+    for d in a.defs.iter().filter(|d| d.kind != DefKind::Module) {
         let kind = match d.kind {
             DefKind::Model => 7,
             DefKind::Vehicle => 22,
