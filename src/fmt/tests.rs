@@ -52,7 +52,7 @@ fn comments_are_kept_and_moved_out_of_expressions() {
     assert_eq!(fmt(&out, OpStyle::Keep), out);
     assert!(out.contains("    state x: m;  // trailing\n"), "{out}");
     assert!(out.contains("    /* inside */\n    x' = 1 + 2;\n"), "{out}");
-    assert!(out.starts_with("// head\n\n/* block\n   two */\nmodel m {\n"), "{out}");
+    assert!(out.starts_with("// head\n\n/* block\n   two */\nmodel m {  // after brace\n"), "{out}");
 }
 
 #[test]
