@@ -254,3 +254,36 @@ proptest! {
         }
     }
 }
+
+fn examples_text() -> Vec<String> {
+    let mut files = Vec::new();
+    isl_files(Path::new("examples"), &mut files, false);
+    isl_files(Path::new("tests/ui/syntax"), &mut files, true);
+    files.iter().map(|p| std::fs::read_to_string(p).expect("readable")).collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+    /// Mutated examples (a range deleted, a token inserted): the formatter either refuses with
+    /// diagnostics or produces text that parses to the same AST and is a fixed point.
+    #[test]
+    fn mutated_files_format_or_are_refused(
+        file in 0usize..4,
+        cut in 0.0f64..1.0,
+        len in 0usize..40,
+        token in prop::sample::select(vec!["", "(", ")", "//", "/*", "*/", "\"", "{", "}", ";", " and ", "□", "-", "2 m", "\n\n"]),
+    ) {
+        let texts = examples_text();
+        let text = &texts[file % texts.len()];
+        let mut a = (text.len() as f64 * cut) as usize;
+        while !text.is_char_boundary(a) { a -= 1; }
+        let mut b = (a + len).min(text.len());
+        while !text.is_char_boundary(b) { b -= 1; }
+        let src = format!("{}{token}{}", &text[..a], &text[b..]);
+        if let Ok(out) = fmt("t.isl", &src, OpStyle::Keep) {
+            prop_assert_eq!(ast_shape(&out), ast_shape(&src));
+            prop_assert_eq!(comment_texts(&out), comment_texts(&src));
+            prop_assert_eq!(fmt("t.isl", &out, OpStyle::Keep).map_err(TestCaseError::fail)?, out);
+        }
+    }
+}
