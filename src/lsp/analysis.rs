@@ -526,6 +526,34 @@ mod tests {
         );
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// Mutated examples: every query at every offset answers without panicking.
+        #[test]
+        fn queries_are_total_on_mutated_files(cut in 0.0f64..1.0, len in 0usize..60, tok in 0usize..8) {
+            let text = include_str!("../../examples/t_intersection.isl");
+            let token = ["", "(", "}", "/*", "□ ◇", "set", ";", "\u{10348}"][tok];
+            let mut a = (text.len() as f64 * cut) as usize;
+            while !text.is_char_boundary(a) { a -= 1; }
+            let mut b = (a + len).min(text.len());
+            while !text.is_char_boundary(b) { b -= 1; }
+            let src = format!("{}{token}{}", &text[..a], &text[b..]);
+            let an = Analysis::new("t.isl", &src, &NoLoader);
+            for off in (0..=src.len()).step_by(7) {
+                if let Some(d) = an.def_at(off) {
+                    proptest::prop_assert!(!an.hover(d).is_empty());
+                }
+            }
+            let lines = src.lines().count() as u32 + 2;
+            for l in 0..lines {
+                for c in [0, 5, 17, 200] {
+                    let o = offset_of(&src, l, c);
+                    proptest::prop_assert!(o <= src.len() && src.is_char_boundary(o));
+                }
+            }
+        }
+    }
+
     #[test]
     fn half_typed_files_never_panic() {
         let src = "use std::models::bicycle5d;\nvehicle V: bicycle5d(wheelbase = 0.3 m) { spec always (x <= ";
