@@ -152,6 +152,19 @@ fn editor_session() {
     assert!(md.contains("dimension `length`, unit `m`"), "{md}");
     assert!(md.contains("<stdlib/models/bicycle5d.isl>"), "{md}");
 
+    // A named model argument and a vehicle in the priority order.
+    let (wl, wc) = find(&text, "bicycle5d(wheelbase", 12);
+    let md = c.request("textDocument/hover", pos(&uri, wl, wc))["contents"]["value"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    assert!(md.contains("**model parameter** `wheelbase` of model `bicycle5d`"), "{md}");
+    assert!(md.contains("dimension `length`, unit `m`") && md.contains("0.32 m"), "{md}");
+    let (pl, pc) = find(&text, "priority V1 > V2", 15);
+    let def = c.request("textDocument/definition", pos(&uri, pl, pc));
+    let (v2l, v2c) = find(&text, "vehicle V2", 8);
+    assert_eq!(def["range"]["start"], json!({"line": v2l, "character": v2c}), "{def}");
+
     // Definition in the document.
     let def = c.request("textDocument/definition", pos(&uri, line, 45));
     assert_eq!(def["uri"], json!(uri));
