@@ -7,8 +7,14 @@ use crate::syntax::ast::*;
 const INDENT: &str = "    ";
 
 pub fn print(src: &str, file: &File, opts: &Options) -> String {
-    let mut p =
-        Printer { src, comments: comments::scan(src), used: Vec::new(), opts: *opts, out: Vec::new() };
+    let mut p = Printer {
+        src,
+        comments: comments::scan(src),
+        used: Vec::new(),
+        opts: *opts,
+        out: Vec::new(),
+        param_notes: Vec::new(),
+    };
     p.used = vec![false; p.comments.len()];
     let children: Vec<Child<'_>> = file.items.iter().map(Child::Item).collect();
     p.block(0, 0, src.len(), &children);
@@ -48,6 +54,8 @@ struct Printer<'a> {
     used: Vec<bool>,
     opts: Options,
     out: Vec<String>,
+    /// End-of-line comments of the parameters of the declaration being printed.
+    param_notes: Vec<Option<String>>,
 }
 
 fn blank_between(src: &str, a: usize, b: usize) -> bool {
@@ -161,10 +169,36 @@ impl<'a> Printer<'a> {
         self.out.push(format!("{}{}", INDENT.repeat(indent), text));
     }
 
+    /// Take the end-of-line comment after each parameter (`a: length = 1 m,  // note`).
+    fn take_param_notes(&mut self, params: &[Param], limit: usize) {
+        let mut notes = Vec::new();
+        for (k, p) in params.iter().enumerate() {
+            // pest's spans may run over trailing comments, so look from the parameter's start.
+            let start = p.span.start as usize;
+            let next = params.get(k + 1).map_or(limit, |q| q.span.start as usize);
+            let found = self.comments.iter().position(|c| c.start > start);
+            let note = found.filter(|&i| {
+                let c = &self.comments[i];
+                let code_end = self.src.get(start..c.start).map_or(start, |t| start + t.trim_end().len());
+                !self.used[i]
+                    && c.end <= next
+                    && !c.text.contains('\n')
+                    && self.src.get(code_end..c.start).is_some_and(|s| !s.contains('\n'))
+            });
+            if let Some(i) = note {
+                self.used[i] = true;
+            }
+            notes.push(note.map(|i| self.comments[i].text.clone()));
+        }
+        self.param_notes = notes;
+    }
+
     fn child(&mut self, indent: usize, c: &Child<'a>, start: usize, end: usize) {
+        self.param_notes.clear();
         match c {
             Child::Item(Item::Model(m)) => {
                 let brace = self.open_brace(start, end);
+                self.take_param_notes(&m.params, brace);
                 self.inner_comments(indent, start, brace);
                 let head = format!("model {}", m.name.name);
                 let params = self.params_lines(indent, &head, &m.params, " {");
@@ -197,6 +231,10 @@ impl<'a> Printer<'a> {
                 self.braced(indent, head, brace, end, kids);
             }
             _ => {
+                if let Child::Item(Item::Set(s)) = c {
+                    let body = s.body.span.start as usize;
+                    self.take_param_notes(&s.params, body);
+                }
                 self.inner_comments(indent, start, end);
                 let lines = self.leaf(indent, c);
                 self.out.extend(lines);
@@ -326,11 +364,17 @@ impl<'a> Printer<'a> {
         }
         let ps: Vec<String> = params.iter().map(|p| self.param(p)).collect();
         let one = format!("{ind}{head}({}){tail}", ps.join(", "));
-        if one.chars().count() <= self.opts.width {
+        let notes = self.param_notes.len() == ps.len() && self.param_notes.iter().any(Option::is_some);
+        if one.chars().count() <= self.opts.width && !notes {
             return vec![one];
         }
         let mut lines = vec![format!("{ind}{head}(")];
-        lines.extend(ps.iter().map(|p| format!("{ind}{INDENT}{p},")));
+        for (k, p) in ps.iter().enumerate() {
+            match self.param_notes.get(k).cloned().flatten().filter(|_| notes) {
+                Some(n) => lines.push(format!("{ind}{INDENT}{p},  {n}")),
+                None => lines.push(format!("{ind}{INDENT}{p},")),
+            }
+        }
         lines.push(format!("{ind}){tail}"));
         lines
     }

@@ -71,3 +71,16 @@ fn syntax_errors_refuse_to_format() {
     assert!(format_text("t.isl", "set a = b && c;", &Options::default()).is_err());
     assert!(format_text("t.isl", "set a = ;", &Options::default()).is_err());
 }
+
+#[test]
+fn parameter_comments_stay_on_their_parameter() {
+    let src = "model m(\n  a: length = 1 m, // the first\n  b: time = 2 s // the second\n) { state x: m; }\n\
+               set s(d: angle, // a direction\n e: angle) = x <= 1 m;\n";
+    let out = fmt(src, OpStyle::Keep);
+    assert_eq!(
+        out,
+        "model m(\n    a: length = 1 m,  // the first\n    b: time = 2 s,  // the second\n) {\n    state x: m;\n}\n\
+         set s(\n    d: angle,  // a direction\n    e: angle,\n) = x <= 1 m;\n"
+    );
+    assert_eq!(fmt(&out, OpStyle::Keep), out);
+}
