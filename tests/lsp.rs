@@ -281,6 +281,19 @@ fn find(text: &str, needle: &str, delta: usize) -> (usize, usize) {
     (line, text[line_start..at].encode_utf16().count() + delta)
 }
 
+#[test]
+fn exit_without_shutdown_is_an_error() {
+    let mut c = Client::start();
+    let _ = c.request("initialize", json!({"processId": null, "rootUri": null, "capabilities": {}}));
+    c.notify("initialized", json!({}));
+    // Requests about documents never opened answer null.
+    let h = c.request("textDocument/hover", pos("file:///nowhere.isl", 0, 0));
+    assert_eq!(h, Value::Null);
+    c.notify("exit", Value::Null);
+    let status = c.child.wait().expect("exits");
+    assert_eq!(status.code(), Some(1));
+}
+
 /// `islc check --format github`: one workflow command per diagnostic, for CI annotations.
 #[test]
 fn check_format_github_for_ci() {

@@ -80,6 +80,8 @@ fn serve(conn: &Connection) -> Result<(), Box<dyn std::error::Error + Send + Syn
                 let resp = s.request(&req);
                 conn.sender.send(Message::Response(resp))?;
             }
+            // `exit` before `shutdown`: the protocol asks for exit code 1.
+            Message::Notification(n) if n.method == "exit" => return Err("exit without shutdown".into()),
             Message::Notification(n) => s.notification(&n)?,
             Message::Response(_) => {}
         }
