@@ -23,7 +23,7 @@ grid bicycle5d {
     x: [-1.2, 1.2] m / 31;
     y: [-1.2, 1.2] m / 31;
     theta: [-pi, pi) / 31;
-    delta: [-pi/5, pi/5] / 7;
+    delta: [-pi / 5, pi / 5] / 7;
     v: [0, 1] m/s / 11;
 }
 
@@ -35,9 +35,9 @@ clearance 0.1 m;
 
 // ---- headings: ± pi/5 around a compass direction -------------------------------------------
 
-set heading(dir: angle) = theta in [dir - pi/5, dir + pi/5];
-set north = heading(pi/2);
-set south = heading(-pi/2);
+set heading(dir: angle) = theta in [dir - pi / 5, dir + pi / 5];
+set north = heading(pi / 2);
+set south = heading(-pi / 2);
 set east = heading(0);
 // [4pi/5, 6pi/5] wraps through the seam at ±pi: theta >= 4pi/5 or theta <= -4pi/5.
 set west = heading(pi);
