@@ -16,7 +16,9 @@
 pub mod check;
 pub mod cli;
 pub mod diagnostic;
+pub mod fmt;
 pub mod hj;
+pub mod lsp;
 pub mod model;
 pub mod opt;
 pub mod plot;

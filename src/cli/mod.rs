@@ -28,6 +28,10 @@ pub enum Command {
     Verify(verify::VerifyArgs),
     /// Draw PNG figures of an `islc verify` results directory.
     Plot(plot::PlotArgs),
+    /// Format `.isl` files in the canonical layout (or check that they are).
+    Fmt(crate::fmt::cli::FmtArgs),
+    /// Run the Language Server Protocol server on stdin/stdout (for editors).
+    Lsp,
 }
 
 /// How diagnostics are printed.
@@ -39,6 +43,8 @@ pub enum Format {
     Json,
     /// `file:line:col: severity[code]: message`, one per line (to stdout)
     Short,
+    /// GitHub Actions workflow commands (`::error file=...,line=...::message`, to stdout)
+    Github,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -79,6 +85,8 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Tlt(a) => tlt::run(&a),
         Command::Verify(a) => verify::run(&a),
         Command::Plot(a) => plot::run(&a),
+        Command::Fmt(a) => crate::fmt::cli::run(&a),
+        Command::Lsp => crate::lsp::run(),
     }
 }
 
