@@ -837,7 +837,8 @@ fn xy_rect(set: &SetExpr, [px, py]: [usize; 2], bounds: [[f64; 2]; 2]) -> Option
 // ---- human summary -----------------------------------------------------------------------
 
 fn secs(s: f64) -> String {
-    format!("{s:.2} s")
+    // `+ 0.0` turns the `-0.0` of an empty f64 sum into `0.0` (never print "-0.00 s").
+    format!("{:.2} s", s + 0.0)
 }
 
 /// A fraction as a percentage with one decimal, or three significant digits below 0.1 % (so a
@@ -1227,6 +1228,12 @@ pub(crate) mod tests {
         assert_eq!(xy_outline(&ball, [0, 1], b), None);
         // A heading interval on a position axis is not axis-aligned in x–y terms.
         assert_eq!(xy_outline(&SetExpr::AngleInterval { axis: 0, lo: 0.0, hi: 1.0 }, [0, 1], b), None);
+    }
+
+    #[test]
+    fn zero_seconds_never_print_negative() {
+        let empty: f64 = std::iter::empty::<f64>().sum();
+        assert_eq!(secs(empty), "0.00 s");
     }
 
     #[test]
