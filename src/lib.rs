@@ -15,6 +15,7 @@
 
 pub mod check;
 pub mod cli;
+pub mod control;
 pub mod diagnostic;
 pub mod hj;
 pub mod model;

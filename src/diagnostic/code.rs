@@ -97,6 +97,13 @@ codes! {
     W0502 => "the offline-tube cache is unavailable; continuing without it",
     W0503 => "a vehicle has no arrival window: its corridor is empty",
 
+    // ---- E06xx: control queries and closed-loop simulation (owned by control/, sim/) --------
+    E0601 => "unknown vehicle in a results directory",
+    E0602 => "the scenario of a results directory cannot be re-checked or does not match it",
+    E0603 => "bad `--state`: unknown, repeated or missing state, or not a number",
+    E0604 => "state or time outside the grid or the horizon",
+    E0605 => "bad `--time` value",
+
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
     W0101 => "set is empty",
     W0102 => "set narrower than one grid cell",
