@@ -5,6 +5,7 @@
 
 pub mod check;
 pub mod plot;
+pub mod query;
 pub mod tlt;
 pub mod verify;
 
@@ -28,6 +29,8 @@ pub enum Command {
     Verify(verify::VerifyArgs),
     /// Draw PNG figures of an `islc verify` results directory.
     Plot(plot::PlotArgs),
+    /// Value, optimal input and admissible input intervals of a vehicle at a state and time.
+    Query(query::QueryArgs),
 }
 
 /// How diagnostics are printed.
@@ -79,6 +82,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Tlt(a) => tlt::run(&a),
         Command::Verify(a) => verify::run(&a),
         Command::Plot(a) => plot::run(&a),
+        Command::Query(a) => query::run(&a),
     }
 }
 
