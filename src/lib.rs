@@ -21,6 +21,7 @@ pub mod hj;
 pub mod model;
 pub mod opt;
 pub mod plot;
+pub mod sim;
 pub mod source;
 pub mod syntax;
 pub mod tlt;

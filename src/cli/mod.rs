@@ -6,6 +6,7 @@
 pub mod check;
 pub mod plot;
 pub mod query;
+pub mod simulate;
 pub mod tlt;
 pub mod verify;
 
@@ -31,6 +32,9 @@ pub enum Command {
     Plot(plot::PlotArgs),
     /// Value, optimal input and admissible input intervals of a vehicle at a state and time.
     Query(query::QueryArgs),
+    /// Closed-loop simulation of a vehicle under its optimal controller, checked against its spec
+    /// (exit 0 all satisfy, 3 some do not, 1 errors, 2 usage).
+    Simulate(simulate::SimulateArgs),
 }
 
 /// How diagnostics are printed.
@@ -83,6 +87,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Verify(a) => verify::run(&a),
         Command::Plot(a) => plot::run(&a),
         Command::Query(a) => query::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
     }
 }
 

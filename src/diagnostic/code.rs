@@ -103,6 +103,7 @@ codes! {
     E0603 => "bad `--state`: unknown, repeated or missing state, or not a number",
     E0604 => "state or time outside the grid or the horizon",
     E0605 => "bad `--time` value",
+    E0606 => "specification outside the fragment `islc simulate` checks",
 
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
     W0101 => "set is empty",

@@ -1,0 +1,398 @@
+//! Closed-loop simulation of one vehicle under the optimal controller of its satisfaction tube,
+//! with each trajectory checked against the vehicle's specification.
+//!
+//! # What is simulated
+//! - **Initial states** ([`sample_initial`]): a departure time drawn uniformly among the output
+//!   samples inside the vehicle's departure window (from `report.json`), and a state drawn
+//!   uniformly in the grid box (narrowed to the entry set's interval/box faces), accepted when it
+//!   is in the entry set and `V(z, t₀) ≤ 0` ([`Origin::Feasible`]) or `V(z, t₀) > 0`
+//!   ([`Origin::Infeasible`], to show that such starts are flagged). Rejection sampling with a
+//!   deterministic generator (SplitMix64, `--seed`).
+//! - **Dynamics**: the model's `ż = f(z) + G(z)u + H(z)w`, classic RK4 with `dt = step / 20`, the
+//!   input held over each RK4 step (zero-order hold) and re-evaluated from the tube at the start
+//!   of every step ([`crate::control::optimal_input`]); disturbances at the midpoint of their
+//!   box. Periodic states wrap.
+//! - **Check** ([`Spec`]): the spec must be a conjunction of `always A` (constraint), `always not
+//!   conflict(..)` (danger), `eventually G` / `C until G` (goal, optional absolute time window)
+//!   and plain atoms (must hold at `t₀`). Exit semantics: the trajectory ends when it first
+//!   enters the goal inside the goal's window; constraints and danger are checked up to then. A
+//!   trajectory fails if it leaves the grid, leaves a constraint, enters the danger set (the
+//!   vehicle's saved `danger` x–y tube: higher-priority corridors, inflated by the clearance)
+//!   or does not reach the goal by the window's end (or the horizon).
+//! - **Margin** of a trajectory: on success, the minimum over the steps until the goal of
+//!   `−c(z)` for every constraint implicit surface `c` and of the danger value `d(x, y, t)`
+//!   (positive = clear); on failure, the negative of how badly it failed (the violated value,
+//!   or `−min_t g(z(t))` when the goal was never reached).
+
+use crate::check::hir::{Formula, FormulaKind, Hir, Interval};
+use crate::control::{ValueTube, eval_dynamics, optimal_input};
+use crate::diagnostic::{Code, Diagnostic};
+use crate::hj::{Grid, interpolate, surface};
+use crate::model::{Model, SetExpr};
+use ndarray::{ArrayD, Axis};
+use serde::Serialize;
+
+/// What a trajectory must do.
+#[derive(Clone, Debug)]
+pub struct Spec {
+    pub goal: SetExpr,
+    /// Absolute time window of the goal (`None`: up to the horizon).
+    pub goal_window: Option<[f64; 2]>,
+    pub constraints: Vec<SetExpr>,
+    /// Sets that must hold at the start.
+    pub initial: Vec<SetExpr>,
+    /// Whether `always not conflict(..)` is part of the spec.
+    pub avoid_danger: bool,
+}
+
+fn unsupported(f: &Formula) -> Box<Diagnostic> {
+    Box::new(
+        Diagnostic::error(Code::E0606, "specification outside the fragment `islc simulate` checks")
+            .with_primary(f.span, "this part")
+            .with_help(
+                "use a conjunction of `always A`, `always not conflict(..)`, `eventually G` or `C until G`",
+            ),
+    )
+}
+
+impl Spec {
+    /// The spec of vehicle `v` of `hir`.
+    pub fn of(hir: &Hir, v: usize) -> Result<Spec, Box<Diagnostic>> {
+        let set = |id: crate::check::hir::SetId| hir.sets[id.0 as usize].expr.clone();
+        let mut spec = Spec {
+            goal: SetExpr::Empty,
+            goal_window: None,
+            constraints: vec![],
+            initial: vec![],
+            avoid_danger: false,
+        };
+        let mut goal = None;
+        let mut stack = vec![&hir.vehicles[v].spec];
+        let window = |b: &Option<Interval>| b.as_ref().map(|i| [i.lo, i.hi]);
+        while let Some(f) = stack.pop() {
+            match &f.kind {
+                FormulaKind::True => {}
+                FormulaKind::And(xs) => stack.extend(xs.iter()),
+                FormulaKind::Atom(s) => spec.initial.push(set(*s)),
+                FormulaKind::Always(a, None) => match &a.kind {
+                    FormulaKind::Atom(s) => spec.constraints.push(set(*s)),
+                    FormulaKind::Not(c) if matches!(c.kind, FormulaKind::Conflict(_)) => {
+                        spec.avoid_danger = true
+                    }
+                    _ => return Err(unsupported(f)),
+                },
+                FormulaKind::Eventually(g, b) if goal.is_none() => match &g.kind {
+                    FormulaKind::Atom(s) => goal = Some((set(*s), window(b))),
+                    _ => return Err(unsupported(f)),
+                },
+                FormulaKind::Until(c, g, b) if goal.is_none() => match (&c.kind, &g.kind) {
+                    (FormulaKind::Atom(c), FormulaKind::Atom(g)) => {
+                        spec.constraints.push(set(*c));
+                        goal = Some((set(*g), window(b)));
+                    }
+                    _ => return Err(unsupported(f)),
+                },
+                _ => return Err(unsupported(f)),
+            }
+        }
+        let Some((g, w)) = goal else {
+            return Err(unsupported(&hir.vehicles[v].spec));
+        };
+        spec.goal = g;
+        spec.goal_window = w;
+        Ok(spec)
+    }
+}
+
+/// A deterministic generator (SplitMix64).
+#[derive(Clone, Debug)]
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Rng {
+        Rng(seed)
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in `[0, 1)`.
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Per-axis bounds of `set` within `bounds` (narrowed by intervals and boxes, intersections).
+fn narrow(set: &SetExpr, bounds: &mut [[f64; 2]]) {
+    let cut = |b: &mut [f64; 2], lo: f64, hi: f64| {
+        b[0] = b[0].max(lo);
+        b[1] = b[1].min(hi);
+    };
+    match set {
+        SetExpr::Interval { axis, lo, hi } => cut(&mut bounds[*axis], *lo, *hi),
+        SetExpr::Box { axes, lo, hi } => {
+            for (k, &a) in axes.iter().enumerate() {
+                cut(&mut bounds[a], lo[k], hi[k]);
+            }
+        }
+        SetExpr::Intersection(xs) => xs.iter().for_each(|x| narrow(x, bounds)),
+        _ => {}
+    }
+}
+
+/// Which initial states to draw.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Origin {
+    /// In the entry set and the satisfaction set.
+    Feasible,
+    /// In the entry set, outside the satisfaction set.
+    Infeasible,
+}
+
+/// Draw up to `n` initial `(t₀, z₀)` (see the module docs); `max_tries` bounds the rejections.
+pub fn sample_initial(
+    tube: &ValueTube,
+    entry: &SetExpr,
+    departure: [f64; 2],
+    origin: Origin,
+    n: usize,
+    rng: &mut Rng,
+    max_tries: usize,
+) -> Vec<(f64, Vec<f64>)> {
+    let grid = &tube.grid;
+    let times: Vec<f64> = tube
+        .times
+        .iter()
+        .copied()
+        .filter(|&t| t >= departure[0] - 1e-9 && t <= departure[1] + 1e-9)
+        .collect();
+    let mut bounds: Vec<[f64; 2]> = grid.axes.iter().map(|a| [a.lo, a.hi]).collect();
+    narrow(entry, &mut bounds);
+    let mut out = Vec::new();
+    if times.is_empty() || bounds.iter().any(|b| b[0].partial_cmp(&b[1]).is_none_or(|o| o.is_gt())) {
+        return out;
+    }
+    let period = |i: usize| grid.period(i);
+    for _ in 0..max_tries {
+        if out.len() >= n {
+            break;
+        }
+        let t = times[(rng.next_u64() % times.len() as u64) as usize];
+        let z: Vec<f64> = bounds.iter().map(|b| b[0] + rng.unit() * (b[1] - b[0])).collect();
+        if !entry.contains(&z, &period) {
+            continue;
+        }
+        let v = tube.value(&z, t);
+        let ok = match origin {
+            Origin::Feasible => v <= 0.0,
+            Origin::Infeasible => v > 0.0,
+        };
+        if ok {
+            out.push((t, z));
+        }
+    }
+    out
+}
+
+/// One simulated trajectory.
+#[derive(Clone, Debug, Serialize)]
+pub struct Trajectory {
+    pub t0: f64,
+    pub z0: Vec<f64>,
+    /// `V(z₀, t₀)`.
+    pub value0: f64,
+    pub satisfied: bool,
+    /// Why it failed (`None` when satisfied).
+    pub failure: Option<String>,
+    pub margin: f64,
+    /// When the goal was reached.
+    pub reached_at: Option<f64>,
+    /// Recorded points `(t, z, u)` every `record_every` steps and at the end.
+    pub t: Vec<f64>,
+    pub z: Vec<Vec<f64>>,
+    pub u: Vec<Vec<f64>>,
+}
+
+/// The danger x–y tube of the vehicle: `[n_times, n_x, n_y]` over the position axes.
+#[derive(Clone, Debug)]
+pub struct Danger {
+    pub grid: Grid,
+    pub values: ArrayD<f32>,
+    pub times: Vec<f64>,
+    pub position: [usize; 2],
+}
+
+impl Danger {
+    /// Linear in time, bilinear in `(x, y)`; NaN off the grid.
+    pub fn value(&self, z: &[f64], t: f64) -> f64 {
+        let p = [z[self.position[0]], z[self.position[1]]];
+        let n = self.times.len();
+        if n == 1 {
+            return interpolate(&self.grid, self.values.index_axis(Axis(0), 0), &p);
+        }
+        let step = (self.times[n - 1] - self.times[0]) / (n - 1) as f64;
+        let q = ((t - self.times[0]) / step).clamp(0.0, (n - 1) as f64);
+        let k = (q.floor() as usize).min(n - 2);
+        let w = q - k as f64;
+        let a = interpolate(&self.grid, self.values.index_axis(Axis(0), k), &p);
+        let b = interpolate(&self.grid, self.values.index_axis(Axis(0), k + 1), &p);
+        (1.0 - w) * a + w * b
+    }
+}
+
+/// Settings of [`simulate`].
+#[derive(Clone, Copy, Debug)]
+pub struct SimSettings {
+    /// RK4 steps per output sample.
+    pub substeps: usize,
+    pub record_every: usize,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        SimSettings { substeps: 20, record_every: 5 }
+    }
+}
+
+fn rk4(model: &Model, z: &[f64], u: &[f64], w: &[f64], dt: f64) -> Vec<f64> {
+    let rate = |z: &[f64]| eval_dynamics(model, z).rate(u, w);
+    let add = |a: &[f64], k: &[f64], s: f64| a.iter().zip(k).map(|(a, k)| a + s * k).collect::<Vec<f64>>();
+    let k1 = rate(z);
+    let k2 = rate(&add(z, &k1, dt / 2.0));
+    let k3 = rate(&add(z, &k2, dt / 2.0));
+    let k4 = rate(&add(z, &k3, dt));
+    (0..z.len()).map(|i| z[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])).collect()
+}
+
+/// Simulate from `(t0, z0)` under the tube's optimal controller and check `spec`.
+pub fn simulate(
+    model: &Model,
+    tube: &ValueTube,
+    spec: &Spec,
+    danger: Option<&Danger>,
+    t0: f64,
+    z0: &[f64],
+    settings: SimSettings,
+) -> Trajectory {
+    let grid = &tube.grid;
+    let big = grid.big();
+    let n = tube.times.len();
+    let horizon = tube.times[n - 1];
+    let step = if n > 1 { (horizon - tube.times[0]) / (n - 1) as f64 } else { horizon.max(1.0) };
+    let dt = step / settings.substeps.max(1) as f64;
+    let [g_lo, g_hi] = spec.goal_window.unwrap_or([tube.times[0], horizon]);
+    let g_hi = g_hi.min(horizon);
+    let w: Vec<f64> = model.disturbances.iter().map(|w| 0.5 * (w.lo + w.hi)).collect();
+    let wrap = |z: &mut Vec<f64>| {
+        for (i, a) in grid.axes.iter().enumerate() {
+            if a.periodic {
+                z[i] = a.lo + (z[i] - a.lo).rem_euclid(a.hi - a.lo);
+            }
+        }
+    };
+    let mut tr = Trajectory {
+        t0,
+        z0: z0.to_vec(),
+        value0: tube.value(z0, t0),
+        satisfied: false,
+        failure: None,
+        margin: f64::INFINITY,
+        reached_at: None,
+        t: vec![],
+        z: vec![],
+        u: vec![],
+    };
+    let fail = |tr: &mut Trajectory, why: String, by: f64| {
+        tr.failure = Some(why);
+        tr.margin = -by.abs();
+    };
+    for s in &spec.initial {
+        let c = surface::value_at(s, z0, grid, big);
+        if c > 0.0 {
+            fail(&mut tr, "does not start in a required set".into(), c);
+            return tr;
+        }
+    }
+    let mut z = z0.to_vec();
+    let mut t = t0;
+    let mut best_goal = f64::INFINITY;
+    let mut k = 0usize;
+    loop {
+        if tube.check(&z, t.min(horizon)).is_err() {
+            fail(&mut tr, format!("leaves the grid at t = {t:.3} s"), 0.0);
+            break;
+        }
+        let gv = surface::value_at(&spec.goal, &z, grid, big);
+        best_goal = best_goal.min(gv);
+        if gv <= 0.0 && t >= g_lo - 1e-9 && t <= g_hi + 1e-9 {
+            tr.satisfied = true;
+            tr.reached_at = Some(t);
+            break;
+        }
+        let mut violated = None;
+        for c in &spec.constraints {
+            let cv = surface::value_at(c, &z, grid, big);
+            tr.margin = tr.margin.min(-cv);
+            if cv > 0.0 {
+                violated = Some((format!("leaves a constraint at t = {t:.3} s"), cv));
+            }
+        }
+        if let (true, Some(d)) = (spec.avoid_danger, danger) {
+            let dv = d.value(&z, t);
+            if dv.is_finite() {
+                tr.margin = tr.margin.min(dv);
+                if dv <= 0.0 {
+                    violated = Some((format!("enters a higher-priority corridor at t = {t:.3} s"), dv));
+                }
+            }
+        }
+        if let Some((why, by)) = violated {
+            fail(&mut tr, why, by);
+            break;
+        }
+        if t >= g_hi - 1e-9 {
+            fail(&mut tr, "does not reach the goal in time".into(), best_goal);
+            break;
+        }
+        let u = optimal_input(model, tube, &z, t);
+        if k.is_multiple_of(settings.record_every.max(1)) {
+            tr.t.push(t);
+            tr.z.push(z.clone());
+            tr.u.push(u.clone());
+        }
+        let h = dt.min(g_hi - t);
+        z = rk4(model, &z, &u, &w, h);
+        wrap(&mut z);
+        t += h;
+        k += 1;
+    }
+    tr.t.push(t);
+    tr.z.push(z.clone());
+    tr.u.push(vec![]);
+    if tr.satisfied && !tr.margin.is_finite() {
+        tr.margin = 0.0;
+    }
+    tr
+}
+
+/// The summary of a batch.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub vehicle: String,
+    pub origin: Origin,
+    pub requested: usize,
+    pub sampled: usize,
+    pub satisfied: usize,
+    /// `satisfied / sampled` (NaN serialized as null when nothing was sampled).
+    pub share: Option<f64>,
+    pub worst_margin: Option<f64>,
+    pub dt: f64,
+    pub seed: u64,
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,96 @@
+//! A 1-D single integrator `ẋ = u`, `|u| ≤ 1`, reaching `|x| ≤ 1` by `T = 2` s: the exact value
+//! is `V(x, t) = max(|x| − (T − t), 0) − 1`, so `|x₀| ≤ 3` at `t = 0` is feasible.
+
+use super::*;
+use crate::model::{AffineDynamics, BoundedVar, Dimension, Expr, GridAxis, GridSpec, StateVar};
+use ndarray::IxDyn;
+
+fn model() -> Model {
+    Model {
+        name: "si1".into(),
+        params: vec![],
+        states: vec![StateVar {
+            name: "x".into(),
+            dimension: Dimension::LENGTH,
+            unit: "m".into(),
+            period: None,
+        }],
+        inputs: vec![BoundedVar {
+            name: "u".into(),
+            dimension: Dimension::SPEED,
+            unit: "m/s".into(),
+            lo: -1.0,
+            hi: 1.0,
+        }],
+        disturbances: vec![],
+        dynamics: AffineDynamics {
+            f: vec![Expr::Const(0.0)],
+            g: vec![vec![Expr::Const(1.0)]],
+            h: vec![vec![]],
+        },
+        position: None,
+    }
+}
+
+fn tube() -> ValueTube {
+    let grid = Grid::new(&GridSpec { axes: vec![GridAxis { lo: -4.0, hi: 4.0, n: 81, periodic: false }] })
+        .expect("valid");
+    let times: Vec<f64> = (0..21).map(|k| k as f64 * 0.1).collect();
+    let values = ArrayD::from_shape_fn(IxDyn(&[21, 81]), |ix| {
+        let (t, x) = (times[ix[0]], grid.coords[0][ix[1]]);
+        ((x.abs() - (2.0 - t)).max(0.0) - 1.0) as f32
+    });
+    ValueTube::new(grid, values, times).expect("consistent")
+}
+
+fn spec() -> Spec {
+    Spec {
+        goal: SetExpr::Interval { axis: 0, lo: -1.0, hi: 1.0 },
+        goal_window: None,
+        constraints: vec![SetExpr::Interval { axis: 0, lo: -3.8, hi: 3.8 }],
+        initial: vec![],
+        avoid_danger: false,
+    }
+}
+
+#[test]
+fn feasible_starts_reach_the_goal_and_infeasible_ones_are_flagged() {
+    let (m, tb, sp) = (model(), tube(), spec());
+    let ok = simulate(&m, &tb, &sp, None, 0.0, &[2.5], SimSettings::default());
+    assert!(ok.satisfied, "{:?}", ok.failure);
+    let reached = ok.reached_at.expect("reached");
+    assert!((reached - 1.5).abs() < 0.02, "reached at {reached}");
+    assert!(ok.margin > 0.0 && (ok.margin - 1.3).abs() < 1e-6, "margin {}", ok.margin);
+    let left = simulate(&m, &tb, &sp, None, 0.0, &[-2.9], SimSettings::default());
+    assert!(left.satisfied && left.z.last().expect("end")[0] >= -1.0 - 1e-9);
+    let bad = simulate(&m, &tb, &sp, None, 0.0, &[3.5], SimSettings::default());
+    assert!(!bad.satisfied && bad.value0 > 0.0);
+    assert_eq!(bad.failure.as_deref(), Some("does not reach the goal in time"));
+    // It ends 0.5 m short of the goal: the margin says so.
+    assert!((bad.margin + 0.5).abs() < 0.02, "margin {}", bad.margin);
+    // A constraint it cannot keep: x ≥ 2.6 while heading for the goal.
+    let mut tight = spec();
+    tight.constraints.push(SetExpr::Interval { axis: 0, lo: 2.6, hi: 4.0 });
+    let cut = simulate(&m, &tb, &tight, None, 0.0, &[2.9], SimSettings::default());
+    assert!(!cut.satisfied && cut.failure.as_deref().is_some_and(|f| f.starts_with("leaves a constraint")));
+}
+
+#[test]
+fn sampling_respects_the_entry_set_the_window_and_the_value_sign() {
+    let tb = tube();
+    let entry = SetExpr::Interval { axis: 0, lo: 2.0, hi: 3.6 };
+    let mut rng = Rng::new(7);
+    let feas = sample_initial(&tb, &entry, [0.0, 0.2], Origin::Feasible, 50, &mut rng, 100_000);
+    assert_eq!(feas.len(), 50);
+    for (t, z) in &feas {
+        assert!(*t <= 0.2 + 1e-9 && (2.0..=3.6).contains(&z[0]) && tb.value(z, *t) <= 0.0);
+    }
+    let inf = sample_initial(&tb, &entry, [0.0, 0.2], Origin::Infeasible, 20, &mut rng, 100_000);
+    assert_eq!(inf.len(), 20);
+    assert!(inf.iter().all(|(t, z)| tb.value(z, *t) > 0.0 && z[0] > 3.0 - t - 1e-6));
+    // Deterministic per seed.
+    let again = sample_initial(&tb, &entry, [0.0, 0.2], Origin::Feasible, 50, &mut Rng::new(7), 100_000);
+    assert_eq!(feas, again);
+    // An empty window draws nothing.
+    assert!(sample_initial(&tb, &entry, [5.0, 6.0], Origin::Feasible, 5, &mut rng, 1000).is_empty());
+}
