@@ -75,23 +75,18 @@ impl Spec {
                 FormulaKind::And(xs) => stack.extend(xs.iter()),
                 FormulaKind::Atom(s) => spec.initial.push(set(*s)),
                 FormulaKind::Always(a, None) => match &a.kind {
-                    FormulaKind::Atom(s) => spec.constraints.push(set(*s)),
                     FormulaKind::Not(c) if matches!(c.kind, FormulaKind::Conflict(_)) => {
                         spec.avoid_danger = true
                     }
-                    _ => return Err(unsupported(f)),
+                    _ => spec.constraints.push(state_set(hir, a).ok_or_else(|| unsupported(f))?),
                 },
-                FormulaKind::Eventually(g, b) if goal.is_none() => match &g.kind {
-                    FormulaKind::Atom(s) => goal = Some((set(*s), window(b))),
-                    _ => return Err(unsupported(f)),
-                },
-                FormulaKind::Until(c, g, b) if goal.is_none() => match (&c.kind, &g.kind) {
-                    (FormulaKind::Atom(c), FormulaKind::Atom(g)) => {
-                        spec.constraints.push(set(*c));
-                        goal = Some((set(*g), window(b)));
-                    }
-                    _ => return Err(unsupported(f)),
-                },
+                FormulaKind::Eventually(g, b) if goal.is_none() => {
+                    goal = Some((state_set(hir, g).ok_or_else(|| unsupported(f))?, window(b)));
+                }
+                FormulaKind::Until(c, g, b) if goal.is_none() => {
+                    spec.constraints.push(state_set(hir, c).ok_or_else(|| unsupported(f))?);
+                    goal = Some((state_set(hir, g).ok_or_else(|| unsupported(f))?, window(b)));
+                }
                 _ => return Err(unsupported(f)),
             }
         }
@@ -102,6 +97,24 @@ impl Spec {
         spec.goal_window = w;
         Ok(spec)
     }
+}
+
+/// A state formula (atoms under `and`, `or`, `not`, `implies`) as one set; `None` for
+/// temporal operators and `conflict`.
+fn state_set(hir: &Hir, f: &Formula) -> Option<SetExpr> {
+    let all = |xs: &[Formula]| xs.iter().map(|x| state_set(hir, x)).collect::<Option<Vec<_>>>();
+    Some(match &f.kind {
+        FormulaKind::True => SetExpr::Full,
+        FormulaKind::False => SetExpr::Empty,
+        FormulaKind::Atom(s) => hir.sets[s.0 as usize].expr.clone(),
+        FormulaKind::Not(a) => SetExpr::Complement(Box::new(state_set(hir, a)?)),
+        FormulaKind::And(xs) => SetExpr::Intersection(all(xs)?),
+        FormulaKind::Or(xs) => SetExpr::Union(all(xs)?),
+        FormulaKind::Implies(a, b) => {
+            SetExpr::Union(vec![SetExpr::Complement(Box::new(state_set(hir, a)?)), state_set(hir, b)?])
+        }
+        _ => return None,
+    })
 }
 
 /// A deterministic generator (SplitMix64).

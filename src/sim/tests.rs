@@ -94,3 +94,36 @@ fn sampling_respects_the_entry_set_the_window_and_the_value_sign() {
     // An empty window draws nothing.
     assert!(sample_initial(&tb, &entry, [5.0, 6.0], Origin::Feasible, 5, &mut rng, 1000).is_empty());
 }
+
+#[test]
+fn specs_of_the_reference_scenario_are_in_the_checked_fragment() {
+    use crate::check::{FsLoader, check_source};
+    use crate::source::SourceMap;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("t_intersection.isl");
+    let mut map = SourceMap::new();
+    let id = map.add(path.display().to_string(), std::fs::read_to_string(&path).expect("example"), false);
+    let (hir, diags) = check_source(&mut map, id, &FsLoader);
+    let hir = hir.unwrap_or_else(|| panic!("{:?}", diags.sorted()));
+    for (i, v) in hir.vehicles.iter().enumerate() {
+        let s = Spec::of(&hir, i).expect("supported");
+        // V1 has no higher-priority vehicle: its `always not conflict(higher)` folds to `not false`.
+        let real: Vec<&SetExpr> = s
+            .constraints
+            .iter()
+            .filter(|c| !matches!(c, SetExpr::Complement(b) if matches!(**b, SetExpr::Empty)))
+            .collect();
+        assert_eq!(real.len(), 1, "{}", v.name);
+        assert!(matches!(real[0], SetExpr::Union(xs) if xs.len() == 3), "{}", v.name);
+        assert_eq!(s.avoid_danger, i > 0, "{}", v.name);
+        assert!(s.initial.is_empty() && s.goal_window.is_none());
+        assert_eq!(format!("{:?}", s.goal), format!("{:?}", hir.sets[v.exit.0 as usize].expr));
+    }
+    // A disjunction of temporal formulas is outside the fragment.
+    let mut bad = hir.clone();
+    let spec = bad.vehicles[0].spec.clone();
+    bad.vehicles[0].spec = crate::check::hir::Formula {
+        kind: FormulaKind::Or(vec![spec.clone(), spec]),
+        span: bad.vehicles[0].spec.span,
+    };
+    assert_eq!(Spec::of(&bad, 0).expect_err("unsupported").code, Code::E0606);
+}
