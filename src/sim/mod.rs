@@ -11,7 +11,9 @@
 //! - **Dynamics**: the model's `ż = f(z) + G(z)u + H(z)w`, classic RK4 with `dt = step / 20`, the
 //!   input held over each RK4 step (zero-order hold) and re-evaluated from the tube at the start
 //!   of every step ([`crate::control::optimal_input`]); disturbances at the midpoint of their
-//!   box. Periodic states wrap.
+//!   box. Periodic states wrap; when the model declares its position axes, every other bounded
+//!   state (steering angle, speed) saturates at the grid's bounds, as a physical limit would
+//!   (the grid is the only bound the model gives them); leaving the grid in position fails.
 //! - **Check** ([`Spec`]): the spec must be a conjunction of `always A` (constraint), `always not
 //!   conflict(..)` (danger), `eventually G` / `C until G` (goal, optional absolute time window)
 //!   and plain atoms (must hold at `t₀`). Exit semantics: the trajectory ends when it first
@@ -300,10 +302,14 @@ pub fn simulate(
     let [g_lo, g_hi] = spec.goal_window.unwrap_or([tube.times[0], horizon]);
     let g_hi = g_hi.min(horizon);
     let w: Vec<f64> = model.disturbances.iter().map(|w| 0.5 * (w.lo + w.hi)).collect();
+    let position = model.position;
     let wrap = |z: &mut Vec<f64>| {
         for (i, a) in grid.axes.iter().enumerate() {
             if a.periodic {
                 z[i] = a.lo + (z[i] - a.lo).rem_euclid(a.hi - a.lo);
+            } else if position.is_some_and(|p| !p.contains(&i)) {
+                // A bounded non-position state (steering angle, speed) saturates at the grid.
+                z[i] = z[i].clamp(a.lo, a.hi);
             }
         }
     };
