@@ -15,6 +15,7 @@
 
 pub mod check;
 pub mod cli;
+pub mod control;
 pub mod diagnostic;
 pub mod fmt;
 pub mod hj;
@@ -22,6 +23,7 @@ pub mod lsp;
 pub mod model;
 pub mod opt;
 pub mod plot;
+pub mod sim;
 pub mod source;
 pub mod syntax;
 pub mod tlt;

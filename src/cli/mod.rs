@@ -5,6 +5,8 @@
 
 pub mod check;
 pub mod plot;
+pub mod query;
+pub mod simulate;
 pub mod tlt;
 pub mod verify;
 
@@ -32,6 +34,11 @@ pub enum Command {
     Fmt(crate::fmt::cli::FmtArgs),
     /// Run the Language Server Protocol server on stdin/stdout (for editors).
     Lsp,
+    /// Value, optimal input and admissible input intervals of a vehicle at a state and time.
+    Query(query::QueryArgs),
+    /// Closed-loop simulation of a vehicle under its optimal controller, checked against its spec
+    /// (exit 0 all satisfy, 3 some do not, 1 errors, 2 usage).
+    Simulate(simulate::SimulateArgs),
 }
 
 /// How diagnostics are printed.
@@ -87,6 +94,8 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Plot(a) => plot::run(&a),
         Command::Fmt(a) => crate::fmt::cli::run(&a),
         Command::Lsp => crate::lsp::run(),
+        Command::Query(a) => query::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
     }
 }
 
