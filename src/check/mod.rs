@@ -158,6 +158,92 @@ fn load_modules(
     out
 }
 
+/// What a call binds its arguments to: a model (`bicycle5d(wheelbase = 0.32 m)`) or a
+/// parameterised set (`heading(pi/2)`).
+pub(crate) struct Callee<'d> {
+    /// `"model"` or `"set"`.
+    pub kind: &'static str,
+    pub name: &'d str,
+    pub decl_span: Span,
+    pub params: &'d [ast::Param],
+}
+
+/// Match each argument of a call to a parameter index: positional arguments in order, named
+/// ones by name. Unknown names (with did-you-mean), extra arguments and parameters given twice
+/// are E0207 errors; such arguments are dropped and `ok` is false. One mechanism for models and
+/// sets, so both get the same checks and wording.
+pub(crate) fn match_args<'a>(
+    callee: &Callee<'_>,
+    args: &'a [ast::Arg],
+    diags: &mut Diagnostics,
+) -> (Vec<(usize, &'a ast::Arg)>, bool) {
+    let n = callee.params.len();
+    let mut taken = vec![false; n];
+    let mut out = Vec::new();
+    let mut ok = true;
+    let mut positional = 0;
+    for a in args {
+        let idx = match &a.name {
+            Some(name) => match callee.params.iter().position(|p| p.name.name == name.name) {
+                Some(i) => i,
+                None => {
+                    let cands: Vec<&str> = callee.params.iter().map(|p| p.name.name.as_str()).collect();
+                    let mut d = Diagnostic::error(
+                        Code::E0207,
+                        format!("{} `{}` has no parameter `{}`", callee.kind, callee.name, name.name),
+                    )
+                    .with_primary(name.span, "unknown parameter")
+                    .with_secondary(callee.decl_span, format!("{} declared here", callee.kind));
+                    if let Some(s) = suggest(&name.name, cands.iter().copied()) {
+                        d = d.with_help(format!("did you mean `{s}`?"));
+                    } else if !cands.is_empty() {
+                        d = d.with_note(format!("parameters: {}", cands.join(", ")));
+                    }
+                    diags.push(d);
+                    ok = false;
+                    continue;
+                }
+            },
+            None => {
+                positional += 1;
+                positional - 1
+            }
+        };
+        if idx >= n {
+            diags.push(
+                Diagnostic::error(
+                    Code::E0207,
+                    format!(
+                        "{} `{}` takes {} argument{}, but {} were given",
+                        callee.kind,
+                        callee.name,
+                        n,
+                        if n == 1 { "" } else { "s" },
+                        args.len()
+                    ),
+                )
+                .with_primary(a.span, "extra argument")
+                .with_secondary(callee.decl_span, format!("{} declared here", callee.kind)),
+            );
+            ok = false;
+            continue;
+        }
+        if std::mem::replace(&mut taken[idx], true) {
+            diags.push(
+                Diagnostic::error(
+                    Code::E0207,
+                    format!("parameter `{}` is given twice", callee.params[idx].name.name),
+                )
+                .with_primary(a.span, "given again here"),
+            );
+            ok = false;
+            continue;
+        }
+        out.push((idx, a));
+    }
+    (out, ok)
+}
+
 /// The best did-you-mean candidate for `name`, if any is close enough.
 pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<String> {
     let mut best: Option<(f64, &str)> = None;

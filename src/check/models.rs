@@ -471,58 +471,15 @@ impl Cx<'_> {
         // Bind arguments to parameters.
         let mut values: Vec<Option<f64>> = vec![None; decl.params.len()];
         let scope = self.const_scope("a model argument");
-        let mut positional = 0;
-        let mut ok = true;
-        for a in args {
-            let idx = match &a.name {
-                Some(n) => match decl.params.iter().position(|p| p.name.name == n.name) {
-                    Some(i) => i,
-                    None => {
-                        let cands: Vec<&str> = decl.params.iter().map(|p| p.name.name.as_str()).collect();
-                        let mut d = Diagnostic::error(
-                            Code::E0207,
-                            format!("model `{}` has no parameter `{}`", model.name, n.name),
-                        )
-                        .with_primary(n.span, "unknown parameter")
-                        .with_secondary(decl.name.span, "model declared here");
-                        if let Some(s) = suggest(&n.name, cands.iter().copied()) {
-                            d = d.with_help(format!("did you mean `{s}`?"));
-                        } else {
-                            d = d.with_note(format!("parameters: {}", cands.join(", ")));
-                        }
-                        self.diags.push(d);
-                        ok = false;
-                        continue;
-                    }
-                },
-                None => {
-                    positional += 1;
-                    positional - 1
-                }
-            };
-            let Some(p) = decl.params.get(idx) else {
-                self.diags.push(
-                    Diagnostic::error(
-                        Code::E0207,
-                        format!(
-                            "model `{}` takes {} arguments, but more were given",
-                            model.name,
-                            decl.params.len()
-                        ),
-                    )
-                    .with_primary(a.span, "extra argument"),
-                );
-                ok = false;
-                continue;
-            };
-            if values[idx].is_some() {
-                self.diags.push(
-                    Diagnostic::error(Code::E0207, format!("parameter `{}` is given twice", p.name.name))
-                        .with_primary(a.span, "given again here"),
-                );
-                ok = false;
-                continue;
-            }
+        let callee = super::Callee {
+            kind: "model",
+            name: &model.name,
+            decl_span: decl.name.span,
+            params: &decl.params,
+        };
+        let (matched, mut ok) = super::match_args(&callee, args, &mut self.diags);
+        for (idx, a) in matched {
+            let p = &decl.params[idx];
             let Some((dim, _)) = self.ty(&p.ty) else {
                 ok = false;
                 continue;

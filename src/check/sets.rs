@@ -613,50 +613,15 @@ impl Cx<'_> {
             scope.bind(&st.name, Binding::Forbidden("state variable"));
         }
         let mut values: Vec<Option<f64>> = vec![None; decl.params.len()];
-        let mut ok = true;
-        let mut positional = 0;
-        for a in args {
-            let idx = match &a.name {
-                Some(n) => match decl.params.iter().position(|p| p.name.name == n.name) {
-                    Some(i) => i,
-                    None => {
-                        let cands: Vec<&str> = decl.params.iter().map(|p| p.name.name.as_str()).collect();
-                        let mut d = Diagnostic::error(
-                            Code::E0207,
-                            format!("set `{}` has no parameter `{}`", decl.name.name, n.name),
-                        )
-                        .with_primary(n.span, "unknown parameter");
-                        if let Some(s) = suggest(&n.name, cands) {
-                            d = d.with_help(format!("did you mean `{s}`?"));
-                        }
-                        self.diags.push(d);
-                        ok = false;
-                        continue;
-                    }
-                },
-                None => {
-                    positional += 1;
-                    positional - 1
-                }
-            };
-            let Some(p) = decl.params.get(idx) else {
-                self.diags.push(
-                    Diagnostic::error(
-                        Code::E0207,
-                        format!(
-                            "set `{}` takes {} argument{}, but {} were given",
-                            decl.name.name,
-                            decl.params.len(),
-                            if decl.params.len() == 1 { "" } else { "s" },
-                            args.len()
-                        ),
-                    )
-                    .with_primary(a.span, "extra argument")
-                    .with_secondary(decl.name.span, "set defined here"),
-                );
-                ok = false;
-                continue;
-            };
+        let callee = super::Callee {
+            kind: "set",
+            name: &decl.name.name,
+            decl_span: decl.name.span,
+            params: &decl.params,
+        };
+        let (matched, mut ok) = super::match_args(&callee, args, &mut self.diags);
+        for (idx, a) in matched {
+            let p = &decl.params[idx];
             let Some((dim, _)) = self.ty(&p.ty) else {
                 ok = false;
                 continue;

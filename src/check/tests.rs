@@ -191,3 +191,27 @@ fn errors_are_all_reported_and_sorted() {
     let starts: Vec<u32> = diags.iter().map(|d| d.primary.as_ref().unwrap().span.start).collect();
     assert!(starts.windows(2).all(|w| w[0] <= w[1]));
 }
+
+#[test]
+fn models_and_sets_bind_arguments_with_the_same_checks() {
+    let src = "use std::models::single_integrator;\n\
+               grid single_integrator { x: [-1, 1] m / 11; y: [-1, 1] m / 11; }\n\
+               horizon 2 s every 500 ms;\n\
+               set strip(lo: length, hi: length) = x in [lo, hi];\n\
+               set a = strip(0 m, lo = 0.5 m);\n\
+               set b = strip(0 m, 1 m, 2 m);\n\
+               set c = strip(0 m, hgh = 1 m);\n\
+               vehicle A: single_integrator(max_speed = 1 m/s, max_speed = 2 m/s) {\n\
+                 entry a; exit b; spec eventually c;\n\
+               }\n";
+    let (hir, diags) = check_text(src);
+    assert!(hir.is_none());
+    let msgs: Vec<&str> =
+        diags.iter().filter(|d| d.code == Code::E0207).map(|d| d.message.as_str()).collect();
+    assert!(msgs.contains(&"parameter `lo` is given twice"), "{msgs:#?}");
+    assert!(msgs.contains(&"parameter `max_speed` is given twice"), "{msgs:#?}");
+    assert!(msgs.contains(&"set `strip` takes 2 arguments, but 3 were given"), "{msgs:#?}");
+    let unknown = diags.iter().find(|d| d.message == "set `strip` has no parameter `hgh`").expect("unknown");
+    // Either a did-you-mean or the list of parameters, never nothing.
+    assert!(unknown.help.iter().chain(&unknown.notes).any(|t| t.contains("hi")), "{unknown:#?}");
+}
