@@ -170,18 +170,32 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
     let (cache, out) = (tmp.path().join("cache"), tmp.path().join("out"));
     let first = run(&hir, Some(&cache), Some(&out));
     let sat1 = tube(first.manifest.as_ref().expect("m"), &out, "B", TubeKind::Satisfaction);
+    let cor1: Vec<ArrayD<f32>> = ["A", "B"]
+        .iter()
+        .map(|v| tube(first.manifest.as_ref().expect("m"), &out, v, TubeKind::Corridor))
+        .collect();
     let second = run(&hir, Some(&cache), Some(&out));
     for v in ["A", "B"] {
         assert_eq!(passes(&first.report, v, PassKind::Offline), [false]);
+        assert_eq!(passes(&first.report, v, PassKind::Corridor), [false]);
         assert_eq!(
             passes(&second.report, v, PassKind::Offline),
             [true],
             "{v}: no offline pass the second time"
         );
+        assert_eq!(passes(&second.report, v, PassKind::Corridor), [true], "{v}: no corridor solve either");
     }
+    // What runs the second time is the online pass alone.
+    assert_eq!(passes(&second.report, "B", PassKind::Online), [false]);
     let sat2 = tube(second.manifest.as_ref().expect("m"), &out, "B", TubeKind::Satisfaction);
     assert_eq!(sat1, sat2, "cached tubes give the same result");
-    assert_eq!(second.report.vehicles[1].t_b, first.report.vehicles[1].t_b);
+    for (v, c1) in ["A", "B"].iter().zip(&cor1) {
+        assert_eq!(c1, &tube(second.manifest.as_ref().expect("m"), &out, v, TubeKind::Corridor), "{v}");
+    }
+    for (a, b) in first.report.vehicles.iter().zip(&second.report.vehicles) {
+        assert_eq!((a.t_a, a.t_b, a.departure, a.arrival), (b.t_a, b.t_b, b.departure, b.arrival));
+        assert_eq!((a.feasible, a.entry_fraction), (b.feasible, b.entry_fraction));
+    }
     assert!(second.warnings.iter().all(|d| d.code != Code::W0501), "{:?}", second.warnings);
 
     // Corrupt every entry in the middle of its payload.
@@ -190,7 +204,7 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
         .map(|e| e.expect("entry").path())
         .filter(|p| p.extension().is_some_and(|e| e == "tube"))
         .collect();
-    assert_eq!(entries.len(), 2, "{entries:?}");
+    assert_eq!(entries.len(), 4, "two offline tubes and two corridors: {entries:?}");
     for p in &entries {
         let mut bytes = std::fs::read(p).expect("read");
         let i = bytes.len() / 2;
@@ -199,10 +213,11 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
     }
     let third = run(&hir, Some(&cache), Some(&out));
     let w: Vec<Code> = third.warnings.iter().map(|d| d.code).filter(|&c| c == Code::W0501).collect();
-    assert_eq!(w, [Code::W0501, Code::W0501]);
-    assert_eq!(third.report.warnings.iter().filter(|l| l.starts_with("W0501")).count(), 2);
+    assert_eq!(w, [Code::W0501; 4]);
+    assert_eq!(third.report.warnings.iter().filter(|l| l.starts_with("W0501")).count(), 4);
     for v in ["A", "B"] {
         assert_eq!(passes(&third.report, v, PassKind::Offline), [false], "{v} recomputed");
+        assert_eq!(passes(&third.report, v, PassKind::Corridor), [false], "{v} recomputed");
     }
     let sat3 = tube(third.manifest.as_ref().expect("m"), &out, "B", TubeKind::Satisfaction);
     assert_eq!(sat1, sat3);
@@ -210,6 +225,7 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
     let fourth = run(&hir, Some(&cache), None);
     assert!(fourth.warnings.iter().all(|d| d.code != Code::W0501) && fourth.manifest.is_none());
     assert_eq!(passes(&fourth.report, "B", PassKind::Offline), [true]);
+    assert_eq!(passes(&fourth.report, "B", PassKind::Corridor), [true]);
 }
 
 #[test]
@@ -251,6 +267,34 @@ fn t_intersection_on_a_coarse_grid_and_priority_changes_reuse_the_cache() {
     }
     // V2 now goes first: no online pass; V1 must avoid V2.
     assert_eq!(passes(&s.report, "V2", PassKind::Online), Vec::<bool>::new());
+    // Corridors depend on the order: none is reused.
+    for v in ["V1", "V2", "V3"] {
+        assert_eq!(passes(&s.report, v, PassKind::Corridor), [false], "{v}");
+    }
+
+    // A change to the lowest vehicle alone: V1's and V2's corridors come from the cache (the
+    // chain above V3 is unchanged), V3's is solved again, and V3's danger set is the same.
+    let later = load_edited("t_intersection.isl", Some(T_GRID), |t| {
+        let from = "    entry entry1 depart within 2.2 s of earliest (min 5 samples);";
+        assert!(t.contains(from));
+        t.replace(from, "    entry entry1 depart within 1.6 s of earliest (min 5 samples);")
+    });
+    let l = run(&later, Some(&cache), None);
+    for v in ["V1", "V2", "V3"] {
+        assert_eq!(passes(&l.report, v, PassKind::Offline), [true], "{v}");
+    }
+    assert_eq!(passes(&l.report, "V1", PassKind::Corridor), [true]);
+    assert_eq!(passes(&l.report, "V2", PassKind::Corridor), [true]);
+    assert_eq!(passes(&l.report, "V3", PassKind::Corridor), [false]);
+    for (a, b) in r.vehicles.iter().zip(&l.report.vehicles).take(2) {
+        assert_eq!(
+            (a.t_a, a.t_b, a.departure, a.arrival),
+            (b.t_a, b.t_b, b.departure, b.arrival),
+            "{}",
+            a.name
+        );
+    }
+    assert_eq!((r.vehicles[2].t_a, r.vehicles[2].t_b), (l.report.vehicles[2].t_a, l.report.vehicles[2].t_b));
 }
 
 #[test]

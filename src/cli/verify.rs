@@ -64,7 +64,7 @@ pub struct VerifyArgs {
     /// Offline-tube cache directory [default: $ISLC_CACHE_DIR, $XDG_CACHE_HOME/islc or ~/.cache/islc]
     #[arg(long, conflicts_with = "no_cache")]
     pub cache: Option<PathBuf>,
-    /// Do not read or write the offline-tube cache
+    /// Do not read or write the tube cache (offline tubes and corridors)
     #[arg(long)]
     pub no_cache: bool,
     /// Numerical scheme preset (hj_reachability's `with_accuracy`)

@@ -87,14 +87,14 @@ codes! {
     E0408 => "invalid projection or inflation",
 
     // ---- E05xx: cache and results (owned by verify/) --------------------------------------
-    E0501 => "the offline-tube cache cannot be opened, read or written",
+    E0501 => "the tube cache cannot be opened, read or written",
     E0502 => "the results directory cannot be written",
     E0503 => "a results directory cannot be read (missing or malformed report, manifest or tube)",
     E0504 => "a figure cannot be rendered or written",
     E0505 => "the plan uses a construct the executor cannot run",
     // Warnings of verify/ (cache and results) use W05xx, so they never collide with hj's W04xx.
-    W0501 => "corrupt offline-tube cache entry ignored and recomputed",
-    W0502 => "the offline-tube cache is unavailable; continuing without it",
+    W0501 => "corrupt tube cache entry ignored and recomputed",
+    W0502 => "the tube cache is unavailable; continuing without it",
     W0503 => "a vehicle has no arrival window: its corridor is empty",
 
     // ---- E06xx: control queries and closed-loop simulation (owned by control/, sim/) --------

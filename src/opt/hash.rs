@@ -109,3 +109,78 @@ pub fn content_hash(tlt: &Tlt, id: NodeId, scheme: &str) -> String {
     let digest = Sha256::digest(&bytes);
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
+
+/// Content hashes of every node a plan computes, keyed by node: a Merkle tree over the plan's
+/// steps. A node's hash covers its operation (set expressions with their model and grid,
+/// windows, the clearance of a danger set, the offline content hash, the `t_b` rule) and its
+/// operands' hashes; a tube's hash also covers the model it is solved with. So the hash of a
+/// vehicle's corridor covers everything its value depends on, including, through its danger
+/// set, the whole chain of higher-priority corridors, and nothing else: names, node ids, spans,
+/// and vehicles it does not depend on leave it unchanged. The horizon, sampling, scheme and
+/// precision are not included (the runtime adds them to its cache keys). A step whose operand
+/// has no hash (not computed by an earlier step) gets none either.
+pub fn plan_node_hashes(plan: &super::plan::Plan) -> std::collections::BTreeMap<NodeId, String> {
+    use super::plan::Op;
+    use std::collections::BTreeMap;
+    let mut models: BTreeMap<_, Value> = BTreeMap::new();
+    for m in &plan.models {
+        models.insert(m.id, json!({ "model": m.model, "grid": m.grid }));
+    }
+    let mut out: BTreeMap<NodeId, String> = BTreeMap::new();
+    for v in &plan.vehicles {
+        let model = models.get(&v.model).cloned().unwrap_or(Value::Null);
+        for s in &v.steps {
+            let h = |n: &NodeId| out.get(n).cloned();
+            let hs = |ns: &[NodeId]| ns.iter().map(|n| out.get(n).cloned()).collect::<Option<Vec<String>>>();
+            let opt = |n: &Option<NodeId>| match n {
+                None => Some(Value::Null),
+                Some(n) => out.get(n).map(|h| json!(h)),
+            };
+            let value: Option<Value> = match &s.op {
+                Op::EvalSet { model: m, expr, .. } => Some(json!({
+                    "set": set_value(expr), "model": models.get(m).cloned().unwrap_or(Value::Null) })),
+                Op::Complement { of } => h(of).map(|x| json!({ "complement": x })),
+                Op::Intersection { of } => hs(of).map(|x| json!({ "intersection": x })),
+                Op::Union { of } => hs(of).map(|x| json!({ "union": x })),
+                Op::OfflineTube { tube, target, constraint, window, hash } => {
+                    match (opt(target), h(constraint)) {
+                        (Some(t), Some(c)) => Some(json!({ "offline": {
+                            "tube": tube, "target": t, "constraint": c, "window": window,
+                            "content": hash, "model": model } })),
+                        _ => None,
+                    }
+                }
+                Op::Danger { corridors, clearance, .. } => hs(corridors)
+                    .map(|c| json!({ "danger": { "corridors": c, "clearance": float(*clearance) } })),
+                Op::Tube { tube, target, constraint, window } => match (opt(target), h(constraint)) {
+                    (Some(t), Some(c)) => Some(json!({ "tube": {
+                        "tube": tube, "target": t, "constraint": c, "window": window, "model": model } })),
+                    _ => None,
+                },
+                Op::OnlineTube { offline, target, constraint, t_b, .. } => {
+                    match (h(offline), h(target), h(constraint)) {
+                        (Some(o), Some(t), Some(c)) => Some(json!({ "online": {
+                            "offline": o, "target": t, "constraint": c, "t_b": t_b, "model": model } })),
+                        _ => None,
+                    }
+                }
+                Op::ForwardTube { source, constraint, window } => match (h(source), h(constraint)) {
+                    (Some(s), Some(c)) => Some(json!({ "forward": {
+                        "source": s, "constraint": c, "window": window, "model": model } })),
+                    _ => None,
+                },
+                Op::BackwardTube { target, constraint, window } => match (h(target), h(constraint)) {
+                    (Some(t), Some(c)) => Some(json!({ "backward": {
+                        "target": t, "constraint": c, "window": window, "model": model } })),
+                    _ => None,
+                },
+            };
+            if let Some(value) = value {
+                let bytes = serde_json::to_vec(&value).unwrap_or_default();
+                let digest = Sha256::digest(&bytes);
+                out.insert(s.node, digest.iter().map(|b| format!("{b:02x}")).collect());
+            }
+        }
+    }
+    out
+}

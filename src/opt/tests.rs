@@ -378,3 +378,62 @@ fn hash_keeps_the_sign_of_infinite_bounds() {
     assert_ne!(hash::set_value(&i(0.0, f64::INFINITY)), hash::set_value(&i(0.0, f64::NEG_INFINITY)));
     assert_eq!(hash::set_value(&i(0.0, f64::INFINITY))["interval"][2], "inf");
 }
+
+#[test]
+fn corridor_hashes_follow_the_priority_chain_and_nothing_else() {
+    use crate::check::hir::Window;
+    let corridors = |hir: &crate::check::hir::Hir| -> Vec<String> {
+        let plan = Plan::build(&run_validated(hir, "default").1);
+        let hashes = hash::plan_node_hashes(&plan);
+        // Every step of the plan has a hash (every operand is computed by an earlier step).
+        for v in &plan.vehicles {
+            for s in &v.steps {
+                assert!(hashes.contains_key(&s.node), "{}: {} has no hash", v.name, s.node);
+            }
+        }
+        let mut by_name: Vec<(String, String)> =
+            plan.vehicles.iter().map(|v| (v.name.clone(), hashes[&v.corridor].clone())).collect();
+        by_name.sort();
+        by_name.into_iter().map(|(_, h)| h).collect()
+    };
+    let base = corridors(&reference_hir());
+    assert_eq!(base.len(), 3);
+    assert!(base.iter().all(|h| h.len() == 64 && h.chars().all(|c| c.is_ascii_hexdigit())));
+    assert!(base[0] != base[1] && base[1] != base[2] && base[0] != base[2]);
+    assert_eq!(base, corridors(&reference_hir()), "deterministic");
+
+    // Names do not matter.
+    let mut renamed = reference_hir();
+    for s in &mut renamed.sets {
+        s.name = format!("renamed_{}", s.name);
+    }
+    for v in &mut renamed.vehicles {
+        v.name = format!("{}x", v.name);
+    }
+    assert_eq!(base, corridors(&renamed));
+
+    // The lowest vehicle's departure window changes only its own corridor.
+    let mut v3 = reference_hir();
+    v3.vehicles[2].departure = Window::WithinEarliest { width: 1.0, min_samples: 5 };
+    let h = corridors(&v3);
+    assert_eq!(h[..2], base[..2]);
+    assert_ne!(h[2], base[2]);
+
+    // V1's exit changes V1's corridor, hence the danger sets of V2 and V3 and their corridors.
+    let mut v1 = reference_hir();
+    v1.vehicles[0].arrival = Window::WithinEarliest { width: 1.8, min_samples: 5 };
+    let h = corridors(&v1);
+    assert!(h.iter().zip(&base).all(|(a, b)| a != b), "the whole chain moves: {h:?}");
+
+    // The clearance enters only the vehicles that have a danger set.
+    let mut wide = reference_hir();
+    wide.clearance = 0.2;
+    let h = corridors(&wide);
+    assert_eq!(h[0], base[0]);
+    assert!(h[1] != base[1] && h[2] != base[2]);
+
+    // The grid enters through every set.
+    let mut finer = reference_hir();
+    finer.models[0].grid.axes[0].n = 41;
+    assert!(corridors(&finer).iter().zip(&base).all(|(a, b)| a != b));
+}

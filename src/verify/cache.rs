@@ -1,7 +1,9 @@
-//! The offline-tube cache: reach-avoid tubes on disk, addressed by content.
+//! The tube cache: offline reach-avoid tubes and corridors on disk, addressed by content.
 //!
-//! The optimizer computes a key for every offline tube: a hex SHA-256 over everything that
-//! determines the tube (model and parameters, grid, sets, horizon, samples, scheme, precision).
+//! The executor computes a key for every offline tube and every corridor: a hex SHA-256 over
+//! everything that determines the tube (model and parameters, grid, sets, horizon, samples,
+//! scheme, precision; for a corridor also its windows, the clearance and, through its danger
+//! set, the chain of higher-priority corridors: see `verify::run::corridor_cache_key`).
 //! This module stores and finds tubes under that key; it never interprets it, except to check
 //! that it is a plain hex string (so it is safe as a file name).
 //!
@@ -115,16 +117,14 @@ impl IntoDiagnostic for CacheError {
                 "check the cache directory's permissions and free space, or run with `--no-cache`"
             }
         };
-        Diagnostic::error(Code::E0501, "offline-tube cache failed")
-            .with_note(self.to_string())
-            .with_help(help)
+        Diagnostic::error(Code::E0501, "tube cache failed").with_note(self.to_string()).with_help(help)
     }
 }
 
 /// The warning the caller emits when [`Cache::get`] returns [`CacheLookup::Corrupt`]; the tube
 /// is then recomputed and the entry rewritten.
 pub fn corrupt_entry_warning(path: &Path, reason: &str) -> Diagnostic {
-    Diagnostic::warning(Code::W0501, "corrupt offline-tube cache entry ignored")
+    Diagnostic::warning(Code::W0501, "corrupt cache entry ignored")
         .with_note(format!("entry `{}`: {reason}", path.display()))
         .with_note("the tube is recomputed and the entry rewritten")
 }
@@ -133,7 +133,7 @@ pub fn corrupt_entry_warning(path: &Path, reason: &str) -> Diagnostic {
 /// not writable) and the run goes on without it; `--cache DIR` given explicitly should instead
 /// be an error ([`CacheError::into_diagnostic`]).
 pub fn cache_unavailable_warning(err: &CacheError) -> Diagnostic {
-    Diagnostic::warning(Code::W0502, "offline-tube cache unavailable; continuing without it")
+    Diagnostic::warning(Code::W0502, "tube cache unavailable; continuing without it")
         .with_note(err.to_string())
         .with_note("every offline tube is computed and none is stored")
         .with_help("choose a writable directory with `--cache DIR`, or silence this with `--no-cache`")

@@ -1,4 +1,4 @@
-//! The parts of `islc verify` that surround the numeric runtime: the offline-tube cache, the
+//! The parts of `islc verify` that surround the numeric runtime: the tube cache, the
 //! results directory (report, manifest, tubes as `.npy`), and progress reporting.
 //!
 //! The executor (which runs a plan vehicle by vehicle with `hj`) is written against these:

@@ -1012,7 +1012,7 @@ pub(crate) mod tests {
                 PassReport { kind: PassKind::Corridor, seconds: 2.0, cached: false },
             ],
         };
-        Report::new(run, vec![v1, v2], 40.0, vec!["W0501: corrupt offline-tube cache entry ignored".into()])
+        Report::new(run, vec![v1, v2], 40.0, vec!["W0501: corrupt cache entry ignored".into()])
     }
 
     fn writer(dir: &Path) -> ResultsWriter {

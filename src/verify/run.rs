@@ -24,7 +24,14 @@
 //!    target `forward ∩ exit` and its window by the same rule; backward reach-avoid tube to the
 //!    arrival target inside its window, constrained to the forward tube, from the departure
 //!    start to the arrival end; the corridor is that tube (`max` with the forward tube, which it
-//!    already lies in), `+big` (empty) outside `[departure start, arrival end]`.
+//!    already lies in), `+big` (empty) outside `[departure start, arrival end]`. The corridor
+//!    with its windows is cached under [`corridor_cache_key`]: the Merkle hash of its plan node
+//!    ([`crate::opt::hash::plan_node_hashes`]) covers its own sets, windows and satisfaction
+//!    tube and, through its danger set, the clearance and the chain of higher-priority corridors,
+//!    so a hit is exactly the corridor this run would compute (the runtime is deterministic).
+//!    On a hit the corridor steps are skipped; the online pass that precedes them still runs
+//!    (it is the satisfaction set the verdict and the results need), so a second run of an
+//!    unchanged file costs its online passes alone.
 //! 6. **verdict**: feasible iff `sat ∩ entry` is non-empty on a departure window
 //!    (the vehicle's window rule over the samples where it is non-empty). `entry_fraction` is
 //!    the fraction of the entry set's grid nodes inside the satisfaction set at the window's
@@ -46,7 +53,7 @@ use crate::check::hir::{Hir, ModelId};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, Severity};
 use crate::hj::{self, Accuracy, Dynamics, Grid, Problem, Scheme, SolveError, SolverSettings, TimeField};
 use crate::model::{AffineDynamics, Expr, GridSpec, Model, SetExpr, TimeSpec, UnaryOp};
-use crate::opt::plan::{Op, Plan, Step, VehiclePlan};
+use crate::opt::plan::{Op, Phase, Plan, Step, VehiclePlan};
 use crate::tlt::ir::{NodeId, TubeWindow};
 use ndarray::{Array2, Array3, ArrayD, Axis, IxDyn};
 use rayon::prelude::*;
@@ -263,6 +270,61 @@ pub fn cache_key(plan_hash: &str, scheme: &str, grid: &GridSpec) -> String {
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// The cache key of a vehicle's corridor: SHA-256 (hex) over the corridor's plan node hash
+/// ([`crate::opt::hash::plan_node_hashes`], which covers the chain of higher-priority corridors
+/// its danger set reads), the scheme id, the precision, the grid and sampling actually used and
+/// the format versions.
+pub fn corridor_cache_key(node_hash: &str, scheme: &str, grid: &GridSpec, time: &TimeSpec) -> String {
+    let canon = json!({
+        "kind": "corridor",
+        "node_hash": node_hash,
+        "scheme": scheme,
+        "precision": "f32",
+        "grid": grid,
+        "time": { "horizon": time.horizon, "step": time.step, "samples": time.num_samples() },
+        "cache_format": super::cache::FORMAT_VERSION,
+        "executor": EXECUTOR_VERSION,
+    });
+    let digest = Sha256::digest(canon.to_string().as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Per vehicle: whether its corridor phase can be replaced by one cached tube, i.e. it has
+/// corridor steps, one of them computes the vehicle's corridor, and no other node they compute
+/// is read outside them.
+fn corridor_replaceable(plan: &Plan) -> Vec<bool> {
+    let mut readers: BTreeMap<NodeId, Vec<(usize, bool)>> = BTreeMap::new();
+    for (vi, v) in plan.vehicles.iter().enumerate() {
+        for s in &v.steps {
+            for n in operands(&s.op) {
+                readers.entry(n).or_default().push((vi, s.phase == Phase::Corridor));
+            }
+        }
+        for n in end_reads(v) {
+            readers.entry(n).or_default().push((vi, false));
+        }
+    }
+    plan.vehicles
+        .iter()
+        .enumerate()
+        .map(|(vi, v)| {
+            let own: Vec<NodeId> =
+                v.steps.iter().filter(|s| s.phase == Phase::Corridor).map(|s| s.node).collect();
+            own.contains(&v.corridor)
+                && own.iter().filter(|&&n| n != v.corridor).all(|n| {
+                    readers.get(n).is_none_or(|r| r.iter().all(|&(ri, corridor)| ri == vi && corridor))
+                })
+        })
+        .collect()
+}
+
+/// W0503: the vehicle's forward tube never meets its exit for long enough.
+fn no_arrival_warning(vehicle: &str) -> Diagnostic {
+    Diagnostic::warning(Code::W0503, format!("`{vehicle}` has no arrival window"))
+        .with_note("its forward tube never meets the exit for long enough")
+        .with_note("its corridor is empty: lower-priority vehicles see no danger from it")
+}
+
 struct ModelCtx {
     model: Model,
     spec: GridSpec,
@@ -317,6 +379,8 @@ struct VehicleState {
     arrival: Option<SampleRange>,
     corridor_seconds: f64,
     corridor_ran: bool,
+    /// The corridor came from the cache (its steps were skipped).
+    corridor_cached: bool,
 }
 
 struct Exec<'a> {
@@ -461,13 +525,36 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
     };
     let mut road: Option<Array2<f32>> = None;
     let mut reports = Vec::new();
+    let node_hashes = crate::opt::hash::plan_node_hashes(plan);
+    let replaceable = corridor_replaceable(plan);
     let mut g = 0usize;
-    for v in &plan.vehicles {
+    for (vi, v) in plan.vehicles.iter().enumerate() {
         let mut st = VehicleState::default();
+        let corridor_key = match (&opts.cache, replaceable[vi], node_hashes.get(&v.corridor)) {
+            (Some(_), true, Some(h)) => {
+                Some(corridor_cache_key(h, &ex.scheme, &ex.ctx(v.model).spec, &plan.time))
+            }
+            _ => None,
+        };
+        let mut corridor_looked_up = false;
         for s in &v.steps {
-            ex.step(v, s, g, &mut st)?;
+            if s.phase == Phase::Corridor && !corridor_looked_up {
+                corridor_looked_up = true;
+                if let Some(key) = &corridor_key {
+                    ex.cached_corridor(v, key, &mut st)?;
+                }
+            }
+            if !(s.phase == Phase::Corridor && st.corridor_cached) {
+                ex.step(v, s, g, &mut st)?;
+            }
             ex.release(g, false);
             g += 1;
+        }
+        if let Some(key) = &corridor_key
+            && st.corridor_ran
+            && !st.corridor_cached
+        {
+            ex.store_corridor(v, key, &st);
         }
         let report = ex.finish_vehicle(v, &mut st, writer.as_mut(), &mut road, position)?;
         reports.push(report);
@@ -605,7 +692,7 @@ impl Exec<'_> {
             Op::Intersection { of } => self.intersection(v, g, of)?,
             Op::OfflineTube { tube, target, constraint, window, hash } => {
                 let key = cache_key(hash, &self.scheme, &self.ctx(v.model).spec);
-                if let Some((f, secs)) = self.cached(v, &key)? {
+                if let Some((f, secs, _)) = self.cached(v, &key, PassKind::Offline)? {
                     st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: true });
                     f
                 } else {
@@ -666,13 +753,7 @@ impl Exec<'_> {
                 if st.forward.as_ref().is_some_and(|(c, _, _)| c == constraint) {
                     st.arrival = win;
                     if win.is_none() {
-                        self.warnings.push(
-                            Diagnostic::warning(Code::W0503, format!("`{}` has no arrival window", v.name))
-                                .with_note("its forward tube never meets the exit for long enough")
-                                .with_note(
-                                    "its corridor is empty: lower-priority vehicles see no danger from it",
-                                ),
-                        );
+                        self.warnings.push(no_arrival_warning(&v.name));
                     }
                 }
                 let tube = match win {
@@ -732,7 +813,14 @@ impl Exec<'_> {
         Ok(Field::Tube(Arc::new(acc)))
     }
 
-    fn cached(&mut self, v: &VehiclePlan, key: &str) -> Result<Option<(Field, f64)>, VerifyError> {
+    /// A tube of the whole horizon from the cache, with its metadata; a corrupt entry or one of
+    /// the wrong shape is W0501 and `None` (the caller recomputes it and rewrites the entry).
+    fn cached(
+        &mut self,
+        v: &VehiclePlan,
+        key: &str,
+        kind: PassKind,
+    ) -> Result<Option<(Field, f64, serde_json::Value)>, VerifyError> {
         let Some(cache) = &self.opts.cache else { return Ok(None) };
         let started = Instant::now();
         let mut expected = vec![self.samples];
@@ -740,8 +828,8 @@ impl Exec<'_> {
         match cache.get(key)? {
             CacheLookup::Hit(t) if t.values.shape() == expected.as_slice() => {
                 let secs = started.elapsed();
-                self.progress.cached(&v.name, PassKind::Offline, secs);
-                Ok(Some((Field::Tube(Arc::new(t.values)), secs.as_secs_f64())))
+                self.progress.cached(&v.name, kind, secs);
+                Ok(Some((Field::Tube(Arc::new(t.values)), secs.as_secs_f64(), t.meta)))
             }
             CacheLookup::Hit(t) => {
                 let reason = format!("shape {:?}, expected {expected:?}", t.values.shape());
@@ -758,6 +846,63 @@ impl Exec<'_> {
 }
 
 impl Exec<'_> {
+    /// Looks the vehicle's corridor up in the cache. On a hit its value and arrival window are
+    /// set and `st.corridor_cached` is true: the caller skips the corridor steps.
+    fn cached_corridor(
+        &mut self,
+        v: &VehiclePlan,
+        key: &str,
+        st: &mut VehicleState,
+    ) -> Result<(), VerifyError> {
+        let Some((f, secs, meta)) = self.cached(v, key, PassKind::Corridor)? else { return Ok(()) };
+        let range = |x: &serde_json::Value| -> Option<Option<SampleRange>> {
+            match x {
+                serde_json::Value::Null => Some(None),
+                x => {
+                    let a: [usize; 2] = serde_json::from_value(x.clone()).ok()?;
+                    (a[0] <= a[1] && a[1] < self.samples)
+                        .then_some(Some(SampleRange { first: a[0], last: a[1] }))
+                }
+            }
+        };
+        let (Some(release), Some(arrival)) = (range(&meta["release"]), range(&meta["arrival"])) else {
+            let path = self.opts.cache.as_ref().map(|c| c.entry_path(key)).transpose()?;
+            if let Some(path) = path {
+                self.warnings
+                    .push(corrupt_entry_warning(&path, "its release and arrival windows are missing"));
+            }
+            return Ok(());
+        };
+        if release.is_some() && arrival.is_none() {
+            self.warnings.push(no_arrival_warning(&v.name));
+        }
+        self.values.insert(v.corridor, f);
+        st.arrival = arrival;
+        st.corridor_seconds = secs;
+        st.corridor_ran = true;
+        st.corridor_cached = true;
+        Ok(())
+    }
+
+    /// Stores the vehicle's corridor (just computed) with its windows; a failure to write is a
+    /// warning (W0502), as for offline tubes.
+    fn store_corridor(&mut self, v: &VehiclePlan, key: &str, st: &VehicleState) {
+        let (Some(cache), Some(f)) = (&self.opts.cache, self.values.get(&v.corridor)) else { return };
+        let range = |r: Option<SampleRange>| r.map(|r| [r.first, r.last]);
+        let meta = json!({
+            "kind": "corridor",
+            "vehicle": v.name,
+            "scheme": self.scheme,
+            "grid": self.ctx(v.model).spec,
+            "release": range(st.forward.as_ref().and_then(|f| f.2)),
+            "arrival": range(st.arrival),
+        });
+        let t = f.to_tube(self.samples, &self.ctx(v.model).shape);
+        if let Err(e) = cache.put(key, &t.view(), &meta) {
+            self.warnings.push(super::cache::cache_unavailable_warning(&e));
+        }
+    }
+
     /// A tube over the whole horizon: `reach` (reach-avoid) or `rci` (invariance), with a
     /// bounded window turning the target (or constraint) on only at the samples inside it.
     fn whole_tube(
@@ -1062,7 +1207,11 @@ impl Exec<'_> {
         st.departure = dep;
         let mut passes = std::mem::take(&mut st.passes);
         if st.corridor_ran {
-            passes.push(PassReport { kind: PassKind::Corridor, seconds: st.corridor_seconds, cached: false });
+            passes.push(PassReport {
+                kind: PassKind::Corridor,
+                seconds: st.corridor_seconds,
+                cached: st.corridor_cached,
+            });
         }
         if let Some(w) = writer {
             let t = sat.to_tube(self.samples, &shape);
