@@ -353,6 +353,33 @@ fn command_line_verify_and_plot() {
     let (code, stdout, stderr) = islc(&["plot", out.to_str().expect("utf-8")]);
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("all_vehicles.png"));
+    // The cache holds both vehicles' offline tubes and corridors; `islc cache clear` empties it.
+    let c = cache.to_str().expect("utf-8");
+    let (code, stdout, stderr) = islc(&["cache", "--cache", c, "--format", "json"]);
+    assert_eq!(code, 0, "{stderr}");
+    let doc: serde_json::Value = serde_json::from_str(&stdout).expect("json listing");
+    let mut kinds: Vec<String> = doc["entries"]
+        .as_array()
+        .expect("entries")
+        .iter()
+        .map(|e| {
+            format!(
+                "{} {}",
+                e["meta"]["vehicle"].as_str().unwrap_or("?"),
+                e["meta"]["kind"].as_str().unwrap_or("offline")
+            )
+        })
+        .collect();
+    kinds.sort();
+    assert_eq!(kinds, ["A corridor", "A offline", "B corridor", "B offline"], "{stdout}");
+    let (code, stdout, _) = islc(&["cache", "list", "--cache", c]);
+    assert_eq!(code, 0);
+    assert!(stdout.contains("4 entries") && stdout.contains("corridor"), "{stdout}");
+    let (code, stdout, _) = islc(&["cache", "clear", "--cache", c]);
+    assert_eq!(code, 0);
+    assert!(stdout.starts_with("removed 4 files"), "{stdout}");
+    let (_, stdout, _) = islc(&["cache", "--cache", c]);
+    assert!(stdout.contains("0 entries"), "{stdout}");
     // Usage errors: exit 2.
     let (code, _, stderr) = islc(&["verify", "no/such/file.isl"]);
     assert_eq!(code, 2, "{stderr}");

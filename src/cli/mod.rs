@@ -3,6 +3,7 @@
 //!
 //! Each subcommand lives in its own file; `check` is [`check`].
 
+pub mod cache;
 pub mod check;
 pub mod plot;
 pub mod query;
@@ -39,6 +40,8 @@ pub enum Command {
     /// Closed-loop simulation of a vehicle under its optimal controller, checked against its spec
     /// (exit 0 all satisfy, 3 some do not, 1 errors, 2 usage).
     Simulate(simulate::SimulateArgs),
+    /// List or clear the tube cache of `islc verify` (offline tubes and corridors).
+    Cache(cache::CacheArgs),
 }
 
 /// How diagnostics are printed.
@@ -96,6 +99,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Lsp => crate::lsp::run(),
         Command::Query(a) => query::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::Cache(a) => cache::run(&a),
     }
 }
 

@@ -267,6 +267,127 @@ impl Cache {
     }
 }
 
+/// One entry of a cache directory, as [`Cache::list`] reads it from its header (the payload's
+/// checksum is verified only when the entry is used).
+#[derive(Clone, Debug, Serialize)]
+pub struct EntryInfo {
+    /// The file name.
+    pub file: String,
+    pub key: String,
+    /// The file's size in bytes.
+    pub bytes: u64,
+    /// Seconds since the Unix epoch of the last write, when the file system knows it.
+    pub modified: Option<u64>,
+    /// The tube's shape `[n_times, n_1, ...]` (`None` when the header cannot be read).
+    pub shape: Option<Vec<usize>>,
+    /// What the writer stored beside the tube (`kind`, `vehicle`, `scheme`, `grid`, ...).
+    pub meta: serde_json::Value,
+    /// Why the entry cannot be used as it is (another format version, an unreadable header);
+    /// `None` for an entry of this version with a readable header.
+    pub problem: Option<String>,
+}
+
+/// What [`Cache::clear`] removed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Cleared {
+    pub files: usize,
+    pub bytes: u64,
+}
+
+/// `<key>.v<N>.tube` → `(key, N)`, for a plain-hex key; `None` for other names.
+fn parse_entry_name(name: &str) -> Option<(&str, u32)> {
+    let (key, version) = name.strip_suffix(".tube")?.rsplit_once(".v")?;
+    check_key(key).ok()?;
+    Some((key, version.parse().ok()?))
+}
+
+impl Cache {
+    /// The entries of the cache directory `dir` (of every format version), sorted by file
+    /// name; a directory that does not exist has none. Files that are not entries are ignored.
+    pub fn list(dir: &Path) -> Result<Vec<EntryInfo>, CacheError> {
+        let read_err = |source| CacheError::Read { path: dir.to_path_buf(), source };
+        let rd = match fs::read_dir(dir) {
+            Ok(rd) => rd,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(vec![]),
+            Err(e) => return Err(read_err(e)),
+        };
+        let mut out = Vec::new();
+        for e in rd {
+            let e = e.map_err(read_err)?;
+            let name = e.file_name().to_string_lossy().into_owned();
+            let Some((key, version)) = parse_entry_name(&name) else { continue };
+            let Ok(md) = e.metadata() else { continue };
+            if !md.is_file() {
+                continue;
+            }
+            let modified = md
+                .modified()
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+                .map(|d| d.as_secs());
+            let mut info = EntryInfo {
+                file: name.clone(),
+                key: key.to_string(),
+                bytes: md.len(),
+                modified,
+                shape: None,
+                meta: serde_json::Value::Null,
+                problem: None,
+            };
+            if version != FORMAT_VERSION {
+                info.problem = Some(format!("format version {version} (this islc reads {FORMAT_VERSION})"));
+            } else {
+                let header = File::open(e.path()).map_err(EntryError::Io).and_then(|f| {
+                    read_header(&mut BufReader::new(f), md.len(), &mut Sha256::new()).map(|(h, _)| h)
+                });
+                match header {
+                    Ok(h) if h.key == key => {
+                        info.shape = Some(h.shape);
+                        info.meta = h.meta;
+                    }
+                    Ok(h) => info.problem = Some(format!("the entry holds key `{}`", h.key)),
+                    Err(EntryError::Invalid(why)) => info.problem = Some(why),
+                    Err(EntryError::Io(e)) => info.problem = Some(format!("unreadable: {e}")),
+                }
+            }
+            out.push(info);
+        }
+        out.sort_by(|a, b| a.file.cmp(&b.file));
+        Ok(out)
+    }
+
+    /// Deletes every entry of the cache directory `dir` (of every format version) and any
+    /// temporary file a writer left behind; nothing else in the directory is touched.
+    pub fn clear(dir: &Path) -> Result<Cleared, CacheError> {
+        let rd = match fs::read_dir(dir) {
+            Ok(rd) => rd,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Cleared::default()),
+            Err(source) => return Err(CacheError::Read { path: dir.to_path_buf(), source }),
+        };
+        let mut cleared = Cleared::default();
+        for e in rd {
+            let e = e.map_err(|source| CacheError::Read { path: dir.to_path_buf(), source })?;
+            let name = e.file_name().to_string_lossy().into_owned();
+            if parse_entry_name(&name).is_none() && !name.starts_with(".tmp-") {
+                continue;
+            }
+            let Ok(md) = e.metadata() else { continue };
+            if !md.is_file() {
+                continue;
+            }
+            match fs::remove_file(e.path()) {
+                Ok(()) => {
+                    cleared.files += 1;
+                    cleared.bytes += md.len();
+                }
+                Err(x) if x.kind() == io::ErrorKind::NotFound => {}
+                Err(source) => return Err(CacheError::Write { path: e.path(), source }),
+            }
+        }
+        Ok(cleared)
+    }
+}
+
 fn default_dir_from(islc: Option<PathBuf>, xdg: Option<PathBuf>, home: Option<PathBuf>) -> PathBuf {
     if let Some(d) = islc {
         d
@@ -317,19 +438,17 @@ fn invalid<T>(reason: impl Into<String>) -> Result<T, EntryError> {
     Err(EntryError::Invalid(reason.into()))
 }
 
-/// Reads and verifies one entry; the values are returned only once the checksum matched.
-fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
-    let file_len = file.metadata()?.len();
-    let mut r = BufReader::with_capacity(CHUNK, file);
-    let mut hash = Sha256::new();
-    let mut read_hashed = |r: &mut BufReader<File>, buf: &mut [u8]| -> io::Result<()> {
+/// Reads the fixed part and the header of an entry of `file_len` bytes, feeding every byte
+/// read to `hash`; checks magic, version, header and that the shape matches the payload size.
+/// Returns the header and its length.
+fn read_header(r: &mut impl Read, file_len: u64, hash: &mut Sha256) -> Result<(Header, u32), EntryError> {
+    let mut read_hashed = |r: &mut dyn Read, buf: &mut [u8]| -> io::Result<()> {
         r.read_exact(buf)?;
         hash.update(&*buf);
         Ok(())
     };
-
     let mut fixed = [0u8; 16];
-    read_hashed(&mut r, &mut fixed)?;
+    read_hashed(r, &mut fixed)?;
     if &fixed[..8] != MAGIC {
         return invalid("not an islc tube cache entry (bad magic bytes)");
     }
@@ -342,14 +461,11 @@ fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
         return invalid(format!("header length {header_len} does not fit the file ({file_len} bytes)"));
     }
     let mut header = vec![0u8; header_len as usize];
-    read_hashed(&mut r, &mut header)?;
+    read_hashed(r, &mut header)?;
     let header: Header = match serde_json::from_slice(&header) {
         Ok(h) => h,
         Err(e) => return invalid(format!("unreadable header: {e}")),
     };
-    if header.key != key {
-        return invalid(format!("entry holds key `{}`", header.key));
-    }
     if header.dtype != DTYPE {
         return invalid(format!("dtype `{}`, expected `{DTYPE}`", header.dtype));
     }
@@ -360,6 +476,23 @@ fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
             header.shape, header.payload_bytes
         ));
     }
+    Ok((header, header_len))
+}
+
+/// Reads and verifies one entry; the values are returned only once the checksum matched.
+fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
+    let file_len = file.metadata()?.len();
+    let mut r = BufReader::with_capacity(CHUNK, file);
+    let mut hash = Sha256::new();
+    let (header, header_len) = read_header(&mut r, file_len, &mut hash)?;
+    if header.key != key {
+        return invalid(format!("entry holds key `{}`", header.key));
+    }
+    let mut read_hashed = |r: &mut BufReader<File>, buf: &mut [u8]| -> io::Result<()> {
+        r.read_exact(buf)?;
+        hash.update(&*buf);
+        Ok(())
+    };
     let expected_len = 16 + u64::from(header_len) + header.payload_bytes + CHECKSUM_LEN as u64;
     if file_len != expected_len {
         return invalid(format!(
@@ -628,5 +761,55 @@ mod tests {
         let err = Cache::open(&f).unwrap_err();
         assert!(matches!(err, CacheError::NotADirectory { .. }));
         assert_eq!(err.into_diagnostic().code, Code::E0501);
+    }
+
+    #[test]
+    fn list_reads_headers_and_clear_removes_only_entries() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        assert!(Cache::list(&dir.path().join("none")).unwrap().is_empty(), "a missing directory is empty");
+        put_sample(&cache);
+        let other = "ab".repeat(32);
+        cache.put(&other, &tube().view(), &json!({"kind": "corridor", "vehicle": "V2"})).unwrap();
+        // A damaged header, an entry of another format version, a stale temporary file, and
+        // files that are not entries.
+        let bad = "cd".repeat(32);
+        std::fs::write(cache.entry_path(&bad).unwrap(), b"ISLCTUBE\x01\0\0\0garbage").unwrap();
+        std::fs::write(dir.path().join(format!("{KEY}.v0.tube")), b"old").unwrap();
+        std::fs::write(dir.path().join(".tmp-abc"), b"partial").unwrap();
+        std::fs::write(dir.path().join("notes.txt"), b"mine").unwrap();
+        std::fs::write(dir.path().join("XYZ.v1.tube"), b"not a key").unwrap();
+
+        let l = Cache::list(dir.path()).unwrap();
+        let names: Vec<&str> = l.iter().map(|e| e.file.as_str()).collect();
+        let mut want = vec![
+            format!("{KEY}.v0.tube"),
+            format!("{KEY}.v1.tube"),
+            format!("{other}.v1.tube"),
+            format!("{bad}.v1.tube"),
+        ];
+        want.sort();
+        assert_eq!(names, want);
+        let by = |f: &str| l.iter().find(|e| e.file == f).unwrap();
+        let ok = by(&format!("{KEY}.v1.tube"));
+        assert_eq!((ok.shape.clone(), ok.problem.clone()), (Some(vec![5, 7, 6, 3]), None));
+        assert_eq!(ok.meta, json!({"model": "bicycle", "n": 3}));
+        assert_eq!(ok.bytes, std::fs::metadata(cache.entry_path(KEY).unwrap()).unwrap().len());
+        assert_eq!(by(&format!("{other}.v1.tube")).meta["kind"], "corridor");
+        assert!(by(&format!("{KEY}.v0.tube")).problem.as_deref().unwrap().contains("format version 0"));
+        assert!(
+            by(&format!("{bad}.v1.tube")).problem.is_some() && by(&format!("{bad}.v1.tube")).shape.is_none()
+        );
+
+        let c = Cache::clear(dir.path()).unwrap();
+        assert_eq!(c.files, 5, "four entries and the temporary file");
+        let mut left: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["XYZ.v1.tube", "notes.txt"]);
+        assert!(Cache::list(dir.path()).unwrap().is_empty());
+        assert_eq!(Cache::clear(&dir.path().join("none")).unwrap(), Cleared::default());
     }
 }

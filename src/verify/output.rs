@@ -26,6 +26,7 @@ use std::fmt::Write as _;
 use std::fs;
 use std::io::{self, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use ndarray::{Array2, Array3, ArrayD, ArrayView2, ArrayView3, ArrayViewD, Axis, Ix2, Ix3};
 use ndarray_npy::{ReadNpyExt, WriteNpyExt};
@@ -476,7 +477,20 @@ impl IntoDiagnostic for OutputError {
 pub struct ResultsWriter {
     dir: PathBuf,
     manifest: Manifest,
+    /// The background writer of [`ResultsWriter::write_tube_shared`], when started.
+    background: Option<Background>,
 }
+
+/// A thread writing queued tubes, so that writing results overlaps the next vehicle's passes.
+#[derive(Debug)]
+struct Background {
+    tx: std::sync::mpsc::SyncSender<(String, Arc<ArrayD<f32>>)>,
+    handle: std::thread::JoinHandle<Result<(), OutputError>>,
+}
+
+/// Tubes queued for the background writer beyond the one being written (bounds the memory the
+/// queue holds: on the reference grid a tube is 468 MB).
+const WRITE_QUEUE: usize = 2;
 
 impl ResultsWriter {
     /// Creates `dir` (and parents) and removes a `manifest.json` and `report.json` left by an
@@ -514,7 +528,7 @@ impl ResultsWriter {
                 Err(source) => return Err(OutputError::Write { path: p, source }),
             }
         }
-        Ok(ResultsWriter { dir: dir.to_path_buf(), manifest })
+        Ok(ResultsWriter { dir: dir.to_path_buf(), manifest, background: None })
     }
 
     pub fn dir(&self) -> &Path {
@@ -549,6 +563,63 @@ impl ResultsWriter {
             axes,
         });
         Ok(path)
+    }
+
+    /// As [`ResultsWriter::write_tube`], on a background thread: the call returns once the
+    /// tube is queued (it blocks while [`WRITE_QUEUE`] tubes are waiting). Errors of the write
+    /// are returned by [`ResultsWriter::wait`] (or by a later call, once the writer stopped).
+    pub fn write_tube_shared(
+        &mut self,
+        vehicle: &str,
+        kind: TubeKind,
+        values: Arc<ArrayD<f32>>,
+    ) -> Result<(), OutputError> {
+        self.check_vehicle(vehicle)?;
+        let expected = self.manifest.tube_shape();
+        check_shape(&format!("{vehicle} {}", kind.as_str()), values.shape(), &expected)?;
+        let file = format!("{vehicle}.{}.npy", kind.as_str());
+        if self.background.is_none() {
+            let (tx, rx) = std::sync::mpsc::sync_channel::<(String, Arc<ArrayD<f32>>)>(WRITE_QUEUE);
+            let dir = self.dir.clone();
+            let handle = std::thread::Builder::new()
+                .name("islc-results".into())
+                .spawn(move || {
+                    for (file, values) in rx {
+                        write_npy_atomic(&dir, &file, &*values)?;
+                    }
+                    Ok(())
+                })
+                .map_err(|source| OutputError::Write { path: self.dir.clone(), source })?;
+            self.background = Some(Background { tx, handle });
+        }
+        let bg = self.background.as_ref().expect("invariant: started above");
+        if bg.tx.send((file.clone(), values)).is_err() {
+            // The writer stopped on an error: report it.
+            self.wait()?;
+        }
+        let axes = (0..self.manifest.axes.len()).collect();
+        self.push_tube(TubeEntry {
+            vehicle: vehicle.into(),
+            kind,
+            file,
+            shape: expected,
+            dtype: DTYPE.into(),
+            axes,
+        });
+        Ok(())
+    }
+
+    /// Waits until every tube queued by [`ResultsWriter::write_tube_shared`] is written.
+    pub fn wait(&mut self) -> Result<(), OutputError> {
+        let Some(Background { tx, handle }) = self.background.take() else { return Ok(()) };
+        drop(tx);
+        match handle.join() {
+            Ok(r) => r,
+            Err(_) => Err(OutputError::Write {
+                path: self.dir.clone(),
+                source: io::Error::other("the results writer thread panicked"),
+            }),
+        }
     }
 
     /// Saves an x–y tube (shape `[n_times, n_x, n_y]`, e.g. a danger set before broadcasting)
@@ -629,7 +700,8 @@ impl ResultsWriter {
     }
 
     /// Writes `manifest.json`, then `report.json`, and returns the manifest.
-    pub fn finish(self, report: &Report) -> Result<Manifest, OutputError> {
+    pub fn finish(mut self, report: &Report) -> Result<Manifest, OutputError> {
+        self.wait()?;
         let mut manifest = self.manifest;
         manifest.tubes.sort_by_key(|t| (vehicle_rank(&manifest.vehicles, &t.vehicle), t.kind));
         let m = serde_json::to_string_pretty(&manifest).expect("invariant: a manifest always serializes");
@@ -1106,6 +1178,33 @@ pub(crate) mod tests {
                 .to_string_lossy()
                 .starts_with('.'))
         );
+    }
+
+    #[test]
+    fn background_writes_land_before_finish_and_their_errors_surface() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut w = writer(dir.path());
+        let tube = Arc::new(Array::from_shape_fn(IxDyn(&[5, 9, 8, 5]), |ix| ix[0] as f32 - ix[3] as f32));
+        // More tubes than the queue holds: the call blocks instead of queueing without bound.
+        for v in ["V1", "V2"] {
+            for kind in [TubeKind::Satisfaction, TubeKind::Offline, TubeKind::Corridor] {
+                w.write_tube_shared(v, kind, tube.clone()).unwrap();
+            }
+        }
+        let bad = Arc::new(Array::<f32, _>::zeros(IxDyn(&[4, 9, 8, 5])));
+        assert!(matches!(w.write_tube_shared("V1", TubeKind::Offline, bad), Err(OutputError::Shape { .. })));
+        w.wait().unwrap();
+        assert_eq!(ndarray_npy::read_npy::<_, ArrayD<f32>>(dir.path().join("V2.corridor.npy")).unwrap(), *tube);
+        let m = w.finish(&sample_report([true, true])).unwrap();
+        assert_eq!(m.tubes.len(), 6);
+        assert_eq!(m.load_tube(dir.path(), m.tube("V1", TubeKind::Offline).unwrap()).unwrap(), *tube);
+
+        // The directory disappears under the writer: the error comes back, not a silent loss.
+        let gone = tempfile::tempdir().unwrap();
+        let mut w = writer(&gone.path().join("out"));
+        fs::remove_dir_all(gone.path().join("out")).unwrap();
+        w.write_tube_shared("V1", TubeKind::Satisfaction, tube.clone()).unwrap();
+        assert!(matches!(w.wait(), Err(OutputError::Write { .. })));
     }
 
     #[test]

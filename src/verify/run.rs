@@ -564,6 +564,10 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
     if let (Some(w), Some(r)) = (writer.as_mut(), &road) {
         w.write_region(None, RegionKind::Road, &r.view())?;
     }
+    // The run's total includes writing its results.
+    if let Some(w) = writer.as_mut() {
+        w.wait()?;
+    }
     let s = &ex.settings;
     let run = RunInfo {
         input: opts.input.clone(),
@@ -701,7 +705,7 @@ impl Exec<'_> {
                     st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: false });
                     if let Some(cache) = &self.opts.cache {
                         let meta = json!({
-                            "plan_hash": hash, "scheme": self.scheme, "vehicle": v.name,
+                            "kind": "offline", "plan_hash": hash, "scheme": self.scheme, "vehicle": v.name,
                             "grid": self.ctx(v.model).spec,
                         });
                         if let Err(e) = cache.put(&key, &values.view(), &meta) {
@@ -1214,18 +1218,15 @@ impl Exec<'_> {
             });
         }
         if let Some(w) = writer {
-            let t = sat.to_tube(self.samples, &shape);
-            w.write_tube(&v.name, TubeKind::Satisfaction, &t.view())?;
-            drop(t);
+            // Written on the results writer's thread, overlapping the next vehicle's passes.
+            w.write_tube_shared(&v.name, TubeKind::Satisfaction, sat.to_tube(self.samples, &shape))?;
             if let Some(o) = &v.tube.offline
                 && let Some(f) = self.values.get(&o.node)
             {
-                let t = f.to_tube(self.samples, &shape);
-                w.write_tube(&v.name, TubeKind::Offline, &t.view())?;
+                w.write_tube_shared(&v.name, TubeKind::Offline, f.to_tube(self.samples, &shape))?;
             }
             if let Some(f) = self.values.get(&v.corridor) {
-                let t = f.to_tube(self.samples, &shape);
-                w.write_tube(&v.name, TubeKind::Corridor, &t.view())?;
+                w.write_tube_shared(&v.name, TubeKind::Corridor, f.to_tube(self.samples, &shape))?;
             }
             if let Some(d) = &st.danger {
                 w.write_xy_tube(&v.name, TubeKind::Danger, &d.view())?;

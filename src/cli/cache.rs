@@ -1,0 +1,198 @@
+//! `islc cache [list|clear] [--cache DIR] [--format human|json]`: what the tube cache of
+//! `islc verify` holds (offline tubes and corridors), and emptying it.
+//! Exit codes: 0 done; 1 the directory cannot be read or an entry cannot be deleted.
+
+use super::{ColorChoice, EXIT_ERRORS, EXIT_OK};
+use crate::diagnostic::{IntoDiagnostic, render};
+use crate::source::SourceMap;
+use crate::verify::cache::{Cache, EntryInfo};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct CacheArgs {
+    #[command(subcommand)]
+    pub action: Option<CacheAction>,
+    /// The cache directory [default: $ISLC_CACHE_DIR, $XDG_CACHE_HOME/islc or ~/.cache/islc]
+    #[arg(long, global = true)]
+    pub cache: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "human", global = true)]
+    pub format: CacheFormat,
+    #[arg(long, value_enum, default_value = "auto", global = true)]
+    pub color: ColorChoice,
+}
+
+#[derive(clap::Subcommand, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CacheAction {
+    /// List the entries (the default): kind, vehicle, shape, size, age
+    List,
+    /// Delete every entry (and stale temporary files); nothing else in the directory
+    Clear,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CacheFormat {
+    Human,
+    Json,
+}
+
+pub fn run(a: &CacheArgs) -> i32 {
+    let dir = a.cache.clone().unwrap_or_else(Cache::default_dir);
+    let fail = |e: crate::verify::cache::CacheError| {
+        eprint!("{}", render::human(&SourceMap::new(), &[e.into_diagnostic()], a.color.enabled()));
+        EXIT_ERRORS
+    };
+    match a.action.unwrap_or(CacheAction::List) {
+        CacheAction::List => {
+            let entries = match Cache::list(&dir) {
+                Ok(e) => e,
+                Err(e) => return fail(e),
+            };
+            let total: u64 = entries.iter().map(|e| e.bytes).sum();
+            match a.format {
+                CacheFormat::Json => {
+                    let doc = serde_json::json!({
+                        "dir": dir.display().to_string(), "entries": entries, "total_bytes": total,
+                    });
+                    println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
+                }
+                CacheFormat::Human => print!("{}", human_list(&dir.display().to_string(), &entries, now())),
+            }
+            EXIT_OK
+        }
+        CacheAction::Clear => match Cache::clear(&dir) {
+            Ok(c) => {
+                match a.format {
+                    CacheFormat::Json => println!("{}", serde_json::to_string_pretty(&c).unwrap_or_default()),
+                    CacheFormat::Human => {
+                        println!("removed {} files ({}) from {}", c.files, size(c.bytes), dir.display())
+                    }
+                }
+                EXIT_OK
+            }
+            Err(e) => fail(e),
+        },
+    }
+}
+
+fn now() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0)
+}
+
+/// `468 MB`, `1.2 GB`, `512 B` (decimal units, as `du --si`).
+fn size(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.0} MB", b / 1e6)
+    } else if b >= 1e3 {
+        format!("{:.0} kB", b / 1e3)
+    } else {
+        format!("{bytes} B")
+    }
+}
+
+/// `12 s`, `5 min`, `3 h`, `2 d` ago.
+fn age(modified: Option<u64>, now: u64) -> String {
+    let Some(m) = modified else { return "-".into() };
+    let s = now.saturating_sub(m);
+    match s {
+        0..60 => format!("{s} s ago"),
+        60..3600 => format!("{} min ago", s / 60),
+        3600..86400 => format!("{} h ago", s / 3600),
+        _ => format!("{} d ago", s / 86400),
+    }
+}
+
+/// The human listing: a header line and one row per entry.
+fn human_list(dir: &str, entries: &[EntryInfo], now: u64) -> String {
+    use std::fmt::Write as _;
+    let total: u64 = entries.iter().map(|e| e.bytes).sum();
+    let mut out = String::new();
+    let plural = if entries.len() == 1 { "entry" } else { "entries" };
+    let _ = writeln!(out, "cache {dir}: {} {plural}, {}", entries.len(), size(total));
+    if entries.is_empty() {
+        return out;
+    }
+    let rows: Vec<[String; 6]> = entries
+        .iter()
+        .map(|e| {
+            let text = |k: &str| e.meta.get(k).and_then(|v| v.as_str()).unwrap_or("-").to_string();
+            // Offline entries written before corridors were cached carry no `kind`.
+            let kind = if e.problem.is_some() {
+                "unusable".to_string()
+            } else {
+                e.meta.get("kind").and_then(|v| v.as_str()).unwrap_or("offline").to_string()
+            };
+            let shape = e
+                .shape
+                .as_ref()
+                .map_or("-".to_string(), |s| s.iter().map(ToString::to_string).collect::<Vec<_>>().join("×"));
+            let key = format!("{}…", &e.key[..e.key.len().min(12)]);
+            [kind, text("vehicle"), shape, size(e.bytes), age(e.modified, now), key]
+        })
+        .collect();
+    let head = ["kind", "vehicle", "shape", "size", "written", "key"];
+    let width: Vec<usize> = (0..6)
+        .map(|i| rows.iter().map(|r| r[i].chars().count()).chain([head[i].len()]).max().unwrap_or(0))
+        .collect();
+    let line = |cells: &[&str]| {
+        let mut l = String::from(" ");
+        for (i, c) in cells.iter().enumerate() {
+            let pad = width[i].saturating_sub(c.chars().count());
+            l.push(' ');
+            l.push_str(c);
+            if i + 1 < cells.len() {
+                l.push_str(&" ".repeat(pad + 1));
+            }
+        }
+        l
+    };
+    let _ = writeln!(out, "{}", line(&head));
+    for (r, e) in rows.iter().zip(entries) {
+        let cells: Vec<&str> = r.iter().map(String::as_str).collect();
+        let _ = writeln!(out, "{}", line(&cells));
+        if let Some(p) = &e.problem {
+            let _ = writeln!(out, "      {p}: `islc verify` ignores it; `islc cache clear` removes it");
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_ages_read_naturally() {
+        assert_eq!(size(512), "512 B");
+        assert_eq!(size(468_000_000), "468 MB");
+        assert_eq!(size(2_810_000_000), "2.8 GB");
+        assert_eq!(age(Some(100), 112), "12 s ago");
+        assert_eq!(age(Some(0), 7200), "2 h ago");
+        assert_eq!(age(None, 5), "-");
+    }
+
+    #[test]
+    fn listing_names_kind_vehicle_and_problems() {
+        let entry = |kind: Option<&str>, problem: Option<&str>| EntryInfo {
+            file: "ab.v1.tube".into(),
+            key: "abcdef0123456789".into(),
+            bytes: 468_000_000,
+            modified: Some(1000),
+            shape: problem.is_none().then(|| vec![51, 31, 31]),
+            meta: match kind {
+                Some(k) => serde_json::json!({ "kind": k, "vehicle": "V2" }),
+                None => serde_json::json!({ "vehicle": "V1" }),
+            },
+            problem: problem.map(str::to_string),
+        };
+        let text = human_list(
+            "/c",
+            &[entry(None, None), entry(Some("corridor"), None), entry(None, Some("format version 0"))],
+            1000 + 300,
+        );
+        insta::assert_snapshot!(text);
+        assert_eq!(human_list("/c", &[], 0), "cache /c: 0 entries, 0 B\n");
+    }
+}
