@@ -209,6 +209,32 @@ fn editor_session() {
     for n in ["always", "vehicle", "crossing", "V3", "bicycle5d", "theta", "wheelbase"] {
         assert!(labels.contains(&n), "{n} missing from completion");
     }
+    // ... and only those: a set's parameter and the model's inputs are not in scope in a spec.
+    for n in ["dir", "s", "a"] {
+        assert!(!labels.contains(&n), "{n} offered in a vehicle's spec");
+    }
+    let labels_at = |c: &mut Client, l: usize, ch: usize| -> Vec<String> {
+        let comp = c.request("textDocument/completion", pos(&uri, l, ch));
+        comp["items"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|i| i["label"].as_str().map(str::to_string)).collect())
+            .unwrap_or_default()
+    };
+    // Inside a set's body: its parameter, states and sets; no vehicles.
+    let (hl, hc) = find(&text, "set heading(dir: angle) = theta in [dir", 37);
+    let inside = labels_at(&mut c, hl, hc);
+    for n in ["dir", "theta", "crossing", "pi"] {
+        assert!(inside.iter().any(|l| l == n), "{n} missing in a set body: {inside:?}");
+    }
+    assert!(!inside.iter().any(|l| l == "V1" || l == "wheelbase"), "{inside:?}");
+    // Between declarations: declaration keywords only.
+    let (pl, _) = find(&text, "priority V1 > V2 > V3;", 0);
+    let top = labels_at(&mut c, pl, 0);
+    assert!(top.iter().any(|l| l == "vehicle") && top.iter().any(|l| l == "priority"), "{top:?}");
+    assert!(!top.iter().any(|l| l == "crossing" || l == "always"), "{top:?}");
+    // After `priority`: vehicles.
+    let after = labels_at(&mut c, pl, 14);
+    assert!(after.iter().any(|l| l == "V2") && !after.iter().any(|l| l == "crossing"), "{after:?}");
 
     // Formatting: one whole-document edit equal to `islc fmt`'s output.
     let edits = c.request(

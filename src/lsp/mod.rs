@@ -16,6 +16,7 @@
 //! total (see [`analysis`]), so a half-typed file never takes the server down.
 
 pub mod analysis;
+pub mod context;
 pub mod uri;
 
 use crate::check::FsLoader;
@@ -187,7 +188,7 @@ impl Server<'_> {
                 Some(json!({"uri": uri, "range": range(&a.map, d.span)}))
             }),
             "textDocument/documentSymbol" => Some(symbols(a)),
-            "textDocument/completion" => Some(completion(a)),
+            "textDocument/completion" => Some(completion(a, pos)),
             "textDocument/formatting" => {
                 let opts = crate::fmt::Options::default();
                 match crate::fmt::format_source(&a.map, a.root, &opts) {
@@ -324,9 +325,41 @@ fn symbols(a: &Analysis) -> Value {
     Value::Array(out)
 }
 
-fn completion(a: &Analysis) -> Value {
+/// Completion items at byte `offset` (of the root document): the names that can appear there
+/// (by [`context::context_at`]: a vehicle's spec offers sets, vehicles and its model's states
+/// and parameters; a set's body its parameters, sets and states; a model its own names; a
+/// `priority` vehicles; between declarations only declaration keywords), then keywords. Names
+/// sort before keywords. Without a position, every name.
+fn completion(a: &Analysis, offset: Option<usize>) -> Value {
+    use context::Context;
+    let ctx = offset.map(|o| context::context_at(a.text(), o));
+    let owned = |d: &analysis::Def, m: &Option<String>| m.is_none() || d.owner == *m;
+    let wanted = |d: &analysis::Def| -> bool {
+        use DefKind as K;
+        let Some(ctx) = &ctx else { return true };
+        match ctx {
+            Context::TopLevel | Context::Use => false,
+            Context::Model(m) => {
+                d.kind == K::Const
+                    || (matches!(d.kind, K::ModelParam | K::State | K::Input | K::Disturbance) && owned(d, m))
+            }
+            Context::Set(s) => {
+                matches!(d.kind, K::Set | K::Const | K::State)
+                    || (d.kind == K::SetParam && s.is_some() && d.owner == *s)
+            }
+            Context::Vehicle(m) => {
+                matches!(d.kind, K::Set | K::Const | K::Vehicle | K::Model)
+                    || (matches!(d.kind, K::State | K::ModelParam) && owned(d, m))
+            }
+            Context::Grid(None) => d.kind == K::Model,
+            Context::Grid(m) => d.kind == K::Const || (d.kind == K::State && owned(d, m)),
+            Context::Priority => d.kind == K::Vehicle,
+            Context::Expr => d.kind == K::Const,
+        }
+    };
+    let top = matches!(ctx, Some(Context::TopLevel));
     let mut items: BTreeMap<String, Value> = BTreeMap::new();
-    for d in a.defs.iter().filter(|d| d.kind != DefKind::Module) {
+    for d in a.defs.iter().filter(|d| d.kind != DefKind::Module && wanted(d)) {
         let kind = match d.kind {
             DefKind::Model => 7,
             DefKind::Vehicle => 22,
@@ -338,12 +371,15 @@ fn completion(a: &Analysis) -> Value {
             Some(o) => format!("{} of {o}", d.kind.word()),
             None => d.kind.word().to_string(),
         };
-        items
-            .entry(d.name.clone())
-            .or_insert_with(|| json!({"label": d.name, "kind": kind, "detail": detail}));
+        items.entry(d.name.clone()).or_insert_with(
+            || json!({"label": d.name, "kind": kind, "detail": detail, "sortText": format!("0{}", d.name)}),
+        );
     }
-    for k in KEYWORDS {
-        items.entry(k.to_string()).or_insert_with(|| json!({"label": k, "kind": 14, "detail": "keyword"}));
+    let keywords = KEYWORDS.iter().filter(|k| !top || context::TOP_KEYWORDS.contains(k));
+    for k in keywords {
+        items.entry(k.to_string()).or_insert_with(
+            || json!({"label": k, "kind": 14, "detail": "keyword", "sortText": format!("1{k}")}),
+        );
     }
     json!({"isIncomplete": false, "items": items.into_values().collect::<Vec<_>>()})
 }

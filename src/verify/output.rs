@@ -1194,7 +1194,10 @@ pub(crate) mod tests {
         let bad = Arc::new(Array::<f32, _>::zeros(IxDyn(&[4, 9, 8, 5])));
         assert!(matches!(w.write_tube_shared("V1", TubeKind::Offline, bad), Err(OutputError::Shape { .. })));
         w.wait().unwrap();
-        assert_eq!(ndarray_npy::read_npy::<_, ArrayD<f32>>(dir.path().join("V2.corridor.npy")).unwrap(), *tube);
+        assert_eq!(
+            ndarray_npy::read_npy::<_, ArrayD<f32>>(dir.path().join("V2.corridor.npy")).unwrap(),
+            *tube
+        );
         let m = w.finish(&sample_report([true, true])).unwrap();
         assert_eq!(m.tubes.len(), 6);
         assert_eq!(m.load_tube(dir.path(), m.tube("V1", TubeKind::Offline).unwrap()).unwrap(), *tube);
