@@ -1,21 +1,29 @@
-//! `islc simulate DIR --vehicle V [--samples N] [--seed S] [--from feasible|infeasible]
-//! [--out FILE] [--format human|json] [--color auto|always|never]`: closed-loop simulation of
-//! a vehicle under the optimal controller of its satisfaction tube (see [`crate::sim`]),
-//! from initial states drawn in its entry set inside its departure window.
+//! `islc simulate DIR (--vehicle V | --joint) [--samples N] [--seed S] [--from feasible|infeasible]
+//! [--substeps K] [--out FILE] [--format human|json] [--color auto|always|never]`.
 //!
-//! Writes `{summary, trajectories}` as JSON to `FILE` [default: `DIR/<V>.trajectories.json`]
-//! and prints the summary. Exit codes: 0 every sampled trajectory satisfies the specification;
-//! 3 some does not, or no initial state could be drawn; 1 errors; 2 usage.
+//! - `--vehicle V`: closed-loop simulation of a vehicle under the optimal controller of its
+//!   satisfaction tube (see [`crate::sim`]), from initial states drawn in its entry set inside
+//!   its departure window. Writes `{summary, trajectories}` as JSON to `FILE` [default:
+//!   `DIR/<V>.trajectories.json`].
+//! - `--joint`: `N` scenarios of all vehicles together at their scheduled departures, starts
+//!   inside their corridors, pairwise separation checked against the clearance (see
+//!   [`crate::sim::joint`]). Writes `{summary, …, scenarios}` to `FILE` [default:
+//!   `DIR/joint.trajectories.json`]. `--from` does not apply.
+//!
+//! Prints the summary. Exit codes: 0 every sampled trajectory (scenario) satisfies the
+//! specification; 3 some does not, or nothing could be drawn; 1 errors; 2 usage.
 
 use super::{ColorChoice, EXIT_ERRORS, EXIT_OK};
-use crate::control::results::load_vehicle;
-use crate::diagnostic::{Code, Diagnostic, render};
+use crate::control::ValueTube;
+use crate::control::results::{VehicleResults, load_vehicle, manifest_grid};
+use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::hj::Grid;
 use crate::model::GridSpec;
+use crate::sim::joint::{JointSummary, JointVehicle, Scenario, draw_starts, run_scenario, summarize};
 use crate::sim::{Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate};
 use crate::source::SourceMap;
-use crate::verify::output::TubeKind;
-use std::path::PathBuf;
+use crate::verify::output::{TubeKind, read_manifest};
+use std::path::{Path, PathBuf};
 
 /// Some trajectory fails (as `islc verify`'s "infeasible").
 pub const EXIT_UNSATISFIED: i32 = 3;
@@ -35,24 +43,29 @@ pub enum SimFormat {
 }
 
 #[derive(clap::Args, Debug)]
+#[command(group(clap::ArgGroup::new("what").required(true).args(["vehicle", "joint"])))]
 pub struct SimulateArgs {
     /// A results directory of `islc verify`
     pub dir: PathBuf,
+    /// Simulate this vehicle alone
     #[arg(long)]
-    pub vehicle: String,
-    /// Number of initial states
+    pub vehicle: Option<String>,
+    /// Simulate all vehicles together and check their pairwise separation
+    #[arg(long)]
+    pub joint: bool,
+    /// Number of initial states (joint: of scenarios)
     #[arg(long, default_value_t = 100)]
     pub samples: usize,
     /// Seed of the sampler
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Which initial states to draw
-    #[arg(long, value_enum, default_value = "feasible")]
+    /// Which initial states to draw (single vehicle only)
+    #[arg(long, value_enum, default_value = "feasible", conflicts_with = "joint")]
     pub from: FromArg,
     /// RK4 steps per output sample
     #[arg(long, default_value_t = 20)]
     pub substeps: usize,
-    /// Trajectory file [default: DIR/<vehicle>.trajectories.json]
+    /// Trajectory file [default: DIR/<vehicle>.trajectories.json, DIR/joint.trajectories.json]
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "human")]
@@ -75,45 +88,70 @@ pub fn run(a: &SimulateArgs) -> i32 {
         eprint!("{}", render::human(&SourceMap::new(), &[*d], color));
         EXIT_ERRORS
     };
-    let res = match load_vehicle(&a.dir, &a.vehicle, TubeKind::Satisfaction) {
-        Ok(r) => r,
-        Err(d) => return fail(d),
+    let result = match &a.vehicle {
+        Some(v) if !a.joint => run_vehicle(a, v),
+        _ => run_joint(a),
     };
-    let spec = match Spec::of(&res.hir, res.vehicle) {
-        Ok(s) => s,
-        Err(d) => return fail(d),
-    };
-    let v = &res.hir.vehicles[res.vehicle];
-    let entry = res.hir.sets[v.entry.0 as usize].expr.clone();
+    result.unwrap_or_else(fail)
+}
+
+/// The danger x–y tube of `vehicle`, when the results hold one.
+fn load_danger(res: &VehicleResults, dir: &Path, vehicle: &str) -> Result<Option<Danger>, Box<Diagnostic>> {
+    let Some(e) = res.manifest.tube(vehicle, TubeKind::Danger) else { return Ok(None) };
+    let values = res.manifest.load_tube(dir, e).map_err(|e| Box::new(e.into_diagnostic()))?;
+    let pos = res.manifest.position_axes;
+    let axes = vec![res.manifest.axes[pos[0]].grid_axis(), res.manifest.axes[pos[1]].grid_axis()];
+    let grid = Grid::new(&GridSpec { axes }).map_err(|e| {
+        Box::new(
+            Diagnostic::error(Code::E0503, "cannot read the results directory")
+                .with_note(format!("the position grid is invalid: {e}")),
+        )
+    })?;
+    Ok(Some(Danger { grid, values, times: res.manifest.times.clone(), position: pos }))
+}
+
+/// The departure window of `vehicle` in the report (the whole horizon when it has none).
+fn departure_of(res: &VehicleResults, vehicle: &str) -> [f64; 2] {
     let horizon = res.tube.times[res.tube.times.len() - 1];
-    let departure = res
-        .report
+    res.report
         .vehicles
         .iter()
-        .find(|r| r.name == a.vehicle)
+        .find(|r| r.name == vehicle)
         .and_then(|r| r.departure)
-        .unwrap_or([res.tube.times[0], horizon]);
-    let danger = match res.manifest.tube(&a.vehicle, TubeKind::Danger) {
-        None => None,
-        Some(e) => {
-            let values = match res.manifest.load_tube(&a.dir, e) {
-                Ok(v) => v,
-                Err(e) => return fail(Box::new(crate::diagnostic::IntoDiagnostic::into_diagnostic(e))),
-            };
-            let pos = res.manifest.position_axes;
-            let axes = vec![res.manifest.axes[pos[0]].grid_axis(), res.manifest.axes[pos[1]].grid_axis()];
-            let grid = match Grid::new(&GridSpec { axes }) {
-                Ok(g) => g,
-                Err(e) => {
-                    return fail(Box::new(
-                        Diagnostic::error(Code::E0503, "cannot read the results directory")
-                            .with_note(format!("the position grid is invalid: {e}")),
-                    ));
-                }
-            };
-            Some(Danger { grid, values, times: res.manifest.times.clone(), position: pos })
-        }
-    };
+        .unwrap_or([res.tube.times[0], horizon])
+}
+
+fn output_step(tube: &crate::control::ValueTube) -> f64 {
+    let n = tube.times.len();
+    if n > 1 { (tube.times[n - 1] - tube.times[0]) / (n - 1) as f64 } else { 0.0 }
+}
+
+fn write_json(out: &Path, value: &impl serde::Serialize) -> Result<(), Box<Diagnostic>> {
+    let text = serde_json::to_string(value)
+        .map_err(|e| Box::new(Diagnostic::internal(format!("cannot serialize trajectories: {e}"))))?;
+    std::fs::write(out, text).map_err(|e| {
+        Box::new(
+            Diagnostic::error(Code::E0502, "cannot write the results directory")
+                .with_note(format!("cannot write `{}`: {e}", out.display()))
+                .with_help("choose another file with `--out FILE`"),
+        )
+    })
+}
+
+fn print_pretty(value: &impl serde::Serialize) -> Result<(), Box<Diagnostic>> {
+    let j = serde_json::to_string_pretty(value)
+        .map_err(|e| Box::new(Diagnostic::internal(format!("cannot serialize the summary: {e}"))))?;
+    println!("{j}");
+    Ok(())
+}
+
+fn run_vehicle(a: &SimulateArgs, vehicle: &str) -> Result<i32, Box<Diagnostic>> {
+    let res = load_vehicle(&a.dir, vehicle, TubeKind::Satisfaction)?;
+    let spec = Spec::of(&res.hir, res.vehicle)?;
+    let v = &res.hir.vehicles[res.vehicle];
+    let entry = res.hir.sets[v.entry.0 as usize].expr.clone();
+    let departure = departure_of(&res, vehicle);
+    let danger = load_danger(&res, &a.dir, vehicle)?;
     let origin = match a.from {
         FromArg::Feasible => Origin::Feasible,
         FromArg::Infeasible => Origin::Infeasible,
@@ -127,52 +165,35 @@ pub fn run(a: &SimulateArgs) -> i32 {
         .map(|(t0, z0)| simulate(&res.model, &res.tube, &spec, danger.as_ref(), *t0, z0, settings))
         .collect();
     let satisfied = trajectories.iter().filter(|t| t.satisfied).count();
-    let n = res.tube.times.len();
-    let step = if n > 1 { (horizon - res.tube.times[0]) / (n - 1) as f64 } else { 0.0 };
     let summary = Summary {
-        vehicle: a.vehicle.clone(),
+        vehicle: vehicle.to_string(),
         origin,
         requested: a.samples,
         sampled: trajectories.len(),
         satisfied,
         share: (!trajectories.is_empty()).then(|| satisfied as f64 / trajectories.len() as f64),
         worst_margin: trajectories.iter().map(|t| t.margin).reduce(f64::min),
-        dt: step / settings.substeps as f64,
+        dt: output_step(&res.tube) / settings.substeps as f64,
         seed: a.seed,
     };
-    let out = a.out.clone().unwrap_or_else(|| a.dir.join(format!("{}.trajectories.json", a.vehicle)));
+    let out = a.out.clone().unwrap_or_else(|| a.dir.join(format!("{vehicle}.trajectories.json")));
     let file = File {
         summary: &summary,
         state_names: res.model.states.iter().map(|s| s.name.as_str()).collect(),
         input_names: res.model.inputs.iter().map(|s| s.name.as_str()).collect(),
         trajectories: &trajectories,
     };
-    let text = match serde_json::to_string(&file) {
-        Ok(t) => t,
-        Err(e) => return fail(Box::new(Diagnostic::internal(format!("cannot serialize trajectories: {e}")))),
-    };
-    if let Err(e) = std::fs::write(&out, text) {
-        return fail(Box::new(
-            Diagnostic::error(Code::E0502, "cannot write the results directory")
-                .with_note(format!("cannot write `{}`: {e}", out.display()))
-                .with_help("choose another file with `--out FILE`"),
-        ));
-    }
+    write_json(&out, &file)?;
     match a.format {
-        SimFormat::Json => match serde_json::to_string_pretty(&summary) {
-            Ok(j) => println!("{j}"),
-            Err(e) => {
-                return fail(Box::new(Diagnostic::internal(format!("cannot serialize the summary: {e}"))));
-            }
-        },
+        SimFormat::Json => print_pretty(&summary)?,
         SimFormat::Human => {
             let what = match origin {
                 Origin::Feasible => "feasible",
                 Origin::Infeasible => "infeasible",
             };
             println!(
-                "{}: {} {what} entry states sampled (of {} requested), departures in [{}, {}] s, dt = {:.4} s",
-                a.vehicle, summary.sampled, summary.requested, departure[0], departure[1], summary.dt
+                "{vehicle}: {} {what} entry states sampled (of {} requested), departures in [{}, {}] s, dt = {:.4} s",
+                summary.sampled, summary.requested, departure[0], departure[1], summary.dt
             );
             match (summary.share, summary.worst_margin) {
                 (Some(s), Some(m)) => {
@@ -192,5 +213,181 @@ pub fn run(a: &SimulateArgs) -> i32 {
             println!("trajectories in {}", out.display());
         }
     }
-    if summary.sampled > 0 && satisfied == summary.sampled { EXIT_OK } else { EXIT_UNSATISFIED }
+    Ok(if summary.sampled > 0 && satisfied == summary.sampled { EXIT_OK } else { EXIT_UNSATISFIED })
+}
+
+/// The joint trajectory file.
+#[derive(serde::Serialize)]
+struct JointFile<'a> {
+    summary: &'a JointSummary,
+    /// Vehicles in priority order (the order of every scenario's `vehicles`).
+    vehicles: Vec<&'a str>,
+    state_names: Vec<&'a str>,
+    input_names: Vec<&'a str>,
+    /// Indices of the `(x, y)` components in `z`.
+    position_axes: [usize; 2],
+    scenarios: &'a [Scenario],
+}
+
+/// Every vehicle of the results directory, in priority order, with what the joint simulation
+/// needs; and the clearance.
+fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
+    let manifest = read_manifest(dir).map_err(|e| Box::new(e.into_diagnostic()))?;
+    let mut out = Vec::new();
+    let mut clearance = 0.0;
+    for name in &manifest.vehicles {
+        let res = load_vehicle(dir, name, TubeKind::Satisfaction)?;
+        clearance = res.hir.clearance;
+        let spec = Spec::of(&res.hir, res.vehicle)?;
+        let hv = &res.hir.vehicles[res.vehicle];
+        let entry = res.hir.sets[hv.entry.0 as usize].expr.clone();
+        let danger = load_danger(&res, dir, name)?;
+        let Some(e) = res.manifest.tube(name, TubeKind::Corridor) else {
+            return Err(Box::new(
+                Diagnostic::error(
+                    Code::E0607,
+                    format!("no corridor tube of `{name}` in `{}`", dir.display()),
+                )
+                .with_note("the joint simulation starts every vehicle inside its corridor")
+                .with_help("run `islc verify` again to write every vehicle's corridor"),
+            ));
+        };
+        let values = res.manifest.load_tube(dir, e).map_err(|e| Box::new(e.into_diagnostic()))?;
+        if values.ndim() != res.manifest.axes.len() + 1 {
+            return Err(Box::new(
+                Diagnostic::error(
+                    Code::E0607,
+                    format!("the corridor tube of `{name}` is not over the full grid"),
+                )
+                .with_help("run `islc verify` again to refresh the results"),
+            ));
+        }
+        let corridor = ValueTube::new(manifest_grid(&res.manifest)?, values, res.manifest.times.clone())
+            .map_err(|e| Box::new(e.into_diagnostic()))?;
+        let report = res.report.vehicles.iter().find(|r| &r.name == name);
+        out.push(JointVehicle {
+            name: name.clone(),
+            departure: departure_of(&res, name),
+            arrival: report.and_then(|r| r.arrival),
+            position: res.manifest.position_axes,
+            model: res.model,
+            satisfaction: res.tube,
+            corridor,
+            spec,
+            danger,
+            entry,
+        });
+    }
+    Ok((out, clearance))
+}
+
+fn fmt_opt(x: Option<f64>, digits: usize) -> String {
+    x.map_or_else(|| "none".to_string(), |x| format!("{x:.digits$}"))
+}
+
+fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
+    let (vehicles, clearance) = load_joint(&a.dir)?;
+    let mut rng = Rng::new(a.seed);
+    let starts = draw_starts(&vehicles, a.samples, &mut rng, a.samples.max(1) * 20_000);
+    let n = starts.iter().map(Vec::len).min().unwrap_or(0);
+    let settings = SimSettings { substeps: a.substeps.max(1), ..SimSettings::default() };
+    let scenarios: Vec<Scenario> = (0..n)
+        .map(|k| {
+            let s: Vec<(f64, Vec<f64>)> = starts.iter().map(|v| v[k].clone()).collect();
+            run_scenario(&vehicles, &s, k, clearance, settings)
+        })
+        .collect();
+    let dt = vehicles.first().map_or(0.0, |v| output_step(&v.satisfaction)) / settings.substeps as f64;
+    let summary = summarize(
+        &vehicles,
+        &scenarios,
+        a.samples,
+        starts.iter().map(Vec::len).collect(),
+        clearance,
+        dt,
+        a.seed,
+    );
+    let out = a.out.clone().unwrap_or_else(|| a.dir.join("joint.trajectories.json"));
+    let first = vehicles.first();
+    let file = JointFile {
+        summary: &summary,
+        vehicles: vehicles.iter().map(|v| v.name.as_str()).collect(),
+        state_names: first.map_or(vec![], |v| v.model.states.iter().map(|s| s.name.as_str()).collect()),
+        input_names: first.map_or(vec![], |v| v.model.inputs.iter().map(|s| s.name.as_str()).collect()),
+        position_axes: first.map_or([0, 1], |v| v.position),
+        scenarios: &scenarios,
+    };
+    write_json(&out, &file)?;
+    match a.format {
+        SimFormat::Json => print_pretty(&summary)?,
+        SimFormat::Human => print_joint(&vehicles, &summary, &out),
+    }
+    Ok(if summary.sampled > 0 && summary.passed == summary.sampled { EXIT_OK } else { EXIT_UNSATISFIED })
+}
+
+fn print_joint(vehicles: &[JointVehicle], s: &JointSummary, out: &Path) {
+    let names: Vec<&str> = vehicles.iter().map(|v| v.name.as_str()).collect();
+    println!(
+        "joint: {} scenarios of {} (of {} requested), starts inside the corridors, clearance {} m, dt = {:.4} s",
+        s.sampled,
+        names.join(", "),
+        s.requested,
+        s.clearance,
+        s.dt
+    );
+    let Some(share) = s.share else {
+        let short: Vec<String> = vehicles
+            .iter()
+            .zip(&s.starts)
+            .filter(|(_, k)| **k < s.requested)
+            .map(|(v, k)| format!("{} ({k})", v.name))
+            .collect();
+        println!("no scenario could be drawn: too few corridor starts for {}", short.join(", "));
+        println!("trajectories in {}", out.display());
+        return;
+    };
+    println!(
+        "{} pass ({:.1}%): every vehicle satisfies its specification and every pair stays ≥ {} m apart",
+        s.passed,
+        100.0 * share,
+        s.clearance
+    );
+    println!(
+        "min pairwise distance {} m, worst specification margin {}",
+        fmt_opt(s.min_distance, 4),
+        fmt_opt(s.worst_margin, 4)
+    );
+    for p in &s.pairs {
+        match (p.min_distance, p.scenario, p.at) {
+            (Some(d), Some(k), Some(t)) => println!(
+                "  {}–{}: min {d:.4} m (scenario {k}, t = {t:.2} s), together in {} scenarios, {} below the clearance",
+                p.a, p.b, p.together, p.violations
+            ),
+            _ => println!("  {}–{}: never in the scene together", p.a, p.b),
+        }
+    }
+    for (v, vs) in vehicles.iter().zip(&s.vehicles) {
+        let arrival = match (v.arrival, vs.in_arrival_window) {
+            (Some([lo, hi]), Some(k)) => {
+                format!(", {k} reach the exit inside the arrival window [{lo}, {hi}] s")
+            }
+            _ => String::new(),
+        };
+        println!(
+            "  {}: {}/{} satisfy (worst margin {}), {} stay in the corridor until the exit (worst corridor margin {}){arrival}",
+            vs.vehicle,
+            vs.satisfied,
+            s.sampled,
+            fmt_opt(vs.worst_margin, 4),
+            vs.in_corridor,
+            fmt_opt(vs.worst_corridor_margin, 4),
+        );
+        for f in vs.failures.iter().take(5) {
+            println!("    scenario {}: {}", f.scenario, f.reason);
+        }
+        if vs.failures.len() > 5 {
+            println!("    … {} more", vs.failures.len() - 5);
+        }
+    }
+    println!("trajectories in {}", out.display());
 }

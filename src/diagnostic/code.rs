@@ -104,6 +104,7 @@ codes! {
     E0604 => "state or time outside the grid or the horizon",
     E0605 => "bad `--time` value",
     E0606 => "specification outside the fragment `islc simulate` checks",
+    E0607 => "a results directory has no corridor tube for a vehicle (`islc simulate --joint` needs one)",
 
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
     W0101 => "set is empty",

@@ -26,6 +26,8 @@
 //!   (positive = clear); on failure, the negative of how badly it failed (the violated value,
 //!   or `−min_t g(z(t))` when the goal was never reached).
 
+pub mod joint;
+
 use crate::check::hir::{Formula, FormulaKind, Hir, Interval};
 use crate::control::{ValueTube, eval_dynamics, optimal_input};
 use crate::diagnostic::{Code, Diagnostic};

@@ -1,0 +1,447 @@
+//! Joint simulation: every vehicle of a results directory together, at its scheduled departure,
+//! with pairwise separation checked against the clearance.
+//!
+//! # Semantics
+//! - **Scenario**: one start `(t₀, z₀)` per vehicle. `t₀` is drawn uniformly among the output
+//!   samples inside the vehicle's departure window (`report.json`), `z₀` uniformly in its entry
+//!   set with `C(z₀, t₀) ≤ 0`, where `C` is the vehicle's **corridor** tube (`V.corridor.npy`,
+//!   inside its satisfaction set and its entry set at departure). Lower-priority vehicles avoid
+//!   only the higher corridors (inflated by the clearance), so a higher vehicle must start
+//!   inside its corridor for their guarantee to apply. The draws of the vehicles are
+//!   independent (rejection sampling as [`super::sample_initial`], one seeded generator used
+//!   vehicle after vehicle): scenario `k` combines the `k`-th start of every vehicle.
+//! - **Dynamics**: each vehicle follows its own optimal controller (its satisfaction tube),
+//!   exactly as [`super::simulate`] does, recording every RK4 step (`dt = step / substeps`,
+//!   the same for all vehicles since they share the output samples). Vehicles do not react to
+//!   each other (the guarantee comes from the corridors), so each is integrated on its own and
+//!   the trajectories are compared afterwards on their common time span.
+//! - **Scene interval** of a vehicle: from its departure `t₀` to the end of its trajectory,
+//!   i.e. until it reaches its exit (then it has left the scene), or until it fails.
+//! - **Separation**: for every pair and every time both are in the scene, the Euclidean
+//!   distance of their `(x, y)` positions must be `≥` the clearance. Positions are linear
+//!   between recorded points, so on each piece between consecutive recorded times of either
+//!   vehicle the relative position is linear and the closest approach is computed exactly
+//!   ([`closest_approach`]).
+//! - **Corridor**: per vehicle, whether it stayed inside its own corridor (`C(z, t) ≤ 0`) at
+//!   every recorded point until its exit (the property the lower vehicles rely on), and the
+//!   corridor margin `min_t −C(z(t), t)` (negative: how far out it went). Informative: it is
+//!   not part of the verdict. Also whether the exit was reached inside the vehicle's arrival
+//!   window (the corridor ends with it).
+//! - **Verdict**: a scenario passes iff every vehicle satisfies its own specification (as
+//!   `islc simulate --vehicle` checks it) and every pair stays separated.
+
+use super::{Danger, Rng, SimSettings, Spec, Trajectory, simulate};
+use crate::control::ValueTube;
+use crate::model::{Model, SetExpr};
+use serde::Serialize;
+
+/// One vehicle of the scene, with what its simulation needs.
+#[derive(Clone, Debug)]
+pub struct JointVehicle {
+    pub name: String,
+    pub model: Model,
+    /// The satisfaction tube (its optimal controller drives the vehicle).
+    pub satisfaction: ValueTube,
+    pub corridor: ValueTube,
+    pub spec: Spec,
+    pub danger: Option<Danger>,
+    pub entry: SetExpr,
+    pub departure: [f64; 2],
+    pub arrival: Option<[f64; 2]>,
+    /// The position axes `(x, y)` of its state.
+    pub position: [usize; 2],
+}
+
+/// A vehicle's part of a scenario.
+#[derive(Clone, Debug, Serialize)]
+pub struct JointTrajectory {
+    pub vehicle: String,
+    /// `C(z₀, t₀)` of the corridor.
+    pub corridor0: f64,
+    /// Whether it stayed inside its corridor at every recorded point until its exit.
+    pub in_corridor: bool,
+    /// `min_t −C(z(t), t)` over the recorded points (positive: inside).
+    pub corridor_margin: f64,
+    /// First recorded time outside the corridor.
+    pub left_corridor_at: Option<f64>,
+    /// Whether the exit was reached inside the arrival window (`None`: not reached, or no
+    /// arrival window in the report).
+    pub in_arrival_window: Option<bool>,
+    pub trajectory: Trajectory,
+}
+
+/// The closest approach of a pair in a scenario.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PairResult {
+    pub a: String,
+    pub b: String,
+    /// Minimum distance while both are in the scene (`None`: never in the scene together).
+    pub min_distance: Option<f64>,
+    /// When it is attained.
+    pub at: Option<f64>,
+    /// `min_distance ≥ clearance` (true when never together).
+    pub separated: bool,
+}
+
+/// One joint scenario.
+#[derive(Clone, Debug, Serialize)]
+pub struct Scenario {
+    pub index: usize,
+    pub passed: bool,
+    pub vehicles: Vec<JointTrajectory>,
+    pub pairs: Vec<PairResult>,
+}
+
+/// A trajectory's `(x, y)` track: recorded times and positions, `t` increasing.
+#[derive(Clone, Debug)]
+pub struct Track {
+    pub t: Vec<f64>,
+    pub xy: Vec<[f64; 2]>,
+}
+
+impl Track {
+    pub fn of(tr: &Trajectory, position: [usize; 2]) -> Track {
+        Track { t: tr.t.clone(), xy: tr.z.iter().map(|z| [z[position[0]], z[position[1]]]).collect() }
+    }
+
+    /// The scene interval `[t₀, t_end]` (`None` for an empty track).
+    pub fn span(&self) -> Option<[f64; 2]> {
+        Some([*self.t.first()?, *self.t.last()?])
+    }
+
+    /// Linear interpolation at `t` inside the span (clamped to the ends).
+    pub fn at(&self, t: f64) -> [f64; 2] {
+        let n = self.t.len();
+        if n == 1 || t <= self.t[0] {
+            return self.xy[0];
+        }
+        if t >= self.t[n - 1] {
+            return self.xy[n - 1];
+        }
+        // The last k with t_k ≤ t.
+        let k = self.t.partition_point(|&s| s <= t).saturating_sub(1).min(n - 2);
+        let (t0, t1) = (self.t[k], self.t[k + 1]);
+        let w = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+        let (p, q) = (self.xy[k], self.xy[k + 1]);
+        [p[0] + w * (q[0] - p[0]), p[1] + w * (q[1] - p[1])]
+    }
+}
+
+/// The minimum distance of two tracks over the time both are in the scene, and when:
+/// exact for the piecewise linear interpolants (closest approach of a linear relative motion
+/// on every piece between consecutive recorded times of either track). `None` when their scene
+/// intervals do not overlap.
+pub fn closest_approach(a: &Track, b: &Track) -> Option<(f64, f64)> {
+    let ([a0, a1], [b0, b1]) = (a.span()?, b.span()?);
+    let (lo, hi) = (a0.max(b0), a1.min(b1));
+    if lo > hi {
+        return None;
+    }
+    let mut ts: Vec<f64> = a.t.iter().chain(&b.t).copied().filter(|&t| t > lo && t < hi).collect();
+    ts.push(lo);
+    ts.push(hi);
+    ts.sort_by(f64::total_cmp);
+    ts.dedup();
+    let rel = |t: f64| {
+        let (p, q) = (a.at(t), b.at(t));
+        [p[0] - q[0], p[1] - q[1]]
+    };
+    let norm = |d: [f64; 2]| d[0].hypot(d[1]);
+    let mut best = (norm(rel(ts[0])), ts[0]);
+    for w in ts.windows(2) {
+        let (s0, s1) = (w[0], w[1]);
+        let (d0, d1) = (rel(s0), rel(s1));
+        let e = [d1[0] - d0[0], d1[1] - d0[1]];
+        let ee = e[0] * e[0] + e[1] * e[1];
+        let tau = if ee > 0.0 { (-(d0[0] * e[0] + d0[1] * e[1]) / ee).clamp(0.0, 1.0) } else { 0.0 };
+        let d = norm([d0[0] + tau * e[0], d0[1] + tau * e[1]]);
+        if d < best.0 {
+            best = (d, s0 + tau * (s1 - s0));
+        }
+    }
+    Some(best)
+}
+
+/// The pairwise results of tracks `tracks[i] = (name, track)`, pairs `(i, j)`, `i < j`, in order.
+pub fn pairs(tracks: &[(&str, Track)], clearance: f64) -> Vec<PairResult> {
+    let mut out = Vec::new();
+    for i in 0..tracks.len() {
+        for j in i + 1..tracks.len() {
+            let c = closest_approach(&tracks[i].1, &tracks[j].1);
+            out.push(PairResult {
+                a: tracks[i].0.to_string(),
+                b: tracks[j].0.to_string(),
+                min_distance: c.map(|c| c.0),
+                at: c.map(|c| c.1),
+                separated: c.is_none_or(|c| c.0 >= clearance),
+            });
+        }
+    }
+    out
+}
+
+/// Draw up to `n` corridor starts per vehicle (in order, one generator); `max_tries` per
+/// vehicle bounds the rejections.
+pub fn draw_starts(vehicles: &[JointVehicle], n: usize, rng: &mut Rng, max_tries: usize) -> Vec<Starts> {
+    vehicles
+        .iter()
+        .map(|v| {
+            super::sample_initial(
+                &v.corridor,
+                &v.entry,
+                v.departure,
+                super::Origin::Feasible,
+                n,
+                rng,
+                max_tries,
+            )
+        })
+        .collect()
+}
+
+/// The starts `(t₀, z₀)` of one vehicle.
+pub type Starts = Vec<(f64, Vec<f64>)>;
+
+/// Simulate one vehicle from `(t0, z0)` and check its corridor and arrival window.
+pub fn simulate_vehicle(v: &JointVehicle, t0: f64, z0: &[f64], settings: SimSettings) -> JointTrajectory {
+    let settings = SimSettings { record_every: 1, ..settings };
+    let tr = simulate(&v.model, &v.satisfaction, &v.spec, v.danger.as_ref(), t0, z0, settings);
+    let mut margin = f64::INFINITY;
+    let mut left = None;
+    for (t, z) in tr.t.iter().zip(&tr.z) {
+        // NaN off the grid or after the horizon: outside.
+        let c = v.corridor.value(z, *t);
+        let m = if c.is_nan() { f64::NEG_INFINITY } else { -c };
+        margin = margin.min(m);
+        if m < 0.0 && left.is_none() {
+            left = Some(*t);
+        }
+    }
+    let in_arrival_window = match (tr.reached_at, v.arrival) {
+        (Some(t), Some([lo, hi])) => Some(t >= lo - 1e-9 && t <= hi + 1e-9),
+        _ => None,
+    };
+    JointTrajectory {
+        vehicle: v.name.clone(),
+        corridor0: v.corridor.value(z0, t0),
+        in_corridor: left.is_none(),
+        corridor_margin: margin,
+        left_corridor_at: left,
+        in_arrival_window,
+        trajectory: tr,
+    }
+}
+
+/// Simulate scenario `index` (`starts[i]` is vehicle `i`'s start) and judge it.
+pub fn run_scenario(
+    vehicles: &[JointVehicle],
+    starts: &[(f64, Vec<f64>)],
+    index: usize,
+    clearance: f64,
+    settings: SimSettings,
+) -> Scenario {
+    let runs: Vec<JointTrajectory> =
+        vehicles.iter().zip(starts).map(|(v, (t0, z0))| simulate_vehicle(v, *t0, z0, settings)).collect();
+    let tracks: Vec<(&str, Track)> = vehicles
+        .iter()
+        .zip(&runs)
+        .map(|(v, r)| (v.name.as_str(), Track::of(&r.trajectory, v.position)))
+        .collect();
+    let pairs = pairs(&tracks, clearance);
+    let passed = runs.iter().all(|r| r.trajectory.satisfied) && pairs.iter().all(|p| p.separated);
+    Scenario { index, passed, vehicles: runs, pairs }
+}
+
+/// A pair over all scenarios.
+#[derive(Clone, Debug, Serialize)]
+pub struct PairSummary {
+    pub a: String,
+    pub b: String,
+    /// The minimum over scenarios (`None`: never in the scene together).
+    pub min_distance: Option<f64>,
+    /// Scenario and time of that minimum.
+    pub scenario: Option<usize>,
+    pub at: Option<f64>,
+    /// Scenarios in which the pair comes closer than the clearance.
+    pub violations: usize,
+    /// Scenarios in which both are in the scene together at some time.
+    pub together: usize,
+}
+
+/// A vehicle's failure in a scenario.
+#[derive(Clone, Debug, Serialize)]
+pub struct VehicleFailure {
+    pub scenario: usize,
+    pub reason: String,
+}
+
+/// A vehicle over all scenarios.
+#[derive(Clone, Debug, Serialize)]
+pub struct VehicleSummary {
+    pub vehicle: String,
+    pub satisfied: usize,
+    pub worst_margin: Option<f64>,
+    /// Scenarios in which it stayed in its corridor until its exit.
+    pub in_corridor: usize,
+    pub worst_corridor_margin: Option<f64>,
+    /// Scenarios in which it reached its exit inside its arrival window (`None`: no window).
+    pub in_arrival_window: Option<usize>,
+    /// Its specification failures (every one, in scenario order).
+    pub failures: Vec<VehicleFailure>,
+}
+
+/// The summary of a joint batch.
+#[derive(Clone, Debug, Serialize)]
+pub struct JointSummary {
+    pub requested: usize,
+    pub sampled: usize,
+    pub passed: usize,
+    /// `passed / sampled` (`None` when nothing was sampled).
+    pub share: Option<f64>,
+    pub clearance: f64,
+    /// The minimum pairwise distance over all pairs and scenarios.
+    pub min_distance: Option<f64>,
+    /// The worst specification margin over all vehicles and scenarios.
+    pub worst_margin: Option<f64>,
+    pub pairs: Vec<PairSummary>,
+    pub vehicles: Vec<VehicleSummary>,
+    /// Starts drawn per vehicle (the scenarios are limited by the fewest).
+    pub starts: Vec<usize>,
+    pub dt: f64,
+    pub seed: u64,
+}
+
+/// Summarize `scenarios` of `vehicles`.
+pub fn summarize(
+    vehicles: &[JointVehicle],
+    scenarios: &[Scenario],
+    requested: usize,
+    starts: Vec<usize>,
+    clearance: f64,
+    dt: f64,
+    seed: u64,
+) -> JointSummary {
+    let min = |xs: &mut dyn Iterator<Item = f64>| xs.reduce(f64::min);
+    let mut pair_sums: Vec<PairSummary> = Vec::new();
+    for (k, s) in scenarios.iter().enumerate() {
+        for (i, p) in s.pairs.iter().enumerate() {
+            if k == 0 {
+                pair_sums.push(PairSummary {
+                    a: p.a.clone(),
+                    b: p.b.clone(),
+                    min_distance: None,
+                    scenario: None,
+                    at: None,
+                    violations: 0,
+                    together: 0,
+                });
+            }
+            let ps = &mut pair_sums[i];
+            if let Some(d) = p.min_distance {
+                ps.together += 1;
+                if ps.min_distance.is_none_or(|m| d < m) {
+                    ps.min_distance = Some(d);
+                    ps.scenario = Some(s.index);
+                    ps.at = p.at;
+                }
+            }
+            ps.violations += usize::from(!p.separated);
+        }
+    }
+    let vehicle_sums = vehicles
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let runs: Vec<(usize, &JointTrajectory)> =
+                scenarios.iter().map(|s| (s.index, &s.vehicles[i])).collect();
+            VehicleSummary {
+                vehicle: v.name.clone(),
+                satisfied: runs.iter().filter(|r| r.1.trajectory.satisfied).count(),
+                worst_margin: min(&mut runs.iter().map(|r| r.1.trajectory.margin)),
+                in_corridor: runs.iter().filter(|r| r.1.in_corridor).count(),
+                worst_corridor_margin: min(&mut runs.iter().map(|r| r.1.corridor_margin)),
+                in_arrival_window: v
+                    .arrival
+                    .map(|_| runs.iter().filter(|r| r.1.in_arrival_window == Some(true)).count()),
+                failures: runs
+                    .iter()
+                    .filter(|r| !r.1.trajectory.satisfied)
+                    .map(|r| VehicleFailure {
+                        scenario: r.0,
+                        reason: r.1.trajectory.failure.clone().unwrap_or_default(),
+                    })
+                    .collect(),
+            }
+        })
+        .collect::<Vec<_>>();
+    let passed = scenarios.iter().filter(|s| s.passed).count();
+    JointSummary {
+        requested,
+        sampled: scenarios.len(),
+        passed,
+        share: (!scenarios.is_empty()).then(|| passed as f64 / scenarios.len() as f64),
+        clearance,
+        min_distance: min(&mut pair_sums.iter().filter_map(|p| p.min_distance)),
+        worst_margin: min(&mut vehicle_sums.iter().filter_map(|v| v.worst_margin)),
+        pairs: pair_sums,
+        vehicles: vehicle_sums,
+        starts,
+        dt,
+        seed,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn track(points: &[(f64, f64, f64)]) -> Track {
+        Track { t: points.iter().map(|p| p.0).collect(), xy: points.iter().map(|p| [p.1, p.2]).collect() }
+    }
+
+    #[test]
+    fn a_pair_closer_than_the_clearance_is_flagged() {
+        // A drives east along y = 0, B west along y = 0.05: they pass 0.05 m apart at t = 1.
+        let a = track(&[(0.0, -1.0, 0.0), (2.0, 1.0, 0.0)]);
+        let b = track(&[(0.0, 1.0, 0.05), (0.5, 0.5, 0.05), (2.0, -1.0, 0.05)]);
+        let (d, at) = closest_approach(&a, &b).expect("together");
+        assert!((d - 0.05).abs() < 1e-12 && (at - 1.0).abs() < 1e-12, "{d} at {at}");
+        let p = pairs(&[("A", a.clone()), ("B", b.clone())], 0.1);
+        assert_eq!(p.len(), 1);
+        assert!(!p[0].separated && p[0].a == "A" && p[0].b == "B");
+        // With a clearance below 0.05 m the same pair is separated.
+        assert!(pairs(&[("A", a), ("B", b)], 0.04)[0].separated);
+        // The exact minimum lies between recorded points: sampling only at them sees 0.5 m.
+        let a = track(&[(0.0, -1.0, 0.0), (1.0, 1.0, 0.0)]);
+        let b = track(&[(0.0, 0.0, -1.0), (1.0, 0.0, 1.0)]);
+        let (d, at) = closest_approach(&a, &b).expect("together");
+        assert!(d < 1e-12 && (at - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_same_place_at_different_scene_times_is_not_a_conflict() {
+        // A crosses the origin at t = 1 and leaves the scene at t = 1.5; B enters at t = 2 and
+        // crosses the origin at t = 3. Their paths intersect, their scene intervals do not.
+        let a = track(&[(0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (1.5, 0.5, 0.0)]);
+        let b = track(&[(2.0, 0.0, -1.0), (3.0, 0.0, 0.0), (4.0, 0.0, 1.0)]);
+        assert_eq!(closest_approach(&a, &b), None);
+        let p = pairs(&[("A", a.clone()), ("B", b)], 0.1);
+        assert!(p[0].separated && p[0].min_distance.is_none());
+        // Overlapping scene intervals: only the common part counts. C enters at t = 1.2 at the
+        // origin, which A left at t = 1: the distance is A's 0.2 m lead then.
+        let c = track(&[(1.2, 0.0, 0.0), (3.0, 0.0, 1.0)]);
+        let (d, at) = closest_approach(&a, &c).expect("together");
+        assert!((at - 1.2).abs() < 1e-12 && (d - 0.2).abs() < 1e-9, "{d} at {at}");
+        assert!(pairs(&[("A", a), ("C", c)], 0.1)[0].separated);
+    }
+
+    #[test]
+    fn tracks_interpolate_linearly() {
+        let a = track(&[(0.0, 0.0, 0.0), (1.0, 2.0, 0.0), (3.0, 2.0, 4.0)]);
+        assert_eq!(a.at(0.5), [1.0, 0.0]);
+        assert_eq!(a.at(2.0), [2.0, 2.0]);
+        assert_eq!(a.at(-1.0), [0.0, 0.0]);
+        assert_eq!(a.at(9.0), [2.0, 4.0]);
+        assert_eq!(a.span(), Some([0.0, 3.0]));
+    }
+}
