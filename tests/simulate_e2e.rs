@@ -119,3 +119,220 @@ fn feasible_starts_satisfy_and_infeasible_starts_are_flagged() {
         islc(&["simulate", out.to_str().expect("utf-8"), "--vehicle", "Z", "--color", "never"]);
     assert!(rc == 1 && stderr.contains("E0601"), "{stderr}");
 }
+
+/// Linear interpolation of a saved trajectory's `(x, y)` at `t` (inside its span).
+fn xy_at(ts: &[f64], zs: &[Vec<f64>], t: f64) -> [f64; 2] {
+    let k = ts.partition_point(|&s| s <= t).saturating_sub(1).min(ts.len().saturating_sub(2));
+    if ts.len() == 1 {
+        return [zs[0][0], zs[0][1]];
+    }
+    let w = ((t - ts[k]) / (ts[k + 1] - ts[k])).clamp(0.0, 1.0);
+    [zs[k][0] + w * (zs[k + 1][0] - zs[k][0]), zs[k][1] + w * (zs[k + 1][1] - zs[k][1])]
+}
+
+/// The joint trajectory file is consistent: starts in the departure windows and inside the
+/// corridors, verdicts as their parts, and every pair's minimum distance as recomputed here from
+/// the saved trajectories (distances at every recorded time of either vehicle and midway between,
+/// while both are in the scene). Returns the summary.
+fn check_joint(file: &serde_json::Value, report: &serde_json::Value, names: &[&str]) -> serde_json::Value {
+    let s = &file["summary"];
+    let clearance = s["clearance"].as_f64().expect("clearance");
+    assert_eq!(file["vehicles"], serde_json::json!(names));
+    assert_eq!(file["position_axes"], serde_json::json!([0, 1]));
+    let scenarios = file["scenarios"].as_array().expect("scenarios");
+    assert_eq!(scenarios.len() as u64, s["sampled"].as_u64().expect("sampled"));
+    let window = |v: &str, w: &str| {
+        let r = report["vehicles"].as_array().expect("vehicles").iter().find(|r| r["name"] == v).expect("v");
+        floats(&r[w])
+    };
+    let mut passed = 0;
+    let mut overall = f64::INFINITY;
+    let mut worst = f64::INFINITY;
+    for (k, sc) in scenarios.iter().enumerate() {
+        assert_eq!(sc["index"].as_u64(), Some(k as u64));
+        let vs = sc["vehicles"].as_array().expect("vehicles");
+        assert_eq!(vs.len(), names.len());
+        let mut tracks = Vec::new();
+        for (i, (v, name)) in vs.iter().zip(names).enumerate() {
+            assert_eq!(v["vehicle"], *name);
+            assert_eq!(s["vehicles"][i]["vehicle"], *name);
+            let from_corridor = s["vehicles"][i]["start_set"] == "corridor";
+            let tr = &v["trajectory"];
+            let t0 = tr["t0"].as_f64().expect("t0");
+            let dep = window(name, "departure");
+            assert!(dep[0] - 1e-9 <= t0 && t0 <= dep[1] + 1e-9, "{name} departs at {t0}");
+            if from_corridor {
+                assert!(v["corridor0"].as_f64().expect("c0") <= 0.0, "{name} starts outside its corridor");
+            } else {
+                assert_eq!(s["vehicles"][i]["start_set"], "satisfaction");
+            }
+            assert!(tr["value0"].as_f64().expect("v0") <= 0.0, "{name} starts outside its satisfaction set");
+            let ts = floats(&tr["t"]);
+            let zs: Vec<Vec<f64>> = tr["z"].as_array().expect("z").iter().map(floats).collect();
+            assert_eq!(ts[0], t0);
+            assert!(ts.windows(2).all(|w| w[1] > w[0]));
+            if tr["satisfied"].as_bool().expect("bool") {
+                assert_eq!(tr["reached_at"].as_f64(), ts.last().copied(), "the scene ends at the exit");
+            }
+            let in_corridor = v["in_corridor"].as_bool().expect("bool");
+            assert_eq!(in_corridor, v["left_corridor_at"].is_null());
+            if let Some(m) = v["corridor_margin"].as_f64() {
+                assert_eq!(in_corridor, m >= 0.0);
+            }
+            worst = worst.min(tr["margin"].as_f64().expect("margin"));
+            tracks.push((ts, zs, tr["satisfied"].as_bool().expect("bool")));
+        }
+        let pairs = sc["pairs"].as_array().expect("pairs");
+        assert_eq!(pairs.len(), names.len() * (names.len() - 1) / 2);
+        let mut p = pairs.iter();
+        let mut separated = true;
+        for i in 0..names.len() {
+            for j in i + 1..names.len() {
+                let pr = p.next().expect("pair");
+                assert_eq!((pr["a"].as_str(), pr["b"].as_str()), (Some(names[i]), Some(names[j])));
+                let (a, b) = (&tracks[i], &tracks[j]);
+                let lo = a.0[0].max(b.0[0]);
+                let hi = a.0.last().expect("t").min(*b.0.last().expect("t"));
+                if lo > hi {
+                    assert!(pr["min_distance"].is_null() && pr["separated"] == true, "{pr}");
+                    continue;
+                }
+                let mut ts: Vec<f64> =
+                    a.0.iter().chain(&b.0).copied().filter(|&t| t >= lo && t <= hi).collect();
+                ts.extend([lo, hi]);
+                ts.sort_by(f64::total_cmp);
+                let mids: Vec<f64> = ts.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
+                ts.extend(mids);
+                let d = ts
+                    .iter()
+                    .map(|&t| {
+                        let (p, q) = (xy_at(&a.0, &a.1, t), xy_at(&b.0, &b.1, t));
+                        (p[0] - q[0]).hypot(p[1] - q[1])
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                let reported = pr["min_distance"].as_f64().expect("distance");
+                // The reported minimum is exact for the linear interpolants: at most ours, and
+                // close to it (a few millimetres between samples 1/100 s apart).
+                assert!(reported <= d + 1e-9 && d - reported < 5e-3, "{pr}: recomputed {d}");
+                assert_eq!(pr["separated"].as_bool(), Some(reported >= clearance));
+                separated &= reported >= clearance;
+                overall = overall.min(reported);
+            }
+        }
+        let ok = separated && tracks.iter().all(|t| t.2);
+        assert_eq!(sc["passed"].as_bool(), Some(ok));
+        passed += usize::from(ok);
+    }
+    assert_eq!(s["passed"].as_u64(), Some(passed as u64));
+    if overall.is_finite() {
+        assert_eq!(s["min_distance"].as_f64(), Some(overall));
+    }
+    assert_eq!(s["worst_margin"].as_f64(), Some(worst));
+    s.clone()
+}
+
+fn joint(dir: &Path, extra: &[&str]) -> (i32, serde_json::Value, serde_json::Value) {
+    let mut a = vec!["simulate", dir.to_str().expect("utf-8"), "--joint", "--format", "json"];
+    a.extend(extra);
+    let (code, stdout, stderr) = islc(&a);
+    assert!(code == 0 || code == 3, "{stdout}{stderr}");
+    let file: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("joint.trajectories.json")).expect("joint file"),
+    )
+    .expect("json");
+    let summary: serde_json::Value = serde_json::from_str(&stdout).expect("summary json");
+    assert_eq!(summary, file["summary"]);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report"))
+            .expect("json");
+    (code, file, report)
+}
+
+#[test]
+fn joint_simulation_keeps_the_crossing_vehicles_apart() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("crossing_2d.isl");
+    let out = tmp.path().join("out");
+    assert_eq!(verify(&example, &out), 0);
+    let (code, file, report) = joint(&out, &["--samples", "20", "--seed", "3"]);
+    let s = check_joint(&file, &report, &["A", "B"]);
+    assert_eq!(code, 0, "{s}");
+    assert_eq!((s["sampled"].as_u64(), s["passed"].as_u64()), (Some(20), Some(20)));
+    assert_eq!(s["clearance"].as_f64(), Some(0.1));
+    // B yields to A: they are in the scene together, and apart by more than the clearance.
+    assert!(s["pairs"][0]["together"].as_u64().expect("n") > 0);
+    assert!(s["min_distance"].as_f64().expect("d") >= 0.1);
+    // A's corridor holds starts; B's is empty on this grid (no arrival window, W0503), so B starts
+    // in its satisfaction set.
+    assert_eq!(s["vehicles"][0]["start_set"], "corridor");
+    assert_eq!(s["vehicles"][1]["start_set"], "satisfaction");
+    // Deterministic for a seed.
+    let (_, again, _) = joint(&out, &["--samples", "20", "--seed", "3"]);
+    assert_eq!(file, again);
+
+    // Usage: exactly one of --vehicle and --joint; --from is for one vehicle.
+    let dir = out.to_str().expect("utf-8");
+    for bad in [
+        vec!["simulate", dir],
+        vec!["simulate", dir, "--joint", "--vehicle", "A"],
+        vec!["simulate", dir, "--joint", "--from", "infeasible"],
+    ] {
+        let (rc, _, stderr) = islc(&bad);
+        assert_eq!(rc, 2, "{bad:?}: {stderr}");
+    }
+    // A results directory without a corridor tube for B.
+    let path = out.join("manifest.json");
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("manifest")).expect("json");
+    m["tubes"].as_array_mut().expect("tubes").retain(|t| !(t["vehicle"] == "B" && t["kind"] == "corridor"));
+    std::fs::write(&path, m.to_string()).expect("write");
+    let (rc, _, stderr) = islc(&["simulate", dir, "--joint", "--color", "never"]);
+    assert!(rc == 1 && stderr.contains("E0607") && stderr.contains("`B`"), "{stderr}");
+}
+
+#[test]
+fn joint_simulation_of_the_reference_scenario_on_a_coarse_grid() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("t_intersection.isl");
+    let out = tmp.path().join("out");
+    let (code, stdout, stderr) = islc(&[
+        "verify",
+        example.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--grid",
+        "x=11,y=11,theta=11,delta=5,v=5",
+        "--no-cache",
+        "--quiet",
+        "--threads",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    let (code, file, report) = joint(&out, &["--samples", "12", "--seed", "2"]);
+    let s = check_joint(&file, &report, &["V1", "V2", "V3"]);
+    assert_eq!(s["sampled"].as_u64(), Some(12));
+    // The exit code is the verdict: 0 iff every scenario passes.
+    assert_eq!(code == 0, s["passed"] == s["sampled"], "{s}");
+    let failures: usize =
+        s["vehicles"].as_array().expect("v").iter().map(|v| v["failures"].as_array().expect("f").len()).sum();
+    let violations: u64 =
+        s["pairs"].as_array().expect("p").iter().map(|p| p["violations"].as_u64().expect("n")).sum();
+    assert_eq!(failures == 0 && violations == 0, code == 0);
+    for v in s["vehicles"].as_array().expect("v") {
+        for f in v["failures"].as_array().expect("f") {
+            assert!(!f["reason"].as_str().expect("reason").is_empty());
+        }
+    }
+    // The arrival-window count is informative and bounded by the scenarios.
+    assert!(s["vehicles"][0]["in_arrival_window"].as_u64().expect("n") <= 12);
+
+    // `islc plot` draws the joint frames and the overview from it.
+    let plots = tmp.path().join("plots");
+    let (code, stdout, stderr) =
+        islc(&["plot", out.to_str().expect("utf-8"), "--out", plots.to_str().expect("utf-8")]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(plots.join("joint.png").is_file() && plots.join("joint").join("frame_000.png").is_file());
+    let frames = std::fs::read_dir(plots.join("joint")).expect("frames").count();
+    assert!(frames >= 5, "{frames} frames");
+    assert_eq!(stdout.lines().count(), 4 + 1 + frames, "{stdout}");
+}

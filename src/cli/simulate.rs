@@ -19,7 +19,9 @@ use crate::control::results::{VehicleResults, load_vehicle, manifest_grid};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::hj::Grid;
 use crate::model::GridSpec;
-use crate::sim::joint::{JointSummary, JointVehicle, Scenario, draw_starts, run_scenario, summarize};
+use crate::sim::joint::{
+    JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario, summarize,
+};
 use crate::sim::{Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate};
 use crate::source::SourceMap;
 use crate::verify::output::{TubeKind, read_manifest};
@@ -281,6 +283,11 @@ fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
     Ok((out, clearance))
 }
 
+/// Seconds without float noise (`8.200000000000001` → `8.2`).
+fn secs(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6
+}
+
 fn fmt_opt(x: Option<f64>, digits: usize) -> String {
     x.map_or_else(|| "none".to_string(), |x| format!("{x:.digits$}"))
 }
@@ -289,11 +296,11 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
     let (vehicles, clearance) = load_joint(&a.dir)?;
     let mut rng = Rng::new(a.seed);
     let starts = draw_starts(&vehicles, a.samples, &mut rng, a.samples.max(1) * 20_000);
-    let n = starts.iter().map(Vec::len).min().unwrap_or(0);
+    let n = starts.iter().map(|s| s.1.len()).min().unwrap_or(0);
     let settings = SimSettings { substeps: a.substeps.max(1), ..SimSettings::default() };
     let scenarios: Vec<Scenario> = (0..n)
         .map(|k| {
-            let s: Vec<(f64, Vec<f64>)> = starts.iter().map(|v| v[k].clone()).collect();
+            let s: Vec<(f64, Vec<f64>)> = starts.iter().map(|v| v.1[k].clone()).collect();
             run_scenario(&vehicles, &s, k, clearance, settings)
         })
         .collect();
@@ -302,7 +309,7 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
         &vehicles,
         &scenarios,
         a.samples,
-        starts.iter().map(Vec::len).collect(),
+        &starts.iter().map(|s| (s.0, s.1.len())).collect::<Vec<_>>(),
         clearance,
         dt,
         a.seed,
@@ -328,7 +335,7 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
 fn print_joint(vehicles: &[JointVehicle], s: &JointSummary, out: &Path) {
     let names: Vec<&str> = vehicles.iter().map(|v| v.name.as_str()).collect();
     println!(
-        "joint: {} scenarios of {} (of {} requested), starts inside the corridors, clearance {} m, dt = {:.4} s",
+        "joint: {} scenarios of {} (of {} requested), clearance {} m, dt = {:.4} s",
         s.sampled,
         names.join(", "),
         s.requested,
@@ -336,13 +343,13 @@ fn print_joint(vehicles: &[JointVehicle], s: &JointSummary, out: &Path) {
         s.dt
     );
     let Some(share) = s.share else {
-        let short: Vec<String> = vehicles
+        let short: Vec<String> = s
+            .vehicles
             .iter()
-            .zip(&s.starts)
-            .filter(|(_, k)| **k < s.requested)
-            .map(|(v, k)| format!("{} ({k})", v.name))
+            .filter(|v| v.starts < s.requested)
+            .map(|v| format!("{} ({})", v.vehicle, v.starts))
             .collect();
-        println!("no scenario could be drawn: too few corridor starts for {}", short.join(", "));
+        println!("no scenario could be drawn: too few starts for {}", short.join(", "));
         println!("trajectories in {}", out.display());
         return;
     };
@@ -367,9 +374,15 @@ fn print_joint(vehicles: &[JointVehicle], s: &JointSummary, out: &Path) {
         }
     }
     for (v, vs) in vehicles.iter().zip(&s.vehicles) {
+        if vs.start_set == StartSet::Satisfaction {
+            println!(
+                "  {}: its corridor is empty in its departure window; it starts in its satisfaction set",
+                vs.vehicle
+            );
+        }
         let arrival = match (v.arrival, vs.in_arrival_window) {
             (Some([lo, hi]), Some(k)) => {
-                format!(", {k} reach the exit inside the arrival window [{lo}, {hi}] s")
+                format!(", {k} reach the exit inside the arrival window [{}, {}] s", secs(lo), secs(hi))
             }
             _ => String::new(),
         };

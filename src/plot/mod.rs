@@ -18,11 +18,13 @@
 //! render identically on machines without system fonts.
 
 mod raster;
+mod traj;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use ndarray::{Array2, Array3, Axis};
+use plotters::coord::types::RangedCoordf64;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -136,6 +138,7 @@ pub fn plot_dir(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>, PlotErro
             .map(|r| manifest.load_region(dir, r))
             .transpose()?;
         let verdict = report.as_ref().and_then(|r| r.vehicles.iter().find(|v| &v.name == vehicle));
+        let sims = traj::load_vehicle_tracks(dir, vehicle, manifest.position_axes)?;
         let path = out.join(format!("{vehicle}.png"));
         vehicle_figure(
             &path,
@@ -147,6 +150,7 @@ pub fn plot_dir(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>, PlotErro
             danger.as_ref(),
             constraint.as_ref(),
             verdict,
+            sims.as_deref(),
         )?;
         files.push(path);
 
@@ -159,6 +163,11 @@ pub fn plot_dir(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>, PlotErro
     let path = out.join("all_vehicles.png");
     overview_figure(&path, &scene, &manifest, &overlays, report.as_ref())?;
     files.push(path);
+    if let Some(joint) = traj::load_joint(dir)? {
+        let corridors: Vec<(String, [u8; 3], Array3<f32>)> =
+            overlays.into_iter().map(|(n, c, t, _)| (n, c, t)).collect();
+        files.extend(traj::joint_figures(&out, &scene, &manifest, &joint, &corridors)?);
+    }
     Ok(files)
 }
 
@@ -250,14 +259,18 @@ struct BoxMark<'a> {
     label: String,
 }
 
-/// Draws one x–y panel: axes, caption, the raster of `layers` (bottom first), then boxes.
-fn draw_panel(
-    area: &Area,
+/// The chart of an x–y panel, for drawing over it in data coordinates.
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws one x–y panel: axes, caption, the raster of `layers` (bottom first), then boxes;
+/// returns its chart.
+fn draw_panel<'a, 'b>(
+    area: &'a Area<'b>,
     scene: &Scene,
     caption: &str,
     layers: &[Layer],
     boxes: &[BoxMark],
-) -> Result<(), String> {
+) -> Result<Chart<'a, 'b>, String> {
     let (x0, x1) = (scene.x.lo, scene.x.hi());
     let (y0, y1) = (scene.y.lo, scene.y.hi());
     let mut chart = ChartBuilder::on(area)
@@ -322,7 +335,7 @@ fn draw_panel(
             .draw_series(std::iter::once(Text::new(b.label.clone(), (lx, ly), style)))
             .map_err(|e| e.to_string())?;
     }
-    Ok(())
+    Ok(chart)
 }
 
 /// A legend entry: a swatch (filled or outlined) and its text.
@@ -424,6 +437,7 @@ fn vehicle_figure(
     danger: Option<&Array3<f32>>,
     constraint: Option<&Array2<f32>>,
     verdict: Option<&VehicleReport>,
+    sims: Option<&[traj::SimTrack]>,
 ) -> Result<(), PlotError> {
     let err = render_err(path);
     let root = BitMapBackend::new(path, figure_size(scene)).into_drawing_area();
@@ -459,7 +473,11 @@ fn vehicle_figure(
             alpha: 0.55,
             outline: Some(colour),
         });
-        draw_panel(area, scene, &format!("t = {:.2} s", m.times[k]), &layers, &boxes).map_err(&err)?;
+        let mut chart =
+            draw_panel(area, scene, &format!("t = {:.2} s", m.times[k]), &layers, &boxes).map_err(&err)?;
+        if let Some(s) = sims {
+            traj::draw_overlays(&mut chart, s, colour, m.times[k]).map_err(&err)?;
+        }
     }
     let mut items =
         vec![(Swatch::Fill(raster::blend(BACKGROUND, colour, 0.55)), format!("{vehicle} satisfaction set"))];
@@ -477,6 +495,9 @@ fn vehicle_figure(
     }
     items.push((Swatch::Line(colour, false), "entry box".into()));
     items.push((Swatch::Line(colour, true), "exit box".into()));
+    if let Some(s) = sims {
+        items.extend(traj::overlay_legend(s, colour));
+    }
     draw_legend(&legend, &items).map_err(&err)?;
     root.present().map_err(|e| err(e.to_string()))?;
     Ok(())

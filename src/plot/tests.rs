@@ -167,3 +167,129 @@ fn panel_times_spread_over_the_horizon() {
     assert_eq!(panel_samples(11, 6), vec![0, 2, 4, 6, 8, 10]);
     assert_eq!(panel_samples(4, 6), vec![0, 1, 2, 3]);
 }
+
+/// `(t, x, y)` points along `path` (normalized time `s ∈ [0, 1]` over `[0, 5]` s) from `t0` to `t1`.
+fn points(path: impl Fn(f64) -> (f64, f64), t0: f64, t1: f64) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let n = 101;
+    let ts: Vec<f64> = (0..n).map(|k| t0 + (t1 - t0) * k as f64 / (n - 1) as f64).collect();
+    let zs = ts
+        .iter()
+        .map(|&t| {
+            let (x, y) = path(t / 5.0);
+            vec![x, y, 0.0]
+        })
+        .collect();
+    (ts, zs)
+}
+
+fn write_trajectories(dir: &Path, end: f64) {
+    use serde_json::json;
+    let v1 = |s: f64| if s < 0.5 { (0.9 - 1.8 * s, 0.8) } else { (0.0, 0.8 - 3.2 * (s - 0.5)) };
+    let v2 = |s: f64| if s < 0.5 { (0.25, -0.9 + 2.8 * s) } else { (0.25 - 2.2 * (s - 0.5), 0.6) };
+    let v3 = |s: f64| (-0.85 + 1.7 * s, 0.35);
+    let traj = |(t, z): (Vec<f64>, Vec<Vec<f64>>), satisfied: bool| {
+        json!({"t0": t[0], "satisfied": satisfied, "failure": if satisfied { None } else { Some("x") },
+               "t": t, "z": z, "u": []})
+    };
+    // V1 alone: two satisfied trajectories and one that fails (it wanders east).
+    let wander = |s: f64| (0.9 + 0.2 * s, 0.8 - 0.5 * s);
+    let file = json!({
+        "summary": {},
+        "trajectories": [traj(points(v1, 0.0, 4.0), true), traj(points(v1, 0.5, 4.5), true),
+                         traj(points(wander, 0.0, 5.0), false)],
+    });
+    std::fs::write(dir.join("V1.trajectories.json"), file.to_string()).unwrap();
+    // The joint file: V3 leaves the scene at t = min(3 s, end), the others at `end`.
+    let entry = |name: &str, tz| json!({"vehicle": name, "trajectory": traj(tz, true)});
+    let scenario = |index: usize, d: f64| {
+        json!({"index": index, "passed": true,
+               "vehicles": [entry("V1", points(v1, 0.0, end)), entry("V2", points(v2, 0.0, end)),
+                            entry("V3", points(v3, 0.0, end.min(3.0)))],
+               "pairs": [{"a": "V1", "b": "V2", "min_distance": d, "at": 2.0, "separated": true},
+                         {"a": "V1", "b": "V3", "min_distance": null, "at": null, "separated": true},
+                         {"a": "V2", "b": "V3", "min_distance": 0.5, "at": 1.0, "separated": true}]})
+    };
+    let file = json!({
+        "summary": {"clearance": 0.1, "sampled": 2, "passed": 2},
+        "vehicles": ["V1", "V2", "V3"],
+        "position_axes": [0, 1],
+        // Scenario 1 has the closest encounter: it is the one drawn.
+        "scenarios": [scenario(0, 0.4), scenario(1, 0.3)],
+    });
+    std::fs::write(dir.join("joint.trajectories.json"), file.to_string()).unwrap();
+}
+
+#[test]
+fn trajectory_overlays_and_joint_frames_are_drawn() {
+    let dir = tempfile::tempdir().unwrap();
+    write_scene(dir.path());
+    let bare = plot_dir(dir.path(), Some(&dir.path().join("bare"))).unwrap();
+    write_trajectories(dir.path(), 5.0);
+    let keep = std::env::var_os("ISLC_PLOT_TEST_OUT").map(PathBuf::from);
+    let out = keep.unwrap_or_else(|| dir.path().join("plots"));
+    let files = plot_dir(dir.path(), Some(&out)).unwrap();
+    let names: Vec<String> =
+        files.iter().map(|f| f.strip_prefix(&out).unwrap().to_string_lossy().into_owned()).collect();
+    // Samples 0..=10 (t = 0..5 s) span the scenario: eleven frames, after the overview.
+    let mut expect: Vec<String> =
+        ["V1.png", "V2.png", "V3.png", "all_vehicles.png", "joint.png"].map(String::from).to_vec();
+    expect.extend((0..11).map(|i| format!("joint/frame_{i:03}.png")));
+    assert_eq!(names, expect);
+
+    // V1's figure gains the overlays: its trajectory shade and the failure colour; V2's has none.
+    let count = |f: &Path, c: [u8; 3]| decode(f).2.iter().filter(|&&p| p == c).count();
+    let shade = raster::blend(PALETTE[0], [0, 0, 0], 0.35);
+    assert!(count(&files[0], shade) > 500, "{}", count(&files[0], shade));
+    assert!(count(&files[0], traj::FAILURE) > 200, "{}", count(&files[0], traj::FAILURE));
+    assert_eq!(count(&bare[0], shade) + count(&bare[0], traj::FAILURE), 0);
+    assert_eq!(count(&files[1], traj::FAILURE), 0);
+
+    // Frames: each vehicle in the scene is drawn in its colour (trail, ring, disc).
+    let frame = |i: usize| files[5 + i].clone();
+    for (v, &colour) in PALETTE.iter().take(3).enumerate() {
+        let n = count(&frame(4), colour);
+        assert!(n > 150, "V{} on {n} pixels at t = 2 s", v + 1);
+    }
+    // At t = 0 the trails are empty: far fewer pixels of V1's colour than at t = 4 s.
+    assert!(count(&frame(0), PALETTE[0]) * 3 < count(&frame(8), PALETTE[0]));
+    // V3 has left at t = 4 s: only its thin trail and the cross remain.
+    assert!(count(&frame(8), PALETTE[2]) < count(&frame(4), PALETTE[2]));
+    let (w, h, px) = decode(&frame(4));
+    assert_eq!((w, h), (640, 688));
+    let corridor_tint = px.iter().filter(|&&p| p != BACKGROUND && p != ROAD_FILL).count();
+    assert!(corridor_tint > 20_000, "{corridor_tint}");
+    // The overview: eight panels with all three colours.
+    let (w, _, _) = decode(&files[4]);
+    assert_eq!(w, 4 * 440);
+    for &colour in PALETTE.iter().take(3) {
+        assert!(count(&files[4], colour) > 500);
+    }
+    // Regenerating with a shorter scenario (t ≤ 2 s: samples 0..=4) removes the stale frames.
+    write_trajectories(dir.path(), 2.0);
+    let files = plot_dir(dir.path(), Some(&out)).unwrap();
+    assert_eq!(files.len(), 5 + 5);
+    let left = std::fs::read_dir(out.join("joint")).unwrap().count();
+    assert_eq!(left, 5);
+    // A malformed joint file is a results error.
+    std::fs::write(dir.path().join("joint.trajectories.json"), "{").unwrap();
+    let e = plot_dir(dir.path(), Some(&out)).unwrap_err();
+    assert_eq!(e.into_diagnostic().code, Code::E0503);
+}
+
+#[test]
+fn frame_samples_span_the_scenario() {
+    let tr = |a: f64, b: f64| crate::sim::joint::Track { t: vec![a, b], xy: vec![[0.0, 0.0], [1.0, 1.0]] };
+    let scene = traj::JointScene {
+        index: 0,
+        passed: true,
+        scenarios: 1,
+        scenarios_passed: 1,
+        clearance: 0.1,
+        tracks: vec![("A".into(), tr(0.4, 2.1)), ("B".into(), tr(1.0, 1.5))],
+        closest: None,
+    };
+    let times: Vec<f64> = (0..26).map(|k| k as f64 * 0.2).collect();
+    // From t = 0.4 to the first sample at or after 2.1 (2.2): samples 2..=11.
+    assert_eq!(traj::frame_samples(&times, &scene, 100), (2..=11).collect::<Vec<_>>());
+    assert_eq!(traj::frame_samples(&times, &scene, 5), vec![2, 4, 6, 8, 10]);
+}

@@ -9,7 +9,10 @@
 //!   only the higher corridors (inflated by the clearance), so a higher vehicle must start
 //!   inside its corridor for their guarantee to apply. The draws of the vehicles are
 //!   independent (rejection sampling as [`super::sample_initial`], one seeded generator used
-//!   vehicle after vehicle): scenario `k` combines the `k`-th start of every vehicle.
+//!   vehicle after vehicle): scenario `k` combines the `k`-th start of every vehicle. A vehicle
+//!   whose corridor has no grid node inside at any sample of its departure window (an empty
+//!   corridor: no arrival window, W0503; lower-priority vehicles then see no danger from it)
+//!   starts in its satisfaction set instead ([`StartSet::Satisfaction`], reported).
 //! - **Dynamics**: each vehicle follows its own optimal controller (its satisfaction tube),
 //!   exactly as [`super::simulate`] does, recording every RK4 step (`dt = step / substeps`,
 //!   the same for all vehicles since they share the output samples). Vehicles do not react to
@@ -180,21 +183,52 @@ pub fn pairs(tracks: &[(&str, Track)], clearance: f64) -> Vec<PairResult> {
     out
 }
 
-/// Draw up to `n` corridor starts per vehicle (in order, one generator); `max_tries` per
-/// vehicle bounds the rejections.
-pub fn draw_starts(vehicles: &[JointVehicle], n: usize, rng: &mut Rng, max_tries: usize) -> Vec<Starts> {
+/// Where a vehicle's starts are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StartSet {
+    /// Its corridor (∩ entry), the normal case.
+    Corridor,
+    /// Its satisfaction set (∩ entry): its corridor is empty in its departure window.
+    Satisfaction,
+}
+
+/// Whether `tube` has no grid node `≤ 0` at any output sample inside `window`.
+pub fn empty_in(tube: &ValueTube, window: [f64; 2]) -> bool {
+    tube.times
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| **t >= window[0] - 1e-9 && **t <= window[1] + 1e-9)
+        .all(|(k, _)| tube.values.index_axis(ndarray::Axis(0), k).iter().all(|&v| v > 0.0))
+}
+
+/// Draw up to `n` starts per vehicle (in order, one generator), in its corridor or, when that
+/// is empty in its departure window, its satisfaction set; `max_tries` per vehicle bounds the
+/// rejections.
+pub fn draw_starts(
+    vehicles: &[JointVehicle],
+    n: usize,
+    rng: &mut Rng,
+    max_tries: usize,
+) -> Vec<(StartSet, Starts)> {
     vehicles
         .iter()
         .map(|v| {
-            super::sample_initial(
-                &v.corridor,
+            let (set, tube) = if empty_in(&v.corridor, v.departure) {
+                (StartSet::Satisfaction, &v.satisfaction)
+            } else {
+                (StartSet::Corridor, &v.corridor)
+            };
+            let starts = super::sample_initial(
+                tube,
                 &v.entry,
                 v.departure,
                 super::Origin::Feasible,
                 n,
                 rng,
                 max_tries,
-            )
+            );
+            (set, starts)
         })
         .collect()
 }
@@ -279,6 +313,10 @@ pub struct VehicleFailure {
 #[derive(Clone, Debug, Serialize)]
 pub struct VehicleSummary {
     pub vehicle: String,
+    /// Where its starts were drawn.
+    pub start_set: StartSet,
+    /// Starts drawn (the scenarios are limited by the fewest).
+    pub starts: usize,
     pub satisfied: usize,
     pub worst_margin: Option<f64>,
     /// Scenarios in which it stayed in its corridor until its exit.
@@ -305,8 +343,6 @@ pub struct JointSummary {
     pub worst_margin: Option<f64>,
     pub pairs: Vec<PairSummary>,
     pub vehicles: Vec<VehicleSummary>,
-    /// Starts drawn per vehicle (the scenarios are limited by the fewest).
-    pub starts: Vec<usize>,
     pub dt: f64,
     pub seed: u64,
 }
@@ -316,7 +352,7 @@ pub fn summarize(
     vehicles: &[JointVehicle],
     scenarios: &[Scenario],
     requested: usize,
-    starts: Vec<usize>,
+    starts: &[(StartSet, usize)],
     clearance: f64,
     dt: f64,
     seed: u64,
@@ -356,6 +392,8 @@ pub fn summarize(
                 scenarios.iter().map(|s| (s.index, &s.vehicles[i])).collect();
             VehicleSummary {
                 vehicle: v.name.clone(),
+                start_set: starts.get(i).map_or(StartSet::Corridor, |s| s.0),
+                starts: starts.get(i).map_or(0, |s| s.1),
                 satisfied: runs.iter().filter(|r| r.1.trajectory.satisfied).count(),
                 worst_margin: min(&mut runs.iter().map(|r| r.1.trajectory.margin)),
                 in_corridor: runs.iter().filter(|r| r.1.in_corridor).count(),
@@ -385,7 +423,6 @@ pub fn summarize(
         worst_margin: min(&mut vehicle_sums.iter().filter_map(|v| v.worst_margin)),
         pairs: pair_sums,
         vehicles: vehicle_sums,
-        starts,
         dt,
         seed,
     }
