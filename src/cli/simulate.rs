@@ -1,5 +1,5 @@
 //! `islc simulate DIR (--vehicle V | --joint) [--samples N] [--seed S] [--from feasible|infeasible]
-//! [--substeps K] [--out FILE] [--format human|json] [--color auto|always|never]`.
+//! [--controller satisfaction|corridor] [--substeps K] [--out FILE] [--format human|json] [--color auto|always|never]`.
 //!
 //! - `--vehicle V`: closed-loop simulation of a vehicle under the optimal controller of its
 //!   satisfaction tube (see [`crate::sim`]), from initial states drawn in its entry set inside
@@ -7,7 +7,8 @@
 //!   `DIR/<V>.trajectories.json`].
 //! - `--joint`: `N` scenarios of all vehicles together at their scheduled departures, starts
 //!   inside their corridors, pairwise separation checked against the clearance (see
-//!   [`crate::sim::joint`]). Writes `{summary, …, scenarios}` to `FILE` [default:
+//!   [`crate::sim::joint`]); `--controller corridor` drives each vehicle by its corridor
+//!   tube instead of its satisfaction tube. Writes `{summary, …, scenarios}` to `FILE` [default:
 //!   `DIR/joint.trajectories.json`]. `--from` does not apply.
 //!
 //! Prints the summary. Exit codes: 0 every sampled trajectory (scenario) satisfies the
@@ -20,7 +21,7 @@ use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::hj::Grid;
 use crate::model::GridSpec;
 use crate::sim::joint::{
-    JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario, summarize,
+    Controller, JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario, summarize,
 };
 use crate::sim::{Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate};
 use crate::source::SourceMap;
@@ -36,6 +37,14 @@ pub enum FromArg {
     Feasible,
     /// entry states outside it (their trajectories should be flagged)
     Infeasible,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ControllerArg {
+    /// the optimal controller of the satisfaction tube (as `--vehicle`)
+    Satisfaction,
+    /// the optimal controller of the corridor tube (towards the exit inside the arrival window)
+    Corridor,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -64,6 +73,9 @@ pub struct SimulateArgs {
     /// Which initial states to draw (single vehicle only)
     #[arg(long, value_enum, default_value = "feasible", conflicts_with = "joint")]
     pub from: FromArg,
+    /// Whose optimal controller drives each vehicle (joint only)
+    #[arg(long, value_enum, default_value = "satisfaction", conflicts_with = "vehicle")]
+    pub controller: ControllerArg,
     /// RK4 steps per output sample
     #[arg(long, default_value_t = 20)]
     pub substeps: usize,
@@ -294,6 +306,10 @@ fn fmt_opt(x: Option<f64>, digits: usize) -> String {
 
 fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
     let (vehicles, clearance) = load_joint(&a.dir)?;
+    let controller = match a.controller {
+        ControllerArg::Satisfaction => Controller::Satisfaction,
+        ControllerArg::Corridor => Controller::Corridor,
+    };
     let mut rng = Rng::new(a.seed);
     let starts = draw_starts(&vehicles, a.samples, &mut rng, a.samples.max(1) * 20_000);
     let n = starts.iter().map(|s| s.1.len()).min().unwrap_or(0);
@@ -301,7 +317,7 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
     let scenarios: Vec<Scenario> = (0..n)
         .map(|k| {
             let s: Vec<(f64, Vec<f64>)> = starts.iter().map(|v| v.1[k].clone()).collect();
-            run_scenario(&vehicles, &s, k, clearance, settings)
+            run_scenario(&vehicles, &s, k, clearance, controller, settings)
         })
         .collect();
     let dt = vehicles.first().map_or(0.0, |v| output_step(&v.satisfaction)) / settings.substeps as f64;
@@ -310,6 +326,7 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
         &scenarios,
         a.samples,
         &starts.iter().map(|s| (s.0, s.1.len())).collect::<Vec<_>>(),
+        controller,
         clearance,
         dt,
         a.seed,
@@ -335,10 +352,14 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
 fn print_joint(vehicles: &[JointVehicle], s: &JointSummary, out: &Path) {
     let names: Vec<&str> = vehicles.iter().map(|v| v.name.as_str()).collect();
     println!(
-        "joint: {} scenarios of {} (of {} requested), clearance {} m, dt = {:.4} s",
+        "joint: {} scenarios of {} (of {} requested), {} controllers, clearance {} m, dt = {:.4} s",
         s.sampled,
         names.join(", "),
         s.requested,
+        match s.controller {
+            Controller::Satisfaction => "satisfaction-tube",
+            Controller::Corridor => "corridor-tube",
+        },
         s.clearance,
         s.dt
     );

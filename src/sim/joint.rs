@@ -14,7 +14,9 @@
 //!   corridor: no arrival window, W0503; lower-priority vehicles then see no danger from it)
 //!   starts in its satisfaction set instead ([`StartSet::Satisfaction`], reported).
 //! - **Dynamics**: each vehicle follows its own optimal controller (its satisfaction tube),
-//!   exactly as [`super::simulate`] does, recording every RK4 step (`dt = step / substeps`,
+//!   exactly as [`super::simulate`] does (or, with [`Controller::Corridor`], the bang-bang
+//!   optimal controller of its corridor tube, which steers towards the exit inside the arrival
+//!   window; the specification is checked the same way), recording every RK4 step (`dt = step / substeps`,
 //!   the same for all vehicles since they share the output samples). Vehicles do not react to
 //!   each other (the guarantee comes from the corridors), so each is integrated on its own and
 //!   the trajectories are compared afterwards on their common time span.
@@ -236,10 +238,31 @@ pub fn draw_starts(
 /// The starts `(t₀, z₀)` of one vehicle.
 pub type Starts = Vec<(f64, Vec<f64>)>;
 
+/// Whose optimal controller drives a vehicle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Controller {
+    /// Its satisfaction tube's (as `islc simulate --vehicle`).
+    Satisfaction,
+    /// Its corridor tube's.
+    Corridor,
+}
+
 /// Simulate one vehicle from `(t0, z0)` and check its corridor and arrival window.
-pub fn simulate_vehicle(v: &JointVehicle, t0: f64, z0: &[f64], settings: SimSettings) -> JointTrajectory {
+pub fn simulate_vehicle(
+    v: &JointVehicle,
+    t0: f64,
+    z0: &[f64],
+    controller: Controller,
+    settings: SimSettings,
+) -> JointTrajectory {
     let settings = SimSettings { record_every: 1, ..settings };
-    let tr = simulate(&v.model, &v.satisfaction, &v.spec, v.danger.as_ref(), t0, z0, settings);
+    let tube = match controller {
+        Controller::Satisfaction => &v.satisfaction,
+        Controller::Corridor => &v.corridor,
+    };
+    let mut tr = simulate(&v.model, tube, &v.spec, v.danger.as_ref(), t0, z0, settings);
+    tr.value0 = v.satisfaction.value(z0, t0);
     let mut margin = f64::INFINITY;
     let mut left = None;
     for (t, z) in tr.t.iter().zip(&tr.z) {
@@ -272,10 +295,11 @@ pub fn run_scenario(
     starts: &[(f64, Vec<f64>)],
     index: usize,
     clearance: f64,
+    controller: Controller,
     settings: SimSettings,
 ) -> Scenario {
     let runs: Vec<JointTrajectory> =
-        vehicles.iter().zip(starts).map(|(v, (t0, z0))| simulate_vehicle(v, *t0, z0, settings)).collect();
+        vehicles.iter().zip(starts).map(|(v, (t0, z0))| simulate_vehicle(v, *t0, z0, controller, settings)).collect();
     let tracks: Vec<(&str, Track)> = vehicles
         .iter()
         .zip(&runs)
@@ -331,6 +355,7 @@ pub struct VehicleSummary {
 /// The summary of a joint batch.
 #[derive(Clone, Debug, Serialize)]
 pub struct JointSummary {
+    pub controller: Controller,
     pub requested: usize,
     pub sampled: usize,
     pub passed: usize,
@@ -353,6 +378,7 @@ pub fn summarize(
     scenarios: &[Scenario],
     requested: usize,
     starts: &[(StartSet, usize)],
+    controller: Controller,
     clearance: f64,
     dt: f64,
     seed: u64,
@@ -414,6 +440,7 @@ pub fn summarize(
         .collect::<Vec<_>>();
     let passed = scenarios.iter().filter(|s| s.passed).count();
     JointSummary {
+        controller,
         requested,
         sampled: scenarios.len(),
         passed,
