@@ -269,6 +269,18 @@ fn joint_simulation_keeps_the_crossing_vehicles_apart() {
     // Deterministic for a seed.
     let (_, again, _) = joint(&out, &["--samples", "20", "--seed", "3"]);
     assert_eq!(file, again);
+    assert_eq!(s["controller"], "satisfaction");
+    // Driven by its corridor tube, A reaches its exit inside its arrival window; the same starts.
+    let (code, by_corridor, report) =
+        joint(&out, &["--samples", "20", "--seed", "3", "--controller", "corridor"]);
+    let c = check_joint(&by_corridor, &report, &["A", "B"]);
+    assert_eq!((code, &c["controller"]), (0, &serde_json::json!("corridor")));
+    assert_eq!(c["vehicles"][0]["in_arrival_window"].as_u64(), Some(20));
+    for (x, y) in
+        file["scenarios"].as_array().expect("s").iter().zip(by_corridor["scenarios"].as_array().expect("s"))
+    {
+        assert_eq!(x["vehicles"][0]["trajectory"]["z0"], y["vehicles"][0]["trajectory"]["z0"]);
+    }
 
     // Usage: exactly one of --vehicle and --joint; --from is for one vehicle.
     let dir = out.to_str().expect("utf-8");
@@ -276,6 +288,7 @@ fn joint_simulation_keeps_the_crossing_vehicles_apart() {
         vec!["simulate", dir],
         vec!["simulate", dir, "--joint", "--vehicle", "A"],
         vec!["simulate", dir, "--joint", "--from", "infeasible"],
+        vec!["simulate", dir, "--vehicle", "A", "--controller", "corridor"],
     ] {
         let (rc, _, stderr) = islc(&bad);
         assert_eq!(rc, 2, "{bad:?}: {stderr}");

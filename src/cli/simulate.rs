@@ -21,7 +21,8 @@ use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::hj::Grid;
 use crate::model::GridSpec;
 use crate::sim::joint::{
-    Controller, JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario, summarize,
+    Controller, JointSettings, JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario,
+    summarize,
 };
 use crate::sim::{Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate};
 use crate::source::SourceMap;
@@ -314,10 +315,12 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
     let starts = draw_starts(&vehicles, a.samples, &mut rng, a.samples.max(1) * 20_000);
     let n = starts.iter().map(|s| s.1.len()).min().unwrap_or(0);
     let settings = SimSettings { substeps: a.substeps.max(1), ..SimSettings::default() };
+    let sets: Vec<StartSet> = starts.iter().map(|s| s.0).collect();
+    let js = JointSettings { clearance, controller, sim: settings };
     let scenarios: Vec<Scenario> = (0..n)
         .map(|k| {
             let s: Vec<(f64, Vec<f64>)> = starts.iter().map(|v| v.1[k].clone()).collect();
-            run_scenario(&vehicles, &s, k, clearance, controller, settings)
+            run_scenario(&vehicles, &sets, &s, k, js)
         })
         .collect();
     let dt = vehicles.first().map_or(0.0, |v| output_step(&v.satisfaction)) / settings.substeps as f64;
@@ -326,8 +329,7 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
         &scenarios,
         a.samples,
         &starts.iter().map(|s| (s.0, s.1.len())).collect::<Vec<_>>(),
-        controller,
-        clearance,
+        js,
         dt,
         a.seed,
     );

@@ -16,7 +16,8 @@
 //! - **Dynamics**: each vehicle follows its own optimal controller (its satisfaction tube),
 //!   exactly as [`super::simulate`] does (or, with [`Controller::Corridor`], the bang-bang
 //!   optimal controller of its corridor tube, which steers towards the exit inside the arrival
-//!   window; the specification is checked the same way), recording every RK4 step (`dt = step / substeps`,
+//!   window; the specification is checked the same way; a vehicle with an empty corridor keeps
+//!   its satisfaction tube's), recording every RK4 step (`dt = step / substeps`,
 //!   the same for all vehicles since they share the output samples). Vehicles do not react to
 //!   each other (the guarantee comes from the corridors), so each is integrated on its own and
 //!   the trajectories are compared afterwards on their common time span.
@@ -65,7 +66,8 @@ pub struct JointTrajectory {
     pub corridor0: f64,
     /// Whether it stayed inside its corridor at every recorded point until its exit.
     pub in_corridor: bool,
-    /// `min_t −C(z(t), t)` over the recorded points (positive: inside).
+    /// `min_t −C(z(t), t)` over the recorded points (positive: inside; `−∞`, `null` in JSON,
+    /// when a point is off the grid or past the horizon).
     pub corridor_margin: f64,
     /// First recorded time outside the corridor.
     pub left_corridor_at: Option<f64>,
@@ -251,15 +253,14 @@ pub enum Controller {
 /// Simulate one vehicle from `(t0, z0)` and check its corridor and arrival window.
 pub fn simulate_vehicle(
     v: &JointVehicle,
-    t0: f64,
-    z0: &[f64],
+    (set, t0, z0): (StartSet, f64, &[f64]),
     controller: Controller,
     settings: SimSettings,
 ) -> JointTrajectory {
     let settings = SimSettings { record_every: 1, ..settings };
-    let tube = match controller {
-        Controller::Satisfaction => &v.satisfaction,
-        Controller::Corridor => &v.corridor,
+    let tube = match (controller, set) {
+        (Controller::Corridor, StartSet::Corridor) => &v.corridor,
+        _ => &v.satisfaction,
     };
     let mut tr = simulate(&v.model, tube, &v.spec, v.danger.as_ref(), t0, z0, settings);
     tr.value0 = v.satisfaction.value(z0, t0);
@@ -289,17 +290,29 @@ pub fn simulate_vehicle(
     }
 }
 
-/// Simulate scenario `index` (`starts[i]` is vehicle `i`'s start) and judge it.
+/// Settings of a joint batch.
+#[derive(Clone, Copy, Debug)]
+pub struct JointSettings {
+    pub clearance: f64,
+    pub controller: Controller,
+    pub sim: SimSettings,
+}
+
+/// Simulate scenario `index` (`starts[i]` is vehicle `i`'s start, drawn in `sets[i]`) and judge it.
 pub fn run_scenario(
     vehicles: &[JointVehicle],
+    sets: &[StartSet],
     starts: &[(f64, Vec<f64>)],
     index: usize,
-    clearance: f64,
-    controller: Controller,
-    settings: SimSettings,
+    js: JointSettings,
 ) -> Scenario {
-    let runs: Vec<JointTrajectory> =
-        vehicles.iter().zip(starts).map(|(v, (t0, z0))| simulate_vehicle(v, *t0, z0, controller, settings)).collect();
+    let JointSettings { clearance, controller, sim: settings } = js;
+    let runs: Vec<JointTrajectory> = vehicles
+        .iter()
+        .zip(starts)
+        .zip(sets)
+        .map(|((v, (t0, z0)), &set)| simulate_vehicle(v, (set, *t0, z0), controller, settings))
+        .collect();
     let tracks: Vec<(&str, Track)> = vehicles
         .iter()
         .zip(&runs)
@@ -378,8 +391,7 @@ pub fn summarize(
     scenarios: &[Scenario],
     requested: usize,
     starts: &[(StartSet, usize)],
-    controller: Controller,
-    clearance: f64,
+    js: JointSettings,
     dt: f64,
     seed: u64,
 ) -> JointSummary {
@@ -439,6 +451,7 @@ pub fn summarize(
         })
         .collect::<Vec<_>>();
     let passed = scenarios.iter().filter(|s| s.passed).count();
+    let JointSettings { clearance, controller, .. } = js;
     JointSummary {
         controller,
         requested,
