@@ -45,6 +45,8 @@ pub const FAILURE: [u8; 3] = [170, 0, 170];
 pub struct SimTrack {
     pub track: Track,
     pub satisfied: bool,
+    /// Drawn (every failure, the first [`MAX_OVERLAID`] satisfied ones).
+    pub shown: bool,
 }
 
 #[derive(Deserialize)]
@@ -124,15 +126,11 @@ pub fn load_vehicle_tracks(
     let path = dir.join(format!("{vehicle}.trajectories.json"));
     let Some(file) = read_json::<VehicleFileIn>(&path)? else { return Ok(None) };
     let mut out = Vec::new();
-    let mut shown = 0;
+    let mut drawn = 0;
     for t in &file.trajectories {
-        if t.satisfied {
-            if shown == MAX_OVERLAID {
-                continue;
-            }
-            shown += 1;
-        }
-        out.push(SimTrack { track: to_track(&path, t, position)?, satisfied: t.satisfied });
+        let shown = !t.satisfied || drawn < MAX_OVERLAID;
+        drawn += usize::from(t.satisfied && shown);
+        out.push(SimTrack { track: to_track(&path, t, position)?, satisfied: t.satisfied, shown });
     }
     Ok(Some(out))
 }
@@ -162,7 +160,7 @@ pub fn draw_overlays(
     let shade = blend(colour, [0, 0, 0], 0.35);
     // Satisfied first, failures on top.
     for pass in [true, false] {
-        for s in tracks.iter().filter(|s| s.satisfied == pass) {
+        for s in tracks.iter().filter(|s| s.satisfied == pass && s.shown) {
             let pts = until(&s.track, now);
             let (Some(&first), Some(&last)) = (pts.first(), pts.last()) else { continue };
             let c = if s.satisfied { shade } else { FAILURE };
@@ -191,8 +189,10 @@ pub fn draw_overlays(
 /// The legend items of the overlays.
 pub fn overlay_legend(tracks: &[SimTrack], colour: [u8; 3]) -> Vec<(Swatch, String)> {
     let ok = tracks.iter().filter(|s| s.satisfied).count();
+    let drawn = tracks.iter().filter(|s| s.satisfied && s.shown).count();
     let bad = tracks.len() - ok;
-    let mut items = vec![(Swatch::Line(blend(colour, [0, 0, 0], 0.35), false), format!("simulated ({ok})"))];
+    let text = if drawn < ok { format!("satisfy ({drawn} of {ok} drawn)") } else { format!("satisfy ({ok})") };
+    let mut items = vec![(Swatch::Line(blend(colour, [0, 0, 0], 0.35), false), text)];
     if bad > 0 {
         items.push((Swatch::Line(FAILURE, true), format!("fails ({bad})")));
     }
