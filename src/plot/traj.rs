@@ -191,7 +191,8 @@ pub fn overlay_legend(tracks: &[SimTrack], colour: [u8; 3]) -> Vec<(Swatch, Stri
     let ok = tracks.iter().filter(|s| s.satisfied).count();
     let drawn = tracks.iter().filter(|s| s.satisfied && s.shown).count();
     let bad = tracks.len() - ok;
-    let text = if drawn < ok { format!("satisfy ({drawn} of {ok} drawn)") } else { format!("satisfy ({ok})") };
+    let text =
+        if drawn < ok { format!("satisfy ({drawn} of {ok} drawn)") } else { format!("satisfy ({ok})") };
     let mut items = vec![(Swatch::Line(blend(colour, [0, 0, 0], 0.35), false), text)];
     if bad > 0 {
         items.push((Swatch::Line(FAILURE, true), format!("fails ({bad})")));

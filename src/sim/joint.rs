@@ -512,6 +512,128 @@ mod tests {
         assert!(pairs(&[("A", a), ("C", c)], 0.1)[0].separated);
     }
 
+    use crate::hj::Grid;
+    use crate::model::{AffineDynamics, BoundedVar, Dimension, Expr, GridAxis, GridSpec, StateVar};
+    use ndarray::{ArrayD, IxDyn};
+
+    /// `ẋ = u`, `ẏ = 0`, `|u| ≤ 1` on `[-1, 4] × [-1, 1]`, 21 samples over 4 s.
+    fn vehicle(name: &str) -> JointVehicle {
+        let state = |n: &str| StateVar {
+            name: n.into(),
+            dimension: Dimension::LENGTH,
+            unit: "m".into(),
+            period: None,
+        };
+        let model = Model {
+            name: "slide".into(),
+            params: vec![],
+            states: vec![state("x"), state("y")],
+            inputs: vec![BoundedVar {
+                name: "u".into(),
+                dimension: Dimension::SPEED,
+                unit: "m/s".into(),
+                lo: -1.0,
+                hi: 1.0,
+            }],
+            disturbances: vec![],
+            dynamics: AffineDynamics {
+                f: vec![Expr::Const(0.0), Expr::Const(0.0)],
+                g: vec![vec![Expr::Const(1.0)], vec![Expr::Const(0.0)]],
+                h: vec![vec![], vec![]],
+            },
+            position: Some([0, 1]),
+        };
+        let axes = vec![
+            GridAxis { lo: -1.0, hi: 4.0, n: 51, periodic: false },
+            GridAxis { lo: -1.0, hi: 1.0, n: 21, periodic: false },
+        ];
+        let grid = Grid::new(&GridSpec { axes }).expect("valid");
+        let times: Vec<f64> = (0..21).map(|k| k as f64 * 0.2).collect();
+        let tube = |f: &dyn Fn(f64, f64, f64) -> f64| {
+            let v = ArrayD::from_shape_fn(IxDyn(&[21, 51, 21]), |ix| {
+                f(times[ix[0]], grid.coords[0][ix[1]], grid.coords[1][ix[2]]) as f32
+            });
+            ValueTube::new(grid.clone(), v, times.clone()).expect("consistent")
+        };
+        // Reach x ≥ 2 by 4 s: full speed ahead. The corridor: a disc of radius 0.5 whose centre
+        // moves at half that speed, from x = 0.4.
+        let satisfaction = tube(&|t, x, _| 2.0 - x - (4.0 - t));
+        let corridor = tube(&|t, x, y| (x - 0.5 * t - 0.4).hypot(y) - 0.5);
+        JointVehicle {
+            name: name.into(),
+            model,
+            satisfaction,
+            corridor,
+            spec: Spec {
+                goal: SetExpr::Interval { axis: 0, lo: 2.0, hi: 4.0 },
+                goal_window: None,
+                constraints: vec![],
+                initial: vec![],
+                avoid_danger: false,
+            },
+            danger: None,
+            entry: SetExpr::Interval { axis: 0, lo: -0.1, hi: 0.1 },
+            departure: [0.0, 0.0],
+            arrival: Some([2.8, 3.6]),
+            position: [0, 1],
+        }
+    }
+
+    #[test]
+    fn corridor_departures_arrival_windows_and_pairs_of_simulated_vehicles() {
+        let (a, b) = (vehicle("A"), vehicle("B"));
+        let sim = SimSettings::default();
+        let js = JointSettings { clearance: 0.1, controller: Controller::Satisfaction, sim };
+        let starts = [(0.0, vec![0.0, 0.0]), (0.0, vec![0.0, 0.05])];
+        let sets = [StartSet::Corridor; 2];
+        let s = run_scenario(&[a.clone(), b.clone()], &sets, &starts, 7, js);
+        let r = &s.vehicles[0];
+        // Full speed: the exit (x = 2) at t = 2, before the arrival window, out of the corridor
+        // once 0.5 t − 0.4 > 0.5, i.e. after t = 1.8, by 0.1 at the exit.
+        assert!(r.trajectory.satisfied);
+        assert!((r.trajectory.reached_at.expect("reached") - 2.0).abs() < 0.011);
+        assert!((r.corridor0 + 0.1).abs() < 1e-3, "{}", r.corridor0);
+        assert!(!r.in_corridor && (r.left_corridor_at.expect("left") - 1.8).abs() < 0.02, "{r:?}");
+        assert!((r.corridor_margin + 0.1).abs() < 0.01, "{}", r.corridor_margin);
+        assert_eq!(r.in_arrival_window, Some(false));
+        // Every RK4 step is recorded.
+        assert!(r.trajectory.t.windows(2).all(|w| (w[1] - w[0] - 0.01).abs() < 1e-9));
+        // B runs 0.05 m beside A the whole way: flagged, and the scenario fails.
+        assert_eq!(s.pairs.len(), 1);
+        let p = &s.pairs[0];
+        assert!(!p.separated && (p.min_distance.expect("together") - 0.05).abs() < 1e-9);
+        assert!(!s.passed && s.index == 7);
+
+        // Driven by its corridor tube, A tracks the disc's centre, stays inside and arrives at
+        // about t = 3.2 s, inside the window.
+        let js = JointSettings { controller: Controller::Corridor, ..js };
+        let c = run_scenario(&[a.clone(), b], &sets, &starts, 0, js);
+        let r = &c.vehicles[0];
+        assert!(r.trajectory.satisfied && r.in_corridor && r.corridor_margin > 0.0, "{r:?}");
+        assert!((r.trajectory.reached_at.expect("reached") - 3.2).abs() < 0.05);
+        assert_eq!(r.in_arrival_window, Some(true));
+        // value0 stays the satisfaction tube's.
+        assert!((r.trajectory.value0 + 2.0).abs() < 1e-6);
+
+        // The summary of both.
+        let sum =
+            summarize(&[a.clone(), vehicle("B")], &[s, c], 2, &[(StartSet::Corridor, 1); 2], js, 0.01, 5);
+        assert_eq!((sum.sampled, sum.passed, sum.share), (2, 0, Some(0.0)));
+        assert_eq!(sum.pairs[0].violations, 2);
+        assert!((sum.min_distance.expect("d") - 0.05).abs() < 1e-9);
+        assert_eq!(sum.vehicles[0].in_corridor, 1);
+        assert_eq!(sum.vehicles[0].in_arrival_window, Some(1));
+        assert!(sum.vehicles[0].failures.is_empty());
+        // An empty corridor in the departure window: starts come from the satisfaction set.
+        let mut empty = a;
+        empty.corridor = vehicle("E").satisfaction.clone();
+        empty.corridor.values.fill(1.0);
+        assert!(empty_in(&empty.corridor, [0.0, 0.0]));
+        let drawn = draw_starts(&[empty], 3, &mut Rng::new(1), 10_000);
+        assert_eq!(drawn[0].0, StartSet::Satisfaction);
+        assert_eq!(drawn[0].1.len(), 3);
+    }
+
     #[test]
     fn tracks_interpolate_linearly() {
         let a = track(&[(0.0, 0.0, 0.0), (1.0, 2.0, 0.0), (3.0, 2.0, 4.0)]);
