@@ -1,5 +1,6 @@
 //! Closed-loop simulation of one vehicle under the optimal controller of its satisfaction tube,
-//! with each trajectory checked against the vehicle's specification.
+//! with each trajectory checked against the vehicle's specification; [`joint`] simulates all
+//! vehicles together and checks their pairwise separation.
 //!
 //! # What is simulated
 //! - **Initial states** ([`sample_initial`]): a departure time drawn uniformly among the output
