@@ -1,5 +1,6 @@
 //! Closed-loop simulation of one vehicle under the optimal controller of its satisfaction tube,
-//! with each trajectory checked against the vehicle's specification.
+//! with each trajectory checked against the vehicle's specification; [`joint`] simulates all
+//! vehicles together and checks their pairwise separation.
 //!
 //! # What is simulated
 //! - **Initial states** ([`sample_initial`]): a departure time drawn uniformly among the output
@@ -25,6 +26,8 @@
 //!   `−c(z)` for every constraint implicit surface `c` and of the danger value `d(x, y, t)`
 //!   (positive = clear); on failure, the negative of how badly it failed (the violated value,
 //!   or `−min_t g(z(t))` when the goal was never reached).
+
+pub mod joint;
 
 use crate::check::hir::{Formula, FormulaKind, Hir, Interval};
 use crate::control::{ValueTube, eval_dynamics, optimal_input};
