@@ -254,7 +254,8 @@ fn joint_simulation_keeps_the_crossing_vehicles_apart() {
     let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("crossing_2d.isl");
     let out = tmp.path().join("out");
     assert_eq!(verify(&example, &out), 0);
-    let (code, file, report) = joint(&out, &["--samples", "20", "--seed", "3"]);
+    let (code, file, report) =
+        joint(&out, &["--samples", "20", "--seed", "3", "--controller", "satisfaction"]);
     let s = check_joint(&file, &report, &["A", "B"]);
     assert_eq!(code, 0, "{s}");
     assert_eq!((s["sampled"].as_u64(), s["passed"].as_u64()), (Some(20), Some(20)));
@@ -267,12 +268,12 @@ fn joint_simulation_keeps_the_crossing_vehicles_apart() {
     assert_eq!(s["vehicles"][0]["start_set"], "corridor");
     assert_eq!(s["vehicles"][1]["start_set"], "satisfaction");
     // Deterministic for a seed.
-    let (_, again, _) = joint(&out, &["--samples", "20", "--seed", "3"]);
+    let (_, again, _) = joint(&out, &["--samples", "20", "--seed", "3", "--controller", "satisfaction"]);
     assert_eq!(file, again);
     assert_eq!(s["controller"], "satisfaction");
     // Driven by its corridor tube, A reaches its exit inside its arrival window; the same starts.
-    let (code, by_corridor, report) =
-        joint(&out, &["--samples", "20", "--seed", "3", "--controller", "corridor"]);
+    // (the default controller)
+    let (code, by_corridor, report) = joint(&out, &["--samples", "20", "--seed", "3"]);
     let c = check_joint(&by_corridor, &report, &["A", "B"]);
     assert_eq!((code, &c["controller"]), (0, &serde_json::json!("corridor")));
     assert_eq!(c["vehicles"][0]["in_arrival_window"].as_u64(), Some(20));

@@ -37,7 +37,8 @@ pub enum Command {
     Lsp,
     /// Value, optimal input and admissible input intervals of a vehicle at a state and time.
     Query(query::QueryArgs),
-    /// Closed-loop simulation of a vehicle under its optimal controller, checked against its spec
+    /// Closed-loop simulation of a vehicle (or, with `--joint`, of all vehicles together with their
+    /// pairwise separation) under optimal controllers, checked against the specifications
     /// (exit 0 all satisfy, 3 some do not, 1 errors, 2 usage).
     Simulate(simulate::SimulateArgs),
     /// List or clear the tube cache of `islc verify` (offline tubes and corridors).

@@ -7,8 +7,9 @@
 //!   `DIR/<V>.trajectories.json`].
 //! - `--joint`: `N` scenarios of all vehicles together at their scheduled departures, starts
 //!   inside their corridors, pairwise separation checked against the clearance (see
-//!   [`crate::sim::joint`]); `--controller corridor` drives each vehicle by its corridor
-//!   tube instead of its satisfaction tube. Writes `{summary, …, scenarios}` to `FILE` [default:
+//!   [`crate::sim::joint`]), each vehicle driven by its corridor tube's optimal controller
+//!   (the default: lower vehicles avoid exactly the corridor, so that is the behaviour they were
+//!   verified against) or, with `--controller satisfaction`, its satisfaction tube's. Writes `{summary, …, scenarios}` to `FILE` [default:
 //!   `DIR/joint.trajectories.json`]. `--from` does not apply.
 //!
 //! Prints the summary. Exit codes: 0 every sampled trajectory (scenario) satisfies the
@@ -75,7 +76,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, default_value = "feasible", conflicts_with = "joint")]
     pub from: FromArg,
     /// Whose optimal controller drives each vehicle (joint only)
-    #[arg(long, value_enum, default_value = "satisfaction", conflicts_with = "vehicle")]
+    #[arg(long, value_enum, default_value = "corridor", conflicts_with = "vehicle")]
     pub controller: ControllerArg,
     /// RK4 steps per output sample
     #[arg(long, default_value_t = 20)]
