@@ -98,6 +98,14 @@ fn robust(text: &str) {
             );
         }
     }
+    // Syntax-error recovery reports each broken declaration once, and a bounded number of them.
+    let syntax: Vec<_> = diags.iter().filter(|d| d.code.to_string().starts_with("E01")).collect();
+    assert!(syntax.len() <= islc::syntax::parser::MAX_SYNTAX_ERRORS, "{syntax:?}");
+    let mut spans: Vec<_> = syntax.iter().filter_map(|d| d.primary.as_ref().map(|l| l.span)).collect();
+    let n = spans.len();
+    spans.sort_by_key(|s| (s.start, s.end));
+    spans.dedup();
+    assert_eq!(spans.len(), n, "one error per place: {syntax:?}");
     let _ = render::human(&map, &diags, false);
     let _ = render::short(&map, &diags);
     let _ = render::json(&map, &diags);

@@ -24,8 +24,7 @@ pub enum Context {
 }
 
 /// Declaration keywords: what may start a top-level item.
-pub const TOP_KEYWORDS: &[&str] =
-    &["use", "model", "grid", "horizon", "const", "set", "vehicle", "priority", "clearance"];
+pub const TOP_KEYWORDS: &[&str] = crate::syntax::DECLARATION_KEYWORDS;
 
 struct Stmt {
     keyword: String,

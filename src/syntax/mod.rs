@@ -4,6 +4,8 @@
 //! operators is one Pratt table in [`precedence`]. pest stops at the first error it cannot
 //! recover from; common mistakes (`&&`, `||`, `!`, `->`, a word that is not a unit, an
 //! unterminated comment) are parsed by error productions, reported, and parsing continues.
+//! After any other error the broken declaration is blanked and the file parsed again, so every
+//! broken declaration gets its own error (`parser::recover`).
 
 pub mod ast;
 pub mod error;
@@ -13,8 +15,12 @@ pub mod precedence;
 use crate::diagnostic::Diagnostic;
 use crate::source::{SourceId, SourceMap};
 
+/// The keywords that start a top-level declaration.
+pub const DECLARATION_KEYWORDS: &[&str] =
+    &["use", "model", "grid", "horizon", "const", "set", "vehicle", "priority", "clearance"];
+
 /// Parse one source of `map`. `None` when the text does not parse (the diagnostics then hold
-/// the syntax error).
+/// the syntax errors, one per broken declaration).
 pub fn parse(map: &SourceMap, id: SourceId) -> (Option<ast::File>, Vec<Diagnostic>) {
     parser::parse_text(id, &map.get(id).text)
 }

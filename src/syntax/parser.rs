@@ -22,8 +22,8 @@ pub const MAX_OPERATORS: usize = 1000;
 const CALL_LIMIT: usize = 20_000_000;
 
 /// Parse one source text into an AST. Returns `None` when the text does not parse; the
-/// diagnostics then hold exactly one syntax error. Error productions (`bad_*` rules) are
-/// reported but still produce an AST.
+/// diagnostics then hold one syntax error per broken declaration (see [`recover`]). Error
+/// productions (`bad_*` rules) are reported but still produce an AST.
 pub fn parse_text(source: SourceId, text: &str) -> (Option<File>, Vec<Diagnostic>) {
     if let Some(d) = error::check_nesting(source, text) {
         return (None, vec![d]);
@@ -38,8 +38,98 @@ pub fn parse_text(source: SourceId, text: &str) -> (Option<File>, Vec<Diagnostic
             };
             (Some(file), b.diags.into_inner())
         }
-        Err(e) => (None, vec![error::from_pest(source, text, &e)]),
+        Err(e) => (None, recover(source, text, &e)),
     }
+}
+
+/// Most syntax errors reported for one file.
+pub const MAX_SYNTAX_ERRORS: usize = 20;
+
+fn error_pos(e: &pest::error::Error<Rule>) -> usize {
+    match e.location {
+        pest::error::InputLocation::Pos(p) => p,
+        pest::error::InputLocation::Span((s, _)) => s,
+    }
+}
+
+/// Error recovery at declaration granularity. pest stops at the first error; to report the
+/// errors of the other declarations too, the declaration the error is in is blanked (every
+/// byte but newlines becomes a space, so every later offset stays the same) and the text is
+/// parsed again, until it parses, an error does not move past the blanked part, or
+/// [`MAX_SYNTAX_ERRORS`] are found. Declarations are found lexically: a line whose first word
+/// is a declaration keyword ([`super::DECLARATION_KEYWORDS`]) starts one. An error right at
+/// the start of a declaration belongs to the one before (a missing `;`, an unclosed `{`).
+/// Error productions of the declarations that parse are reported too. Nothing after an
+/// unterminated comment, or past an error at the end of the text, is examined.
+fn recover(source: SourceId, text: &str, first: &pest::error::Error<Rule>) -> Vec<Diagnostic> {
+    let mut diags = vec![error::from_pest(source, text, first)];
+    let mut work = text.as_bytes().to_vec();
+    let mut pos = error_pos(first);
+    let mut floor = 0;
+    while diags.len() < MAX_SYNTAX_ERRORS {
+        if diags.last().is_some_and(|d| d.code == crate::diagnostic::Code::E0105) {
+            break;
+        }
+        let Ok(current) = std::str::from_utf8(&work) else { break };
+        let (start, resume) = broken_declaration(current, pos);
+        if resume >= work.len() || resume <= floor {
+            break;
+        }
+        for b in &mut work[start.max(floor)..resume] {
+            if *b != b'\n' {
+                *b = b' ';
+            }
+        }
+        floor = resume;
+        // Blanking whole lines keeps the text valid UTF-8.
+        let Ok(current) = std::str::from_utf8(&work) else { break };
+        match IslParser::parse(Rule::file, current) {
+            Ok(mut pairs) => {
+                let b = Builder { source, diags: RefCell::new(Vec::new()) };
+                if let Some(p) = pairs.next() {
+                    let _ = b.file(p);
+                }
+                diags.extend(b.diags.into_inner());
+                break;
+            }
+            Err(e) => {
+                let p = error_pos(&e);
+                if p < resume {
+                    break;
+                }
+                diags.push(error::from_pest(source, current, &e));
+                pos = p;
+            }
+        }
+    }
+    diags
+}
+
+/// The byte range `[start, resume)` of the declaration a syntax error at `pos` belongs to.
+fn broken_declaration(text: &str, pos: usize) -> (usize, usize) {
+    let pos = pos.min(text.len());
+    let is_decl = |line_start: usize| {
+        let rest = text[line_start..].trim_start_matches([' ', '\t']);
+        super::DECLARATION_KEYWORDS.iter().any(|k| {
+            rest.strip_prefix(k)
+                .is_some_and(|r| !r.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_'))
+        })
+    };
+    let line_starts: Vec<usize> = std::iter::once(0)
+        .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+        .filter(|&i| i <= text.len())
+        .collect();
+    let here = text[..pos].rfind('\n').map_or(0, |i| i + 1);
+    let at_decl_start = is_decl(here) && text[here..pos].trim().is_empty();
+    let (start, resume) = if at_decl_start {
+        let start = line_starts.iter().rev().copied().find(|&l| l < here && is_decl(l)).unwrap_or(0);
+        (start, here)
+    } else {
+        let start = line_starts.iter().rev().copied().find(|&l| l <= pos && is_decl(l)).unwrap_or(0);
+        let resume = line_starts.iter().copied().find(|&l| l > pos && is_decl(l)).unwrap_or(text.len());
+        (start, resume)
+    };
+    (start, resume)
 }
 
 struct Builder {
