@@ -55,7 +55,12 @@ pub fn run(a: &CacheArgs) -> i32 {
                     });
                     println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
                 }
-                CacheFormat::Human => print!("{}", human_list(&dir.display().to_string(), &entries, now())),
+                CacheFormat::Human => {
+                    // Oldest first: the order in which they would be worth deleting.
+                    let mut entries = entries;
+                    entries.sort_by(|a, b| (a.modified, &a.file).cmp(&(b.modified, &b.file)));
+                    print!("{}", human_list(&dir.display().to_string(), &entries, now()))
+                }
             }
             EXIT_OK
         }
@@ -104,7 +109,7 @@ fn age(modified: Option<u64>, now: u64) -> String {
     }
 }
 
-/// The human listing: a header line and one row per entry.
+/// The human listing: a header line and one row per entry, in the order given.
 fn human_list(dir: &str, entries: &[EntryInfo], now: u64) -> String {
     use std::fmt::Write as _;
     let total: u64 = entries.iter().map(|e| e.bytes).sum();

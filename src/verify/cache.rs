@@ -305,6 +305,9 @@ impl Cache {
     /// The entries of the cache directory `dir` (of every format version), sorted by file
     /// name; a directory that does not exist has none. Files that are not entries are ignored.
     pub fn list(dir: &Path) -> Result<Vec<EntryInfo>, CacheError> {
+        if dir.exists() && !dir.is_dir() {
+            return Err(CacheError::NotADirectory { dir: dir.to_path_buf() });
+        }
         let read_err = |source| CacheError::Read { path: dir.to_path_buf(), source };
         let rd = match fs::read_dir(dir) {
             Ok(rd) => rd,
@@ -359,6 +362,9 @@ impl Cache {
     /// Deletes every entry of the cache directory `dir` (of every format version) and any
     /// temporary file a writer left behind; nothing else in the directory is touched.
     pub fn clear(dir: &Path) -> Result<Cleared, CacheError> {
+        if dir.exists() && !dir.is_dir() {
+            return Err(CacheError::NotADirectory { dir: dir.to_path_buf() });
+        }
         let rd = match fs::read_dir(dir) {
             Ok(rd) => rd,
             Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Cleared::default()),
@@ -811,5 +817,8 @@ mod tests {
         assert_eq!(left, ["XYZ.v1.tube", "notes.txt"]);
         assert!(Cache::list(dir.path()).unwrap().is_empty());
         assert_eq!(Cache::clear(&dir.path().join("none")).unwrap(), Cleared::default());
+        let file = dir.path().join("notes.txt");
+        assert!(matches!(Cache::list(&file), Err(CacheError::NotADirectory { .. })));
+        assert!(matches!(Cache::clear(&file), Err(CacheError::NotADirectory { .. })));
     }
 }
