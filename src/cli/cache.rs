@@ -83,19 +83,7 @@ fn now() -> u64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0)
 }
 
-/// `468 MB`, `1.2 GB`, `512 B` (decimal units, as `du --si`).
-fn size(bytes: u64) -> String {
-    let b = bytes as f64;
-    if b >= 1e9 {
-        format!("{:.1} GB", b / 1e9)
-    } else if b >= 1e6 {
-        format!("{:.0} MB", b / 1e6)
-    } else if b >= 1e3 {
-        format!("{:.0} kB", b / 1e3)
-    } else {
-        format!("{bytes} B")
-    }
-}
+use crate::verify::output::human_bytes as size;
 
 /// `12 s`, `5 min`, `3 h`, `2 d` ago.
 fn age(modified: Option<u64>, now: u64) -> String {

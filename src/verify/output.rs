@@ -450,6 +450,33 @@ pub enum OutputError {
     Shape { what: String, found: Vec<usize>, expected: Vec<usize> },
     #[error("invalid results layout: {reason}")]
     Layout { reason: String },
+    #[error("the results need about {} and `{}` has {} free", human_bytes(*need), dir.display(), human_bytes(*free))]
+    NoSpace { dir: PathBuf, need: u64, free: u64 },
+}
+
+/// `4.2 GB`, `468 MB`, `12 kB`, `512 B` (decimal units).
+pub fn human_bytes(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.0} MB", b / 1e6)
+    } else if b >= 1e3 {
+        format!("{:.0} kB", b / 1e3)
+    } else {
+        format!("{bytes} B")
+    }
+}
+
+/// The bytes a results directory still needs for `planned` files (name, size), given the sizes
+/// of files already there that they replace: the new sizes, less what the replaced files free,
+/// plus the largest file (it is written beside the one it replaces before the rename).
+pub fn space_needed(planned: &[(String, u64)], existing: impl Fn(&str) -> u64) -> u64 {
+    let new: u64 = planned.iter().map(|(_, n)| n).sum();
+    let freed: u64 = planned.iter().map(|(f, _)| existing(f)).sum();
+    let largest = planned.iter().map(|(_, n)| *n).max().unwrap_or(0);
+    let need = new.saturating_sub(freed);
+    if freed > 0 { need + largest } else { need }
 }
 
 impl IntoDiagnostic for OutputError {
@@ -458,6 +485,14 @@ impl IntoDiagnostic for OutputError {
             OutputError::Write { .. } => Diagnostic::error(Code::E0502, "cannot write the results directory")
                 .with_note(self.to_string())
                 .with_help("choose another directory with `--out DIR`"),
+            OutputError::NoSpace { .. } => {
+                Diagnostic::error(Code::E0502, "not enough free space for the results directory")
+                    .with_note(self.to_string())
+                    .with_note("checked before solving, so no work is lost")
+                    .with_help(
+                        "free some space, choose another directory with `--out DIR`, or coarsen the grid",
+                    )
+            }
             OutputError::Read { .. } | OutputError::Malformed { .. } => {
                 Diagnostic::error(Code::E0503, "cannot read the results directory")
                     .with_note(self.to_string())
@@ -533,6 +568,18 @@ impl ResultsWriter {
 
     pub fn dir(&self) -> &Path {
         &self.dir
+    }
+
+    /// Checks, before any work, that the directory's file system has room for the `planned`
+    /// files (name, bytes); files of those names already there count as freed. When the free
+    /// space cannot be determined, nothing is checked.
+    pub fn ensure_space(&self, planned: &[(String, u64)]) -> Result<(), OutputError> {
+        let existing = |f: &str| fs::metadata(self.dir.join(f)).map(|m| m.len()).unwrap_or(0);
+        let need = space_needed(planned, existing);
+        match fs4::available_space(&self.dir) {
+            Ok(free) if free < need => Err(OutputError::NoSpace { dir: self.dir.clone(), need, free }),
+            _ => Ok(()),
+        }
     }
 
     /// The manifest so far.
@@ -1208,6 +1255,29 @@ pub(crate) mod tests {
         fs::remove_dir_all(gone.path().join("out")).unwrap();
         w.write_tube_shared("V1", TubeKind::Satisfaction, tube.clone()).unwrap();
         assert!(matches!(w.wait(), Err(OutputError::Write { .. })));
+    }
+
+    #[test]
+    fn space_is_checked_before_writing() {
+        let planned = vec![("V1.satisfaction.npy".to_string(), 400), ("V1.corridor.npy".to_string(), 100)];
+        assert_eq!(space_needed(&planned, |_| 0), 500, "a new directory needs every byte");
+        // Replacing an earlier run's files frees their space, but each is written beside the
+        // old one before the rename.
+        assert_eq!(space_needed(&planned, |f| if f.contains("satisfaction") { 400 } else { 0 }), 100 + 400);
+        assert_eq!(space_needed(&planned, |_| 1000), 400);
+        assert_eq!(space_needed(&[], |_| 0), 0);
+        let dir = tempfile::tempdir().unwrap();
+        let w = writer(dir.path());
+        assert!(w.ensure_space(&planned).is_ok());
+        match w.ensure_space(&[("V1.satisfaction.npy".into(), u64::MAX / 2)]) {
+            Err(e @ OutputError::NoSpace { .. }) => {
+                let d = e.into_diagnostic();
+                assert_eq!(d.code, Code::E0502);
+                assert!(d.notes[0].contains("free"), "{d:?}");
+            }
+            other => panic!("expected NoSpace, got {other:?}"),
+        }
+        assert_eq!(human_bytes(4_200_000_000), "4.2 GB");
     }
 
     #[test]

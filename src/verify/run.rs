@@ -523,6 +523,22 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
         )?),
         None => None,
     };
+    // Room for the results, checked before any solve.
+    if let Some(w) = &writer {
+        let nodes: u64 = m0.shape.iter().map(|&n| n as u64).product();
+        let tube = 4 * nodes * plan.samples as u64 + 128;
+        let xy = 4 * (m0.shape[position[0]] * m0.shape[position[1]]) as u64 * plan.samples as u64 + 128;
+        let mut planned = Vec::new();
+        for v in &plan.vehicles {
+            planned.push((format!("{}.satisfaction.npy", v.name), tube));
+            planned.push((format!("{}.corridor.npy", v.name), tube));
+            if v.tube.offline.is_some() {
+                planned.push((format!("{}.offline.npy", v.name), tube));
+            }
+            planned.push((format!("{}.danger_xy.npy", v.name), xy));
+        }
+        w.ensure_space(&planned)?;
+    }
     let mut road: Option<Array2<f32>> = None;
     let mut reports = Vec::new();
     let node_hashes = crate::opt::hash::plan_node_hashes(plan);
