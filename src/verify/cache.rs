@@ -233,25 +233,15 @@ impl Cache {
             w.write_all(&FORMAT_VERSION.to_le_bytes()).map_err(write_err)?;
             w.write_all(&header_len.to_le_bytes()).map_err(write_err)?;
             w.write_all(&header).map_err(write_err)?;
-            match values.as_slice() {
-                // Standard layout on a little-endian host: the memory is the payload.
-                Some(v) if cfg!(target_endian = "little") => {
-                    for chunk in bytemuck::cast_slice::<f32, u8>(v).chunks(CHUNK) {
-                        w.write_all(chunk).map_err(write_err)?;
-                    }
-                }
-                _ => {
-                    let mut buf = Vec::with_capacity(CHUNK);
-                    for &v in values.iter() {
-                        buf.extend_from_slice(&v.to_le_bytes());
-                        if buf.len() >= CHUNK {
-                            w.write_all(&buf).map_err(write_err)?;
-                            buf.clear();
-                        }
-                    }
+            let mut buf = Vec::with_capacity(CHUNK);
+            for &v in values.iter() {
+                buf.extend_from_slice(&v.to_le_bytes());
+                if buf.len() >= CHUNK {
                     w.write_all(&buf).map_err(write_err)?;
+                    buf.clear();
                 }
             }
+            w.write_all(&buf).map_err(write_err)?;
             let digest = w.hash.finalize();
             w.inner.write_all(&digest).map_err(write_err)?;
             w.inner.flush().map_err(write_err)?;
@@ -516,17 +506,17 @@ fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
         ));
     }
 
-    // Read straight into the values' memory (little-endian bytes), then fix the byte order on
-    // a big-endian host.
     let count = (header.payload_bytes / 4) as usize;
-    let mut values = vec![0f32; count];
-    for chunk in bytemuck::cast_slice_mut::<f32, u8>(&mut values).chunks_mut(CHUNK) {
-        read_hashed(&mut r, chunk)?;
-    }
-    if cfg!(target_endian = "big") {
-        for v in &mut values {
-            *v = f32::from_bits(u32::from_le(v.to_bits()));
-        }
+    let mut values = Vec::with_capacity(count);
+    let mut buf = vec![0u8; CHUNK];
+    let mut left = header.payload_bytes as usize;
+    while left > 0 {
+        let n = left.min(CHUNK);
+        read_hashed(&mut r, &mut buf[..n])?;
+        values.extend(
+            buf[..n].chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().expect("invariant: 4 bytes"))),
+        );
+        left -= n;
     }
     let mut stored = [0u8; CHECKSUM_LEN];
     r.read_exact(&mut stored)?;
