@@ -226,6 +226,25 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
     assert!(fourth.warnings.iter().all(|d| d.code != Code::W0501) && fourth.manifest.is_none());
     assert_eq!(passes(&fourth.report, "B", PassKind::Offline), [true]);
     assert_eq!(passes(&fourth.report, "B", PassKind::Corridor), [true]);
+
+    // A corridor entry whose checksum is right but whose windows are missing is not trusted
+    // either: W0501, and the corridor is solved again (and its entry rewritten).
+    let c = Cache::open(&cache).expect("cache opens");
+    let entry = Cache::list(&cache)
+        .expect("list")
+        .into_iter()
+        .find(|e| e.meta["kind"] == "corridor" && e.meta["vehicle"] == "A")
+        .expect("A's corridor is cached");
+    let islc::verify::cache::CacheLookup::Hit(hit) = c.get(&entry.key).expect("get") else {
+        panic!("the entry reads back");
+    };
+    c.put(&entry.key, &hit.values.view(), &serde_json::json!({"kind": "corridor", "vehicle": "A"}))
+        .expect("put");
+    let fifth = run(&hir, Some(&cache), None);
+    assert_eq!(fifth.warnings.iter().filter(|d| d.code == Code::W0501).count(), 1, "{:?}", fifth.warnings);
+    assert_eq!(passes(&fifth.report, "A", PassKind::Corridor), [false]);
+    assert_eq!(passes(&fifth.report, "B", PassKind::Corridor), [true]);
+    assert_eq!(passes(&run(&hir, Some(&cache), None).report, "A", PassKind::Corridor), [true]);
 }
 
 #[test]

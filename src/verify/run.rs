@@ -875,8 +875,9 @@ impl Exec<'_> {
         st: &mut VehicleState,
     ) -> Result<(), VerifyError> {
         let Some((f, secs, meta)) = self.cached(v, key, PassKind::Corridor)? else { return Ok(()) };
-        let range = |x: &serde_json::Value| -> Option<Option<SampleRange>> {
-            match x {
+        // `None`: the key is missing or malformed; `Some(None)`: no window.
+        let range = |x: Option<&serde_json::Value>| -> Option<Option<SampleRange>> {
+            match x? {
                 serde_json::Value::Null => Some(None),
                 x => {
                     let a: [usize; 2] = serde_json::from_value(x.clone()).ok()?;
@@ -885,11 +886,15 @@ impl Exec<'_> {
                 }
             }
         };
-        let (Some(release), Some(arrival)) = (range(&meta["release"]), range(&meta["arrival"])) else {
+        let windows = match meta.get("kind").and_then(|k| k.as_str()) {
+            Some("corridor") => (range(meta.get("release")), range(meta.get("arrival"))),
+            _ => (None, None),
+        };
+        let (Some(release), Some(arrival)) = windows else {
             let path = self.opts.cache.as_ref().map(|c| c.entry_path(key)).transpose()?;
             if let Some(path) = path {
                 self.warnings
-                    .push(corrupt_entry_warning(&path, "its release and arrival windows are missing"));
+                    .push(corrupt_entry_warning(&path, "it is not a corridor entry with its windows"));
             }
             return Ok(());
         };
