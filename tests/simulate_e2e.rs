@@ -15,13 +15,18 @@ fn islc(args: &[&str]) -> (i32, String, String) {
 }
 
 fn verify(file: &Path, out: &Path) -> i32 {
+    verify_on(file, out, "x=21,y=21")
+}
+
+/// `islc verify` on the grid `grid`, single-threaded, no cache; exit code 0 or 3.
+fn verify_on(file: &Path, out: &Path, grid: &str) -> i32 {
     let (code, stdout, stderr) = islc(&[
         "verify",
         file.to_str().expect("utf-8"),
         "--out",
         out.to_str().expect("utf-8"),
         "--grid",
-        "x=21,y=21",
+        grid,
         "--no-cache",
         "--quiet",
         "--threads",
@@ -309,19 +314,7 @@ fn joint_simulation_of_the_reference_scenario_on_a_coarse_grid() {
     let tmp = tempfile::tempdir().expect("tmp");
     let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("t_intersection.isl");
     let out = tmp.path().join("out");
-    let (code, stdout, stderr) = islc(&[
-        "verify",
-        example.to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--grid",
-        "x=11,y=11,theta=11,delta=5,v=5",
-        "--no-cache",
-        "--quiet",
-        "--threads",
-        "1",
-    ]);
-    assert_eq!(code, 0, "{stdout}{stderr}");
+    assert_eq!(verify_on(&example, &out, "x=11,y=11,theta=11,delta=5,v=5"), 0);
     let (code, file, report) = joint(&out, &["--samples", "12", "--seed", "2"]);
     let s = check_joint(&file, &report, &["V1", "V2", "V3"]);
     assert_eq!(s["sampled"].as_u64(), Some(12));

@@ -595,21 +595,25 @@ impl ResultsWriter {
         kind: TubeKind,
         values: &ArrayViewD<f32>,
     ) -> Result<PathBuf, OutputError> {
+        let entry = self.tube_entry(vehicle, kind, values.shape())?;
+        let path = write_npy_atomic(&self.dir, &entry.file, values)?;
+        self.push_tube(entry);
+        Ok(path)
+    }
+
+    /// The manifest entry of a full tube of `vehicle`, after checking the vehicle and the shape.
+    fn tube_entry(&self, vehicle: &str, kind: TubeKind, shape: &[usize]) -> Result<TubeEntry, OutputError> {
         self.check_vehicle(vehicle)?;
         let expected = self.manifest.tube_shape();
-        check_shape(&format!("{vehicle} {}", kind.as_str()), values.shape(), &expected)?;
-        let file = format!("{vehicle}.{}.npy", kind.as_str());
-        let path = write_npy_atomic(&self.dir, &file, values)?;
-        let axes = (0..self.manifest.axes.len()).collect();
-        self.push_tube(TubeEntry {
+        check_shape(&format!("{vehicle} {}", kind.as_str()), shape, &expected)?;
+        Ok(TubeEntry {
             vehicle: vehicle.into(),
             kind,
-            file,
+            file: format!("{vehicle}.{}.npy", kind.as_str()),
             shape: expected,
             dtype: DTYPE.into(),
-            axes,
-        });
-        Ok(path)
+            axes: (0..self.manifest.axes.len()).collect(),
+        })
     }
 
     /// As [`ResultsWriter::write_tube`], on a background thread: the call returns once the
@@ -621,10 +625,7 @@ impl ResultsWriter {
         kind: TubeKind,
         values: Arc<ArrayD<f32>>,
     ) -> Result<(), OutputError> {
-        self.check_vehicle(vehicle)?;
-        let expected = self.manifest.tube_shape();
-        check_shape(&format!("{vehicle} {}", kind.as_str()), values.shape(), &expected)?;
-        let file = format!("{vehicle}.{}.npy", kind.as_str());
+        let entry = self.tube_entry(vehicle, kind, values.shape())?;
         if self.background.is_none() {
             let (tx, rx) = std::sync::mpsc::sync_channel::<(String, Arc<ArrayD<f32>>)>(WRITE_QUEUE);
             let dir = self.dir.clone();
@@ -640,19 +641,11 @@ impl ResultsWriter {
             self.background = Some(Background { tx, handle });
         }
         let bg = self.background.as_ref().expect("invariant: started above");
-        if bg.tx.send((file.clone(), values)).is_err() {
+        if bg.tx.send((entry.file.clone(), values)).is_err() {
             // The writer stopped on an error: report it.
             self.wait()?;
         }
-        let axes = (0..self.manifest.axes.len()).collect();
-        self.push_tube(TubeEntry {
-            vehicle: vehicle.into(),
-            kind,
-            file,
-            shape: expected,
-            dtype: DTYPE.into(),
-            axes,
-        });
+        self.push_tube(entry);
         Ok(())
     }
 
