@@ -1,5 +1,5 @@
 // Two points crossing at a four-way junction: a small, fast scenario (2-D single integrator,
-// 41 × 41 grid, 21 samples) for end-to-end tests.
+// 41 × 41 grid, 26 samples) for end-to-end tests.
 //
 //                  │ B ▲ │
 //            ──────┘     └──────
@@ -8,7 +8,9 @@
 //                  │     │
 //
 // A drives west to east along the horizontal road, B south to north along the vertical one.
-// A has priority: B must stay out of A's corridor.
+// A has priority: B must stay out of A's corridor, inflated by the clearance and by the grid and
+// sampling margins (README, "What a feasible verdict guarantees"): B waits south of the junction
+// until A's reservation has cleared it, then crosses.
 
 use std::models::single_integrator;
 
@@ -17,7 +19,7 @@ grid single_integrator {
     y: [-2, 2] m / 41;
 }
 
-horizon 4 s every 0.2 s;
+horizon 5 s every 0.2 s;
 clearance 0.1 m;
 
 set horizontal = y in [-0.5, 0.5] m;
@@ -36,8 +38,8 @@ vehicle A: single_integrator(max_speed = 1.5 m/s) {
     spec eventually exit_a and always horizontal;
 }
 
-vehicle B: single_integrator {
-    entry entry_b depart in [0 s, 2 s];
+vehicle B: single_integrator(max_speed = 1.5 m/s) {
+    entry entry_b depart in [0 s, 3 s];
     exit exit_b arrive within 1 s of earliest (min 3 samples);
     spec ◇ exit_b ∧ □ vertical ∧ □ ¬conflict(higher);
 }

@@ -80,13 +80,13 @@ fn query_answers_from_the_tube_and_rejects_bad_input() {
         } else {
             outside += 1
         }
-        // Bang-bang against the reported normal, within the box [-1, 1] of B's model.
+        // Bang-bang against the reported normal, within the box [-1.5, 1.5] of B's model.
         let normal: Vec<f64> =
             q["normal"].as_array().expect("normal").iter().map(|n| n.as_f64().expect("f64")).collect();
         let opt: Vec<f64> =
             q["optimal"].as_array().expect("optimal").iter().map(|n| n.as_f64().expect("f64")).collect();
         for (b, u) in normal.iter().zip(&opt) {
-            assert_eq!(*u, if *b > 0.0 { -1.0 } else { 1.0 });
+            assert_eq!(*u, if *b > 0.0 { -1.5 } else { 1.5 });
         }
         // An interval is reported iff the half-space meets the box, and then holds the optimum.
         let margin = q["margin"].as_f64().expect("margin");
@@ -94,7 +94,7 @@ fn query_answers_from_the_tube_and_rejects_bad_input() {
             if margin <= 0.0 {
                 let lo = iv[0].as_f64().expect("lo");
                 let hi = iv[1].as_f64().expect("hi");
-                assert!((-1.0..=1.0).contains(&lo) && lo <= hi && hi <= 1.0);
+                assert!((-1.5..=1.5).contains(&lo) && lo <= hi && hi <= 1.5);
                 assert!(lo - 1e-12 <= opt[j] && opt[j] <= hi + 1e-12);
             } else {
                 assert!(iv.is_null());

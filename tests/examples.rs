@@ -176,7 +176,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
 
     #[test]
-    fn truncated_examples_never_panic(which in 0usize..3, cut in 0.0f64..1.0) {
+    fn truncated_examples_never_panic(which in 0usize..4, cut in 0.0f64..1.0) {
         let ex = examples();
         let t = &ex[which % ex.len()];
         let at = floor_boundary(t, (t.len() as f64 * cut) as usize);
@@ -185,7 +185,7 @@ proptest! {
 
     #[test]
     fn mutated_examples_never_panic(
-        which in 0usize..3,
+        which in 0usize..4,
         edits in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, 0usize..TOKENS.len(), 0u8..3), 1..6),
     ) {
         let ex = examples();
@@ -206,7 +206,7 @@ proptest! {
     }
 
     #[test]
-    fn shuffled_examples_never_panic(which in 0usize..3, seed in proptest::collection::vec(0usize..1000, 0..400)) {
+    fn shuffled_examples_never_panic(which in 0usize..4, seed in proptest::collection::vec(0usize..1000, 0..400)) {
         let ex = examples();
         let mut lines: Vec<&str> = ex[which % ex.len()].lines().collect();
         for (k, s) in seed.iter().enumerate() {

@@ -86,7 +86,7 @@ fn feasible_starts_satisfy_and_infeasible_starts_are_flagged() {
             // Stays on its road (|y| ≤ 0.5 for A, |x| ≤ 0.5 for B) all the way.
             let road = if v == "A" { 1 } else { 0 };
             assert!(zs.iter().all(|z| floats(z)[road].abs() <= 0.5 + 1e-9));
-            assert!(t["reached_at"].as_f64().expect("t") <= 4.0 + 1e-9);
+            assert!(t["reached_at"].as_f64().expect("t") <= 5.0 + 1e-9);
         }
     }
     // Deterministic for a seed.
@@ -97,7 +97,9 @@ fn feasible_starts_satisfy_and_infeasible_starts_are_flagged() {
     // Horizon 2.6 s: B cannot cross after yielding to A, so its entry states are all outside.
     let text = std::fs::read_to_string(&example).expect("example");
     let short = tmp.path().join("short.isl");
-    std::fs::write(&short, text.replace("horizon 4 s every 0.2 s;", "horizon 2.6 s every 0.2 s;"))
+    assert!(text.contains("horizon 5 s every 0.2 s;"));
+    let text = text.replace("depart in [0 s, 3 s];", "depart in [0 s, 2 s];");
+    std::fs::write(&short, text.replace("horizon 5 s every 0.2 s;", "horizon 2.6 s every 0.2 s;"))
         .expect("write");
     let out2 = tmp.path().join("short");
     assert_eq!(verify(&short, &out2), 3);
@@ -268,10 +270,9 @@ fn joint_simulation_keeps_the_crossing_vehicles_apart() {
     // B yields to A: they are in the scene together, and apart by more than the clearance.
     assert!(s["pairs"][0]["together"].as_u64().expect("n") > 0);
     assert!(s["min_distance"].as_f64().expect("d") >= 0.1);
-    // A's corridor holds starts; B's is empty on this grid (no arrival window, W0503), so B starts
-    // in its satisfaction set.
+    // Both corridors hold starts (B waits for A, then crosses inside its arrival window).
     assert_eq!(s["vehicles"][0]["start_set"], "corridor");
-    assert_eq!(s["vehicles"][1]["start_set"], "satisfaction");
+    assert_eq!(s["vehicles"][1]["start_set"], "corridor");
     // Deterministic for a seed.
     let (_, again, _) = joint(&out, &["--samples", "20", "--seed", "3", "--controller", "satisfaction"]);
     assert_eq!(file, again);
@@ -314,7 +315,9 @@ fn joint_simulation_of_the_reference_scenario_on_a_coarse_grid() {
     let tmp = tempfile::tempdir().expect("tmp");
     let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("t_intersection.isl");
     let out = tmp.path().join("out");
-    assert_eq!(verify_on(&example, &out, "x=11,y=11,theta=11,delta=5,v=5"), 0);
+    // On 11 × 11 × 11 × 5 × 5, V2's corridor is too thin to represent (it is refused, reason
+    // `grid`); 15 × 15 × 15 × 5 × 7 admits all three.
+    assert_eq!(verify_on(&example, &out, "x=15,y=15,theta=15,delta=5,v=7"), 0);
     let (code, file, report) = joint(&out, &["--samples", "12", "--seed", "2"]);
     let s = check_joint(&file, &report, &["V1", "V2", "V3"]);
     assert_eq!(s["sampled"].as_u64(), Some(12));

@@ -117,17 +117,21 @@ fn paper_scenario_is_one_exact_tube_per_vehicle() {
     let a = opt::analyze(&hir, "default").unwrap();
     assert!(a.diagnostics.is_empty(), "{}", render::human(&map, &a.diagnostics.clone().sorted(), false));
     tlt::validate(&a.optimized).unwrap();
-    // Lowered: over-approximate at the conjunction of each vehicle.
-    for v in &a.lowered.vehicles {
+    // Lowered: over-approximate at the conjunction of each vehicle; with `□¬conflict` (an
+    // over-approximated danger set, so an under-approximated constraint) no guarantee at all.
+    for (i, v) in a.lowered.vehicles.iter().enumerate() {
         let sat = a.lowered.node(v.satisfaction);
         assert!(matches!(sat.kind, NodeKind::Intersection { .. }));
-        assert_eq!(sat.approx, Approx::Over, "{}", v.name);
+        assert_eq!(sat.approx, if i == 0 { Approx::Over } else { Approx::None }, "{}", v.name);
     }
     let plan: &Plan = &a.plan;
     let names: Vec<&str> = plan.vehicles.iter().map(|v| v.name.as_str()).collect();
     assert_eq!(names, ["V1", "V2", "V3"]);
+    // Optimized: one tube each, exact for V1 and under for the vehicles that avoid danger sets
+    // (a feasible verdict is sound).
     for v in &plan.vehicles {
-        assert_eq!(v.approx, Approx::Exact, "{}", v.name);
+        let want = if v.priority == 1 { Approx::Exact } else { Approx::Under };
+        assert_eq!(v.approx, want, "{}", v.name);
         let off = v.tube.offline.as_ref().unwrap_or_else(|| panic!("{} has no offline segment", v.name));
         assert!(off.shared_with.is_empty(), "{}: offline shared with {:?}", v.name, off.shared_with);
         assert!(matches!(a.optimized.kind(off.node), NodeKind::Reach { .. }));
@@ -170,7 +174,7 @@ fn cli_tlt_json_lists_one_exact_tube_per_vehicle() {
     let vs = doc["plan"]["vehicles"].as_array().unwrap();
     assert_eq!(vs.len(), 3);
     for (v, online) in vs.iter().zip([None, Some(vec!["V1"]), Some(vec!["V1", "V2"])]) {
-        assert_eq!(v["tube"]["approx"], "exact");
+        assert_eq!(v["tube"]["approx"], if online.is_none() { "exact" } else { "under" });
         assert_eq!(v["tube"]["offline"]["hash"].as_str().unwrap().len(), 64);
         match online {
             None => assert!(v["tube"]["online"].is_null()),

@@ -82,7 +82,7 @@ fn crossing_example_verdicts_results_and_plots() {
     assert_eq!((a.t_a, a.t_b), (None, None), "A has no higher-priority vehicle");
     assert_eq!(passes(r, "A", PassKind::Online), Vec::<bool>::new());
     let (ta, tb) = (b.t_a.expect("B meets A's corridor"), b.t_b.expect("t_b"));
-    assert!(0.0 <= ta && ta < tb && tb <= 4.0 + 1e-9, "{ta} {tb}");
+    assert!(0.0 <= ta && ta < tb && tb <= 5.0 + 1e-9, "{ta} {tb}");
     assert_eq!(passes(r, "B", PassKind::Online), [false]);
     for v in &r.vehicles {
         assert!(v.entry_fraction > 0.0 && v.entry_fraction <= 1.0, "{v:?}");
@@ -91,9 +91,9 @@ fn crossing_example_verdicts_results_and_plots() {
         assert_eq!(passes(r, &v.name, PassKind::Offline), [false]);
         assert_eq!(passes(r, &v.name, PassKind::Corridor), [false]);
     }
-    // B departs in its explicit window [0 s, 2 s].
+    // B departs in its explicit window [0 s, 3 s].
     let d = b.departure.expect("window");
-    assert!(d[0] >= 0.0 && d[1] <= 2.0 + 1e-9, "{d:?}");
+    assert!(d[0] >= 0.0 && d[1] <= 3.0 + 1e-9, "{d:?}");
 
     // report.json and manifest.json read back; shapes of every saved tube.
     let back = output::read_report(&out).expect("report");
@@ -112,7 +112,7 @@ fn crossing_example_verdicts_results_and_plots() {
     );
     assert!(m.times.iter().zip(&written.times).all(|(a, b)| (a - b).abs() < 1e-12));
     assert_eq!(m.axes.iter().map(|a| (a.name.as_str(), a.count)).collect::<Vec<_>>(), [("x", 41), ("y", 41)]);
-    assert_eq!(m.times.len(), 21);
+    assert_eq!(m.times.len(), 26);
     let kinds: BTreeSet<(String, TubeKind)> = m.tubes.iter().map(|t| (t.vehicle.clone(), t.kind)).collect();
     for v in ["A", "B"] {
         for k in [TubeKind::Satisfaction, TubeKind::Offline, TubeKind::Corridor] {
@@ -127,25 +127,33 @@ fn crossing_example_verdicts_results_and_plots() {
     let kb = (tb / 0.2).round() as usize;
     let (sat_b, off_b) =
         (tube(&m, &out, "B", TubeKind::Satisfaction), tube(&m, &out, "B", TubeKind::Offline));
-    assert_eq!(sat_b.shape(), [21, 41, 41]);
-    for k in kb..21 {
+    assert_eq!(sat_b.shape(), [26, 41, 41]);
+    for k in kb..26 {
         assert_eq!(sat_b.index_axis(Axis(0), k), off_b.index_axis(Axis(0), k), "sample {k}");
     }
     assert_ne!(sat_b, off_b, "the online pass changed B's tube before t_b");
-    // A's corridor lies in its satisfaction set and is empty after its arrival window.
+    // A's corridor is kept cell-wise: each of its nodes is a corner of a cell that meets A's
+    // satisfaction set (so it lies within one cell of it), and it is empty after its arrival
+    // window.
     let (cor_a, sat_a) =
         (tube(&m, &out, "A", TubeKind::Corridor), tube(&m, &out, "A", TubeKind::Satisfaction));
-    ndarray::Zip::from(&cor_a).and(&sat_a).for_each(|&c, &s| assert!(c > 0.0 || s <= 0.0));
+    for ((k, i, j), &c) in cor_a.view().into_dimensionality::<ndarray::Ix3>().expect("3-d").indexed_iter() {
+        if c <= 0.0 {
+            let near = (i.saturating_sub(1)..=(i + 1).min(40))
+                .any(|p| (j.saturating_sub(1)..=(j + 1).min(40)).any(|q| sat_a[[k, p, q]] <= 0.0));
+            assert!(near, "corridor node ({k}, {i}, {j}) is more than a cell from the satisfaction set");
+        }
+    }
     // B's horizon is short: it reaches its exit only at the last samples, so it may have no
     // arrival window; the run says so (W0503).
     let w0503 = o.warnings.iter().any(|d| d.code == Code::W0503);
     assert_eq!(w0503, b.arrival.is_none(), "{:?}", o.warnings);
     let arr = a.arrival.expect("A arrives");
     let end = (arr[1] / 0.2).round() as usize;
-    assert!(nonempty(&cor_a, end) && (end + 1..21).all(|k| !nonempty(&cor_a, k)));
+    assert!(nonempty(&cor_a, end) && (end + 1..26).all(|k| !nonempty(&cor_a, k)));
     // B's danger set covers A's corridor (inflated by the clearance) at every sample.
     let e = m.tube("B", TubeKind::Danger).expect("danger saved");
-    assert_eq!(e.shape, [21, 41, 41]);
+    assert_eq!(e.shape, [26, 41, 41]);
     let danger = m.load_tube(&out, e).expect("danger loads");
     ndarray::Zip::from(&cor_a).and(&danger).for_each(|&c, &d| assert!(c > 0.0 || d <= 0.0));
     assert!(danger.iter().filter(|&&d| d <= 0.0).count() > cor_a.iter().filter(|&&c| c <= 0.0).count());
@@ -204,7 +212,7 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
         .map(|e| e.expect("entry").path())
         .filter(|p| p.extension().is_some_and(|e| e == "tube"))
         .collect();
-    assert_eq!(entries.len(), 4, "two offline tubes and two corridors: {entries:?}");
+    assert_eq!(entries.len(), 6, "two offline tubes, two corridors and their x–y cells: {entries:?}");
     for p in &entries {
         let mut bytes = std::fs::read(p).expect("read");
         let i = bytes.len() / 2;
@@ -390,13 +398,17 @@ fn command_line_verify_and_plot() {
         })
         .collect();
     kinds.sort();
-    assert_eq!(kinds, ["A corridor", "A offline", "B corridor", "B offline"], "{stdout}");
+    assert_eq!(
+        kinds,
+        ["A corridor", "A corridor-cells", "A offline", "B corridor", "B corridor-cells", "B offline"],
+        "{stdout}"
+    );
     let (code, stdout, _) = islc(&["cache", "list", "--cache", c]);
     assert_eq!(code, 0);
-    assert!(stdout.contains("4 entries") && stdout.contains("corridor"), "{stdout}");
+    assert!(stdout.contains("6 entries") && stdout.contains("corridor"), "{stdout}");
     let (code, stdout, _) = islc(&["cache", "clear", "--cache", c]);
     assert_eq!(code, 0);
-    assert!(stdout.starts_with("removed 4 files"), "{stdout}");
+    assert!(stdout.starts_with("removed 6 files"), "{stdout}");
     let (_, stdout, _) = islc(&["cache", "--cache", c]);
     assert!(stdout.contains("0 entries"), "{stdout}");
     // Usage errors: exit 2.

@@ -127,6 +127,10 @@ fn verify_once(cache: &Cache, out: &Path) -> (Report, bool) {
             departure: None,
             arrival: None,
             passes: vec![PassReport { kind: PassKind::Offline, seconds: offline_s, cached }],
+            admitted: true,
+            verified_without: vec![],
+            margins: None,
+            reason: None,
         },
         VehicleReport {
             name: "V2".into(),
@@ -137,6 +141,10 @@ fn verify_once(cache: &Cache, out: &Path) -> (Report, bool) {
             departure: Some([0.0, 0.8]),
             arrival: None,
             passes: vec![PassReport { kind: PassKind::Online, seconds: 0.01, cached: false }],
+            admitted: false,
+            verified_without: vec![],
+            margins: None,
+            reason: None,
         },
     ];
     let report = Report::new(run_info(cache.dir()), vehicles, started.elapsed().as_secs_f64(), vec![]);

@@ -89,6 +89,9 @@ pub struct Vehicle {
     pub exit: SetId,
     pub arrival: Window,
     pub spec: Formula,
+    /// Radius (metres, ≥ 0) of the disc around the reference point that covers the vehicle's
+    /// body (`footprint radius R;`, default 0: a point).
+    pub footprint: f64,
     pub span: Span,
 }
 

@@ -292,6 +292,7 @@ impl Cx<'_> {
                 );
             }
         }
+        self.diags.extend(resolution_lints(hir));
         let samples = hir.time.num_samples() as f64;
         let bytes: f64 = hir
             .vehicles
@@ -315,4 +316,80 @@ impl Cx<'_> {
             );
         }
     }
+}
+
+/// Lints that depend on the grid's resolution and must be given again for the grid actually
+/// solved (`islc verify --grid`): W0106 when a cell on the position plane is wider than the
+/// clearance plus the footprints a lower vehicle keeps to a higher one. The verdict stays sound
+/// (half the cell diagonal is added to the safety distance), but it is then decided by the
+/// grid rather than by the rules: a lower vehicle may be called infeasible only because the
+/// grid is coarse.
+pub fn resolution_lints(hir: &Hir) -> Vec<Diagnostic> {
+    let mut out = Vec::new();
+    let mut seen = Vec::new();
+    for v in &hir.vehicles {
+        let higher = conflicts(&v.spec);
+        if higher.is_empty() || seen.contains(&v.model) {
+            continue;
+        }
+        let md = hir.model(v.model);
+        let Some([px, py]) = md.model.position else { continue };
+        let h = md.grid.axes[px].spacing().max(md.grid.axes[py].spacing());
+        let footprints =
+            higher.iter().map(|&o| hir.vehicle(o).footprint).fold(f64::INFINITY, f64::min) + v.footprint;
+        let physical = hir.clearance + footprints;
+        // Without a clearance or footprints there is no physical distance to compare with.
+        if physical > 0.0 && h > physical * (1.0 + 1e-9) {
+            seen.push(v.model);
+            let diag = 0.5 * md.grid.axes[px].spacing().hypot(md.grid.axes[py].spacing());
+            out.push(
+                Diagnostic::warning(
+                    Code::W0106,
+                    format!(
+                        "grid cells of {} m on the position plane are wider than the clearance and footprints ({} m)",
+                        fmt(h),
+                        fmt(physical)
+                    ),
+                )
+                .with_primary(md.grid_span, format!("`{}` is kept {} m more away (half a cell diagonal)", v.name, fmt(diag)))
+                .with_note("verdicts stay sound, but a lower-priority vehicle may be infeasible only because the grid is coarse")
+                .with_help(format!(
+                    "use at least {} nodes on `{}` and {} on `{}` for cells no wider than {} m",
+                    nodes_for(&md.grid.axes[px], physical),
+                    md.model.states[px].name,
+                    nodes_for(&md.grid.axes[py], physical),
+                    md.model.states[py].name,
+                    fmt(physical)
+                )),
+            );
+        }
+    }
+    out
+}
+
+/// Nodes an axis needs for a spacing of at most `h`.
+fn nodes_for(a: &crate::model::GridAxis, h: f64) -> usize {
+    if h <= 0.0 {
+        return a.n;
+    }
+    let cells = ((a.hi - a.lo) / h).ceil() as usize;
+    if a.periodic { cells.max(2) } else { cells + 1 }
+}
+
+/// The higher-priority vehicles a specification's `conflict(..)` atoms name.
+fn conflicts(f: &super::hir::Formula) -> Vec<super::hir::VehicleId> {
+    let mut out = Vec::new();
+    let mut stack = vec![f];
+    while let Some(f) = stack.pop() {
+        match &f.kind {
+            FormulaKind::Conflict(vs) => out.extend(vs.iter().copied()),
+            FormulaKind::Not(a) | FormulaKind::Eventually(a, _) | FormulaKind::Always(a, _) => stack.push(a),
+            FormulaKind::Implies(a, b) | FormulaKind::Until(a, b, _) => stack.extend([&**a, &**b]),
+            FormulaKind::And(xs) | FormulaKind::Or(xs) => stack.extend(xs),
+            FormulaKind::True | FormulaKind::False | FormulaKind::Atom(_) => {}
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
 }

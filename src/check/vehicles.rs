@@ -273,6 +273,7 @@ impl Cx<'_> {
             for s in &v.specs {
                 self.fragment(s, false, None);
             }
+            let footprint = self.footprint(v);
             // Keep checking with stand-ins after an error elsewhere, so that one mistake does not
             // hide the next; the HIR is only built when everything succeeded.
             if model_id.is_none() || time.is_none() || priority.is_none() || !(e_ok && x_ok && s_ok) {
@@ -323,9 +324,13 @@ impl Cx<'_> {
                     exit,
                     arrival,
                     spec,
+                    footprint: footprint.unwrap_or(0.0),
                     span: v.span,
                 }),
                 _ => ok = false,
+            }
+            if footprint.is_none() {
+                ok = false;
             }
         }
         let (time, clearance, (priority, priority_span)) = (
@@ -345,6 +350,34 @@ impl Cx<'_> {
             time,
             priority_span,
         })
+    }
+
+    /// The radius of `footprint radius R;` (metres, 0 when absent); `None` after an error.
+    fn footprint(&mut self, v: &ast::VehicleDecl) -> Option<f64> {
+        if let [first, second, ..] = v.footprints.as_slice() {
+            self.diags.push(
+                Diagnostic::error(
+                    Code::E0216,
+                    format!("vehicle `{}` has more than one `footprint`", v.name.name),
+                )
+                .with_primary(second.span, "second `footprint`")
+                .with_secondary(first.span, "first one")
+                .with_help("keep one disc that covers the whole vehicle"),
+            );
+            return None;
+        }
+        let Some(f) = v.footprints.first() else { return Some(0.0) };
+        let scope = self.const_scope("a footprint");
+        let r = self.constant(&f.radius, &scope, "the footprint radius", Dimension::LENGTH)?;
+        if !(r.is_finite() && r >= 0.0) {
+            self.diags.push(
+                Diagnostic::error(Code::E0224, "the footprint radius must be a length of at least 0 m")
+                    .with_primary(f.radius.span, format!("{} m", fmt(r)))
+                    .with_help("the footprint is a disc around the reference point that covers the vehicle"),
+            );
+            return None;
+        }
+        Some(r)
     }
 
     /// Whether the fragment check reported an error inside this spec (then it is not converted).

@@ -78,6 +78,11 @@ pub struct SimulateArgs {
     /// Whose optimal controller drives each vehicle (joint only)
     #[arg(long, value_enum, default_value = "corridor", conflicts_with = "vehicle")]
     pub controller: ControllerArg,
+    /// Falsify: the highest vehicles hold random admissible inputs inside their corridors' cells,
+    /// the others drive their satisfaction tubes; every such pair must keep clearance +
+    /// footprints (joint only)
+    #[arg(long, requires = "joint")]
+    pub adversarial: bool,
     /// RK4 steps per output sample
     #[arg(long, default_value_t = 20)]
     pub substeps: usize,
@@ -292,6 +297,22 @@ fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
             spec,
             danger,
             entry,
+            footprint: hv.footprint,
+            cells_xy: match res.manifest.tube(name, TubeKind::CorridorCells) {
+                Some(e) => Some(
+                    res.manifest
+                        .load_tube(dir, e)
+                        .map_err(|e| Box::new(e.into_diagnostic()))?
+                        .into_dimensionality::<ndarray::Ix3>()
+                        .map_err(|_| {
+                            Box::new(Diagnostic::error(
+                                Code::E0503,
+                                format!("the corridor cells of `{name}` are not an x–y tube"),
+                            ))
+                        })?,
+                ),
+                None => None,
+            },
         });
     }
     Ok((out, clearance))
@@ -317,6 +338,9 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
     let n = starts.iter().map(|s| s.1.len()).min().unwrap_or(0);
     let settings = SimSettings { substeps: a.substeps.max(1), ..SimSettings::default() };
     let sets: Vec<StartSet> = starts.iter().map(|s| s.0).collect();
+    if a.adversarial {
+        return run_adversarial(a, &vehicles, clearance, &starts, n, settings);
+    }
     let js = JointSettings { clearance, controller, sim: settings };
     let scenarios: Vec<Scenario> = (0..n)
         .map(|k| {
@@ -350,6 +374,65 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
         SimFormat::Human => print_joint(&vehicles, &summary, &out),
     }
     Ok(if summary.sampled > 0 && summary.passed == summary.sampled { EXIT_OK } else { EXIT_UNSATISFIED })
+}
+
+/// `--joint --adversarial`: see [`crate::sim::adversarial`]. Scenario `k` draws its inputs
+/// from its own generator (seeded by the seed and `k`), so a violation replays alone.
+fn run_adversarial(
+    a: &SimulateArgs,
+    vehicles: &[JointVehicle],
+    clearance: f64,
+    starts: &[(StartSet, crate::sim::joint::Starts)],
+    n: usize,
+    settings: SimSettings,
+) -> Result<i32, Box<Diagnostic>> {
+    use crate::sim::adversarial::{Marks, run_adversarial, summarize};
+    if vehicles.len() < 2 {
+        println!("adversarial: one vehicle, no pair to check");
+        return Ok(EXIT_OK);
+    }
+    let marks: Vec<Marks> = vehicles
+        .iter()
+        .map(|v| match &v.cells_xy {
+            Some(c) => Marks::from_xy(c, &v.corridor, v.position),
+            None => Marks::of(&v.corridor, v.position),
+        })
+        .collect();
+    let sets: Vec<StartSet> = starts.iter().map(|s| s.0).collect();
+    let scenarios: Vec<_> = (0..n)
+        .map(|k| {
+            let s: Vec<(f64, Vec<f64>)> = starts.iter().map(|v| v.1[k].clone()).collect();
+            let mut rng = Rng::new(a.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let js = JointSettings { clearance, controller: Controller::Satisfaction, sim: settings };
+            run_adversarial(vehicles, &marks, &sets, &s, k, js, &mut rng)
+        })
+        .collect();
+    let summary = summarize(vehicles, &scenarios, clearance, a.seed);
+    let out = a.out.clone().unwrap_or_else(|| a.dir.join("joint.adversarial.json"));
+    write_json(&out, &serde_json::json!({ "summary": &summary, "scenarios": &scenarios }))?;
+    match a.format {
+        SimFormat::Json => print_pretty(&summary)?,
+        SimFormat::Human => {
+            println!(
+                "adversarial: {} scenarios (of {} requested), seed {}, clearance {} m (+ footprints)",
+                summary.scenarios, a.samples, a.seed, clearance
+            );
+            match (&summary.min_distance, &summary.min_pair) {
+                (Some(d), Some((h, l, k))) => println!("  minimum distance {d:.4} m ({h}–{l}, scenario {k})"),
+                _ => println!("  no adversary and lower vehicle were ever in the scene together"),
+            }
+            println!("  scenarios with a trapped adversary (track ends early): {}", summary.trapped);
+            println!("  violations: {}", summary.violations.len());
+            for v in summary.violations.iter().take(20) {
+                println!(
+                    "    scenario {} (seed {}): {}–{} {:.4} m < {:.4} m at t = {:.3} s",
+                    v.scenario, v.seed, v.higher, v.lower, v.distance, v.required, v.at
+                );
+            }
+            println!("adversarial results in {}", out.display());
+        }
+    }
+    Ok(if summary.scenarios > 0 && summary.violations.is_empty() { EXIT_OK } else { EXIT_UNSATISFIED })
 }
 
 fn print_joint(vehicles: &[JointVehicle], s: &JointSummary, out: &Path) {

@@ -124,7 +124,13 @@ pub fn run(a: &VerifyArgs) -> i32 {
     let mut overridden = false;
     if let Some(o) = &over {
         match o.apply(&mut hir) {
-            Ok(c) => overridden = c,
+            Ok(c) => {
+                overridden = c;
+                // Resolution lints again, for the grid that is solved.
+                if c {
+                    print(&crate::check::lints::resolution_lints(&hir));
+                }
+            }
             Err(msg) => {
                 eprintln!("islc: error: invalid --grid: {msg}");
                 return EXIT_USAGE;

@@ -95,7 +95,7 @@ codes! {
     // Warnings of verify/ (cache and results) use W05xx, so they never collide with hj's W04xx.
     W0501 => "corrupt tube cache entry ignored and recomputed",
     W0502 => "the tube cache is unavailable; continuing without it",
-    W0503 => "a vehicle has no arrival window: its corridor is empty",
+    W0503 => "a vehicle has no arrival window: it is infeasible and not admitted",
 
     // ---- E06xx: control queries and closed-loop simulation (owned by control/, sim/) --------
     E0601 => "unknown vehicle in a results directory",
@@ -112,6 +112,7 @@ codes! {
     W0103 => "goal not reachable by any road region",
     W0104 => "goal outside the grid",
     W0105 => "memory estimate of the solve over the limit",
+    W0106 => "grid spacing above the clearance: resolution sets the safety distance",
     W0201 => "set declared but never used",
 
     // ---- W03xx: TLT lints (owned by tlt/ and opt/) ----------------------------------------

@@ -44,6 +44,7 @@ enum Child<'a> {
     Axis(&'a GridAxisDecl),
     Entry(&'a Endpoint),
     Exit(&'a Endpoint),
+    Footprint(&'a Footprint),
     /// A `spec` statement: the formula and the statement's byte range.
     Spec(&'a Logic, usize, usize),
 }
@@ -75,6 +76,7 @@ impl<'a> Printer<'a> {
             Child::Position(x) => s(x.span),
             Child::Axis(x) => s(x.span),
             Child::Entry(x) | Child::Exit(x) => s(x.span),
+            Child::Footprint(x) => s(x.span),
             Child::Spec(_, a, b) => (*a, *b),
         }
     }
@@ -224,6 +226,7 @@ impl<'a> Printer<'a> {
                 let mut kids: Vec<Child<'a>> = Vec::new();
                 kids.extend(v.entries.iter().map(Child::Entry));
                 kids.extend(v.exits.iter().map(Child::Exit));
+                kids.extend(v.footprints.iter().map(Child::Footprint));
                 for s in &v.specs {
                     let (a, b) = self.spec_range(s, start, end);
                     kids.push(Child::Spec(s, a, b));
@@ -340,6 +343,7 @@ impl<'a> Printer<'a> {
                 };
                 self.logic_stmt(indent, &format!("{kw} "), &e.set, &suffix)
             }
+            Child::Footprint(f) => one(format!("footprint radius {};", self.expr(&f.radius))),
             Child::Spec(l, _, _) => self.logic_stmt(indent, "spec ", l, ";"),
         }
     }

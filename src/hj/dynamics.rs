@@ -162,6 +162,28 @@ fn remap(e: &Expr, inv: &[usize]) -> Expr {
 }
 
 impl<T: Real> Dynamics<T> {
+    /// An upper bound of the planar speed `|(ż_x, ż_y)|` over the grid nodes and every input and
+    /// disturbance in their bounds: `max_z hypot(α_x(z), α_y(z))`, since `α_i(z)` bounds `|ż_i|`
+    /// at `z` (`x`, `y` are state axes).
+    pub fn max_planar_speed(&self, [x, y]: [usize; 2]) -> f64 {
+        let k = |a: usize| self.perm.iter().position(|&p| p == a).unwrap_or(a);
+        let (ax, ay) = (&self.alpha[k(x)], &self.alpha[k(y)]);
+        let shape = self.internal.shape();
+        let mut idx = vec![0usize; shape.len()];
+        let mut best = 0.0f64;
+        for _ in 0..self.internal.num_nodes() {
+            best = best.max(ax.at(&idx).hypot(ay.at(&idx)));
+            for a in (0..idx.len()).rev() {
+                idx[a] += 1;
+                if idx[a] < shape[a] {
+                    break;
+                }
+                idx[a] = 0;
+            }
+        }
+        best
+    }
+
     /// Tabulate `model`'s dynamics on `grid` with the reference's global Lax-Friedrichs
     /// coefficients `α_i = |f_i| + Σ_j |G_ij| max|u_j| + Σ_k |H_ik| max|w_k|`.
     pub fn new(model: &Model, grid: &Grid) -> Result<Dynamics<T>, SolveError> {

@@ -434,6 +434,8 @@ pub const KEYWORDS: &[&str] = &[
     "entry",
     "exit",
     "spec",
+    "footprint",
+    "radius",
     "depart",
     "arrive",
     "within",

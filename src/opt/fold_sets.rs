@@ -84,6 +84,13 @@ pub fn make(new: &mut Tlt, kind: NodeKind, model: ModelId, origin: Origin, pass:
                 new.add(NodeKind::Forward { source, constraint, window }, model, origin)
             }
         }
+        NodeKind::Corridor { forward, backward } => {
+            if new.kind(forward).is_empty_set() || new.kind(backward).is_empty_set() {
+                constant(new, false, model, derived)
+            } else {
+                new.add(NodeKind::Corridor { forward, backward }, model, origin)
+            }
+        }
         k @ (NodeKind::Danger { .. } | NodeKind::Online { .. }) => new.add(k, model, origin),
     }
 }

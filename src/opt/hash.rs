@@ -42,6 +42,9 @@ pub fn canonical(tlt: &Tlt, id: NodeId) -> Value {
         NodeKind::Forward { source, constraint, window } => {
             json!({ "forward": { "source": c(*source), "constraint": c(*constraint), "window": window } })
         }
+        NodeKind::Corridor { forward, backward } => {
+            json!({ "corridor": { "forward": c(*forward), "backward": c(*backward) } })
+        }
         NodeKind::Online { offline, target, constraint, danger } => json!({ "online": {
             "offline": c(*offline), "target": c(*target), "constraint": c(*constraint), "danger": danger } }),
     }
@@ -150,8 +153,15 @@ pub fn plan_node_hashes(plan: &super::plan::Plan) -> std::collections::BTreeMap<
                         _ => None,
                     }
                 }
-                Op::Danger { corridors, clearance, .. } => hs(corridors)
-                    .map(|c| json!({ "danger": { "corridors": c, "clearance": float(*clearance) } })),
+                Op::Danger { corridors, clearance, footprint, footprints, .. } => hs(corridors).map(|c| {
+                    json!({ "danger": { "corridors": c, "clearance": float(*clearance),
+                        "footprint": float(*footprint),
+                        "footprints": footprints.iter().map(|&f| float(f)).collect::<Vec<_>>() } })
+                }),
+                Op::Corridor { forward, backward } => match (h(forward), h(backward)) {
+                    (Some(f), Some(b)) => Some(json!({ "corridor": { "forward": f, "backward": b } })),
+                    _ => None,
+                },
                 Op::Tube { tube, target, constraint, window } => match (opt(target), h(constraint)) {
                     (Some(t), Some(c)) => Some(json!({ "tube": {
                         "tube": tube, "target": t, "constraint": c, "window": window, "model": model } })),

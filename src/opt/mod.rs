@@ -212,9 +212,14 @@ pub fn lint_tree(tlt: &Tlt, before_optimization: bool, diags: &mut Diagnostics) 
 }
 
 /// The lowest node under `root` that is over-approximated (or has no guarantee) while none of
-/// its children is: the node whose own rule introduced the approximation.
+/// its children is: the node whose own rule introduced the approximation. Danger leaves are
+/// over-approximated by design (the safe direction: a lower vehicle avoids more), never the
+/// culprit.
 pub fn culprit(tlt: &Tlt, root: NodeId) -> NodeId {
-    let bad = |id: NodeId| matches!(tlt.node(id).approx, Approx::Over | Approx::None);
+    let bad = |id: NodeId| {
+        matches!(tlt.node(id).approx, Approx::Over | Approx::None)
+            && !matches!(tlt.kind(id), NodeKind::Danger { .. })
+    };
     let reach = tlt.reachable_from(&[root]);
     (0..tlt.nodes.len())
         .map(|i| NodeId(i as u32))

@@ -153,6 +153,10 @@ pub enum Op {
         vehicles: Vec<VehicleId>,
         corridors: Vec<NodeId>,
         clearance: f64,
+        /// This vehicle's footprint radius (metres).
+        footprint: f64,
+        /// The footprint radius of each vehicle in `vehicles` (metres).
+        footprints: Vec<f64>,
     },
     /// A tube that depends on a danger set, computed over the whole horizon (not split).
     Tube {
@@ -175,6 +179,12 @@ pub enum Op {
         source: NodeId,
         constraint: NodeId,
         window: TubeWindow,
+    },
+    /// A vehicle's corridor from its forward and backward tubes, evaluated cell-wise (a grid
+    /// cell belongs to it when both tubes may be `≤ 0` in it).
+    Corridor {
+        forward: NodeId,
+        backward: NodeId,
     },
     /// Backward tube to `target` inside `window`, staying in `constraint` (corridor half).
     BackwardTube {
@@ -244,7 +254,12 @@ impl Plan {
                         vehicles: vehicles.clone(),
                         corridors: vehicles.iter().map(|h| tlt.vehicle(*h).corridor).collect(),
                         clearance: tlt.clearance,
+                        footprint: tree.footprint,
+                        footprints: vehicles.iter().map(|h| tlt.vehicle(*h).footprint).collect(),
                     },
+                    NodeKind::Corridor { forward, backward } => {
+                        Op::Corridor { forward: *forward, backward: *backward }
+                    }
                     NodeKind::Complement { of } => Op::Complement { of: *of },
                     NodeKind::Intersection { of } => Op::Intersection { of: of.clone() },
                     NodeKind::Union { of } => Op::Union { of: of.clone() },
@@ -433,6 +448,7 @@ impl Plan {
                     Op::BackwardTube { target, constraint, .. } => {
                         format!("backward-tube target {target} constraint {constraint}")
                     }
+                    Op::Corridor { forward, backward } => format!("corridor cells of {forward}, {backward}"),
                 };
                 let phase = serde_json::to_value(s.phase)
                     .ok()

@@ -33,14 +33,17 @@ fn lowered_reference_is_over_approximated_at_the_conjunction() {
     for (i, v) in t.vehicles.iter().enumerate() {
         let sat = t.node(v.satisfaction);
         assert!(matches!(sat.kind, NodeKind::Intersection { .. }), "{}", v.name);
-        assert_eq!(sat.approx, Approx::Over, "{}", v.name);
+        // The conjunction of temporal parts is over; with `□¬conflict` (the complement of an
+        // over-approximated danger set: under) there is no guarantee left.
+        let want = if i == 0 { Approx::Over } else { Approx::None };
+        assert_eq!(sat.approx, want, "{}", v.name);
         // The conjunction itself introduced it, and it points at the specification.
         assert_eq!(culprit(&t, v.satisfaction), v.satisfaction);
         assert_eq!(sat.origin.span(), Some(hir.vehicles[i].spec.span));
     }
     let mut d = Diagnostics::new();
     lint(&t, &mut d);
-    assert_eq!(codes(&d), vec![Code::W0301; 3]);
+    assert_eq!(codes(&d), vec![Code::W0301, Code::W0302, Code::W0302]);
 }
 
 #[test]
@@ -52,7 +55,10 @@ fn default_pipeline_gives_one_exact_tube_per_vehicle() {
     let names: Vec<&str> = plan.vehicles.iter().map(|v| v.name.as_str()).collect();
     assert_eq!(names, ["V1", "V2", "V3"]);
     for v in &plan.vehicles {
-        assert_eq!(v.approx, Approx::Exact, "{}", v.name);
+        // V1 has no danger; V2 and V3 avoid over-approximated danger sets: under, so a feasible
+        // verdict is sound.
+        let want = if v.priority == 1 { Approx::Exact } else { Approx::Under };
+        assert_eq!(v.approx, want, "{}", v.name);
         let off = v.tube.offline.as_ref().expect("offline segment");
         assert!(off.hash.len() == 64 && off.hash.chars().all(|c| matches!(c, '0'..='9' | 'a'..='f')));
         assert!(off.shared_with.is_empty(), "{} shares its offline tube", v.name);
@@ -117,10 +123,12 @@ fn plan_steps_are_topological_and_self_contained() {
 fn goal_that_is_not_the_exit_verifies_soundly_via_rci() {
     let hir = reference_hir_with(false);
     let (lowered, t, _) = run_validated(&hir, "default");
-    assert!(lowered.vehicles.iter().all(|v| lowered.node(v.satisfaction).approx == Approx::Over));
-    for v in &t.vehicles {
+    let lowered_tags: Vec<Approx> =
+        lowered.vehicles.iter().map(|v| lowered.node(v.satisfaction).approx).collect();
+    assert_eq!(lowered_tags, [Approx::Over, Approx::None, Approx::None]);
+    for (i, v) in t.vehicles.iter().enumerate() {
         let sat = t.node(v.satisfaction);
-        assert_eq!(sat.approx, Approx::Exact, "{}", v.name);
+        assert_eq!(sat.approx, if i == 0 { Approx::Exact } else { Approx::Under }, "{}", v.name);
         // c U (g ∧ RCI(c)): the target holds an invariance tube.
         let target = match &sat.kind {
             NodeKind::Reach { target, .. } => *target,
@@ -238,7 +246,7 @@ fn split_online_seeds_from_a_danger_free_offline_tube() {
         let NodeKind::Online { offline, danger, .. } = m.kind(v.satisfaction) else { panic!("{}", v.name) };
         assert!(!m.contains_danger(*offline));
         assert!(!danger.is_empty());
-        assert_eq!(m.node(v.satisfaction).approx, Approx::Exact);
+        assert_eq!(m.node(v.satisfaction).approx, Approx::Under);
     }
 }
 
@@ -313,7 +321,8 @@ fn printed_forms_of_the_reference_scenario() {
     let dot = print::dot(&a.optimized, Some(VehicleId(1)));
     assert!(dot.starts_with("digraph tlt {") && dot.contains("\"v_V2\"") && !dot.contains("\"v_V1\""));
     let json = print::json(&a.optimized, None);
-    assert_eq!(json["vehicles"][1]["approx"], "exact");
+    assert_eq!(json["vehicles"][0]["approx"], "exact");
+    assert_eq!(json["vehicles"][1]["approx"], "under");
 }
 
 #[test]

@@ -56,6 +56,10 @@ pub struct JointVehicle {
     pub arrival: Option<[f64; 2]>,
     /// The position axes `(x, y)` of its state.
     pub position: [usize; 2],
+    /// Its footprint radius (metres): pairs must keep the clearance plus both radii.
+    pub footprint: f64,
+    /// Its corridor's x–y cells `[n_times, n_x, n_y]` (`V.corridor_cells_xy.npy`), when saved.
+    pub cells_xy: Option<ndarray::Array3<f32>>,
 }
 
 /// A vehicle's part of a scenario.
@@ -169,18 +173,32 @@ pub fn closest_approach(a: &Track, b: &Track) -> Option<(f64, f64)> {
     Some(best)
 }
 
-/// The pairwise results of tracks `tracks[i] = (name, track)`, pairs `(i, j)`, `i < j`, in order.
-pub fn pairs(tracks: &[(&str, Track)], clearance: f64) -> Vec<PairResult> {
+/// The pairwise results of tracks `tracks[i] = (name, track, footprint radius)`, pairs
+/// `(i, j)`, `i < j`, in order: separated iff at least `clearance` plus both radii apart.
+pub fn pairs(tracks: &[(&str, Track, f64)], clearance: f64) -> Vec<PairResult> {
+    pairs_where(tracks, clearance, |_, _| true)
+}
+
+/// [`pairs`] of the pairs `(i, j)` that `keep` accepts.
+pub fn pairs_where(
+    tracks: &[(&str, Track, f64)],
+    clearance: f64,
+    keep: impl Fn(usize, usize) -> bool,
+) -> Vec<PairResult> {
     let mut out = Vec::new();
     for i in 0..tracks.len() {
         for j in i + 1..tracks.len() {
+            if !keep(i, j) {
+                continue;
+            }
+            let required = clearance + tracks[i].2 + tracks[j].2;
             let c = closest_approach(&tracks[i].1, &tracks[j].1);
             out.push(PairResult {
                 a: tracks[i].0.to_string(),
                 b: tracks[j].0.to_string(),
                 min_distance: c.map(|c| c.0),
                 at: c.map(|c| c.1),
-                separated: c.is_none_or(|c| c.0 >= clearance),
+                separated: c.is_none_or(|c| c.0 >= required),
             });
         }
     }
@@ -223,15 +241,11 @@ pub fn draw_starts(
             } else {
                 (StartSet::Corridor, &v.corridor)
             };
-            let starts = super::sample_initial(
-                tube,
-                &v.entry,
-                v.departure,
-                super::Origin::Feasible,
-                n,
-                rng,
-                max_tries,
-            );
+            // A corridor is kept cell-wise, so it can reach a cell beyond the satisfaction
+            // set: starts are drawn where both hold.
+            let sat = &v.satisfaction;
+            let accept = |z: &[f64], t: f64| tube.value(z, t) <= 0.0 && sat.value(z, t) <= 0.0;
+            let starts = super::sample_initial_where(tube, &v.entry, v.departure, n, rng, max_tries, accept);
             (set, starts)
         })
         .collect()
@@ -313,10 +327,10 @@ pub fn run_scenario(
         .zip(sets)
         .map(|((v, (t0, z0)), &set)| simulate_vehicle(v, (set, *t0, z0), controller, settings))
         .collect();
-    let tracks: Vec<(&str, Track)> = vehicles
+    let tracks: Vec<(&str, Track, f64)> = vehicles
         .iter()
         .zip(&runs)
-        .map(|(v, r)| (v.name.as_str(), Track::of(&r.trajectory, v.position)))
+        .map(|(v, r)| (v.name.as_str(), Track::of(&r.trajectory, v.position), v.footprint))
         .collect();
     let pairs = pairs(&tracks, clearance);
     let passed = runs.iter().all(|r| r.trajectory.satisfied) && pairs.iter().all(|p| p.separated);
@@ -483,11 +497,11 @@ mod tests {
         let b = track(&[(0.0, 1.0, 0.05), (0.5, 0.5, 0.05), (2.0, -1.0, 0.05)]);
         let (d, at) = closest_approach(&a, &b).expect("together");
         assert!((d - 0.05).abs() < 1e-12 && (at - 1.0).abs() < 1e-12, "{d} at {at}");
-        let p = pairs(&[("A", a.clone()), ("B", b.clone())], 0.1);
+        let p = pairs(&[("A", a.clone(), 0.0), ("B", b.clone(), 0.0)], 0.1);
         assert_eq!(p.len(), 1);
         assert!(!p[0].separated && p[0].a == "A" && p[0].b == "B");
         // With a clearance below 0.05 m the same pair is separated.
-        assert!(pairs(&[("A", a), ("B", b)], 0.04)[0].separated);
+        assert!(pairs(&[("A", a, 0.0), ("B", b, 0.0)], 0.04)[0].separated);
         // The exact minimum lies between recorded points: sampling only at them sees 0.5 m.
         let a = track(&[(0.0, -1.0, 0.0), (1.0, 1.0, 0.0)]);
         let b = track(&[(0.0, 0.0, -1.0), (1.0, 0.0, 1.0)]);
@@ -502,14 +516,14 @@ mod tests {
         let a = track(&[(0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (1.5, 0.5, 0.0)]);
         let b = track(&[(2.0, 0.0, -1.0), (3.0, 0.0, 0.0), (4.0, 0.0, 1.0)]);
         assert_eq!(closest_approach(&a, &b), None);
-        let p = pairs(&[("A", a.clone()), ("B", b)], 0.1);
+        let p = pairs(&[("A", a.clone(), 0.0), ("B", b, 0.0)], 0.1);
         assert!(p[0].separated && p[0].min_distance.is_none());
         // Overlapping scene intervals: only the common part counts. C enters at t = 1.2 at the
         // origin, which A left at t = 1: the distance is A's 0.2 m lead then.
         let c = track(&[(1.2, 0.0, 0.0), (3.0, 0.0, 1.0)]);
         let (d, at) = closest_approach(&a, &c).expect("together");
         assert!((at - 1.2).abs() < 1e-12 && (d - 0.2).abs() < 1e-9, "{d} at {at}");
-        assert!(pairs(&[("A", a), ("C", c)], 0.1)[0].separated);
+        assert!(pairs(&[("A", a, 0.0), ("C", c, 0.0)], 0.1)[0].separated);
     }
 
     use crate::hj::Grid;
@@ -576,6 +590,8 @@ mod tests {
             departure: [0.0, 0.0],
             arrival: Some([2.8, 3.6]),
             position: [0, 1],
+            footprint: 0.0,
+            cells_xy: None,
         }
     }
 

@@ -27,6 +27,7 @@
 //!   (positive = clear); on failure, the negative of how badly it failed (the violated value,
 //!   or `−min_t g(z(t))` when the goal was never reached).
 
+pub mod adversarial;
 pub mod joint;
 
 use crate::check::hir::{Formula, FormulaKind, Hir, Interval};
@@ -181,6 +182,27 @@ pub fn sample_initial(
     rng: &mut Rng,
     max_tries: usize,
 ) -> Vec<(f64, Vec<f64>)> {
+    let accept = |z: &[f64], t: f64| {
+        let v = tube.value(z, t);
+        match origin {
+            Origin::Feasible => v <= 0.0,
+            Origin::Infeasible => v > 0.0,
+        }
+    };
+    sample_initial_where(tube, entry, departure, n, rng, max_tries, accept)
+}
+
+/// As [`sample_initial`], keeping the entry states `accept` takes (`tube` gives the grid and
+/// the output samples).
+pub fn sample_initial_where(
+    tube: &ValueTube,
+    entry: &SetExpr,
+    departure: [f64; 2],
+    n: usize,
+    rng: &mut Rng,
+    max_tries: usize,
+    accept: impl Fn(&[f64], f64) -> bool,
+) -> Vec<(f64, Vec<f64>)> {
     let grid = &tube.grid;
     let times: Vec<f64> = tube
         .times
@@ -204,12 +226,7 @@ pub fn sample_initial(
         if !entry.contains(&z, &period) {
             continue;
         }
-        let v = tube.value(&z, t);
-        let ok = match origin {
-            Origin::Feasible => v <= 0.0,
-            Origin::Infeasible => v > 0.0,
-        };
-        if ok {
+        if accept(&z, t) {
             out.push((t, z));
         }
     }
@@ -276,7 +293,7 @@ impl Default for SimSettings {
     }
 }
 
-fn rk4(model: &Model, z: &[f64], u: &[f64], w: &[f64], dt: f64) -> Vec<f64> {
+pub(crate) fn rk4(model: &Model, z: &[f64], u: &[f64], w: &[f64], dt: f64) -> Vec<f64> {
     let rate = |z: &[f64]| eval_dynamics(model, z).rate(u, w);
     let add = |a: &[f64], k: &[f64], s: f64| a.iter().zip(k).map(|(a, k)| a + s * k).collect::<Vec<f64>>();
     let k1 = rate(z);
@@ -284,6 +301,18 @@ fn rk4(model: &Model, z: &[f64], u: &[f64], w: &[f64], dt: f64) -> Vec<f64> {
     let k3 = rate(&add(z, &k2, dt / 2.0));
     let k4 = rate(&add(z, &k3, dt));
     (0..z.len()).map(|i| z[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])).collect()
+}
+
+/// Periodic states wrap into their period; a bounded non-position state (steering angle,
+/// speed) saturates at the grid.
+pub(crate) fn wrap_state(model: &Model, grid: &Grid, z: &mut [f64]) {
+    for (i, a) in grid.axes.iter().enumerate() {
+        if a.periodic {
+            z[i] = a.lo + (z[i] - a.lo).rem_euclid(a.hi - a.lo);
+        } else if model.position.is_some_and(|p| !p.contains(&i)) {
+            z[i] = z[i].clamp(a.lo, a.hi);
+        }
+    }
 }
 
 /// Simulate from `(t0, z0)` under the tube's optimal controller and check `spec`.
@@ -305,17 +334,7 @@ pub fn simulate(
     let [g_lo, g_hi] = spec.goal_window.unwrap_or([tube.times[0], horizon]);
     let g_hi = g_hi.min(horizon);
     let w: Vec<f64> = model.disturbances.iter().map(|w| 0.5 * (w.lo + w.hi)).collect();
-    let position = model.position;
-    let wrap = |z: &mut Vec<f64>| {
-        for (i, a) in grid.axes.iter().enumerate() {
-            if a.periodic {
-                z[i] = a.lo + (z[i] - a.lo).rem_euclid(a.hi - a.lo);
-            } else if position.is_some_and(|p| !p.contains(&i)) {
-                // A bounded non-position state (steering angle, speed) saturates at the grid.
-                z[i] = z[i].clamp(a.lo, a.hi);
-            }
-        }
-    };
+    let wrap = |z: &mut Vec<f64>| wrap_state(model, grid, z);
     let mut tr = Trajectory {
         t0,
         z0: z0.to_vec(),

@@ -193,6 +193,16 @@ pub struct VehicleDecl {
     pub entries: Vec<Endpoint>,
     pub exits: Vec<Endpoint>,
     pub specs: Vec<Logic>,
+    /// `footprint radius R;` (at most one is allowed; the checker says so).
+    pub footprints: Vec<Footprint>,
+    pub span: Span,
+}
+
+/// `footprint radius 0.25 m;`: a disc of this radius around the vehicle's reference point
+/// covers its body, whatever its heading.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Footprint {
+    pub radius: Expr,
     pub span: Span,
 }
 

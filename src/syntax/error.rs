@@ -42,6 +42,8 @@ pub fn describe(rule: Rule) -> Option<&'static str> {
         Rule::entry_decl => "`entry`",
         Rule::exit_decl => "`exit`",
         Rule::spec_decl => "`spec`",
+        Rule::footprint_decl => "`footprint radius R;`",
+        Rule::kw_radius => "`radius`",
         Rule::kw_depart => "`depart`",
         Rule::kw_arrive => "`arrive`",
         Rule::window | Rule::within_window => "a time window (`within … of earliest` or `in [a, b]`)",

@@ -102,6 +102,10 @@ fn recover(source: SourceId, text: &str, first: &pest::error::Error<Rule>) -> Ve
             }
         }
     }
+    // One error per place: an error production of a re-parse can land where a pest error
+    // already is (the blanked text reads differently there); the first one stays.
+    let mut seen = std::collections::BTreeSet::new();
+    diags.retain(|d| d.primary.as_ref().is_none_or(|l| seen.insert((l.span.start, l.span.end))));
     diags
 }
 
@@ -156,6 +160,8 @@ fn is_keyword(r: Rule) -> bool {
             | Rule::kw_entry
             | Rule::kw_exit
             | Rule::kw_spec
+            | Rule::kw_footprint
+            | Rule::kw_radius
             | Rule::kw_depart
             | Rule::kw_arrive
             | Rule::kw_within
@@ -406,6 +412,7 @@ impl Builder {
             entries: Vec::new(),
             exits: Vec::new(),
             specs: Vec::new(),
+            footprints: Vec::new(),
             span,
         };
         for c in k {
@@ -423,6 +430,12 @@ impl Builder {
                 Rule::spec_decl => {
                     if let Some(l) = kids(c).next() {
                         v.specs.push(self.logic(l));
+                    }
+                }
+                Rule::footprint_decl => {
+                    let span = self.span(&c);
+                    if let Some(e) = kids(c).find(|k| k.as_rule() == Rule::expr) {
+                        v.footprints.push(Footprint { radius: self.expr(e), span });
                     }
                 }
                 _ => {}

@@ -11,8 +11,9 @@
 //! logic trees for model checking and control synthesis of uncertain discrete-time systems",
 //! IEEE TAC 2022; the paper's §3 for the intersection specification).
 //! - a set leaf is `{(z, t) | z ∈ expr}`; a danger leaf is the runtime's danger set `D` built
-//!   from the corridors of the named higher-priority vehicles (exact by definition: the atom
-//!   `conflict(..)` *is* that set);
+//!   from the corridors of the named higher-priority vehicles, inflated by the clearance, the
+//!   footprints and the grid and sampling margins: tagged as its corridors are (over), never
+//!   exact, so a danger set that could be an under-approximation is caught by the validator;
 //! - complement, intersection and union are the set operations;
 //! - `Reach { target: G, constraint: C }` is the HJ double-obstacle reach-avoid tube
 //!   `R(G; C) = {(z, t) | ∃ u, τ ∈ [t, T] ∩ window: ξ(τ) ∈ G(τ), ξ(s) ∈ C(s) ∀ s ∈ [t, τ]}`
@@ -20,6 +21,8 @@
 //! - `Rci { constraint: C }` is the robust control invariant tube: stay in `C` on the window;
 //! - `Forward { source, constraint }` is the forward reachable tube from `source` (inside the
 //!   window) staying in `constraint`; it is used only for corridors;
+//! - `Corridor { forward, backward }` is the states of the trajectories a vehicle is admitted
+//!   to drive (in both tubes), evaluated cell-wise: an over-approximation by construction;
 //! - `Online { offline, target, constraint }` is `R(G; C)` recomputed over `[0, t_b]` with the
 //!   terminal value `V_offline(t_b)` (paper §3, "Full Computation").
 //!
@@ -241,6 +244,16 @@ pub enum NodeKind {
         constraint: NodeId,
         window: TubeWindow,
     },
+    /// A vehicle's corridor: the states of every trajectory it is admitted to drive, i.e. in
+    /// both its `forward` tube (from the entry, released inside the departure window) and its
+    /// `backward` tube (to the exit inside the arrival window), both inside its *computed*
+    /// satisfaction set. The runtime evaluates it cell-wise: a grid cell belongs to it when
+    /// both tubes may be `≤ 0` somewhere in the cell (a corner value `≤ 0`), so a corridor
+    /// thinner than a cell is kept, never lost between nodes.
+    Corridor {
+        forward: NodeId,
+        backward: NodeId,
+    },
     /// The online segment of a split tube: `R(target; constraint)` over `[0, t_b]`, seeded at
     /// `t_b` with the value of `offline` (a danger-free `Reach`). `t_b` is one sample past the
     /// last time the offline tube overlaps the danger set; the runtime computes it.
@@ -262,6 +275,7 @@ impl NodeKind {
             NodeKind::Reach { target, constraint, .. } => vec![*target, *constraint],
             NodeKind::Rci { constraint, .. } => vec![*constraint],
             NodeKind::Forward { source, constraint, .. } => vec![*source, *constraint],
+            NodeKind::Corridor { forward, backward } => vec![*forward, *backward],
             NodeKind::Online { offline, target, constraint, .. } => vec![*offline, *target, *constraint],
         }
     }
@@ -283,6 +297,9 @@ impl NodeKind {
             }
             NodeKind::Forward { source, constraint, window } => {
                 NodeKind::Forward { source: f(*source), constraint: f(*constraint), window: *window }
+            }
+            NodeKind::Corridor { forward, backward } => {
+                NodeKind::Corridor { forward: f(*forward), backward: f(*backward) }
             }
             NodeKind::Online { offline, target, constraint, danger } => NodeKind::Online {
                 offline: f(*offline),
@@ -315,6 +332,7 @@ impl NodeKind {
             NodeKind::Reach { .. } => "reach",
             NodeKind::Rci { .. } => "rci",
             NodeKind::Forward { .. } => "forward",
+            NodeKind::Corridor { .. } => "corridor",
             NodeKind::Online { .. } => "online",
         }
     }
@@ -367,6 +385,8 @@ pub struct VehicleTree {
     pub exit_set: SetId,
     pub departure: TubeWindow,
     pub arrival: TubeWindow,
+    /// Footprint radius (metres): the disc around the reference point that covers the body.
+    pub footprint: f64,
     /// The `vehicle` declaration and its specification.
     pub span: Span,
     pub spec_span: Span,
@@ -481,7 +501,40 @@ impl Tlt {
         let vars = |ids: &[NodeId]| ids.iter().fold(TimeVariance::Invariant, |a, &c| a.join(var(c)));
         match kind {
             NodeKind::Set(_) => (Approx::Exact, TimeVariance::Invariant, false),
-            NodeKind::Danger { .. } => (Approx::Exact, TimeVariance::Varying, false),
+            // The danger set is built from the corridors it names (inflated, never shrunk), so
+            // it over-approximates the higher vehicles' positions exactly when their corridors
+            // over-approximate their admitted states. A vehicle not lowered yet (during
+            // lowering or a rebuild) counts as its corridor's construction gives: over.
+            NodeKind::Danger { vehicles } => {
+                let corridor = |v: &VehicleId| {
+                    self.vehicles
+                        .get(v.0 as usize)
+                        .filter(|t| t.corridor.index() < self.nodes.len())
+                        .map_or(Approx::Over, |t| self.node(t.corridor).approx)
+                };
+                (
+                    Approx::join_all(vehicles.iter().map(corridor).chain([Approx::Over])),
+                    TimeVariance::Varying,
+                    false,
+                )
+            }
+            // Relative to the trajectories the vehicle is admitted to drive (inside its computed
+            // satisfaction set, which its tubes' constraint is), the cell-wise corridor is an
+            // over-approximation whatever its tubes' own tags, which compare them with the
+            // *true* satisfaction set.
+            NodeKind::Corridor { forward, backward } => {
+                let endpoints = |id: NodeId| match self.kind(id) {
+                    NodeKind::Forward { source, .. } => tag(*source),
+                    NodeKind::Reach { target, .. } => tag(*target),
+                    NodeKind::Set(_) => tag(id),
+                    _ => Approx::None,
+                };
+                (
+                    Approx::join_all([endpoints(*forward), endpoints(*backward), Approx::Over]),
+                    TimeVariance::Varying,
+                    true,
+                )
+            }
             NodeKind::Complement { of } => (tag(*of).flip(), var(*of), self.node(*of).temporal),
             NodeKind::Intersection { of } => {
                 let mut a = Approx::join_all(of.iter().map(|&c| tag(c)));

@@ -202,7 +202,7 @@ impl Lower<'_> {
         let arrival = TubeWindow::from_window(v.arrival);
         let fwd = self.add(NodeKind::Forward { source: entry, constraint: sat, window: departure }, v.span);
         let bwd = self.add(NodeKind::Reach { target: exit, constraint: sat, window: arrival }, v.span);
-        let corridor = self.add(NodeKind::Intersection { of: vec![fwd, bwd] }, v.span);
+        let corridor = self.add(NodeKind::Corridor { forward: fwd, backward: bwd }, v.span);
         VehicleTree {
             name: v.name.clone(),
             model: self.model,
@@ -213,6 +213,7 @@ impl Lower<'_> {
             exit_set: v.exit,
             departure,
             arrival,
+            footprint: v.footprint,
             span: v.span,
             spec_span: v.spec.span,
         }

@@ -126,6 +126,7 @@ pub fn describe(tlt: &Tlt, node: &Node) -> String {
         NodeKind::Forward { source, constraint, window } => {
             format!("forward(source: {source}, constraint: {constraint}{})", w(window))
         }
+        NodeKind::Corridor { forward, backward } => format!("corridor({forward}, {backward})"),
         NodeKind::Online { offline, target, constraint, danger } => format!(
             "online(offline: {offline}, target: {target}, constraint: {constraint}, danger: {}, over [0, t_b])",
             vehicle_names(tlt, danger)
@@ -275,6 +276,7 @@ pub fn dot(tlt: &Tlt, only: Option<VehicleId>) -> String {
             NodeKind::Online { offline, target, constraint, .. } => {
                 vec![(*offline, "seed"), (*target, "target"), (*constraint, "constraint")]
             }
+            NodeKind::Corridor { forward, backward } => vec![(*forward, "forward"), (*backward, "backward")],
             k => k.children().into_iter().map(|c| (c, "")).collect(),
         };
         for (c, l) in edges {

@@ -84,7 +84,10 @@ fn oracle(fm: &Formula, neg: bool) -> (Approx, bool, bool) {
     match &fm.kind {
         FormulaKind::True => (Approx::Exact, false, !neg),
         FormulaKind::False => (Approx::Exact, false, neg),
-        FormulaKind::Atom(_) | FormulaKind::Conflict(_) => (Approx::Exact, false, false),
+        FormulaKind::Atom(_) => (Approx::Exact, false, false),
+        // A danger set over-approximates the higher vehicles' positions; its complement is an
+        // under-approximation of the safe states.
+        FormulaKind::Conflict(_) => (if neg { Approx::Under } else { Approx::Over }, false, false),
         FormulaKind::Not(a) => oracle(a, !neg),
         FormulaKind::And(xs) | FormulaKind::Or(xs) => {
             let union = matches!(fm.kind, FormulaKind::Or(_)) != neg;

@@ -229,6 +229,7 @@ pub fn reference_hir_with(goal_is_exit: bool) -> Hir {
             exit: SetId(exit),
             arrival: window,
             spec,
+            footprint: 0.0,
             span: sp.next(),
         });
     }

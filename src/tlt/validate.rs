@@ -14,9 +14,13 @@
 //!    the same target, its constraint holds a danger set, and its `danger` list is exactly the
 //!    vehicles its constraint refers to;
 //! 9. vehicle roots exist, live over the vehicle's model, and entry/exit are set leaves; the
-//!    priority order names every vehicle once.
+//!    priority order names every vehicle once;
+//! 10. danger sets over-approximate: every vehicle a danger leaf names has a corridor root that
+//!     is a `corridor` node of its forward and backward tubes, tagged over (or exact), and the
+//!     leaf itself is tagged over: a danger set that could be an under-approximation would let
+//!     a lower vehicle be called safe next to a vehicle it can hit.
 
-use super::ir::{NodeId, NodeKind, Tlt, TubeWindow};
+use super::ir::{Approx, NodeId, NodeKind, Tlt, TubeWindow};
 use crate::check::hir::VehicleId;
 
 /// One broken invariant, in words (for the internal-error diagnostic and test failures).
@@ -130,7 +134,31 @@ pub fn validate(tlt: &Tlt) -> Result<(), Vec<Violation>> {
                 if vehicles.is_empty() || sorted != *vehicles {
                     bad!("{id}: danger needs a sorted, non-empty list of vehicles");
                 }
+                // 10.
+                if !matches!(node.approx, Approx::Over | Approx::Exact) {
+                    bad!(
+                        "{id}: danger set tagged {}: it could be an under-approximation of the higher vehicles' positions",
+                        node.approx.as_str()
+                    );
+                }
                 for &v in vehicles {
+                    if let Some(t) = tlt.vehicles.get(v.0 as usize).filter(|t| t.corridor.index() < n) {
+                        let c = tlt.node(t.corridor);
+                        if !matches!(c.kind, NodeKind::Corridor { .. } | NodeKind::Set(_)) {
+                            bad!(
+                                "{id}: the corridor {} of vehicle {} is not a corridor node",
+                                t.corridor,
+                                t.name
+                            );
+                        } else if !matches!(c.approx, Approx::Over | Approx::Exact) {
+                            bad!(
+                                "{id}: the corridor {} of vehicle {} is tagged {}: the danger set could be an under-approximation",
+                                t.corridor,
+                                t.name,
+                                c.approx.as_str()
+                            );
+                        }
+                    }
                     for &o in &owners[i] {
                         match (rank(v), rank(o)) {
                             (Some(rv), Some(ro)) if rv < ro => {}
@@ -161,6 +189,13 @@ pub fn validate(tlt: &Tlt) -> Result<(), Vec<Violation>> {
                     bad!("{id}: danger list differs from the vehicles its constraint refers to");
                 }
             }
+            NodeKind::Corridor { forward, backward } => {
+                if !matches!(tlt.kind(*forward), NodeKind::Forward { .. } | NodeKind::Set(_))
+                    || !matches!(tlt.kind(*backward), NodeKind::Reach { .. } | NodeKind::Set(_))
+                {
+                    bad!("{id}: a corridor needs a forward tube and a reach tube");
+                }
+            }
             NodeKind::Reach { .. } | NodeKind::Rci { .. } | NodeKind::Forward { .. } => {}
         }
         // 6.
@@ -187,4 +222,53 @@ pub fn validate(tlt: &Tlt) -> Result<(), Vec<Violation>> {
         }
     }
     if out.is_empty() { Ok(()) } else { Err(out) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tlt::ir::Approx;
+
+    fn reference() -> Tlt {
+        let (tlt, diags) = crate::tlt::lower(&crate::tlt::testing::reference_hir());
+        assert!(diags.sorted().iter().all(|d| !d.is_error()));
+        tlt
+    }
+
+    #[test]
+    fn danger_sets_are_tagged_over_from_their_corridors() {
+        let tlt = reference();
+        assert_eq!(validate(&tlt), Ok(()));
+        for v in &tlt.vehicles {
+            assert!(matches!(tlt.kind(v.corridor), NodeKind::Corridor { .. }));
+            assert_eq!(tlt.node(v.corridor).approx, Approx::Over, "{}", v.name);
+        }
+        let dangers: Vec<&crate::tlt::ir::Node> =
+            tlt.nodes.iter().filter(|n| matches!(n.kind, NodeKind::Danger { .. })).collect();
+        assert!(!dangers.is_empty());
+        assert!(dangers.iter().all(|n| n.approx == Approx::Over));
+    }
+
+    #[test]
+    fn a_danger_set_that_could_be_an_under_approximation_is_rejected() {
+        // V1's corridor claimed under-approximated (as a node-wise intersection of two tubes
+        // would be): the danger sets of V2 and V3 read it.
+        let mut tlt = reference();
+        let c = tlt.vehicles[0].corridor;
+        tlt.nodes[c.index()].approx = Approx::Under;
+        let errs = validate(&tlt).expect_err("rejected");
+        assert!(
+            errs.iter().any(|e| e.0.contains("could be an under-approximation") && e.0.contains("V1")),
+            "{errs:?}"
+        );
+        // A corridor root that is a plain intersection (node sets) is rejected too.
+        let mut tlt = reference();
+        let c = tlt.vehicles[0].corridor;
+        let NodeKind::Corridor { forward, backward } = tlt.nodes[c.index()].kind.clone() else {
+            panic!("corridor node")
+        };
+        tlt.nodes[c.index()].kind = NodeKind::Intersection { of: vec![forward, backward] };
+        let errs = validate(&tlt).expect_err("rejected");
+        assert!(errs.iter().any(|e| e.0.contains("is not a corridor node")), "{errs:?}");
+    }
 }

@@ -16,6 +16,8 @@
 //! [`output::EXIT_ERROR`]) are defined in [`output`] and recorded in every report.
 
 pub mod cache;
+pub mod cells;
+pub mod danger;
 pub mod field;
 pub mod output;
 pub mod progress;

@@ -138,6 +138,45 @@ pub struct VehicleReport {
     pub arrival: Option<[f64; 2]>,
     /// The passes run for this vehicle, in execution order.
     pub passes: Vec<PassReport>,
+    /// Whether the vehicle is admitted (it is feasible): only admitted vehicles' corridors are
+    /// danger for lower ones.
+    #[serde(default)]
+    pub admitted: bool,
+    /// Higher-priority vehicles that were not admitted, so this vehicle was verified without
+    /// them.
+    #[serde(default)]
+    pub verified_without: Vec<String>,
+    /// The safety distance applied around admitted higher-priority corridors and its parts
+    /// (the largest over those vehicles); `null` when no admitted vehicle is above this one.
+    #[serde(default)]
+    pub margins: Option<Margins>,
+    /// Why an infeasible vehicle is infeasible; `null` when feasible.
+    #[serde(default)]
+    pub reason: Option<Reason>,
+}
+
+/// The parts of the distance kept between a vehicle's reference point and the corridor cells
+/// of a higher-priority vehicle (metres): the danger set is those cells inflated by `total`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Margins {
+    /// The scenario's `clearance`.
+    pub clearance: f64,
+    /// Both vehicles' footprint radii.
+    pub footprints: f64,
+    /// Half the x–y cell diagonal: the lower vehicle's position between nodes.
+    pub grid: f64,
+    /// The higher vehicle's largest planar speed × half the sampling step: its motion between
+    /// two output samples.
+    pub sampling: f64,
+    pub total: f64,
+}
+
+/// Why a vehicle is infeasible.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Reason {
+    /// `grid`, `no-departure-window` or `no-arrival-window`.
+    pub kind: String,
+    pub message: String,
 }
 
 /// One pass of the runtime.
@@ -288,6 +327,9 @@ pub enum TubeKind {
     Corridor,
     /// The danger set this vehicle avoided (projected, inflated higher-priority corridors).
     Danger,
+    /// The x–y cells of the vehicle's corridor (`≤ 0` at every corner of every cell its
+    /// admitted states may occupy): what danger sets of lower vehicles are measured from.
+    CorridorCells,
 }
 
 impl TubeKind {
@@ -298,6 +340,7 @@ impl TubeKind {
             TubeKind::Online => "online",
             TubeKind::Corridor => "corridor",
             TubeKind::Danger => "danger",
+            TubeKind::CorridorCells => "corridor_cells",
         }
     }
 }
@@ -1048,6 +1091,22 @@ pub fn human_summary(report: &Report) -> String {
         secs(by_kind(PassKind::Online)),
         secs(by_kind(PassKind::Corridor)),
     );
+    for v in &report.vehicles {
+        if let Some(r) = &v.reason {
+            let _ = writeln!(s, "{}: infeasible ({}): {}", v.name, r.kind, r.message);
+        }
+        if !v.verified_without.is_empty() {
+            let _ =
+                writeln!(s, "{}: verified without {} (not admitted)", v.name, v.verified_without.join(", "));
+        }
+        if let Some(m) = &v.margins {
+            let _ = writeln!(
+                s,
+                "{}: safety distance {:.3} m = clearance {:.3} + footprints {:.3} + grid {:.3} + sampling {:.3}",
+                v.name, m.total, m.clearance, m.footprints, m.grid, m.sampling
+            );
+        }
+    }
     let infeasible: Vec<&str> =
         report.vehicles.iter().filter(|v| !v.feasible).map(|v| v.name.as_str()).collect();
     if infeasible.is_empty() {
@@ -1109,6 +1168,10 @@ pub(crate) mod tests {
                 PassReport { kind: PassKind::Offline, seconds: 16.11, cached: true },
                 PassReport { kind: PassKind::Corridor, seconds: 1.5, cached: false },
             ],
+            admitted: feasible[0],
+            verified_without: vec![],
+            margins: None,
+            reason: None,
         };
         let v2 = VehicleReport {
             name: "V2".into(),
@@ -1123,6 +1186,10 @@ pub(crate) mod tests {
                 PassReport { kind: PassKind::Online, seconds: 6.71, cached: false },
                 PassReport { kind: PassKind::Corridor, seconds: 2.0, cached: false },
             ],
+            admitted: feasible[1],
+            verified_without: vec![],
+            margins: None,
+            reason: None,
         };
         Report::new(run, vec![v1, v2], 40.0, vec!["W0501: corrupt cache entry ignored".into()])
     }

@@ -67,6 +67,11 @@ use std::time::Instant;
 /// Bumped when the executor's meaning of an offline tube changes (part of the cache key).
 pub const EXECUTOR_VERSION: u32 = 1;
 
+/// Bumped when the meaning of a cached corridor changes (part of corridor keys only):
+/// 2 = cell-wise corridors, backward tube inside the satisfaction set, swept and inflated
+/// danger sets, only admitted vehicles' corridors.
+pub const CORRIDOR_RULE_VERSION: u32 = 2;
+
 /// How to run.
 #[derive(Debug)]
 pub struct RunOptions {
@@ -284,8 +289,15 @@ pub fn corridor_cache_key(node_hash: &str, scheme: &str, grid: &GridSpec, time: 
         "time": { "horizon": time.horizon, "step": time.step, "samples": time.num_samples() },
         "cache_format": super::cache::FORMAT_VERSION,
         "executor": EXECUTOR_VERSION,
+        "corridor_rule": CORRIDOR_RULE_VERSION,
     });
     let digest = Sha256::digest(canon.to_string().as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The cache key of a corridor's x–y cells, derived from the corridor's key.
+fn cells_key(corridor_key: &str) -> String {
+    let digest = Sha256::digest(format!("{corridor_key}/corridor-cells").as_bytes());
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
@@ -322,7 +334,7 @@ fn corridor_replaceable(plan: &Plan) -> Vec<bool> {
 fn no_arrival_warning(vehicle: &str) -> Diagnostic {
     Diagnostic::warning(Code::W0503, format!("`{vehicle}` has no arrival window"))
         .with_note("its forward tube never meets the exit for long enough")
-        .with_note("its corridor is empty: lower-priority vehicles see no danger from it")
+        .with_note("it is infeasible and not admitted: lower-priority vehicles are verified without it")
 }
 
 struct ModelCtx {
@@ -381,6 +393,13 @@ struct VehicleState {
     corridor_ran: bool,
     /// The corridor came from the cache (its steps were skipped).
     corridor_cached: bool,
+    /// Per sample: whether the forward tube inside the satisfaction set may meet the exit (the
+    /// arrival window is resolved over these).
+    arrive: Vec<bool>,
+    /// The largest margins kept to an admitted higher vehicle.
+    margins: Option<output::Margins>,
+    /// Higher vehicles whose corridors were left out (not admitted).
+    verified_without: Vec<String>,
 }
 
 struct Exec<'a> {
@@ -398,6 +417,14 @@ struct Exec<'a> {
     warnings: Vec<Diagnostic>,
     samples: usize,
     step: f64,
+    /// Per vehicle (by id): whether it was admitted (feasible), once its verdict is known.
+    admitted: BTreeMap<crate::check::hir::VehicleId, bool>,
+    /// Per model: the planar speed bound of its dynamics.
+    speeds: BTreeMap<ModelId, f64>,
+    /// Each vehicle's model.
+    vehicle_models: BTreeMap<crate::check::hir::VehicleId, ModelId>,
+    /// Per corridor node: its x–y cells `[n_times, n_x, n_y]` (see [`super::cells`]).
+    cells_xy: BTreeMap<NodeId, Arc<Array3<f32>>>,
 }
 
 fn operands(op: &Op) -> Vec<NodeId> {
@@ -412,6 +439,7 @@ fn operands(op: &Op) -> Vec<NodeId> {
         Op::OnlineTube { offline, target, constraint, .. } => vec![*offline, *target, *constraint],
         Op::ForwardTube { source, constraint, .. } => vec![*source, *constraint],
         Op::BackwardTube { target, constraint, .. } => vec![*target, *constraint],
+        Op::Corridor { forward, backward } => vec![*forward, *backward],
     }
 }
 
@@ -449,6 +477,10 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
         warnings: Vec::new(),
         samples: plan.samples,
         step: plan.time.step,
+        admitted: BTreeMap::new(),
+        speeds: BTreeMap::new(),
+        vehicle_models: plan.vehicles.iter().map(|v| (v.vehicle, v.model)).collect(),
+        cells_xy: BTreeMap::new(),
     };
     // Liveness: global indices of steps, with one extra index per vehicle end.
     let mut g = 0usize;
@@ -479,6 +511,9 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
             pass: PassKind::Offline,
             source,
         })?;
+        if let Some(p) = pm.model.position {
+            ex.speeds.insert(pm.id, forward.max_planar_speed(p));
+        }
         ex.models.insert(
             pm.id,
             ModelCtx {
@@ -573,6 +608,7 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
             ex.store_corridor(v, key, &st);
         }
         let report = ex.finish_vehicle(v, &mut st, writer.as_mut(), &mut road, position)?;
+        ex.admitted.insert(v.vehicle, report.admitted);
         reports.push(report);
         ex.release(g, true);
         g += 1;
@@ -623,6 +659,21 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
 impl Exec<'_> {
     fn ctx(&self, m: ModelId) -> &ModelCtx {
         &self.models[&m]
+    }
+
+    /// The name of a set leaf's `eval-set` step (for messages).
+    fn set_name(&self, v: &VehiclePlan, n: NodeId) -> String {
+        v.steps
+            .iter()
+            .find_map(|s| match &s.op {
+                Op::EvalSet { name, .. } if s.node == n => Some(name.clone()),
+                _ => None,
+            })
+            .unwrap_or_else(|| n.to_string())
+    }
+
+    fn periodic(&self, m: ModelId) -> Vec<bool> {
+        self.ctx(m).spec.axes.iter().map(|a| a.periodic).collect()
     }
 
     fn value(&self, v: &VehiclePlan, n: NodeId) -> Result<Field, VerifyError> {
@@ -746,7 +797,36 @@ impl Exec<'_> {
                 }
                 Field::Tube(Arc::new(values))
             }
-            Op::Danger { corridors, clearance, .. } => self.danger(v, corridors, *clearance, st)?,
+            Op::Danger { corridors, vehicles, from, clearance, footprint, footprints } => {
+                let higher: Vec<HigherCorridor> = corridors
+                    .iter()
+                    .zip(vehicles)
+                    .zip(from)
+                    .zip(footprints)
+                    .map(|(((&node, &vehicle), name), &footprint)| HigherCorridor {
+                        node,
+                        vehicle,
+                        name: name.clone(),
+                        footprint,
+                    })
+                    .collect();
+                self.danger(v, &higher, *clearance, *footprint, st)?
+            }
+            Op::Corridor { forward, backward } => {
+                let ctx = self.ctx(v.model);
+                let periodic: Vec<bool> = ctx.spec.axes.iter().map(|a| a.periodic).collect();
+                let f = self.value(v, *forward)?.to_tube(samples, &shape);
+                let b = self.value(v, *backward)?.to_tube(samples, &shape);
+                // What lower vehicles avoid: the x–y cells (sound whatever the corridor's width).
+                let cells = super::cells::corridor_cells(&[&f, &b], &periodic, big);
+                let position = self.position(v)?;
+                self.cells_xy.insert(s.node, Arc::new(output::project_tube_xy(&cells.view(), position)));
+                drop(cells);
+                // The corridor as a value function (controllers, plots): both tubes at the nodes.
+                let mut c = Arc::unwrap_or_clone(b);
+                ndarray::Zip::from(&mut c).and(&*f).par_for_each(|x, &y| *x = x.max(y));
+                Field::Tube(Arc::new(c))
+            }
             Op::OnlineTube { offline, target, constraint, .. } => {
                 self.online(v, *offline, *target, *constraint, st)?
             }
@@ -755,19 +835,30 @@ impl Exec<'_> {
             }
             Op::BackwardTube { target, constraint, window } => {
                 let tgt0 = self.value(v, *target)?;
-                // Inside a corridor: reach the exit inside the forward tube, staying in it.
-                let (con, start) = match &st.forward {
-                    Some((c, f, Some(w))) if c == constraint => (f.clone(), w.first),
+                let con = self.value(v, *constraint)?;
+                // Inside a corridor: reach the exit inside the arrival window from the departure
+                // window's start on, staying in the satisfaction set (not in the forward tube:
+                // a forward tube thinner than a cell has no node, and constraining to its nodes
+                // would cut admitted trajectories out; the corridor node intersects cell-wise).
+                let (fwd, start) = match &st.forward {
+                    Some((c, f, Some(w))) if c == constraint => (Some(f.clone()), w.first),
                     Some((c, _, None)) if c == constraint => {
                         self.values.insert(s.node, Field::Tube(Arc::new(empty_tube(samples, &shape, big))));
                         return Ok(());
                     }
-                    _ => (self.value(v, *constraint)?, 0),
+                    _ => (None, 0),
                 };
                 let arrive = Field::intersection(vec![tgt0, con.clone()]);
                 let mut buf = vec![0f32; shape.iter().product()];
-                let mask: Vec<bool> =
-                    (0..samples).map(|k| k >= start && arrive.nonempty_at(k, &shape, &mut buf)).collect();
+                let mask: Vec<bool> = (0..samples)
+                    .map(|k| {
+                        k >= start
+                            && match &fwd {
+                                Some(_) => st.arrive.get(k).copied().unwrap_or(false),
+                                None => arrive.nonempty_at(k, &shape, &mut buf),
+                            }
+                    })
+                    .collect();
                 drop(buf);
                 let win = window::resolve(*window, &mask, self.step);
                 if st.forward.as_ref().is_some_and(|(c, _, _)| c == constraint) {
@@ -898,9 +989,28 @@ impl Exec<'_> {
             }
             return Ok(());
         };
+        // The corridor's x–y cells are a second entry; without them the corridor is recomputed.
+        let position = self.position(v)?;
+        let ctx = self.ctx(v.model);
+        let want = [self.samples, ctx.shape[position[0]], ctx.shape[position[1]]];
+        let Some(cache) = &self.opts.cache else { return Ok(()) };
+        let ck = cells_key(key);
+        let cells = match cache.get(&ck)? {
+            CacheLookup::Hit(t) if t.values.shape() == want => {
+                t.values.into_dimensionality::<ndarray::Ix3>().ok()
+            }
+            _ => None,
+        };
+        let Some(cells) = cells else {
+            let path = cache.entry_path(&ck)?;
+            self.warnings
+                .push(corrupt_entry_warning(&path, "the corridor's x–y cells are missing or malformed"));
+            return Ok(());
+        };
         if release.is_some() && arrival.is_none() {
             self.warnings.push(no_arrival_warning(&v.name));
         }
+        self.cells_xy.insert(v.corridor, Arc::new(cells));
         self.values.insert(v.corridor, f);
         st.arrival = arrival;
         st.corridor_seconds = secs;
@@ -923,7 +1033,12 @@ impl Exec<'_> {
             "arrival": range(st.arrival),
         });
         let t = f.to_tube(self.samples, &self.ctx(v.model).shape);
-        if let Err(e) = cache.put(key, &t.view(), &meta) {
+        let mut stored = cache.put(key, &t.view(), &meta);
+        if let (Ok(()), Some(c)) = (&stored, self.cells_xy.get(&v.corridor)) {
+            let meta = json!({ "kind": "corridor-cells", "vehicle": v.name });
+            stored = cache.put(&cells_key(key), &c.view().into_dyn(), &meta);
+        }
+        if let Err(e) = stored {
             self.warnings.push(super::cache::cache_unavailable_warning(&e));
         }
     }
@@ -1016,9 +1131,10 @@ impl Exec<'_> {
             _ => None,
         });
         let exit = match arrival {
-            Some((t, _)) => Some(self.value(v, t)?),
+            Some((t, _)) => Some(Field::intersection(vec![self.value(v, t)?, con.clone()])),
             None => None,
         };
+        let periodic = self.periodic(v.model);
         let last = samples - 1;
         let mut full = empty_tube(samples, &shape, big);
         let mut arrive = vec![false; samples];
@@ -1047,26 +1163,24 @@ impl Exec<'_> {
                 full.index_axis_mut(Axis(0), k).assign(&sub.index_axis(Axis(0), k1 - k));
             }
             seed = Some(sub.index_axis(Axis(0), 0).to_owned());
+            if let Some(exit) = &exit {
+                for (k, flag) in arrive.iter_mut().enumerate().take(k1 + 1).skip(k0) {
+                    let here = sub.index_axis(Axis(0), k1 - k).to_owned();
+                    *flag = arrival_possible(&here, exit, k, &shape, &periodic);
+                }
+            }
             if k1 == last {
                 break;
             }
             // Stop once the arrival window cannot change any more.
             let decided = match (arrival, &exit) {
-                (Some((_, rule)), Some(exit)) => {
-                    for (k, flag) in arrive.iter_mut().enumerate().take(k1 + 1).skip(k0) {
-                        let here = full.index_axis(Axis(0), k);
-                        exit.fill(k, &shape, &mut buf);
-                        let here = here.as_slice().expect("invariant: rows of a C-order tube are contiguous");
-                        *flag = buf.par_iter().zip(here.par_iter()).any(|(&e, &f)| e.max(f) <= 0.0);
+                (Some((_, rule)), Some(_)) => match rule {
+                    TubeWindow::Horizon => false,
+                    TubeWindow::Within { hi, .. } => (k1 as f64) * step >= hi - 1e-9,
+                    TubeWindow::WithinEarliest { .. } => {
+                        window::resolve(rule, &arrive[..=k1], step).is_some_and(|a| a.last < k1)
                     }
-                    match rule {
-                        TubeWindow::Horizon => false,
-                        TubeWindow::Within { hi, .. } => (k1 as f64) * step >= hi - 1e-9,
-                        TubeWindow::WithinEarliest { .. } => {
-                            window::resolve(rule, &arrive[..=k1], step).is_some_and(|a| a.last < k1)
-                        }
-                    }
-                }
+                },
                 _ => false,
             };
             if decided {
@@ -1076,6 +1190,7 @@ impl Exec<'_> {
         }
         let f = Field::Tube(Arc::new(full));
         st.forward = Some((constraint, f.clone(), win));
+        st.arrive = arrive;
         Ok(f)
     }
 
@@ -1104,39 +1219,45 @@ impl Exec<'_> {
         })
     }
 
-    /// The danger set from higher-priority corridors: projected on x–y, pointwise minimum,
-    /// inflated by the clearance.
+    /// The danger set from the admitted higher-priority corridors (see [`super::danger`]):
+    /// each corridor's cells projected on x–y, swept over each sample interval and inflated by
+    /// its margins; the pointwise minimum over vehicles. A vehicle that was not admitted is
+    /// left out (and recorded): it will not be let into the intersection.
     fn danger(
         &mut self,
         v: &VehiclePlan,
-        corridors: &[NodeId],
+        higher: &[HigherCorridor],
         clearance: f64,
+        footprint: f64,
         st: &mut VehicleState,
     ) -> Result<Field, VerifyError> {
         let position = self.position(v)?;
-        let mut acc: Option<Array3<f32>> = None;
-        for &c in corridors {
-            let xy = self.xy_of(v, c, position)?;
-            match &mut acc {
-                None => acc = Some((*xy).clone()),
-                Some(a) => ndarray::Zip::from(a).and(&*xy).for_each(|x, &y| *x = x.min(y)),
-            }
-        }
         let ctx = self.ctx(v.model);
-        let mut d = acc.unwrap_or_else(|| {
-            let [nx, ny] = [ctx.shape[position[0]], ctx.shape[position[1]]];
-            Array3::from_elem((self.samples, nx, ny), ctx.big)
-        });
-        if clearance > 0.0 {
-            let h = [ctx.grid.spacing[position[0]], ctx.grid.spacing[position[1]]];
-            for mut plane in d.axis_iter_mut(Axis(0)) {
-                let grown = hj::inflate_2d(plane.view(), h, clearance).map_err(|source| {
-                    VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
-                })?;
-                plane.assign(&grown);
+        let spacing = [ctx.grid.spacing[position[0]], ctx.grid.spacing[position[1]]];
+        let big = ctx.big;
+        let [nx, ny] = [ctx.shape[position[0]], ctx.shape[position[1]]];
+        let mut acc = Array3::from_elem((self.samples, nx, ny), big);
+        for h in higher {
+            if !self.admitted.get(&h.vehicle).copied().unwrap_or(false) {
+                if !st.verified_without.contains(&h.name) {
+                    st.verified_without.push(h.name.clone());
+                }
+                continue;
             }
+            let model = self.vehicle_models.get(&h.vehicle).copied().unwrap_or(v.model);
+            let speed = self.speeds.get(&model).copied().unwrap_or(0.0);
+            let m = super::danger::margins(clearance, footprint + h.footprint, spacing, speed, self.step);
+            st.margins = Some(super::danger::widest(st.margins, m));
+            let xy = match self.cells_xy.get(&h.node) {
+                Some(c) => c.clone(),
+                None => self.xy_of(v, h.node, position)?,
+            };
+            let d = super::danger::danger_xy(&xy, spacing, m.total, big).map_err(|source| {
+                VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
+            })?;
+            ndarray::Zip::from(&mut acc).and(&d).for_each(|x, &y| *x = x.min(y));
         }
-        let d = Arc::new(d);
+        let d = Arc::new(acc);
         st.danger = Some(match st.danger.take() {
             None => d.clone(),
             Some(prev) => {
@@ -1230,6 +1351,28 @@ impl Exec<'_> {
             None => counts.iter().map(|&c| frac(c)).fold(0.0, f64::max),
         };
         st.departure = dep;
+        let exit_nodes = {
+            let mut buf = vec![0f32; entry.len()];
+            self.value(v, v.exit)?.nonempty_at(0, &shape, &mut buf)
+        };
+        let needs_arrival = v.steps.iter().any(|s| matches!(s.op, Op::BackwardTube { .. }));
+        let corridor_gap = match (dep, st.arrival, self.cells_xy.get(&v.corridor)) {
+            (Some(_), Some(_), Some(c)) => {
+                let live: Vec<bool> =
+                    c.axis_iter(Axis(0)).map(|plane| plane.iter().any(|&x| x <= 0.0)).collect();
+                time_gap(&live).map(|(a, b)| [a as f64 * self.step, b as f64 * self.step])
+            }
+            _ => None,
+        };
+        let reason = verdict_reason(VerdictFacts {
+            entry: self.set_name(v, v.entry),
+            exit: self.set_name(v, v.exit),
+            entry_nodes: in_entry > 0,
+            exit_nodes,
+            departure: dep.is_some(),
+            arrival: !needs_arrival || st.arrival.is_some(),
+            corridor_gap,
+        });
         let mut passes = std::mem::take(&mut st.passes);
         if st.corridor_ran {
             passes.push(PassReport {
@@ -1251,6 +1394,9 @@ impl Exec<'_> {
             }
             if let Some(d) = &st.danger {
                 w.write_xy_tube(&v.name, TubeKind::Danger, &d.view())?;
+            }
+            if let Some(c) = self.cells_xy.get(&v.corridor) {
+                w.write_xy_tube(&v.name, TubeKind::CorridorCells, &c.view())?;
             }
             let g = &self.ctx(v.model).spec;
             let bounds = [
@@ -1277,9 +1423,14 @@ impl Exec<'_> {
                 }
             }
         }
+        let feasible = reason.is_none();
         Ok(VehicleReport {
             name: v.name.clone(),
-            feasible: dep.is_some(),
+            feasible,
+            admitted: feasible,
+            verified_without: std::mem::take(&mut st.verified_without),
+            margins: st.margins,
+            reason,
             entry_fraction,
             t_a: st.t_a,
             t_b: st.t_b,
@@ -1295,6 +1446,92 @@ fn tf<'a>(f: Option<&'a SampleFn<'a>>) -> TimeField<'a, f32> {
         Some(f) => TimeField::PerSample(f),
         None => TimeField::None,
     }
+}
+
+/// What a verdict depends on.
+struct VerdictFacts {
+    entry: String,
+    exit: String,
+    entry_nodes: bool,
+    exit_nodes: bool,
+    departure: bool,
+    arrival: bool,
+    /// The first run of samples at which the corridor is empty between samples at which it is
+    /// not (seconds, inclusive).
+    corridor_gap: Option<[f64; 2]>,
+}
+
+/// The verdict: `None` (feasible) or the first reason the vehicle is infeasible. A vehicle is
+/// feasible only if its entry and exit hold grid nodes (a goal with no node can be "reached"
+/// only through the boundary rule's extrapolation), it can depart inside its departure window,
+/// and, when it has a corridor, it can arrive inside its arrival window (a vehicle that cannot
+/// arrive has no corridor to reserve, so it cannot be admitted).
+fn verdict_reason(f: VerdictFacts) -> Option<output::Reason> {
+    let reason = |kind: &str, message: String| Some(output::Reason { kind: kind.into(), message });
+    if !f.entry_nodes {
+        return reason(
+            "grid",
+            format!("its entry set `{}` holds no grid node: refine the grid or widen the set", f.entry),
+        );
+    }
+    if !f.exit_nodes {
+        return reason(
+            "grid",
+            format!(
+                "its exit `{}` holds no grid node (outside the grid or thinner than a cell): the goal cannot be reached on this grid",
+                f.exit
+            ),
+        );
+    }
+    if !f.departure {
+        return reason(
+            "no-departure-window",
+            "its satisfaction set meets its entry set at no sample of its departure window".into(),
+        );
+    }
+    if !f.arrival {
+        return reason(
+            "no-arrival-window",
+            format!("it cannot reach its exit `{}` inside its arrival window", f.exit),
+        );
+    }
+    // A vehicle in the scene before and after a time is in the scene then: a corridor with a
+    // hole in time has lost states to the scheme's dissipation (a set a few cells wide erodes),
+    // and danger sets built from it would miss the vehicle. It is not admitted.
+    if let Some([a, b]) = f.corridor_gap {
+        return reason(
+            "grid",
+            format!(
+                "its corridor has no grid cell from {a:.2} s to {b:.2} s, though it is in the scene before and after: \
+                 the grid cannot represent it (a set it must stay in is only a few cells wide); refine the grid"
+            ),
+        );
+    }
+    None
+}
+
+/// The first run of `false` between two `true`s, as sample indices (inclusive).
+fn time_gap(live: &[bool]) -> Option<(usize, usize)> {
+    let first = live.iter().position(|&x| x)?;
+    let last = live.iter().rposition(|&x| x)?;
+    let a = (first..=last).find(|&k| !live[k])?;
+    let b = (a..=last).take_while(|&k| !live[k]).last()?;
+    Some((a, b))
+}
+
+/// A higher-priority corridor a danger step reads.
+struct HigherCorridor {
+    node: NodeId,
+    vehicle: crate::check::hir::VehicleId,
+    name: String,
+    footprint: f64,
+}
+
+/// Whether a vehicle whose forward tube has sample `fwd` (at sample `k`) may arrive in
+/// `arrive` then: some grid cell may meet both (the cell test of the corridor, so a forward
+/// tube thinner than a cell still arrives).
+fn arrival_possible(fwd: &ArrayD<f32>, arrive: &Field, k: usize, shape: &[usize], periodic: &[bool]) -> bool {
+    super::cells::cells_meet(fwd, &arrive.sample(k, shape), periodic)
 }
 
 /// Samples per forward-tube chunk (the forward tube stops once the arrival window is known).

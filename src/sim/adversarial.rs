@@ -1,0 +1,337 @@
+//! The falsifier of `islc simulate DIR --joint --adversarial`: higher-priority vehicles drive
+//! as badly as their reservation allows, lower ones as they were verified to.
+//!
+//! # Semantics
+//! - A lower vehicle was verified against the danger set of each admitted higher vehicle: the
+//!   x–y cells of its corridor at every output sample, swept over the sample intervals and
+//!   inflated (see `verify::danger`). Every position the higher vehicle can take at a sample
+//!   inside an x–y cell whose four corners its corridor marks is covered, whatever it does
+//!   in between (its speed is bounded by its dynamics, which the sweep accounts for).
+//! - **Adversary**: scenario `k` splits the priority order at `s = 1 + k mod (n − 1)`: the
+//!   `s` highest vehicles are adversaries, the others drive their satisfaction tube's optimal
+//!   controller (their verdict is about that set). An adversary starts inside its corridor at a
+//!   departure sample (as in the joint simulation) and then holds random admissible inputs
+//!   (each component at a bound or uniform between, for a random 1 to `substeps` RK4 steps):
+//!   a hold is accepted when the vehicle stays on the grid and inside its corridor tube at
+//!   every step (at an output sample, inside the tube or in an x–y cell whose corners its
+//!   corridor cells all mark); after 12 rejected holds it takes its corridor's optimal input,
+//!   and if even that leaves it is *trapped*: its track ends there, admissible up to that
+//!   point, and the scenario is counted. It leaves the scene on reaching its exit inside its arrival window, or when
+//!   the window ends (its reservation ends with it).
+//! - **Verdict**: every pair of an adversary and a lower vehicle must keep
+//!   `clearance + both footprint radii` while both are in the scene (exact closest approach of
+//!   the recorded tracks, [`super::joint::closest_approach`]). Every violation is reported with
+//!   its scenario and the seed, which replay it.
+
+use super::joint::{JointSettings, JointVehicle, PairResult, StartSet, Track, pairs_where, simulate_vehicle};
+use super::{Rng, SimSettings, Trajectory, rk4, wrap_state};
+use crate::control::{ValueTube, optimal_input};
+use crate::hj::surface;
+use ndarray::{Array3, Axis};
+use serde::Serialize;
+
+/// The x–y cells of a corridor: per output sample, which nodes of the position plane it marks
+/// (the minimum of the corridor tube over the other axes is `≤ 0`).
+#[derive(Clone, Debug)]
+pub struct Marks {
+    marked: Array3<bool>,
+    lo: [f64; 2],
+    h: [f64; 2],
+    step: f64,
+}
+
+impl Marks {
+    /// The marks of the corridor's saved x–y cells (`≤ 0` marked), on the corridor tube's grid.
+    pub fn from_xy(cells: &Array3<f32>, corridor: &ValueTube, position: [usize; 2]) -> Marks {
+        Self::build(cells.mapv(|x| x <= 0.0), corridor, position)
+    }
+
+    /// The marks of the corridor tube's own x–y projection (results without saved cells).
+    pub fn of(corridor: &ValueTube, position: [usize; 2]) -> Marks {
+        let v = &corridor.values;
+        let (nx, ny) = (v.shape()[1 + position[0]], v.shape()[1 + position[1]]);
+        let samples = v.shape()[0];
+        let mut marked = Array3::from_elem((samples, nx, ny), false);
+        for k in 0..samples {
+            let sample = v.index_axis(Axis(0), k);
+            for (idx, &x) in sample.indexed_iter() {
+                if x <= 0.0 {
+                    marked[[k, idx[position[0]], idx[position[1]]]] = true;
+                }
+            }
+        }
+        Self::build(marked, corridor, position)
+    }
+
+    fn build(marked: Array3<bool>, corridor: &ValueTube, position: [usize; 2]) -> Marks {
+        let axes = &corridor.grid.axes;
+        let n = corridor.times.len();
+        let step = if n > 1 { (corridor.times[n - 1] - corridor.times[0]) / (n - 1) as f64 } else { 1.0 };
+        Marks {
+            marked,
+            lo: [axes[position[0]].lo, axes[position[1]].lo],
+            h: [corridor.grid.spacing[position[0]], corridor.grid.spacing[position[1]]],
+            step,
+        }
+    }
+
+    /// Whether position `p` at output sample `k` lies in an x–y cell all of whose corners are
+    /// marked (a point on a cell edge may use either cell).
+    pub fn covers(&self, k: usize, p: [f64; 2]) -> bool {
+        let (_, nx, ny) = self.marked.dim();
+        if k >= self.marked.len_of(Axis(0)) {
+            return false;
+        }
+        let cells = |q: f64, n: usize| -> Vec<usize> {
+            let f = q.floor();
+            if !(f >= 0.0 && f <= (n - 1) as f64) {
+                return vec![];
+            }
+            let i = f as usize;
+            let mut out = vec![i.min(n - 2)];
+            // On a node: the cell on its other side counts too.
+            if (q - f).abs() < 1e-9 && i >= 1 {
+                out.push(i - 1);
+            }
+            out
+        };
+        let qx = (p[0] - self.lo[0]) / self.h[0];
+        let qy = (p[1] - self.lo[1]) / self.h[1];
+        let m = |i: usize, j: usize| self.marked[[k, i, j]];
+        cells(qx, nx)
+            .iter()
+            .any(|&i| cells(qy, ny).iter().any(|&j| m(i, j) && m(i + 1, j) && m(i, j + 1) && m(i + 1, j + 1)))
+    }
+
+    /// The output sample at time `t`, when `t` is one.
+    fn sample_at(&self, t: f64) -> Option<usize> {
+        let q = t / self.step;
+        ((q - q.round()).abs() < 1e-6 && q >= -1e-6).then(|| q.round() as usize)
+    }
+}
+
+/// Drive `v` adversarially from `(t0, z0)` inside its corridor's marked cells. Returns its
+/// trajectory (every RK4 step recorded) and whether it was trapped.
+pub fn drive(
+    v: &JointVehicle,
+    marks: &Marks,
+    t0: f64,
+    z0: &[f64],
+    rng: &mut Rng,
+    settings: SimSettings,
+) -> (Trajectory, bool) {
+    let tube = &v.corridor;
+    let grid = &tube.grid;
+    let big = grid.big();
+    let n = tube.times.len();
+    let horizon = tube.times[n - 1];
+    let dt = marks.step / settings.substeps.max(1) as f64;
+    let [a_lo, a_hi] = v.arrival.unwrap_or([tube.times[0], horizon]);
+    let end = a_hi.min(horizon);
+    let w: Vec<f64> = v.model.disturbances.iter().map(|w| 0.5 * (w.lo + w.hi)).collect();
+    let pos = |z: &[f64]| [z[v.position[0]], z[v.position[1]]];
+    let mut tr = Trajectory {
+        t0,
+        z0: z0.to_vec(),
+        value0: tube.value(z0, t0),
+        satisfied: false,
+        failure: None,
+        margin: 0.0,
+        reached_at: None,
+        t: vec![t0],
+        z: vec![z0.to_vec()],
+        u: vec![],
+    };
+    // At an output sample the vehicle must be where its lower vehicles' danger sets cover it:
+    // inside its corridor (the interpolated corridor tube is `≤ 0`: both of its tubes are, so
+    // its cell is among the corridor cells) or in an x–y cell whose corners are all marked.
+    // A random hold is kept only while the vehicle stays inside its corridor tube (so that it
+    // can still arrive inside its window), checked at every step.
+    let inside = |z: &[f64], t: f64| {
+        tube.check(z, t.min(horizon)).is_ok()
+            && match marks.sample_at(t) {
+                Some(k) => tube.at_sample(z, k) <= 0.0 || marks.covers(k, pos(z)),
+                None => tube.value(z, t) <= 0.0,
+            }
+    };
+    if !inside(z0, t0) {
+        tr.failure = Some("starts outside its corridor's cells".into());
+        tr.u.push(vec![]);
+        return (tr, true);
+    }
+    let (mut z, mut t) = (z0.to_vec(), t0);
+    let mut trapped = false;
+    while t < end - 1e-9 {
+        if surface::value_at(&v.spec.goal, &z, grid, big) <= 0.0 && t >= a_lo - 1e-9 {
+            tr.satisfied = true;
+            tr.reached_at = Some(t);
+            break;
+        }
+        let hold = 1 + (rng.next_u64() % settings.substeps.max(1) as u64) as usize;
+        let mut accepted = None;
+        for attempt in 0..=12 {
+            let fixed: Option<Vec<f64>> = (attempt < 12).then(|| {
+                v.model
+                    .inputs
+                    .iter()
+                    .map(|u| match rng.next_u64() % 10 {
+                        0..=2 => u.lo,
+                        3..=5 => u.hi,
+                        _ => u.lo + rng.unit() * (u.hi - u.lo),
+                    })
+                    .collect()
+            });
+            let (mut zz, mut tt) = (z.clone(), t);
+            let mut seg = Vec::with_capacity(hold);
+            let mut ok = true;
+            for _ in 0..hold {
+                if tt >= end - 1e-9 {
+                    break;
+                }
+                let u = fixed.clone().unwrap_or_else(|| optimal_input(&v.model, tube, &zz, tt));
+                let h = dt.min(end - tt);
+                zz = rk4(&v.model, &zz, &u, &w, h);
+                wrap_state(&v.model, grid, &mut zz);
+                tt += h;
+                if !inside(&zz, tt) {
+                    ok = false;
+                    break;
+                }
+                seg.push((tt, zz.clone(), u));
+            }
+            if ok && !seg.is_empty() {
+                accepted = Some(seg);
+                break;
+            }
+        }
+        let Some(seg) = accepted else {
+            trapped = true;
+            tr.failure = Some(format!("cannot stay in its corridor's cells after t = {t:.3} s"));
+            break;
+        };
+        for (tt, zz, u) in seg {
+            tr.u.push(u);
+            tr.t.push(tt);
+            tr.z.push(zz.clone());
+            (t, z) = (tt, zz);
+        }
+    }
+    tr.u.push(vec![]);
+    if !tr.satisfied && tr.failure.is_none() {
+        tr.failure = Some("its arrival window ended before it reached its exit".into());
+    }
+    (tr, trapped)
+}
+
+/// One adversarial scenario.
+#[derive(Clone, Debug, Serialize)]
+pub struct AdversarialScenario {
+    pub index: usize,
+    /// The number of adversaries (the highest vehicles).
+    pub adversaries: usize,
+    /// Names of the adversaries that were trapped (their tracks end early).
+    pub trapped: Vec<String>,
+    /// Why each trapped adversary's track ends.
+    pub trapped_why: Vec<String>,
+    /// Pairs of an adversary and a lower vehicle.
+    pub pairs: Vec<PairResult>,
+}
+
+/// Run scenario `index`: vehicles `[0, split)` adversarial, the rest on their satisfaction
+/// controllers; `starts[i]` drawn in `sets[i]`.
+pub fn run_adversarial(
+    vehicles: &[JointVehicle],
+    marks: &[Marks],
+    sets: &[StartSet],
+    starts: &[(f64, Vec<f64>)],
+    index: usize,
+    js: JointSettings,
+    rng: &mut Rng,
+) -> AdversarialScenario {
+    let JointSettings { clearance, sim: settings, .. } = js;
+    let split = 1 + index % (vehicles.len() - 1).max(1);
+    let mut tracks = Vec::new();
+    let mut trapped = Vec::new();
+    let mut trapped_why = Vec::new();
+    for (i, v) in vehicles.iter().enumerate() {
+        let (t0, z0) = &starts[i];
+        let tr = if i < split {
+            let (tr, stuck) = drive(v, &marks[i], *t0, z0, rng, settings);
+            if stuck {
+                trapped.push(v.name.clone());
+                trapped_why.push(format!("{}: {}", v.name, tr.failure.clone().unwrap_or_default()));
+            }
+            tr
+        } else {
+            let settings = SimSettings { record_every: 1, ..settings };
+            simulate_vehicle(v, (sets[i], *t0, z0), super::joint::Controller::Satisfaction, settings)
+                .trajectory
+        };
+        tracks.push((v.name.as_str(), Track::of(&tr, v.position), v.footprint));
+    }
+    let pairs = pairs_where(&tracks, clearance, |i, j| i < split && j >= split);
+    AdversarialScenario { index, adversaries: split, trapped, trapped_why, pairs }
+}
+
+/// A violation: an adversary and a lower vehicle closer than they must be.
+#[derive(Clone, Debug, Serialize)]
+pub struct Violation {
+    pub scenario: usize,
+    pub seed: u64,
+    pub higher: String,
+    pub lower: String,
+    pub distance: f64,
+    pub required: f64,
+    pub at: f64,
+}
+
+/// The summary of an adversarial batch.
+#[derive(Clone, Debug, Serialize)]
+pub struct AdversarialSummary {
+    pub seed: u64,
+    pub scenarios: usize,
+    /// Scenarios with a trapped adversary (its track, admissible up to the trap, still counts).
+    pub trapped: usize,
+    /// Minimum distance of an adversary–lower pair over the scenarios.
+    pub min_distance: Option<f64>,
+    pub min_pair: Option<(String, String, usize)>,
+    pub violations: Vec<Violation>,
+}
+
+pub fn summarize(
+    vehicles: &[JointVehicle],
+    scenarios: &[AdversarialScenario],
+    clearance: f64,
+    seed: u64,
+) -> AdversarialSummary {
+    let footprint = |n: &str| vehicles.iter().find(|v| v.name == n).map_or(0.0, |v| v.footprint);
+    let mut s = AdversarialSummary {
+        seed,
+        scenarios: scenarios.len(),
+        trapped: scenarios.iter().filter(|s| !s.trapped.is_empty()).count(),
+        min_distance: None,
+        min_pair: None,
+        violations: Vec::new(),
+    };
+    for sc in scenarios {
+        for p in &sc.pairs {
+            let Some(d) = p.min_distance else { continue };
+            if s.min_distance.is_none_or(|m| d < m) {
+                s.min_distance = Some(d);
+                s.min_pair = Some((p.a.clone(), p.b.clone(), sc.index));
+            }
+            if !p.separated {
+                s.violations.push(Violation {
+                    scenario: sc.index,
+                    seed,
+                    higher: p.a.clone(),
+                    lower: p.b.clone(),
+                    distance: d,
+                    required: clearance + footprint(&p.a) + footprint(&p.b),
+                    at: p.at.unwrap_or(0.0),
+                });
+            }
+        }
+    }
+    s
+}

@@ -1,0 +1,207 @@
+//! Cell-wise set operations: what a grid can say about a set *between* its nodes.
+//!
+//! The runtime represents a set by a value function on the grid nodes, and the set between the
+//! nodes by the value's multilinear interpolation. A point inside a grid cell has an
+//! interpolated value that is a convex combination of the cell's `2^d` corner values, so it is
+//! `≤ 0` only if some corner is `≤ 0`. Hence:
+//!
+//! - a cell *may meet* a set iff the minimum of the set's value over the cell's corners is
+//!   `≤ 0` ([`cell_min`]);
+//! - a cell may meet the intersection of two sets only if it may meet each of them, so the
+//!   cells where both corner minima are `≤ 0` cover the (interpolated) intersection, however
+//!   thin it is: two sets that overlap only between nodes still share a cell, whereas their
+//!   node sets can be disjoint. That is how a corridor thinner than a cell stays in the danger
+//!   set of lower vehicles instead of vanishing ([`corridor_cells`]);
+//! - spreading a cell test back to nodes ([`node_min`]: the minimum over the cells a node is a
+//!   corner of) gives the minimum over the node's neighbourhood ([`neighbourhood_min`]): `≤ 0`
+//!   at every corner of every cell the set may touch, a node over-approximation whose x–y
+//!   projection marks the corners of those cells.
+//!
+//! Periodic axes wrap (the cell between the last node and the first exists); on other axes a
+//! node has one cell less on the far side.
+
+use ndarray::{ArrayD, ArrayViewMutD, Axis, Zip};
+use rayon::prelude::*;
+
+/// In place: `a[i] ← min over the corners of the cell whose lowest corner is node i`. On a
+/// non-periodic axis the last node starts no cell: its value becomes `+∞`.
+pub fn cell_min(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool]) {
+    for (ax, &p) in periodic.iter().enumerate() {
+        for mut lane in a.lanes_mut(Axis(ax)) {
+            let n = lane.len();
+            let first = lane[0];
+            for i in 0..n - 1 {
+                lane[i] = lane[i].min(lane[i + 1]);
+            }
+            lane[n - 1] = if p { lane[n - 1].min(first) } else { f32::INFINITY };
+        }
+    }
+}
+
+/// In place: `a[i] ← min over the cells node i is a corner of` (the inverse spreading of
+/// [`cell_min`]: `a` holds one value per cell, indexed by its lowest corner).
+pub fn node_min(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool]) {
+    for (ax, &p) in periodic.iter().enumerate() {
+        for mut lane in a.lanes_mut(Axis(ax)) {
+            let n = lane.len();
+            let last = lane[n - 1];
+            for i in (1..n).rev() {
+                lane[i] = lane[i].min(lane[i - 1]);
+            }
+            if p {
+                lane[0] = lane[0].min(last);
+            }
+        }
+    }
+}
+
+/// The cell-wise intersection of tubes `[n_times, grid…]` (a corridor: its forward and its
+/// backward tube): at each sample, `max over the tubes of (min of the tube over the node's
+/// neighbourhood)`, the neighbourhood being every node that shares a cell with it. It is `≤ 0`
+/// at every corner of every cell in which all tubes may be `≤ 0` (each tube has a corner `≤ 0`
+/// there, and every corner of a cell neighbours every other), and wherever all tubes are `≤ 0`
+/// at a node. Taking the neighbourhood minimum of each tube before the maximum (rather than
+/// testing each cell) keeps the value as smooth as the tubes (each is only shifted by up to a
+/// cell), so the corridor stays a usable value function for its optimal controller; it marks at
+/// most the nodes within one cell of both tubes. A sample at which some tube has no node `≤ 0`
+/// is empty (`big`).
+pub fn corridor_cells(tubes: &[&ArrayD<f32>], periodic: &[bool], big: f32) -> ArrayD<f32> {
+    let Some((first, rest)) = tubes.split_first() else { return ArrayD::zeros(ndarray::IxDyn(&[0])) };
+    let mut out = (*first).clone();
+    out.axis_iter_mut(Axis(0)).into_par_iter().enumerate().for_each(|(k, mut acc)| {
+        let live = |x: &f32| *x <= 0.0;
+        if !acc.iter().any(live) || rest.iter().any(|t| !t.index_axis(Axis(0), k).iter().any(live)) {
+            acc.fill(big);
+            return;
+        }
+        neighbourhood_min(&mut acc, periodic);
+        for t in rest {
+            let mut c = t.index_axis(Axis(0), k).to_owned();
+            neighbourhood_min(&mut c.view_mut(), periodic);
+            Zip::from(&mut acc).and(&c).for_each(|x, &y| *x = x.max(y));
+        }
+        acc.mapv_inplace(|x| if x.is_finite() { x } else { big });
+    });
+    out
+}
+
+/// In place: the minimum over every node that shares a cell with the node (itself and its
+/// neighbours up to one index away on every axis).
+pub fn neighbourhood_min(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool]) {
+    cell_min(a, periodic);
+    node_min(a, periodic);
+}
+
+/// Whether some grid cell may meet both sets (one sample each, the grid's shape): the cell
+/// test of [`corridor_cells`] without building the result.
+pub fn cells_meet(a: &ArrayD<f32>, b: &ArrayD<f32>, periodic: &[bool]) -> bool {
+    let live = |x: &f32| *x <= 0.0;
+    if !a.iter().any(live) || !b.iter().any(live) {
+        return false;
+    }
+    let (mut ca, mut cb) = (a.clone(), b.clone());
+    cell_min(&mut ca.view_mut(), periodic);
+    cell_min(&mut cb.view_mut(), periodic);
+    Zip::from(&ca).and(&cb).fold(false, |acc, &x, &y| acc || x.max(y) <= 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{Array, IxDyn};
+
+    /// Brute force: the minimum over the neighbourhood (±1 on every axis, wrapping periodic
+    /// axes, clipped on the others), then the maximum over the tubes.
+    fn brute(f: &ArrayD<f32>, b: &ArrayD<f32>, periodic: &[bool]) -> ArrayD<f32> {
+        let shape = f.shape().to_vec();
+        let d = shape.len();
+        let nbh_min = |x: &ArrayD<f32>, node: &[usize]| -> f32 {
+            let mut m = f32::INFINITY;
+            for code in 0..3usize.pow(d as u32) {
+                let mut idx = vec![0; d];
+                let mut ok = true;
+                let mut c = code;
+                for a in 0..d {
+                    let off = (c % 3) as isize - 1;
+                    c /= 3;
+                    let i = node[a] as isize + off;
+                    let n = shape[a] as isize;
+                    if i < 0 || i >= n {
+                        if periodic[a] {
+                            idx[a] = ((i + n) % n) as usize;
+                        } else {
+                            ok = false;
+                        }
+                    } else {
+                        idx[a] = i as usize;
+                    }
+                }
+                if ok {
+                    m = m.min(x[IxDyn(&idx)]);
+                }
+            }
+            m
+        };
+        Array::from_shape_fn(IxDyn(&shape), |ix| {
+            let node: Vec<usize> = (0..d).map(|a| ix[a]).collect();
+            nbh_min(f, &node).max(nbh_min(b, &node))
+        })
+    }
+
+    #[test]
+    fn separable_passes_match_neighbourhood_enumeration_on_periodic_and_bounded_axes() {
+        let shape = [5usize, 4, 3];
+        let periodic = [false, true, false];
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 33) as f32 / (1u64 << 31) as f32) - 0.5
+        };
+        let f = Array::from_shape_fn(IxDyn(&shape), |_| rnd());
+        let b = Array::from_shape_fn(IxDyn(&shape), |_| rnd());
+        let want = brute(&f, &b, &periodic);
+        let mut tf = f.clone().insert_axis(Axis(0));
+        let tb = b.clone().insert_axis(Axis(0));
+        tf = corridor_cells(&[&tf, &tb], &periodic, 1e6);
+        for (got, want) in tf.index_axis(Axis(0), 0).iter().zip(want.iter()) {
+            assert_eq!(got, want);
+        }
+    }
+
+    #[test]
+    fn two_sets_that_meet_only_between_nodes_share_a_cell() {
+        // 1-D grid x = 0, 1, ..., 9 (spacing 1): F = {x ≤ 4.6}, B = {x ≥ 4.4}. Their node sets
+        // are disjoint, but the true intersection [4.4, 4.6] lies in the cell [4, 5].
+        let x = Array::from_shape_fn(IxDyn(&[1, 10]), |ix| ix[1] as f32);
+        let f = x.mapv(|x| x - 4.6);
+        let b = x.mapv(|x| 4.4 - x);
+        assert!(!Zip::from(&f).and(&b).fold(false, |acc, &a, &c| acc || a.max(c) <= 0.0), "no common node");
+        let c = corridor_cells(&[&f, &b], &[false], 1e6);
+        let marked: Vec<usize> = (0..10).filter(|&i| c[[0, i]] <= 0.0).collect();
+        assert_eq!(marked, vec![4, 5], "both corners of the cell [4, 5]");
+        assert!(cells_meet(
+            &f.index_axis(Axis(0), 0).to_owned(),
+            &b.index_axis(Axis(0), 0).to_owned(),
+            &[false]
+        ));
+        // Sets two cells apart do not meet.
+        let b2 = x.mapv(|x| 6.5 - x);
+        let f2 = x.mapv(|x| x - 4.0);
+        assert!(!cells_meet(
+            &f2.index_axis(Axis(0), 0).to_owned(),
+            &b2.index_axis(Axis(0), 0).to_owned(),
+            &[false]
+        ));
+        let c2 = corridor_cells(&[&f2, &b2], &[false], 1e6);
+        assert!(c2.iter().all(|&v| v > 0.0));
+    }
+
+    #[test]
+    fn a_sample_where_a_tube_is_empty_stays_empty() {
+        let f = Array::from_elem(IxDyn(&[2, 3, 3]), 1.0f32);
+        let mut b = Array::from_elem(IxDyn(&[2, 3, 3]), -1.0f32);
+        b[[1, 0, 0]] = 2.0;
+        let c = corridor_cells(&[&f, &b], &[false, false], 9.0);
+        assert!(c.iter().all(|&v| v == 9.0));
+    }
+}

@@ -1,0 +1,323 @@
+//! Sound verdicts, tested on cases whose answer is known without the HJ solver.
+//!
+//! The one-lane bridge: two single integrators in one lane `|y| ≤ w` of a bridge
+//! `x ∈ [-L, L]`, narrower than the clearance (`2w < clearance`), so they can never pass each
+//! other. A (higher priority) drives west → east, B east → west; A's exit box is B's entry box
+//! and B's exit box is A's entry box. A, once it departs (at the first sample of its reported
+//! departure window), may be anywhere on any admitted trajectory until the end of its reported
+//! arrival window; it may wait. So B can be safe in exactly two ways: it is gone before A
+//! appears (`t_d + τ_B < dep₀`), or it departs after A's reservation ended (`t_d > arr₁`) and
+//! still arrives within the horizon (`t_d + τ_B ≤ T`), where `τ = (2L − 2e)/v_max` is the
+//! shortest crossing (x-speed `v_max`, from the near edge of the entry box to the near edge of
+//! the exit box) and `t_d` a sample of B's departure window. A alone is feasible iff it can
+//! depart at a sample of its window and arrive by the end of its arrival window. These truths
+//! are exact under islc's semantics (a vehicle is in the scene from its departure to its
+//! arrival; a lower vehicle avoids every position a higher one may take).
+//!
+//! A verdict "feasible" where the truth is "infeasible" is a soundness failure, on any grid:
+//! grids coarser than the lane and than the clearance are part of the family.
+
+use islc::check::{FsLoader, check_source};
+use islc::hj::Accuracy;
+use islc::source::SourceMap;
+use islc::verify::output::Report;
+use islc::verify::progress::{Progress, ProgressMode};
+use islc::verify::run::{RunOptions, verify};
+
+#[derive(Clone, Debug)]
+struct Bridge {
+    half_length: f64,
+    box_len: f64,
+    lane: f64,
+    clearance: f64,
+    nx: usize,
+    ny: usize,
+    speed_a: f64,
+    speed_b: f64,
+    horizon: f64,
+    step: f64,
+    depart_a: [f64; 2],
+    arrive_a_by: f64,
+    depart_b: [f64; 2],
+}
+
+impl Bridge {
+    fn source(&self) -> String {
+        let (l, e, w) = (self.half_length, self.box_len, self.lane);
+        format!(
+            "use std::models::single_integrator;\n\
+             grid single_integrator {{ x: [{lo}, {l}] m / {nx}; y: [-0.3, 0.3] m / {ny}; }}\n\
+             horizon {t} s every {dt} s;\n\
+             clearance {c} m;\n\
+             set lane = y in [-{w}, {w}] m;\n\
+             set west = x in [{lo}, {we}] m and y in [-{w}, {w}] m;\n\
+             set east = x in [{ee}, {l}] m and y in [-{w}, {w}] m;\n\
+             priority A > B;\n\
+             vehicle A: single_integrator(max_speed = {sa} m/s) {{\n\
+               entry west depart in [{a0} s, {a1} s];\n\
+               exit east arrive in [0 s, {ha} s];\n\
+               spec eventually east and always lane;\n\
+             }}\n\
+             vehicle B: single_integrator(max_speed = {sb} m/s) {{\n\
+               entry east depart in [{b0} s, {b1} s];\n\
+               exit west arrive in [0 s, {t} s];\n\
+               spec eventually west and always lane and always not conflict(higher);\n\
+             }}\n",
+            lo = -l,
+            we = -l + e,
+            ee = l - e,
+            nx = self.nx,
+            ny = self.ny,
+            t = self.horizon,
+            dt = self.step,
+            c = self.clearance,
+            sa = self.speed_a,
+            sb = self.speed_b,
+            a0 = self.depart_a[0],
+            a1 = self.depart_a[1],
+            ha = self.arrive_a_by,
+            b0 = self.depart_b[0],
+            b1 = self.depart_b[1],
+        )
+    }
+
+    fn crossing(&self, speed: f64) -> f64 {
+        (2.0 * self.half_length - 2.0 * self.box_len) / speed
+    }
+
+    fn samples_in(&self, w: [f64; 2]) -> Vec<f64> {
+        let n = (self.horizon / self.step).round() as usize;
+        (0..=n).map(|k| k as f64 * self.step).filter(|&t| t >= w[0] - 1e-9 && t <= w[1] + 1e-9).collect()
+    }
+
+    /// A alone: some departure sample reaches the exit by the end of its arrival window.
+    fn a_truth(&self) -> bool {
+        self.samples_in(self.depart_a)
+            .iter()
+            .any(|&t| t + self.crossing(self.speed_a) <= self.arrive_a_by + 1e-9)
+    }
+
+    /// B, given A's reported windows (`None`: A not admitted, B alone).
+    fn b_truth(&self, a: Option<([f64; 2], [f64; 2])>) -> bool {
+        let tau = self.crossing(self.speed_b);
+        self.samples_in(self.depart_b).iter().any(|&t| {
+            let alone = t + tau <= self.horizon + 1e-9;
+            match a {
+                None => alone,
+                Some((dep, arr)) => t + tau < dep[0] - 1e-9 || (t > arr[1] + 1e-9 && alone),
+            }
+        })
+    }
+}
+
+fn run(src: &str) -> Report {
+    let mut map = SourceMap::new();
+    let id = map.add("bridge.isl", src.to_string(), false);
+    let (hir, diags) = check_source(&mut map, id, &FsLoader);
+    let hir = hir.unwrap_or_else(|| panic!("bridge checks: {:?}\n{src}", diags.sorted()));
+    let opts = RunOptions {
+        accuracy: Accuracy::High,
+        cache: None,
+        out: None,
+        input: "bridge.isl".into(),
+        grid_overridden: false,
+    };
+    verify(&hir, &opts, &Progress::new(ProgressMode::Quiet)).expect("verify runs").report
+}
+
+/// A small deterministic generator (no dependency, reproducible across platforms).
+struct Lcg(u64);
+
+impl Lcg {
+    fn pick<T: Copy>(&mut self, xs: &[T]) -> T {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        xs[((self.0 >> 33) as usize) % xs.len()]
+    }
+}
+
+fn round_to(x: f64, step: f64) -> f64 {
+    (x / step).round() * step
+}
+
+fn family(n: usize, seed: u64) -> Vec<Bridge> {
+    let mut r = Lcg(seed);
+    (0..n)
+        .map(|_| {
+            let step = 0.2;
+            let horizon = r.pick(&[6.0, 8.0, 10.0]);
+            let half_length = r.pick(&[1.0, 1.5, 2.0]);
+            let lane = r.pick(&[0.03, 0.06, 0.1, 0.15]);
+            let speed_a: f64 = r.pick(&[0.5, 1.0, 1.5]);
+            let speed_b = r.pick(&[0.5, 1.0, 1.5]);
+            let box_len = 0.3;
+            let a0 = round_to(r.pick(&[0.0, 0.0, 1.0, 2.0, 3.0, 4.0]), step);
+            let a1 = (a0 + r.pick(&[0.0, 1.0, 2.0])).min(horizon);
+            let tau_a = (2.0 * half_length - 2.0 * box_len) / speed_a;
+            let arrive_a_by =
+                round_to((a0 + tau_a + r.pick(&[-0.4, 0.4, 1.0, 2.0, 4.0])).clamp(0.0, horizon), step);
+            let b0: f64 = r.pick(&[0.0, 0.0, 0.4, 1.0, 2.0, 4.0]);
+            let b1 = (b0 + r.pick(&[0.0, 2.0, 6.0])).min(horizon);
+            Bridge {
+                half_length,
+                box_len,
+                lane,
+                clearance: 2.0 * lane + r.pick(&[0.02, 0.05, 0.1]),
+                nx: r.pick(&[11, 21, 31, 41, 81]),
+                ny: r.pick(&[3, 4, 5, 7, 11, 21]),
+                speed_a,
+                speed_b,
+                horizon,
+                step,
+                depart_a: [a0, a1],
+                arrive_a_by,
+                depart_b: [b0, b1],
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn one_lane_bridge_family_has_no_unsound_feasible_verdict() {
+    let cases = family(240, 2026);
+    let mut unsound = Vec::new();
+    let (mut truly_feasible, mut called_infeasible, mut b_blocked) = (0, 0, 0);
+    for (i, case) in cases.iter().enumerate() {
+        let src = case.source();
+        let r = run(&src);
+        let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
+        if a.feasible && !case.a_truth() {
+            unsound.push(format!("case {i}: A feasible, truly infeasible\n{src}"));
+        }
+        let a_windows = a.admitted.then(|| (a.departure.expect("window"), a.arrival.expect("window")));
+        if a.admitted {
+            assert!(b.verified_without.is_empty(), "case {i}: A is admitted");
+        } else {
+            assert_eq!(b.verified_without, ["A"], "case {i}: B is verified without A");
+        }
+        let truth = case.b_truth(a_windows);
+        if b.feasible && !truth {
+            unsound.push(format!("case {i}: B feasible, truly infeasible (A windows {a_windows:?})\n{src}"));
+        }
+        truly_feasible += usize::from(truth);
+        called_infeasible += usize::from(truth && !b.feasible);
+        b_blocked += usize::from(a.admitted && !truth);
+    }
+    eprintln!(
+        "bridge family: {} cases, B truly feasible in {truly_feasible}, of which islc calls {called_infeasible} infeasible; B truly blocked by an admitted A in {b_blocked}",
+        cases.len()
+    );
+    assert!(unsound.is_empty(), "{} unsound verdicts:\n{}", unsound.len(), unsound.join("\n"));
+    // The family must exercise both answers, or it proves nothing.
+    assert!(b_blocked >= 40 && truly_feasible >= 40, "blocked {b_blocked}, feasible {truly_feasible}");
+}
+
+/// The case the soundness issue reported: a slow A needs almost the whole horizon, so its
+/// corridor is thinner than a cell for seconds; B must cross the other way in the same lane.
+/// The old node-wise corridor had no node from 0.4 s to 5.2 s and B was called feasible.
+#[test]
+fn slow_higher_vehicle_on_a_one_lane_bridge_blocks_the_other_on_every_grid() {
+    for (nx, ny) in [(41, 21), (21, 11), (11, 5), (81, 41)] {
+        let case = Bridge {
+            half_length: 2.0,
+            box_len: 0.3,
+            lane: 0.1,
+            clearance: 0.25,
+            nx,
+            ny,
+            speed_a: 0.4,
+            speed_b: 1.0,
+            horizon: 10.0,
+            step: 0.2,
+            depart_a: [0.0, 0.4],
+            arrive_a_by: 10.0,
+            depart_b: [0.0, 4.0],
+        };
+        let r = run(&case.source());
+        let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
+        eprintln!("{nx}x{ny}: A {} ({:?}), B {}", a.admitted, a.reason, b.feasible);
+        if a.admitted {
+            assert!(!case.b_truth(Some((a.departure.unwrap(), a.arrival.unwrap()))));
+            assert!(!b.feasible, "{nx}x{ny}: B cannot pass A: {b:?}");
+        } else {
+            // The grid cannot represent A's corridor (or even its satisfaction set): A is
+            // refused, with the reason, and B is verified without it.
+            assert!(a.reason.is_some(), "{a:?}");
+            assert_eq!(b.verified_without, ["A"]);
+        }
+        if nx >= 41 {
+            assert!(a.admitted, "{nx}x{ny}: A's corridor is representable: {a:?}");
+        }
+        assert_eq!(r.exit_code, 3);
+    }
+}
+
+fn crossing_edited(edit: impl FnOnce(String) -> String) -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/crossing_2d.isl");
+    edit(std::fs::read_to_string(path).expect("example"))
+}
+
+/// The crossing with A's arrival window made impossible: A cannot arrive, so it is infeasible
+/// and not admitted, B is verified without it, and the run does not exit 0.
+#[test]
+fn an_impossible_arrival_window_is_infeasible_and_not_admitted() {
+    let src = crossing_edited(|t| {
+        t.replace(
+            "exit exit_a arrive within 1 s of earliest (min 3 samples);",
+            "exit exit_a arrive in [0 s, 0.4 s];",
+        )
+    });
+    assert!(src.contains("arrive in [0 s, 0.4 s]"));
+    let r = run(&src);
+    let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
+    assert!(!a.feasible && !a.admitted, "{a:?}");
+    let reason = a.reason.as_ref().expect("a reason");
+    assert_eq!(reason.kind, "no-arrival-window", "{reason:?}");
+    assert_eq!(a.arrival, None);
+    assert_eq!(b.verified_without, ["A"]);
+    assert_eq!(b.margins, None, "no admitted vehicle above B");
+    assert_ne!(r.exit_code, 0);
+    assert!(r.warnings.iter().any(|w| w.starts_with("W0503")), "{:?}", r.warnings);
+}
+
+/// An exit beyond the grid holds no node: the goal is unreachable on this grid, whatever the
+/// boundary rule's extrapolation makes of the values at the edge.
+#[test]
+fn an_exit_outside_the_grid_is_infeasible() {
+    let src = crossing_edited(|t| {
+        t.replace(
+            "set exit_a = (x, y) in box([1.5, 1.9] m, [-0.3, 0.3] m);",
+            "set exit_a = (x, y) in box([2.05, 2.4] m, [-0.3, 0.3] m);",
+        )
+    });
+    assert!(src.contains("2.05"));
+    let r = run(&src);
+    let a = &r.vehicles[0];
+    assert!(!a.feasible && !a.admitted, "{a:?}");
+    let reason = a.reason.as_ref().expect("a reason");
+    assert_eq!(reason.kind, "grid");
+    assert!(reason.message.contains("exit_a") && reason.message.contains("no grid node"), "{reason:?}");
+    assert_eq!(r.vehicles[1].verified_without, ["A"]);
+    assert_ne!(r.exit_code, 0);
+}
+
+/// The margins in the report add up, the grid term is half the x–y cell diagonal, and
+/// footprints count both vehicles.
+#[test]
+fn margins_are_reported_per_vehicle() {
+    let src = crossing_edited(|t| {
+        t.replace(
+            "vehicle A: single_integrator(max_speed = 1.5 m/s) {",
+            "vehicle A: single_integrator(max_speed = 1.5 m/s) {\n    footprint radius 0.05 m;",
+        )
+    });
+    let r = run(&src);
+    let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
+    assert_eq!(a.margins, None, "A has no vehicle above it");
+    let m = b.margins.expect("B keeps away from A");
+    assert!((m.clearance - 0.1).abs() < 1e-12);
+    assert!((m.footprints - 0.05).abs() < 1e-12);
+    assert!((m.grid - 0.5 * 0.1f64.hypot(0.1)).abs() < 1e-9, "{m:?}");
+    // A's planar speed: |vx|, |vy| ≤ 1.5 m/s, so up to 1.5·√2; half a 0.2 s step.
+    assert!((m.sampling - 0.1 * 1.5 * 2f64.sqrt()).abs() < 1e-6, "{m:?}");
+    assert!((m.total - (m.clearance + m.footprints + m.grid + m.sampling)).abs() < 1e-12);
+}
