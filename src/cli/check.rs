@@ -1,8 +1,8 @@
-//! `islc check FILE... [--format human|json|short|github] [--deny-warnings] [--color auto|always|never]`
+//! `islc check FILE... [--format human|json|short|github|sarif] [--deny-warnings] [--color auto|always|never]`
 
 use super::{ColorChoice, EXIT_ERRORS, EXIT_OK, EXIT_USAGE, Format};
 use crate::check::{FsLoader, check_source};
-use crate::diagnostic::{Diagnostic, render};
+use crate::diagnostic::{Diagnostic, render, sarif};
 use crate::source::SourceMap;
 use std::io::Write;
 use std::path::PathBuf;
@@ -88,10 +88,15 @@ pub fn run(a: &CheckArgs) -> i32 {
                 let _ = write!(out, "{}", render::github(&map, &diags));
             }
             Format::Json => json_docs.extend(diags.iter().map(|d| render::json_value(&map, d))),
+            Format::Sarif => json_docs.extend(diags.iter().map(|d| sarif::result(&map, d))),
         }
     }
     if a.format == Format::Json {
         let doc = serde_json::json!({"diagnostics": json_docs, "errors": totals.0, "warnings": totals.1});
+        let _ = writeln!(out, "{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
+    }
+    if a.format == Format::Sarif {
+        let doc = sarif::log(json_docs, sarif::cwd_uri().as_deref());
         let _ = writeln!(out, "{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
     }
     code

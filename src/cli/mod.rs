@@ -5,6 +5,7 @@
 
 pub mod cache;
 pub mod check;
+pub mod completions;
 pub mod plot;
 pub mod query;
 pub mod simulate;
@@ -43,6 +44,10 @@ pub enum Command {
     Simulate(simulate::SimulateArgs),
     /// List or clear the tube cache of `islc verify` (offline tubes and corridors).
     Cache(cache::CacheArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions(completions::CompletionsArgs),
+    /// Print the manual page `islc.1` (roff), or write one page per subcommand with `--dir`.
+    Man(completions::ManArgs),
 }
 
 /// How diagnostics are printed.
@@ -56,6 +61,8 @@ pub enum Format {
     Short,
     /// GitHub Actions workflow commands (`::error file=...,line=...::message`, to stdout)
     Github,
+    /// one SARIF 2.1.0 log for code-scanning services (to stdout)
+    Sarif,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -101,6 +108,8 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Query(a) => query::run(&a),
         Command::Simulate(a) => simulate::run(&a),
         Command::Cache(a) => cache::run(&a),
+        Command::Completions(a) => completions::run_completions(&a),
+        Command::Man(a) => completions::run_man(&a),
     }
 }
 
