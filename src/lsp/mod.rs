@@ -1,7 +1,10 @@
 //! `islc lsp`: a Language Server Protocol server over stdio (`lsp-server` + `lsp-types`).
 //!
-//! Capabilities: full-text sync with diagnostics published on open, change and save (the
-//! checker's codes and messages; ranges in UTF-16 columns as LSP counts them); hover (kind,
+//! Capabilities: incremental text sync (ranged changes in UTF-16 columns, or whole texts) with
+//! diagnostics published on open, change and save (the checker's codes and messages; ranges in
+//! UTF-16 columns as LSP counts them). A diagnostic in a file the document loads is published to
+//! that file at its real range (unless the file is open itself, when its own analysis speaks for
+//! it) and shown in the document at the `use` that loads it ([`loads`]); hover (kind,
 //! owning model, dimension and unit, declaration text, where it is defined); go to definition,
 //! also into the standard library; document symbols (models with their parameters, states,
 //! inputs and disturbances, sets, constants, vehicles); completion of keywords and of every
@@ -17,6 +20,7 @@
 
 pub mod analysis;
 pub mod context;
+pub mod loads;
 pub mod uri;
 
 use crate::check::FsLoader;
@@ -26,7 +30,7 @@ use analysis::{Analysis, DefKind, KEYWORDS, offset_of};
 use lsp_server::{Connection, Message, Notification, Request, Response};
 use lsp_types as lt;
 use serde_json::{Value, json};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// Run the server on stdin/stdout; the process exit code.
 pub fn run() -> i32 {
@@ -49,7 +53,7 @@ fn capabilities() -> lt::ServerCapabilities {
     lt::ServerCapabilities {
         text_document_sync: Some(lt::TextDocumentSyncCapability::Options(lt::TextDocumentSyncOptions {
             open_close: Some(true),
-            change: Some(lt::TextDocumentSyncKind::FULL),
+            change: Some(lt::TextDocumentSyncKind::INCREMENTAL),
             save: Some(lt::TextDocumentSyncSaveOptions::Supported(true)),
             ..Default::default()
         })),
@@ -67,11 +71,14 @@ struct Server<'c> {
     conn: &'c Connection,
     /// Open documents by URI: the analysis of their last text.
     docs: BTreeMap<String, Analysis>,
+    /// For each open document, the other files' URIs it published diagnostics to (cleared when
+    /// they have none any more or the document closes).
+    published: BTreeMap<String, BTreeSet<String>>,
 }
 
 fn serve(conn: &Connection) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     conn.initialize(serde_json::to_value(capabilities())?)?;
-    let mut s = Server { conn, docs: BTreeMap::new() };
+    let mut s = Server { conn, docs: BTreeMap::new(), published: BTreeMap::new() };
     for msg in &conn.receiver {
         match msg {
             Message::Request(req) => {
@@ -110,11 +117,17 @@ impl Server<'_> {
                 None => return Ok(()),
             },
             "textDocument/didChange" => match param::<lt::DidChangeTextDocumentParams>(&n.params) {
-                // Full sync: the last change holds the whole text.
-                Some(p) => match p.content_changes.into_iter().last() {
-                    Some(c) => (p.text_document.uri.as_str().to_string(), c.text),
-                    None => return Ok(()),
-                },
+                // Changes apply in order, each to the text the previous one left.
+                Some(p) => {
+                    let uri = p.text_document.uri.as_str().to_string();
+                    let Some(mut text) = self.docs.get(&uri).map(|a| a.text().to_string()) else {
+                        return Ok(());
+                    };
+                    for c in &p.content_changes {
+                        text = loads::apply_change(&text, c);
+                    }
+                    (uri, text)
+                }
                 None => return Ok(()),
             },
             "textDocument/didSave" => match param::<lt::DidSaveTextDocumentParams>(&n.params) {
@@ -134,6 +147,9 @@ impl Server<'_> {
                     let uri = p.text_document.uri.as_str().to_string();
                     self.docs.remove(&uri);
                     self.publish(&uri, Vec::new())?;
+                    for other in self.published.remove(&uri).unwrap_or_default() {
+                        self.publish(&other, Vec::new())?;
+                    }
                 }
                 return Ok(());
             }
@@ -141,9 +157,36 @@ impl Server<'_> {
         };
         let name = uri::to_path(&uri).map_or_else(|| uri.clone(), |p| p.display().to_string());
         let a = Analysis::new(&name, &text, &FsLoader);
-        let diags = a.diagnostics.iter().map(|d| lsp_diagnostic(&a, &uri, d)).collect();
+        let sites = loads::load_sites(&a.map, a.root);
+        let diags = a.diagnostics.iter().map(|d| lsp_diagnostic(&a, &uri, &sites, d)).collect();
+        // Diagnostics of loaded files (not stdlib modules), at their real ranges, to those files.
+        let mut others: BTreeMap<String, Vec<Value>> = BTreeMap::new();
+        for d in &a.diagnostics {
+            let Some(p) = &d.primary else { continue };
+            if p.span.source == a.root || a.map.get(p.span.source).is_stdlib {
+                continue;
+            }
+            if let Some(u) = location_uri(&a.map, p.span, &uri)
+                && u != uri
+                && !self.docs.contains_key(&u)
+            {
+                others.entry(u).or_default().push(lsp_diagnostic_in(&a, &uri, d));
+            }
+        }
         self.docs.insert(uri.clone(), a);
-        self.publish(&uri, diags)
+        self.publish(&uri, diags)?;
+        let before = self.published.remove(&uri).unwrap_or_default();
+        for stale in before.iter().filter(|u| !others.contains_key(*u)) {
+            self.publish(stale, Vec::new())?;
+        }
+        let now: BTreeSet<String> = others.keys().cloned().collect();
+        for (u, ds) in others {
+            self.publish(&u, ds)?;
+        }
+        if !now.is_empty() {
+            self.published.insert(uri, now);
+        }
+        Ok(())
     }
 
     fn publish(
@@ -231,22 +274,48 @@ fn location_uri(map: &SourceMap, span: Span, doc_uri: &str) -> Option<String> {
     Some(uri::from_path(&abs))
 }
 
-fn lsp_diagnostic(a: &Analysis, uri: &str, d: &Diagnostic) -> Value {
+/// A diagnostic as published for the document `uri`. One whose place is in another source (a
+/// loaded file, the stdlib) is shown at the `use` that loads that source (`sites`), naming
+/// where it is, with the real place as related information.
+fn lsp_diagnostic(
+    a: &Analysis,
+    uri: &str,
+    sites: &BTreeMap<crate::source::SourceId, Span>,
+    d: &Diagnostic,
+) -> Value {
+    let mut v = lsp_diagnostic_in(a, uri, d);
+    if let Some(p) = &d.primary
+        && p.span.source != a.root
+    {
+        let src = a.map.get(p.span.source);
+        let (line, col) = src.line_col(p.span.start as usize);
+        let at = sites.get(&p.span.source).map_or_else(lt::Range::default, |s| range(&a.map, *s));
+        v["range"] = json!(at);
+        if let Some(m) = v["message"].as_str() {
+            let (head, rest) = m.split_once('\n').map_or((m, ""), |(h, r)| (h, r));
+            let sep = if rest.is_empty() { "" } else { "\n" };
+            v["message"] = json!(format!("{head} (in {}:{line}:{col}){sep}{rest}", src.name));
+        }
+        if let (Some(u), Some(rel)) =
+            (location_uri(&a.map, p.span, uri), v["relatedInformation"].as_array_mut())
+        {
+            let msg = if p.message.is_empty() { d.message.clone() } else { p.message.clone() };
+            rel.insert(0, json!({"location": {"uri": u, "range": range(&a.map, p.span)}, "message": msg}));
+        }
+    }
+    v
+}
+
+/// A diagnostic at its own place (in whichever source that is); related places are resolved
+/// against the document `uri`.
+fn lsp_diagnostic_in(a: &Analysis, uri: &str, d: &Diagnostic) -> Value {
     let severity = match d.severity {
         Severity::Error => 1,
         Severity::Warning => 2,
     };
     let mut message = d.message.clone();
-    // A diagnostic whose place is in another source (a loaded file, the stdlib) is shown at the
-    // top of the document, naming where it is.
     let r = match &d.primary {
-        Some(p) if p.span.source == a.root => range(&a.map, p.span),
-        Some(p) => {
-            let src = a.map.get(p.span.source);
-            let (line, col) = src.line_col(p.span.start as usize);
-            message = format!("{message} (in {}:{line}:{col})", src.name);
-            lt::Range::default()
-        }
+        Some(p) => range(&a.map, p.span),
         None => lt::Range::default(),
     };
     if let Some(p) = &d.primary
