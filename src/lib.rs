@@ -13,6 +13,7 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used))]
 #![warn(clippy::todo, clippy::dbg_macro)]
 
+pub mod api;
 pub mod check;
 pub mod cli;
 pub mod control;

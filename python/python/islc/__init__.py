@@ -1,0 +1,90 @@
+"""islc from Python: check and verify `.isl` files, open results as xarray Datasets.
+
+>>> import islc
+>>> islc.check("examples/crossing_2d.isl")            # [] when the file is clean
+>>> report = islc.verify("examples/crossing_2d.isl", grid="x=21,y=21", accuracy="low", out="out")
+>>> ds = islc.open_results("out")                     # lazy, memory-mapped tubes
+>>> ds["satisfaction_A"].sel(t=0.0, method="nearest").plot()
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Optional, Union
+
+from . import _islc
+from ._backend import open_results
+
+__all__ = ["IslcError", "check", "verify", "open_results", "__version__"]
+__version__ = _islc.__islc_version__
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+class IslcError(Exception):
+    """The file or the run has errors; `diagnostics` holds them (dicts as `islc check --format json`)."""
+
+    def __init__(self, message: str, diagnostics: list[dict[str, Any]]):
+        super().__init__(message)
+        self.diagnostics = diagnostics
+
+
+def _call(f, *args, **kwargs):
+    try:
+        return json.loads(f(*args, **kwargs))
+    except _islc.DiagnosticsError as e:
+        message, diagnostics = e.args
+        raise IslcError(message, json.loads(diagnostics)) from None
+
+
+def check(path: PathLike) -> list[dict[str, Any]]:
+    """Parse, check and lint one file; its diagnostics, sorted by position.
+
+    Each is a dict as `islc check --format json` prints: `code`, `severity` (`"error"` or
+    `"warning"`), `title`, `message`, `labels` (each with `file`, byte `start`/`end`, 1-based
+    `line`/`column`/`end_line`/`end_column`, `utf16`, `primary`, `message`), `notes`, `help`.
+    Raises `OSError` when the file cannot be read.
+    """
+    return _call(_islc.check_json, os.fspath(path))["diagnostics"]
+
+
+def verify(
+    path: PathLike,
+    grid: Optional[Union[str, dict[str, int]]] = None,
+    accuracy: str = "high",
+    out: Optional[PathLike] = None,
+    *,
+    grid_scale: Optional[float] = None,
+    cache: Union[None, bool, PathLike] = None,
+    threads: Optional[int] = None,
+) -> dict[str, Any]:
+    """Verify a scenario as `islc verify` does and return its report (`report.json`, a dict).
+
+    `grid`: node counts per axis, `"x=21,y=21"` or `{"x": 21, "y": 21}`; `accuracy`: `low`,
+    `medium`, `high` or `very_high`; `out`: the results directory (default
+    `islc-out/<file stem>`), which `open_results` reads; `cache`: `None` for the default tube
+    cache, `False` for none, a path for that directory. The report's `results_dir` key is added
+    here and names the directory written. Warnings of the run are under `report["warnings"]`
+    and `report["diagnostics"]`. Raises `IslcError` (with `.diagnostics`) when the file or the
+    run has errors, `ValueError` for bad arguments and `OSError` for unreadable files.
+    """
+    if isinstance(grid, dict):
+        grid = ",".join(f"{k}={int(v)}" for k, v in grid.items())
+    no_cache = cache is False
+    cache_dir = None if cache is None or cache is False or cache is True else os.fspath(cache)
+    doc = _call(
+        _islc.verify_json,
+        os.fspath(path),
+        grid=grid,
+        grid_scale=grid_scale,
+        accuracy=accuracy,
+        out=None if out is None else os.fspath(out),
+        cache=cache_dir,
+        no_cache=no_cache,
+        threads=threads,
+    )
+    report = doc["report"]
+    report["results_dir"] = doc["out"]
+    report["diagnostics"] = doc["warnings"]
+    return report

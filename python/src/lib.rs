@@ -1,0 +1,86 @@
+//! `islc._islc`: the extension module of the Python package (`python/python/islc/` wraps it).
+//! Every function calls islc's library entry points ([`islc::api`]) and returns JSON text that
+//! the Python side decodes; long calls release the GIL.
+
+use islc::api::{self, ApiError, CacheChoice, VerifyRequest};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyOSError, PyValueError};
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+create_exception!(
+    _islc,
+    DiagnosticsError,
+    PyException,
+    "The file or the run has errors: (message, diagnostics JSON)."
+);
+
+fn to_py(e: ApiError) -> PyErr {
+    match e {
+        ApiError::Io(m) => PyOSError::new_err(m),
+        ApiError::Usage(m) => PyValueError::new_err(m),
+        ApiError::Diagnostics(ds) => {
+            let msg = ApiError::Diagnostics(ds.clone()).to_string();
+            DiagnosticsError::new_err((msg, serde_json::Value::Array(ds).to_string()))
+        }
+    }
+}
+
+/// `islc check --format json` of one file, as JSON text.
+#[pyfunction]
+fn check_json(py: Python<'_>, path: PathBuf) -> PyResult<String> {
+    py.detach(|| api::check_path(&path)).map(|v| v.to_string()).map_err(to_py)
+}
+
+/// Verify a scenario; JSON text `{"report": ..., "out": DIR, "warnings": [...]}`.
+/// `cache`: `None` the default directory, `False` no cache, a path that directory.
+#[pyfunction]
+#[pyo3(signature = (path, grid=None, grid_scale=None, accuracy="high", out=None, cache=None, no_cache=false, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn verify_json(
+    py: Python<'_>,
+    path: PathBuf,
+    grid: Option<String>,
+    grid_scale: Option<f64>,
+    accuracy: &str,
+    out: Option<PathBuf>,
+    cache: Option<PathBuf>,
+    no_cache: bool,
+    threads: Option<usize>,
+) -> PyResult<String> {
+    let mut req = VerifyRequest::new(path);
+    req.grid = grid;
+    req.grid_scale = grid_scale;
+    req.accuracy = api::parse_accuracy(accuracy).map_err(to_py)?;
+    req.out = out;
+    req.cache = match (no_cache, cache) {
+        (true, _) => CacheChoice::Off,
+        (false, Some(d)) => CacheChoice::Dir(d),
+        (false, None) => CacheChoice::Default,
+    };
+    req.threads = threads;
+    let v = py.detach(|| api::verify_path(&req)).map_err(to_py)?;
+    let doc = serde_json::json!({
+        "report": v.report,
+        "out": v.out.display().to_string(),
+        "warnings": v.warnings,
+    });
+    Ok(doc.to_string())
+}
+
+/// The coordinates of a results directory's grid, from its manifest: JSON text
+/// `[{"name", "unit", "periodic", "values": [...]}, ...]` in state order.
+#[pyfunction]
+fn axes_json(py: Python<'_>, dir: PathBuf) -> PyResult<String> {
+    py.detach(|| api::result_axes(&dir)).map(|v| v.to_string()).map_err(to_py)
+}
+
+#[pymodule]
+fn _islc(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(check_json, m)?)?;
+    m.add_function(wrap_pyfunction!(verify_json, m)?)?;
+    m.add_function(wrap_pyfunction!(axes_json, m)?)?;
+    m.add("DiagnosticsError", m.py().get_type::<DiagnosticsError>())?;
+    m.add("__islc_version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
