@@ -149,3 +149,29 @@ def test_readme_example_plots_a_slice(crossing, tmp_path):
         os.chdir(cwd)
     png = tmp_path / "slice.png"
     assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_to_zarr_round_trips_through_open_zarr(merge, tmp_path):
+    zarr = pytest.importorskip("zarr")
+    _, out = merge
+    store = tmp_path / "merge.zarr"
+    back = islc.to_zarr(out, store)
+    ds = islc.open_results(out)
+    g = zarr.open_group(str(store), mode="r")
+    assert g.metadata.zarr_format == 3
+    a = g["satisfaction_M"]
+    assert a.chunks == (1, 11, 11, 8)  # one chunk per time row
+    assert a.compressors and "zstd" in type(a.compressors[0]).__name__.lower()
+    reopened = xr.open_zarr(store, consolidated=False)
+    for z in (back, reopened):
+        assert set(z.data_vars) == set(ds.data_vars)
+        for c in ("t", "x", "y", "theta"):
+            np.testing.assert_array_equal(z[c].values, ds[c].values)
+            assert z[c].attrs["units"] == ds[c].attrs["units"]
+        assert z["theta"].attrs["periodic"] == 1
+        for n in ds.data_vars:
+            assert z[n].dims == ds[n].dims and z[n].attrs["vehicle" if "vehicle" in ds[n].attrs else "kind"]
+            np.testing.assert_array_equal(z[n].values, ds[n].values)
+        assert z.attrs["vehicles"] == ["M", "R", "S"]
+    with pytest.raises(Exception):
+        islc.to_zarr(out, store)  # an existing store is not overwritten

@@ -14,9 +14,9 @@ import os
 from typing import Any, Optional, Union
 
 from . import _islc
-from ._backend import open_results
+from ._backend import open_results, to_zarr
 
-__all__ = ["IslcError", "check", "verify", "open_results", "__version__"]
+__all__ = ["IslcError", "check", "verify", "open_results", "to_zarr", "__version__"]
 __version__ = _islc.__islc_version__
 
 PathLike = Union[str, "os.PathLike[str]"]

@@ -7,7 +7,8 @@ Coordinates come from the manifest: `t` (the sample times, in s) and one per sta
 x–y region one variable (`road`, `constraint_<vehicle>`). Nothing is read when the Dataset is
 opened: every variable is a lazily indexed array that memory-maps its `.npy` file
 (`numpy.load(mmap_mode="r")`) and reads only the slice asked for. Also available as
-`xarray.open_dataset(dir, engine="islc")`.
+`xarray.open_dataset(dir, engine="islc")`. `to_zarr` writes the same Dataset as a Zarr v3
+store (chunked by time row, zstd-compressed) for tools that read Zarr.
 """
 
 from __future__ import annotations
@@ -105,6 +106,26 @@ def open_results(directory) -> xr.Dataset:
         "source": "islc verify",
     }
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def to_zarr(directory, store, *, compression_level: int = 3) -> xr.Dataset:
+    """Write a results directory as a Zarr v3 store (needs the `zarr` package, >= 3).
+
+    Every tube is chunked by time row (one chunk per sample time, the whole grid in it) and
+    compressed with zstd at `compression_level`; coordinates, units and attributes are those of
+    `open_results`, so `xarray.open_zarr(store)` gives the same Dataset. The `.npy` directory is
+    left as it is. Returns the Dataset opened lazily from the new store.
+    """
+    import zarr
+
+    ds = open_results(directory)
+    encoding = {}
+    for name, v in ds.data_vars.items():
+        chunks = tuple(1 if d == "t" else n for d, n in zip(v.dims, v.shape))
+        encoding[name] = {"chunks": chunks, "compressors": [zarr.codecs.ZstdCodec(level=compression_level)]}
+    # Variables are read (through their memory maps) one chunk at a time as they are written.
+    ds.to_zarr(os.fspath(store), zarr_format=3, mode="w-", encoding=encoding, consolidated=False)
+    return xr.open_zarr(os.fspath(store), consolidated=False)
 
 
 class IslcBackendEntrypoint(BackendEntrypoint):
