@@ -27,5 +27,11 @@ echo "==> pytest python/tests (the islc package)"
 if [ ! -x target/release/islc ]; then
     cargo build --release --locked
 fi
+# zsh and fish check the syntax of their completion scripts (Debian packages; as root).
+if { ! command -v zsh || ! command -v fish; } >/dev/null 2>&1 && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "==> apt-get install zsh fish"
+    apt-get update -qq >/dev/null
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends zsh fish >/dev/null
+fi
 echo "==> pytest tests/python (islc lsp with pytest-lsp, SARIF schema, completions, man)"
 (cd tests/python && ISLC_BIN="$PWD/../../target/release/islc" "../../$VENV/bin/python" -m pytest -q -p no:cacheprovider .)
