@@ -1,5 +1,6 @@
 """`islc lsp` driven end to end by a real LSP client (pytest-lsp, on pygls/lsprotocol), which
-also checks every server message against the capabilities of the client it imitates (VS Code's).
+also checks the results against the capabilities of the client it imitates (VS Code's;
+a violation is an error, see pytest.ini).
 """
 
 import asyncio
