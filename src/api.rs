@@ -120,6 +120,9 @@ pub fn parse_accuracy(s: &str) -> Result<Accuracy, ApiError> {
 #[derive(Clone, Debug)]
 pub struct Verified {
     pub report: Value,
+    /// The report as `report.json` holds it, byte for byte (`report` went through serde_json's
+    /// float parser, which does not round-trip every `f64` exactly).
+    pub report_json: String,
     pub out: PathBuf,
     pub warnings: Vec<Value>,
 }
@@ -188,9 +191,10 @@ pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
         Err(e) => return Err(ApiError::Diagnostics(as_json(&map, &[e.into_diagnostic()]))),
     };
     warnings.extend(as_json(&map, &outcome.warnings));
-    let report = serde_json::from_str(&outcome.report.to_json())
+    let report_json = outcome.report.to_json();
+    let report = serde_json::from_str(&report_json)
         .map_err(|e| ApiError::Io(format!("the report is not JSON: {e}")))?;
-    Ok(Verified { report, out, warnings })
+    Ok(Verified { report, report_json, out, warnings })
 }
 
 /// The grid of a results directory (from its validated `manifest.json`), axis by axis in state

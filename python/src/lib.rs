@@ -60,12 +60,13 @@ fn verify_json(
     };
     req.threads = threads;
     let v = py.detach(|| api::verify_path(&req)).map_err(to_py)?;
-    let doc = serde_json::json!({
-        "report": v.report,
-        "out": v.out.display().to_string(),
-        "warnings": v.warnings,
-    });
-    Ok(doc.to_string())
+    // The report's own text (exact floats), not a re-serialization of the parsed value.
+    let out = serde_json::Value::String(v.out.display().to_string());
+    Ok(format!(
+        r#"{{"report": {}, "out": {out}, "warnings": {}}}"#,
+        v.report_json,
+        serde_json::Value::Array(v.warnings)
+    ))
 }
 
 /// The coordinates of a results directory's grid, from its manifest: JSON text
