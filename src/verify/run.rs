@@ -8,10 +8,11 @@
 //!    constraint), looked up in the [`Cache`] under a key that extends the plan's content hash
 //!    with the runtime's scheme, precision and the grid actually used (`--grid` changes it); a
 //!    miss is solved and stored; a corrupt entry is reported (W0501) and recomputed.
-//! 3. **danger**: every higher-priority corridor projected on `(x, y)` (min over the other axes,
-//!    per sample), the pointwise minimum over vehicles, inflated by the clearance with
-//!    [`hj::tube::inflate_2d`] (exact Euclidean; clearance 0 = none). It stays an x–y field
-//!    (`[n_times, n_x, n_y]`) broadcast lazily per sample.
+//! 3. **danger**: every *admitted* higher-priority corridor's x–y cells, swept over each sample
+//!    interval and inflated by the safety distance (clearance, footprints, half the x–y cell
+//!    diagonal, the higher vehicle's speed × half the step; [`super::danger`]), the pointwise
+//!    minimum over vehicles. It stays an x–y field (`[n_times, n_x, n_y]`) broadcast lazily per
+//!    sample. Vehicles that were not admitted are left out and reported (`verified_without`).
 //! 4. **online**: `t_a` is the first sample at which `{V_off ≤ 0}` meets the danger set, `t_b`
 //!    one sample past the last (capped at the horizon). `ReachAvoid` over `[0, t_b]` with target
 //!    `G`, constraint `C ∩ Dᶜ` given per sample, and terminal value `V_off(t_b)`; the
@@ -21,21 +22,26 @@
 //!    window by [`window::resolve`]; forward tube from the departure target, released only
 //!    inside the window, constrained to the satisfaction tube (solved as a backward
 //!    reach-avoid problem of the time-reversed model, with every field time-reversed); arrival
-//!    target `forward ∩ exit` and its window by the same rule; backward reach-avoid tube to the
-//!    arrival target inside its window, constrained to the forward tube, from the departure
-//!    start to the arrival end; the corridor is that tube (`max` with the forward tube, which it
-//!    already lies in), `+big` (empty) outside `[departure start, arrival end]`. The corridor
-//!    with its windows is cached under [`corridor_cache_key`]: the Merkle hash of its plan node
-//!    ([`crate::opt::hash::plan_node_hashes`]) covers its own sets, windows and satisfaction
-//!    tube and, through its danger set, the clearance and the chain of higher-priority corridors,
-//!    so a hit is exactly the corridor this run would compute (the runtime is deterministic).
-//!    On a hit the corridor steps are skipped; the online pass that precedes them still runs
-//!    (it is the satisfaction set the verdict and the results need), so a second run of an
-//!    unchanged file costs its online passes alone.
-//! 6. **verdict**: feasible iff `sat ∩ entry` is non-empty on a departure window
-//!    (the vehicle's window rule over the samples where it is non-empty). `entry_fraction` is
-//!    the fraction of the entry set's grid nodes inside the satisfaction set at the window's
-//!    first sample; without a window, the largest such fraction over all samples.
+//!    window where a grid cell may meet both the forward tube and `exit ∩ sat`; backward
+//!    reach-avoid tube to `exit ∩ sat` inside the arrival window, constrained to the
+//!    satisfaction tube (not to the forward tube's nodes, which a thin forward tube lacks), from
+//!    the departure start to the arrival end. The corridor node keeps both: its x–y **cells**
+//!    ([`super::cells`]: every corner of every cell in which both tubes may be `≤ 0`), which
+//!    danger sets are built from, and its value `max(forward, backward)` at the nodes, which
+//!    controllers and plots use; `+big` (empty) outside `[departure start, arrival end]`. The
+//!    corridor with its windows and cells is cached under [`corridor_cache_key`]: the Merkle
+//!    hash of its plan node ([`crate::opt::hash::plan_node_hashes`]) covers its own sets,
+//!    windows and satisfaction tube and, through its danger set, the clearance, footprints and
+//!    the chain of higher-priority corridors, so a hit is exactly the corridor this run would
+//!    compute (the runtime is deterministic). On a hit the corridor steps are skipped; the
+//!    online pass that precedes them still runs (it is the satisfaction set the verdict and the
+//!    results need), so a second run of an unchanged file costs its online passes alone.
+//! 6. **verdict** ([`verdict_reason`]): feasible iff the entry and the exit hold grid nodes,
+//!    `sat ∩ entry` is non-empty on a departure window, the vehicle has an arrival window, and
+//!    its corridor cells have no hole in time. `entry_fraction` is the fraction of the entry
+//!    set's grid nodes inside the satisfaction set at the window's first sample; without a
+//!    window, the largest such fraction over all samples. A feasible vehicle is admitted: only
+//!    admitted corridors are danger for lower vehicles.
 //!
 //! Memory: a value is dropped after the last step that reads it; a corridor that only later
 //! danger sets read is kept as its x–y projection. On the reference grid (2.29 M nodes, one
