@@ -18,6 +18,7 @@ pub mod cli;
 pub mod control;
 pub mod diagnostic;
 pub mod fmt;
+pub mod fsread;
 pub mod hj;
 pub mod lsp;
 pub mod model;

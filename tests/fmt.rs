@@ -172,8 +172,11 @@ fn check_mode_lists_files_and_write_mode_rewrites() {
     let bad = dir.path().join("bad.isl");
     let good = dir.path().join("good.isl");
     let broken = dir.path().join("broken.isl");
-    std::fs::write(&bad, "set a=b and c;\n").expect("write");
-    std::fs::write(&good, "set a = b and c;\n").expect("write");
+    // Files that check (fmt rewrites nothing that has errors): two sets of a model's states.
+    let head = "use std::models::single_integrator;\nset b = x >= 0 m;\nset c = y >= 0 m;\n";
+    let head_u = "use std::models::single_integrator;\nset b = x ≥ 0 m;\nset c = y ≥ 0 m;\n";
+    std::fs::write(&bad, format!("{head}set a=b and c;\n")).expect("write");
+    std::fs::write(&good, format!("{head}set a = b and c;\n")).expect("write");
     std::fs::write(&broken, "set a = b &&;\n").expect("write");
     let islc = |args: &[&str]| {
         std::process::Command::new(env!("CARGO_BIN_EXE_islc")).args(args).output().expect("runs islc")
@@ -182,13 +185,17 @@ fn check_mode_lists_files_and_write_mode_rewrites() {
     let out = islc(&["fmt", "--check", &bad.to_string_lossy(), &good.to_string_lossy()]);
     assert_eq!(out.status.code(), Some(1));
     assert_eq!(String::from_utf8_lossy(&out.stdout), format!("{}\n", bad.display()));
-    assert_eq!(std::fs::read_to_string(&bad).expect("read"), "set a=b and c;\n", "--check writes nothing");
+    assert_eq!(
+        std::fs::read_to_string(&bad).expect("read"),
+        format!("{head}set a=b and c;\n"),
+        "--check writes nothing"
+    );
     // A directory: every .isl file inside; the broken one is refused and left alone.
     let out = islc(&["fmt", "--unicode", d]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("not formatted (syntax errors)"));
-    assert_eq!(std::fs::read_to_string(&bad).expect("read"), "set a = b ∧ c;\n");
-    assert_eq!(std::fs::read_to_string(&good).expect("read"), "set a = b ∧ c;\n");
+    assert_eq!(std::fs::read_to_string(&bad).expect("read"), format!("{head_u}set a = b ∧ c;\n"));
+    assert_eq!(std::fs::read_to_string(&good).expect("read"), format!("{head_u}set a = b ∧ c;\n"));
     assert_eq!(std::fs::read_to_string(&broken).expect("read"), "set a = b &&;\n");
     let out = islc(&["fmt", "--check", "--ascii", &bad.to_string_lossy()]);
     assert_eq!(out.status.code(), Some(1));

@@ -302,6 +302,21 @@ impl Cx<'_> {
                 }
             }
         };
+        // A constant part that is NaN or infinite (`1 m / 0`, `ln(0)`, `1e308 * 10`) is an error
+        // here, at its own span: passed on, a NaN bound would make a constraint vanish silently
+        // (every comparison with NaN is false). Children were checked first, so the innermost
+        // non-finite constant is the one reported, once.
+        if let Some(v) = t.constant()
+            && !v.is_finite()
+        {
+            let what = if v.is_nan() { "not a number (NaN)".to_string() } else { format!("{v}") };
+            self.diags.push(
+                Diagnostic::error(Code::E0224, "constant expression is not a finite number")
+                    .with_primary(span, format!("this evaluates to {what}"))
+                    .with_help("look for a division by zero, a logarithm of zero or a negative number, or an overflow"),
+            );
+            return None;
+        }
         Some(t)
     }
 

@@ -28,10 +28,10 @@ pub struct VehicleScope<'v> {
     pub name: &'v str,
     pub model_id: ModelId,
     pub model: Model,
-    /// Vehicles above this one, highest first (names and ids).
-    pub higher: Vec<(String, VehicleId)>,
-    /// Every vehicle, for `conflict(V)` resolution.
-    pub all: Vec<String>,
+    /// Vehicles above this one, highest first.
+    pub higher: &'v [VehicleId],
+    /// Every vehicle's name, by id, for `conflict(V)` resolution.
+    pub names: &'v [String],
     pub horizon: f64,
 }
 
@@ -206,17 +206,17 @@ impl Cx<'_> {
                         // The highest-priority vehicle has no danger set: `conflict(higher)` is false.
                         FormulaKind::False
                     } else {
-                        FormulaKind::Conflict(v.higher.iter().map(|(_, id)| *id).collect())
+                        FormulaKind::Conflict(v.higher.to_vec())
                     }
                 } else {
                     let mut ids = Vec::new();
                     let mut ok = true;
                     for n in vehicles {
-                        if let Some((_, id)) = v.higher.iter().find(|(h, _)| *h == n.name) {
+                        if let Some(id) = v.higher.iter().find(|id| v.names[id.0 as usize] == n.name) {
                             if !ids.contains(id) {
                                 ids.push(*id);
                             }
-                        } else if v.all.contains(&n.name) {
+                        } else if v.names.contains(&n.name) {
                             let why = if n.name == v.name {
                                 "a vehicle cannot conflict with itself".to_string()
                             } else {
@@ -235,7 +235,7 @@ impl Cx<'_> {
                                     format!(
                                         "vehicles above `{}`: {}",
                                         v.name,
-                                        v.higher.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
+                                        v.higher.iter().map(|id| v.names[id.0 as usize].as_str()).collect::<Vec<_>>().join(", ")
                                     )
                                 }),
                             );
@@ -244,7 +244,7 @@ impl Cx<'_> {
                             let mut d =
                                 Diagnostic::error(Code::E0201, format!("unknown vehicle `{}`", n.name))
                                     .with_primary(n.span, "no vehicle of this name");
-                            if let Some(s) = super::suggest(&n.name, v.all.iter().map(String::as_str)) {
+                            if let Some(s) = super::suggest(&n.name, v.names.iter().map(String::as_str)) {
                                 d = d.with_help(format!("did you mean `{s}`?"));
                             }
                             self.diags.push(d);

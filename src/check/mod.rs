@@ -40,12 +40,17 @@ pub trait Loader {
     fn load(&self, path: &Path) -> std::io::Result<String>;
 }
 
-/// Reads modules from disk; paths are already joined to the including file's directory.
+/// Reads modules from disk; paths are already joined to the including file's directory. Only
+/// regular files within the source size limit are read ([`crate::fsread`]): a FIFO or
+/// `/dev/zero` named by a `use` is an error, not a hang.
 pub struct FsLoader;
 
 impl Loader for FsLoader {
     fn load(&self, path: &Path) -> std::io::Result<String> {
-        std::fs::read_to_string(path)
+        crate::fsread::read_source_text(path).map_err(|e| match e {
+            crate::fsread::ReadError::Io { source, .. } => source,
+            other => std::io::Error::new(std::io::ErrorKind::InvalidData, other.reason()),
+        })
     }
 }
 
@@ -129,6 +134,15 @@ fn load_modules(
                         Path::new(including).parent().map_or_else(|| PathBuf::from(rel), |d| d.join(rel))
                     };
                     let name = path.to_string_lossy().into_owned();
+                    if !rel.ends_with(".isl") {
+                        // Never read (nor quote in a syntax error) a file that is not a module.
+                        diags.push(
+                            Diagnostic::error(Code::E0222, format!("cannot use `{rel}`: not an .isl file"))
+                                .with_primary(u.target_span, "only `.isl` files can be used")
+                                .with_help("name a module file ending in `.isl`, e.g. `use \"lanes.isl\";`"),
+                        );
+                        continue;
+                    }
                     match map.find(&name) {
                         Some(s) => Some(s),
                         None => match loader.load(&path) {
@@ -331,10 +345,19 @@ impl<'a> Cx<'a> {
         }
     }
 
-    /// The source text under a span, with runs of whitespace collapsed (for set names).
+    /// The source text under a span, without comments and with runs of whitespace collapsed
+    /// (for set names: a comment is not part of a name, and `islc fmt` may move it).
     pub fn text(&self, span: Span) -> String {
         let t = self.map.get(span.source).text.get(span.range()).unwrap_or("");
-        t.split_whitespace().collect::<Vec<_>>().join(" ")
+        let mut kept = String::with_capacity(t.len());
+        let mut at = 0;
+        for c in crate::fmt::comments::scan(t) {
+            kept.push_str(&t[at..c.start]);
+            kept.push(' ');
+            at = c.end;
+        }
+        kept.push_str(&t[at.min(t.len())..]);
+        kept.split_whitespace().collect::<Vec<_>>().join(" ")
     }
 
     /// The display name of a set written at `span`: its text without enclosing parentheses.

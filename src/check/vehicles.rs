@@ -109,6 +109,16 @@ impl Cx<'_> {
         }
     }
 
+    /// Index of every vehicle by name (the first one of a name defined twice).
+    fn vehicle_index(&self) -> std::collections::HashMap<&str, usize> {
+        let mut m = std::collections::HashMap::new();
+        for (i, v) in self.vehicles.iter().enumerate() {
+            m.entry(v.name.name.as_str()).or_insert(i);
+        }
+        m
+    }
+
+    /// The checked priority order. Linear in the number of vehicles (hash lookups, no scans).
     fn priority(&mut self) -> Option<(Vec<VehicleId>, Span)> {
         let names: Vec<String> = self.vehicles.iter().map(|v| v.name.name.clone()).collect();
         let Some(p) = self.priorities.first().copied() else {
@@ -125,46 +135,54 @@ impl Cx<'_> {
                 }
             };
         };
+        let index = self.vehicle_index();
+        // Vehicles the order does not name at all: the likely meaning of a misspelt name.
+        let named: std::collections::HashSet<&str> = p.order.iter().map(|i| i.name.as_str()).collect();
+        let unnamed: Vec<&str> = names.iter().map(String::as_str).filter(|n| !named.contains(n)).collect();
         let mut order: Vec<VehicleId> = Vec::new();
-        let mut seen: Vec<(usize, Span)> = Vec::new();
+        let mut seen: Vec<Option<Span>> = vec![None; names.len()];
         let mut ok = true;
+        let mut diags = Vec::new();
         for id in &p.order {
-            match names.iter().position(|n| *n == id.name) {
+            match index.get(id.name.as_str()).copied() {
                 Some(i) => {
-                    if let Some((_, prev)) = seen.iter().find(|(j, _)| *j == i) {
-                        self.diags.push(
+                    if let Some(prev) = seen[i] {
+                        diags.push(
                             Diagnostic::error(
                                 Code::E0214,
                                 format!("vehicle `{}` appears twice in the priority order", id.name),
                             )
                             .with_primary(id.span, "named again here")
-                            .with_secondary(*prev, "first named here"),
+                            .with_secondary(prev, "first named here"),
                         );
                         ok = false;
                     } else {
-                        seen.push((i, id.span));
+                        seen[i] = Some(id.span);
                         order.push(VehicleId(i as u32));
                     }
                 }
                 None => {
                     let mut d = Diagnostic::error(Code::E0201, format!("unknown vehicle `{}`", id.name))
                         .with_primary(id.span, "no vehicle of this name");
-                    if let Some(s) = super::suggest(&id.name, names.iter().map(String::as_str)) {
-                        d = d.with_help(format!("did you mean `{s}`?"));
+                    let guess = super::suggest(&id.name, unnamed.iter().copied())
+                        .or_else(|| (unnamed.len() == 1).then(|| unnamed[0].to_string()))
+                        .or_else(|| super::suggest(&id.name, names.iter().map(String::as_str)));
+                    if let Some(s) = guess {
+                        d = d.with_help(if unnamed.contains(&s.as_str()) {
+                            format!("did you mean `{s}`? (the order does not name it)")
+                        } else {
+                            format!("did you mean `{s}`?")
+                        });
                     }
-                    self.diags.push(d);
+                    diags.push(d);
                     ok = false;
                 }
             }
         }
-        let missing: Vec<&str> = names
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| !seen.iter().any(|(j, _)| j == i))
-            .map(|(_, n)| n.as_str())
-            .collect();
+        let missing: Vec<&str> =
+            names.iter().zip(&seen).filter(|(_, s)| s.is_none()).map(|(n, _)| n.as_str()).collect();
         if !missing.is_empty() {
-            self.diags.push(
+            diags.push(
                 Diagnostic::error(
                     Code::E0214,
                     format!(
@@ -177,27 +195,28 @@ impl Cx<'_> {
             );
             ok = false;
         }
+        self.diags.extend(diags);
         ok.then_some((order, p.span))
     }
 
     /// The priority order as far as it is valid, then the vehicles it misses (for checking
     /// `conflict(...)` after a priority error).
     fn partial_order(&self) -> Vec<VehicleId> {
-        let mut order = Vec::new();
+        let index = self.vehicle_index();
+        let mut taken = vec![false; self.vehicles.len()];
+        let mut order = Vec::with_capacity(self.vehicles.len());
         if let Some(p) = self.priorities.first() {
             for id in &p.order {
-                if let Some(i) = self.vehicles.iter().position(|v| v.name.name == id.name) {
-                    let i = VehicleId(i as u32);
-                    if !order.contains(&i) {
-                        order.push(i);
-                    }
+                if let Some(&i) = index.get(id.name.as_str())
+                    && !std::mem::replace(&mut taken[i], true)
+                {
+                    order.push(VehicleId(i as u32));
                 }
             }
         }
-        for i in 0..self.vehicles.len() {
-            let i = VehicleId(i as u32);
-            if !order.contains(&i) {
-                order.push(i);
+        for (i, t) in taken.iter().enumerate() {
+            if !t {
+                order.push(VehicleId(i as u32));
             }
         }
         order
@@ -224,6 +243,13 @@ impl Cx<'_> {
         };
         let priority = self.priority();
         let names: Vec<String> = self.vehicles.iter().map(|v| v.name.name.clone()).collect();
+        // The order (or, after a priority error, its stand-in) and each vehicle's rank in it,
+        // computed once: per vehicle they would make checking quadratic in the vehicle count.
+        let order = priority.clone().map_or_else(|| self.partial_order(), |p| p.0);
+        let mut rank = vec![0; names.len()];
+        for (k, id) in order.iter().enumerate() {
+            rank[id.0 as usize] = k;
+        }
         let mut vehicles = Vec::new();
         let mut ok = true;
         for (vi, v) in self.vehicles.clone().into_iter().enumerate() {
@@ -270,6 +296,7 @@ impl Cx<'_> {
                 count(self, v.exits.len(), "exit", &v.exits.iter().map(|e| e.span).collect::<Vec<_>>());
             let s_ok =
                 count(self, v.specs.len(), "spec", &v.specs.iter().map(|e| e.span).collect::<Vec<_>>());
+            let fragment_from = self.diags.len();
             for s in &v.specs {
                 self.fragment(s, false, None);
             }
@@ -279,7 +306,6 @@ impl Cx<'_> {
                 ok = false;
             }
             let time = time.clone().unwrap_or(TimeSpec { horizon: 1e9, step: 1.0 });
-            let order = priority.clone().map_or_else(|| self.partial_order(), |p| p.0);
             let (model_id, model) = match model_id {
                 Some(id) => (id, self.instances[id.0 as usize].def.model.clone()),
                 None => match self.decl_models.get(&v.model.name).cloned().flatten() {
@@ -290,13 +316,13 @@ impl Cx<'_> {
             if v.entries.is_empty() || v.exits.is_empty() || v.specs.is_empty() {
                 continue;
             }
-            let k = order.iter().position(|&p| p == me).unwrap_or(0);
+            let k = rank[me.0 as usize];
             let scope = VehicleScope {
                 name: &v.name.name,
                 model_id,
                 model: model.clone(),
-                higher: order[..k].iter().map(|id| (names[id.0 as usize].clone(), *id)).collect(),
-                all: names.clone(),
+                higher: &order[..k],
+                names: &names,
                 horizon: time.horizon,
             };
             let endpoint = |cx: &mut Self, e: &ast::Endpoint| -> Option<(crate::check::hir::SetId, Window)> {
@@ -308,8 +334,7 @@ impl Cx<'_> {
             };
             let entry = endpoint(self, &v.entries[0]);
             let exit = endpoint(self, &v.exits[0]);
-            let errors = self.diags.error_count();
-            let spec = if errors == 0 || !self.spec_has_fragment_error(&v.specs[0]) {
+            let spec = if !self.spec_has_fragment_error(&v.specs[0], fragment_from) {
                 self.formula(&v.specs[0], &scope)
             } else {
                 None
@@ -347,9 +372,10 @@ impl Cx<'_> {
         })
     }
 
-    /// Whether the fragment check reported an error inside this spec (then it is not converted).
-    fn spec_has_fragment_error(&self, spec: &ast::Logic) -> bool {
-        self.diags.iter().any(|d| {
+    /// Whether the fragment check reported an error inside this spec (then it is not converted);
+    /// only the diagnostics from index `from` on (this vehicle's fragment check) are looked at.
+    fn spec_has_fragment_error(&self, spec: &ast::Logic, from: usize) -> bool {
+        self.diags.iter().skip(from).any(|d| {
             matches!(d.code, Code::E0217 | Code::E0218)
                 && d.primary.as_ref().is_some_and(|p| {
                     p.span.source == spec.span.source

@@ -23,19 +23,10 @@ pub struct CheckArgs {
     pub color: ColorChoice,
 }
 
-/// Read a source file; `Err` is a user-facing message (missing file, directory, not UTF-8).
+/// Read a source file; `Err` is a user-facing message (missing file, directory, FIFO or device,
+/// over the size limit, not UTF-8), printed as `islc: error[E0701]: ...` with exit code 2.
 pub fn read_source(path: &std::path::Path) -> Result<String, String> {
-    if path.is_dir() {
-        return Err(format!("`{}` is a directory, not an .isl file", path.display()));
-    }
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
-    String::from_utf8(bytes).map_err(|e| {
-        format!(
-            "`{}` is not valid UTF-8 (invalid byte at offset {})",
-            path.display(),
-            e.utf8_error().valid_up_to()
-        )
-    })
+    crate::fsread::read_source_text(path).map_err(|e| e.to_string())
 }
 
 /// Check one file: its source map and sorted diagnostics.
@@ -58,11 +49,12 @@ pub fn run(a: &CheckArgs) -> i32 {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let mut totals = (0usize, 0usize);
+    let mut omitted_total = 0usize;
     for path in &a.files {
         let (map, diags) = match check_file(path) {
             Ok(x) => x,
             Err(msg) => {
-                eprintln!("islc: error: {msg}");
+                eprintln!("islc: error[E0701]: {msg}");
                 code = EXIT_USAGE;
                 continue;
             }
@@ -74,24 +66,46 @@ pub fn run(a: &CheckArgs) -> i32 {
         if (errors > 0 || (a.deny_warnings && warnings > 0)) && code == EXIT_OK {
             code = EXIT_ERRORS;
         }
+        let (shown, omitted) = render::cap(&diags);
+        let file = path.display().to_string();
         match a.format {
             Format::Human => {
-                eprint!("{}", render::human(&map, &diags, color));
+                eprint!("{}", render::human(&map, shown, color));
+                if omitted > 0 {
+                    eprintln!("note: {}", render::omitted_note(&file, omitted));
+                }
                 if errors + warnings > 0 {
                     eprintln!("{}: {}", path.display(), summary(errors, warnings));
                 }
             }
             Format::Short => {
-                let _ = write!(out, "{}", render::short(&map, &diags));
+                let _ = write!(out, "{}", render::short(&map, shown));
+                if omitted > 0 {
+                    let _ = writeln!(out, "{file}: note: {}", render::omitted_note(&file, omitted));
+                }
             }
             Format::Github => {
-                let _ = write!(out, "{}", render::github(&map, &diags));
+                let _ = write!(out, "{}", render::github(&map, shown));
+                if omitted > 0 {
+                    let _ = writeln!(
+                        out,
+                        "::notice file={}::{}",
+                        render::github_property(&file),
+                        render::omitted_note(&file, omitted)
+                    );
+                }
             }
-            Format::Json => json_docs.extend(diags.iter().map(|d| render::json_value(&map, d))),
+            Format::Json => {
+                json_docs.extend(shown.iter().map(|d| render::json_value(&map, d)));
+                omitted_total += omitted;
+            }
         }
     }
     if a.format == Format::Json {
-        let doc = serde_json::json!({"diagnostics": json_docs, "errors": totals.0, "warnings": totals.1});
+        // `errors` and `warnings` count every diagnostic; `omitted` those beyond the per-file cap.
+        let doc = serde_json::json!({
+            "diagnostics": json_docs, "errors": totals.0, "warnings": totals.1, "omitted": omitted_total
+        });
         let _ = writeln!(out, "{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
     }
     code

@@ -55,6 +55,17 @@ pub enum SimFormat {
     Json,
 }
 
+/// Most initial states `--samples` accepts (each is a closed-loop simulation; the sampler tries
+/// 20,000 candidates per state).
+pub const MAX_SAMPLES: usize = 100_000;
+
+fn parse_samples(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (1..=MAX_SAMPLES).contains(&n) => Ok(n),
+        _ => Err(format!("give a whole number from 1 to {MAX_SAMPLES}")),
+    }
+}
+
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("what").required(true).args(["vehicle", "joint"])))]
 pub struct SimulateArgs {
@@ -66,8 +77,8 @@ pub struct SimulateArgs {
     /// Simulate all vehicles together and check their pairwise separation
     #[arg(long)]
     pub joint: bool,
-    /// Number of initial states (joint: of scenarios)
-    #[arg(long, default_value_t = 100)]
+    /// Number of initial states (joint: of scenarios), 1 to 100000
+    #[arg(long, default_value_t = 100, value_parser = parse_samples)]
     pub samples: usize,
     /// Seed of the sampler
     #[arg(long, default_value_t = 0)]

@@ -57,7 +57,7 @@ pub fn run(a: &TltArgs) -> i32 {
     let text = match read_source(&a.file) {
         Ok(t) => t,
         Err(msg) => {
-            eprintln!("islc: error: {msg}");
+            eprintln!("islc: error[E0701]: {msg}");
             return EXIT_USAGE;
         }
     };

@@ -1,5 +1,6 @@
 //! `islc verify FILE [--out DIR] [--grid AXIS=N,... | --grid-scale F] [--threads N]
-//! [--cache DIR | --no-cache] [--accuracy low|medium|high|very_high] [--format human|json]
+//! [--max-memory SIZE] [--cache DIR | --no-cache] [--accuracy low|medium|high|very-high]
+//! [--format human|json]
 //! [--quiet] [--color auto|always|never]`
 //!
 //! Exit codes: 0 every vehicle feasible; 3 the run completed and some vehicle is infeasible;
@@ -23,8 +24,20 @@ pub enum AccuracyArg {
     Low,
     Medium,
     High,
+    /// (also accepted as `very_high`, hj_reachability's spelling)
+    #[value(alias = "very_high")]
     VeryHigh,
 }
+
+/// Most worker threads `--threads` accepts: more than this is never useful and, spinning, can
+/// bring a machine to a halt.
+pub fn max_threads() -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (cores * 4).max(64)
+}
+
+/// Largest `--grid-scale` factor (a scale of 100 already multiplies a 3-D grid by a million).
+pub const MAX_GRID_SCALE: f64 = 100.0;
 
 impl AccuracyArg {
     fn get(self) -> Accuracy {
@@ -55,12 +68,16 @@ pub struct VerifyArgs {
     /// Override grid node counts, e.g. `x=11,y=11,theta=11,delta=5,v=5`
     #[arg(long, conflicts_with = "grid_scale")]
     pub grid: Option<String>,
-    /// Scale every axis' node count by F (rounded, at least 2)
+    /// Scale every axis' node count by F (rounded, at least 2; 0 < F <= 100)
     #[arg(long)]
     pub grid_scale: Option<f64>,
-    /// Worker threads [default: all cores]
+    /// Worker threads, from 1 to 4 × the cores (at least 64) [default: all cores]
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Refuse a run whose memory estimate exceeds this size (e.g. `4G`, `512M`)
+    /// [default: the physical memory]
+    #[arg(long, value_parser = crate::hj::memory::parse_bytes)]
+    pub max_memory: Option<u64>,
     /// Offline-tube cache directory [default: $ISLC_CACHE_DIR, $XDG_CACHE_HOME/islc or ~/.cache/islc]
     #[arg(long, conflicts_with = "no_cache")]
     pub cache: Option<PathBuf>,
@@ -92,10 +109,22 @@ pub fn run(a: &VerifyArgs) -> i32 {
     let text = match read_source(&a.file) {
         Ok(t) => t,
         Err(msg) => {
-            eprintln!("islc: error: {msg}");
+            eprintln!("islc: error[E0701]: {msg}");
             return EXIT_USAGE;
         }
     };
+    if let Some(n) = a.threads
+        && !(1..=max_threads()).contains(&n)
+    {
+        eprintln!("islc: error: invalid --threads {n}: give 1 to {} worker threads", max_threads());
+        return EXIT_USAGE;
+    }
+    if let Some(f) = a.grid_scale
+        && !(f.is_finite() && f > 0.0 && f <= MAX_GRID_SCALE)
+    {
+        eprintln!("islc: error: invalid --grid-scale {f}: give a factor in (0, {MAX_GRID_SCALE}]");
+        return EXIT_USAGE;
+    }
     let over = match (&a.grid, a.grid_scale) {
         (Some(g), _) => match GridOverride::parse_counts(g) {
             Ok(o) => Some(o),
@@ -131,6 +160,11 @@ pub fn run(a: &VerifyArgs) -> i32 {
             }
         }
     }
+    // Before the cache is opened or anything is allocated: a run that cannot fit is refused.
+    if let Err(e) = crate::hj::memory::check_run(&hir, a.max_memory) {
+        print(&[e.into_diagnostic()]);
+        return EXIT_ERRORS;
+    }
     let cache = if a.no_cache {
         None
     } else if let Some(dir) = &a.cache {
@@ -159,7 +193,7 @@ pub fn run(a: &VerifyArgs) -> i32 {
     };
     let progress = Progress::new(ProgressMode::auto(a.quiet));
     let result = match a.threads {
-        Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build() {
+        Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
             Ok(pool) => pool.install(|| verify(&hir, &opts, &progress)),
             Err(e) => {
                 eprintln!("islc: error: cannot start {n} threads: {e}");

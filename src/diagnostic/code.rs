@@ -106,6 +106,9 @@ codes! {
     E0606 => "specification outside the fragment `islc simulate` checks",
     E0607 => "a results directory has no corridor tube for a vehicle (`islc simulate --joint` needs one)",
 
+    // ---- E07xx: reading input files (owned by fsread and cli/) ---------------------------------
+    E0701 => "source file cannot be read (missing, not a regular file, too large or not UTF-8)",
+
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
     W0101 => "set is empty",
     W0102 => "set narrower than one grid cell",

@@ -19,20 +19,251 @@ fn trim_lines(s: &str) -> String {
     out
 }
 
-/// Render diagnostics for a terminal, rustc style.
+/// Lines longer than this many bytes are shown as windows around the labels' ends.
+const LONG_LINE: usize = 240;
+/// Bytes kept on each side of a label's end on a long line.
+const CONTEXT: usize = 60;
+/// Diagnostics printed per file by every format; the rest are counted in a final note
+/// ([`cap`]), so a generated file with thousands of mistakes prints in bounded time and space.
+pub const MAX_PER_FILE: usize = 200;
+
+/// The diagnostics to print and how many were left out ([`MAX_PER_FILE`]).
+pub fn cap(diags: &[Diagnostic]) -> (&[Diagnostic], usize) {
+    let n = diags.len().min(MAX_PER_FILE);
+    (&diags[..n], diags.len() - n)
+}
+
+/// The note printed after the first [`MAX_PER_FILE`] diagnostics of `file`.
+pub fn omitted_note(file: &str, omitted: usize) -> String {
+    format!(
+        "and {omitted} more diagnostic{} in `{file}` not shown (only the first {MAX_PER_FILE} are printed; fix these first)",
+        if omitted == 1 { "" } else { "s" }
+    )
+}
+
+/// Characters ariadne breaks lines at besides `\n`; shown as spaces so its line numbers agree
+/// with ours.
+fn is_other_line_break(c: char) -> bool {
+    matches!(c, '\r' | '\x0B' | '\x0C' | '\u{85}' | '\u{2028}' | '\u{2029}')
+}
+
+/// The lines of one source that one report shows, with everything else blanked: lines without
+/// a label end are empty (ariadne skips them), long lines are cut to windows around the label
+/// ends with `…` between. Building it costs the shown lines plus a byte per line above them,
+/// never the text of the file.
+struct Excerpt {
+    text: String,
+    /// Original byte offset of each label end -> byte offset in `text`.
+    points: std::collections::HashMap<usize, usize>,
+}
+
+/// The line a label end is drawn on: an offset at the very end of a text that ends in a
+/// newline belongs to the last line (after its newline, as ariadne draws "unexpected end of
+/// file"), not to the empty line after it.
+fn line_of(src: &crate::source::Source, offset: usize) -> usize {
+    let len = src.text.len();
+    if offset >= len && src.text.ends_with('\n') { src.line_index(len - 1) } else { src.line_index(offset) }
+}
+
+/// The header's 1-based line and column of a label start (see [`line_of`]).
+fn header_line_col(src: &crate::source::Source, offset: usize) -> (usize, usize) {
+    let len = src.text.len();
+    if offset >= len && src.text.ends_with('\n') {
+        let (l, c) = src.line_col(len - 1);
+        (l, c + 1)
+    } else {
+        src.line_col(offset)
+    }
+}
+
+fn floor_boundary(s: &str, mut i: usize) -> usize {
+    while i > 0 && !s.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+fn ceil_boundary(s: &str, mut i: usize) -> usize {
+    while i < s.len() && !s.is_char_boundary(i) {
+        i += 1;
+    }
+    i
+}
+
+impl Excerpt {
+    fn new(src: &crate::source::Source, points: &[usize]) -> Excerpt {
+        use std::collections::{BTreeMap, BTreeSet, HashMap};
+        let mut by_line: BTreeMap<usize, BTreeSet<usize>> = BTreeMap::new();
+        for &p in points {
+            let p = p.min(src.text.len());
+            by_line.entry(line_of(src, p)).or_default().insert(p);
+        }
+        let first_line = by_line.keys().next().copied().unwrap_or(0);
+        let last_line = by_line.keys().next_back().copied().unwrap_or(0);
+        // Empty lines stand for the lines above, so ariadne numbers the lines right (its margin
+        // ignores `with_display_line_offset`); they cost a byte each, never the line's text.
+        let mut text = "\n".repeat(first_line);
+        let mut map = HashMap::new();
+        for l in first_line..=last_line {
+            if l > first_line {
+                text.push('\n');
+            }
+            let Some(ps) = by_line.get(&l) else { continue };
+            let r = src.line_range(l);
+            let line = &src.text[r.clone()];
+            let rel: Vec<usize> = ps.iter().map(|&p| p - r.start).collect();
+            let mut windows: Vec<(usize, usize)> = Vec::new();
+            if line.len() <= LONG_LINE {
+                windows.push((0, line.len()));
+            } else {
+                for &p in &rel {
+                    let a = floor_boundary(line, p.saturating_sub(CONTEXT));
+                    let b = ceil_boundary(line, (p + CONTEXT).min(line.len()));
+                    match windows.last_mut() {
+                        Some(w) if a <= w.1 => w.1 = w.1.max(b),
+                        _ => windows.push((a, b)),
+                    }
+                }
+            }
+            let mut next = rel.iter().peekable();
+            let mut copied_to = 0;
+            for (a, b) in windows {
+                if a > copied_to {
+                    text.push('…');
+                }
+                for (i, ch) in line[a..b].char_indices() {
+                    while let Some(&&p) = next.peek() {
+                        if p > a + i {
+                            break;
+                        }
+                        map.insert(p + r.start, text.len());
+                        next.next();
+                    }
+                    text.push(if is_other_line_break(ch) { ' ' } else { ch });
+                }
+                copied_to = b;
+            }
+            if copied_to < line.len() {
+                // Points at the cut end of the line land after the ellipsis.
+                text.push('…');
+            }
+            for &p in next {
+                // At the end of the line, or (end of file) just after its newline.
+                map.insert(p + r.start, text.len() + usize::from(p > line.len()));
+            }
+        }
+        // The last line keeps its newline: ariadne counts it in a line's length (the arrow of a
+        // multi-line label ending there).
+        if last_line + 1 < src.line_count() {
+            text.push('\n');
+        }
+        Excerpt { text, points: map }
+    }
+
+    fn map(&self, src: &crate::source::Source, offset: usize) -> usize {
+        self.points.get(&offset.min(src.text.len())).copied().unwrap_or(0)
+    }
+}
+
+/// Render one diagnostic with a span through ariadne, on excerpts of its sources.
+fn human_one(map: &SourceMap, d: &Diagnostic, primary: &super::Label, color: bool) -> Option<String> {
+    use crate::source::SourceId;
+    let kind = match d.severity {
+        Severity::Error => ReportKind::Error,
+        Severity::Warning => ReportKind::Warning,
+    };
+    // Sources in order of first appearance, primary first; the label ends each one shows.
+    let labels: Vec<&super::Label> = std::iter::once(primary).chain(&d.secondary).collect();
+    let mut order: Vec<SourceId> = Vec::new();
+    for l in &labels {
+        if !order.contains(&l.span.source) {
+            order.push(l.span.source);
+        }
+    }
+    let ends = |l: &super::Label| {
+        let r = l.span.range();
+        // The line of the last byte is the one ariadne draws the end on.
+        [r.start, r.end, r.end.saturating_sub(1).max(r.start)]
+    };
+    let mut excerpts = Vec::new();
+    for (k, &id) in order.iter().enumerate() {
+        let points: Vec<usize> =
+            labels.iter().filter(|l| l.span.source == id).flat_map(|l| ends(l)).collect();
+        // A token no source text or name contains; replaced by the real `name:line:col` below.
+        let token = format!("\u{1}islc-source-{k}\u{1}");
+        excerpts.push((id, token, Excerpt::new(map.get(id), &points)));
+    }
+    let find = |id: SourceId| excerpts.iter().find(|e| e.0 == id).map(|e| (&e.1, &e.2));
+    let span_of = |l: &super::Label| {
+        let (token, ex) = find(l.span.source)?;
+        let (src, r) = (map.get(l.span.source), l.span.range());
+        let start = ex.map(src, r.start);
+        Some((token.clone(), start..ex.map(src, r.end).max(start)))
+    };
+    let main_color = if d.is_error() { Color::Red } else { Color::Yellow };
+    let config = Config::default().with_index_type(IndexType::Byte).with_color(color);
+    let primary_span = span_of(primary)?;
+    let mut b = Report::build(kind, primary_span.clone())
+        .with_config(config)
+        .with_code(d.code)
+        .with_message(&d.message)
+        .with_label(
+            Label::new(primary_span).with_message(&primary.message).with_color(main_color).with_order(0),
+        );
+    for (k, l) in d.secondary.iter().enumerate() {
+        b = b.with_label(
+            Label::new(span_of(l)?).with_message(&l.message).with_color(Color::Blue).with_order(k as i32 + 1),
+        );
+    }
+    for n in &d.notes {
+        b = b.with_note(n);
+    }
+    for h in &d.help {
+        b = b.with_help(h);
+    }
+    let sources: std::collections::HashMap<String, ariadne::Source<String>> = excerpts
+        .iter()
+        .map(|(_, token, ex)| (token.clone(), ariadne::Source::from(ex.text.clone())))
+        .collect();
+    let missing = |id: &String| Err::<String, String>(format!("no source `{id}`"));
+    let mut cache = ariadne::FnCache::new(missing).with_sources(sources);
+    let mut buf = Vec::new();
+    b.finish().write(&mut cache, &mut buf).ok()?;
+    let mut out = String::from_utf8_lossy(&buf).into_owned();
+    // Each source's header names the primary (in the primary's source) or the source's first
+    // label, with the true line and column of the full text.
+    for (k, (id, token, _)) in excerpts.iter().enumerate() {
+        let src = map.get(*id);
+        let at = if k == 0 {
+            primary.span.start
+        } else {
+            labels.iter().filter(|l| l.span.source == *id).map(|l| l.span.start).min().unwrap_or(0)
+        };
+        let (line, col) = header_line_col(src, at as usize);
+        let mut from = 0;
+        while let Some(found) = out[from..].find(token.as_str()) {
+            let pos = from + found;
+            let rest = &out[pos + token.len()..];
+            let tail = rest
+                .char_indices()
+                .find(|&(i, c)| !(c.is_ascii_digit() || c == '?' || (c == ':' && i < 16)))
+                .map_or(rest.len(), |(i, _)| i);
+            let real = format!("{}:{line}:{col}", src.name);
+            out.replace_range(pos..pos + token.len() + tail, &real);
+            from = pos + real.len();
+        }
+    }
+    Some(trim_lines(&out))
+}
+
+/// Render diagnostics for a terminal, rustc style. Cost is linear in the shown lines: each
+/// report sees only excerpts of its sources ([`Excerpt`]), so long lines are elided around
+/// the span and never re-scanned per diagnostic.
 pub fn human(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
-    let mut cache = ariadne::sources(map.iter().map(|(_, s)| (s.name.clone(), s.text.clone())));
     let mut out = String::new();
     for d in diags {
-        let kind = match d.severity {
-            Severity::Error => ReportKind::Error,
-            Severity::Warning => ReportKind::Warning,
-        };
         let Some(primary) = &d.primary else {
-            let sev = match d.severity {
-                Severity::Error => "error",
-                Severity::Warning => "warning",
-            };
+            let sev = severity(d.severity);
             out.push_str(&format!("[{}] {sev}: {}\n", d.code, d.message));
             for n in &d.notes {
                 out.push_str(&format!("  = note: {n}\n"));
@@ -42,39 +273,10 @@ pub fn human(map: &SourceMap, diags: &[Diagnostic], color: bool) -> String {
             }
             continue;
         };
-        let name = |s: crate::source::SourceId| map.get(s).name.clone();
-        let main_color = if d.is_error() { Color::Red } else { Color::Yellow };
-        let config = Config::default().with_index_type(IndexType::Byte).with_color(color);
-        let mut b = Report::build(kind, (name(primary.span.source), primary.span.range()))
-            .with_config(config)
-            .with_code(d.code)
-            .with_message(&d.message)
-            .with_label(
-                Label::new((name(primary.span.source), primary.span.range()))
-                    .with_message(&primary.message)
-                    .with_color(main_color)
-                    .with_order(0),
-            );
-        for (k, l) in d.secondary.iter().enumerate() {
-            b = b.with_label(
-                Label::new((name(l.span.source), l.span.range()))
-                    .with_message(&l.message)
-                    .with_color(Color::Blue)
-                    .with_order(k as i32 + 1),
-            );
+        match human_one(map, d, primary, color) {
+            Some(s) => out.push_str(&s),
+            None => out.push_str(&format!("[{}] {}\n", d.code, d.message)),
         }
-        for n in &d.notes {
-            b = b.with_note(n);
-        }
-        for h in &d.help {
-            b = b.with_help(h);
-        }
-        let mut buf = Vec::new();
-        if b.finish().write(&mut cache, &mut buf).is_err() {
-            out.push_str(&format!("[{}] {}\n", d.code, d.message));
-            continue;
-        }
-        out.push_str(&trim_lines(&String::from_utf8_lossy(&buf)));
     }
     out
 }
@@ -159,7 +361,7 @@ fn github_data(s: &str) -> String {
 }
 
 /// Escape a property value of a GitHub Actions workflow command (also `:` and `,`).
-fn github_property(s: &str) -> String {
+pub(crate) fn github_property(s: &str) -> String {
     github_data(s).replace(':', "%3A").replace(',', "%2C")
 }
 

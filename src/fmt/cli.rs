@@ -2,15 +2,38 @@
 //!
 //! Directories are searched recursively for `*.isl` files (in sorted order). Without `--check`
 //! changed files are rewritten in place; with `--check` nothing is written, every file that
-//! would change is listed on stdout and the exit code is 1. A file with syntax errors is never
-//! rewritten: its diagnostics go to stderr and the exit code is 1.
+//! would change is listed on stdout and the exit code is 1. A file with errors (syntax or check)
+//! is never rewritten: its diagnostics go to stderr and the exit code is 1. A file is written only
+//! when its checked meaning ([`super::meaning`]) is the same before and after, and then
+//! atomically: a temporary file in the same directory, fsync, rename over the original (a full
+//! disk or a kill mid-write leaves the original intact).
 
-use super::{OpStyle, Options, format_source};
+use super::{OpStyle, Options, format_source, meaning};
+use crate::check::FsLoader;
 use crate::cli::check::read_source;
 use crate::cli::{EXIT_ERRORS, EXIT_OK, EXIT_USAGE};
 use crate::diagnostic::render;
 use crate::source::SourceMap;
+use std::io::Write;
 use std::path::{Path, PathBuf};
+
+/// Replace `path`'s contents with `text` without ever leaving it truncated: write a temporary
+/// file next to it (same file system, so the rename is atomic), copy the permissions, fsync,
+/// rename, fsync the directory. A symbolic link is followed: its target is replaced.
+pub fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {
+    let target = std::fs::canonicalize(path)?;
+    let dir = target.parent().unwrap_or(Path::new("."));
+    let mut tmp = tempfile::Builder::new().prefix(".islc-fmt-").suffix(".tmp").tempfile_in(dir)?;
+    tmp.write_all(text.as_bytes())?;
+    tmp.as_file().set_permissions(std::fs::metadata(&target)?.permissions())?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(&target).map_err(|e| e.error)?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        // Best effort: not every platform can fsync a directory.
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
 
 #[derive(clap::Args, Debug)]
 pub struct FmtArgs {
@@ -70,25 +93,48 @@ pub fn run(a: &FmtArgs) -> i32 {
         let text = match read_source(path) {
             Ok(t) => t,
             Err(msg) => {
-                eprintln!("islc: error: {msg}");
+                eprintln!("islc: error[E0701]: {msg}");
                 code = EXIT_USAGE;
                 continue;
             }
         };
         let mut map = SourceMap::new();
-        let id = map.add(path.display().to_string(), text, false);
+        let name = path.display().to_string();
+        let id = map.add(name.clone(), text, false);
+        let color = crate::cli::ColorChoice::Auto.enabled();
+        let refuse = |map: &SourceMap, diags: &[crate::diagnostic::Diagnostic], why: &str| {
+            eprint!("{}", render::human(map, render::cap(diags).0, color));
+            eprintln!("{}: not formatted ({why})", path.display());
+        };
         let formatted = match format_source(&map, id, &opts) {
             Ok(f) => f,
             Err(diags) => {
-                eprint!("{}", render::human(&map, &diags, crate::cli::ColorChoice::Auto.enabled()));
-                eprintln!("{}: not formatted (syntax errors)", path.display());
-                if code == EXIT_OK {
-                    code = EXIT_ERRORS;
-                }
+                refuse(&map, &diags, "syntax errors");
+                code = code.max(EXIT_ERRORS);
                 continue;
             }
         };
         if formatted == map.get(id).text {
+            continue;
+        }
+        // Only a file that checks is rewritten, and only if the rewrite keeps its meaning.
+        let keep_names = style == OpStyle::Keep;
+        let before = match meaning(&mut map, id, &FsLoader, keep_names) {
+            Ok(m) => m,
+            Err(diags) => {
+                refuse(&map, &diags, "it has errors; fix them first");
+                code = code.max(EXIT_ERRORS);
+                continue;
+            }
+        };
+        let mut after_map = SourceMap::new();
+        let after_id = after_map.add(name.clone(), formatted.clone(), false);
+        if meaning(&mut after_map, after_id, &FsLoader, keep_names).ok().as_ref() != Some(&before) {
+            let d = crate::diagnostic::Diagnostic::internal(format!(
+                "formatting `{name}` would change its meaning; the file was left unchanged"
+            ));
+            refuse(&map, &[d], "internal error");
+            code = code.max(EXIT_ERRORS);
             continue;
         }
         if a.check {
@@ -96,7 +142,7 @@ pub fn run(a: &FmtArgs) -> i32 {
             if code == EXIT_OK {
                 code = EXIT_ERRORS;
             }
-        } else if let Err(e) = std::fs::write(path, &formatted) {
+        } else if let Err(e) = write_atomic(path, &formatted) {
             eprintln!("islc: error: cannot write `{}`: {e}", path.display());
             code = EXIT_USAGE;
         }

@@ -73,5 +73,42 @@ pub fn format_text(name: &str, text: &str, opts: &Options) -> Result<String, (So
     format_source(&map, id, opts).map_err(|d| (map, d))
 }
 
+/// The meaning of a file that checks: its HIR as JSON without spans (names with whitespace
+/// removed, or, with `keep_names == false`, blanked: anonymous sets are named by their source
+/// text, which `--ascii`/`--unicode` respell). `Err` holds the errors of a file that does not
+/// check. `islc fmt` writes a file only when this is the same before and after formatting.
+pub fn meaning(
+    map: &mut SourceMap,
+    id: SourceId,
+    loader: &dyn crate::check::Loader,
+    keep_names: bool,
+) -> Result<serde_json::Value, Vec<Diagnostic>> {
+    let (hir, diags) = crate::check::check_source(map, id, loader);
+    let Some(hir) = hir else {
+        return Err(diags.sorted().into_iter().filter(Diagnostic::is_error).collect());
+    };
+    let mut v = serde_json::to_value(hir)
+        .map_err(|e| vec![Diagnostic::internal(format!("HIR not serializable: {e}"))])?;
+    fn strip(v: &mut serde_json::Value, keep_names: bool) {
+        match v {
+            serde_json::Value::Object(m) => {
+                m.retain(|k, _| k != "span" && !k.ends_with("_span"));
+                for (k, x) in m.iter_mut() {
+                    if k == "name"
+                        && let serde_json::Value::String(s) = x
+                    {
+                        *s = if keep_names { s.split_whitespace().collect() } else { String::new() };
+                    }
+                    strip(x, keep_names);
+                }
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(|x| strip(x, keep_names)),
+            _ => {}
+        }
+    }
+    strip(&mut v, keep_names);
+    Ok(v)
+}
+
 #[cfg(test)]
 mod tests;

@@ -32,6 +32,13 @@ impl Grid {
                 return Err(SolveError::BadAxisBounds { axis: i, lo: a.lo, hi: a.hi });
             }
         }
+        // Overflow-checked before anything is allocated: a grid whose coordinates and one array
+        // over it cannot fit in memory is refused, never aborted on.
+        let limit = super::memory::physical_memory().unwrap_or(isize::MAX as u64).min(isize::MAX as u64);
+        match super::memory::grid_bytes(spec) {
+            Some(b) if b <= limit => {}
+            needed => return Err(SolveError::MemoryLimit { needed: needed.unwrap_or(u64::MAX), limit }),
+        }
         let shape = spec.shape();
         let mut strides = vec![1; shape.len()];
         for i in (0..shape.len().saturating_sub(1)).rev() {
@@ -112,5 +119,15 @@ mod tests {
             Grid::new(&GridSpec { axes: vec![GridAxis { lo: 0.0, hi: 1.0, n: 1, periodic: false }] }),
             Err(SolveError::AxisTooSmall { axis: 0, n: 1 })
         ));
+    }
+
+    #[test]
+    fn huge_grids_are_refused_before_allocating() {
+        for ns in [vec![10_000_000_000usize], vec![usize::MAX, 2], vec![1 << 32, 1 << 32]] {
+            let spec = GridSpec {
+                axes: ns.iter().map(|&n| GridAxis { lo: 0.0, hi: 1.0, n, periodic: false }).collect(),
+            };
+            assert!(matches!(Grid::new(&spec), Err(SolveError::MemoryLimit { .. })), "{ns:?}");
+        }
     }
 }

@@ -57,6 +57,7 @@ mod dynamics;
 mod error;
 mod grid;
 pub(crate) mod kernel;
+pub mod memory;
 mod real;
 mod settings;
 mod solve;

@@ -17,6 +17,7 @@
 
 pub mod analysis;
 pub mod context;
+pub mod transport;
 pub mod uri;
 
 use crate::check::FsLoader;
@@ -30,7 +31,8 @@ use std::collections::BTreeMap;
 
 /// Run the server on stdin/stdout; the process exit code.
 pub fn run() -> i32 {
-    let (conn, io) = Connection::stdio();
+    // Not `Connection::stdio()`: its reader ends the session at the first malformed frame.
+    let (conn, io) = transport::stdio();
     let code = match serve(&conn) {
         Ok(()) => 0,
         Err(e) => {
@@ -141,7 +143,9 @@ impl Server<'_> {
         };
         let name = uri::to_path(&uri).map_or_else(|| uri.clone(), |p| p.display().to_string());
         let a = Analysis::new(&name, &text, &FsLoader);
-        let diags = a.diagnostics.iter().map(|d| lsp_diagnostic(&a, &uri, d)).collect();
+        // The same per-file cap as the command line: an editor gains nothing from thousands.
+        let shown = crate::diagnostic::render::MAX_PER_FILE;
+        let diags = a.diagnostics.iter().take(shown).map(|d| lsp_diagnostic(&a, &uri, d)).collect();
         self.docs.insert(uri.clone(), a);
         self.publish(&uri, diags)
     }

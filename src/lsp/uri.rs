@@ -47,7 +47,8 @@ pub fn materialize_stdlib(name: &str, text: &str) -> std::io::Result<PathBuf> {
     }
     let dir = std::env::temp_dir().join(format!("islc-stdlib-{}", env!("CARGO_PKG_VERSION")));
     let path = dir.join(rel);
-    if std::fs::read_to_string(&path).is_ok_and(|t| t == text) {
+    // Bounded read of regular files only: a FIFO planted at this path must not hang the server.
+    if crate::fsread::read_regular(&path, text.len() as u64).is_ok_and(|t| t == text.as_bytes()) {
         return Ok(path);
     }
     if let Some(parent) = path.parent() {

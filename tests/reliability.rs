@@ -1,0 +1,529 @@
+//! Issue 14, "every bad input a clear error, no hang, no crash": one regression test per
+//! reproduced defect, driving the built binary as a user (or an attacker) would. Every command
+//! runs under a deadline, so a hang fails the test instead of stalling CI.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_islc");
+const CROSSING: &str = "examples/crossing_2d.isl";
+
+/// Run `islc` with a deadline; `None` if it had to be killed.
+fn run_with(args: &[&str], env: &[(&str, &str)], stdin: &[u8], deadline: Duration) -> Option<Output> {
+    let mut cmd = Command::new(BIN);
+    cmd.args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("NO_COLOR", "1")
+        .env("ISLC_CACHE_DIR", std::env::temp_dir().join("islc-reliability-cache"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let mut child = cmd.spawn().expect("islc starts");
+    let mut input = child.stdin.take().expect("stdin");
+    let bytes = stdin.to_vec();
+    let writer = std::thread::spawn(move || {
+        let _ = input.write_all(&bytes);
+    });
+    let mut out = child.stdout.take().expect("stdout");
+    let mut err = child.stderr.take().expect("stderr");
+    let r_out = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = out.read_to_end(&mut v);
+        v
+    });
+    let r_err = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = err.read_to_end(&mut v);
+        v
+    });
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait") {
+            break Some(s);
+        }
+        if start.elapsed() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let _ = writer.join();
+    let (stdout, stderr) = (r_out.join().expect("stdout"), r_err.join().expect("stderr"));
+    status.map(|status| Output { status, stdout, stderr })
+}
+
+fn islc(args: &[&str]) -> Output {
+    run_with(args, &[], b"", Duration::from_secs(60)).unwrap_or_else(|| panic!("islc {args:?} hung"))
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn mkfifo(path: &Path) {
+    let ok = Command::new("mkfifo").arg(path).status().expect("mkfifo runs").success();
+    assert!(ok, "mkfifo {}", path.display());
+}
+
+/// A one-line file with `n` dimension errors (`set sK = v <= K s;` repeated).
+fn one_line_errors(n: usize) -> String {
+    let mut s = String::from("use std::models::bicycle5d; ");
+    for k in 0..n {
+        s.push_str(&format!("set s{k} = v <= {k} s; "));
+    }
+    s.push('\n');
+    s
+}
+
+fn write(dir: &Path, name: &str, content: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, content).expect("write fixture");
+    p
+}
+
+// ---- diagnostics on long lines -------------------------------------------------------------
+
+/// 40,000 errors on one 1 MB line: every format finishes fast, prints at most 200 diagnostics
+/// and says how many it left out; long lines are cut around the span.
+#[test]
+fn many_errors_on_one_long_line_render_in_linear_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "long.isl", &one_line_errors(40_000));
+    let f = f.to_str().unwrap();
+    for format in ["human", "json", "short", "github"] {
+        let start = Instant::now();
+        let out =
+            run_with(&["check", f, "--format", format], &[], b"", Duration::from_secs(60)).expect("no hang");
+        let secs = start.elapsed().as_secs_f64();
+        assert_eq!(out.status.code(), Some(1), "{format}");
+        assert!(secs < 20.0, "{format}: {secs:.1} s");
+        let all = format!("{}{}", text(&out.stdout), text(&out.stderr));
+        assert!(all.len() < 2_000_000, "{format}: {} bytes of output", all.len());
+        if format == "json" {
+            let v: serde_json::Value = serde_json::from_str(&text(&out.stdout)).unwrap();
+            assert_eq!(v["diagnostics"].as_array().unwrap().len(), 200);
+            assert_eq!(v["errors"], 40_000);
+            assert_eq!(v["omitted"], 39_800);
+        } else {
+            assert!(
+                all.contains("and 39800 more diagnostics"),
+                "{format}: {}",
+                &all[all.len().saturating_sub(500)..]
+            );
+        }
+        if format == "human" {
+            assert_eq!(all.matches("[E0203] Error").count(), 200);
+            // The last shown error, far into the line, is cut around its span: `…` on both sides.
+            let last = all.rfind("[E0203] Error").unwrap();
+            let excerpt = all[last..].lines().find(|l| l.starts_with(" 1 │")).unwrap();
+            assert!(
+                excerpt.contains("…set s199 = v <= 199 s;") || excerpt.contains("set s199 = v <= 199 s"),
+                "{excerpt}"
+            );
+            assert!(excerpt.starts_with(" 1 │ …") && excerpt.ends_with('…'), "{excerpt}");
+            assert!(excerpt.chars().count() < 200, "{excerpt}");
+        }
+    }
+}
+
+/// The header of each report names the true line and column, also far into a long line and
+/// for a secondary label in another part of the file.
+#[test]
+fn headers_name_the_true_position_on_long_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "long.isl", &one_line_errors(300));
+    let out = islc(&["check", f.to_str().unwrap(), "--color", "never"]);
+    let err = text(&out.stderr);
+    let short = islc(&["check", f.to_str().unwrap(), "--format", "short"]);
+    let cols: Vec<String> = text(&short.stdout)
+        .lines()
+        .filter(|l| l.contains("error[E0203]"))
+        .map(|l| l.split(':').nth(2).unwrap().to_string())
+        .collect();
+    let headers: Vec<String> = err
+        .lines()
+        .filter(|l| l.contains("╭─["))
+        .map(|l| l.trim().trim_end_matches(" ]").rsplit(':').next().unwrap().to_string())
+        .collect();
+    assert_eq!(headers.len(), 200);
+    assert_eq!(headers, cols[..200]);
+}
+
+/// The language server publishes at most 200 diagnostics, fast, for a 340 KB one-line document.
+#[test]
+fn lsp_long_line_document_is_fast_and_capped() {
+    let doc = one_line_errors(14_000);
+    let mut input = Vec::new();
+    input.extend(frame(
+        &serde_json::json!({"jsonrpc":"2.0","id":1,"method":"initialize","params":{"capabilities":{}}}),
+    ));
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","method":"initialized","params":{}})));
+    input.extend(frame(
+        &serde_json::json!({"jsonrpc":"2.0","method":"textDocument/didOpen","params":{"textDocument":{
+        "uri":"file:///tmp/long.isl","languageId":"isl","version":1,"text":doc}}}),
+    ));
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","id":2,"method":"shutdown"})));
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","method":"exit"})));
+    let start = Instant::now();
+    let out = run_with(&["lsp"], &[], &input, Duration::from_secs(60)).expect("no hang");
+    assert!(start.elapsed() < Duration::from_secs(20), "{:?}", start.elapsed());
+    assert_eq!(out.status.code(), Some(0));
+    let msgs = frames(&out.stdout);
+    let publish = msgs.iter().find(|m| m["method"] == "textDocument/publishDiagnostics").expect("published");
+    assert_eq!(publish["params"]["diagnostics"].as_array().unwrap().len(), 200);
+}
+
+// ---- sources: only regular files, bounded -------------------------------------------------
+
+/// A FIFO or `/dev/zero` as a source is refused at once with E0701 (exit 2), in `check`,
+/// `fmt --check DIR`, `tlt`, `verify` and through a `use`; nothing hangs or grows memory.
+#[test]
+fn fifo_and_devices_are_refused_without_blocking() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("pipe.isl");
+    mkfifo(&fifo);
+    let fifo_s = fifo.to_str().unwrap();
+    let deadline = Duration::from_secs(20);
+    for args in [
+        vec!["check", fifo_s],
+        vec!["check", "/dev/zero"],
+        vec!["tlt", fifo_s],
+        vec!["verify", fifo_s, "--no-cache"],
+        vec!["fmt", "--check", dir.path().to_str().unwrap()],
+        vec!["fmt", "/dev/zero"],
+    ] {
+        let out = run_with(&args, &[], b"", deadline).unwrap_or_else(|| panic!("{args:?} hung"));
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("error[E0701]"), "{args:?}: {err}");
+        assert!(err.contains("not a regular file"), "{args:?}: {err}");
+    }
+    // A module that is a FIFO: E0222 with the reason, no hang.
+    let zero = dir.path().join("zero.isl");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let main = write(dir.path(), "main.isl", "use \"pipe.isl\";\nuse \"zero.isl\";\n");
+    let out = run_with(&["check", main.to_str().unwrap()], &[], b"", deadline).expect("no hang");
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.matches("[E0222]").count(), 2, "{err}");
+    assert!(err.contains("FIFO") && err.contains("character device"), "{err}");
+}
+
+#[test]
+fn oversized_sources_are_refused_with_the_limit_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "big.isl", &" ".repeat(2000));
+    let out = run_with(
+        &["check", f.to_str().unwrap()],
+        &[("ISLC_MAX_SOURCE_BYTES", "1000")],
+        b"",
+        Duration::from_secs(20),
+    )
+    .expect("no hang");
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("error[E0701]") && err.contains("1000 bytes") && err.contains("ISLC_MAX_SOURCE_BYTES"),
+        "{err}"
+    );
+}
+
+/// `use` of a file that is not `.isl` never reads it, so nothing of it is quoted.
+#[test]
+fn use_of_a_non_isl_file_quotes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "secret.txt", "root:SECRET-HASH:0:0\n");
+    let main = write(dir.path(), "main.isl", "use \"secret.txt\";\n");
+    let out = islc(&["check", main.to_str().unwrap(), "--color", "never"]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("[E0222]") && err.contains("not an .isl file"), "{err}");
+    assert!(!err.contains("SECRET"), "{err}");
+}
+
+// ---- non-finite constants -----------------------------------------------------------------
+
+/// `x <= 0 m/0` used to make the constraint vanish ("every vehicle is feasible"): every
+/// non-finite constant is E0224 at its span.
+#[test]
+fn non_finite_constants_are_errors_with_their_span() {
+    let dir = tempfile::tempdir().unwrap();
+    for (expr, shown) in
+        [("0 m / 0", "NaN"), ("ln(0) * 1 m", "-inf"), ("1e308 m * 10", "inf"), ("1 m / (2 - 2)", "inf")]
+    {
+        let src = std::fs::read_to_string(CROSSING).unwrap().replace(
+            "set horizontal = y in [-0.5, 0.5] m;",
+            &format!("set horizontal = y in [-0.5, 0.5] m and x <= {expr};"),
+        );
+        let f = write(dir.path(), "nan.isl", &src);
+        let out = islc(&["check", f.to_str().unwrap(), "--format", "short"]);
+        let s = text(&out.stdout);
+        assert_eq!(out.status.code(), Some(1), "{expr}: {s}");
+        let line = s.lines().find(|l| l.contains("[E0224]")).unwrap_or_else(|| panic!("{expr}: {s}"));
+        let col: usize = line.split(':').nth(2).unwrap().parse().unwrap();
+        let src_line = src.lines().find(|l| l.starts_with("set horizontal")).unwrap();
+        assert_eq!(col, src_line.find(expr).unwrap() + 1, "{expr}: {line}");
+        let json = islc(&["check", f.to_str().unwrap(), "--format", "json"]);
+        assert!(text(&json.stdout).contains(shown), "{expr}");
+    }
+}
+
+// ---- memory estimate before allocation; CLI bounds ------------------------------------------
+
+/// Grids that cannot fit are refused with E0406 naming the estimate and the limit, before
+/// anything is allocated (these used to abort with exit 134).
+#[test]
+fn huge_grids_are_refused_before_allocating() {
+    for grid in ["x=10000000000", "x=65536,y=65536", "x=100000,y=100000"] {
+        let out = run_with(
+            &["verify", CROSSING, "--no-cache", "--quiet", "--grid", grid],
+            &[],
+            b"",
+            Duration::from_secs(30),
+        )
+        .unwrap_or_else(|| panic!("{grid} hung"));
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{grid}: {err}");
+        assert!(err.contains("[E0406]") && err.contains("physical memory"), "{grid}: {err}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = islc(&[
+        "verify",
+        CROSSING,
+        "--no-cache",
+        "--quiet",
+        "--max-memory",
+        "100K",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("[E0406]") && err.contains("100.0 KiB set by --max-memory"), "{err}");
+}
+
+#[test]
+fn grid_scale_threads_and_samples_are_bounded_usage_errors() {
+    for args in [
+        vec!["verify", CROSSING, "--grid-scale", "1e300"],
+        vec!["verify", CROSSING, "--grid-scale", "0"],
+        vec!["verify", CROSSING, "--grid-scale", "NaN"],
+        vec!["verify", CROSSING, "--threads", "5000"],
+        vec!["verify", CROSSING, "--threads", "0"],
+        vec!["verify", CROSSING, "--threads", "18446744073709551615"],
+        vec!["verify", CROSSING, "--max-memory", "lots"],
+        vec!["simulate", "islc-out/none", "--vehicle", "A", "--samples", "18446744073709551615"],
+        vec!["simulate", "islc-out/none", "--joint", "--samples", "0"],
+    ] {
+        let start = Instant::now();
+        let out =
+            run_with(&args, &[], b"", Duration::from_secs(20)).unwrap_or_else(|| panic!("{args:?} hung"));
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", text(&out.stderr));
+        assert!(start.elapsed() < Duration::from_secs(10), "{args:?}");
+    }
+}
+
+#[test]
+fn accuracy_accepts_both_spellings_of_very_high() {
+    for spelling in ["very-high", "very_high"] {
+        let out = islc(&["verify", CROSSING, "--accuracy", spelling, "--max-memory", "1K", "--no-cache"]);
+        // Parsed (not a usage error): the run is then refused by the tiny memory limit.
+        assert_eq!(out.status.code(), Some(1), "{spelling}: {}", text(&out.stderr));
+    }
+}
+
+// ---- fmt ----------------------------------------------------------------------------------
+
+/// A write that fails part-way (here: the file size limit, as on a full disk) leaves the
+/// original file intact: fmt writes a temporary file, fsyncs and renames.
+#[test]
+fn fmt_failing_write_leaves_the_original_intact() {
+    let dir = tempfile::tempdir().unwrap();
+    // Badly laid out and well over the 4 KiB file size limit once formatted.
+    let original = std::fs::read_to_string(CROSSING).unwrap().replace("\n    ", "\n  ").repeat(1)
+        + &(0..200).map(|k| format!("set   extra{k} = x in [0,1] m;\n")).collect::<String>();
+    let f = write(dir.path(), "big.isl", &original);
+    let script = format!("trap '' XFSZ; ulimit -f 4; exec {BIN} fmt {}", f.display());
+    let out = Command::new("sh").arg("-c").arg(&script).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), original, "the source must be untouched");
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(leftovers.len(), 1, "no temporary file left behind: {leftovers:?}");
+    // Without the limit it formats, keeping the permissions.
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&f, std::fs::Permissions::from_mode(0o640)).unwrap();
+    let out = islc(&["fmt", f.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_ne!(std::fs::read_to_string(&f).unwrap(), original);
+    assert_eq!(std::fs::metadata(&f).unwrap().permissions().mode() & 0o777, 0o640);
+}
+
+/// fmt refuses a file with check errors (E0103 from an overflowing unit exponent here), and
+/// a comment inside a set expression neither becomes part of the set's name nor blocks fmt.
+#[test]
+fn fmt_refuses_files_with_errors_and_keeps_set_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad =
+        std::fs::read_to_string(CROSSING).unwrap().replace("max_speed = 1.5 m/s", "max_speed = 1.5 m/s^999")
+            + "set   messy=x in [0,1] m;\n";
+    let f = write(dir.path(), "bad.isl", &bad);
+    let out = islc(&["fmt", f.to_str().unwrap()]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("[E0103]") && err.contains("not formatted"), "{err}");
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), bad);
+
+    let good = std::fs::read_to_string(CROSSING)
+        .unwrap()
+        .replace(
+            "spec eventually exit_a and always horizontal;",
+            "spec eventually exit_a /* c */ and always horizontal;",
+        )
+        .replace("entry entry_b depart", "entry entry_b /* from the south */ depart");
+    let f = write(dir.path(), "good.isl", &(good.clone() + "set   messy=x in [0,1] m;\n"));
+    let out = islc(&["fmt", f.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let formatted = std::fs::read_to_string(&f).unwrap();
+    assert!(formatted.contains("/* c */") && formatted.contains("/* from the south */"), "{formatted}");
+    let report = islc(&["tlt", f.to_str().unwrap(), "--format", "json"]);
+    assert!(!text(&report.stdout).contains("/*"), "a comment became part of a name");
+}
+
+// ---- LSP ----------------------------------------------------------------------------------
+
+fn frame(v: &serde_json::Value) -> Vec<u8> {
+    let body = v.to_string();
+    format!("Content-Length: {}\r\n\r\n{body}", body.len()).into_bytes()
+}
+
+/// Parse every frame the server wrote.
+fn frames(mut b: &[u8]) -> Vec<serde_json::Value> {
+    let mut out = Vec::new();
+    while let Some(i) = b.windows(4).position(|w| w == b"\r\n\r\n") {
+        let head = String::from_utf8_lossy(&b[..i]).to_string();
+        let n: usize = head.trim().trim_start_matches("Content-Length:").trim().parse().expect("length");
+        out.push(serde_json::from_slice(&b[i + 4..i + 4 + n]).expect("json"));
+        b = &b[i + 4 + n..];
+    }
+    out
+}
+
+/// Every malformed frame is answered with a JSON-RPC error and the server keeps serving: the
+/// hover after them is answered and shutdown/exit ends with code 0.
+#[test]
+fn lsp_survives_malformed_frames() {
+    let mut input = frame(
+        &serde_json::json!({"jsonrpc":"2.0","id":1,"method":"initialize","params":{"capabilities":{}}}),
+    );
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","method":"initialized","params":{}})));
+    let raw = |s: &str| s.as_bytes().to_vec();
+    let body = |s: &str| format!("Content-Length: {}\r\n\r\n{s}", s.len()).into_bytes();
+    let bad: Vec<Vec<u8>> = vec![
+        raw("Content-Length: abc\r\n\r\n"),
+        raw("Content-Length: 99999999999999999999\r\n\r\n"),
+        raw("Content-Length: 999999999999\r\n\r\n"),
+        raw("Content-Type: application/json\r\n\r\n"),
+        raw("no colon here\r\n\r\n"),
+        body("{\"jsonrpc\":\"2.0\",\"id\":5,"),
+        body("\u{7f}\u{1}garbage"),
+        body("{\"jsonrpc\":\"2.0\",\"id\":6}"),
+        body("{\"jsonrpc\":\"2.0\",\"id\":{\"x\":1},\"method\":\"textDocument/hover\"}"),
+        body("[]"),
+        body("{\"jsonrpc\":\"2.0\",\"method\":\"textDocument/didOpen\",\"params\":{\"textDocument\":5}}"),
+        body("{\"jsonrpc\":\"2.0\",\"id\":7,\"method\":\"textDocument/hover\",\"params\":[1,2]}"),
+    ];
+    for b in &bad {
+        input.extend(b);
+    }
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","id":8,"method":"textDocument/hover",
+        "params":{"textDocument":{"uri":"file:///x.isl"},"position":{"line":0,"character":0}}})));
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","id":9,"method":"shutdown"})));
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","method":"exit"})));
+    let out = run_with(&["lsp"], &[], &input, Duration::from_secs(30)).expect("no hang");
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let msgs = frames(&out.stdout);
+    let errors: Vec<_> = msgs.iter().filter(|m| m.get("error").is_some()).collect();
+    // Ten malformed frames get an error each; the hover with bad params is answered (null).
+    assert_eq!(errors.len(), 10, "{msgs:#?}");
+    assert!(errors.iter().all(|e| [-32700, -32600].contains(&e["error"]["code"].as_i64().unwrap())));
+    assert!(msgs.iter().any(|m| m["id"] == 7), "{msgs:#?}");
+    assert!(msgs.iter().any(|m| m["id"] == 8 && m.get("result").is_some()), "{msgs:#?}");
+    assert!(msgs.iter().any(|m| m["id"] == 9), "{msgs:#?}");
+}
+
+/// didOpen of a document whose `use` names a FIFO answers with diagnostics, not a hang.
+#[test]
+fn lsp_did_open_with_a_fifo_module_does_not_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    mkfifo(&dir.path().join("pipe.isl"));
+    let uri = format!("file://{}/main.isl", dir.path().display());
+    let mut input = frame(
+        &serde_json::json!({"jsonrpc":"2.0","id":1,"method":"initialize","params":{"capabilities":{}}}),
+    );
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","method":"initialized","params":{}})));
+    input.extend(frame(
+        &serde_json::json!({"jsonrpc":"2.0","method":"textDocument/didOpen","params":{"textDocument":{
+        "uri":uri,"languageId":"isl","version":1,"text":"use \"pipe.isl\";\n"}}}),
+    ));
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","id":2,"method":"shutdown"})));
+    input.extend(frame(&serde_json::json!({"jsonrpc":"2.0","method":"exit"})));
+    let out = run_with(&["lsp"], &[], &input, Duration::from_secs(20)).expect("no hang");
+    let msgs = frames(&out.stdout);
+    let publish = msgs.iter().find(|m| m["method"] == "textDocument/publishDiagnostics").expect("published");
+    assert_eq!(publish["params"]["diagnostics"][0]["code"], "E0222", "{publish}");
+}
+
+// ---- check scales linearly with the vehicle count ----------------------------------------
+
+fn vehicles(n: usize, priority: bool) -> String {
+    let src = std::fs::read_to_string(CROSSING).unwrap();
+    let mut out = src[..src.find("priority A > B;").unwrap()].to_string();
+    if priority {
+        out.push_str(&format!(
+            "priority {};\n",
+            (0..n).map(|i| format!("V{i}")).collect::<Vec<_>>().join(" > ")
+        ));
+    }
+    for i in 0..n {
+        out.push_str(&format!(
+            "vehicle V{i}: single_integrator {{ entry entry_b depart in [0 s, 2 s]; \
+             exit exit_b arrive within 1 s of earliest; spec ◇ exit_b ∧ □ vertical; }}\n"
+        ));
+    }
+    out
+}
+
+/// 6,000 vehicles without a priority line took 49.5 s (the stand-in order was rebuilt per
+/// vehicle, quadratically): now the front end is linear.
+#[test]
+fn check_of_many_vehicles_without_priority_is_fast() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "many.isl", &vehicles(6000, false));
+    let start = Instant::now();
+    let out =
+        run_with(&["check", f.to_str().unwrap(), "--format", "short"], &[], b"", Duration::from_secs(60))
+            .expect("no hang");
+    let secs = start.elapsed().as_secs_f64();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stdout).contains("[E0214]: no priority order"));
+    assert!(secs < 10.0, "{secs:.1} s");
+}
+
+/// A priority order that leaves out `B` and names an unknown `E` suggests `B`.
+#[test]
+fn priority_did_you_mean_is_the_vehicle_left_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = std::fs::read_to_string(CROSSING).unwrap().replace("priority A > B;", "priority A > E;");
+    let f = write(dir.path(), "p.isl", &src);
+    let out = islc(&["check", f.to_str().unwrap(), "--format", "json"]);
+    let v: serde_json::Value = serde_json::from_str(&text(&out.stdout)).unwrap();
+    let unknown =
+        v["diagnostics"].as_array().unwrap().iter().find(|d| d["message"] == "unknown vehicle `E`").unwrap();
+    assert_eq!(unknown["help"][0], "did you mean `B`? (the order does not name it)", "{unknown}");
+}
