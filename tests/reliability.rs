@@ -527,3 +527,80 @@ fn priority_did_you_mean_is_the_vehicle_left_out() {
         v["diagnostics"].as_array().unwrap().iter().find(|d| d["message"] == "unknown vehicle `E`").unwrap();
     assert_eq!(unknown["help"][0], "did you mean `B`? (the order does not name it)", "{unknown}");
 }
+
+// ---- cache and results directory ----------------------------------------------------------
+
+/// A verify that fails at check renames the previous run's report and manifest to `*.stale`;
+/// a successful run says how much it wrote, and `islc cache gc` trims the cache to a limit.
+#[test]
+fn failed_verify_marks_old_results_stale_and_runs_report_their_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let cache = dir.path().join("cache");
+    let (o, c) = (out.to_str().unwrap(), cache.to_str().unwrap());
+    let run = islc(&["verify", CROSSING, "--out", o, "--cache", c, "--quiet"]);
+    let stdout = text(&run.stdout);
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run.stderr));
+    assert!(stdout.contains(&format!("results in {o} (")), "{stdout}");
+    assert!(
+        stdout.contains(&format!("cache {c}: ")) && stdout.contains("more than before this run"),
+        "{stdout}"
+    );
+    // A stale temporary of a killed run in the results directory is reclaimed by the next run.
+    let tmp = out.join(".tmp-killed");
+    std::fs::write(&tmp, b"partial").unwrap();
+    let old = std::time::SystemTime::now() - Duration::from_secs(3600);
+    std::fs::File::options().write(true).open(&tmp).unwrap().set_modified(old).unwrap();
+
+    let bad = write(
+        dir.path(),
+        "bad.isl",
+        &std::fs::read_to_string(CROSSING).unwrap().replace("set vertical", "set vertical = ;\nset v2"),
+    );
+    let failed = islc(&["verify", bad.to_str().unwrap(), "--out", o, "--cache", c, "--quiet"]);
+    assert_eq!(failed.status.code(), Some(1));
+    assert!(text(&failed.stderr).contains("out of date"), "{}", text(&failed.stderr));
+    assert!(!out.join("report.json").exists() && out.join("report.json.stale").exists());
+    assert!(!out.join("manifest.json").exists() && out.join("manifest.json.stale").exists());
+    let plot = islc(&["plot", o, "--out", dir.path().join("fig").to_str().unwrap()]);
+    assert_eq!(plot.status.code(), Some(1), "stale results are not read as current");
+
+    let again = islc(&["verify", CROSSING, "--out", o, "--cache", c, "--quiet"]);
+    assert_eq!(again.status.code(), Some(0));
+    assert!(!tmp.exists(), "the killed run's temporary is removed");
+
+    let gc = islc(&["cache", "gc", "--cache", c, "--max", "1K", "--format", "json"]);
+    let v: serde_json::Value = serde_json::from_str(&text(&gc.stdout)).unwrap();
+    assert!(v["evicted"].as_u64().unwrap() >= 1 && v["kept_bytes"].as_u64().unwrap() <= 1024, "{v}");
+    let listed = islc(&["cache", "list", "--cache", c, "--format", "json"]);
+    let v: serde_json::Value = serde_json::from_str(&text(&listed.stdout)).unwrap();
+    assert_eq!(v["total_bytes"], 0);
+}
+
+/// A FIFO in place of a cache entry: verify warns (W0501), recomputes and replaces it.
+#[test]
+fn verify_with_a_fifo_in_the_cache_does_not_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let c = cache.to_str().unwrap();
+    let out = dir.path().join("out");
+    let first = islc(&["verify", CROSSING, "--out", out.to_str().unwrap(), "--cache", c, "--quiet"]);
+    assert_eq!(first.status.code(), Some(0));
+    let entry = std::fs::read_dir(&cache)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "tube"))
+        .unwrap();
+    std::fs::remove_file(&entry).unwrap();
+    mkfifo(&entry);
+    let second = run_with(
+        &["verify", CROSSING, "--out", out.to_str().unwrap(), "--cache", c, "--quiet"],
+        &[],
+        b"",
+        Duration::from_secs(60),
+    )
+    .expect("no hang on a FIFO entry");
+    assert_eq!(second.status.code(), Some(0), "{}", text(&second.stderr));
+    assert!(text(&second.stderr).contains("W0501"), "{}", text(&second.stderr));
+    assert!(entry.is_file(), "the FIFO was replaced by an entry");
+}

@@ -1,5 +1,6 @@
-//! `islc cache [list|clear] [--cache DIR] [--format human|json]`: what the tube cache of
-//! `islc verify` holds (offline tubes and corridors), and emptying it.
+//! `islc cache [list|clear|gc [--max SIZE]] [--cache DIR] [--format human|json]`: what the tube
+//! cache of `islc verify` holds (offline tubes and corridors), emptying it, and trimming it to
+//! its size limit (`ISLC_CACHE_MAX`, default 10 GiB; least recently used entries go first).
 //! Exit codes: 0 done; 1 the directory cannot be read or an entry cannot be deleted.
 
 use super::{ColorChoice, EXIT_ERRORS, EXIT_OK};
@@ -21,12 +22,19 @@ pub struct CacheArgs {
     pub color: ColorChoice,
 }
 
-#[derive(clap::Subcommand, Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(clap::Subcommand, Debug, Clone, PartialEq, Eq)]
 pub enum CacheAction {
     /// List the entries (the default): kind, vehicle, shape, size, age
     List,
     /// Delete every entry (and stale temporary files); nothing else in the directory
     Clear,
+    /// Delete least recently used entries until the cache fits its size limit, and leftovers of
+    /// killed writers
+    Gc {
+        /// The size limit (e.g. `2G`, `500M`) [default: $ISLC_CACHE_MAX or 10G]
+        #[arg(long, value_parser = crate::hj::memory::parse_bytes)]
+        max: Option<u64>,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -41,7 +49,7 @@ pub fn run(a: &CacheArgs) -> i32 {
         eprint!("{}", render::human(&SourceMap::new(), &[e.into_diagnostic()], a.color.enabled()));
         EXIT_ERRORS
     };
-    match a.action.unwrap_or(CacheAction::List) {
+    match a.action.clone().unwrap_or(CacheAction::List) {
         CacheAction::List => {
             let entries = match Cache::list(&dir) {
                 Ok(e) => e,
@@ -63,6 +71,41 @@ pub fn run(a: &CacheArgs) -> i32 {
                 }
             }
             EXIT_OK
+        }
+        CacheAction::Gc { max } => {
+            if !dir.is_dir() {
+                // Nothing to collect; do not create the directory just to trim it.
+                println!("cache {}: no such directory, nothing to do", dir.display());
+                return EXIT_OK;
+            }
+            let cache = match Cache::open(&dir) {
+                Ok(c) => c,
+                Err(e) => return fail(e),
+            };
+            let cache = match max {
+                Some(m) => cache.with_max_bytes(m),
+                None => cache,
+            };
+            match cache.gc(None) {
+                Ok(c) => {
+                    match a.format {
+                        CacheFormat::Json => {
+                            println!("{}", serde_json::to_string_pretty(&c).unwrap_or_default())
+                        }
+                        CacheFormat::Human => println!(
+                            "cache {}: evicted {} least recently used entries ({}), removed {} stale files; {} kept (limit {})",
+                            dir.display(),
+                            c.evicted,
+                            size(c.evicted_bytes),
+                            c.stale,
+                            size(c.kept_bytes),
+                            size(c.limit)
+                        ),
+                    }
+                    EXIT_OK
+                }
+                Err(e) => fail(e),
+            }
         }
         CacheAction::Clear => match Cache::clear(&dir) {
             Ok(c) => {

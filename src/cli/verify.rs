@@ -13,7 +13,7 @@ use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
 use crate::hj::Accuracy;
 use crate::source::SourceMap;
 use crate::verify::cache::{Cache, cache_unavailable_warning};
-use crate::verify::output::human_summary;
+use crate::verify::output::{human_bytes, human_summary};
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::run::{GridOverride, RunOptions, VerifyError, verify};
 use std::path::{Path, PathBuf};
@@ -98,6 +98,56 @@ pub struct VerifyArgs {
     pub color: ColorChoice,
 }
 
+/// After a run that failed before the executor started (the file does not check, a bad
+/// `--grid`, a refused memory estimate), the previous run's `report.json` and `manifest.json`
+/// in the results directory would look current: rename them to `*.stale`. Returns the files
+/// renamed.
+pub fn mark_stale(dir: &Path) -> Vec<PathBuf> {
+    use crate::verify::output::{MANIFEST_FILE, REPORT_FILE};
+    let mut renamed = Vec::new();
+    for f in [REPORT_FILE, MANIFEST_FILE] {
+        let p = dir.join(f);
+        if p.is_file() {
+            let stale = dir.join(format!("{f}.stale"));
+            if std::fs::rename(&p, &stale).is_ok() {
+                renamed.push(stale);
+            }
+        }
+    }
+    renamed
+}
+
+/// Bytes of the regular files under `dir` (recursively; links are not followed).
+pub fn tree_bytes(dir: &Path) -> u64 {
+    let Ok(rd) = std::fs::read_dir(dir) else { return 0 };
+    rd.filter_map(Result::ok)
+        .map(|e| match std::fs::symlink_metadata(e.path()) {
+            Ok(md) if md.is_dir() => tree_bytes(&e.path()),
+            Ok(md) if md.is_file() => md.len(),
+            _ => 0,
+        })
+        .sum()
+}
+
+/// Remove `.tmp-*` files of killed runs (not modified for 15 minutes) from a results directory.
+fn remove_stale_temporaries(dir: &Path) {
+    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    for e in rd.filter_map(Result::ok) {
+        if !e.file_name().to_string_lossy().starts_with(".tmp-") {
+            continue;
+        }
+        let old = std::fs::symlink_metadata(e.path())
+            .ok()
+            .filter(|md| md.is_file())
+            .and_then(|md| md.modified().ok())
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age.as_secs() >= crate::verify::cache::STALE_TMP_SECS);
+        if old {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
 fn default_out(file: &Path) -> PathBuf {
     let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
     PathBuf::from("islc-out").join(stem)
@@ -136,6 +186,13 @@ pub fn run(a: &VerifyArgs) -> i32 {
         (None, Some(f)) => Some(GridOverride::Scale(f)),
         (None, None) => None,
     };
+    let out_dir = a.out.clone().unwrap_or_else(|| default_out(&a.file));
+    let stale = |code: i32| {
+        for p in mark_stale(&out_dir) {
+            eprintln!("islc: note: the previous run's results are out of date: renamed to `{}`", p.display());
+        }
+        code
+    };
     let mut map = SourceMap::new();
     let id = map.add(a.file.display().to_string(), text, false);
     let (hir, diags) = check_source(&mut map, id, &FsLoader);
@@ -147,7 +204,7 @@ pub fn run(a: &VerifyArgs) -> i32 {
     };
     let Some(mut hir) = hir else {
         print(&diags);
-        return EXIT_ERRORS;
+        return stale(EXIT_ERRORS);
     };
     print(&diags);
     let mut overridden = false;
@@ -156,15 +213,16 @@ pub fn run(a: &VerifyArgs) -> i32 {
             Ok(c) => overridden = c,
             Err(msg) => {
                 eprintln!("islc: error: invalid --grid: {msg}");
-                return EXIT_USAGE;
+                return stale(EXIT_USAGE);
             }
         }
     }
     // Before the cache is opened or anything is allocated: a run that cannot fit is refused.
     if let Err(e) = crate::hj::memory::check_run(&hir, a.max_memory) {
         print(&[e.into_diagnostic()]);
-        return EXIT_ERRORS;
+        return stale(EXIT_ERRORS);
     }
+    remove_stale_temporaries(&out_dir);
     let cache = if a.no_cache {
         None
     } else if let Some(dir) = &a.cache {
@@ -187,10 +245,14 @@ pub fn run(a: &VerifyArgs) -> i32 {
     let opts = RunOptions {
         accuracy: a.accuracy.get(),
         cache,
-        out: Some(a.out.clone().unwrap_or_else(|| default_out(&a.file))),
+        out: Some(out_dir.clone()),
         input: a.file.display().to_string(),
         grid_overridden: overridden,
     };
+    let cache_bytes = |c: &Option<Cache>| {
+        c.as_ref().and_then(|c| Cache::list(c.dir()).ok()).map(|es| es.iter().map(|e| e.bytes).sum::<u64>())
+    };
+    let cache_before = cache_bytes(&opts.cache);
     let progress = Progress::new(ProgressMode::auto(a.quiet));
     let result = match a.threads {
         Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
@@ -228,7 +290,18 @@ pub fn run(a: &VerifyArgs) -> i32 {
         ReportFormat::Human => {
             print!("{}", human_summary(&outcome.report));
             if let Some(dir) = &opts.out {
-                println!("results in {}", dir.display());
+                println!("results in {} ({})", dir.display(), human_bytes(tree_bytes(dir)));
+            }
+            if let (Some(c), Some(before), Some(after)) =
+                (&opts.cache, cache_before, cache_bytes(&opts.cache))
+            {
+                println!(
+                    "cache {}: {} now, {} more than before this run (limit {}, ISLC_CACHE_MAX)",
+                    c.dir().display(),
+                    human_bytes(after),
+                    human_bytes(after.saturating_sub(before)),
+                    human_bytes(c.max_bytes())
+                );
             }
         }
         ReportFormat::Json => println!("{}", outcome.report.to_json()),

@@ -35,7 +35,24 @@
 //! a reader sees either no entry, the previous complete entry or the new complete entry, never
 //! a partial one. Two processes writing the same key each write their own temporary file; the
 //! last rename wins, and both contents are complete and (being the same content-addressed
-//! computation) equivalent. Temporary files are named `.tmp-*` and deleted on failure.
+//! computation) equivalent. Temporary files are named `.tmp-*` and deleted on failure; one
+//! left behind by a killed writer is removed by the next [`Cache::open`] once it is older than
+//! [`STALE_TMP_SECS`] (a live writer keeps its file's modification time fresh).
+//!
+//! # Hostile or damaged directories
+//!
+//! An entry is opened only if it is a regular file (a FIFO would block the reader, a device
+//! would never end); anything else in its place, an unreadable file, a payload larger than
+//! the machine's memory, or a tube with a non-finite value is [`CacheLookup::Corrupt`]: the
+//! caller warns and recomputes, and [`Cache::put`] replaces whatever was there (a directory
+//! included). Entries are written with mode 0644, so one cache can be shared.
+//!
+//! # Size limit
+//!
+//! After each [`Cache::put`] the directory is trimmed to [`Cache::max_bytes`] (`ISLC_CACHE_MAX`,
+//! default [`DEFAULT_MAX_BYTES`]) by deleting the least recently used entries; a hit refreshes
+//! its entry's modification time, which is what "used" means here. `islc cache gc` does the
+//! same on demand.
 
 use std::fs::{self, File};
 use std::io::{self, BufReader, BufWriter, Read, Write};
@@ -60,11 +77,54 @@ const MAX_HEADER: u32 = 1 << 24;
 const MAX_KEY_LEN: usize = 128;
 /// Values are streamed through a buffer of this many bytes when reading and writing.
 const CHUNK: usize = 1 << 20;
+/// Age in seconds after which a `.tmp-*` file is a leftover of a killed writer.
+pub const STALE_TMP_SECS: u64 = 15 * 60;
+/// Default size limit of a cache directory (10 GiB).
+pub const DEFAULT_MAX_BYTES: u64 = 10 << 30;
+/// Environment variable with the size limit (`512M`, `20G`, bytes).
+pub const MAX_ENV: &str = "ISLC_CACHE_MAX";
 
 /// An open cache directory.
 #[derive(Clone, Debug)]
 pub struct Cache {
     dir: PathBuf,
+    max_bytes: u64,
+}
+
+/// The size limit from `ISLC_CACHE_MAX`, else [`DEFAULT_MAX_BYTES`]; an unparsable value is
+/// ignored (with the default kept) rather than lifting the limit.
+pub fn max_bytes_from_env() -> u64 {
+    std::env::var(MAX_ENV)
+        .ok()
+        .and_then(|v| crate::hj::memory::parse_bytes(&v).ok())
+        .unwrap_or(DEFAULT_MAX_BYTES)
+}
+
+/// What [`Cache::gc`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Collected {
+    /// Entries deleted (least recently used first) to get under the limit.
+    pub evicted: usize,
+    pub evicted_bytes: u64,
+    /// Leftover temporary files and non-file objects in place of entries removed.
+    pub stale: usize,
+    /// Bytes of entries kept.
+    pub kept_bytes: u64,
+    pub limit: u64,
+}
+
+/// Remove whatever sits at `path` (a file, a link, a FIFO, a directory tree).
+fn remove_any(path: &Path) -> io::Result<()> {
+    match fs::symlink_metadata(path) {
+        Ok(md) if md.is_dir() => fs::remove_dir_all(path),
+        Ok(_) => fs::remove_file(path),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(e),
+    }
+}
+
+fn age_secs(md: &fs::Metadata) -> Option<u64> {
+    md.modified().ok().and_then(|t| t.elapsed().ok()).map(|d| d.as_secs())
 }
 
 /// A tube found in the cache, with the JSON the writer stored beside it.
@@ -159,7 +219,83 @@ impl Cache {
             return Err(CacheError::NotADirectory { dir });
         }
         fs::create_dir_all(&dir).map_err(|source| CacheError::Dir { dir: dir.clone(), source })?;
-        Ok(Cache { dir })
+        let cache = Cache { dir, max_bytes: max_bytes_from_env() };
+        // Best effort: a leftover that cannot be removed now is tried again next time.
+        let _ = cache.remove_stale_temporaries(STALE_TMP_SECS);
+        Ok(cache)
+    }
+
+    /// The same cache with another size limit.
+    pub fn with_max_bytes(mut self, max_bytes: u64) -> Cache {
+        self.max_bytes = max_bytes;
+        self
+    }
+
+    /// The size limit the directory is trimmed to after each write.
+    pub fn max_bytes(&self) -> u64 {
+        self.max_bytes
+    }
+
+    /// Delete `.tmp-*` files (of killed writers) not modified for `older_than` seconds.
+    pub fn remove_stale_temporaries(&self, older_than: u64) -> io::Result<usize> {
+        let mut n = 0;
+        for e in fs::read_dir(&self.dir)? {
+            let e = e?;
+            if !e.file_name().to_string_lossy().starts_with(".tmp-") {
+                continue;
+            }
+            let Ok(md) = fs::symlink_metadata(e.path()) else { continue };
+            if age_secs(&md).is_some_and(|a| a >= older_than) && remove_any(&e.path()).is_ok() {
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+
+    /// Trim the directory to `max_bytes` by deleting least recently used entries (oldest
+    /// modification time first; a hit refreshes it), never `keep`; also removes stale
+    /// temporaries and anything that is not a regular file in place of an entry.
+    pub fn gc(&self, keep: Option<&Path>) -> Result<Collected, CacheError> {
+        let read_err = |source| CacheError::Read { path: self.dir.clone(), source };
+        let mut out = Collected { limit: self.max_bytes, ..Collected::default() };
+        out.stale = self.remove_stale_temporaries(STALE_TMP_SECS).map_err(read_err)?;
+        let mut entries = Vec::new();
+        for e in fs::read_dir(&self.dir).map_err(read_err)? {
+            let e = e.map_err(read_err)?;
+            let name = e.file_name().to_string_lossy().into_owned();
+            if parse_entry_name(&name).is_none() {
+                continue;
+            }
+            let Ok(md) = fs::symlink_metadata(e.path()) else { continue };
+            if !md.is_file() {
+                if remove_any(&e.path()).is_ok() {
+                    out.stale += 1;
+                }
+                continue;
+            }
+            entries.push((md.modified().ok(), name, e.path(), md.len()));
+        }
+        entries.sort();
+        let mut total: u64 = entries.iter().map(|e| e.3).sum();
+        for (_, _, path, bytes) in &entries {
+            if total <= self.max_bytes {
+                break;
+            }
+            if keep == Some(path.as_path()) {
+                continue;
+            }
+            match fs::remove_file(path) {
+                Ok(()) => {
+                    total -= bytes;
+                    out.evicted += 1;
+                    out.evicted_bytes += bytes;
+                }
+                Err(e) if e.kind() == io::ErrorKind::NotFound => total -= bytes,
+                Err(source) => return Err(CacheError::Write { path: path.clone(), source }),
+            }
+        }
+        out.kept_bytes = total;
+        Ok(out)
     }
 
     /// The default cache location: `$ISLC_CACHE_DIR`, else `$XDG_CACHE_HOME/islc`, else
@@ -185,13 +321,39 @@ impl Cache {
     /// reported as [`CacheLookup::Corrupt`] too: the entry cannot be used either way.
     pub fn get(&self, key: &str) -> Result<CacheLookup, CacheError> {
         let path = self.entry_path(key)?;
+        // `stat` first: opening a FIFO planted under an entry's name would block forever.
+        match fs::metadata(&path) {
+            Ok(md) if md.is_file() => {}
+            Ok(md) => {
+                let what = if md.is_dir() { "a directory" } else { "not a regular file" };
+                return Ok(CacheLookup::Corrupt(format!("{what} is in place of the entry")));
+            }
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                // A dangling symbolic link is in the way of the rewrite; anything else is a miss
+                // (also a file a concurrent writer renamed into place just now).
+                let dangling = fs::symlink_metadata(&path).is_ok_and(|md| md.file_type().is_symlink());
+                return Ok(if dangling {
+                    CacheLookup::Corrupt("a dangling symbolic link is in place of the entry".into())
+                } else {
+                    CacheLookup::Miss
+                });
+            }
+            Err(e) => return Ok(CacheLookup::Corrupt(format!("cannot be examined: {e}"))),
+        }
         let file = match File::open(&path) {
             Ok(f) => f,
             Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(CacheLookup::Miss),
-            Err(source) => return Err(CacheError::Read { path, source }),
+            // Unreadable (permissions, I/O error): not this run's failure, a recompute.
+            Err(e) => return Ok(CacheLookup::Corrupt(format!("cannot be read: {e}"))),
         };
         Ok(match read_entry(file, key) {
-            Ok(tube) => CacheLookup::Hit(tube),
+            Ok(tube) => {
+                // Least recently *used*: a hit counts as a use for the size limit's eviction.
+                if let Ok(f) = fs::OpenOptions::new().append(true).open(&path) {
+                    let _ = f.set_modified(std::time::SystemTime::now());
+                }
+                CacheLookup::Hit(tube)
+            }
             Err(EntryError::Invalid(reason)) => CacheLookup::Corrupt(reason),
             Err(EntryError::Io(e)) if e.kind() == io::ErrorKind::UnexpectedEof => {
                 CacheLookup::Corrupt("the file is truncated".into())
@@ -246,14 +408,28 @@ impl Cache {
             w.inner.write_all(&digest).map_err(write_err)?;
             w.inner.flush().map_err(write_err)?;
         }
+        #[cfg(unix)]
+        {
+            // Readable by everyone (tempfile creates 0600): a cache can be shared.
+            use std::os::unix::fs::PermissionsExt;
+            tmp.as_file().set_permissions(fs::Permissions::from_mode(0o644)).map_err(write_err)?;
+        }
         tmp.as_file().sync_all().map_err(write_err)?;
+        // A directory, FIFO or link in place of the entry would make the rename fail or the
+        // next read hang: remove it first.
+        if fs::symlink_metadata(&path).is_ok_and(|md| !md.is_file()) {
+            remove_any(&path).map_err(write_err)?;
+        }
         match tmp.persist(&path) {
-            Ok(_) => Ok(()),
+            Ok(_) => {}
             // On platforms where renaming onto an open file fails, a concurrent writer of the
             // same key has just put an equivalent complete entry there: that is success.
-            Err(_) if path.is_file() => Ok(()),
-            Err(e) => Err(write_err(e.error)),
+            Err(_) if path.is_file() => {}
+            Err(e) => return Err(write_err(e.error)),
         }
+        // Keep the directory within its size limit; the entry just written stays.
+        self.gc(Some(&path))?;
+        Ok(())
     }
 
     /// Deletes the entry for `key`, if any.
@@ -319,10 +495,7 @@ impl Cache {
             let e = e.map_err(read_err)?;
             let name = e.file_name().to_string_lossy().into_owned();
             let Some((key, version)) = parse_entry_name(&name) else { continue };
-            let Ok(md) = e.metadata() else { continue };
-            if !md.is_file() {
-                continue;
-            }
+            let Ok(md) = fs::metadata(e.path()) else { continue };
             let modified = md
                 .modified()
                 .ok()
@@ -337,18 +510,22 @@ impl Cache {
                 meta: serde_json::Value::Null,
                 problem: None,
             };
-            if version != FORMAT_VERSION {
+            if !md.is_file() {
+                info.bytes = 0;
+                info.problem = Some("not a regular file (`islc cache clear` or `gc` removes it)".into());
+            } else if version != FORMAT_VERSION {
                 info.problem = Some(format!("format version {version} (this islc reads {FORMAT_VERSION})"));
             } else {
-                let header = File::open(e.path()).map_err(EntryError::Io).and_then(|f| {
-                    read_header(&mut BufReader::new(f), md.len(), &mut Sha256::new()).map(|(h, _)| h)
-                });
+                let header = File::open(e.path())
+                    .map_err(EntryError::Io)
+                    .and_then(|f| read_header(&mut BufReader::new(f), md.len(), &mut Sha256::new()));
                 match header {
-                    Ok(h) if h.key == key => {
+                    Ok((h, header_len)) if h.key == key => {
+                        info.problem = size_problem(&h, header_len, md.len());
                         info.shape = Some(h.shape);
                         info.meta = h.meta;
                     }
-                    Ok(h) => info.problem = Some(format!("the entry holds key `{}`", h.key)),
+                    Ok((h, _)) => info.problem = Some(format!("the entry holds key `{}`", h.key)),
                     Err(EntryError::Invalid(why)) => info.problem = Some(why),
                     Err(EntryError::Io(e)) => info.problem = Some(format!("unreadable: {e}")),
                 }
@@ -377,11 +554,8 @@ impl Cache {
             if parse_entry_name(&name).is_none() && !name.starts_with(".tmp-") {
                 continue;
             }
-            let Ok(md) = e.metadata() else { continue };
-            if !md.is_file() {
-                continue;
-            }
-            match fs::remove_file(e.path()) {
+            let Ok(md) = fs::symlink_metadata(e.path()) else { continue };
+            match remove_any(&e.path()) {
                 Ok(()) => {
                     cleared.files += 1;
                     cleared.bytes += md.len();
@@ -485,6 +659,27 @@ fn read_header(r: &mut impl Read, file_len: u64, hash: &mut Sha256) -> Result<(H
     Ok((header, header_len))
 }
 
+/// Why an entry's sizes cannot be right: the file length does not match the header, or the
+/// payload is larger than this machine's memory (a sparse file can claim 100 GB cheaply).
+fn size_problem(header: &Header, header_len: u32, file_len: u64) -> Option<String> {
+    let expected_len = (16 + u64::from(header_len) + CHECKSUM_LEN as u64).checked_add(header.payload_bytes);
+    if expected_len != Some(file_len) {
+        return Some(format!(
+            "the file has {file_len} bytes, expected {} (truncated or extended)",
+            expected_len.map_or_else(|| "more than 2^64".to_string(), |n| n.to_string())
+        ));
+    }
+    let memory = crate::hj::memory::physical_memory().unwrap_or(u64::MAX);
+    if header.payload_bytes > memory {
+        return Some(format!(
+            "a payload of {} is larger than this machine's memory ({})",
+            crate::hj::memory::human_bytes(header.payload_bytes),
+            crate::hj::memory::human_bytes(memory)
+        ));
+    }
+    None
+}
+
 /// Reads and verifies one entry; the values are returned only once the checksum matched.
 fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
     let file_len = file.metadata()?.len();
@@ -499,15 +694,14 @@ fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
         hash.update(&*buf);
         Ok(())
     };
-    let expected_len = 16 + u64::from(header_len) + header.payload_bytes + CHECKSUM_LEN as u64;
-    if file_len != expected_len {
-        return invalid(format!(
-            "the file has {file_len} bytes, expected {expected_len} (truncated or extended)"
-        ));
+    if let Some(problem) = size_problem(&header, header_len, file_len) {
+        return invalid(problem);
     }
-
     let count = (header.payload_bytes / 4) as usize;
-    let mut values = Vec::with_capacity(count);
+    let mut values = Vec::new();
+    if values.try_reserve_exact(count).is_err() {
+        return invalid(format!("a payload of {} bytes cannot be allocated", header.payload_bytes));
+    }
     let mut buf = vec![0u8; CHUNK];
     let mut left = header.payload_bytes as usize;
     while left > 0 {
@@ -522,6 +716,11 @@ fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
     r.read_exact(&mut stored)?;
     if hash.finalize().as_slice() != stored {
         return invalid("checksum mismatch (the entry was modified or damaged)");
+    }
+    // A well-checksummed entry can still hold garbage (written by something else, or by a bug):
+    // a NaN value function would silently turn every verdict.
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return invalid(format!("value {i} of the tube is not finite ({})", values[i]));
     }
     let values = ArrayD::from_shape_vec(IxDyn(&header.shape), values)
         .map_err(|e| EntryError::Invalid(format!("shape error: {e}")))?;
@@ -718,8 +917,9 @@ mod tests {
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
 
-        /// Any shape and any f32 bit pattern (NaN payloads, infinities, signed zeros) comes
-        /// back bit for bit; flipping any one bit of the file is detected.
+        /// Any shape and any finite f32 bit pattern (subnormals, signed zeros) comes back bit
+        /// for bit; flipping any one bit of the file is detected. (Non-finite values are
+        /// refused on load: `a_non_finite_tube_with_a_valid_checksum_is_corrupt`.)
         #[test]
         fn round_trip_is_bit_exact_and_any_flip_is_caught(
             shape in proptest::collection::vec(1usize..5, 1..5),
@@ -731,7 +931,9 @@ mod tests {
             let mut state = seed | 1;
             let bits: Vec<u32> = (0..n).map(|_| {
                 state ^= state << 13; state ^= state >> 7; state ^= state << 17;
-                state as u32
+                // An exponent of all ones (NaN, infinity) loses its second-highest bit.
+                let b = state as u32;
+                if f32::from_bits(b).is_finite() { b } else { b & !0x4000_0000 }
             }).collect();
             let values = ArrayD::from_shape_vec(IxDyn(&shape), bits.iter().map(|&b| f32::from_bits(b)).collect()).unwrap();
             let dir = tempfile::tempdir().unwrap();
@@ -820,5 +1022,142 @@ mod tests {
         let file = dir.path().join("notes.txt");
         assert!(matches!(Cache::list(&file), Err(CacheError::NotADirectory { .. })));
         assert!(matches!(Cache::clear(&file), Err(CacheError::NotADirectory { .. })));
+    }
+
+    // ---- hostile directories (issue 14) -----------------------------------------------------
+
+    fn corrupt(l: CacheLookup) -> String {
+        match l {
+            CacheLookup::Corrupt(why) => why,
+            other => panic!("expected a corrupt entry, got {other:?}"),
+        }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_fifo_or_directory_in_place_of_an_entry_is_corrupt_and_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let path = cache.entry_path(KEY).unwrap();
+        assert!(std::process::Command::new("mkfifo").arg(&path).status().unwrap().success());
+        // Returns at once (opening the FIFO would block until a writer appears).
+        assert!(corrupt(cache.get(KEY).unwrap()).contains("not a regular file"));
+        let t = put_sample(&cache);
+        assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Hit(h) if h.values == t));
+        fs::remove_file(&path).unwrap();
+        fs::create_dir(&path).unwrap();
+        fs::write(path.join("inside"), b"x").unwrap();
+        assert!(corrupt(cache.get(KEY).unwrap()).contains("directory"));
+        let listed = Cache::list(dir.path()).unwrap();
+        assert!(listed[0].problem.as_deref().unwrap().contains("not a regular file"));
+        put_sample(&cache);
+        assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Hit(_)), "the directory was replaced");
+        fs::remove_file(&path).unwrap();
+        fs::create_dir(&path).unwrap();
+        assert_eq!(Cache::clear(dir.path()).unwrap().files, 1, "clear removes a directory entry");
+        assert!(!path.exists());
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn an_unreadable_entry_is_a_recompute_not_a_failure() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let path = cache.entry_path(KEY).unwrap();
+        // A symbolic link to itself cannot be opened (ELOOP), whoever runs the test.
+        std::os::unix::fs::symlink(&path, &path).unwrap();
+        assert!(corrupt(cache.get(KEY).unwrap()).contains("cannot be examined"));
+        put_sample(&cache);
+        assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Hit(_)));
+        use std::os::unix::fs::PermissionsExt;
+        assert_eq!(fs::metadata(&path).unwrap().permissions().mode() & 0o777, 0o644, "shareable");
+    }
+
+    #[test]
+    fn a_huge_claimed_payload_is_refused_before_allocating() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let header = Header {
+            key: KEY.into(),
+            dtype: DTYPE.into(),
+            shape: vec![25_000, 1_000_000],
+            payload_bytes: 100_000_000_000,
+            meta: json!({}),
+        };
+        let h = serde_json::to_vec(&header).unwrap();
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend(FORMAT_VERSION.to_le_bytes());
+        bytes.extend((h.len() as u32).to_le_bytes());
+        bytes.extend(&h);
+        let path = cache.entry_path(KEY).unwrap();
+        fs::write(&path, &bytes).unwrap();
+        // A sparse file of exactly the claimed length (100 GB, no disk used).
+        let f = fs::OpenOptions::new().write(true).open(&path).unwrap();
+        f.set_len(bytes.len() as u64 + 100_000_000_000 + CHECKSUM_LEN as u64).unwrap();
+        drop(f);
+        let why = corrupt(cache.get(KEY).unwrap());
+        let memory = crate::hj::memory::physical_memory().unwrap_or(u64::MAX);
+        if memory < 100_000_000_000 {
+            assert!(why.contains("larger than this machine's memory"), "{why}");
+            let listed = Cache::list(dir.path()).unwrap();
+            assert!(
+                listed[0].problem.as_deref().unwrap().contains("memory"),
+                "cache list must not call it healthy"
+            );
+        }
+    }
+
+    #[test]
+    fn a_non_finite_tube_with_a_valid_checksum_is_corrupt() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let mut t = tube();
+        t.fill(f32::NAN);
+        cache.put(KEY, &t.view(), &json!({})).unwrap();
+        assert!(corrupt(cache.get(KEY).unwrap()).contains("not finite"));
+    }
+
+    #[test]
+    fn stale_temporaries_are_reclaimed_and_fresh_ones_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let old = dir.path().join(".tmp-killed");
+        let fresh = dir.path().join(".tmp-live");
+        fs::write(&old, b"partial").unwrap();
+        fs::write(&fresh, b"partial").unwrap();
+        let an_hour_ago = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
+        File::options().write(true).open(&old).unwrap().set_modified(an_hour_ago).unwrap();
+        Cache::open(dir.path()).unwrap();
+        assert!(!old.exists(), "a killed writer's file is removed on open");
+        assert!(fresh.exists(), "a live writer's file is kept");
+    }
+
+    #[test]
+    fn the_size_limit_evicts_least_recently_used_entries() {
+        let dir = tempfile::tempdir().unwrap();
+        let keys = ["aa", "bb", "cc"];
+        let cache = Cache::open(dir.path()).unwrap().with_max_bytes(u64::MAX);
+        let t = tube();
+        for (i, k) in keys.iter().enumerate() {
+            cache.put(k, &t.view(), &json!({})).unwrap();
+            let when = std::time::SystemTime::now() - std::time::Duration::from_secs(1000 - 100 * i as u64);
+            File::options()
+                .write(true)
+                .open(cache.entry_path(k).unwrap())
+                .unwrap()
+                .set_modified(when)
+                .unwrap();
+        }
+        let one = fs::metadata(cache.entry_path("aa").unwrap()).unwrap().len();
+        // Using `aa` makes `bb` the least recently used.
+        assert!(matches!(cache.get("aa").unwrap(), CacheLookup::Hit(_)));
+        let c = cache.clone().with_max_bytes(2 * one).gc(None).unwrap();
+        assert_eq!((c.evicted, c.kept_bytes), (1, 2 * one));
+        assert!(!cache.entry_path("bb").unwrap().exists());
+        assert!(cache.entry_path("aa").unwrap().exists() && cache.entry_path("cc").unwrap().exists());
+        // A put beyond the limit keeps the new entry and evicts the oldest other one.
+        let small = cache.with_max_bytes(one);
+        small.put("dd", &t.view(), &json!({})).unwrap();
+        let left: Vec<_> = Cache::list(dir.path()).unwrap().into_iter().map(|e| e.key).collect();
+        assert_eq!(left, ["dd"]);
     }
 }
