@@ -24,6 +24,7 @@ pub mod lsp;
 pub mod model;
 pub mod opt;
 pub mod plot;
+pub mod results_guard;
 pub mod sim;
 pub mod source;
 pub mod syntax;

@@ -604,3 +604,94 @@ fn verify_with_a_fifo_in_the_cache_does_not_hang() {
     assert!(text(&second.stderr).contains("W0501"), "{}", text(&second.stderr));
     assert!(entry.is_file(), "the FIFO was replaced by an entry");
 }
+
+// ---- results directories as untrusted input ------------------------------------------------
+
+fn verified(dir: &Path) -> PathBuf {
+    let out = dir.join("res");
+    let run = islc(&["verify", CROSSING, "--out", out.to_str().unwrap(), "--no-cache", "--quiet"]);
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run.stderr));
+    out
+}
+
+fn edit_manifest(res: &Path, f: impl FnOnce(&mut serde_json::Value)) {
+    let p = res.join("manifest.json");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    f(&mut v);
+    std::fs::write(&p, v.to_string()).unwrap();
+}
+
+/// A manifest naming a vehicle `../../x` or a tube file outside the directory is refused by
+/// plot, query and simulate; nothing is written outside `--out`.
+#[test]
+fn results_names_cannot_escape_the_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let res = verified(dir.path());
+    let fig = dir.path().join("a/b/fig");
+    let escaped = dir.path().join("a/evil.png");
+    let evil = "../../evil";
+    edit_manifest(&res, |v| {
+        v["vehicles"][0] = serde_json::json!(evil);
+        for t in v["tubes"].as_array_mut().unwrap() {
+            if t["vehicle"] == "A" {
+                t["vehicle"] = serde_json::json!(evil);
+            }
+        }
+    });
+    let plot = islc(&["plot", res.to_str().unwrap(), "--out", fig.to_str().unwrap()]);
+    let err = text(&plot.stderr);
+    assert_eq!(plot.status.code(), Some(1), "{err}");
+    assert!(err.contains("not a plain identifier"), "{err}");
+    assert!(!escaped.exists());
+    let res2 = verified(&dir.path().join("2"));
+    edit_manifest(&res2, |v| v["tubes"][0]["file"] = serde_json::json!("../../../../etc/passwd.npy"));
+    for args in [
+        vec!["plot", res2.to_str().unwrap()],
+        vec!["query", res2.to_str().unwrap(), "--vehicle", "A", "--state", "x=0,y=0", "--time", "0s"],
+        vec!["simulate", res2.to_str().unwrap(), "--vehicle", "A", "--samples", "2"],
+    ] {
+        let out = islc(&args);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("not a plain .npy file name"), "{args:?}: {err}");
+    }
+}
+
+/// An `.npy` whose header claims a huge shape, or a FIFO in place of an `.npy`, is refused at
+/// once (these aborted on a 4 PB allocation or hung).
+#[test]
+fn hostile_npy_files_are_refused_before_reading() {
+    let dir = tempfile::tempdir().unwrap();
+    let res = verified(dir.path());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(res.join("manifest.json")).unwrap()).unwrap();
+    let file = v["tubes"][0]["file"].as_str().unwrap().to_string();
+    let path = res.join(&file);
+    let bytes = std::fs::read(&path).unwrap();
+    let header_end = bytes.iter().position(|&b| b == b'\n').unwrap();
+    let header = String::from_utf8_lossy(&bytes[..header_end]).to_string();
+    let start = header.find("'shape': (").unwrap() + "'shape': (".len();
+    let end = start + header[start..].find(')').unwrap();
+    let claimed = format!("{}1000000, 1000000, 1000{}", &header[..start], &header[end..]);
+    let mut forged = claimed.into_bytes();
+    forged.truncate(header_end);
+    let mut out = bytes[..10].to_vec();
+    out.extend(&forged[10..]);
+    while out.len() < header_end {
+        out.push(b' ');
+    }
+    out.extend(&bytes[header_end..]);
+    std::fs::write(&path, &out).unwrap();
+    let plot =
+        run_with(&["plot", res.to_str().unwrap()], &[], b"", Duration::from_secs(30)).expect("no hang");
+    let err = text(&plot.stderr);
+    assert_eq!(plot.status.code(), Some(1), "{err}");
+    assert!(err.contains("does not match"), "{err}");
+    std::fs::remove_file(&path).unwrap();
+    mkfifo(&path);
+    let plot = run_with(&["plot", res.to_str().unwrap()], &[], b"", Duration::from_secs(30))
+        .expect("no hang on a FIFO");
+    let err = text(&plot.stderr);
+    assert_eq!(plot.status.code(), Some(1), "{err}");
+    assert!(err.contains("not a regular file"), "{err}");
+}

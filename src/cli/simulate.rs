@@ -21,13 +21,14 @@ use crate::control::results::{VehicleResults, load_vehicle, manifest_grid};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::hj::Grid;
 use crate::model::GridSpec;
+use crate::results_guard::read_manifest;
 use crate::sim::joint::{
     Controller, JointSettings, JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario,
     summarize,
 };
 use crate::sim::{Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate};
 use crate::source::SourceMap;
-use crate::verify::output::{TubeKind, read_manifest};
+use crate::verify::output::TubeKind;
 use std::path::{Path, PathBuf};
 
 /// Some trajectory fails (as `islc verify`'s "infeasible").

@@ -111,9 +111,10 @@ fn register_font() -> Result<(), PlotError> {
 /// `all_vehicles.png`.
 pub fn plot_dir(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> {
     register_font()?;
-    let manifest = output::read_manifest(dir)?;
+    // Untrusted input: names, files and .npy headers are checked before anything is read.
+    let manifest = crate::results_guard::read_manifest(dir)?;
     // The report only adds verdicts to titles; plots of a directory without one still work.
-    let report = output::read_report(dir).ok();
+    let report = crate::results_guard::read_report(dir).ok();
     if manifest.times.is_empty() || manifest.vehicles.is_empty() {
         return Err(PlotError::Empty);
     }

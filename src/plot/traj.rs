@@ -102,7 +102,11 @@ fn malformed(path: &Path, reason: String) -> PlotError {
 }
 
 fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>, PlotError> {
-    if !path.is_file() {
+    // A FIFO or a link in place of a trajectory file is refused, never read.
+    if crate::results_guard::regular_file(path, crate::results_guard::MAX_JSON_BYTES)
+        .map_err(PlotError::Results)?
+        .is_none()
+    {
         return Ok(None);
     }
     let text = std::fs::read_to_string(path).map_err(|e| malformed(path, e.to_string()))?;
