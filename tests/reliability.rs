@@ -695,3 +695,34 @@ fn hostile_npy_files_are_refused_before_reading() {
     assert_eq!(plot.status.code(), Some(1), "{err}");
     assert!(err.contains("not a regular file"), "{err}");
 }
+
+/// `islc ... | head`: a closed stdout is a normal end, not a panic.
+#[test]
+fn closed_stdout_is_a_normal_end() {
+    let dir = tempfile::tempdir().unwrap();
+    // `cache list` prints with `println!`: a few thousand (unusable) entries are far more than
+    // a pipe buffer holds.
+    let cache = dir.path().join("cache");
+    std::fs::create_dir(&cache).unwrap();
+    for k in 0..3000 {
+        std::fs::write(cache.join(format!("{k:064x}.v1.tube")), b"junk").unwrap();
+    }
+    let f = write(dir.path(), "long.isl", &one_line_errors(3000));
+    for args in [
+        vec!["cache", "list", "--cache", cache.to_str().unwrap(), "--format", "json"],
+        vec!["cache", "list", "--cache", cache.to_str().unwrap()],
+        vec!["check", f.to_str().unwrap(), "--format", "short"],
+    ] {
+        let mut child =
+            Command::new(BIN).args(&args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        let mut out = child.stdout.take().unwrap();
+        let mut first = [0u8; 16];
+        out.read_exact(&mut first).unwrap();
+        drop(out); // the reader goes away, as `head -c 16` does
+        let mut err = String::new();
+        child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+        let status = child.wait().unwrap();
+        assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{args:?}: {err}");
+        assert!(status.code().is_some(), "{args:?}: killed by a signal");
+    }
+}

@@ -1,5 +1,5 @@
 //! The `islc` command line (clap). Exit codes: 0 no errors; 1 errors (or warnings with
-//! `--deny-warnings`); 2 usage or I/O error.
+//! `--deny-warnings`); 2 usage or I/O error. A closed stdout ends any command quietly (exit 0).
 //!
 //! Each subcommand lives in its own file; `check` is [`check`].
 
@@ -104,7 +104,29 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
     }
 }
 
-/// The binary's entry point.
+/// Whether a panic is `println!`'s on a closed stdout (`islc simulate ... | head`).
+fn is_broken_pipe(payload: &(dyn std::any::Any + Send)) -> bool {
+    let msg = payload
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| payload.downcast_ref::<&str>().copied())
+        .unwrap_or("");
+    msg.starts_with("failed printing to std") && msg.contains("Broken pipe")
+}
+
+/// The binary's entry point. A closed stdout (the reader went away, as `head` does) is a
+/// normal end: exit 0, quietly, instead of `println!`'s panic. (Rust ignores SIGPIPE, so the
+/// write fails with EPIPE; resetting the signal would need `unsafe`.)
 pub fn main() {
-    std::process::exit(run(std::env::args_os()));
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if !is_broken_pipe(info.payload()) {
+            default_hook(info);
+        }
+    }));
+    match std::panic::catch_unwind(|| run(std::env::args_os())) {
+        Ok(code) => std::process::exit(code),
+        Err(p) if is_broken_pipe(&*p) => std::process::exit(EXIT_OK),
+        Err(p) => std::panic::resume_unwind(p),
+    }
 }

@@ -1,0 +1,268 @@
+//! Fuzzing (issue 14): mutated sources through `check` (and the LSP's analysis), the `fmt`
+//! round trip, and random byte streams through the LSP's frame reader, in-process.
+//!
+//! Properties, per input:
+//! - nothing panics; every diagnostic's span lies inside its source; rendering every format
+//!   works;
+//! - a file that formats and checks keeps its checked HIR (spans aside) and formats to a fixed
+//!   point (`fmt(fmt(x)) == fmt(x)`);
+//! - the LSP frame reader answers or forwards every frame and never panics;
+//! - no input takes longer than [`SLOW`].
+//!
+//! CI runs a bounded share (`FUZZ_CASES` inputs per property, seconds in the test profile). A long run:
+//! `ISLC_FUZZ_CASES=100000 cargo test --release --test fuzz -- --nocapture` prints the number of
+//! inputs, the failures and the slowest input's time.
+
+use islc::check::{NoLoader, check_source};
+use islc::diagnostic::render;
+use islc::fmt::{Options, format_text, meaning};
+use islc::lsp::transport;
+use islc::source::SourceMap;
+use proptest::prelude::*;
+use proptest::test_runner::{Config, TestRunner};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// Inputs per property when `ISLC_FUZZ_CASES` is unset.
+const FUZZ_CASES: u32 = 10_000;
+/// Slowest acceptable input.
+const SLOW: Duration = Duration::from_secs(1);
+
+fn cases() -> u32 {
+    std::env::var("ISLC_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(FUZZ_CASES)
+}
+
+fn corpus() -> Vec<String> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    for dir in ["examples", "tests/ui/check", "tests/ui/syntax", "tests/ui/fmt", "stdlib/models"] {
+        let Ok(rd) = std::fs::read_dir(root.join(dir)) else { continue };
+        let mut paths: Vec<_> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        paths.sort();
+        for p in paths {
+            if p.extension().is_some_and(|x| x == "isl")
+                && let Ok(t) = std::fs::read_to_string(&p)
+            {
+                files.push(t);
+            }
+        }
+    }
+    assert!(files.len() > 10, "the corpus is the repository's .isl files");
+    files
+}
+
+const TOKENS: &[&str] = &[
+    "",
+    "(",
+    ")",
+    "[",
+    "]",
+    "{",
+    "}",
+    ";",
+    ",",
+    ":",
+    "=",
+    "/*",
+    "*/",
+    "//",
+    "\"",
+    "\n",
+    " and ",
+    " or ",
+    "not ",
+    "□",
+    "◇",
+    "∧",
+    "∨",
+    "¬",
+    " until ",
+    "always ",
+    "eventually ",
+    "<=",
+    ">=",
+    "in",
+    " m",
+    " s",
+    " m/s",
+    " rad",
+    "^",
+    "^999",
+    "/ 0",
+    "* 1e308",
+    "ln(0)",
+    "sqrt(-1)",
+    "1e400",
+    "-",
+    "0",
+    "2.5",
+    "pi",
+    "x",
+    "y",
+    "theta",
+    "v",
+    "set a = ",
+    "vehicle V: ",
+    "priority ",
+    "horizon ",
+    "grid ",
+    "use ",
+    "conflict(higher)",
+    "entry ",
+    "exit ",
+    "spec ",
+    "depart within 1 s of earliest",
+    "\u{0}",
+    "é",
+    "😀",
+    "\r\n",
+    "\t",
+];
+
+/// A mutation of a corpus file: up to three edits (delete a range, insert a token, duplicate
+/// a range).
+fn mutant() -> impl Strategy<Value = (usize, Vec<(u8, f64, usize, usize)>)> {
+    (any::<usize>(), prop::collection::vec((0u8..3, 0.0f64..1.0, 0usize..60, any::<usize>()), 1..4))
+}
+
+fn apply(text: &str, edits: &[(u8, f64, usize, usize)]) -> String {
+    let mut s = text.to_string();
+    for &(kind, at, len, tok) in edits {
+        let mut a = ((s.len() as f64) * at) as usize;
+        while !s.is_char_boundary(a) {
+            a -= 1;
+        }
+        let mut b = (a + len).min(s.len());
+        while !s.is_char_boundary(b) {
+            b -= 1;
+        }
+        s = match kind {
+            0 => format!("{}{}", &s[..a], &s[b..]),
+            1 => format!("{}{}{}", &s[..a], TOKENS[tok % TOKENS.len()], &s[a..]),
+            _ => format!("{}{}{}", &s[..b], &s[a..b], &s[b..]),
+        };
+    }
+    s
+}
+
+struct Stats {
+    inputs: u64,
+    slowest: Duration,
+}
+
+fn timed(
+    stats: &std::cell::RefCell<Stats>,
+    what: &str,
+    input: &dyn std::fmt::Debug,
+    f: impl FnOnce(),
+) -> Result<(), TestCaseError> {
+    let start = Instant::now();
+    f();
+    let took = start.elapsed();
+    let mut st = stats.borrow_mut();
+    st.inputs += 1;
+    st.slowest = st.slowest.max(took);
+    prop_assert!(took < SLOW, "{what} took {took:?} on {input:?}");
+    Ok(())
+}
+
+fn check_and_fmt(src: &str) -> Result<(), TestCaseError> {
+    let mut map = SourceMap::new();
+    let id = map.add("fuzz.isl", src, false);
+    let (_, diags) = check_source(&mut map, id, &NoLoader);
+    let diags = diags.sorted();
+    for d in &diags {
+        for l in d.primary.iter().chain(&d.secondary) {
+            let len = map.get(l.span.source).text.len() as u32;
+            prop_assert!(
+                l.span.start <= l.span.end && l.span.end <= len,
+                "span {:?} outside its source: {d:?}",
+                l.span
+            );
+        }
+    }
+    let (shown, _) = render::cap(&diags);
+    let _ = render::human(&map, shown, false);
+    let _ = render::json(&map, shown);
+    let _ = render::short(&map, shown);
+    // The LSP's analysis of the same text (hover/definition indexes) must be total too.
+    let _ = islc::lsp::analysis::Analysis::new("fuzz.isl", src, &NoLoader);
+    if let Ok(once) = format_text("fuzz.isl", src, &Options::default()) {
+        let twice = format_text("fuzz.isl", &once, &Options::default());
+        prop_assert_eq!(twice.as_deref().ok(), Some(once.as_str()), "fmt is not idempotent");
+        let before = meaning(&mut map, id, &NoLoader, true).ok();
+        if before.is_some() {
+            let mut after = SourceMap::new();
+            let aid = after.add("fuzz.isl", once.as_str(), false);
+            prop_assert_eq!(
+                meaning(&mut after, aid, &NoLoader, true).ok(),
+                before,
+                "fmt changed the HIR of {:?}",
+                src
+            );
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn fuzz_check_and_fmt_round_trip() {
+    let corpus = corpus();
+    let stats = std::cell::RefCell::new(Stats { inputs: 0, slowest: Duration::ZERO });
+    let mut runner =
+        TestRunner::new(Config { cases: cases(), failure_persistence: None, ..Config::default() });
+    let result = runner.run(&mutant(), |(file, edits)| {
+        let src = apply(&corpus[file % corpus.len()], &edits);
+        let mut res = Ok(());
+        timed(&stats, "check + fmt", &src, || res = check_and_fmt(&src))?;
+        res
+    });
+    let st = stats.borrow();
+    println!("fuzz check+fmt: {} inputs, slowest {:?}", st.inputs, st.slowest);
+    result.unwrap();
+}
+
+fn lsp_stream() -> impl Strategy<Value = Vec<u8>> {
+    let frame = prop_oneof![
+        prop::collection::vec(any::<u8>(), 0..200),
+        "[ -~]{0,80}".prop_map(|s| format!("Content-Length: {}\r\n\r\n{s}", s.len()).into_bytes()),
+        ("[0-9a-z-]{0,25}", "[ -~]{0,60}")
+            .prop_map(|(n, s)| format!("Content-Length: {n}\r\n\r\n{s}").into_bytes()),
+        (any::<i64>(), "[a-zA-Z/]{0,30}").prop_map(|(id, m)| {
+            let b = format!(r#"{{"jsonrpc":"2.0","id":{id},"method":"{m}","params":{{}}}}"#);
+            format!("Content-Length: {}\r\n\r\n{b}", b.len()).into_bytes()
+        }),
+    ];
+    prop::collection::vec(frame, 1..8).prop_map(|fs| fs.concat())
+}
+
+#[test]
+fn fuzz_lsp_frames() {
+    let stats = std::cell::RefCell::new(Stats { inputs: 0, slowest: Duration::ZERO });
+    let mut runner =
+        TestRunner::new(Config { cases: cases(), failure_persistence: None, ..Config::default() });
+    let result = runner.run(&lsp_stream(), |bytes| {
+        let mut forwarded = 0;
+        let mut answered = 0;
+        let mut res = Ok(());
+        timed(&stats, "lsp frames", &String::from_utf8_lossy(&bytes), || {
+            res = transport::read_loop(
+                &mut std::io::Cursor::new(bytes.clone()),
+                &mut |_| {
+                    forwarded += 1;
+                    true
+                },
+                &mut |v| {
+                    answered += 1;
+                    assert!(v["error"]["code"].is_i64());
+                    Ok(())
+                },
+            )
+            .map_err(|e| TestCaseError::fail(e.to_string()));
+        })?;
+        res
+    });
+    let st = stats.borrow();
+    println!("fuzz lsp: {} inputs, slowest {:?}", st.inputs, st.slowest);
+    result.unwrap();
+}
