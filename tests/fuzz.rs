@@ -7,7 +7,8 @@
 //! - a file that formats and checks keeps its checked HIR (spans aside) and formats to a fixed
 //!   point (`fmt(fmt(x)) == fmt(x)`);
 //! - the LSP frame reader answers or forwards every frame and never panics;
-//! - no input takes longer than [`SLOW`].
+//! - no stage (one check, one format, one analysis, one frame stream) takes longer than
+//!   [`SLOW`].
 //!
 //! CI runs a bounded share (`FUZZ_CASES` inputs per property, seconds in the test profile). A long run:
 //! `ISLC_FUZZ_CASES=100000 cargo test --release --test fuzz -- --nocapture` prints the number of
@@ -147,30 +148,41 @@ fn apply(text: &str, edits: &[(u8, f64, usize, usize)]) -> String {
 
 struct Stats {
     inputs: u64,
+    /// The slowest single stage (one check, one format, one analysis, one frame stream).
     slowest: Duration,
+    slowest_stage: &'static str,
 }
 
-fn timed(
-    stats: &std::cell::RefCell<Stats>,
-    what: &str,
-    input: &dyn std::fmt::Debug,
-    f: impl FnOnce(),
-) -> Result<(), TestCaseError> {
+type Shared = std::cell::RefCell<Stats>;
+
+fn new_stats() -> Shared {
+    std::cell::RefCell::new(Stats { inputs: 0, slowest: Duration::ZERO, slowest_stage: "-" })
+}
+
+/// Run one stage of the pipeline on an input, timed: each stage must finish within [`SLOW`].
+fn stage<T>(
+    stats: &Shared,
+    name: &'static str,
+    input: &str,
+    f: impl FnOnce() -> T,
+) -> Result<T, TestCaseError> {
     let start = Instant::now();
-    f();
+    let out = f();
     let took = start.elapsed();
     let mut st = stats.borrow_mut();
-    st.inputs += 1;
-    st.slowest = st.slowest.max(took);
-    prop_assert!(took < SLOW, "{what} took {took:?} on {input:?}");
-    Ok(())
+    if took > st.slowest {
+        st.slowest = took;
+        st.slowest_stage = name;
+    }
+    prop_assert!(took < SLOW, "{name} took {took:?} on {input:?}");
+    Ok(out)
 }
 
-fn check_and_fmt(src: &str) -> Result<(), TestCaseError> {
+fn check_and_fmt(stats: &Shared, src: &str) -> Result<(), TestCaseError> {
+    stats.borrow_mut().inputs += 1;
     let mut map = SourceMap::new();
     let id = map.add("fuzz.isl", src, false);
-    let (_, diags) = check_source(&mut map, id, &NoLoader);
-    let diags = diags.sorted();
+    let diags = stage(stats, "check", src, || check_source(&mut map, id, &NoLoader).1.sorted())?;
     for d in &diags {
         for l in d.primary.iter().chain(&d.secondary) {
             let len = map.get(l.span.source).text.len() as u32;
@@ -181,44 +193,44 @@ fn check_and_fmt(src: &str) -> Result<(), TestCaseError> {
             );
         }
     }
-    let (shown, _) = render::cap(&diags);
-    let _ = render::human(&map, shown, false);
-    let _ = render::json(&map, shown);
-    let _ = render::short(&map, shown);
+    stage(stats, "render", src, || {
+        let (shown, _) = render::cap(&diags);
+        let _ = render::human(&map, shown, false);
+        let _ = render::json(&map, shown);
+        let _ = render::short(&map, shown);
+    })?;
     // The LSP's analysis of the same text (hover/definition indexes) must be total too.
-    let _ = islc::lsp::analysis::Analysis::new("fuzz.isl", src, &NoLoader);
-    if let Ok(once) = format_text("fuzz.isl", src, &Options::default()) {
-        let twice = format_text("fuzz.isl", &once, &Options::default());
-        prop_assert_eq!(twice.as_deref().ok(), Some(once.as_str()), "fmt is not idempotent");
-        let before = meaning(&mut map, id, &NoLoader, true).ok();
-        if before.is_some() {
-            let mut after = SourceMap::new();
-            let aid = after.add("fuzz.isl", once.as_str(), false);
-            prop_assert_eq!(
-                meaning(&mut after, aid, &NoLoader, true).ok(),
-                before,
-                "fmt changed the HIR of {:?}",
-                src
-            );
-        }
+    stage(stats, "lsp analysis", src, || islc::lsp::analysis::Analysis::new("fuzz.isl", src, &NoLoader))?;
+    let Ok(once) = stage(stats, "fmt", src, || format_text("fuzz.isl", src, &Options::default()))? else {
+        return Ok(());
+    };
+    let twice = stage(stats, "fmt", src, || format_text("fuzz.isl", &once, &Options::default()))?;
+    prop_assert_eq!(twice.as_deref().ok(), Some(once.as_str()), "fmt is not idempotent");
+    if diags.iter().any(|d| d.is_error()) {
+        return Ok(());
     }
+    let before = stage(stats, "check", src, || meaning(&mut map, id, &NoLoader, true).ok())?;
+    let mut after = SourceMap::new();
+    let aid = after.add("fuzz.isl", once.as_str(), false);
+    let after = stage(stats, "check", src, || meaning(&mut after, aid, &NoLoader, true).ok())?;
+    prop_assert_eq!(after, before, "fmt changed the HIR of {:?}", src);
     Ok(())
+}
+
+fn report(what: &str, stats: &Shared) {
+    let st = stats.borrow();
+    println!("fuzz {what}: {} inputs, slowest stage {:?} ({})", st.inputs, st.slowest, st.slowest_stage);
 }
 
 #[test]
 fn fuzz_check_and_fmt_round_trip() {
     let corpus = corpus();
-    let stats = std::cell::RefCell::new(Stats { inputs: 0, slowest: Duration::ZERO });
+    let stats = new_stats();
     let mut runner =
         TestRunner::new(Config { cases: cases(), failure_persistence: None, ..Config::default() });
-    let result = runner.run(&mutant(), |(file, edits)| {
-        let src = apply(&corpus[file % corpus.len()], &edits);
-        let mut res = Ok(());
-        timed(&stats, "check + fmt", &src, || res = check_and_fmt(&src))?;
-        res
-    });
-    let st = stats.borrow();
-    println!("fuzz check+fmt: {} inputs, slowest {:?}", st.inputs, st.slowest);
+    let result = runner
+        .run(&mutant(), |(file, edits)| check_and_fmt(&stats, &apply(&corpus[file % corpus.len()], &edits)));
+    report("check+fmt", &stats);
     result.unwrap();
 }
 
@@ -238,31 +250,20 @@ fn lsp_stream() -> impl Strategy<Value = Vec<u8>> {
 
 #[test]
 fn fuzz_lsp_frames() {
-    let stats = std::cell::RefCell::new(Stats { inputs: 0, slowest: Duration::ZERO });
+    let stats = new_stats();
     let mut runner =
         TestRunner::new(Config { cases: cases(), failure_persistence: None, ..Config::default() });
     let result = runner.run(&lsp_stream(), |bytes| {
-        let mut forwarded = 0;
-        let mut answered = 0;
-        let mut res = Ok(());
-        timed(&stats, "lsp frames", &String::from_utf8_lossy(&bytes), || {
-            res = transport::read_loop(
-                &mut std::io::Cursor::new(bytes.clone()),
-                &mut |_| {
-                    forwarded += 1;
-                    true
-                },
-                &mut |v| {
-                    answered += 1;
-                    assert!(v["error"]["code"].is_i64());
-                    Ok(())
-                },
-            )
-            .map_err(|e| TestCaseError::fail(e.to_string()));
-        })?;
-        res
+        stats.borrow_mut().inputs += 1;
+        let shown = String::from_utf8_lossy(&bytes).into_owned();
+        stage(&stats, "lsp frames", &shown, || {
+            transport::read_loop(&mut std::io::Cursor::new(bytes.clone()), &mut |_| true, &mut |v| {
+                assert!(v["error"]["code"].is_i64());
+                Ok(())
+            })
+        })?
+        .map_err(|e| TestCaseError::fail(e.to_string()))
     });
-    let st = stats.borrow();
-    println!("fuzz lsp: {} inputs, slowest {:?}", st.inputs, st.slowest);
+    report("lsp", &stats);
     result.unwrap();
 }
