@@ -726,3 +726,18 @@ fn closed_stdout_is_a_normal_end() {
         assert!(status.code().is_some(), "{args:?}: killed by a signal");
     }
 }
+
+/// `v >= 0.3 mps`: one error, the unknown unit, with the unit meant; no dimension cascade.
+#[test]
+fn a_misspelt_unit_is_one_error_with_the_unit_meant() {
+    let dir = tempfile::tempdir().unwrap();
+    let src =
+        std::fs::read_to_string(CROSSING).unwrap().replace("max_speed = 1.5 m/s", "max_speed = 1.5 mps");
+    let f = write(dir.path(), "u.isl", &src);
+    let out = islc(&["check", f.to_str().unwrap(), "--format", "json"]);
+    let v: serde_json::Value = serde_json::from_str(&text(&out.stdout)).unwrap();
+    let ds = v["diagnostics"].as_array().unwrap();
+    assert_eq!(ds.len(), 1, "{ds:#?}");
+    assert_eq!(ds[0]["code"], "E0103");
+    assert_eq!(ds[0]["help"][0], "did you mean `m/s`?");
+}

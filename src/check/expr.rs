@@ -376,7 +376,8 @@ impl Cx<'_> {
 
     pub fn unit(&mut self, u: &ast::Unit) -> Option<units::UnitValue> {
         let v = units::parse_unit(&u.text);
-        if v.is_none() {
+        // A word the parser already reported as an unknown unit: poison, silently.
+        if v.is_none() && !self.bad_units.contains(&u.span) {
             self.diags.push(
                 Diagnostic::error(Code::E0103, format!("unknown unit `{}`", u.text))
                     .with_primary(u.span, "not a unit")

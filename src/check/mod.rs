@@ -293,6 +293,9 @@ pub struct Cx<'a> {
     pub map: &'a SourceMap,
     pub root: SourceId,
     pub diags: Diagnostics,
+    /// Spans of unknown units the parser reported (E0103): such quantities are poison, so
+    /// neither a second E0103 nor a dimension error is reported on them.
+    pub bad_units: BTreeSet<Span>,
     pub models: IndexMap<String, &'a ast::ModelDecl>,
     pub sets: IndexMap<String, &'a ast::SetDecl>,
     pub const_decls: IndexMap<String, &'a ast::ConstDecl>,
@@ -321,9 +324,15 @@ pub struct Cx<'a> {
 
 impl<'a> Cx<'a> {
     fn new(map: &'a SourceMap, root: SourceId, diags: Diagnostics) -> Cx<'a> {
+        let bad_units = diags
+            .iter()
+            .filter(|d| d.code == Code::E0103)
+            .filter_map(|d| d.primary.as_ref().map(|p| p.span))
+            .collect();
         Cx {
             map,
             root,
+            bad_units,
             diags,
             models: IndexMap::new(),
             sets: IndexMap::new(),

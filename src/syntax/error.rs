@@ -184,9 +184,30 @@ pub fn unterminated_comment(span: Span) -> Diagnostic {
         .with_help("close the comment with `*/`")
 }
 
+/// The unit a common misspelling means (`mps` for `m/s`, `kmh` for `km/h`, ...).
+pub fn unit_meant(word: &str) -> Option<&'static str> {
+    Some(match word.to_ascii_lowercase().as_str() {
+        "mps" | "meters_per_second" => "m/s",
+        "kmh" | "kph" | "kmph" => "km/h",
+        "mps2" | "mpss" => "m/s^2",
+        "sec" | "secs" | "second" | "seconds" => "s",
+        "meter" | "meters" | "metre" | "metres" => "m",
+        "degree" | "degrees" | "degs" => "deg",
+        "radian" | "radians" | "rads" => "rad",
+        "rps" | "radps" => "rad/s",
+        "hr" | "hrs" | "hour" | "hours" => "h",
+        "msec" => "ms",
+        _ => return None,
+    })
+}
+
 pub fn unknown_unit(span: Span, word: &str) -> Diagnostic {
-    Diagnostic::error(Code::E0103, format!("unknown unit `{word}`"))
-        .with_primary(span, "not a unit")
+    let d = Diagnostic::error(Code::E0103, format!("unknown unit `{word}`"));
+    let d = match unit_meant(word) {
+        Some(u) => d.with_help(format!("did you mean `{u}`?")),
+        None => d,
+    };
+    d.with_primary(span, "not a unit")
         .with_note(
             "units are m, cm, mm, km, s, ms, h, rad, deg, combined with `/` and `^` (e.g. km/h, m/s^2)",
         )

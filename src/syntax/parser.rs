@@ -519,7 +519,9 @@ impl Builder {
                 let unit = match k.next() {
                     Some(u) if u.as_rule() == Rule::bad_unit => {
                         self.push(error::unknown_unit(self.span(&u), u.as_str()));
-                        None
+                        // Kept, so the checker treats the quantity as already wrong (no
+                        // dimension errors on top of this one).
+                        Some(self.unit(u))
                     }
                     Some(u) => Some(self.unit(u)),
                     None => None,
