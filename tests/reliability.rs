@@ -741,3 +741,24 @@ fn a_misspelt_unit_is_one_error_with_the_unit_meant() {
     assert_eq!(ds[0]["code"], "E0103");
     assert_eq!(ds[0]["help"][0], "did you mean `m/s`?");
 }
+
+/// Forgetting `use std::models::bicycle5d;` gave 27 errors with the fix at the 24th: now one
+/// error, with the fix, and a note on what was left out.
+#[test]
+fn a_forgotten_model_use_is_one_error_with_the_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    let src: String = std::fs::read_to_string("examples/t_intersection.isl")
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with("use std::models"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let f = write(dir.path(), "nouse.isl", &src);
+    let out = islc(&["check", f.to_str().unwrap(), "--format", "json"]);
+    let v: serde_json::Value = serde_json::from_str(&text(&out.stdout)).unwrap();
+    let ds = v["diagnostics"].as_array().unwrap();
+    assert_eq!(ds.len(), 1, "{ds:#?}");
+    assert_eq!(ds[0]["help"][0], "the standard library has it: add `use std::models::bicycle5d;`");
+    assert!(ds[0]["notes"][0].as_str().unwrap().contains("follow-on errors"));
+    assert_eq!(out.status.code(), Some(1));
+}

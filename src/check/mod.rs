@@ -75,7 +75,67 @@ pub fn check_source(map: &mut SourceMap, root: SourceId, loader: &dyn Loader) ->
     let mut cx = Cx::new(map, root, diags);
     let hir = cx.run(&files);
     let ok = !cx.diags.has_errors();
-    (hir.filter(|_| ok), cx.diags)
+    let diags = if cx.missing_std_models.is_empty() {
+        cx.diags
+    } else {
+        without_missing_model_cascade(cx.diags, &cx.missing_std_models)
+    };
+    (hir.filter(|_| ok), diags)
+}
+
+/// After a forgotten `use std::models::M;`, every set over M's states and every vehicle of M
+/// fails too (27 errors for one missing line, the useful one 24th). Keep the first error
+/// naming each such model, with the fix, and drop its consequences: unknown names that are M's
+/// own names, "not a state of model (no model)", and the other "unknown model M" errors.
+fn without_missing_model_cascade(diags: Diagnostics, missing: &BTreeSet<String>) -> Diagnostics {
+    let mut own_names: BTreeSet<String> = BTreeSet::new();
+    for m in missing {
+        if let Some((_, text)) = stdlib::lookup(&["models", m]) {
+            own_names.extend(
+                text.split(|c: char| !(c.is_alphanumeric() || c == '_'))
+                    .filter(|w| !w.is_empty())
+                    .map(str::to_string),
+            );
+        }
+    }
+    let backticked = |msg: &str, prefix: &str| -> Option<String> {
+        msg.strip_prefix(prefix).and_then(|r| r.split('`').next()).map(str::to_string)
+    };
+    let all = diags.sorted();
+    let mut dropped = 0usize;
+    let mut kept_model: BTreeSet<String> = BTreeSet::new();
+    let mut out: Vec<Diagnostic> = Vec::new();
+    for d in all {
+        let consequence = d.code == Code::E0201
+            && (d.message.ends_with("is not a state of model `(no model)`")
+                || backticked(&d.message, "unknown name `").is_some_and(|n| own_names.contains(&n))
+                || {
+                    let model = backticked(&d.message, "unknown model `")
+                        .or_else(|| backticked(&d.message, "grid for unknown model `"));
+                    model.is_some_and(|m| missing.contains(&m) && !kept_model.insert(m))
+                });
+        if consequence {
+            dropped += 1;
+        } else {
+            out.push(d);
+        }
+    }
+    if dropped > 0
+        && let Some(first) = out.iter_mut().find(|d| {
+            d.code == Code::E0201
+                && d.message.contains("unknown model `")
+                && d.help.iter().any(|h| h.contains("use std::models::"))
+        })
+    {
+        // The fix first.
+        first.help.sort_by_key(|h| !h.contains("use std::models::"));
+        first
+            .notes
+            .push(format!("{dropped} follow-on errors about this model's states and vehicles are not shown"));
+    }
+    let mut ds = Diagnostics::new();
+    ds.extend(out);
+    ds
 }
 
 /// Parse the root and, transitively, every module it uses.
@@ -296,6 +356,9 @@ pub struct Cx<'a> {
     /// Spans of unknown units the parser reported (E0103): such quantities are poison, so
     /// neither a second E0103 nor a dimension error is reported on them.
     pub bad_units: BTreeSet<Span>,
+    /// Models used but not declared that the standard library has (a forgotten `use`): their
+    /// follow-on errors are dropped by [`check_source`], leaving one error with the fix.
+    pub missing_std_models: BTreeSet<String>,
     pub models: IndexMap<String, &'a ast::ModelDecl>,
     pub sets: IndexMap<String, &'a ast::SetDecl>,
     pub const_decls: IndexMap<String, &'a ast::ConstDecl>,
@@ -333,6 +396,7 @@ impl<'a> Cx<'a> {
             map,
             root,
             bad_units,
+            missing_std_models: BTreeSet::new(),
             diags,
             models: IndexMap::new(),
             sets: IndexMap::new(),
@@ -419,7 +483,10 @@ impl<'a> Cx<'a> {
                 let cands: Vec<&str> = self.models.keys().map(String::as_str).collect();
                 let mut d = Diagnostic::error(Code::E0201, format!("grid for unknown model `{name}`"))
                     .with_primary(g.model.span, "no model of this name");
-                if let Some(s) = suggest(&name, cands) {
+                if stdlib::lookup(&["models", &name]).is_some() {
+                    self.missing_std_models.insert(name.clone());
+                    d = d.with_help(format!("the standard library has it: add `use std::models::{name};`"));
+                } else if let Some(s) = suggest(&name, cands) {
                     d = d.with_help(format!("did you mean `{s}`?"));
                 }
                 self.diags.push(d);

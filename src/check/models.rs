@@ -459,6 +459,7 @@ impl Cx<'_> {
                 d = d.with_help(format!("did you mean `{s}`?"));
             }
             if super::stdlib::lookup(&["models", &model.name]).is_some() {
+                self.missing_std_models.insert(model.name.clone());
                 d = d.with_help(format!(
                     "the standard library has it: add `use std::models::{};`",
                     model.name
