@@ -346,7 +346,7 @@ fn accuracy_accepts_both_spellings_of_very_high() {
 fn fmt_failing_write_leaves_the_original_intact() {
     let dir = tempfile::tempdir().unwrap();
     // Badly laid out and well over the 4 KiB file size limit once formatted.
-    let original = std::fs::read_to_string(CROSSING).unwrap().replace("\n    ", "\n  ").repeat(1)
+    let original = std::fs::read_to_string(CROSSING).unwrap().replace("\n    ", "\n  ")
         + &(0..200).map(|k| format!("set   extra{k} = x in [0,1] m;\n")).collect::<String>();
     let f = write(dir.path(), "big.isl", &original);
     let script = format!("trap '' XFSZ; ulimit -f 4; exec {BIN} fmt {}", f.display());
@@ -761,4 +761,23 @@ fn a_forgotten_model_use_is_one_error_with_the_fix() {
     assert_eq!(ds[0]["help"][0], "the standard library has it: add `use std::models::bicycle5d;`");
     assert!(ds[0]["notes"][0].as_str().unwrap().contains("follow-on errors"));
     assert_eq!(out.status.code(), Some(1));
+}
+
+/// A secondary label above the primary in the same file gets its own header with its own
+/// position (ariadne repeated the primary's `17:5` above line 4).
+#[test]
+fn secondary_label_headers_name_their_own_position() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = format!(
+        "use std::models::single_integrator;\ngrid single_integrator {{ x: [-2, 2] m / 41; y: [-2, 2] m / 41; }}\n\
+         horizon 4 s every 0.2 s;\nset a = x >= 0 m;\n{}set a = y >= 0 m;\n",
+        "\n".repeat(12)
+    );
+    let f = write(dir.path(), "dup.isl", &src);
+    let out = islc(&["check", f.to_str().unwrap(), "--color", "never"]);
+    let err = text(&out.stderr);
+    let headers: Vec<&str> = err.lines().filter(|l| l.contains("─[ ")).collect();
+    assert_eq!(headers.len(), 2, "{err}");
+    assert!(headers[0].contains("dup.isl:17:5 ]") && headers[0].contains('╭'), "{err}");
+    assert!(headers[1].contains("dup.isl:4:5 ]") && headers[1].contains('├'), "{err}");
 }

@@ -230,28 +230,41 @@ fn human_one(map: &SourceMap, d: &Diagnostic, primary: &super::Label, color: boo
     let mut buf = Vec::new();
     b.finish().write(&mut cache, &mut buf).ok()?;
     let mut out = String::from_utf8_lossy(&buf).into_owned();
-    // Each source's header names the primary (in the primary's source) or the source's first
-    // label, with the true line and column of the full text.
-    for (k, (id, token, _)) in excerpts.iter().enumerate() {
-        let src = map.get(*id);
-        let at = if k == 0 {
-            primary.span.start
-        } else {
-            labels.iter().filter(|l| l.span.source == *id).map(|l| l.span.start).min().unwrap_or(0)
-        };
-        let (line, col) = header_line_col(src, at as usize);
-        let mut from = 0;
-        while let Some(found) = out[from..].find(token.as_str()) {
-            let pos = from + found;
-            let rest = &out[pos + token.len()..];
-            let tail = rest
-                .char_indices()
-                .find(|&(i, c)| !(c.is_ascii_digit() || c == '?' || (c == ':' && i < 16)))
-                .map_or(rest.len(), |(i, _)| i);
-            let real = format!("{}:{line}:{col}", src.name);
-            out.replace_range(pos..pos + token.len() + tail, &real);
-            from = pos + real.len();
+    // Headers, in output order, one per group of labels as ariadne forms them (labels in
+    // order; a new group when the source changes or a label lies above the previous one). The
+    // first names the primary, each later one its own first label (ariadne would repeat the
+    // primary's position above a secondary in the same file), with the true line and column.
+    let mut groups: Vec<(SourceId, usize, usize)> = Vec::new(); // (source, last line, header offset)
+    for (k, l) in labels.iter().enumerate() {
+        let src = map.get(l.span.source);
+        let r = l.span.range();
+        let line = line_of(src, r.end.saturating_sub(1).max(r.start));
+        match groups.last_mut() {
+            Some(g) if g.0 == l.span.source && g.1 <= line => g.1 = line,
+            _ => {
+                groups.push((l.span.source, line, if k == 0 { primary.span.start as usize } else { r.start }))
+            }
         }
+    }
+    let mut from = 0;
+    for (id, _, at) in &groups {
+        let Some((_, token, _)) = excerpts.iter().find(|e| e.0 == *id) else { continue };
+        let Some(found) = out[from..].find(token.as_str()) else { break };
+        let pos = from + found;
+        let rest = &out[pos + token.len()..];
+        let tail = rest
+            .char_indices()
+            .find(|&(i, c)| !(c.is_ascii_digit() || c == '?' || (c == ':' && i < 16)))
+            .map_or(rest.len(), |(i, _)| i);
+        let src = map.get(*id);
+        let (line, col) = header_line_col(src, *at);
+        let real = format!("{}:{line}:{col}", src.name);
+        out.replace_range(pos..pos + token.len() + tail, &real);
+        from = pos + real.len();
+    }
+    // Any header not matched above (none expected) still gets its source's name.
+    for (id, token, _) in &excerpts {
+        out = out.replace(token.as_str(), &map.get(*id).name);
     }
     Some(trim_lines(&out))
 }

@@ -153,7 +153,7 @@ pub fn parse_bytes(s: &str) -> Result<u64, String> {
         u => return Err(format!("unknown size unit `{u}` in `{s}` (use K, M, G or T)")),
     };
     let bytes = v * mult;
-    if !(bytes.is_finite() && bytes >= 1.0 && bytes < 1.8e19) {
+    if !(bytes.is_finite() && (1.0..1.8e19).contains(&bytes)) {
         return Err(format!("`{s}` is not a size between 1 byte and 16 EiB"));
     }
     Ok(bytes as u64)
