@@ -40,12 +40,17 @@ pub trait Loader {
     fn load(&self, path: &Path) -> std::io::Result<String>;
 }
 
-/// Reads modules from disk; paths are already joined to the including file's directory.
+/// Reads modules from disk; paths are already joined to the including file's directory. Only
+/// regular files within the source size limit are read ([`crate::fsread`]): a FIFO or
+/// `/dev/zero` named by a `use` is an error, not a hang.
 pub struct FsLoader;
 
 impl Loader for FsLoader {
     fn load(&self, path: &Path) -> std::io::Result<String> {
-        std::fs::read_to_string(path)
+        crate::fsread::read_source_text(path).map_err(|e| match e {
+            crate::fsread::ReadError::Io { source, .. } => source,
+            other => std::io::Error::new(std::io::ErrorKind::InvalidData, other.reason()),
+        })
     }
 }
 
@@ -70,7 +75,67 @@ pub fn check_source(map: &mut SourceMap, root: SourceId, loader: &dyn Loader) ->
     let mut cx = Cx::new(map, root, diags);
     let hir = cx.run(&files);
     let ok = !cx.diags.has_errors();
-    (hir.filter(|_| ok), cx.diags)
+    let diags = if cx.missing_std_models.is_empty() {
+        cx.diags
+    } else {
+        without_missing_model_cascade(cx.diags, &cx.missing_std_models)
+    };
+    (hir.filter(|_| ok), diags)
+}
+
+/// After a forgotten `use std::models::M;`, every set over M's states and every vehicle of M
+/// fails too (27 errors for one missing line, the useful one 24th). Keep the first error
+/// naming each such model, with the fix, and drop its consequences: unknown names that are M's
+/// own names, "not a state of model (no model)", and the other "unknown model M" errors.
+fn without_missing_model_cascade(diags: Diagnostics, missing: &BTreeSet<String>) -> Diagnostics {
+    let mut own_names: BTreeSet<String> = BTreeSet::new();
+    for m in missing {
+        if let Some((_, text)) = stdlib::lookup(&["models", m]) {
+            own_names.extend(
+                text.split(|c: char| !(c.is_alphanumeric() || c == '_'))
+                    .filter(|w| !w.is_empty())
+                    .map(str::to_string),
+            );
+        }
+    }
+    let backticked = |msg: &str, prefix: &str| -> Option<String> {
+        msg.strip_prefix(prefix).and_then(|r| r.split('`').next()).map(str::to_string)
+    };
+    let all = diags.sorted();
+    let mut dropped = 0usize;
+    let mut kept_model: BTreeSet<String> = BTreeSet::new();
+    let mut out: Vec<Diagnostic> = Vec::new();
+    for d in all {
+        let consequence = d.code == Code::E0201
+            && (d.message.ends_with("is not a state of model `(no model)`")
+                || backticked(&d.message, "unknown name `").is_some_and(|n| own_names.contains(&n))
+                || {
+                    let model = backticked(&d.message, "unknown model `")
+                        .or_else(|| backticked(&d.message, "grid for unknown model `"));
+                    model.is_some_and(|m| missing.contains(&m) && !kept_model.insert(m))
+                });
+        if consequence {
+            dropped += 1;
+        } else {
+            out.push(d);
+        }
+    }
+    if dropped > 0
+        && let Some(first) = out.iter_mut().find(|d| {
+            d.code == Code::E0201
+                && d.message.contains("unknown model `")
+                && d.help.iter().any(|h| h.contains("use std::models::"))
+        })
+    {
+        // The fix first.
+        first.help.sort_by_key(|h| !h.contains("use std::models::"));
+        first
+            .notes
+            .push(format!("{dropped} follow-on errors about this model's states and vehicles are not shown"));
+    }
+    let mut ds = Diagnostics::new();
+    ds.extend(out);
+    ds
 }
 
 /// Parse the root and, transitively, every module it uses.
@@ -129,6 +194,15 @@ fn load_modules(
                         Path::new(including).parent().map_or_else(|| PathBuf::from(rel), |d| d.join(rel))
                     };
                     let name = path.to_string_lossy().into_owned();
+                    if !rel.ends_with(".isl") {
+                        // Never read (nor quote in a syntax error) a file that is not a module.
+                        diags.push(
+                            Diagnostic::error(Code::E0222, format!("cannot use `{rel}`: not an .isl file"))
+                                .with_primary(u.target_span, "only `.isl` files can be used")
+                                .with_help("name a module file ending in `.isl`, e.g. `use \"lanes.isl\";`"),
+                        );
+                        continue;
+                    }
                     match map.find(&name) {
                         Some(s) => Some(s),
                         None => match loader.load(&path) {
@@ -279,6 +353,12 @@ pub struct Cx<'a> {
     pub map: &'a SourceMap,
     pub root: SourceId,
     pub diags: Diagnostics,
+    /// Spans of unknown units the parser reported (E0103): such quantities are poison, so
+    /// neither a second E0103 nor a dimension error is reported on them.
+    pub bad_units: BTreeSet<Span>,
+    /// Models used but not declared that the standard library has (a forgotten `use`): their
+    /// follow-on errors are dropped by [`check_source`], leaving one error with the fix.
+    pub missing_std_models: BTreeSet<String>,
     pub models: IndexMap<String, &'a ast::ModelDecl>,
     pub sets: IndexMap<String, &'a ast::SetDecl>,
     pub const_decls: IndexMap<String, &'a ast::ConstDecl>,
@@ -307,9 +387,16 @@ pub struct Cx<'a> {
 
 impl<'a> Cx<'a> {
     fn new(map: &'a SourceMap, root: SourceId, diags: Diagnostics) -> Cx<'a> {
+        let bad_units = diags
+            .iter()
+            .filter(|d| d.code == Code::E0103)
+            .filter_map(|d| d.primary.as_ref().map(|p| p.span))
+            .collect();
         Cx {
             map,
             root,
+            bad_units,
+            missing_std_models: BTreeSet::new(),
             diags,
             models: IndexMap::new(),
             sets: IndexMap::new(),
@@ -331,10 +418,19 @@ impl<'a> Cx<'a> {
         }
     }
 
-    /// The source text under a span, with runs of whitespace collapsed (for set names).
+    /// The source text under a span, without comments and with runs of whitespace collapsed
+    /// (for set names: a comment is not part of a name, and `islc fmt` may move it).
     pub fn text(&self, span: Span) -> String {
         let t = self.map.get(span.source).text.get(span.range()).unwrap_or("");
-        t.split_whitespace().collect::<Vec<_>>().join(" ")
+        let mut kept = String::with_capacity(t.len());
+        let mut at = 0;
+        for c in crate::fmt::comments::scan(t) {
+            kept.push_str(&t[at..c.start]);
+            kept.push(' ');
+            at = c.end;
+        }
+        kept.push_str(&t[at.min(t.len())..]);
+        kept.split_whitespace().collect::<Vec<_>>().join(" ")
     }
 
     /// The display name of a set written at `span`: its text without enclosing parentheses.
@@ -387,7 +483,10 @@ impl<'a> Cx<'a> {
                 let cands: Vec<&str> = self.models.keys().map(String::as_str).collect();
                 let mut d = Diagnostic::error(Code::E0201, format!("grid for unknown model `{name}`"))
                     .with_primary(g.model.span, "no model of this name");
-                if let Some(s) = suggest(&name, cands) {
+                if stdlib::lookup(&["models", &name]).is_some() {
+                    self.missing_std_models.insert(name.clone());
+                    d = d.with_help(format!("the standard library has it: add `use std::models::{name};`"));
+                } else if let Some(s) = suggest(&name, cands) {
                     d = d.with_help(format!("did you mean `{s}`?"));
                 }
                 self.diags.push(d);

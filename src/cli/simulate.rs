@@ -21,13 +21,14 @@ use crate::control::results::{VehicleResults, load_vehicle, manifest_grid};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::hj::Grid;
 use crate::model::GridSpec;
+use crate::results_guard::read_manifest;
 use crate::sim::joint::{
     Controller, JointSettings, JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario,
     summarize,
 };
 use crate::sim::{Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate};
 use crate::source::SourceMap;
-use crate::verify::output::{TubeKind, read_manifest};
+use crate::verify::output::TubeKind;
 use std::path::{Path, PathBuf};
 
 /// Some trajectory fails (as `islc verify`'s "infeasible").
@@ -55,6 +56,17 @@ pub enum SimFormat {
     Json,
 }
 
+/// Most initial states `--samples` accepts (each is a closed-loop simulation; the sampler tries
+/// 20,000 candidates per state).
+pub const MAX_SAMPLES: usize = 100_000;
+
+fn parse_samples(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (1..=MAX_SAMPLES).contains(&n) => Ok(n),
+        _ => Err(format!("give a whole number from 1 to {MAX_SAMPLES}")),
+    }
+}
+
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("what").required(true).args(["vehicle", "joint"])))]
 pub struct SimulateArgs {
@@ -66,8 +78,8 @@ pub struct SimulateArgs {
     /// Simulate all vehicles together and check their pairwise separation
     #[arg(long)]
     pub joint: bool,
-    /// Number of initial states (joint: of scenarios)
-    #[arg(long, default_value_t = 100)]
+    /// Number of initial states (joint: of scenarios), 1 to 100000
+    #[arg(long, default_value_t = 100, value_parser = parse_samples)]
     pub samples: usize,
     /// Seed of the sampler
     #[arg(long, default_value_t = 0)]

@@ -21,6 +21,7 @@
 pub mod analysis;
 pub mod context;
 pub mod loads;
+pub mod transport;
 pub mod uri;
 
 use crate::check::FsLoader;
@@ -34,7 +35,8 @@ use std::collections::{BTreeMap, BTreeSet};
 
 /// Run the server on stdin/stdout; the process exit code.
 pub fn run() -> i32 {
-    let (conn, io) = Connection::stdio();
+    // Not `Connection::stdio()`: its reader ends the session at the first malformed frame.
+    let (conn, io) = transport::stdio();
     let code = match serve(&conn) {
         Ok(()) => 0,
         Err(e) => {
@@ -158,7 +160,10 @@ impl Server<'_> {
         let name = uri::to_path(&uri).map_or_else(|| uri.clone(), |p| p.display().to_string());
         let a = Analysis::new(&name, &text, &FsLoader);
         let sites = loads::load_sites(&a.map, a.root);
-        let diags = a.diagnostics.iter().map(|d| lsp_diagnostic(&a, &uri, &sites, d)).collect();
+        // The same per-file cap as the command line: an editor gains nothing from thousands.
+        let shown = crate::diagnostic::render::MAX_PER_FILE;
+        let diags =
+            a.diagnostics.iter().take(shown).map(|d| lsp_diagnostic(&a, &uri, &sites, d)).collect();
         // Diagnostics of loaded files (not stdlib modules), at their real ranges, to those files.
         let mut others: BTreeMap<String, Vec<Value>> = BTreeMap::new();
         for d in &a.diagnostics {
