@@ -732,7 +732,7 @@ fn closed_stdout_is_a_normal_end() {
 fn a_misspelt_unit_is_one_error_with_the_unit_meant() {
     let dir = tempfile::tempdir().unwrap();
     let src =
-        std::fs::read_to_string(CROSSING).unwrap().replace("max_speed = 1.5 m/s", "max_speed = 1.5 mps");
+        std::fs::read_to_string(CROSSING).unwrap().replacen("max_speed = 1.5 m/s", "max_speed = 1.5 mps", 1);
     let f = write(dir.path(), "u.isl", &src);
     let out = islc(&["check", f.to_str().unwrap(), "--format", "json"]);
     let v: serde_json::Value = serde_json::from_str(&text(&out.stdout)).unwrap();

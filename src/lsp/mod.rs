@@ -162,8 +162,7 @@ impl Server<'_> {
         let sites = loads::load_sites(&a.map, a.root);
         // The same per-file cap as the command line: an editor gains nothing from thousands.
         let shown = crate::diagnostic::render::MAX_PER_FILE;
-        let diags =
-            a.diagnostics.iter().take(shown).map(|d| lsp_diagnostic(&a, &uri, &sites, d)).collect();
+        let diags = a.diagnostics.iter().take(shown).map(|d| lsp_diagnostic(&a, &uri, &sites, d)).collect();
         // Diagnostics of loaded files (not stdlib modules), at their real ranges, to those files.
         let mut others: BTreeMap<String, Vec<Value>> = BTreeMap::new();
         for d in &a.diagnostics {
