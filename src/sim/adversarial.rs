@@ -168,9 +168,12 @@ pub fn drive(
             break;
         }
         let hold = 1 + (rng.next_u64() % settings.substeps.max(1) as u64) as usize;
+        // Every other hold follows the corridor's optimal input, which steers back towards its
+        // inside: random holds alone drift to the corridor's edge and get trapped there.
+        let tries = if rng.next_u64().is_multiple_of(2) { 12 } else { 0 };
         let mut accepted = None;
-        for attempt in 0..=12 {
-            let fixed: Option<Vec<f64>> = (attempt < 12).then(|| {
+        for attempt in 0..=tries {
+            let fixed: Option<Vec<f64>> = (attempt < tries).then(|| {
                 v.model
                     .inputs
                     .iter()
