@@ -118,8 +118,8 @@ test("tokens of the examples get their scopes", async () => {
   assert.equal(s("grid single_integrator", "grid"), "storage.type.isl");
   assert.equal(s("vehicle A:", "vehicle"), "storage.type.isl");
   assert.equal(s("vehicle A:", "A"), "entity.name.type.isl");
-  assert.equal(s("horizon 4 s", "4"), "constant.numeric.isl");
-  assert.equal(s("horizon 4 s", "s", 1), "keyword.other.unit.isl");
+  assert.equal(s("horizon 5 s", "5"), "constant.numeric.isl");
+  assert.equal(s("horizon 5 s", "s", 1), "keyword.other.unit.isl");
   assert.equal(s("max_speed = 1.5 m/s", "m/s"), "keyword.other.unit.isl");
   assert.equal(s("x: [-2, 2] m / 41", "m"), "keyword.other.unit.isl");
   assert.equal(s("spec ◇ exit_b", "◇"), "keyword.operator.temporal.isl");
