@@ -267,3 +267,16 @@ fn fuzz_lsp_frames() {
     report("lsp", &stats);
     result.unwrap();
 }
+
+/// Found by this fuzz target in CI: `x' = 0vx;` (an unknown unit, reported by the parser) left
+/// the state without an equation and no checker error, and building the model panicked.
+#[test]
+fn an_equation_with_an_unknown_unit_is_an_error_not_a_panic() {
+    let src = "// The planar s// The planar single integrator: a point that picks its velocity within bounds.\n//\n// State z = (x, y). Inputs: velocities vx, vy.\nmodel single_integrator(max_speed: speed [m/s] = 1 m/s) {\n    state x: length [m];\n    state y: length [m];\n\n    input vx: speed [m/s] in [-max_speed, max_speed];\n    input vy: speed [m/s] in [-max_speed, max_speed];\n\n    x' = 0vx;\n    y' = vy;\n\n    position (x, y);\n}\n";
+    let mut map = SourceMap::new();
+    let id = map.add("bad.isl", src, false);
+    let (hir, diags) = check_source(&mut map, id, &NoLoader);
+    let diags = diags.sorted();
+    assert!(hir.is_none());
+    assert!(diags.iter().any(|d| d.is_error() && d.code.as_str() == "E0103"), "{diags:?}");
+}

@@ -281,11 +281,26 @@ impl Cx<'_> {
         if self.diags.error_count() > errors {
             return None;
         }
+        // A state whose equation did not check has an error already; should none have been
+        // reported (a cascade the checker suppresses), the state gets one here: never a model
+        // with a missing equation, never a panic.
+        if let Some(i) = eqs.iter().position(Option::is_none) {
+            let name = &states[i].name;
+            let span =
+                decl.states.iter().find(|d| &d.name.name == name).map_or(decl.name.span, |d| d.name.span);
+            self.diags.push(
+                Diagnostic::error(Code::E0206, format!("state `{name}` has no usable equation"))
+                    .with_primary(span, "its dynamics could not be checked")
+                    .with_help(format!(
+                        "give `{name}' = ...;` a right-hand side in the model's states and inputs"
+                    )),
+            );
+            return None;
+        }
         let mut f = Vec::new();
         let mut g = Vec::new();
         let mut h = Vec::new();
-        for e in eqs {
-            let (_, a) = e.expect("invariant: every state has an equation when there are no errors");
+        for (_, a) in eqs.into_iter().flatten() {
             f.push(a.f);
             g.push(a.g);
             h.push(a.h);
