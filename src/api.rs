@@ -7,12 +7,13 @@
 //! [`crate::verify::run::verify`]); errors come back as [`ApiError`] values, never as exits.
 
 use crate::check::{FsLoader, check_source};
+use crate::cli::grid::GridOverride;
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
 use crate::hj::Accuracy;
 use crate::source::SourceMap;
 use crate::verify::cache::Cache;
 use crate::verify::progress::{Progress, ProgressMode};
-use crate::verify::run::{GridOverride, RunOptions, VerifyError, verify};
+use crate::verify::{RunOptions, VerifyError, verify};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 

@@ -18,6 +18,7 @@ pub mod check;
 pub mod cli;
 pub mod control;
 pub mod diagnostic;
+pub mod exit;
 pub mod fmt;
 pub mod fsread;
 pub mod hj;

@@ -22,7 +22,7 @@ use islc::hj::Accuracy;
 use islc::source::SourceMap;
 use islc::verify::output::Report;
 use islc::verify::progress::{Progress, ProgressMode};
-use islc::verify::run::{RunOptions, verify};
+use islc::verify::{RunOptions, verify};
 
 #[derive(Clone, Debug)]
 struct Bridge {

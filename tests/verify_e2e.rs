@@ -4,13 +4,14 @@
 
 use islc::check::hir::Hir;
 use islc::check::{FsLoader, check_source};
+use islc::cli::grid::GridOverride;
 use islc::diagnostic::Code;
 use islc::hj::Accuracy;
 use islc::source::SourceMap;
 use islc::verify::cache::Cache;
 use islc::verify::output::{self, Manifest, PassKind, Report, TubeKind};
 use islc::verify::progress::{Progress, ProgressMode};
-use islc::verify::run::{GridOverride, Outcome, RunOptions, verify};
+use islc::verify::{Outcome, RunOptions, verify};
 use ndarray::{ArrayD, Axis};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};

@@ -6,6 +6,7 @@
 pub mod cache;
 pub mod check;
 pub mod completions;
+pub mod grid;
 pub mod plot;
 pub mod query;
 pub mod simulate;
@@ -83,10 +84,8 @@ impl ColorChoice {
     }
 }
 
-/// Exit status of a command.
-pub const EXIT_OK: i32 = 0;
-pub const EXIT_ERRORS: i32 = 1;
-pub const EXIT_USAGE: i32 = 2;
+/// Exit status of a command (defined in [`crate::exit`]).
+pub use crate::exit::{ERRORS as EXIT_ERRORS, OK as EXIT_OK, USAGE as EXIT_USAGE};
 
 /// Run the command line and return the process exit code.
 pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {

@@ -9,13 +9,14 @@
 use super::check::read_source;
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
 use crate::check::{FsLoader, check_source};
+use crate::cli::grid::GridOverride;
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
 use crate::hj::Accuracy;
 use crate::source::SourceMap;
 use crate::verify::cache::{Cache, cache_unavailable_warning};
 use crate::verify::output::{human_bytes, human_summary};
 use crate::verify::progress::{Progress, ProgressMode};
-use crate::verify::run::{GridOverride, RunOptions, VerifyError, verify};
+use crate::verify::{RunOptions, VerifyError, verify};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

@@ -109,8 +109,16 @@ pub fn canonical_key(tlt: &Tlt, id: NodeId, scheme: &str) -> Value {
 /// offline cache (`verify::cache`) requires of its keys: it is used as a file name).
 pub fn content_hash(tlt: &Tlt, id: NodeId, scheme: &str) -> String {
     let bytes = serde_json::to_vec(&canonical_key(tlt, id, scheme)).unwrap_or_default();
-    let digest = Sha256::digest(&bytes);
-    digest.iter().map(|b| format!("{b:02x}")).collect()
+    sha256_hex(&bytes)
+}
+
+/// SHA-256 of `bytes` as 64 lowercase hex digits (every content hash and cache key of islc).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use std::fmt::Write;
+    Sha256::digest(bytes).iter().fold(String::with_capacity(64), |mut s, b| {
+        let _ = write!(s, "{b:02x}");
+        s
+    })
 }
 
 /// Content hashes of every node a plan computes, keyed by node: a Merkle tree over the plan's
@@ -187,8 +195,7 @@ pub fn plan_node_hashes(plan: &super::plan::Plan) -> std::collections::BTreeMap<
             };
             if let Some(value) = value {
                 let bytes = serde_json::to_vec(&value).unwrap_or_default();
-                let digest = Sha256::digest(&bytes);
-                out.insert(s.node, digest.iter().map(|b| format!("{b:02x}")).collect());
+                out.insert(s.node, sha256_hex(&bytes));
             }
         }
     }

@@ -1,25 +1,39 @@
-//! The parts of `islc verify` that surround the numeric runtime: the tube cache, the
-//! results directory (report, manifest, tubes as `.npy`), and progress reporting.
+//! `islc verify`: runs an optimized plan with the HJ runtime and writes what it found.
 //!
-//! The executor (which runs a plan vehicle by vehicle with `hj`) is written against these:
+//! One job per file:
 //!
-//! - [`cache`]: [`cache::Cache`] stores offline tubes under the optimizer's content key;
-//!   lookups verify a checksum and report corrupt entries instead of trusting them.
-//! - [`output`]: [`output::ResultsWriter`] writes tubes, 2-D outlines and boxes, then
-//!   `manifest.json` and `report.json`; [`output::read_report`] / [`output::read_manifest`] read
-//!   them back for `islc plot` and later `islc query`; [`output::human_summary`] formats the
-//!   terminal table.
-//! - [`progress`]: per-pass progress (bar on a terminal, plain lines otherwise, nothing when
-//!   quiet) behind a `FnMut(done, total)` callback the runtime calls per output sample.
+//! - [`run`]: the entry points ([`verify`]: lower, optimize, execute; [`execute`]: a plan),
+//!   the vehicle loop and the run's report; the module doc describes the passes.
+//! - `exec`: the interpreter's state, liveness, set evaluation and set operations,
+//!   whole-horizon tubes and the solver call.
+//! - `online`: danger sets from the admitted higher-priority corridors ([`danger`] holds the
+//!   geometry: sweeping, inflation, margins) and the online pass over `[0, t_b]`.
+//! - `corridor`: departure and arrival windows, forward and backward corridor tubes, the
+//!   cell-wise corridor node ([`cells`]), corridors in the cache.
+//! - `verdict`: a vehicle's verdict, its reason and its report; `emit`: its files.
+//! - [`keys`]: cache keys; [`cache`]: the tube cache (checksums, corrupt entries reported,
+//!   never trusted); [`error`]: [`VerifyError`] and run warnings.
+//! - [`output`]: the results directory (report, manifest, tubes as `.npy`, projections, the
+//!   terminal table); [`progress`]: per-pass progress; [`field`]: node values; [`window`]:
+//!   departure and arrival windows.
 //!
-//! Exit codes of `islc verify` ([`output::EXIT_FEASIBLE`], [`output::EXIT_INFEASIBLE`],
-//! [`output::EXIT_ERROR`]) are defined in [`output`] and recorded in every report.
+//! Exit codes are defined once, in [`crate::exit`], and recorded in every report.
 
 pub mod cache;
 pub mod cells;
+mod corridor;
 pub mod danger;
+mod emit;
+pub mod error;
+mod exec;
 pub mod field;
+pub mod keys;
+mod online;
 pub mod output;
 pub mod progress;
 pub mod run;
+mod verdict;
 pub mod window;
+
+pub use error::VerifyError;
+pub use run::{Outcome, RunOptions, execute, verify};

@@ -1,0 +1,345 @@
+//! Corridors (the paper's passes 3 and 4): departure and arrival windows, the forward and
+//! backward tubes, the cell-wise corridor node, and corridors in the cache.
+
+use super::cache::{CacheLookup, corrupt_entry_warning};
+use super::error::{VerifyError, no_arrival_warning};
+use super::exec::{Exec, SolveSpec, VehicleState, embed, empty_tube, end_reads, operands};
+use super::field::Field;
+use super::keys::cells_key;
+use super::output::{self, PassKind};
+use super::window::{self, SampleRange};
+use crate::opt::plan::{Op, Phase, Plan, VehiclePlan};
+use crate::tlt::ir::{NodeId, TubeWindow};
+use ndarray::{ArrayD, Axis};
+use serde_json::json;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// Per vehicle: whether its corridor phase can be replaced by one cached tube, i.e. it has
+/// corridor steps, one of them computes the vehicle's corridor, and no other node they compute
+/// is read outside them.
+pub(super) fn corridor_replaceable(plan: &Plan) -> Vec<bool> {
+    let mut readers: BTreeMap<NodeId, Vec<(usize, bool)>> = BTreeMap::new();
+    for (vi, v) in plan.vehicles.iter().enumerate() {
+        for s in &v.steps {
+            for n in operands(&s.op) {
+                readers.entry(n).or_default().push((vi, s.phase == Phase::Corridor));
+            }
+        }
+        for n in end_reads(v) {
+            readers.entry(n).or_default().push((vi, false));
+        }
+    }
+    plan.vehicles
+        .iter()
+        .enumerate()
+        .map(|(vi, v)| {
+            let own: Vec<NodeId> =
+                v.steps.iter().filter(|s| s.phase == Phase::Corridor).map(|s| s.node).collect();
+            own.contains(&v.corridor)
+                && own.iter().filter(|&&n| n != v.corridor).all(|n| {
+                    readers.get(n).is_none_or(|r| r.iter().all(|&(ri, corridor)| ri == vi && corridor))
+                })
+        })
+        .collect()
+}
+
+impl Exec<'_> {
+    /// Looks the vehicle's corridor up in the cache. On a hit its value and arrival window are
+    /// set and `st.corridor_cached` is true: the caller skips the corridor steps.
+    pub(super) fn cached_corridor(
+        &mut self,
+        v: &VehiclePlan,
+        key: &str,
+        st: &mut VehicleState,
+    ) -> Result<(), VerifyError> {
+        let Some((f, secs, meta)) = self.cached(v, key, PassKind::Corridor)? else { return Ok(()) };
+        // `None`: the key is missing or malformed; `Some(None)`: no window.
+        let range = |x: Option<&serde_json::Value>| -> Option<Option<SampleRange>> {
+            match x? {
+                serde_json::Value::Null => Some(None),
+                x => {
+                    let a: [usize; 2] = serde_json::from_value(x.clone()).ok()?;
+                    (a[0] <= a[1] && a[1] < self.samples)
+                        .then_some(Some(SampleRange { first: a[0], last: a[1] }))
+                }
+            }
+        };
+        let windows = match meta.get("kind").and_then(|k| k.as_str()) {
+            Some("corridor") => (range(meta.get("release")), range(meta.get("arrival"))),
+            _ => (None, None),
+        };
+        let (Some(release), Some(arrival)) = windows else {
+            let path = self.opts.cache.as_ref().map(|c| c.entry_path(key)).transpose()?;
+            if let Some(path) = path {
+                self.warnings
+                    .push(corrupt_entry_warning(&path, "it is not a corridor entry with its windows"));
+            }
+            return Ok(());
+        };
+        // The corridor's x–y cells are a second entry; without them the corridor is recomputed.
+        let position = self.position(v)?;
+        let ctx = self.ctx(v.model);
+        let want = [self.samples, ctx.shape[position[0]], ctx.shape[position[1]]];
+        let Some(cache) = &self.opts.cache else { return Ok(()) };
+        let ck = cells_key(key);
+        let cells = match cache.get(&ck)? {
+            CacheLookup::Hit(t) if t.values.shape() == want => {
+                t.values.into_dimensionality::<ndarray::Ix3>().ok()
+            }
+            _ => None,
+        };
+        let Some(cells) = cells else {
+            let path = cache.entry_path(&ck)?;
+            self.warnings
+                .push(corrupt_entry_warning(&path, "the corridor's x–y cells are missing or malformed"));
+            return Ok(());
+        };
+        if release.is_some() && arrival.is_none() {
+            self.warnings.push(no_arrival_warning(&v.name));
+        }
+        self.cells_xy.insert(v.corridor, Arc::new(cells));
+        self.values.insert(v.corridor, f);
+        st.arrival = arrival;
+        st.corridor_seconds = secs;
+        st.corridor_ran = true;
+        st.corridor_cached = true;
+        Ok(())
+    }
+
+    /// Stores the vehicle's corridor (just computed) with its windows; a failure to write is a
+    /// warning (W0502), as for offline tubes.
+    pub(super) fn store_corridor(&mut self, v: &VehiclePlan, key: &str, st: &VehicleState) {
+        let (Some(cache), Some(f)) = (&self.opts.cache, self.values.get(&v.corridor)) else { return };
+        let range = |r: Option<SampleRange>| r.map(|r| [r.first, r.last]);
+        let meta = json!({
+            "kind": "corridor",
+            "vehicle": v.name,
+            "scheme": self.scheme,
+            "grid": self.ctx(v.model).spec,
+            "release": range(st.forward.as_ref().and_then(|f| f.2)),
+            "arrival": range(st.arrival),
+        });
+        let t = f.to_tube(self.samples, &self.ctx(v.model).shape);
+        let mut stored = cache.put(key, &t.view(), &meta);
+        if let (Ok(()), Some(c)) = (&stored, self.cells_xy.get(&v.corridor)) {
+            let meta = json!({ "kind": "corridor-cells", "vehicle": v.name });
+            stored = cache.put(&cells_key(key), &c.view().into_dyn(), &meta);
+        }
+        if let Err(e) = stored {
+            self.warnings.push(super::cache::cache_unavailable_warning(&e));
+        }
+    }
+
+    /// The forward corridor tube from `source ∩ constraint`, released inside the departure
+    /// window, staying in `constraint`: the backward reach-avoid tube of the time-reversed
+    /// model with time-reversed fields. It is solved in chunks of [`FORWARD_CHUNK`] samples,
+    /// each seeded with the last value of the one before (the recurrence is Markov in `V`, so
+    /// this is exactly the one-piece solve), and stops once the arrival window of the corridor's
+    /// backward tube (the plan's next corridor step with the same constraint) is decided;
+    /// later samples stay empty: the corridor ends with the arrival window.
+    pub(super) fn forward_tube(
+        &mut self,
+        v: &VehiclePlan,
+        source: NodeId,
+        constraint: NodeId,
+        window: TubeWindow,
+        st: &mut VehicleState,
+    ) -> Result<Field, VerifyError> {
+        let ctx = self.ctx(v.model);
+        let (shape, big, samples, step) = (ctx.shape.clone(), ctx.big, self.samples, self.step);
+        let src = self.value(v, source)?;
+        let con = self.value(v, constraint)?;
+        let release = Field::intersection(vec![src, con.clone()]);
+        let mut buf = vec![0f32; shape.iter().product()];
+        let mask: Vec<bool> = (0..samples).map(|k| release.nonempty_at(k, &shape, &mut buf)).collect();
+        let win = window::resolve(window, &mask, step);
+        let Some(w) = win else {
+            st.forward = Some((constraint, Field::Tube(Arc::new(empty_tube(samples, &shape, big))), None));
+            return Ok(Field::Tube(Arc::new(empty_tube(samples, &shape, big))));
+        };
+        // The arrival rule, when the plan's backward corridor tube follows.
+        let arrival = v.steps.iter().find_map(|s| match &s.op {
+            Op::BackwardTube { target, constraint: c, window } if *c == constraint => {
+                Some((*target, *window))
+            }
+            _ => None,
+        });
+        let exit = match arrival {
+            Some((t, _)) => Some(Field::intersection(vec![self.value(v, t)?, con.clone()])),
+            None => None,
+        };
+        let periodic = self.periodic(v.model);
+        let last = samples - 1;
+        let mut full = empty_tube(samples, &shape, big);
+        let mut arrive = vec![false; samples];
+        let mut k0 = w.first;
+        let mut seed: Option<ArrayD<f32>> = None;
+        loop {
+            let k1 = (k0 + FORWARD_CHUNK).min(last);
+            let tgt = |sub: usize, out: &mut [f32]| {
+                let k = k1 - sub;
+                if w.contains(k) { release.fill(k, &shape, out) } else { out.fill(big) }
+            };
+            let cst = |sub: usize, out: &mut [f32]| con.fill(k1 - sub, &shape, out);
+            let (sub, secs) = self.solve(SolveSpec {
+                vehicle: &v.name,
+                kind: PassKind::Corridor,
+                model: v.model,
+                reversed: true,
+                samples: k1 - k0 + 1,
+                target: Some(&tgt),
+                constraint: Some(&cst),
+                terminal: seed.as_ref().map(|a| a.view()),
+            })?;
+            st.corridor_seconds += secs;
+            st.corridor_ran = true;
+            for k in k0..=k1 {
+                full.index_axis_mut(Axis(0), k).assign(&sub.index_axis(Axis(0), k1 - k));
+            }
+            seed = Some(sub.index_axis(Axis(0), 0).to_owned());
+            if let Some(exit) = &exit {
+                for (k, flag) in arrive.iter_mut().enumerate().take(k1 + 1).skip(k0) {
+                    let here = sub.index_axis(Axis(0), k1 - k).to_owned();
+                    *flag = arrival_possible(&here, exit, k, &shape, &periodic);
+                }
+            }
+            if k1 == last {
+                break;
+            }
+            // Stop once the arrival window cannot change any more.
+            let decided = match (arrival, &exit) {
+                (Some((_, rule)), Some(_)) => match rule {
+                    TubeWindow::Horizon => false,
+                    TubeWindow::Within { hi, .. } => (k1 as f64) * step >= hi - 1e-9,
+                    TubeWindow::WithinEarliest { .. } => {
+                        window::resolve(rule, &arrive[..=k1], step).is_some_and(|a| a.last < k1)
+                    }
+                },
+                _ => false,
+            };
+            if decided {
+                break;
+            }
+            k0 = k1;
+        }
+        let f = Field::Tube(Arc::new(full));
+        st.forward = Some((constraint, f.clone(), win));
+        st.arrive = arrive;
+        Ok(f)
+    }
+}
+
+/// Whether a vehicle whose forward tube has sample `fwd` (at sample `k`) may arrive in
+/// `arrive` then: some grid cell may meet both (the cell test of the corridor, so a forward
+/// tube thinner than a cell still arrives).
+pub(super) fn arrival_possible(
+    fwd: &ArrayD<f32>,
+    arrive: &Field,
+    k: usize,
+    shape: &[usize],
+    periodic: &[bool],
+) -> bool {
+    super::cells::cells_meet(fwd, &arrive.sample(k, shape), periodic)
+}
+
+/// Samples per forward-tube chunk (the forward tube stops once the arrival window is known).
+pub(super) const FORWARD_CHUNK: usize = 5;
+
+impl Exec<'_> {
+    /// The corridor node: its x–y cells (every corner of every cell in which both tubes may be
+    /// `≤ 0`, see [`super::cells`]), which danger sets are built from, and its value
+    /// `max(forward, backward)` at the nodes, which controllers and plots use.
+    pub(super) fn corridor_node(
+        &mut self,
+        v: &VehiclePlan,
+        node: NodeId,
+        forward: NodeId,
+        backward: NodeId,
+    ) -> Result<Field, VerifyError> {
+        let ctx = self.ctx(v.model);
+        let (shape, big, samples) = (ctx.shape.clone(), ctx.big, self.samples);
+        let periodic: Vec<bool> = ctx.spec.axes.iter().map(|a| a.periodic).collect();
+        let f = self.value(v, forward)?.to_tube(samples, &shape);
+        let b = self.value(v, backward)?.to_tube(samples, &shape);
+        // What lower vehicles avoid: the x–y cells (sound whatever the corridor's width).
+        let cells = super::cells::corridor_cells(&[&f, &b], &periodic, big);
+        let position = self.position(v)?;
+        self.cells_xy.insert(node, Arc::new(output::project_tube_xy(&cells.view(), position)));
+        drop(cells);
+        // The corridor as a value function (controllers, plots): both tubes at the nodes.
+        let mut c = Arc::unwrap_or_clone(b);
+        ndarray::Zip::from(&mut c).and(&*f).par_for_each(|x, &y| *x = x.max(y));
+        Ok(Field::Tube(Arc::new(c)))
+    }
+
+    /// The backward corridor tube to `target ∩ constraint` inside the arrival window, from the
+    /// departure window's start on, constrained to `constraint`.
+    pub(super) fn backward_tube(
+        &mut self,
+        v: &VehiclePlan,
+        target: NodeId,
+        constraint: NodeId,
+        window: TubeWindow,
+        st: &mut VehicleState,
+    ) -> Result<Field, VerifyError> {
+        let ctx = self.ctx(v.model);
+        let (shape, big, samples) = (ctx.shape.clone(), ctx.big, self.samples);
+        let tgt0 = self.value(v, target)?;
+        let con = self.value(v, constraint)?;
+        // Inside a corridor: reach the exit inside the arrival window from the departure
+        // window's start on, staying in the satisfaction set (not in the forward tube:
+        // a forward tube thinner than a cell has no node, and constraining to its nodes
+        // would cut admitted trajectories out; the corridor node intersects cell-wise).
+        let (fwd, start) = match &st.forward {
+            Some((c, f, Some(w))) if *c == constraint => (Some(f.clone()), w.first),
+            Some((c, _, None)) if *c == constraint => {
+                return Ok(Field::Tube(Arc::new(empty_tube(samples, &shape, big))));
+            }
+            _ => (None, 0),
+        };
+        let arrive = Field::intersection(vec![tgt0, con.clone()]);
+        let mut buf = vec![0f32; shape.iter().product()];
+        let mask: Vec<bool> = (0..samples)
+            .map(|k| {
+                k >= start
+                    && match &fwd {
+                        Some(_) => st.arrive.get(k).copied().unwrap_or(false),
+                        None => arrive.nonempty_at(k, &shape, &mut buf),
+                    }
+            })
+            .collect();
+        drop(buf);
+        let win = window::resolve(window, &mask, self.step);
+        if st.forward.as_ref().is_some_and(|(c, _, _)| *c == constraint) {
+            st.arrival = win;
+            if win.is_none() {
+                self.warnings.push(no_arrival_warning(&v.name));
+            }
+        }
+        let tube = match win {
+            None => empty_tube(samples, &shape, big),
+            Some(w) => {
+                let tgt = |sub: usize, out: &mut [f32]| {
+                    let k = start + sub;
+                    if w.contains(k) { arrive.fill(k, &shape, out) } else { out.fill(big) }
+                };
+                let cst = |sub: usize, out: &mut [f32]| con.fill(start + sub, &shape, out);
+                let (sub, secs) = self.solve(SolveSpec {
+                    vehicle: &v.name,
+                    kind: PassKind::Corridor,
+                    model: v.model,
+                    reversed: false,
+                    samples: w.last - start + 1,
+                    target: Some(&tgt),
+                    constraint: Some(&cst),
+                    terminal: None,
+                })?;
+                st.corridor_seconds += secs;
+                st.corridor_ran = true;
+                embed(sub, samples, &shape, big, |k| (k >= start && k <= w.last).then(|| k - start))
+            }
+        };
+        Ok(Field::Tube(Arc::new(tube)))
+    }
+}

@@ -1,0 +1,510 @@
+//! The plan interpreter's state and the steps shared by every phase: set evaluation, set
+//! operations, liveness, whole-horizon tubes and the solver call.
+
+use super::cache::{CacheLookup, corrupt_entry_warning};
+use super::error::VerifyError;
+use super::field::Field;
+use super::keys::cache_key;
+use super::online::HigherCorridor;
+use super::output::{self, PassKind, PassReport};
+use super::progress::Progress;
+use super::run::RunOptions;
+use super::window::SampleRange;
+use crate::check::hir::ModelId;
+use crate::diagnostic::Diagnostic;
+use crate::hj::{self, Dynamics, Grid, Problem, SolverSettings, TimeField};
+use crate::model::{AffineDynamics, Expr, GridSpec, Model, SetExpr, TimeSpec, UnaryOp};
+use crate::opt::plan::{Op, Step, VehiclePlan};
+use crate::tlt::ir::{NodeId, TubeWindow};
+use ndarray::{Array3, ArrayD, Axis, IxDyn};
+use rayon::prelude::*;
+use serde_json::json;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+pub(super) struct ModelCtx {
+    pub(super) model: Model,
+    pub(super) spec: GridSpec,
+    pub(super) grid: Grid,
+    pub(super) shape: Vec<usize>,
+    pub(super) forward: Dynamics<f32>,
+    /// The time-reversed model's dynamics (built on first use).
+    pub(super) reversed: Option<Dynamics<f32>>,
+    pub(super) big: f32,
+}
+
+/// The model with `f`, `G`, `H` negated: its backward tubes are the original's forward tubes.
+pub(super) fn time_reversed(model: &Model) -> Model {
+    let neg = |e: &Expr| match e.as_const() {
+        Some(c) => Expr::Const(-c),
+        None => Expr::Unary(UnaryOp::Neg, Box::new(e.clone())),
+    };
+    let d = &model.dynamics;
+    Model {
+        dynamics: AffineDynamics {
+            f: d.f.iter().map(neg).collect(),
+            g: d.g.iter().map(|r| r.iter().map(neg).collect()).collect(),
+            h: d.h.iter().map(|r| r.iter().map(neg).collect()).collect(),
+        },
+        ..model.clone()
+    }
+}
+
+pub(super) type SampleFn<'a> = dyn Fn(usize, &mut [f32]) + Sync + 'a;
+
+/// One solve: `samples` output samples, sample `s` of every field given by the closures.
+pub(super) struct SolveSpec<'a> {
+    pub(super) vehicle: &'a str,
+    pub(super) kind: PassKind,
+    pub(super) model: ModelId,
+    pub(super) reversed: bool,
+    pub(super) samples: usize,
+    pub(super) target: Option<&'a SampleFn<'a>>,
+    pub(super) constraint: Option<&'a SampleFn<'a>>,
+    pub(super) terminal: Option<ndarray::ArrayViewD<'a, f32>>,
+}
+
+#[derive(Default)]
+pub(super) struct VehicleState {
+    pub(super) passes: Vec<PassReport>,
+    pub(super) t_a: Option<f64>,
+    pub(super) t_b: Option<f64>,
+    pub(super) danger: Option<Arc<Array3<f32>>>,
+    /// The forward corridor tube: (its constraint node, value, departure window).
+    pub(super) forward: Option<(NodeId, Field, Option<SampleRange>)>,
+    pub(super) departure: Option<SampleRange>,
+    pub(super) arrival: Option<SampleRange>,
+    pub(super) corridor_seconds: f64,
+    pub(super) corridor_ran: bool,
+    /// The corridor came from the cache (its steps were skipped).
+    pub(super) corridor_cached: bool,
+    /// Per sample: whether the forward tube inside the satisfaction set may meet the exit (the
+    /// arrival window is resolved over these).
+    pub(super) arrive: Vec<bool>,
+    /// The largest margins kept to an admitted higher vehicle.
+    pub(super) margins: Option<output::Margins>,
+    /// Higher vehicles whose corridors were left out (not admitted).
+    pub(super) verified_without: Vec<String>,
+}
+
+pub(super) struct Exec<'a> {
+    pub(super) opts: &'a RunOptions,
+    pub(super) progress: &'a Progress,
+    pub(super) settings: SolverSettings,
+    pub(super) scheme: String,
+    pub(super) models: BTreeMap<ModelId, ModelCtx>,
+    pub(super) values: BTreeMap<NodeId, Field>,
+    pub(super) exprs: BTreeMap<NodeId, SetExpr>,
+    /// Per node: (global index of the last step or vehicle end reading it, whether every read
+    /// after the owner's end is a danger step).
+    pub(super) last_use: BTreeMap<NodeId, usize>,
+    pub(super) non_danger_use: BTreeMap<NodeId, usize>,
+    pub(super) warnings: Vec<Diagnostic>,
+    pub(super) samples: usize,
+    pub(super) step: f64,
+    /// Per vehicle (by id): whether it was admitted (feasible), once its verdict is known.
+    pub(super) admitted: BTreeMap<crate::check::hir::VehicleId, bool>,
+    /// Per model: the planar speed bound of its dynamics.
+    pub(super) speeds: BTreeMap<ModelId, f64>,
+    /// Each vehicle's model.
+    pub(super) vehicle_models: BTreeMap<crate::check::hir::VehicleId, ModelId>,
+    /// Per corridor node: its x–y cells `[n_times, n_x, n_y]` (see [`super::cells`]).
+    pub(super) cells_xy: BTreeMap<NodeId, Arc<Array3<f32>>>,
+}
+
+pub(super) fn operands(op: &Op) -> Vec<NodeId> {
+    match op {
+        Op::EvalSet { .. } => vec![],
+        Op::Complement { of } => vec![*of],
+        Op::Intersection { of } | Op::Union { of } => of.clone(),
+        Op::OfflineTube { target, constraint, .. } | Op::Tube { target, constraint, .. } => {
+            target.iter().copied().chain([*constraint]).collect()
+        }
+        Op::Danger { corridors, .. } => corridors.clone(),
+        Op::OnlineTube { offline, target, constraint, .. } => vec![*offline, *target, *constraint],
+        Op::ForwardTube { source, constraint, .. } => vec![*source, *constraint],
+        Op::BackwardTube { target, constraint, .. } => vec![*target, *constraint],
+        Op::Corridor { forward, backward } => vec![*forward, *backward],
+    }
+}
+
+/// Nodes a vehicle's end (verdict and outputs) reads.
+pub(super) fn end_reads(v: &VehiclePlan) -> Vec<NodeId> {
+    let mut r = vec![v.satisfaction, v.entry, v.exit, v.corridor];
+    if let Some(o) = &v.tube.offline {
+        r.push(o.node);
+    }
+    for s in &v.steps {
+        if let Op::OfflineTube { constraint, .. } = &s.op {
+            r.push(*constraint);
+        }
+        if matches!(s.op, Op::Danger { .. }) {
+            r.push(s.node);
+        }
+    }
+    r
+}
+
+impl Exec<'_> {
+    pub(super) fn ctx(&self, m: ModelId) -> &ModelCtx {
+        &self.models[&m]
+    }
+
+    /// The name of a set leaf's `eval-set` step (for messages).
+    pub(super) fn set_name(&self, v: &VehiclePlan, n: NodeId) -> String {
+        v.steps
+            .iter()
+            .find_map(|s| match &s.op {
+                Op::EvalSet { name, .. } if s.node == n => Some(name.clone()),
+                _ => None,
+            })
+            .unwrap_or_else(|| n.to_string())
+    }
+
+    pub(super) fn periodic(&self, m: ModelId) -> Vec<bool> {
+        self.ctx(m).spec.axes.iter().map(|a| a.periodic).collect()
+    }
+
+    pub(super) fn value(&self, v: &VehiclePlan, n: NodeId) -> Result<Field, VerifyError> {
+        self.values.get(&n).cloned().ok_or_else(|| VerifyError::Unsupported {
+            vehicle: v.name.clone(),
+            what: format!("{n} is read before it is computed (internal error)"),
+        })
+    }
+
+    /// Drop values nobody reads after global index `g`; at a vehicle's end, keep a corridor that
+    /// only danger steps read as its x–y projection.
+    pub(super) fn release(&mut self, g: usize, vehicle_end: bool) {
+        let dead: Vec<NodeId> =
+            self.values.keys().copied().filter(|n| self.last_use.get(n).is_none_or(|&u| u <= g)).collect();
+        for n in dead {
+            self.values.remove(&n);
+        }
+        if !vehicle_end {
+            return;
+        }
+        let Some(position) = self.models.values().next().and_then(|m| m.model.position) else { return };
+        let project: Vec<NodeId> = self
+            .values
+            .iter()
+            .filter(|(n, f)| {
+                self.non_danger_use.get(n).is_none_or(|&u| u <= g) && matches!(f, Field::Tube(_))
+            })
+            .map(|(n, _)| *n)
+            .collect();
+        for n in project {
+            if let Some(Field::Tube(t)) = self.values.remove(&n) {
+                let xy = output::project_tube_xy(&t.view(), position);
+                self.values.insert(n, Field::Xy { xy: Arc::new(xy), axes: position });
+            }
+        }
+    }
+
+    pub(super) fn solve(&mut self, s: SolveSpec<'_>) -> Result<(ArrayD<f32>, f64), VerifyError> {
+        let err = |source| VerifyError::Solve { vehicle: s.vehicle.to_string(), pass: s.kind, source };
+        if s.reversed && self.models[&s.model].reversed.is_none() {
+            let ctx = &self.models[&s.model];
+            let rev = Dynamics::new(&time_reversed(&ctx.model), &ctx.grid).map_err(err)?;
+            self.models.get_mut(&s.model).expect("invariant: model exists").reversed = Some(rev);
+        }
+        let ctx = &self.models[&s.model];
+        let dy =
+            if s.reversed { ctx.reversed.as_ref().expect("invariant: built above") } else { &ctx.forward };
+        let times = TimeSpec { horizon: (s.samples - 1) as f64 * self.step, step: self.step };
+        let problem = match (s.target, s.terminal) {
+            (None, None) => Problem::Invariance { constraint: tf(s.constraint) },
+            (target, terminal) => {
+                Problem::ReachAvoid { target: tf(target), constraint: tf(s.constraint), terminal }
+            }
+        };
+        let mut pp = self.progress.pass(s.vehicle, s.kind, s.samples);
+        let started = Instant::now();
+        let tube = {
+            let mut cb = |p: &hj::Progress| pp.update(p.done, p.samples);
+            hj::solve(&ctx.grid, dy, &self.settings, &times, &problem, &mut cb).map_err(err)?
+        };
+        pp.finish();
+        Ok((tube.values, started.elapsed().as_secs_f64()))
+    }
+
+    pub(super) fn step(
+        &mut self,
+        v: &VehiclePlan,
+        s: &Step,
+        g: usize,
+        st: &mut VehicleState,
+    ) -> Result<(), VerifyError> {
+        let ctx = self.ctx(v.model);
+        let (_shape, _big, _samples) = (ctx.shape.clone(), ctx.big, self.samples);
+        let value = match &s.op {
+            Op::EvalSet { model, expr, .. } => {
+                let grid = &self.ctx(*model).grid;
+                let a = hj::surface::evaluate::<f32>(expr, grid).map_err(|source| VerifyError::Solve {
+                    vehicle: v.name.clone(),
+                    pass: PassKind::Offline,
+                    source,
+                })?;
+                self.exprs.insert(s.node, expr.clone());
+                Field::Static(Arc::new(a))
+            }
+            Op::Complement { of } => self.value(v, *of)?.complement(),
+            Op::Union { of } => Field::union(of.iter().map(|n| self.value(v, *n)).collect::<Result<_, _>>()?),
+            Op::Intersection { of } => self.intersection(v, g, of)?,
+            Op::OfflineTube { tube, target, constraint, window, hash } => {
+                let key = cache_key(hash, &self.scheme, &self.ctx(v.model).spec);
+                if let Some((f, secs, _)) = self.cached(v, &key, PassKind::Offline)? {
+                    st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: true });
+                    f
+                } else {
+                    let (values, secs) =
+                        self.whole_tube(v, PassKind::Offline, tube, *target, *constraint, *window)?;
+                    st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: false });
+                    if let Some(cache) = &self.opts.cache {
+                        let meta = json!({
+                            "kind": "offline", "plan_hash": hash, "scheme": self.scheme, "vehicle": v.name,
+                            "grid": self.ctx(v.model).spec,
+                        });
+                        if let Err(e) = cache.put(&key, &values.view(), &meta) {
+                            self.warnings.push(super::cache::cache_unavailable_warning(&e));
+                        }
+                    }
+                    Field::Tube(Arc::new(values))
+                }
+            }
+            Op::Tube { tube, target, constraint, window } => {
+                let kind = if s.phase == crate::opt::plan::Phase::Corridor {
+                    PassKind::Corridor
+                } else {
+                    PassKind::Online
+                };
+                let (values, secs) = self.whole_tube(v, kind, tube, *target, *constraint, *window)?;
+                if kind == PassKind::Corridor {
+                    st.corridor_seconds += secs;
+                    st.corridor_ran = true;
+                } else {
+                    st.passes.push(PassReport { kind, seconds: secs, cached: false });
+                }
+                Field::Tube(Arc::new(values))
+            }
+            Op::Danger { corridors, vehicles, from, clearance, footprint, footprints } => {
+                let higher: Vec<HigherCorridor> = corridors
+                    .iter()
+                    .zip(vehicles)
+                    .zip(from)
+                    .zip(footprints)
+                    .map(|(((&node, &vehicle), name), &footprint)| HigherCorridor {
+                        node,
+                        vehicle,
+                        name: name.clone(),
+                        footprint,
+                    })
+                    .collect();
+                self.danger(v, &higher, *clearance, *footprint, st)?
+            }
+            Op::Corridor { forward, backward } => self.corridor_node(v, s.node, *forward, *backward)?,
+            Op::OnlineTube { offline, target, constraint, .. } => {
+                self.online(v, *offline, *target, *constraint, st)?
+            }
+            Op::ForwardTube { source, constraint, window } => {
+                self.forward_tube(v, *source, *constraint, *window, st)?
+            }
+            Op::BackwardTube { target, constraint, window } => {
+                self.backward_tube(v, *target, *constraint, *window, st)?
+            }
+        };
+        self.values.insert(s.node, value);
+        Ok(())
+    }
+
+    /// Intersection; when every operand is a tube read for the last time, computed in place.
+    pub(super) fn intersection(
+        &mut self,
+        v: &VehiclePlan,
+        g: usize,
+        of: &[NodeId],
+    ) -> Result<Field, VerifyError> {
+        let fields: Vec<Field> = of.iter().map(|n| self.value(v, *n)).collect::<Result<_, _>>()?;
+        if fields.len() < 2 || !fields.iter().all(|f| matches!(f, Field::Tube(_))) {
+            return Ok(Field::intersection(fields));
+        }
+        drop(fields);
+        let mut tubes: Vec<Arc<ArrayD<f32>>> = Vec::new();
+        for n in of {
+            let dies = self.last_use.get(n).is_some_and(|&u| u <= g);
+            let f = if dies { self.values.remove(n) } else { self.values.get(n).cloned() };
+            if let Some(Field::Tube(t)) = f {
+                tubes.push(t);
+            }
+        }
+        let mut it = tubes.into_iter();
+        let mut acc = Arc::unwrap_or_clone(it.next().expect("invariant: at least two operands"));
+        for t in it {
+            let (a, b) = (acc.as_slice_mut(), t.as_slice());
+            match (a, b) {
+                (Some(a), Some(b)) => a.par_iter_mut().zip(b.par_iter()).for_each(|(x, &y)| *x = x.max(y)),
+                _ => ndarray::Zip::from(&mut acc).and(&*t).for_each(|x, &y| *x = x.max(y)),
+            }
+        }
+        Ok(Field::Tube(Arc::new(acc)))
+    }
+
+    /// A tube of the whole horizon from the cache, with its metadata; a corrupt entry or one of
+    /// the wrong shape is W0501 and `None` (the caller recomputes it and rewrites the entry).
+    pub(super) fn cached(
+        &mut self,
+        v: &VehiclePlan,
+        key: &str,
+        kind: PassKind,
+    ) -> Result<Option<(Field, f64, serde_json::Value)>, VerifyError> {
+        let Some(cache) = &self.opts.cache else { return Ok(None) };
+        let started = Instant::now();
+        let mut expected = vec![self.samples];
+        expected.extend_from_slice(&self.ctx(v.model).shape);
+        match cache.get(key)? {
+            CacheLookup::Hit(t) if t.values.shape() == expected.as_slice() => {
+                let secs = started.elapsed();
+                self.progress.cached(&v.name, kind, secs);
+                Ok(Some((Field::Tube(Arc::new(t.values)), secs.as_secs_f64(), t.meta)))
+            }
+            CacheLookup::Hit(t) => {
+                let reason = format!("shape {:?}, expected {expected:?}", t.values.shape());
+                self.warnings.push(corrupt_entry_warning(&cache.entry_path(key)?, &reason));
+                Ok(None)
+            }
+            CacheLookup::Miss => Ok(None),
+            CacheLookup::Corrupt(reason) => {
+                self.warnings.push(corrupt_entry_warning(&cache.entry_path(key)?, &reason));
+                Ok(None)
+            }
+        }
+    }
+
+    /// A tube over the whole horizon: `reach` (reach-avoid) or `rci` (invariance), with a
+    /// bounded window turning the target (or constraint) on only at the samples inside it.
+    pub(super) fn whole_tube(
+        &mut self,
+        v: &VehiclePlan,
+        kind: PassKind,
+        tube: &str,
+        target: Option<NodeId>,
+        constraint: NodeId,
+        window: TubeWindow,
+    ) -> Result<(ArrayD<f32>, f64), VerifyError> {
+        let ctx = self.ctx(v.model);
+        let (shape, big) = (ctx.shape.clone(), ctx.big);
+        let step = self.step;
+        let inside = move |k: usize| match window {
+            TubeWindow::Horizon => true,
+            TubeWindow::Within { lo, hi } => {
+                let t = k as f64 * step;
+                t >= lo - 1e-9 && t <= hi + 1e-9
+            }
+            TubeWindow::WithinEarliest { .. } => true,
+        };
+        if matches!(window, TubeWindow::WithinEarliest { .. }) {
+            return Err(VerifyError::Unsupported {
+                vehicle: v.name.clone(),
+                what: "a tube other than a corridor has an 'earliest feasible' window".into(),
+            });
+        }
+        let con = self.value(v, constraint)?;
+        let rci = tube == "rci";
+        let tgt = match target {
+            Some(t) if !rci => Some(self.value(v, t)?),
+            _ => None,
+        };
+        let cst = |k: usize, out: &mut [f32]| {
+            if rci && !inside(k) { out.fill(-big) } else { con.fill(k, &shape, out) }
+        };
+        let tg = |k: usize, out: &mut [f32]| match &tgt {
+            Some(t) if inside(k) => t.fill(k, &shape, out),
+            _ => out.fill(big),
+        };
+        self.solve(SolveSpec {
+            vehicle: &v.name,
+            kind,
+            model: v.model,
+            reversed: false,
+            samples: self.samples,
+            target: if rci { None } else { Some(&tg) },
+            constraint: Some(&cst),
+            terminal: None,
+        })
+    }
+
+    /// The x–y projection of a node's value, `[n_times, n_x, n_y]`.
+    pub(super) fn xy_of(
+        &self,
+        v: &VehiclePlan,
+        n: NodeId,
+        position: [usize; 2],
+    ) -> Result<Arc<Array3<f32>>, VerifyError> {
+        Ok(match self.value(v, n)? {
+            Field::Xy { xy, axes } if axes == position => xy,
+            Field::Tube(t) => Arc::new(output::project_tube_xy(&t.view(), position)),
+            f => {
+                let t = f.to_tube(self.samples, &self.ctx(v.model).shape);
+                Arc::new(output::project_tube_xy(&t.view(), position))
+            }
+        })
+    }
+
+    pub(super) fn position(&self, v: &VehiclePlan) -> Result<[usize; 2], VerifyError> {
+        let ctx = self.ctx(v.model);
+        ctx.model.position.ok_or_else(|| VerifyError::Unsupported {
+            vehicle: v.name.clone(),
+            what: format!("model `{}` declares no position axes (x, y)", ctx.model.name),
+        })
+    }
+}
+
+pub(super) fn tf<'a>(f: Option<&'a SampleFn<'a>>) -> TimeField<'a, f32> {
+    match f {
+        Some(f) => TimeField::PerSample(f),
+        None => TimeField::None,
+    }
+}
+
+/// A tube that is empty (`+big`) at every sample.
+pub(super) fn empty_tube(samples: usize, shape: &[usize], big: f32) -> ArrayD<f32> {
+    let mut full = vec![samples];
+    full.extend_from_slice(shape);
+    ArrayD::from_elem(IxDyn(&full), big)
+}
+
+/// A full tube whose sample `k` is `sub`'s sample `map(k)`, and empty where `map` is `None`.
+pub(super) fn embed(
+    sub: ArrayD<f32>,
+    samples: usize,
+    shape: &[usize],
+    big: f32,
+    map: impl Fn(usize) -> Option<usize>,
+) -> ArrayD<f32> {
+    let mut out = empty_tube(samples, shape, big);
+    for k in 0..samples {
+        if let Some(s) = map(k) {
+            out.index_axis_mut(Axis(0), k).assign(&sub.index_axis(Axis(0), s));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_time_reversed_model_negates_every_coefficient() {
+        let m = crate::tlt::testing::bicycle(0.32);
+        let r = time_reversed(&m);
+        let z = [0.1, -0.2, 0.7, 0.3, 0.8];
+        for i in 0..5 {
+            assert_eq!(r.dynamics.f[i].eval(&z), -m.dynamics.f[i].eval(&z));
+            for j in 0..2 {
+                assert_eq!(r.dynamics.g[i][j].eval(&z), -m.dynamics.g[i][j].eval(&z));
+            }
+        }
+        assert_eq!(r.states, m.states);
+    }
+}

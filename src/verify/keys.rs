@@ -1,0 +1,100 @@
+//! Cache keys: what an offline tube or a corridor depends on, hashed.
+
+use crate::hj::{self, Scheme, SolverSettings};
+use crate::model::{GridSpec, TimeSpec};
+use crate::opt::hash::sha256_hex;
+use serde_json::json;
+
+/// Bumped when the executor's meaning of an offline tube changes (part of the cache key).
+pub const EXECUTOR_VERSION: u32 = 1;
+
+/// Bumped when the meaning of a cached corridor changes (part of corridor keys only):
+/// 2 = cell-wise corridors, backward tube inside the satisfaction set, swept and inflated
+/// danger sets, only admitted vehicles' corridors.
+pub const CORRIDOR_RULE_VERSION: u32 = 2;
+
+/// The scheme id used in cache keys and reports, e.g. `weno3-tvdrk3-global-lf-cfl0.75-f32`.
+pub fn scheme_id(s: &SolverSettings) -> String {
+    format!(
+        "{}-{}-{}-cfl{}-f32",
+        scheme_name(s.scheme),
+        format!("{:?}", s.integrator).to_lowercase().replace("rk", "tvdrk"),
+        match s.dissipation {
+            hj::Dissipation::Global => "global-lf",
+            hj::Dissipation::Local => "local-lf",
+        },
+        s.cfl
+    )
+}
+
+pub(super) fn scheme_name(s: Scheme) -> &'static str {
+    match s {
+        Scheme::Upwind1 => "upwind1",
+        Scheme::Eno2 => "eno2",
+        Scheme::Weno3 => "weno3",
+        Scheme::Weno5 => "weno5",
+    }
+}
+
+/// The cache key of an offline tube: SHA-256 (hex) over the plan's content hash, the scheme
+/// id, the precision, the grid actually used and the format versions.
+pub fn cache_key(plan_hash: &str, scheme: &str, grid: &GridSpec) -> String {
+    let canon = json!({
+        "plan_hash": plan_hash,
+        "scheme": scheme,
+        "precision": "f32",
+        "grid": grid,
+        "cache_format": super::cache::FORMAT_VERSION,
+        "executor": EXECUTOR_VERSION,
+    });
+    sha256_hex(canon.to_string().as_bytes())
+}
+
+/// The cache key of a vehicle's corridor: SHA-256 (hex) over the corridor's plan node hash
+/// ([`crate::opt::hash::plan_node_hashes`], which covers the chain of higher-priority corridors
+/// its danger set reads), the scheme id, the precision, the grid and sampling actually used and
+/// the format versions.
+pub fn corridor_cache_key(node_hash: &str, scheme: &str, grid: &GridSpec, time: &TimeSpec) -> String {
+    let canon = json!({
+        "kind": "corridor",
+        "node_hash": node_hash,
+        "scheme": scheme,
+        "precision": "f32",
+        "grid": grid,
+        "time": { "horizon": time.horizon, "step": time.step, "samples": time.num_samples() },
+        "cache_format": super::cache::FORMAT_VERSION,
+        "executor": EXECUTOR_VERSION,
+        "corridor_rule": CORRIDOR_RULE_VERSION,
+    });
+    sha256_hex(canon.to_string().as_bytes())
+}
+
+/// The cache key of a corridor's x–y cells, derived from the corridor's key.
+pub(super) fn cells_key(corridor_key: &str) -> String {
+    sha256_hex(format!("{corridor_key}/corridor-cells").as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hj::Accuracy;
+    use crate::model::GridAxis;
+
+    #[test]
+    fn cache_keys_cover_scheme_and_grid_and_are_plain_hex() {
+        let g = crate::tlt::testing::grid();
+        let k = cache_key("sha256:abc", "weno3-tvdrk3-global-lf-cfl0.75-f32", &g);
+        assert_eq!(k.len(), 64);
+        assert!(k.chars().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase()));
+        assert_eq!(k, cache_key("sha256:abc", "weno3-tvdrk3-global-lf-cfl0.75-f32", &g));
+        assert_ne!(k, cache_key("sha256:abd", "weno3-tvdrk3-global-lf-cfl0.75-f32", &g));
+        assert_ne!(k, cache_key("sha256:abc", "weno5-tvdrk3-global-lf-cfl0.75-f32", &g));
+        let mut g2 = g.clone();
+        g2.axes[0] = GridAxis { n: 11, ..g2.axes[0] };
+        assert_ne!(k, cache_key("sha256:abc", "weno3-tvdrk3-global-lf-cfl0.75-f32", &g2));
+        assert_eq!(
+            scheme_id(&SolverSettings::with_accuracy(Accuracy::High)),
+            "weno3-tvdrk3-global-lf-cfl0.75-f32"
+        );
+    }
+}

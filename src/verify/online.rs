@@ -1,0 +1,122 @@
+//! Danger sets from the admitted higher-priority corridors, and the online pass over `[0, t_b]`.
+
+use super::error::VerifyError;
+use super::exec::{Exec, SolveSpec, VehicleState};
+use super::field::Field;
+use super::output::{self, PassKind, PassReport};
+use crate::opt::plan::VehiclePlan;
+use crate::tlt::ir::NodeId;
+use ndarray::{Array3, Axis};
+use std::sync::Arc;
+
+/// A higher-priority corridor a danger step reads.
+pub(super) struct HigherCorridor {
+    pub(super) node: NodeId,
+    pub(super) vehicle: crate::check::hir::VehicleId,
+    pub(super) name: String,
+    pub(super) footprint: f64,
+}
+
+impl Exec<'_> {
+    /// The danger set from the admitted higher-priority corridors (see [`super::danger`]):
+    /// each corridor's cells projected on x–y, swept over each sample interval and inflated by
+    /// its margins; the pointwise minimum over vehicles. A vehicle that was not admitted is
+    /// left out (and recorded): it will not be let into the intersection.
+    pub(super) fn danger(
+        &mut self,
+        v: &VehiclePlan,
+        higher: &[HigherCorridor],
+        clearance: f64,
+        footprint: f64,
+        st: &mut VehicleState,
+    ) -> Result<Field, VerifyError> {
+        let position = self.position(v)?;
+        let ctx = self.ctx(v.model);
+        let spacing = [ctx.grid.spacing[position[0]], ctx.grid.spacing[position[1]]];
+        let big = ctx.big;
+        let [nx, ny] = [ctx.shape[position[0]], ctx.shape[position[1]]];
+        let mut acc = Array3::from_elem((self.samples, nx, ny), big);
+        for h in higher {
+            if !self.admitted.get(&h.vehicle).copied().unwrap_or(false) {
+                if !st.verified_without.contains(&h.name) {
+                    st.verified_without.push(h.name.clone());
+                }
+                continue;
+            }
+            let model = self.vehicle_models.get(&h.vehicle).copied().unwrap_or(v.model);
+            let speed = self.speeds.get(&model).copied().unwrap_or(0.0);
+            let m = super::danger::margins(clearance, footprint + h.footprint, spacing, speed, self.step);
+            st.margins = Some(super::danger::widest(st.margins, m));
+            let xy = match self.cells_xy.get(&h.node) {
+                Some(c) => c.clone(),
+                None => self.xy_of(v, h.node, position)?,
+            };
+            let d = super::danger::danger_xy(&xy, spacing, m.total, big).map_err(|source| {
+                VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
+            })?;
+            ndarray::Zip::from(&mut acc).and(&d).for_each(|x, &y| *x = x.min(y));
+        }
+        let d = Arc::new(acc);
+        st.danger = Some(match st.danger.take() {
+            None => d.clone(),
+            Some(prev) => {
+                let mut m = (*prev).clone();
+                ndarray::Zip::from(&mut m).and(&*d).for_each(|x, &y| *x = x.min(y));
+                Arc::new(m)
+            }
+        });
+        Ok(Field::Xy { xy: d, axes: position })
+    }
+
+    /// The online segment: `t_a`, `t_b` from the overlap of the offline tube with the danger
+    /// set, then the re-solve over `[0, t_b]` seeded with `V_off(t_b)`.
+    pub(super) fn online(
+        &mut self,
+        v: &VehiclePlan,
+        offline: NodeId,
+        target: NodeId,
+        constraint: NodeId,
+        st: &mut VehicleState,
+    ) -> Result<Field, VerifyError> {
+        let position = self.position(v)?;
+        let shape = self.ctx(v.model).shape.clone();
+        let off = self.value(v, offline)?.to_tube(self.samples, &shape);
+        let danger = st.danger.clone().ok_or_else(|| VerifyError::Unsupported {
+            vehicle: v.name.clone(),
+            what: "an online tube without a danger set".into(),
+        })?;
+        let off_xy = output::project_tube_xy(&off.view(), position);
+        let overlap: Vec<usize> = (0..self.samples)
+            .filter(|&k| {
+                ndarray::Zip::from(off_xy.index_axis(Axis(0), k))
+                    .and(danger.index_axis(Axis(0), k))
+                    .fold(false, |acc, &a, &b| acc || a.max(b) <= 0.0)
+            })
+            .collect();
+        let (Some(&ka), Some(&kl)) = (overlap.first(), overlap.last()) else {
+            return Ok(Field::Tube(off));
+        };
+        let kb = (kl + 1).min(self.samples - 1);
+        st.t_a = Some(ka as f64 * self.step);
+        st.t_b = Some(kb as f64 * self.step);
+        let tgt = self.value(v, target)?;
+        let con = self.value(v, constraint)?;
+        let tg = |k: usize, out: &mut [f32]| tgt.fill(k, &shape, out);
+        let cs = |k: usize, out: &mut [f32]| con.fill(k, &shape, out);
+        let seed = off.index_axis(Axis(0), kb);
+        let (sub, secs) = self.solve(SolveSpec {
+            vehicle: &v.name,
+            kind: PassKind::Online,
+            model: v.model,
+            reversed: false,
+            samples: kb + 1,
+            target: Some(&tg),
+            constraint: Some(&cs),
+            terminal: Some(seed),
+        })?;
+        st.passes.push(PassReport { kind: PassKind::Online, seconds: secs, cached: false });
+        let mut sat = (*off).clone();
+        sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..kb + 1)).assign(&sub);
+        Ok(Field::Tube(Arc::new(sat)))
+    }
+}
