@@ -10,6 +10,7 @@ use super::hir::{FormulaKind, Hir};
 use super::sets::fmt;
 use crate::diagnostic::{Code, Diagnostic};
 use crate::model::{GridSpec, Model, SetExpr};
+use crate::source::Span;
 
 /// Bytes of tube storage above which W0105 warns (8 GiB).
 pub const MEMORY_LIMIT: f64 = 8.0 * 1024.0 * 1024.0 * 1024.0;
@@ -18,6 +19,8 @@ pub const MEMORY_LIMIT: f64 = 8.0 * 1024.0 * 1024.0 * 1024.0;
 pub const TUBES_PER_VEHICLE: f64 = 3.0;
 /// Most grid nodes sampled for one goal.
 const MAX_SAMPLES: usize = 4_000_000;
+/// Grid nodes sampled (about) for a vehicle's planar speed (W0108).
+const SPEED_SAMPLES: usize = 100_000;
 
 type Bbox = Vec<(f64, f64)>;
 
@@ -185,7 +188,6 @@ impl Cx<'_> {
         for set in &hir.sets {
             let md = hir.model(set.model);
             let world: Bbox = md.grid.axes.iter().map(|_| (f64::NEG_INFINITY, f64::INFINITY)).collect();
-            let gb = grid_box(&md.grid);
             let b = bbox(&set.expr, &world);
             if is_empty(&b) || set.expr == SetExpr::Empty {
                 self.diags.push(
@@ -195,125 +197,305 @@ impl Cx<'_> {
                 );
                 continue;
             }
-            let b = bbox(&set.expr, &gb);
-            if is_empty(&b) {
-                self.diags.push(
-                    Diagnostic::warning(Code::W0101, format!("set `{}` is empty on the grid", set.name))
-                        .with_primary(set.span, "lies outside the grid")
-                        .with_secondary(self.head(md.grid_span), "the grid"),
-                );
-                continue;
-            }
-            for axis in set.expr.axes() {
-                let a = &md.grid.axes[axis];
-                let (lo, hi) = b[axis];
-                let width = match &set.expr {
-                    SetExpr::AngleInterval { lo, hi, .. } if lo > hi => hi - lo + std::f64::consts::TAU,
-                    _ => hi - lo,
-                };
-                if width < a.spacing() * (1.0 - 1e-9) && (lo > a.lo || hi < a.hi) {
-                    let st = &md.model.states[axis];
-                    self.diags.push(
-                        Diagnostic::warning(
-                            Code::W0102,
-                            format!("set `{}` is narrower than one grid cell", set.name),
-                        )
-                        .with_primary(
-                            set.span,
-                            format!("spans {} {} of `{}`", fmt(width), st.dimension.si_unit(), st.name),
-                        )
-                        .with_secondary(
-                            self.head(md.grid_span),
-                            format!(
-                                "cells of `{}` are {} {}",
-                                st.name,
-                                fmt(a.spacing()),
-                                st.dimension.si_unit()
-                            ),
-                        )
-                        .with_help("widen the set or refine the grid; it may contain no grid node"),
-                    );
-                    break;
-                }
-            }
         }
-        for v in &hir.vehicles {
-            let md = hir.model(v.model);
-            let exit = &hir.set(v.exit);
-            let gb = grid_box(&md.grid);
-            let b = bbox(&exit.expr, &gb);
-            let model: &Model = &md.model;
-            let period = |i: usize| model.states.get(i).and_then(|s| s.period);
-            let mut inside = 0usize;
-            let road = road_constraint(hir, &v.spec);
-            let mut reached = false;
-            let sampled = if is_empty(&b) {
-                Some(())
-            } else {
-                nodes_in(&md.grid, &b, |z| {
-                    if exit.expr.contains(z, &period) {
-                        inside += 1;
-                        if road.as_ref().is_none_or(|r| r.contains(z, &period)) {
-                            reached = true;
-                            return true;
-                        }
-                    }
-                    false
-                })
+        let head = |span| self.head(span);
+        for d in grid_lints(hir, &head) {
+            self.diags.push(d);
+        }
+    }
+}
+
+/// The narrowest axis a set bounds (on the grid's box), as `(axis, width, width in cells)`;
+/// `None` when it bounds none below the grid's extent. Resolution lints (W0102, W0107) and
+/// the runtime's explanations of infeasible verdicts both read it.
+pub fn narrowest_axis(expr: &SetExpr, grid: &GridSpec) -> Option<(usize, f64, f64)> {
+    let b = bbox(expr, &grid_box(grid));
+    if is_empty(&b) {
+        return None;
+    }
+    expr.axes()
+        .into_iter()
+        .filter_map(|axis| {
+            let a = grid.axes.get(axis)?;
+            let (lo, hi) = b[axis];
+            let width = match expr {
+                SetExpr::AngleInterval { lo, hi, .. } if lo > hi => hi - lo + std::f64::consts::TAU,
+                _ => hi - lo,
             };
-            if sampled.is_none() {
-                continue;
-            }
-            if inside == 0 {
-                self.diags.push(
-                    Diagnostic::warning(
-                        Code::W0104,
-                        format!("the goal `{}` of `{}` contains no grid node", exit.name, v.name),
-                    )
-                    .with_primary(exit.span, "outside the grid, or narrower than a grid cell")
-                    .with_secondary(self.head(md.grid_span), "the grid")
-                    .with_help("move the goal inside the grid or refine the grid"),
-                );
-            } else if !reached {
-                self.diags.push(
-                    Diagnostic::warning(
-                        Code::W0103,
-                        format!(
-                            "the goal `{}` of `{}` is not reachable by any road region",
-                            exit.name, v.name
-                        ),
-                    )
-                    .with_primary(
-                        exit.span,
-                        "no grid node of the goal satisfies the vehicle's `always` constraint",
-                    )
-                    .with_secondary(v.spec.span, "the constraint")
-                    .with_help("the vehicle can never arrive: check the lanes and headings of its roads"),
-                );
-            }
+            ((lo > a.lo || hi < a.hi) && !(a.periodic && width >= a.hi - a.lo)).then_some((
+                axis,
+                width,
+                width / a.spacing(),
+            ))
+        })
+        .min_by(|x, y| x.2.total_cmp(&y.2))
+}
+
+/// `span` shortened to its declaration's first line (up to `{` or the line end), as
+/// secondary labels on a `grid` declaration show it.
+pub fn decl_head(map: &crate::source::SourceMap, span: Span) -> Span {
+    let t = map.get(span.source).text.get(span.range()).unwrap_or("");
+    let cut = t.find(['{', '\n']).unwrap_or(t.len());
+    let len = t[..cut].trim_end().len().max(1).min(t.len());
+    Span { end: span.start + len as u32, ..span }
+}
+
+/// Lints that depend on the grid (W01xx): given by `islc check` for the file's grid, and again
+/// by `islc verify` for the grid actually solved (after `--grid` / `--grid-scale`). Sets empty
+/// on the grid (W0101), narrower than one (W0102) or two (W0107) cells, goals (W0103, W0104)
+/// and entries (W0109) no road node reaches, the memory estimate (W0105), cells wider than the
+/// clearance and footprints (W0106), and vehicles that move more than a cell between samples
+/// (W0108). `head` shortens a declaration's span to its first line.
+pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
+    let mut out = Vec::new();
+    for set in &hir.sets {
+        let md = hir.model(set.model);
+        let world: Bbox = md.grid.axes.iter().map(|_| (f64::NEG_INFINITY, f64::INFINITY)).collect();
+        let gb = grid_box(&md.grid);
+        if is_empty(&bbox(&set.expr, &world)) || set.expr == SetExpr::Empty {
+            continue;
         }
-        self.diags.extend(resolution_lints(hir));
-        let samples = hir.time.num_samples() as f64;
-        let bytes: f64 = hir
-            .vehicles
-            .iter()
-            .map(|v| samples * hir.model(v.model).grid.num_nodes() as f64 * 4.0 * TUBES_PER_VEHICLE)
-            .sum();
-        if bytes > MEMORY_LIMIT
-            && let Some(v) = hir.vehicles.first()
+        let b = bbox(&set.expr, &gb);
+        if is_empty(&b) {
+            out.push(
+                Diagnostic::warning(Code::W0101, format!("set `{}` is empty on the grid", set.name))
+                    .with_primary(set.span, "lies outside the grid")
+                    .with_secondary(head(md.grid_span), "the grid"),
+            );
+            continue;
+        }
+        // The narrowest bounded axis, in cells: under one cell W0102, under two W0107.
+        let narrowest = narrowest_axis(&set.expr, &md.grid);
+        let Some((axis, width, cells)) = narrowest else { continue };
+        let a = &md.grid.axes[axis];
+        let st = &md.model.states[axis];
+        let unit = st.dimension.si_unit();
+        if cells < 1.0 - 1e-9 {
+            out.push(
+                Diagnostic::warning(
+                    Code::W0102,
+                    format!("set `{}` is narrower than one grid cell", set.name),
+                )
+                .with_primary(set.span, format!("spans {} {unit} of `{}`", fmt(width), st.name))
+                .with_secondary(
+                    head(md.grid_span),
+                    format!("cells of `{}` are {} {unit}", st.name, fmt(a.spacing())),
+                )
+                .with_help("widen the set or refine the grid; it may contain no grid node"),
+            );
+        } else if cells < 2.0 - 1e-9 {
+            // A set one to two cells wide holds one row of nodes, and the scheme's dissipation
+            // erodes a tube that must stay in it within a few steps.
+            out.push(
+                Diagnostic::warning(
+                    Code::W0107,
+                    format!("set `{}` is narrower than two grid cells", set.name),
+                )
+                .with_primary(set.span, format!("spans {} {unit} of `{}`", fmt(width), st.name))
+                .with_secondary(
+                    head(md.grid_span),
+                    format!("cells of `{}` are {} {unit}", st.name, fmt(a.spacing())),
+                )
+                .with_note(
+                    "a tube that must stay in it erodes: a verdict may be infeasible because of the grid",
+                )
+                .with_help(format!(
+                    "use at least {} nodes on `{}` (cells of {} {unit} or less), or widen the set",
+                    nodes_for(a, width / 2.0),
+                    st.name,
+                    fmt(width / 2.0)
+                )),
+            );
+        }
+    }
+    for v in &hir.vehicles {
+        let md = hir.model(v.model);
+        let road = road_constraint(hir, &v.spec);
+        let exit = hir.set(v.exit);
+        match on_road(hir, v.model, &exit.expr, road.as_ref()) {
+            Some((0, _)) => out.push(
+                Diagnostic::warning(
+                    Code::W0104,
+                    format!("the goal `{}` of `{}` contains no grid node", exit.name, v.name),
+                )
+                .with_primary(exit.span, "outside the grid, or narrower than a grid cell")
+                .with_secondary(head(md.grid_span), "the grid")
+                .with_help("move the goal inside the grid or refine the grid"),
+            ),
+            Some((_, false)) => out.push(
+                Diagnostic::warning(
+                    Code::W0103,
+                    format!("the goal `{}` of `{}` is not reachable by any road region", exit.name, v.name),
+                )
+                .with_primary(
+                    exit.span,
+                    "no grid node of the goal satisfies the vehicle's `always` constraint",
+                )
+                .with_secondary(v.spec.span, "the constraint")
+                .with_help("the vehicle can never arrive: check the lanes and headings of its roads"),
+            ),
+            _ => {}
+        }
+        let entry = hir.set(v.entry);
+        if let Some((n, false)) = on_road(hir, v.model, &entry.expr, road.as_ref())
+            && n > 0
         {
-            let md = hir.model(v.model);
-            self.diags.push(
+            out.push(
+                Diagnostic::warning(
+                    Code::W0109,
+                    format!("no state of the entry `{}` of `{}` obeys its `always` rules", entry.name, v.name),
+                )
+                .with_primary(entry.span, format!("none of its {n} grid nodes satisfies the vehicle's `always` constraint"))
+                .with_secondary(v.spec.span, "the constraint")
+                .with_help("the vehicle breaks its rules the moment it enters: check the entry against its lanes, headings and speeds"),
+            );
+        }
+    }
+    let samples = hir.time.num_samples() as f64;
+    let bytes: f64 = hir
+        .vehicles
+        .iter()
+        .map(|v| samples * hir.model(v.model).grid.num_nodes() as f64 * 4.0 * TUBES_PER_VEHICLE)
+        .sum();
+    if bytes > MEMORY_LIMIT
+        && let Some(v) = hir.vehicles.first()
+    {
+        let md = hir.model(v.model);
+        out.push(
                 Diagnostic::warning(
                     Code::W0105,
                     format!("the solve needs about {:.1} GiB of tube storage", bytes / 1024f64.powi(3)),
                 )
-                .with_primary(self.head(md.grid_span), format!("{} nodes × {} samples", md.grid.num_nodes(), hir.time.num_samples()))
+                .with_primary(head(md.grid_span), format!("{} nodes × {} samples", md.grid.num_nodes(), hir.time.num_samples()))
                 .with_note(format!(
                     "estimate: samples × nodes × 4 bytes × {TUBES_PER_VEHICLE} tubes per vehicle; the limit is 8 GiB"
                 ))
                 .with_help("coarsen the grid or sample less often (`every`)"),
             );
+    }
+    out.extend(resolution_lints(hir, head));
+    out.extend(sampling_lints(hir, head));
+    out
+}
+
+/// The grid nodes of `set` (within its bounding box, at most [`MAX_SAMPLES`]): how many there
+/// are, and whether one of them satisfies `road`. `None` when there are too many to sample.
+fn on_road(
+    hir: &Hir,
+    model: super::hir::ModelId,
+    set: &SetExpr,
+    road: Option<&SetExpr>,
+) -> Option<(usize, bool)> {
+    let md = hir.model(model);
+    let b = bbox(set, &grid_box(&md.grid));
+    if is_empty(&b) {
+        return Some((0, false));
+    }
+    let m: &Model = &md.model;
+    let period = |i: usize| m.states.get(i).and_then(|s| s.period);
+    let (mut inside, mut reached) = (0usize, false);
+    nodes_in(&md.grid, &b, |z| {
+        if set.contains(z, &period) {
+            inside += 1;
+            reached |= road.is_none_or(|r| r.contains(z, &period));
+        }
+        false
+    })?;
+    Some((inside, reached))
+}
+
+/// W0108: a vehicle whose speed (inside its `always` rules) carries it further than a cell of
+/// the position plane between two samples. Danger sets are swept over each sample interval,
+/// so the verdict stays sound, but the sweep then dominates the safety distance.
+fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
+    let dt = hir.time.step;
+    // Vehicles of one model whose rules allow the same speeds share one warning.
+    let mut groups: Vec<(super::hir::ModelId, [f64; 2], Vec<String>)> = Vec::new();
+    for v in &hir.vehicles {
+        let md = hir.model(v.model);
+        let Some([px, py]) = md.model.position else { continue };
+        let road = road_constraint(hir, &v.spec);
+        let Some(speed) = planar_speed(&md.model, &md.grid, road.as_ref()) else { continue };
+        let (hx, hy) = (md.grid.axes[px].spacing(), md.grid.axes[py].spacing());
+        if speed[0] * dt > hx * (1.0 + 1e-9) || speed[1] * dt > hy * (1.0 + 1e-9) {
+            match groups.iter_mut().find(|g| g.0 == v.model && g.1 == speed) {
+                Some(g) => g.2.push(v.name.clone()),
+                None => groups.push((v.model, speed, vec![v.name.clone()])),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for (model, [sx, sy], names) in groups {
+        let md = hir.model(model);
+        let Some([px, py]) = md.model.position else { continue };
+        let (hx, hy) = (md.grid.axes[px].spacing(), md.grid.axes[py].spacing());
+        let (mx, my) = (sx * dt, sy * dt);
+        let (nx, ny) = (&md.model.states[px].name, &md.model.states[py].name);
+        let who = names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ");
+        let verb = if names.len() == 1 { "moves" } else { "move" };
+        let every = dt * (hx / mx.max(1e-300)).min(hy / my.max(1e-300));
+        out.push(
+            Diagnostic::warning(Code::W0108, format!("{who} {verb} more than a grid cell between two samples"))
+                .with_primary(head(md.grid_span), format!("cells of {} m × {} m on `{nx}`, `{ny}`", fmt(hx), fmt(hy)))
+                .with_note(format!(
+                    "within the rules, up to {mx:.3} m along `{nx}` and {my:.3} m along `{ny}` in one step of {} s",
+                    fmt(dt)
+                ))
+                .with_note(
+                    "verdicts stay sound (danger sets are swept over each step), but lower-priority vehicles keep half a step's travel more away",
+                )
+                .with_help(format!("sample every {every:.3} s or less (`every`)")),
+        );
+    }
+    out
+}
+
+/// The largest `|ẋ|`, `|ẏ|` over the grid nodes inside `road` (a sub-lattice of at most about
+/// [`SPEED_SAMPLES`] nodes; every input and disturbance at its worst bound).
+fn planar_speed(model: &Model, grid: &GridSpec, road: Option<&SetExpr>) -> Option<[f64; 2]> {
+    let [px, py] = model.position?;
+    let d = model.dim();
+    let per_axis = (SPEED_SAMPLES as f64).powf(1.0 / d as f64).floor().max(2.0) as usize;
+    let picks: Vec<Vec<f64>> = grid
+        .axes
+        .iter()
+        .map(|a| {
+            let k = a.n.min(per_axis);
+            (0..k).map(|i| a.coord(if k == 1 { 0 } else { i * (a.n - 1) / (k - 1) })).collect()
+        })
+        .collect();
+    let period = |i: usize| model.states.get(i).and_then(|s| s.period);
+    let bound = |b: &crate::model::BoundedVar| b.lo.abs().max(b.hi.abs());
+    let rate = |i: usize, z: &[f64]| {
+        let dy = &model.dynamics;
+        dy.f[i].eval(z).abs()
+            + dy.g[i].iter().zip(&model.inputs).map(|(g, u)| g.eval(z).abs() * bound(u)).sum::<f64>()
+            + dy.h[i].iter().zip(&model.disturbances).map(|(h, w)| h.eval(z).abs() * bound(w)).sum::<f64>()
+    };
+    let mut best: Option<[f64; 2]> = None;
+    let mut idx = vec![0usize; d];
+    let mut z: Vec<f64> = picks.iter().map(|p| p[0]).collect();
+    loop {
+        if road.is_none_or(|r| r.contains(&z, &period)) {
+            let (a, b) = (rate(px, &z), rate(py, &z));
+            if a.is_finite() && b.is_finite() {
+                let cur = best.unwrap_or([0.0, 0.0]);
+                best = Some([cur[0].max(a), cur[1].max(b)]);
+            }
+        }
+        let mut k = 0;
+        loop {
+            if k == d {
+                return best;
+            }
+            idx[k] += 1;
+            if idx[k] < picks[k].len() {
+                z[k] = picks[k][idx[k]];
+                break;
+            }
+            idx[k] = 0;
+            z[k] = picks[k][0];
+            k += 1;
         }
     }
 }
@@ -324,7 +506,7 @@ impl Cx<'_> {
 /// (half the cell diagonal is added to the safety distance), but it is then decided by the
 /// grid rather than by the rules: a lower vehicle may be called infeasible only because the
 /// grid is coarse.
-pub fn resolution_lints(hir: &Hir) -> Vec<Diagnostic> {
+pub fn resolution_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
     let mut out = Vec::new();
     let mut seen = Vec::new();
     for v in &hir.vehicles {
@@ -351,7 +533,7 @@ pub fn resolution_lints(hir: &Hir) -> Vec<Diagnostic> {
                         fmt(physical)
                     ),
                 )
-                .with_primary(md.grid_span, format!("`{}` is kept {} m more away (half a cell diagonal)", v.name, fmt(diag)))
+                .with_primary(head(md.grid_span), format!("`{}` is kept {} m more away (half a cell diagonal)", v.name, fmt(diag)))
                 .with_note("verdicts stay sound, but a lower-priority vehicle may be infeasible only because the grid is coarse")
                 .with_help(format!(
                     "use at least {} nodes on `{}` and {} on `{}` for cells no wider than {} m",

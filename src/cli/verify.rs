@@ -8,12 +8,15 @@
 
 use super::check::read_source;
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
+use crate::check::hir::Hir;
 use crate::check::{FsLoader, check_source};
 use crate::cli::grid::GridOverride;
+use crate::diagnostic::Code;
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
 use crate::hj::Accuracy;
 use crate::source::SourceMap;
 use crate::verify::cache::{Cache, cache_unavailable_warning};
+use crate::verify::output::{RefineReport, RefineVehicle, percent};
 use crate::verify::output::{human_bytes, human_summary};
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::{RunOptions, VerifyError, verify};
@@ -94,6 +97,11 @@ pub struct VerifyArgs {
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
+
+    /// Run once more at 1.5× the nodes per axis (memory checked first) and report whether each
+    /// vehicle's verdict and entry fraction hold
+    #[arg(long)]
+    pub refine: bool,
     /// Colour of diagnostics
     #[arg(long, value_enum, default_value = "auto")]
     pub color: ColorChoice,
@@ -207,22 +215,31 @@ pub fn run(a: &VerifyArgs) -> i32 {
         print(&diags);
         return stale(EXIT_ERRORS);
     };
-    print(&diags);
     let mut overridden = false;
     if let Some(o) = &over {
+        let head = |s| crate::check::lints::decl_head(&map, s);
+        let file_grid = crate::check::lints::grid_lints(&hir, &head);
         match o.apply(&mut hir) {
             Ok(c) => {
                 overridden = c;
-                // Resolution lints again, for the grid that is solved.
+                // The grid lints are for the grid that is solved: the file's grid's go.
                 if c {
-                    print(&crate::check::lints::resolution_lints(&hir));
+                    let mut ds: Vec<Diagnostic> =
+                        diags.iter().filter(|d| !file_grid.contains(d)).cloned().collect();
+                    ds.extend(crate::check::lints::grid_lints(&hir, &head));
+                    print(&ds);
+                } else {
+                    print(&diags);
                 }
             }
             Err(msg) => {
+                print(&diags);
                 eprintln!("islc: error: invalid --grid: {msg}");
                 return stale(EXIT_USAGE);
             }
         }
+    } else {
+        print(&diags);
     }
     // Before the cache is opened or anything is allocated: a run that cannot fit is refused.
     if let Err(e) = crate::hj::memory::check_run(&hir, a.max_memory) {
@@ -284,6 +301,27 @@ pub fn run(a: &VerifyArgs) -> i32 {
     };
     // Middle-end warnings carry spans; runtime warnings (W05xx) have none.
     print(&outcome.warnings);
+    if a.refine {
+        let run = |hir: &Hir, opts: &RunOptions| match a.threads {
+            Some(n) => rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|e| VerifyError::Unsupported { vehicle: "-".into(), what: e.to_string() })
+                .and_then(|pool| pool.install(|| verify(hir, opts, &progress))),
+            None => verify(hir, opts, &progress),
+        };
+        match refine(&hir, &opts, &outcome.report, a.max_memory, run) {
+            Ok((r, warnings)) => {
+                print(&warnings);
+                outcome.report.warnings.extend(warnings.iter().map(crate::verify::error::warning_line));
+                outcome.report.refine = Some(r);
+            }
+            Err(d) => {
+                outcome.report.warnings.push(crate::verify::error::warning_line(&d));
+                print(&[d]);
+            }
+        }
+    }
     outcome.report.total_seconds = started.elapsed().as_secs_f64();
     if let Some(dir) = &opts.out {
         // Rewrite the report with the total including parsing and checking.
@@ -315,3 +353,73 @@ pub fn run(a: &VerifyArgs) -> i32 {
     }
     outcome.report.exit_code
 }
+
+/// `--refine`: the run again at 1.5× the nodes per axis, without results files, compared
+/// vehicle by vehicle (W0504 for each verdict or entry fraction that does not hold). A finer
+/// grid that does not fit in memory is W0505 and no comparison.
+fn refine(
+    hir: &Hir,
+    opts: &RunOptions,
+    coarse: &crate::verify::output::Report,
+    max_memory: Option<u64>,
+    run: impl Fn(&Hir, &RunOptions) -> Result<crate::verify::Outcome, VerifyError>,
+) -> Result<(RefineReport, Vec<Diagnostic>), Diagnostic> {
+    let mut fine = hir.clone();
+    let skipped = |why: String| Diagnostic::warning(Code::W0505, "`--refine` was skipped").with_note(why);
+    GridOverride::Scale(REFINE_FACTOR).apply(&mut fine).map_err(skipped)?;
+    crate::hj::memory::check_run(&fine, max_memory).map_err(|e| skipped(e.into_diagnostic().message))?;
+    let grid: String = fine
+        .models
+        .first()
+        .map(|m| {
+            m.model
+                .states
+                .iter()
+                .zip(&m.grid.axes)
+                .map(|(s, a)| format!("{}={}", s.name, a.n))
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .unwrap_or_default();
+    let fine_opts = RunOptions {
+        accuracy: opts.accuracy,
+        cache: opts.cache.clone(),
+        out: None,
+        input: opts.input.clone(),
+        grid_overridden: true,
+    };
+    let outcome = run(&fine, &fine_opts).map_err(|e| skipped(e.into_diagnostic().message))?;
+    let mut warnings = Vec::new();
+    let mut vehicles = Vec::new();
+    for (c, f) in coarse.vehicles.iter().zip(&outcome.report.vehicles) {
+        let stable = RefineVehicle::agrees(c, f);
+        if !stable {
+            let verdict = |v: &crate::verify::output::VehicleReport| {
+                format!(
+                    "{} ({})",
+                    if v.feasible { "feasible" } else { "infeasible" },
+                    percent(v.entry_fraction)
+                )
+            };
+            warnings.push(
+                Diagnostic::warning(
+                    Code::W0504,
+                    format!("the verdict of `{}` does not hold on a finer grid", c.name),
+                )
+                .with_note(format!("{} on this grid, {} on {grid}", verdict(c), verdict(f)))
+                .with_help(format!("verify with `--grid {grid}` (or finer) before trusting it")),
+            );
+        }
+        vehicles.push(RefineVehicle {
+            name: f.name.clone(),
+            feasible: f.feasible,
+            entry_fraction: f.entry_fraction,
+            stable,
+        });
+    }
+    let stable = vehicles.iter().all(|v| v.stable);
+    Ok((RefineReport { grid, vehicles, stable }, warnings))
+}
+
+/// Node-count factor of `--refine`.
+const REFINE_FACTOR: f64 = 1.5;

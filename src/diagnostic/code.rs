@@ -96,6 +96,8 @@ codes! {
     W0501 => "corrupt tube cache entry ignored and recomputed",
     W0502 => "the tube cache is unavailable; continuing without it",
     W0503 => "a vehicle has no arrival window: it is infeasible and not admitted",
+    W0504 => "a verdict does not hold on a finer grid (`--refine`)",
+    W0505 => "`--refine` was skipped (the finer grid does not fit, or its run failed)",
 
     // ---- E06xx: control queries and closed-loop simulation (owned by control/, sim/) --------
     E0601 => "unknown vehicle in a results directory",
@@ -116,6 +118,9 @@ codes! {
     W0104 => "goal outside the grid",
     W0105 => "memory estimate of the solve over the limit",
     W0106 => "grid spacing above the clearance: resolution sets the safety distance",
+    W0107 => "set narrower than two grid cells",
+    W0108 => "vehicle moves more than a grid cell between samples",
+    W0109 => "no state of an entry set obeys the vehicle's always rules",
     W0201 => "set declared but never used",
 
     // ---- W03xx: TLT lints (owned by tlt/ and opt/) ----------------------------------------

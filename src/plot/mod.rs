@@ -379,12 +379,19 @@ fn draw_legend(area: &Area, items: &[(Swatch, String)]) -> Result<(), String> {
     Ok(())
 }
 
+/// The colour of an infeasible vehicle's reason region.
+const REASON: [u8; 3] = [140, 20, 140];
+
 fn verdict_text(v: Option<&VehicleReport>) -> String {
     let Some(v) = v else { return String::new() };
     let t = |t: Option<f64>| t.map_or_else(|| "none".to_string(), |t| format!("{t:.2} s"));
     format!(
         " — {}, {} of the entry set feasible, t_a {}, t_b {}",
-        if v.feasible { "feasible" } else { "INFEASIBLE" },
+        match &v.reason {
+            None if v.feasible => "feasible".to_string(),
+            None => "INFEASIBLE".to_string(),
+            Some(r) => format!("INFEASIBLE ({})", r.kind),
+        },
         output::percent(v.entry_fraction),
         t(v.t_a),
         t(v.t_b)
@@ -450,7 +457,25 @@ fn vehicle_figure(
     )
     .map_err(&err)?;
     let boxes = boxes_of(m, vehicle, colour, false);
+    // An infeasible vehicle's reason: its region, drawn at the times it concerns.
+    let reason = verdict.and_then(|v| v.reason.as_ref()).and_then(|r| {
+        let g = r.region?;
+        let polygon = vec![[g.x[0], g.y[0]], [g.x[1], g.y[0]], [g.x[1], g.y[1]], [g.x[0], g.y[1]]];
+        let label = match (r.vehicles.is_empty(), r.times) {
+            (false, Some([a, b])) => format!("{} by {} ({a:.1}–{b:.1} s)", r.kind, r.vehicles.join(", ")),
+            (false, None) => format!("{} by {}", r.kind, r.vehicles.join(", ")),
+            (true, _) => r.kind.clone(),
+        };
+        Some((polygon, label, r.times))
+    });
     for (area, &k) in panels.iter().zip(&scene.panels) {
+        let mut boxes: Vec<BoxMark> =
+            boxes.iter().map(|b| BoxMark { label: b.label.clone(), ..*b }).collect();
+        if let Some((polygon, label, times)) = &reason
+            && times.is_none_or(|[a, b]| m.times[k] >= a - 1e-9 && m.times[k] <= b + 1e-9)
+        {
+            boxes.push(BoxMark { polygon, colour: REASON, dashed: true, label: label.clone() });
+        }
         let mut layers = Vec::new();
         if let Some(c) = constraint {
             layers.push(Layer {
@@ -496,6 +521,9 @@ fn vehicle_figure(
     }
     items.push((Swatch::Line(colour, false), "entry box".into()));
     items.push((Swatch::Line(colour, true), "exit box".into()));
+    if let Some((_, label, _)) = &reason {
+        items.push((Swatch::Line(REASON, true), format!("why infeasible: {label}")));
+    }
     if let Some(s) = sims {
         items.extend(traj::overlay_legend(s, colour));
     }

@@ -84,6 +84,10 @@ pub(super) struct VehicleState {
     pub(super) arrive: Vec<bool>,
     /// The largest margins kept to an admitted higher vehicle.
     pub(super) margins: Option<output::Margins>,
+    /// Each admitted higher vehicle's danger set, `[n_times, n_x, n_y]`, by name.
+    pub(super) danger_parts: Vec<(String, Arc<Array3<f32>>)>,
+    /// The online pass's offline tube and target, when one ran.
+    pub(super) online: Option<super::online::OnlineInputs>,
     /// Higher vehicles whose corridors were left out (not admitted).
     pub(super) verified_without: Vec<String>,
 }
@@ -141,6 +145,10 @@ pub(super) fn end_reads(v: &VehiclePlan) -> Vec<NodeId> {
         }
         if matches!(s.op, Op::Danger { .. }) {
             r.push(s.node);
+        }
+        // A verdict may re-run the online pass with less danger (which vehicles block).
+        if let Op::OnlineTube { offline, target, .. } = &s.op {
+            r.extend([*offline, *target]);
         }
     }
     r

@@ -6,7 +6,7 @@ use super::field::Field;
 use super::output::{self, PassKind, PassReport};
 use crate::opt::plan::VehiclePlan;
 use crate::tlt::ir::NodeId;
-use ndarray::{Array3, Axis};
+use ndarray::{Array3, ArrayD, Axis};
 use std::sync::Arc;
 
 /// A higher-priority corridor a danger step reads.
@@ -55,6 +55,8 @@ impl Exec<'_> {
                 VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
             })?;
             ndarray::Zip::from(&mut acc).and(&d).for_each(|x, &y| *x = x.min(y));
+            // Kept per vehicle: an infeasible verdict names the vehicles that block.
+            st.danger_parts.push((h.name.clone(), Arc::new(d)));
         }
         let d = Arc::new(acc);
         st.danger = Some(match st.danger.take() {
@@ -78,13 +80,35 @@ impl Exec<'_> {
         constraint: NodeId,
         st: &mut VehicleState,
     ) -> Result<Field, VerifyError> {
-        let position = self.position(v)?;
         let shape = self.ctx(v.model).shape.clone();
         let off = self.value(v, offline)?.to_tube(self.samples, &shape);
         let danger = st.danger.clone().ok_or_else(|| VerifyError::Unsupported {
             vehicle: v.name.clone(),
             what: "an online tube without a danger set".into(),
         })?;
+        let tgt = self.value(v, target)?;
+        let con = self.value(v, constraint)?;
+        st.online = Some(OnlineInputs { offline, target });
+        let pass = self.online_pass(v, &off, &tgt, &con, &danger)?;
+        let Some(pass) = pass else { return Ok(Field::Tube(off)) };
+        st.t_a = Some(pass.t_a as f64 * self.step);
+        st.t_b = Some(pass.t_b as f64 * self.step);
+        st.passes.push(PassReport { kind: PassKind::Online, seconds: pass.seconds, cached: false });
+        Ok(Field::Tube(pass.sat))
+    }
+
+    /// One online pass against `danger`: `None` when the offline tube never meets it (the
+    /// satisfaction tube is then the offline one).
+    pub(super) fn online_pass(
+        &mut self,
+        v: &VehiclePlan,
+        off: &Arc<ArrayD<f32>>,
+        target: &Field,
+        constraint: &Field,
+        danger: &Array3<f32>,
+    ) -> Result<Option<OnlinePass>, VerifyError> {
+        let position = self.position(v)?;
+        let shape = self.ctx(v.model).shape.clone();
         let off_xy = output::project_tube_xy(&off.view(), position);
         let overlap: Vec<usize> = (0..self.samples)
             .filter(|&k| {
@@ -94,17 +118,13 @@ impl Exec<'_> {
             })
             .collect();
         let (Some(&ka), Some(&kl)) = (overlap.first(), overlap.last()) else {
-            return Ok(Field::Tube(off));
+            return Ok(None);
         };
         let kb = (kl + 1).min(self.samples - 1);
-        st.t_a = Some(ka as f64 * self.step);
-        st.t_b = Some(kb as f64 * self.step);
-        let tgt = self.value(v, target)?;
-        let con = self.value(v, constraint)?;
-        let tg = |k: usize, out: &mut [f32]| tgt.fill(k, &shape, out);
-        let cs = |k: usize, out: &mut [f32]| con.fill(k, &shape, out);
+        let tg = |k: usize, out: &mut [f32]| target.fill(k, &shape, out);
+        let cs = |k: usize, out: &mut [f32]| constraint.fill(k, &shape, out);
         let seed = off.index_axis(Axis(0), kb);
-        let (sub, secs) = self.solve(SolveSpec {
+        let (sub, seconds) = self.solve(SolveSpec {
             vehicle: &v.name,
             kind: PassKind::Online,
             model: v.model,
@@ -114,9 +134,25 @@ impl Exec<'_> {
             constraint: Some(&cs),
             terminal: Some(seed),
         })?;
-        st.passes.push(PassReport { kind: PassKind::Online, seconds: secs, cached: false });
-        let mut sat = (*off).clone();
+        let mut sat = (**off).clone();
         sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..kb + 1)).assign(&sub);
-        Ok(Field::Tube(Arc::new(sat)))
+        Ok(Some(OnlinePass { sat: Arc::new(sat), t_a: ka, t_b: kb, seconds }))
     }
+}
+
+/// The result of [`Exec::online_pass`]: the satisfaction tube, the samples `t_a`, `t_b`, and
+/// the solve's time.
+pub(super) struct OnlinePass {
+    pub(super) sat: Arc<ArrayD<f32>>,
+    pub(super) t_a: usize,
+    pub(super) t_b: usize,
+    pub(super) seconds: f64,
+}
+
+/// What an online pass reads besides its constraint, kept so that a verdict can re-run it with
+/// less danger (to find the vehicles that block).
+#[derive(Clone, Copy)]
+pub(super) struct OnlineInputs {
+    pub(super) offline: NodeId,
+    pub(super) target: NodeId,
 }

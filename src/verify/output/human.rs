@@ -13,7 +13,22 @@ pub(super) fn secs(s: f64) -> String {
 /// tiny but non-empty feasible part never reads as `0.0%`).
 pub fn percent(f: f64) -> String {
     let p = 100.0 * f;
-    if p > 0.0 && p < 0.05 { format!("{p:.2e}%") } else { format!("{p:.1}%") }
+    // Two significant digits below 1 %, so 0.06 % is not shown as 0.1 %, and a non-empty part
+    // never as 0.
+    if p > 0.0 && p < 0.01 {
+        format!("{p:.1e}%")
+    } else if p > 0.0 && p < 0.1 {
+        format!("{p:.3}%")
+    } else if p > 0.0 && p < 1.0 {
+        format!("{p:.2}%")
+    } else {
+        format!("{p:.1}%")
+    }
+}
+
+/// `[a, b]` seconds as `a–b s`, or `-`.
+fn window(w: Option<[f64; 2]>) -> String {
+    w.map_or_else(|| "-".to_string(), |[a, b]| format!("{a:.1}–{b:.1} s"))
 }
 
 pub(super) fn opt_time(t: Option<f64>) -> String {
@@ -53,16 +68,19 @@ pub fn human_summary(report: &Report) -> String {
     );
     s.push('\n');
 
-    let header: Vec<String> = ["vehicle", "feasible", "entry", "t_a", "t_b", "offline", "online", "corridor"]
-        .iter()
-        .map(|h| h.to_string())
-        .collect();
+    let header: Vec<String> =
+        ["vehicle", "feasible", "entry", "depart", "arrive", "t_a", "t_b", "offline", "online", "corridor"]
+            .iter()
+            .map(|h| h.to_string())
+            .collect();
     let mut rows = vec![header];
     for v in &report.vehicles {
         let mut row = vec![
             v.name.clone(),
             if v.feasible { "yes".into() } else { "NO".into() },
             percent(v.entry_fraction),
+            window(v.departure),
+            window(v.arrival),
             opt_time(v.t_a),
             opt_time(v.t_b),
         ];
@@ -108,6 +126,20 @@ pub fn human_summary(report: &Report) -> String {
         if let Some(r) = &v.reason {
             let _ = writeln!(s, "{}: infeasible ({}): {}", v.name, r.kind, r.message);
         }
+        if v.entry_fractions.len() > 1 {
+            let (lo, hi) =
+                v.entry_fractions.iter().fold((f64::INFINITY, 0f64), |(a, b), p| (a.min(p[1]), b.max(p[1])));
+            if hi > lo {
+                let at = v.entry_fractions.iter().find(|p| p[1] == hi).map_or(0.0, |p| p[0]);
+                let _ = writeln!(
+                    s,
+                    "{}: entry fraction {} to {} over the departure window (largest at {at:.1} s)",
+                    v.name,
+                    percent(lo),
+                    percent(hi)
+                );
+            }
+        }
         if !v.verified_without.is_empty() {
             let _ =
                 writeln!(s, "{}: verified without {} (not admitted)", v.name, v.verified_without.join(", "));
@@ -119,6 +151,28 @@ pub fn human_summary(report: &Report) -> String {
                 v.name, m.total, m.clearance, m.footprints, m.grid, m.sampling
             );
         }
+    }
+    if let Some(r) = &report.refine {
+        let each: Vec<String> = r
+            .vehicles
+            .iter()
+            .map(|v| {
+                format!(
+                    "{} {} {}{}",
+                    v.name,
+                    if v.feasible { "yes" } else { "NO" },
+                    percent(v.entry_fraction),
+                    if v.stable { "" } else { " (changed)" }
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "refine: on {}: {}: {}",
+            r.grid,
+            each.join(", "),
+            if r.stable { "every verdict holds" } else { "some verdicts do not hold: use the finer grid" }
+        );
     }
     let infeasible: Vec<&str> =
         report.vehicles.iter().filter(|v| !v.feasible).map(|v| v.name.as_str()).collect();

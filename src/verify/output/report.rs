@@ -25,6 +25,41 @@ pub struct Report {
     pub exit_codes: BTreeMap<String, String>,
     /// Warnings of the run, one line each (`W0501: ...`).
     pub warnings: Vec<String>,
+    /// `islc verify --refine`: the same run on a finer grid, and whether each verdict held.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refine: Option<RefineReport>,
+}
+
+/// The check of `--refine`: the run again at 1.5× the nodes per axis.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RefineReport {
+    /// The finer grid, `AXIS=N,...` (as `--grid` takes it).
+    pub grid: String,
+    pub vehicles: Vec<RefineVehicle>,
+    /// Whether every vehicle's verdict and entry fraction held.
+    pub stable: bool,
+}
+
+/// One vehicle on the finer grid.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RefineVehicle {
+    pub name: String,
+    pub feasible: bool,
+    pub entry_fraction: f64,
+    /// The verdict is the same, and the entry fraction within [`RefineVehicle::TOLERANCE`].
+    pub stable: bool,
+}
+
+impl RefineVehicle {
+    /// Entry fractions agree when they differ by at most a quarter of the larger, or by at
+    /// most one percentage point.
+    pub const TOLERANCE: (f64, f64) = (0.25, 0.01);
+
+    pub fn agrees(coarse: &VehicleReport, fine: &VehicleReport) -> bool {
+        let (a, b) = (coarse.entry_fraction, fine.entry_fraction);
+        let (rel, abs) = Self::TOLERANCE;
+        coarse.feasible == fine.feasible && ((a - b).abs() <= abs || (a - b).abs() <= rel * a.max(b))
+    }
 }
 
 /// The settings a run used.
@@ -78,8 +113,13 @@ pub struct VehicleReport {
     pub name: String,
     /// Feasible iff the satisfaction set meets the entry set inside the departure window.
     pub feasible: bool,
-    /// Fraction (0 to 1) of the entry set's grid nodes that are feasible.
+    /// Fraction (0 to 1) of the entry set's grid nodes that are feasible: the largest over the
+    /// departure window's samples (without a window, over all samples).
     pub entry_fraction: f64,
+    /// The fraction at each sample of the departure window, `[t, fraction]` (empty without a
+    /// window).
+    #[serde(default)]
+    pub entry_fractions: Vec<[f64; 2]>,
     /// First sample time (s) at which the offline tube overlaps the danger set; `null` when it
     /// never does (no higher-priority vehicle, or no overlap).
     pub t_a: Option<f64>,
@@ -124,12 +164,87 @@ pub struct Margins {
     pub total: f64,
 }
 
-/// Why a vehicle is infeasible.
+/// Why a vehicle is infeasible: the first of the reasons in [`ReasonKind`]'s order that holds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Reason {
-    /// `grid`, `no-departure-window` or `no-arrival-window`.
+    /// One of [`ReasonKind::ALL`], as its `kebab-case` name.
     pub kind: String,
     pub message: String,
+    /// The higher-priority vehicles that block it (`blocked`); empty otherwise.
+    #[serde(default)]
+    pub vehicles: Vec<String>,
+    /// The times concerned, `[from, to]` seconds: when the blockers' danger sets cover the
+    /// vehicle's way (`blocked`), the earliest feasible time and the window's end (window
+    /// reasons), or the hole in the corridor (`grid`); `null` when there are none.
+    #[serde(default)]
+    pub times: Option<[f64; 2]>,
+    /// The x–y region concerned (`x: [lo, hi]`, `y: [lo, hi]`): where the blockers' danger sets
+    /// cover the vehicle's way, or the entry set's box (`entry-outside-rules`).
+    #[serde(default)]
+    pub region: Option<XyRegion>,
+    /// Resolution facts that may cause the verdict (sets a couple of cells wide, cells wider than
+    /// the safety distance): each names the lint that says more.
+    #[serde(default)]
+    pub grid: Vec<String>,
+}
+
+/// The kinds of [`Reason`], in the order they are looked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReasonKind {
+    /// The entry or the exit holds no grid node, or the corridor has a hole in time.
+    Grid,
+    /// No grid node of the entry set satisfies the vehicle's `always` rules.
+    EntryOutsideRules,
+    /// Even alone (no danger), the goal cannot be reached from the entry inside the horizon.
+    GoalUnreachable,
+    /// Feasible alone, but the danger sets of higher-priority vehicles remove every departure.
+    Blocked,
+    /// It can depart, but not inside its departure window.
+    NoDepartureWindow,
+    /// It cannot arrive inside its arrival window.
+    NoArrivalWindow,
+}
+
+impl ReasonKind {
+    pub const ALL: [ReasonKind; 6] = [
+        ReasonKind::Grid,
+        ReasonKind::EntryOutsideRules,
+        ReasonKind::GoalUnreachable,
+        ReasonKind::Blocked,
+        ReasonKind::NoDepartureWindow,
+        ReasonKind::NoArrivalWindow,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ReasonKind::Grid => "grid",
+            ReasonKind::EntryOutsideRules => "entry-outside-rules",
+            ReasonKind::GoalUnreachable => "goal-unreachable",
+            ReasonKind::Blocked => "blocked",
+            ReasonKind::NoDepartureWindow => "no-departure-window",
+            ReasonKind::NoArrivalWindow => "no-arrival-window",
+        }
+    }
+}
+
+impl Reason {
+    pub fn new(kind: ReasonKind, message: impl Into<String>) -> Reason {
+        Reason {
+            kind: kind.as_str().into(),
+            message: message.into(),
+            vehicles: Vec::new(),
+            times: None,
+            region: None,
+            grid: Vec::new(),
+        }
+    }
+}
+
+/// A box on the position plane (metres).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct XyRegion {
+    pub x: [f64; 2],
+    pub y: [f64; 2],
 }
 
 /// One pass of the runtime.
@@ -194,6 +309,7 @@ impl Report {
             exit_code,
             exit_codes,
             warnings,
+            refine: None,
         }
     }
 

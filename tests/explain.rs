@@ -1,0 +1,120 @@
+//! Explanations of infeasible verdicts: one small 2-D scenario per `reason.kind`
+//! (`tests/fixtures/explain/*.isl`), each infeasible for a reason known by construction (its
+//! comment says why). Each test asserts the reason's kind, the vehicles and the times, and
+//! snapshots the human summary (with the run's timings set to zero, so it is deterministic).
+
+use islc::check::{FsLoader, check_source};
+use islc::hj::Accuracy;
+use islc::source::SourceMap;
+use islc::verify::output::{Reason, Report, human_summary};
+use islc::verify::progress::{Progress, ProgressMode};
+use islc::verify::{RunOptions, verify};
+use std::path::Path;
+
+fn run(name: &str) -> Report {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/explain").join(format!("{name}.isl"));
+    let text = std::fs::read_to_string(&path).expect("fixture exists");
+    let mut map = SourceMap::new();
+    let id = map.add(format!("tests/fixtures/explain/{name}.isl"), text, false);
+    let (hir, diags) = check_source(&mut map, id, &FsLoader);
+    let hir = hir.unwrap_or_else(|| panic!("{name} checks: {diags:?}"));
+    let opts = RunOptions {
+        accuracy: Accuracy::High,
+        cache: None,
+        out: None,
+        input: format!("tests/fixtures/explain/{name}.isl"),
+        grid_overridden: false,
+    };
+    let mut report = verify(&hir, &opts, &Progress::new(ProgressMode::Quiet)).expect("runs").report;
+    // Deterministic for the snapshot: no timings, one thread.
+    report.total_seconds = 0.0;
+    report.run.threads = 1;
+    for v in &mut report.vehicles {
+        for p in &mut v.passes {
+            p.seconds = 0.0;
+        }
+    }
+    report
+}
+
+fn reason<'a>(report: &'a Report, vehicle: &str) -> &'a Reason {
+    let v = report.vehicles.iter().find(|v| v.name == vehicle).expect("vehicle");
+    assert!(!v.feasible && !v.admitted, "{vehicle} is infeasible by construction: {v:?}");
+    v.reason.as_ref().expect("an infeasible vehicle has a reason")
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+#[test]
+fn entry_outside_rules_names_the_rule_and_the_entry_box() {
+    let r = run("entry_outside_rules");
+    let why = reason(&r, "A");
+    assert_eq!(why.kind, "entry-outside-rules");
+    assert!(why.message.contains("`horizontal`"), "{}", why.message);
+    let region = why.region.expect("the entry's box");
+    // The entry box is x ∈ [-1.9, -1.5], y ∈ [1.0, 1.4] (grid nodes every 0.1 m).
+    assert!(close(region.x[0], -1.9, 1e-6) && close(region.x[1], -1.5, 1e-6), "{region:?}");
+    assert!(close(region.y[0], 1.0, 1e-6) && close(region.y[1], 1.4, 1e-6), "{region:?}");
+    assert!(why.vehicles.is_empty() && why.grid.is_empty(), "{why:?}");
+    insta::assert_snapshot!("explain_entry_outside_rules", human_summary(&r));
+}
+
+#[test]
+fn goal_unreachable_even_alone() {
+    let r = run("goal_unreachable");
+    let why = reason(&r, "A");
+    assert_eq!(why.kind, "goal-unreachable");
+    assert!(why.message.contains("even alone") && why.message.contains("4 s horizon"), "{}", why.message);
+    insta::assert_snapshot!("explain_goal_unreachable", human_summary(&r));
+}
+
+#[test]
+fn blocked_names_the_higher_vehicle_the_times_and_the_region() {
+    let r = run("blocked");
+    assert!(r.vehicles[0].feasible, "A alone is feasible: {:?}", r.vehicles[0]);
+    let why = reason(&r, "B");
+    assert_eq!(why.kind, "blocked");
+    assert_eq!(why.vehicles, vec!["A".to_string()]);
+    let [t0, t1] = why.times.expect("when A's danger covers B's way");
+    // A may be in the crossing from its departure on to the end of its reservation.
+    assert!(t0 < 1.0 && t1 > 3.0, "{t0} .. {t1}");
+    let region = why.region.expect("where");
+    // B's way is the vertical road |x| ≤ 0.5; A's danger covers the horizontal road, inflated.
+    assert!(region.x[0] >= -0.5 - 1e-6 && region.x[1] <= 0.5 + 1e-6, "{region:?}");
+    assert!(region.y[0] < 0.0 && region.y[1] > 0.0, "{region:?}");
+    insta::assert_snapshot!("explain_blocked", human_summary(&r));
+}
+
+#[test]
+fn no_departure_window_gives_the_feasible_departures() {
+    let r = run("no_departure_window");
+    let why = reason(&r, "A");
+    assert_eq!(why.kind, "no-departure-window");
+    let [t0, t1] = why.times.expect("the feasible departures");
+    // Crossing 3 m at 1.5 m/s takes 2 s: departures up to about 2 s before the horizon.
+    assert!(close(t0, 0.0, 1e-9) && t1 < 3.0 && t1 > 1.0, "{t0} .. {t1}");
+    insta::assert_snapshot!("explain_no_departure_window", human_summary(&r));
+}
+
+#[test]
+fn no_arrival_window_gives_the_earliest_arrival() {
+    let r = run("no_arrival_window");
+    let why = reason(&r, "A");
+    assert_eq!(why.kind, "no-arrival-window");
+    let [t0, _] = why.times.expect("the earliest arrival");
+    // 3 m at 1.5 m/s: about 2 s, later than the window's end (1 s).
+    assert!(t0 > 1.0 && t0 < 3.0, "{t0}");
+    insta::assert_snapshot!("explain_no_arrival_window", human_summary(&r));
+}
+
+#[test]
+fn grid_reason_for_an_exit_outside_the_grid() {
+    let r = run("grid");
+    let why = reason(&r, "A");
+    assert_eq!(why.kind, "grid");
+    assert!(why.message.contains("`far_east`") && why.message.contains("no grid node"), "{}", why.message);
+    insta::assert_snapshot!("explain_grid", human_summary(&r));
+}
