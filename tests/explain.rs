@@ -12,6 +12,10 @@ use islc::verify::{RunOptions, verify};
 use std::path::Path;
 
 fn run(name: &str) -> Report {
+    run_into(name, None)
+}
+
+fn run_into(name: &str, out: Option<&Path>) -> Report {
     let path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/explain").join(format!("{name}.isl"));
     let text = std::fs::read_to_string(&path).expect("fixture exists");
@@ -22,7 +26,7 @@ fn run(name: &str) -> Report {
     let opts = RunOptions {
         accuracy: Accuracy::High,
         cache: None,
-        out: None,
+        out: out.map(Path::to_path_buf),
         input: format!("tests/fixtures/explain/{name}.isl"),
         grid_overridden: false,
     };
@@ -55,9 +59,16 @@ fn entry_outside_rules_names_the_rule_and_the_entry_box() {
     assert_eq!(why.kind, "entry-outside-rules");
     assert!(why.message.contains("`horizontal`"), "{}", why.message);
     let region = why.region.expect("the entry's box");
-    // The entry box is x ∈ [-1.9, -1.5], y ∈ [1.0, 1.4] (grid nodes every 0.1 m).
-    assert!(close(region.x[0], -1.9, 1e-6) && close(region.x[1], -1.5, 1e-6), "{region:?}");
-    assert!(close(region.y[0], 1.0, 1e-6) && close(region.y[1], 1.4, 1e-6), "{region:?}");
+    // The entry box is x ∈ [-1.9, -1.5], y ∈ [1.0, 1.4]: the box of its grid nodes (every
+    // 0.1 m; a node on the box's edge may evaluate just outside in f32) lies inside it and
+    // within a cell of its edges.
+    let within = |got: [f64; 2], want: [f64; 2]| {
+        got[0] >= want[0] - 1e-6
+            && got[1] <= want[1] + 1e-6
+            && got[0] <= want[0] + 0.1 + 1e-6
+            && got[1] >= want[1] - 0.1 - 1e-6
+    };
+    assert!(within(region.x, [-1.9, -1.5]) && within(region.y, [1.0, 1.4]), "{region:?}");
     assert!(why.vehicles.is_empty() && why.grid.is_empty(), "{why:?}");
     insta::assert_snapshot!("explain_entry_outside_rules", human_summary(&r));
 }
@@ -117,4 +128,30 @@ fn grid_reason_for_an_exit_outside_the_grid() {
     assert_eq!(why.kind, "grid");
     assert!(why.message.contains("`far_east`") && why.message.contains("no grid node"), "{}", why.message);
     insta::assert_snapshot!("explain_grid", human_summary(&r));
+}
+
+/// Pixels of `colour` in a PNG figure.
+fn pixels_of(path: &Path, colour: [u8; 3]) -> usize {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).expect("png")));
+    let mut reader = dec.read_info().expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("png frame");
+    buf[..info.buffer_size()]
+        .chunks_exact(3)
+        .filter(|c| c[0] == colour[0] && c[1] == colour[1] && c[2] == colour[2])
+        .count()
+}
+
+#[test]
+fn plot_draws_the_blocking_region_on_the_blocked_vehicles_figure_only() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let out = tmp.path().join("out");
+    let report = run_into("blocked", Some(&out));
+    assert_eq!(reason(&report, "B").kind, "blocked");
+    let files = islc::plot::plot_dir(&out, None).expect("plots");
+    let figure = |name: &str| files.iter().find(|f| f.ends_with(name)).expect("figure written").clone();
+    let (a, b) =
+        (pixels_of(&figure("A.png"), islc::plot::REASON), pixels_of(&figure("B.png"), islc::plot::REASON));
+    assert_eq!(a, 0, "A is feasible: no reason is drawn");
+    assert!(b > 100, "B's blocking region is outlined ({b} pixels)");
 }

@@ -148,16 +148,25 @@ fn nodes_in(g: &GridSpec, b: &Bbox, mut f: impl FnMut(&[f64]) -> bool) -> Option
     let mut ranges = Vec::new();
     let mut total = 1usize;
     for (a, (lo, hi)) in g.axes.iter().zip(b) {
-        let tol = 1e-9 * a.spacing();
+        // The node indices inside [lo, hi], found arithmetically (an axis may have billions of
+        // nodes before the memory check refuses the run).
+        let h = a.spacing();
+        let tol = 1e-9 * h;
+        let first = (((lo - tol - a.lo) / h).ceil().max(0.0)).min(a.n as f64) as usize;
+        let last = ((hi + tol - a.lo) / h).floor().min(a.n as f64 - 1.0);
+        let count = if last < first as f64 { 0 } else { last as usize + 1 - first };
+        total = total.saturating_mul(count);
+        if total > MAX_SAMPLES {
+            return None;
+        }
+        if total == 0 {
+            return Some(());
+        }
         let ks: Vec<f64> =
-            (0..a.n).map(|k| a.coord(k)).filter(|c| *c >= lo - tol && *c <= hi + tol).collect();
-        total = total.saturating_mul(ks.len());
+            (first..first + count).map(|k| a.coord(k)).filter(|c| *c >= lo - tol && *c <= hi + tol).collect();
         ranges.push(ks);
     }
-    if total > MAX_SAMPLES {
-        return None;
-    }
-    if total == 0 {
+    if ranges.iter().any(Vec::is_empty) {
         return Some(());
     }
     let mut idx = vec![0usize; ranges.len()];
@@ -404,20 +413,34 @@ fn on_road(
     Some((inside, reached))
 }
 
-/// W0108: a vehicle whose speed (inside its `always` rules) carries it further than a cell of
-/// the position plane between two samples. Danger sets are swept over each sample interval,
-/// so the verdict stays sound, but the sweep then dominates the safety distance.
+/// W0108: a vehicle that lower-priority vehicles avoid, whose speed (inside its `always` rules)
+/// carries it further than a cell of the position plane between two samples, so far that half
+/// a step's travel (the sweep added to the danger set around it) exceeds the clearance and
+/// footprints: the sampling then sets the safety distance, not the rules (as W0106 for the
+/// grid). Verdicts stay sound.
 fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
     let dt = hir.time.step;
     // Vehicles of one model whose rules allow the same speeds share one warning.
-    let mut groups: Vec<(super::hir::ModelId, [f64; 2], Vec<String>)> = Vec::new();
+    let mut groups: Vec<(super::hir::ModelId, [f64; 3], Vec<String>)> = Vec::new();
+    // Per vehicle avoided by a lower one: the smallest footprint of those that avoid it.
+    let mut avoided: Vec<Option<f64>> = vec![None; hir.vehicles.len()];
     for v in &hir.vehicles {
+        for h in conflicts(&v.spec) {
+            if let Some(slot) = avoided.get_mut(h.0 as usize) {
+                *slot = Some(slot.map_or(v.footprint, |f: f64| f.min(v.footprint)));
+            }
+        }
+    }
+    for (i, v) in hir.vehicles.iter().enumerate() {
+        let Some(lower_footprint) = avoided[i] else { continue };
         let md = hir.model(v.model);
         let Some([px, py]) = md.model.position else { continue };
         let road = road_constraint(hir, &v.spec);
         let Some(speed) = planar_speed(&md.model, &md.grid, road.as_ref()) else { continue };
         let (hx, hy) = (md.grid.axes[px].spacing(), md.grid.axes[py].spacing());
-        if speed[0] * dt > hx * (1.0 + 1e-9) || speed[1] * dt > hy * (1.0 + 1e-9) {
+        let physical = hir.clearance + v.footprint + lower_footprint;
+        let sweep = 0.5 * speed[2] * dt;
+        if (speed[0] * dt > hx * (1.0 + 1e-9) || speed[1] * dt > hy * (1.0 + 1e-9)) && sweep > physical * (1.0 + 1e-9) {
             match groups.iter_mut().find(|g| g.0 == v.model && g.1 == speed) {
                 Some(g) => g.2.push(v.name.clone()),
                 None => groups.push((v.model, speed, vec![v.name.clone()])),
@@ -425,7 +448,7 @@ fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
         }
     }
     let mut out = Vec::new();
-    for (model, [sx, sy], names) in groups {
+    for (model, [sx, sy, _], names) in groups {
         let md = hir.model(model);
         let Some([px, py]) = md.model.position else { continue };
         let (hx, hy) = (md.grid.axes[px].spacing(), md.grid.axes[py].spacing());
@@ -442,7 +465,7 @@ fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
                     fmt(dt)
                 ))
                 .with_note(
-                    "verdicts stay sound (danger sets are swept over each step), but lower-priority vehicles keep half a step's travel more away",
+                    "verdicts stay sound (danger sets are swept over each step), but lower-priority vehicles keep half a step's travel more away, more than the clearance and footprints: the sampling sets the safety distance",
                 )
                 .with_help(format!("sample every {every:.3} s or less (`every`)")),
         );
@@ -450,9 +473,9 @@ fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
     out
 }
 
-/// The largest `|ẋ|`, `|ẏ|` over the grid nodes inside `road` (a sub-lattice of at most about
+/// The largest `|ẋ|`, `|ẏ|` and planar speed over the grid nodes inside `road` (a sub-lattice of at most about
 /// [`SPEED_SAMPLES`] nodes; every input and disturbance at its worst bound).
-fn planar_speed(model: &Model, grid: &GridSpec, road: Option<&SetExpr>) -> Option<[f64; 2]> {
+fn planar_speed(model: &Model, grid: &GridSpec, road: Option<&SetExpr>) -> Option<[f64; 3]> {
     let [px, py] = model.position?;
     let d = model.dim();
     let per_axis = (SPEED_SAMPLES as f64).powf(1.0 / d as f64).floor().max(2.0) as usize;
@@ -472,15 +495,15 @@ fn planar_speed(model: &Model, grid: &GridSpec, road: Option<&SetExpr>) -> Optio
             + dy.g[i].iter().zip(&model.inputs).map(|(g, u)| g.eval(z).abs() * bound(u)).sum::<f64>()
             + dy.h[i].iter().zip(&model.disturbances).map(|(h, w)| h.eval(z).abs() * bound(w)).sum::<f64>()
     };
-    let mut best: Option<[f64; 2]> = None;
+    let mut best: Option<[f64; 3]> = None;
     let mut idx = vec![0usize; d];
     let mut z: Vec<f64> = picks.iter().map(|p| p[0]).collect();
     loop {
         if road.is_none_or(|r| r.contains(&z, &period)) {
             let (a, b) = (rate(px, &z), rate(py, &z));
             if a.is_finite() && b.is_finite() {
-                let cur = best.unwrap_or([0.0, 0.0]);
-                best = Some([cur[0].max(a), cur[1].max(b)]);
+                let cur = best.unwrap_or([0.0, 0.0, 0.0]);
+                best = Some([cur[0].max(a), cur[1].max(b), cur[2].max(a.hypot(b))]);
             }
         }
         let mut k = 0;

@@ -318,7 +318,7 @@ pub fn run(a: &VerifyArgs) -> i32 {
             }
             Err(d) => {
                 outcome.report.warnings.push(crate::verify::error::warning_line(&d));
-                print(&[d]);
+                print(&[*d]);
             }
         }
     }
@@ -363,9 +363,10 @@ fn refine(
     coarse: &crate::verify::output::Report,
     max_memory: Option<u64>,
     run: impl Fn(&Hir, &RunOptions) -> Result<crate::verify::Outcome, VerifyError>,
-) -> Result<(RefineReport, Vec<Diagnostic>), Diagnostic> {
+) -> Result<(RefineReport, Vec<Diagnostic>), Box<Diagnostic>> {
     let mut fine = hir.clone();
-    let skipped = |why: String| Diagnostic::warning(Code::W0505, "`--refine` was skipped").with_note(why);
+    let skipped =
+        |why: String| Box::new(Diagnostic::warning(Code::W0505, "`--refine` was skipped").with_note(why));
     GridOverride::Scale(REFINE_FACTOR).apply(&mut fine).map_err(skipped)?;
     crate::hj::memory::check_run(&fine, max_memory).map_err(|e| skipped(e.into_diagnostic().message))?;
     let grid: String = fine
@@ -388,7 +389,9 @@ fn refine(
         input: opts.input.clone(),
         grid_overridden: true,
     };
+    let started = std::time::Instant::now();
     let outcome = run(&fine, &fine_opts).map_err(|e| skipped(e.into_diagnostic().message))?;
+    let seconds = started.elapsed().as_secs_f64();
     let mut warnings = Vec::new();
     let mut vehicles = Vec::new();
     for (c, f) in coarse.vehicles.iter().zip(&outcome.report.vehicles) {
@@ -401,10 +404,11 @@ fn refine(
                     percent(v.entry_fraction)
                 )
             };
+            let what = if c.feasible == f.feasible { "entry fraction" } else { "verdict" };
             warnings.push(
                 Diagnostic::warning(
                     Code::W0504,
-                    format!("the verdict of `{}` does not hold on a finer grid", c.name),
+                    format!("the {what} of `{}` does not hold on a finer grid", c.name),
                 )
                 .with_note(format!("{} on this grid, {} on {grid}", verdict(c), verdict(f)))
                 .with_help(format!("verify with `--grid {grid}` (or finer) before trusting it")),
@@ -418,7 +422,7 @@ fn refine(
         });
     }
     let stable = vehicles.iter().all(|v| v.stable);
-    Ok((RefineReport { grid, vehicles, stable }, warnings))
+    Ok((RefineReport { grid, vehicles, stable, seconds }, warnings))
 }
 
 /// Node-count factor of `--refine`.

@@ -121,6 +121,7 @@ codes! {
     W0107 => "set narrower than two grid cells",
     W0108 => "vehicle moves more than a grid cell between samples",
     W0109 => "no state of an entry set obeys the vehicle's always rules",
+    W0110 => "an angle beyond a full turn written without a unit (radians; degrees meant?)",
     W0201 => "set declared but never used",
 
     // ---- W03xx: TLT lints (owned by tlt/ and opt/) ----------------------------------------

@@ -380,7 +380,7 @@ fn draw_legend(area: &Area, items: &[(Swatch, String)]) -> Result<(), String> {
 }
 
 /// The colour of an infeasible vehicle's reason region.
-const REASON: [u8; 3] = [140, 20, 140];
+pub const REASON: [u8; 3] = [140, 20, 140];
 
 fn verdict_text(v: Option<&VehicleReport>) -> String {
     let Some(v) = v else { return String::new() };

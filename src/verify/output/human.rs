@@ -168,8 +168,9 @@ pub fn human_summary(report: &Report) -> String {
             .collect();
         let _ = writeln!(
             s,
-            "refine: on {}: {}: {}",
+            "refine: on {} ({}): {}: {}",
             r.grid,
+            secs(r.seconds),
             each.join(", "),
             if r.stable { "every verdict holds" } else { "some verdicts do not hold: use the finer grid" }
         );

@@ -38,6 +38,9 @@ pub struct RefineReport {
     pub vehicles: Vec<RefineVehicle>,
     /// Whether every vehicle's verdict and entry fraction held.
     pub stable: bool,
+    /// Wall-clock seconds of the finer run.
+    #[serde(default)]
+    pub seconds: f64,
 }
 
 /// One vehicle on the finer grid.

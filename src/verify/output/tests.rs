@@ -44,6 +44,7 @@ pub(crate) fn sample_report(feasible: [bool; 2]) -> Report {
         name: "V1".into(),
         feasible: feasible[0],
         entry_fraction: 0.875,
+        entry_fractions: vec![[0.0, 0.5], [0.25, 0.875]],
         t_a: None,
         t_b: None,
         departure: Some([0.0, 0.8]),
@@ -61,6 +62,7 @@ pub(crate) fn sample_report(feasible: [bool; 2]) -> Report {
         name: "V2".into(),
         feasible: feasible[1],
         entry_fraction: if feasible[1] { 0.5 } else { 0.0 },
+        entry_fractions: vec![],
         t_a: Some(0.4),
         t_b: Some(2.6),
         departure: None,
@@ -93,8 +95,12 @@ fn writer(dir: &Path) -> ResultsWriter {
 fn percentages_never_round_a_non_empty_part_to_zero() {
     assert_eq!(percent(0.875), "87.5%");
     assert_eq!(percent(0.0), "0.0%");
-    assert_eq!(percent(7.856e-5), "7.86e-3%");
+    assert_eq!(percent(7.856e-5), "7.9e-3%");
     assert_eq!(percent(1.0), "100.0%");
+    // Two significant digits below 1 %: 0.06 % is not shown as 0.1 %.
+    assert_eq!(percent(6.0e-4), "0.060%");
+    assert_eq!(percent(0.0015), "0.15%");
+    assert_eq!(percent(0.019), "1.9%");
 }
 
 #[test]

@@ -1,6 +1,7 @@
 // Resolution lints (W0107–W0109), given by `islc check` for the file's grid and by `islc verify`
 // again for the grid it solves. Cells are 0.2 m: the lane is 1.5 cells wide (W0107); at 1.5 m/s a
-// vehicle moves 0.3 m between samples 0.2 s apart (W0108); B's entry lies beside its lane (W0109).
+// vehicle moves 0.3 m between samples 0.2 s apart, and B keeps half of that, more than
+// the clearance (none), more away from A (W0108); B's entry lies beside its lane (W0109).
 use std::models::single_integrator;
 grid single_integrator { x: [-2, 2] m / 21; y: [-2, 2] m / 21; }
 horizon 4 s every 0.2 s;
@@ -18,5 +19,5 @@ vehicle A: single_integrator(max_speed = 1.5 m/s) {
 vehicle B: single_integrator(max_speed = 1.5 m/s) {
     entry beside;
     exit west;
-    spec eventually west and always lane;
+    spec eventually west and always lane and always not conflict(higher);
 }
