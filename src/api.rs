@@ -129,7 +129,7 @@ pub struct Verified {
 
 /// `islc verify --format json --quiet`: solve, write the results directory, return the report.
 pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
-    let text = crate::cli::check::read_source(&req.path).map_err(ApiError::Io)?;
+    let text = crate::source::read_source(&req.path).map_err(ApiError::Io)?;
     let mut map = SourceMap::new();
     let id = map.add(req.path.display().to_string(), text, false);
     let (hir, diags) = check_source(&mut map, id, &FsLoader);

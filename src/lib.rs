@@ -1,13 +1,32 @@
 //! islc: the compiler and toolchain for the Intersection Safety Language (`.isl`).
 //!
 //! ```text
-//! source ──syntax::parse──▶ Ast ──check::check──▶ Hir ──tlt::lower──▶ Tlt
-//!        ──opt::run(pipeline)──▶ Tlt/Plan ──hj (runtime)──▶ value functions ──verify──▶ report
+//! source ──syntax::parse──▶ Ast ──check::check_source──▶ Hir ──tlt::lower──▶ Tlt
+//!        ──opt::analyze(hir, pipeline)──▶ optimized Tlt + opt::plan::Plan
+//!        ──verify::run::verify (hj runtime)──▶ value functions, verdicts, results directory
 //! ```
 //!
+//! The entry points, stage by stage:
+//! - [`syntax::parse`]: one source of a [`source::SourceMap`] to an [`syntax::ast::File`];
+//! - [`check::check_source`]: the root file and every module it `use`s (through a
+//!   [`check::Loader`]) to a typed [`check::hir::Hir`], with every diagnostic sorted;
+//! - [`tlt::lower`]: the HIR to the Temporal Logic Tree; [`tlt::validate::validate`] checks its
+//!   invariants;
+//! - [`opt::analyze`]: lowering, the named pass pipeline ([`opt::registry`]), the W03xx lints
+//!   and [`opt::plan::Plan::build`] in one call (what `islc check` and `islc tlt` run);
+//! - [`verify::run::verify`]: checks nothing itself; it builds the plan and executes it
+//!   ([`verify::run::execute`]) with the `hj` solver, the tube cache ([`verify::cache`]) and
+//!   the results writer ([`verify::output`]);
+//! - around them: [`fmt::format_source`] (the canonical layout, which never changes the checked
+//!   meaning, [`fmt::meaning`]), [`lsp::serve`] (the language server's message loop),
+//!   [`control`] and [`sim`] (queries and closed-loop simulation of a results directory),
+//!   [`plot`], and [`cli`] (one file per subcommand).
+//!
 //! Each stage is a plain function from the previous stage's type to its own, plus diagnostics;
-//! later stages run only when earlier ones reported no errors. The library does no file I/O
-//! except where the CLI asks it to (`cli/`), and never panics on user input.
+//! later stages run only when earlier ones reported no errors. Sources are read in one place,
+//! [`source::read_source`] (regular files within a size limit, [`fsread`]); the library does no
+//! other file I/O except where a command asks it to (the verifier's cache and results, `fmt`'s
+//! atomic rewrite), and never panics on user input.
 
 #![deny(unsafe_code)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used))]

@@ -7,6 +7,14 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Read a source file for any command (check, fmt, tlt, verify, the results of a run): only a
+/// regular file within the size limit ([`crate::fsread`]). `Err` is a user-facing message
+/// (missing file, directory, FIFO or device, over the size limit, not UTF-8), printed as
+/// `islc: error[E0701]: ...` with exit code 2.
+pub fn read_source(path: &std::path::Path) -> Result<String, String> {
+    crate::fsread::read_source_text(path).map_err(|e| e.to_string())
+}
+
 /// Index of one source text in a [`SourceMap`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct SourceId(pub u32);

@@ -280,3 +280,97 @@ fn an_equation_with_an_unknown_unit_is_an_error_not_a_panic() {
     assert!(hir.is_none());
     assert!(diags.iter().any(|d| d.is_error() && d.code.as_str() == "E0103"), "{diags:?}");
 }
+
+/// One editor session against the server's real message loop (`islc::lsp::serve` on an
+/// in-memory connection): open a mutated corpus file, then random ranged and whole-text edits,
+/// saves and requests (hover, definition, completion, symbols, formatting) at random places,
+/// some outside the document, then shutdown and exit.
+fn lsp_session() -> impl Strategy<Value = ((usize, Vec<(u8, f64, usize, usize)>), Vec<(u8, u32, u32, u32, usize)>)> {
+    (mutant(), prop::collection::vec((0u8..8, 0u32..80, 0u32..120, 0u32..40, any::<usize>()), 1..10))
+}
+
+fn lsp_session_case(stats: &Shared, text: &str, actions: &[(u8, u32, u32, u32, usize)]) -> Result<(), TestCaseError> {
+    use lsp_server::{Connection, Message, Notification, Request, RequestId};
+    use serde_json::json;
+    stats.borrow_mut().inputs += 1;
+    let uri = "file:///islc-fuzz/doc.isl";
+    let (server, client) = Connection::memory();
+    let handle = std::thread::spawn(move || islc::lsp::serve(&server).map_err(|e| e.to_string()));
+    let send_req = |id: i32, method: &str, params: serde_json::Value| {
+        client.sender.send(Message::Request(Request::new(RequestId::from(id), method.into(), params))).unwrap();
+    };
+    let send_note = |method: &str, params: serde_json::Value| {
+        client.sender.send(Message::Notification(Notification::new(method.into(), params))).unwrap();
+    };
+    // Wait for the response to request `id`, skipping notifications.
+    let wait = |id: i32| -> Result<lsp_server::Response, TestCaseError> {
+        loop {
+            match client.receiver.recv_timeout(Duration::from_secs(30)) {
+                Ok(Message::Response(r)) if r.id == RequestId::from(id) => return Ok(r),
+                Ok(_) => {}
+                Err(e) => return Err(TestCaseError::fail(format!("no response to request {id}: {e}"))),
+            }
+        }
+    };
+    let shown = format!("{text:?} {actions:?}");
+    stage(stats, "lsp session", &shown, || -> Result<(), TestCaseError> {
+        send_req(1, "initialize", json!({"capabilities": {}}));
+        wait(1)?;
+        send_note("initialized", json!({}));
+        send_note("textDocument/didOpen", json!({"textDocument": {"uri": uri, "languageId": "isl", "version": 1, "text": text}}));
+        let mut id = 2;
+        for &(kind, line, character, len, tok) in actions {
+            let pos = json!({"line": line, "character": character});
+            let end = json!({"line": line + len / 8, "character": character + len});
+            let method = match kind {
+                0 | 1 => {
+                    let change = if kind == 0 {
+                        json!({"range": {"start": pos, "end": end}, "text": TOKENS[tok % TOKENS.len()]})
+                    } else {
+                        json!({"text": TOKENS[tok % TOKENS.len()].repeat(1 + tok % 3)})
+                    };
+                    send_note(
+                        "textDocument/didChange",
+                        json!({"textDocument": {"uri": uri, "version": id}, "contentChanges": [change]}),
+                    );
+                    continue;
+                }
+                2 => "textDocument/hover",
+                3 => "textDocument/definition",
+                4 => "textDocument/completion",
+                5 => "textDocument/documentSymbol",
+                6 => "textDocument/formatting",
+                _ => {
+                    send_note("textDocument/didSave", json!({"textDocument": {"uri": uri}}));
+                    continue;
+                }
+            };
+            send_req(id, method, json!({"textDocument": {"uri": uri}, "position": pos, "options": {"tabSize": 4, "insertSpaces": true}}));
+            let r = wait(id)?;
+            prop_assert!(r.response_result.is_ok(), "{method} answered an error: {:?}", r.response_result);
+            id += 1;
+        }
+        send_req(id, "shutdown", serde_json::Value::Null);
+        wait(id)?;
+        send_note("exit", serde_json::Value::Null);
+        Ok(())
+    })??;
+    drop(client);
+    let served = handle.join().map_err(|_| TestCaseError::fail("the server thread panicked"))?;
+    prop_assert!(served.is_ok(), "the message loop ended with {served:?}");
+    Ok(())
+}
+
+#[test]
+fn fuzz_lsp_message_loop() {
+    let corpus = corpus();
+    let stats = new_stats();
+    // A session costs a thread and several analyses: a tenth of the inputs of the other targets.
+    let cases = (cases() / 10).max(1);
+    let mut runner = TestRunner::new(Config { cases, failure_persistence: None, ..Config::default() });
+    let result = runner.run(&lsp_session(), |((file, edits), actions)| {
+        lsp_session_case(&stats, &apply(&corpus[file % corpus.len()], &edits), &actions)
+    });
+    report("lsp message loop", &stats);
+    result.unwrap();
+}

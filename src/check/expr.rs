@@ -67,11 +67,14 @@ pub struct Scope {
     pub names: Vec<(String, Binding)>,
     /// What the expression is, for messages: "a grid bound", "a set", "the dynamics".
     pub context: &'static str,
+    /// The model whose state space a set expression is over (`None` outside sets): a name
+    /// that is a state of another model is then E0208, not an unknown name.
+    pub model: Option<String>,
 }
 
 impl Scope {
     pub fn new(context: &'static str) -> Scope {
-        Scope { names: Vec::new(), context }
+        Scope { names: Vec::new(), context, model: None }
     }
 
     pub fn bind(&mut self, name: &str, b: Binding) {
@@ -180,6 +183,25 @@ impl Cx<'_> {
                                     "to combine sets write `and`, `or`: e.g. `... and {}`",
                                     id.name
                                 )),
+                        );
+                        return None;
+                    }
+                    None if scope.model.is_some() && !self.models_with_state(&id.name).is_empty() => {
+                        let owners = self.models_with_state(&id.name);
+                        let here = scope.model.as_deref().unwrap_or_default();
+                        self.diags.push(
+                            Diagnostic::error(
+                                Code::E0208,
+                                format!(
+                                    "`{}` is a state of model `{}`, not of model `{here}`",
+                                    id.name,
+                                    owners.join("`, `")
+                                ),
+                            )
+                            .with_primary(id.span, format!("a state of `{}`", owners.join("`, `")))
+                            .with_note(format!(
+                                "this set is over `{here}`; a set lives in the state space of exactly one model"
+                            )),
                         );
                         return None;
                     }

@@ -122,7 +122,11 @@ fn road_constraint(hir: &Hir, f: &super::hir::Formula) -> Option<SetExpr> {
             FormulaKind::Implies(a, b) => {
                 SetExpr::Union(vec![SetExpr::Complement(Box::new(state_set(hir, a)?)), state_set(hir, b)?])
             }
-            _ => return None,
+            // Not a set of states: a behaviour over time, or the danger set (unknown here).
+            FormulaKind::Conflict(_)
+            | FormulaKind::Until(..)
+            | FormulaKind::Eventually(..)
+            | FormulaKind::Always(..) => return None,
         })
     }
     let conjuncts: Vec<&super::hir::Formula> = match &f.kind {

@@ -373,7 +373,11 @@ pub struct Cx<'a> {
     pub decl_models: BTreeMap<String, Option<Model>>,
     pub grid_cache: BTreeMap<String, Option<(GridSpec, Span)>>,
     pub instances: Vec<Instance>,
+    /// [`Cx::instances`] by (declaration, parameter bits): one lookup per vehicle, not a scan.
+    pub instance_index: std::collections::HashMap<(String, Vec<u64>), u32>,
     pub hir_sets: Vec<SetDef>,
+    /// [`Cx::hir_sets`] by (name, model).
+    pub hir_set_index: std::collections::HashMap<(String, ModelId), u32>,
     /// Named sets used by a vehicle (directly or through other sets).
     pub used_sets: BTreeSet<String>,
     /// Elaborated parameter-free sets per (set, model, parameter bits), with the sets they use
@@ -383,6 +387,8 @@ pub struct Cx<'a> {
     pub visit_log: Vec<String>,
     /// [`Cx::home_models`] per set.
     pub home_cache: BTreeMap<String, Option<Vec<String>>>,
+    /// Sets that name states of two models (E0208 at their definition): uses report nothing more.
+    pub mixed_sets: BTreeSet<String>,
 }
 
 impl<'a> Cx<'a> {
@@ -410,11 +416,14 @@ impl<'a> Cx<'a> {
             decl_models: BTreeMap::new(),
             grid_cache: BTreeMap::new(),
             instances: Vec::new(),
+            instance_index: std::collections::HashMap::new(),
             hir_sets: Vec::new(),
+            hir_set_index: std::collections::HashMap::new(),
             used_sets: BTreeSet::new(),
             set_cache: std::collections::HashMap::new(),
             visit_log: Vec::new(),
             home_cache: BTreeMap::new(),
+            mixed_sets: BTreeSet::new(),
         }
     }
 
@@ -674,9 +683,10 @@ impl<'a> Cx<'a> {
         expr: crate::model::SetExpr,
         span: Span,
     ) -> SetId {
-        if let Some(i) = self.hir_sets.iter().position(|s| s.name == name && s.model == model) {
-            return SetId(i as u32);
+        if let Some(&i) = self.hir_set_index.get(&(name.clone(), model)) {
+            return SetId(i);
         }
+        self.hir_set_index.insert((name.clone(), model), self.hir_sets.len() as u32);
         self.hir_sets.push(SetDef { name, model, expr, span });
         SetId(self.hir_sets.len() as u32 - 1)
     }

@@ -535,8 +535,8 @@ impl Cx<'_> {
             return None;
         }
         let key: Vec<u64> = bound.iter().map(|(_, v)| v.to_bits()).collect();
-        if let Some(i) = self.instances.iter().position(|x| x.decl == model.name && x.key == key) {
-            return Some(ModelId(i as u32));
+        if let Some(&i) = self.instance_index.get(&(model.name.clone(), key.clone())) {
+            return Some(ModelId(i));
         }
         // Build with the arguments; an error here comes from the values (e.g. bounds out of order).
         let saved = std::mem::replace(&mut self.diags, Diagnostics::new());
@@ -557,6 +557,7 @@ impl Cx<'_> {
             }
             return None;
         };
+        self.instance_index.insert((model.name.clone(), key.clone()), self.instances.len() as u32);
         self.instances.push(Instance {
             decl: model.name.clone(),
             key,

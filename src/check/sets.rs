@@ -62,6 +62,7 @@ impl Cx<'_> {
     /// The scope of an expression inside a set over `model`.
     pub fn set_scope(&self, model: &Model, env: &SetEnv) -> Scope {
         let mut s = Scope::new("a set");
+        s.model = Some(model.name.clone());
         for (n, v, d) in &env.locals {
             s.bind(n, Binding::Value(*v, *d));
         }
@@ -266,6 +267,21 @@ impl Cx<'_> {
                     ok = false;
                 }
                 Some(i) => axes.push(i),
+                None if !model.states.is_empty() && !self.models_with_state(&v.name).is_empty() => {
+                    let owners = self.models_with_state(&v.name).join("`, `");
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0208,
+                            format!("`{}` is a state of model `{owners}`, not of model `{}`", v.name, model.name),
+                        )
+                        .with_primary(v.span, format!("a state of `{owners}`"))
+                        .with_note(format!(
+                            "this set is over `{}`; a set lives in the state space of exactly one model",
+                            model.name
+                        )),
+                    );
+                    ok = false;
+                }
                 None => {
                     let names: Vec<&str> = model.states.iter().map(|s| s.name.as_str()).collect();
                     let mut d = Diagnostic::error(
@@ -554,6 +570,10 @@ impl Cx<'_> {
             );
             return None;
         }
+        // A set that mixes two models' states was reported at its definition (E0208).
+        if self.mixed_sets.contains(&name.name) {
+            return None;
+        }
         // The set must live in this model's state space.
         let homes = self.home_models(&name.name);
         if let Some(homes) = &homes
@@ -676,6 +696,15 @@ impl Cx<'_> {
         h
     }
 
+    /// The declared models that have a state called `name`, in declaration order.
+    pub fn models_with_state(&self, name: &str) -> Vec<String> {
+        self.models
+            .iter()
+            .filter(|(_, m)| m.states.iter().any(|s| s.name.name == name))
+            .map(|(k, _)| k.clone())
+            .collect()
+    }
+
     fn compute_home_models(&self, set: &str) -> Option<Vec<String>> {
         let mut names = Vec::new();
         let mut stack = Vec::new();
@@ -742,33 +771,56 @@ impl Cx<'_> {
             }
             let homes = self.home_models(&name).unwrap_or_default();
             if homes.is_empty() && !states.is_empty() {
-                // Find two names no single model has together.
-                let owner = |n: &str| -> Vec<String> {
-                    self.models
-                        .iter()
-                        .filter(|(_, m)| m.states.iter().any(|s| s.name.name == n))
-                        .map(|(k, _)| k.clone())
-                        .collect()
-                };
-                let first = &states[0];
-                let a = owner(&first.0);
-                let other = states.iter().find(|(n, _)| !owner(n).iter().any(|m| a.contains(m)));
-                if let Some((n2, s2)) = other {
-                    let b = owner(n2);
+                // Two names no single model has together (a name both models share, such as
+                // `y`, pairs with neither): the first such pair in source order.
+                let owners: Vec<Vec<String>> = states.iter().map(|(n, _)| self.models_with_state(n)).collect();
+                let pair = (0..states.len()).find_map(|i| {
+                    (i + 1..states.len())
+                        .find(|&j| !owners[i].iter().any(|m| owners[j].contains(m)))
+                        .map(|j| (i, j))
+                });
+                if let Some((i, j)) = pair {
+                    let ((n1, s1), (n2, s2)) = (&states[i], &states[j]);
+                    let (a, b) = (owners[i].join("`, `"), owners[j].join("`, `"));
+                    self.diags.push(
+                        Diagnostic::error(
+                            Code::E0208,
+                            format!("set `{name}` mixes state variables of models `{a}` and `{b}`"),
+                        )
+                        .with_primary(*s2, format!("`{n2}` is a state of `{b}`"))
+                        .with_secondary(*s1, format!("`{n1}` is a state of `{a}`"))
+                        .with_note("a set lives in the state space of exactly one model"),
+                    );
+                } else {
+                    // Every pair shares a model, but no model has all of them (`x`, `theta`, `vx`
+                    // over dubins3d and double_integrator, with `x` in both): name the first
+                    // state that leaves the models of the ones before it.
+                    let mut common = owners[0].clone();
+                    let mut k = 1;
+                    while k < states.len() {
+                        let next: Vec<String> = common.iter().filter(|m| owners[k].contains(m)).cloned().collect();
+                        if next.is_empty() {
+                            break;
+                        }
+                        common = next;
+                        k += 1;
+                    }
+                    let k = k.min(states.len() - 1);
+                    let (nk, sk) = &states[k];
                     self.diags.push(
                         Diagnostic::error(
                             Code::E0208,
                             format!(
                                 "set `{name}` mixes state variables of models `{}` and `{}`",
-                                a.join("`, `"),
-                                b.join("`, `")
+                                common.join("`, `"),
+                                owners[k].join("`, `")
                             ),
                         )
-                        .with_primary(*s2, format!("`{n2}` is a state of `{}`", b.join("`, `")))
-                        .with_secondary(first.1, format!("`{}` is a state of `{}`", first.0, a.join("`, `")))
+                        .with_primary(*sk, format!("`{nk}` is a state of `{}`", owners[k].join("`, `")))
                         .with_note("a set lives in the state space of exactly one model"),
                     );
                 }
+                self.mixed_sets.insert(name.clone());
                 continue;
             }
             // Elaborate once against the first home model with its defaults; with placeholder

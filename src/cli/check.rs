@@ -23,11 +23,9 @@ pub struct CheckArgs {
     pub color: ColorChoice,
 }
 
-/// Read a source file; `Err` is a user-facing message (missing file, directory, FIFO or device,
-/// over the size limit, not UTF-8), printed as `islc: error[E0701]: ...` with exit code 2.
-pub fn read_source(path: &std::path::Path) -> Result<String, String> {
-    crate::fsread::read_source_text(path).map_err(|e| e.to_string())
-}
+/// Kept for `cli::verify`, which reads its file through this path; the function lives in
+/// [`crate::source`].
+pub use crate::source::read_source;
 
 /// Check one file: its source map and sorted diagnostics.
 pub fn check_file(path: &std::path::Path) -> Result<(SourceMap, Vec<Diagnostic>), String> {

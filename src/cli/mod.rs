@@ -6,6 +6,7 @@
 pub mod cache;
 pub mod check;
 pub mod completions;
+pub mod fmt;
 pub mod plot;
 pub mod query;
 pub mod simulate;
@@ -33,7 +34,7 @@ pub enum Command {
     /// Draw PNG figures of an `islc verify` results directory.
     Plot(plot::PlotArgs),
     /// Format `.isl` files in the canonical layout (or check that they are).
-    Fmt(crate::fmt::cli::FmtArgs),
+    Fmt(fmt::FmtArgs),
     /// Run the Language Server Protocol server on stdin/stdout (for editors).
     Lsp,
     /// Value, optimal input and admissible input intervals of a vehicle at a state and time.
@@ -103,7 +104,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Tlt(a) => tlt::run(&a),
         Command::Verify(a) => verify::run(&a),
         Command::Plot(a) => plot::run(&a),
-        Command::Fmt(a) => crate::fmt::cli::run(&a),
+        Command::Fmt(a) => fmt::run(&a),
         Command::Lsp => crate::lsp::run(),
         Command::Query(a) => query::run(&a),
         Command::Simulate(a) => simulate::run(&a),

@@ -4,7 +4,7 @@
 //! The tree goes to stdout; diagnostics (front end, lowering, and the W03xx lints of the stage
 //! shown) go to stderr. Exit codes as for `check`: 0 no errors, 1 errors, 2 usage or I/O.
 
-use super::check::read_source;
+use crate::source::read_source;
 use super::{ColorChoice, EXIT_ERRORS, EXIT_OK, EXIT_USAGE};
 use crate::check::{FsLoader, check_source};
 use crate::diagnostic::{Diagnostics, render};

@@ -68,7 +68,7 @@ pub fn recheck(report: &Report) -> Result<Hir, Box<Diagnostic>> {
                 .with_help("run the command from the directory `islc verify` ran in, or verify again"),
         )
     };
-    let text = crate::cli::check::read_source(path).map_err(fail)?;
+    let text = crate::source::read_source(path).map_err(fail)?;
     let mut map = SourceMap::new();
     let id = map.add(path.display().to_string(), text, false);
     let (hir, diags) = check_source(&mut map, id, &FsLoader);

@@ -71,9 +71,9 @@ codes! {
     E0225 => "item not allowed here (e.g. a vehicle in an imported module)",
 
     // ---- E03xx: lowering and TLT (owned by tlt/ and opt/) ---------------------------------
-    E0301 => "`not` applied to `until` cannot be computed with reach-avoid tubes",
-    E0302 => "time window of a temporal operator lies outside the horizon",
-    E0303 => "bounded temporal operator nested inside another temporal operator",
+    // E0301–E0303 are retired (never reused): the checker owns the LTL fragment (E0217 for
+    // negated or nested temporal operators, E0221 for windows outside the horizon); lowering
+    // meets such formulas only in an unchecked HIR and reports an internal error (E0001).
     E0304 => "bounded `until` whose window starts after 0 cannot be computed exactly",
 
     // ---- E04xx: runtime (owned by hj/) ----------------------------------------------------

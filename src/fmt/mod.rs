@@ -21,7 +21,6 @@
 //! (`and`, `always`, `<=`, `in`, `pi`, `*`) or all as Unicode symbols (`∧`, `□`, `≤`, `∈`,
 //! `π`, `·`; `until` prints as `U`).
 
-pub mod cli;
 pub mod comments;
 mod printer;
 

@@ -2,6 +2,7 @@
 
 use super::comments::{self, Comment};
 use super::{OpStyle, Options};
+use crate::syntax::precedence::{Fixity, LogicOp};
 use crate::syntax::ast::*;
 
 const INDENT: &str = "    ";
@@ -451,7 +452,7 @@ impl<'a> Printer<'a> {
             out.push((None, self.operand(l, level, false)));
             return;
         };
-        let right_assoc = matches!(l.kind, LogicKind::Implies(..) | LogicKind::Until(..));
+        let right_assoc = l.kind.op().is_some_and(|o| o.info().fixity == Fixity::Right);
         let op = self.op_text(l, t.as_ref());
         if right_assoc {
             out.push((None, self.operand(&a, level, true)));
@@ -484,22 +485,13 @@ impl<'a> Printer<'a> {
         } else {
             written.chars().next().map(String::from).unwrap_or_default()
         };
-        let (ascii, uni) = match &l.kind {
-            LogicKind::Not(_) => ("not", "¬"),
-            LogicKind::And(..) => ("and", "∧"),
-            LogicKind::Or(..) => ("or", "∨"),
-            LogicKind::Minus(..) => ("minus", "∖"),
-            LogicKind::Implies(..) => ("implies", "→"),
-            LogicKind::Until(..) => ("until", "U"),
-            LogicKind::Eventually(..) => ("eventually", "◇"),
-            LogicKind::Always(..) => ("always", "□"),
-            _ => ("", ""),
-        };
-        let known = [ascii, uni, "U", "𝐔", "\\"];
+        let Some(info) = l.kind.op().map(LogicOp::info) else { return String::new() };
+        let (ascii, uni) = (info.word, info.symbol);
+        let known = [ascii, uni].into_iter().chain(info.aliases.iter().copied()).any(|k| k == word);
         let mut op = match self.opts.style {
             OpStyle::Ascii => ascii.to_string(),
             OpStyle::Unicode => uni.to_string(),
-            OpStyle::Keep if known.contains(&word.as_str()) => word,
+            OpStyle::Keep if known => word,
             OpStyle::Keep => ascii.to_string(),
         };
         if let Some(t) = tb {
@@ -761,16 +753,10 @@ fn expr_wrapped(e: &Expr) -> bool {
     }
 }
 
-/// Precedence of a formula node (higher binds tighter); see `syntax::precedence`.
+/// Precedence of a formula node (higher binds tighter): the level in the operator table,
+/// [`crate::syntax::precedence::LOGIC_OPS`], which the parser's Pratt table is built from.
 fn prec(l: &Logic) -> u8 {
-    match &l.kind {
-        LogicKind::Implies(..) => 1,
-        LogicKind::Or(..) => 2,
-        LogicKind::And(..) | LogicKind::Minus(..) => 3,
-        LogicKind::Until(..) => 4,
-        LogicKind::Not(_) | LogicKind::Eventually(..) | LogicKind::Always(..) => 5,
-        _ => 6,
-    }
+    l.kind.level()
 }
 
 fn arith_prec(e: &Expr) -> u8 {

@@ -416,8 +416,8 @@ impl Indexer<'_> {
     }
 }
 
-/// The keywords offered by completion.
-pub const KEYWORDS: &[&str] = &[
+/// The keywords offered by completion, other than the operators.
+const WORDS: &[&str] = &[
     "use",
     "model",
     "state",
@@ -454,14 +454,6 @@ pub const KEYWORDS: &[&str] = &[
     "ball",
     "polygon",
     "pi",
-    "and",
-    "or",
-    "not",
-    "implies",
-    "minus",
-    "until",
-    "eventually",
-    "always",
     "length",
     "time",
     "angle",
@@ -471,6 +463,14 @@ pub const KEYWORDS: &[&str] = &[
     "angular_acceleration",
     "dimensionless",
 ];
+
+/// Every keyword the server completes: [`WORDS`], then the set and temporal operators' words
+/// from the operator table ([`crate::syntax::precedence::LOGIC_OPS`]).
+pub static KEYWORDS: std::sync::LazyLock<Vec<&'static str>> = std::sync::LazyLock::new(|| {
+    let mut k: Vec<&'static str> = WORDS.to_vec();
+    k.extend(crate::syntax::precedence::LOGIC_OPS.iter().map(|o| o.word));
+    k
+});
 
 /// Byte offset of an LSP position (0-based line, UTF-16 column), clamped into the text.
 pub fn offset_of(text: &str, line: u32, character: u32) -> usize {

@@ -78,7 +78,10 @@ struct Server<'c> {
     published: BTreeMap<String, BTreeSet<String>>,
 }
 
-fn serve(conn: &Connection) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+/// The message loop on any connection (stdio in [`run`]; `Connection::memory()` in tests and
+/// the fuzz target): the initialize handshake, then every request answered and every
+/// notification handled until `shutdown` and `exit`.
+pub fn serve(conn: &Connection) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     conn.initialize(serde_json::to_value(capabilities())?)?;
     let mut s = Server { conn, docs: BTreeMap::new(), published: BTreeMap::new() };
     for msg in &conn.receiver {

@@ -186,8 +186,8 @@ pub fn lint(tlt: &Tlt, diags: &mut Diagnostics) {
 /// [`lint`], for a tree that is (`before_optimization`) or is not the lowered one.
 pub fn lint_tree(tlt: &Tlt, before_optimization: bool, diags: &mut Diagnostics) {
     let mut order: Vec<usize> = (0..tlt.vehicles.len()).collect();
-    let rank = |v: usize| tlt.priority.iter().position(|p| p.0 as usize == v).unwrap_or(usize::MAX);
-    order.sort_by_key(|&v| rank(v));
+    let ranks = tlt.ranks();
+    order.sort_by_key(|&v| ranks[v].unwrap_or(usize::MAX));
     for v in order {
         let tree = &tlt.vehicles[v];
         let sat = tlt.node(tree.satisfaction);
@@ -220,10 +220,9 @@ pub fn culprit(tlt: &Tlt, root: NodeId) -> NodeId {
         matches!(tlt.node(id).approx, Approx::Over | Approx::None)
             && !matches!(tlt.kind(id), NodeKind::Danger { .. })
     };
-    let reach = tlt.reachable_from(&[root]);
-    (0..tlt.nodes.len())
-        .map(|i| NodeId(i as u32))
-        .find(|&id| reach[id.index()] && bad(id) && !tlt.kind(id).children().into_iter().any(bad))
+    tlt.reachable(&[root])
+        .into_iter()
+        .find(|&id| bad(id) && !tlt.kind(id).children().into_iter().any(bad))
         .unwrap_or(root)
 }
 

@@ -201,26 +201,49 @@ impl Plan {
     /// The plan of an (optimized) TLT.
     pub fn build(tlt: &Tlt) -> Plan {
         let n = tlt.nodes.len();
+        // Every step below costs the size of one vehicle's subtree, never the whole arena or
+        // the vehicle count, so a plan of many vehicles builds in time linear in its size.
         let mut order: Vec<VehicleId> = tlt.priority.clone();
+        let mut in_order = vec![false; tlt.vehicles.len()];
+        for v in &order {
+            if let Some(f) = in_order.get_mut(v.0 as usize) {
+                *f = true;
+            }
+        }
         for v in 0..tlt.vehicles.len() as u32 {
-            if !order.contains(&VehicleId(v)) {
+            if !in_order[v as usize] {
                 order.push(VehicleId(v));
             }
         }
         // Per-node facts.
-        let has_danger: Vec<bool> = (0..n).map(|i| tlt.contains_danger(NodeId(i as u32))).collect();
+        let has_danger = tlt.danger_flags();
         let owners = tlt.owners();
         let names =
             |vs: &[VehicleId]| -> Vec<String> { vs.iter().map(|v| tlt.vehicle(*v).name.clone()).collect() };
+        // For each vehicle, the lower vehicles whose satisfaction set or corridor reads its
+        // corridor (through a danger set), in plan order.
+        let mut corridor_users: Vec<Vec<String>> = vec![Vec::new(); tlt.vehicles.len()];
+        for &lower in &order {
+            let t = tlt.vehicle(lower);
+            let mut from = tlt.danger_vehicles(t.satisfaction);
+            from.extend(tlt.danger_vehicles(t.corridor));
+            from.sort_unstable();
+            from.dedup();
+            for h in from {
+                if let Some(u) = corridor_users.get_mut(h.0 as usize) {
+                    u.push(t.name.clone());
+                }
+            }
+        }
         let mut emitted = vec![false; n];
         let mut vehicles = Vec::new();
         for (rank, &v) in order.iter().enumerate() {
             let tree = tlt.vehicle(v);
-            let in_sat = tlt.reachable_from(&[tree.satisfaction, tree.entry, tree.exit]);
-            let all = tlt.reachable_from(&[tree.satisfaction, tree.corridor, tree.entry, tree.exit]);
+            let in_sat = tlt.reachable(&[tree.satisfaction, tree.entry, tree.exit]);
+            let all = tlt.reachable(&[tree.satisfaction, tree.corridor, tree.entry, tree.exit]);
             let phase = |i: usize| {
                 let node = &tlt.nodes[i];
-                if !in_sat[i] && node.temporal {
+                if in_sat.binary_search(&NodeId(i as u32)).is_err() && node.temporal {
                     Phase::Corridor
                 } else if !node.temporal {
                     if has_danger[i] { Phase::Danger } else { Phase::Sets }
@@ -230,10 +253,9 @@ impl Plan {
                     Phase::Offline
                 }
             };
-            let mut ids: Vec<usize> = (0..n).filter(|&i| all[i] && !emitted[i]).collect();
+            let mut ids: Vec<usize> = all.iter().map(|i| i.index()).filter(|&i| !emitted[i]).collect();
             ids.sort_by_key(|&i| (phase(i), i));
-            let reuses: Vec<NodeId> =
-                (0..n).filter(|&i| all[i] && emitted[i]).map(|i| NodeId(i as u32)).collect();
+            let reuses: Vec<NodeId> = all.iter().copied().filter(|i| emitted[i.index()]).collect();
             let mut steps = Vec::new();
             for i in ids {
                 emitted[i] = true;
@@ -336,15 +358,7 @@ impl Plan {
                     online: None,
                 },
             };
-            let corridor_used_by = order
-                .iter()
-                .filter(|&&lower| {
-                    let t = tlt.vehicle(lower);
-                    tlt.danger_vehicles(t.satisfaction).contains(&v)
-                        || tlt.danger_vehicles(t.corridor).contains(&v)
-                })
-                .map(|l| tlt.vehicle(*l).name.clone())
-                .collect();
+            let corridor_used_by = std::mem::take(&mut corridor_users[v.0 as usize]);
             vehicles.push(VehiclePlan {
                 name: tree.name.clone(),
                 vehicle: v,

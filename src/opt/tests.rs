@@ -251,13 +251,15 @@ fn split_online_seeds_from_a_danger_free_offline_tube() {
 }
 
 #[test]
-fn negated_until_nested_and_out_of_horizon_windows_are_errors() {
+fn outside_the_fragment_lowering_reports_an_internal_error() {
+    // The checker rejects these (E0217, E0221; UI fixtures `err_ltl_fragment`, `err_window`);
+    // a HIR built without it still never lowers silently.
     let hir = single(|f: &mut F| {
         let (a, b) = (f.atom(6), f.atom(4));
         let u = f.until(a, b);
         f.not(u)
     });
-    assert_eq!(codes(&lower(&hir).1), [Code::E0301]);
+    assert_eq!(codes(&lower(&hir).1), [Code::E0001]);
     let hir = single(|f: &mut F| {
         let g = f.atom(4);
         let mut e = f.ev(g);
@@ -267,7 +269,7 @@ fn negated_until_nested_and_out_of_horizon_windows_are_errors() {
         };
         e
     });
-    assert_eq!(codes(&lower(&hir).1), [Code::E0302]);
+    assert_eq!(codes(&lower(&hir).1), [Code::E0001]);
     let hir = single(|f: &mut F| {
         let g = f.atom(4);
         let mut e = f.ev(g);
@@ -277,7 +279,7 @@ fn negated_until_nested_and_out_of_horizon_windows_are_errors() {
         };
         f.always(e)
     });
-    assert_eq!(codes(&lower(&hir).1), [Code::E0303]);
+    assert_eq!(codes(&lower(&hir).1), [Code::E0001]);
     assert!(analyze(&hir, "default").unwrap().diagnostics.has_errors());
 }
 

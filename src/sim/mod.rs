@@ -119,7 +119,10 @@ fn state_set(hir: &Hir, f: &Formula) -> Option<SetExpr> {
         FormulaKind::Implies(a, b) => {
             SetExpr::Union(vec![SetExpr::Complement(Box::new(state_set(hir, a)?)), state_set(hir, b)?])
         }
-        _ => return None,
+        FormulaKind::Conflict(_)
+        | FormulaKind::Until(..)
+        | FormulaKind::Eventually(..)
+        | FormulaKind::Always(..) => return None,
     })
 }
 

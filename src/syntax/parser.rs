@@ -2,7 +2,7 @@
 
 use super::ast::*;
 use super::error;
-use super::precedence::{ARITH, LOGIC};
+use super::precedence::{ARITH, LOGIC, LogicOp};
 use crate::diagnostic::Diagnostic;
 use crate::source::{SourceId, Span};
 use pest::Parser as _;
@@ -580,15 +580,16 @@ impl Builder {
             .map_prefix(|op, rhs| {
                 let op_span = self.span(&op);
                 let span = op_span.to(rhs.span);
-                let kind = match op.as_rule() {
-                    Rule::not_op => {
+                let kind = match LogicOp::of_rule(op.as_rule()) {
+                    Some(LogicOp::Not) => {
                         if op.clone().into_inner().any(|c| c.as_rule() == Rule::bad_not) {
                             self.push(error::c_operator(op_span, "!", "not", "¬"));
                         }
                         LogicKind::Not(Box::new(rhs))
                     }
-                    Rule::eventually_op => LogicKind::Eventually(Box::new(rhs), self.time_bound(op)),
-                    _ => LogicKind::Always(Box::new(rhs), self.time_bound(op)),
+                    Some(LogicOp::Eventually) => LogicKind::Eventually(Box::new(rhs), self.time_bound(op)),
+                    Some(LogicOp::Always) => LogicKind::Always(Box::new(rhs), self.time_bound(op)),
+                    other => unreachable!("invariant: the Pratt table has no prefix operator {other:?}"),
                 };
                 Logic { kind, span, op_span }
             })
@@ -597,27 +598,28 @@ impl Builder {
                 let span = lhs.span.to(rhs.span);
                 let bad = op.clone().into_inner().next().map(|c| c.as_rule());
                 let (l, r) = (Box::new(lhs), Box::new(rhs));
-                let kind = match op.as_rule() {
-                    Rule::and_op => {
+                let kind = match LogicOp::of_rule(op.as_rule()) {
+                    Some(LogicOp::And) => {
                         if bad == Some(Rule::bad_and) {
                             self.push(error::c_operator(op_span, op.as_str(), "and", "∧"));
                         }
                         LogicKind::And(l, r)
                     }
-                    Rule::or_op => {
+                    Some(LogicOp::Or) => {
                         if bad == Some(Rule::bad_or) {
                             self.push(error::c_operator(op_span, op.as_str(), "or", "∨"));
                         }
                         LogicKind::Or(l, r)
                     }
-                    Rule::minus_op => LogicKind::Minus(l, r),
-                    Rule::implies_op => {
+                    Some(LogicOp::Minus) => LogicKind::Minus(l, r),
+                    Some(LogicOp::Implies) => {
                         if bad == Some(Rule::bad_implies) {
                             self.push(error::c_operator(op_span, op.as_str(), "implies", "→"));
                         }
                         LogicKind::Implies(l, r)
                     }
-                    _ => LogicKind::Until(l, r, self.time_bound(op)),
+                    Some(LogicOp::Until) => LogicKind::Until(l, r, self.time_bound(op)),
+                    other => unreachable!("invariant: the Pratt table has no infix operator {other:?}"),
                 };
                 Logic { kind, span, op_span }
             })

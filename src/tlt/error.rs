@@ -5,6 +5,10 @@ use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
 use crate::source::Span;
 
 /// What lowering or the optimizer found wrong (or suspicious) about a specification.
+///
+/// The first three are outside the LTL fragment, which the checker owns (E0217, E0221, with
+/// the user's spans and wording): on a checked HIR they cannot occur, so they are worded as
+/// internal errors (E0001), never as user errors with a code of their own.
 #[derive(Clone, Debug, PartialEq)]
 pub enum TltError {
     /// `¬(a U b)` (also `¬(a U[I] b)`): the release operator has no reach-avoid tube.
@@ -37,28 +41,21 @@ pub enum TltError {
 impl IntoDiagnostic for TltError {
     fn into_diagnostic(self) -> Diagnostic {
         match self {
+            // The checker owns the LTL fragment (`check::formula`, E0217; windows E0221): a
+            // checked HIR never has these. Lowering still reports them, as bugs, for a HIR built
+            // by hand or by a checker that missed one.
             TltError::NegatedUntil { span, not_span } => {
-                let d = Diagnostic::error(Code::E0301, "negated `until` cannot be computed")
-                    .with_primary(span, "this `until` is under a negation")
-                    .with_note(
-                        "negation is pushed down to the atoms; `not (a until b)` becomes `(not b) release \
-                         (not a)`, which no reach-avoid tube computes",
-                    )
-                    .with_help(
-                        "state what must hold instead, e.g. `always not b` (never reach `b`) or \
-                         `always (a or not b)`",
-                    );
+                let d = Diagnostic::internal("lowering met a negated `until`, which the checker rejects (E0217)")
+                    .with_primary(span, "this `until` is under a negation");
                 match not_span {
                     Some(n) if n != span => d.with_secondary(n, "negated here"),
                     _ => d,
                 }
             }
-            TltError::WindowOutsideHorizon { span, lo, hi, horizon } => {
-                Diagnostic::error(Code::E0302, "time window lies outside the horizon")
-                    .with_primary(span, format!("window [{lo} s, {hi} s]"))
-                    .with_note(format!("tubes are computed on [0 s, {horizon} s]; a window must satisfy 0 ≤ lo ≤ hi ≤ horizon"))
-                    .with_help("shrink the window, or lengthen the horizon in the `time` declaration")
-            }
+            TltError::WindowOutsideHorizon { span, lo, hi, horizon } => Diagnostic::internal(
+                "lowering met a time window outside the horizon, which the checker rejects (E0221)",
+            )
+            .with_primary(span, format!("window [{lo} s, {hi} s] outside [0 s, {horizon} s]")),
             TltError::LateUntilWindow { span, lo, hi } => Diagnostic::error(
                 Code::E0304,
                 "bounded `until` with a window that starts after 0 s cannot be computed exactly",
@@ -71,14 +68,11 @@ impl IntoDiagnostic for TltError {
             .with_help(format!(
                 "use a window from 0 s (`until[0 s, {hi} s]`), or the stronger `eventually[{lo} s, {hi} s] b and always a`"
             )),
-            TltError::NestedBounded { span, outer } => Diagnostic::error(
-                Code::E0303,
-                "bounded temporal operator inside another temporal operator",
+            TltError::NestedBounded { span, outer } => Diagnostic::internal(
+                "lowering met a bounded temporal operator inside another, which the checker rejects (E0217)",
             )
             .with_primary(span, "this window would be relative to the time the outer operator is evaluated")
-            .with_secondary(outer, "inside this temporal operator")
-            .with_note("windows are absolute times from the start of the horizon; only top-level bounded operators have one")
-            .with_help("move the bounded operator to the top level of the specification, or drop its window"),
+            .with_secondary(outer, "inside this temporal operator"),
             TltError::Approximated {
                 vehicle,
                 vehicle_span,

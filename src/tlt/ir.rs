@@ -407,6 +407,21 @@ pub struct Tlt {
     pub clearance: f64,
 }
 
+thread_local! {
+    static VISITS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+fn count_visits(n: usize) {
+    VISITS.with(|v| v.set(v.get().saturating_add(n as u64)));
+}
+
+/// Nodes touched by reachability queries ([`Tlt::reachable`], [`Tlt::reachable_from`]) on
+/// this thread so far: an operation count, so that a test can tell linear work per vehicle
+/// from work per vehicle in the size of the whole arena without timing anything.
+pub fn reachability_visits() -> u64 {
+    VISITS.with(std::cell::Cell::get)
+}
+
 impl Tlt {
     /// An arena with this scenario's metadata and no nodes or vehicles.
     pub fn empty_like(&self) -> Tlt {
@@ -583,37 +598,117 @@ impl Tlt {
         }
     }
 
+    /// Each vehicle's 0-based rank in the priority order (`None` if the order misses it; the
+    /// first place if it names it twice): O(1) lookups instead of a search of the order.
+    pub fn ranks(&self) -> Vec<Option<usize>> {
+        let mut ranks: Vec<Option<usize>> = vec![None; self.vehicles.len()];
+        for (r, p) in self.priority.iter().enumerate() {
+            if let Some(slot) = ranks.get_mut(p.0 as usize) {
+                slot.get_or_insert(r);
+            }
+        }
+        ranks
+    }
+
     /// Every root: each vehicle's satisfaction set, corridor, entry and exit leaves.
     pub fn roots(&self) -> Vec<NodeId> {
         self.vehicles.iter().flat_map(|v| [v.satisfaction, v.corridor, v.entry, v.exit]).collect()
     }
 
-    /// `reachable[i]`: whether node `i` is reachable from `roots`.
+    /// `reachable[i]`: whether node `i` is reachable from `roots`. Costs O(arena) for the
+    /// answer alone: for one vehicle's subtree use [`Tlt::reachable`], whose cost is the size
+    /// of the subtree (calling this once per vehicle makes a pass quadratic in vehicles).
     pub fn reachable_from(&self, roots: &[NodeId]) -> Vec<bool> {
+        count_visits(self.nodes.len());
         let mut seen = vec![false; self.nodes.len()];
-        let mut stack: Vec<NodeId> = roots.iter().copied().filter(|r| r.index() < self.nodes.len()).collect();
-        while let Some(id) = stack.pop() {
-            if std::mem::replace(&mut seen[id.index()], true) {
-                continue;
-            }
-            stack.extend(self.kind(id).children().into_iter().filter(|c| c.index() < self.nodes.len()));
+        for id in self.reachable(roots) {
+            seen[id.index()] = true;
         }
         seen
     }
 
-    /// Whether the subtree at `id` contains a danger leaf.
-    pub fn contains_danger(&self, id: NodeId) -> bool {
-        self.reachable_from(&[id])
-            .iter()
-            .enumerate()
-            .any(|(i, &r)| r && matches!(self.nodes[i].kind, NodeKind::Danger { .. }))
+    /// The nodes reachable from `roots`, in id order; time and memory in the size of that
+    /// subtree, not of the arena (children that do not exist are skipped).
+    pub fn reachable(&self, roots: &[NodeId]) -> Vec<NodeId> {
+        let n = self.nodes.len();
+        let mut seen: std::collections::HashSet<NodeId> = std::collections::HashSet::new();
+        let mut stack: Vec<NodeId> = roots.iter().copied().filter(|r| r.index() < n).collect();
+        let mut out = Vec::new();
+        while let Some(id) = stack.pop() {
+            if !seen.insert(id) {
+                continue;
+            }
+            out.push(id);
+            self.for_each_child(id, |c| {
+                if c.index() < n && !seen.contains(&c) {
+                    stack.push(c);
+                }
+            });
+        }
+        count_visits(out.len());
+        out.sort_unstable();
+        out
     }
 
-    /// The vehicles whose danger sets the subtree at `id` refers to, sorted, deduplicated.
+    /// `f` on each child of `id`, without allocating.
+    fn for_each_child(&self, id: NodeId, mut f: impl FnMut(NodeId)) {
+        match self.kind(id) {
+            NodeKind::Set(_) | NodeKind::Danger { .. } => {}
+            NodeKind::Complement { of } => f(*of),
+            NodeKind::Intersection { of } | NodeKind::Union { of } => of.iter().for_each(|&c| f(c)),
+            NodeKind::Reach { target, constraint, .. } => {
+                f(*target);
+                f(*constraint)
+            }
+            NodeKind::Rci { constraint, .. } => f(*constraint),
+            NodeKind::Forward { source, constraint, .. } => {
+                f(*source);
+                f(*constraint)
+            }
+            NodeKind::Corridor { forward, backward } => {
+                f(*forward);
+                f(*backward)
+            }
+            NodeKind::Online { offline, target, constraint, .. } => {
+                f(*offline);
+                f(*target);
+                f(*constraint)
+            }
+        }
+    }
+
+    /// Whether the subtree at `id` contains a danger leaf (cost: that subtree).
+    pub fn contains_danger(&self, id: NodeId) -> bool {
+        self.reachable(&[id]).into_iter().any(|i| matches!(self.kind(i), NodeKind::Danger { .. }))
+    }
+
+    /// For every node, whether its subtree contains a danger leaf: one pass over the arena
+    /// (children precede parents, invariant 1 of [`super::validate`]; a child that does not
+    /// precede its parent falls back to [`Tlt::contains_danger`]).
+    pub fn danger_flags(&self) -> Vec<bool> {
+        let mut flags = vec![false; self.nodes.len()];
+        for i in 0..self.nodes.len() {
+            let id = NodeId(i as u32);
+            let mut f = matches!(self.kind(id), NodeKind::Danger { .. });
+            let mut out_of_order = false;
+            self.for_each_child(id, |c| {
+                if c.index() < i {
+                    f |= flags[c.index()];
+                } else {
+                    out_of_order = true;
+                }
+            });
+            flags[i] = f || (out_of_order && self.contains_danger(id));
+        }
+        flags
+    }
+
+    /// The vehicles whose danger sets the subtree at `id` refers to, sorted, deduplicated
+    /// (cost: that subtree).
     pub fn danger_vehicles(&self, id: NodeId) -> Vec<VehicleId> {
         let mut out = Vec::new();
-        for (i, r) in self.reachable_from(&[id]).into_iter().enumerate() {
-            if let (true, NodeKind::Danger { vehicles }) = (r, &self.nodes[i].kind) {
+        for i in self.reachable(&[id]) {
+            if let NodeKind::Danger { vehicles } = self.kind(i) {
                 out.extend(vehicles);
             }
         }
@@ -622,15 +717,14 @@ impl Tlt {
         out
     }
 
-    /// For every node, the vehicles whose roots reach it (sorted).
+    /// For every node, the vehicles whose roots reach it (sorted). Cost: the sum of the
+    /// vehicles' subtree sizes, plus the arena once.
     pub fn owners(&self) -> Vec<Vec<VehicleId>> {
         let mut owners = vec![Vec::new(); self.nodes.len()];
         for (v, tree) in self.vehicles.iter().enumerate() {
             let roots = [tree.satisfaction, tree.corridor, tree.entry, tree.exit];
-            for (i, r) in self.reachable_from(&roots).into_iter().enumerate() {
-                if r {
-                    owners[i].push(VehicleId(v as u32));
-                }
+            for i in self.reachable(&roots) {
+                owners[i.index()].push(VehicleId(v as u32));
             }
         }
         owners

@@ -14,8 +14,10 @@
 //! | `◇[I] g`         | `R(g; true)` inside `I` (`true U g`)        |
 //! | `□[I] c`         | `RCI(c)` on `I`                             |
 //!
-//! Bounded operators (`I` given) become time-varying tubes whose window is absolute; one
-//! below another temporal operator is rejected (E0303), as are `¬(a U b)` (E0301) and
+//! Bounded operators (`I` given) become time-varying tubes whose window is absolute. The
+//! checker owns the fragment: a bounded operator below another temporal operator, `¬(a U b)`
+//! and a window outside the horizon are its errors (E0217, E0221); lowering meets them only in
+//! a HIR that was not checked and reports them as internal errors. Lowering's own error is
 //! `a U[lo, hi] b` with `lo > 0` and `a ≠ true` (E0304: no tube computes it exactly).
 //! Each vehicle also gets its corridor: the forward tube from its entry set inside its
 //! departure window and the backward tube to its exit inside its arrival window, both inside
@@ -28,7 +30,8 @@ use crate::diagnostic::{Diagnostic, Diagnostics};
 use crate::model::SetExpr;
 use crate::source::Span;
 
-/// Lower every vehicle of a checked scenario into one arena. Errors (E03xx) are collected; the
+/// Lower every vehicle of a checked scenario into one arena. Errors (E0304, internal errors)
+/// are collected; the
 /// offending subformula becomes a poison leaf so lowering can go on.
 pub fn lower(hir: &Hir) -> (Tlt, Diagnostics) {
     let canon = canonical_models(hir);
@@ -58,8 +61,8 @@ fn canonical_models(hir: &Hir) -> Vec<ModelId> {
         let m = &hir.models[i];
         serde_json::to_string(&(&m.model, &m.grid)).unwrap_or_default()
     };
-    let keys: Vec<String> = (0..hir.models.len()).map(key).collect();
-    (0..keys.len()).map(|i| ModelId(keys.iter().position(|k| *k == keys[i]).unwrap_or(i) as u32)).collect()
+    let mut first: std::collections::HashMap<String, u32> = std::collections::HashMap::new();
+    (0..hir.models.len()).map(|i| ModelId(*first.entry(key(i)).or_insert(i as u32))).collect()
 }
 
 struct Lower<'a> {

@@ -144,7 +144,8 @@ fn selected(tlt: &Tlt, only: Option<VehicleId>) -> Vec<VehicleId> {
 
 /// Vehicles in priority order (then any the priority order misses, in HIR order).
 fn in_priority(tlt: &Tlt, vs: Vec<VehicleId>) -> Vec<VehicleId> {
-    let rank = |v: &VehicleId| tlt.priority.iter().position(|p| p == v).unwrap_or(usize::MAX);
+    let ranks = tlt.ranks();
+    let rank = |v: &VehicleId| ranks.get(v.0 as usize).copied().flatten().unwrap_or(usize::MAX);
     let mut vs = vs;
     vs.sort_by_key(|v| (rank(v), v.0));
     vs
@@ -156,9 +157,10 @@ pub fn text(tlt: &Tlt, map: Option<&SourceMap>, only: Option<VehicleId>) -> Stri
     let mut out = String::new();
     let vs = in_priority(tlt, selected(tlt, only));
     let mut printed = vec![false; tlt.nodes.len()];
+    let ranks = tlt.ranks();
     for v in vs {
         let tree = tlt.vehicle(v);
-        let rank = tlt.priority.iter().position(|&p| p == v).map_or(0, |r| r + 1);
+        let rank = ranks.get(v.0 as usize).copied().flatten().map_or(0, |r| r + 1);
         let model = &tlt.models[tree.model.0 as usize].model.name;
         let tag = |id: NodeId| {
             let n = tlt.node(id);
@@ -167,21 +169,20 @@ pub fn text(tlt: &Tlt, map: Option<&SourceMap>, only: Option<VehicleId>) -> Stri
         let _ = writeln!(out, "vehicle {} (priority {rank}, model {model})", tree.name);
         let _ = writeln!(out, "  satisfaction = {} {}", tree.satisfaction, tag(tree.satisfaction));
         let _ = writeln!(out, "  corridor = {} {}", tree.corridor, tag(tree.corridor));
-        let reach = tlt.reachable_from(&[tree.satisfaction, tree.corridor, tree.entry, tree.exit]);
-        let shared: Vec<String> = (0..tlt.nodes.len())
-            .filter(|&i| reach[i] && printed[i])
-            .map(|i| NodeId(i as u32).to_string())
-            .collect();
+        let reach = tlt.reachable(&[tree.satisfaction, tree.corridor, tree.entry, tree.exit]);
+        let shared: Vec<String> =
+            reach.iter().filter(|i| printed[i.index()]).map(|i| i.to_string()).collect();
         if !shared.is_empty() {
             let _ = writeln!(out, "  shares {}", shared.join(", "));
         }
-        for (i, node) in tlt.nodes.iter().enumerate() {
-            if reach[i] && !printed[i] {
+        for &id in &reach {
+            let (i, node) = (id.index(), tlt.node(id));
+            if !printed[i] {
                 printed[i] = true;
                 let _ = writeln!(
                     out,
                     "  {} = {}  [{}, {}]  {}",
-                    NodeId(i as u32),
+                    id,
                     describe(tlt, node),
                     node.approx.as_str(),
                     node.time.as_str(),

@@ -214,7 +214,7 @@ proptest! {
         let hir = scenario(spec.clone());
         let (t, diags) = lower(&hir);
         if contains_negated_until(&spec, false) {
-            prop_assert!(diags.iter().any(|d| d.code == Code::E0301));
+            prop_assert!(diags.iter().any(|d| d.code == Code::E0001));
             return Ok(());
         }
         prop_assert!(diags.is_empty(), "{:?}", diags);

@@ -40,7 +40,10 @@ pub fn validate(tlt: &Tlt) -> Result<(), Vec<Violation>> {
         ($($t:tt)*) => { out.push(Violation(format!($($t)*))) };
     }
     let n = tlt.nodes.len();
-    let rank = |v: VehicleId| tlt.priority.iter().position(|&p| p == v);
+    // Rank per vehicle, looked up in O(1) (a search per danger leaf and owner was cubic in
+    // the vehicle count).
+    let ranks = tlt.ranks();
+    let rank = |v: VehicleId| ranks.get(v.0 as usize).copied().flatten();
 
     // 9 (priority part).
     let mut seen = vec![0usize; tlt.vehicles.len()];

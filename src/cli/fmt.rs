@@ -4,14 +4,14 @@
 //! changed files are rewritten in place; with `--check` nothing is written, every file that
 //! would change is listed on stdout and the exit code is 1. A file with errors (syntax or check)
 //! is never rewritten: its diagnostics go to stderr and the exit code is 1. A file is written only
-//! when its checked meaning ([`super::meaning`]) is the same before and after, and then
+//! when its checked meaning ([`crate::fmt::meaning`]) is the same before and after, and then
 //! atomically: a temporary file in the same directory, fsync, rename over the original (a full
 //! disk or a kill mid-write leaves the original intact).
 
-use super::{OpStyle, Options, format_source, meaning};
+use super::{EXIT_ERRORS, EXIT_OK, EXIT_USAGE};
 use crate::check::FsLoader;
-use crate::cli::check::read_source;
-use crate::cli::{EXIT_ERRORS, EXIT_OK, EXIT_USAGE};
+use crate::fmt::{OpStyle, Options, format_source, meaning};
+use crate::source::read_source;
 use crate::diagnostic::render;
 use crate::source::SourceMap;
 use std::io::Write;

@@ -1,0 +1,110 @@
+//! The front end's speed (issue 14): `check` of generated files with many vehicles, and the
+//! language server's diagnostics latency after a `didChange`.
+//!
+//! ```text
+//! cargo bench --bench frontend -- [--vehicles 1000,2000,4000] [--edits 200]
+//! ```
+//! Prints, per vehicle count, the time of check + analysis (what `islc check` runs) with and
+//! without `always not conflict(higher)` (one danger set per vehicle naming every higher one),
+//! and the median / 90th percentile / largest time from sending a `didChange` of
+//! `examples/crossing_2d.isl` to receiving its `publishDiagnostics`, through the server's real
+//! message loop on an in-memory connection.
+
+#[path = "../tests/frontend_common/mod.rs"]
+mod frontend_common;
+
+use islc::check::{NoLoader, check_source};
+use islc::source::SourceMap;
+use lsp_server::{Connection, Message, Notification, Request, RequestId};
+use serde_json::json;
+use std::time::{Duration, Instant};
+
+fn arg(name: &str) -> Option<String> {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter().position(|a| a == name).and_then(|i| args.get(i + 1).cloned())
+}
+
+fn check_time(n: usize, conflict: bool) -> Duration {
+    let src = frontend_common::many_vehicles(n, conflict);
+    let start = Instant::now();
+    let mut map = SourceMap::new();
+    let id = map.add("many.isl", src, false);
+    let (hir, diags) = check_source(&mut map, id, &NoLoader);
+    assert!(!diags.has_errors());
+    let a = islc::opt::analyze(&hir.expect("checks"), "default").expect("default pipeline");
+    assert_eq!(a.plan.vehicles.len(), n);
+    start.elapsed()
+}
+
+fn lsp_latency(edits: usize) -> Vec<Duration> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("examples/crossing_2d.isl")).expect("example");
+    let uri = format!("file://{}", root.join("examples/crossing_2d.isl").display());
+    let (server, client) = Connection::memory();
+    let handle = std::thread::spawn(move || islc::lsp::serve(&server).map_err(|e| e.to_string()));
+    let send = |m: Message| client.sender.send(m).expect("server alive");
+    let diagnostics = || loop {
+        match client.receiver.recv().expect("server alive") {
+            Message::Notification(n)
+                if n.method == "textDocument/publishDiagnostics" && n.params["uri"] == uri.as_str() =>
+            {
+                return;
+            }
+            _ => {}
+        }
+    };
+    send(Message::Request(Request::new(RequestId::from(1), "initialize".into(), json!({"capabilities": {}}))));
+    while !matches!(client.receiver.recv(), Ok(Message::Response(_))) {}
+    send(Message::Notification(Notification::new("initialized".into(), json!({}))));
+    send(Message::Notification(Notification::new(
+        "textDocument/didOpen".into(),
+        json!({"textDocument": {"uri": uri, "languageId": "isl", "version": 1, "text": text}}),
+    )));
+    diagnostics();
+    // Edit the clearance back and forth (`0.1` ↔ `0.2`): a one-character ranged change.
+    let line = text.lines().position(|l| l.starts_with("clearance")).expect("clearance line") as u32;
+    let mut out = Vec::new();
+    for k in 0..edits {
+        let digit = if k % 2 == 0 { "2" } else { "1" };
+        let change = json!({"range": {"start": {"line": line, "character": 12}, "end": {"line": line, "character": 13}}, "text": digit});
+        let start = Instant::now();
+        send(Message::Notification(Notification::new(
+            "textDocument/didChange".into(),
+            json!({"textDocument": {"uri": uri, "version": k + 2}, "contentChanges": [change]}),
+        )));
+        diagnostics();
+        out.push(start.elapsed());
+    }
+    send(Message::Request(Request::new(RequestId::from(2), "shutdown".into(), json!(null))));
+    while !matches!(client.receiver.recv(), Ok(Message::Response(_))) {}
+    send(Message::Notification(Notification::new("exit".into(), json!(null))));
+    handle.join().expect("server thread").expect("clean exit");
+    out
+}
+
+fn main() {
+    let counts: Vec<usize> = arg("--vehicles")
+        .unwrap_or_else(|| "1000,2000,4000".into())
+        .split(',')
+        .filter_map(|s| s.trim().parse().ok())
+        .collect();
+    for &n in &counts {
+        let plain = check_time(n, false);
+        println!("check {n:>6} vehicles: {:>8.3} s", plain.as_secs_f64());
+    }
+    for &n in &counts {
+        let n = n / 4;
+        let conflict = check_time(n, true);
+        println!("check {n:>6} vehicles, each avoiding all higher: {:>8.3} s", conflict.as_secs_f64());
+    }
+    let edits: usize = arg("--edits").and_then(|s| s.parse().ok()).unwrap_or(200);
+    let mut lat = lsp_latency(edits);
+    lat.sort();
+    let at = |q: f64| lat[((lat.len() - 1) as f64 * q).round() as usize];
+    println!(
+        "lsp didChange -> publishDiagnostics (crossing_2d, {edits} edits): median {:.2} ms, p90 {:.2} ms, max {:.2} ms",
+        at(0.5).as_secs_f64() * 1e3,
+        at(0.9).as_secs_f64() * 1e3,
+        lat[lat.len() - 1].as_secs_f64() * 1e3
+    );
+}
