@@ -3,8 +3,8 @@
 //! the state (half-planes and intervals).
 
 use super::units::{self, compatible, join};
+use super::error::CheckError;
 use super::{Cx, suggest};
-use crate::diagnostic::{Code, Diagnostic};
 use crate::model::{BinaryOp, Dimension, Expr, UnaryOp};
 use crate::source::Span;
 use crate::syntax::ast;
@@ -100,18 +100,9 @@ const FUNCS1: &[(&str, UnaryOp)] = &[
 const FUNCS2: &[(&str, BinaryOp)] =
     &[("min", BinaryOp::Min), ("max", BinaryOp::Max), ("atan2", BinaryOp::Atan2)];
 
-pub fn mismatch(span: Span, what: &str, expected: Dimension, found: Dimension) -> Diagnostic {
-    Diagnostic::error(
-        Code::E0203,
-        format!("{what} must be {}, but this is {}", describe(expected), describe(found)),
-    )
-    .with_primary(span, format!("this is {}", dim_unit(found)))
-    .with_note(format!("expected {}, found {}", dim_unit(expected), dim_unit(found)))
-    .with_help(if found == Dimension::NONE {
-        format!("write a unit, e.g. `{}`", units::example_unit(expected))
-    } else {
-        format!("use a quantity in {}", units::example_unit(expected))
-    })
+/// `what` must be of dimension `expected` but is `found` (E0203).
+pub fn mismatch(span: Span, what: &str, expected: Dimension, found: Dimension) -> CheckError {
+    CheckError::Mismatch { span, what: what.to_string(), expected, found, secondary: None, note: None }
 }
 
 /// "a length", "a plain number", "a quantity in m^2/s".
@@ -141,10 +132,7 @@ impl Cx<'_> {
         let t = match &e.kind {
             ast::ExprKind::Quantity { value, unit } => {
                 if !value.is_finite() {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0224, "number out of range")
-                            .with_primary(span, "too large to represent"),
-                    );
+                    self.diags.push(CheckError::NumberOutOfRange { span });
                     return None;
                 }
                 let u = match unit {
@@ -166,58 +154,44 @@ impl Cx<'_> {
                     Some(Binding::Var(v, d)) => Term { kind: TermKind::Var(v), dim: d, span },
                     Some(Binding::Poison) => return None,
                     Some(Binding::Forbidden(what)) => {
-                        self.diags.push(
-                            Diagnostic::error(
-                                Code::E0204,
-                                format!("{what} `{}` cannot appear in {}", id.name, scope.context),
-                            )
-                            .with_primary(id.span, format!("{what} is not allowed here")),
-                        );
+                        self.diags.push(CheckError::Forbidden {
+                            what,
+                            name: id.name.clone(),
+                            context: scope.context,
+                            span: id.span,
+                        });
                         return None;
                     }
                     None if self.is_set_name(&id.name) => {
-                        self.diags.push(
-                            Diagnostic::error(Code::E0204, format!("`{}` is a set, not a number", id.name))
-                                .with_primary(id.span, format!("a number is expected in {}", scope.context))
-                                .with_help(format!(
-                                    "to combine sets write `and`, `or`: e.g. `... and {}`",
-                                    id.name
-                                )),
-                        );
+                        self.diags.push(CheckError::SetAsNumber {
+                            name: id.name.clone(),
+                            span: id.span,
+                            context: scope.context,
+                        });
                         return None;
                     }
                     None if scope.model.is_some() && !self.models_with_state(&id.name).is_empty() => {
-                        let owners = self.models_with_state(&id.name);
-                        let here = scope.model.as_deref().unwrap_or_default();
-                        self.diags.push(
-                            Diagnostic::error(
-                                Code::E0208,
-                                format!(
-                                    "`{}` is a state of model `{}`, not of model `{here}`",
-                                    id.name,
-                                    owners.join("`, `")
-                                ),
-                            )
-                            .with_primary(id.span, format!("a state of `{}`", owners.join("`, `")))
-                            .with_note(format!(
-                                "this set is over `{here}`; a set lives in the state space of exactly one model"
-                            )),
-                        );
+                        self.diags.push(CheckError::StateOfOtherModel {
+                            name: id.name.clone(),
+                            span: id.span,
+                            owners: self.models_with_state(&id.name),
+                            model: scope.model.clone().unwrap_or_default(),
+                        });
                         return None;
                     }
                     None => {
-                        let cands: Vec<&str> = scope
+                        let cands = scope
                             .names
                             .iter()
                             .map(|(n, _)| n.as_str())
-                            .chain(self.consts.keys().map(String::as_str))
-                            .collect();
-                        let mut d = Diagnostic::error(Code::E0201, format!("unknown name `{}`", id.name))
-                            .with_primary(id.span, format!("not found in {}", scope.context));
-                        if let Some(s) = suggest(&id.name, cands.iter().copied()) {
-                            d = d.with_help(format!("did you mean `{s}`?"));
-                        }
-                        self.diags.push(d);
+                            .chain(self.consts.keys().map(String::as_str));
+                        let suggestion = suggest(&id.name, cands);
+                        self.diags.push(CheckError::UnknownName {
+                            name: id.name.clone(),
+                            span: id.span,
+                            context: scope.context,
+                            suggestion,
+                        });
                         return None;
                     }
                 }
@@ -257,13 +231,7 @@ impl Cx<'_> {
                         UnaryOp::Sqrt => {
                             let d = a.dim;
                             if d.length % 2 != 0 || d.time % 2 != 0 || d.angle % 2 != 0 {
-                                self.diags.push(
-                                    Diagnostic::error(
-                                        Code::E0203,
-                                        format!("cannot take the square root of {}", describe(d)),
-                                    )
-                                    .with_primary(a.span, format!("this is {}", dim_unit(d))),
-                                );
+                                self.diags.push(CheckError::SqrtOfOddPower { span: a.span, dim: d });
                                 return None;
                             }
                             Dimension { length: d.length / 2, time: d.time / 2, angle: d.angle / 2 }
@@ -299,27 +267,19 @@ impl Cx<'_> {
                     let (a, b) = (it.next().flatten()?, it.next().flatten()?);
                     if !compatible(a.dim, b.dim) {
                         let what = format!("the arguments of `{}`", func.name);
-                        self.diags.push(
-                            mismatch(b.span, &what, a.dim, b.dim).with_secondary(a.span, "first argument"),
-                        );
+                        self.diags.push(mismatch(b.span, &what, a.dim, b.dim).with_other(a.span, "first argument"));
                         return None;
                     }
                     let dim = if op == BinaryOp::Atan2 { Dimension::ANGLE } else { join(a.dim, b.dim) };
                     Term { kind: TermKind::Binary(op, Box::new(a), Box::new(b)), dim, span }
                 } else {
                     let names = FUNCS1.iter().map(|f| f.0).chain(FUNCS2.iter().map(|f| f.0));
-                    let mut d = Diagnostic::error(Code::E0201, format!("unknown function `{}`", func.name))
-                        .with_primary(func.span, "not a function")
-                        .with_note(
-                            "functions: sin, cos, tan, exp, ln, sqrt, abs, atan, tanh, min, max, atan2",
-                        );
-                    if let Some(s) = suggest(&func.name, names) {
-                        d = d.with_help(format!("did you mean `{s}`?"));
-                    }
-                    if self.is_set_name(&func.name) {
-                        d = d.with_note(format!("`{}` is a set; a number is expected here", func.name));
-                    }
-                    self.diags.push(d);
+                    self.diags.push(CheckError::UnknownFunction {
+                        name: func.name.clone(),
+                        span: func.span,
+                        suggestion: suggest(&func.name, names),
+                        is_set: self.is_set_name(&func.name),
+                    });
                     return None;
                 }
             }
@@ -331,12 +291,7 @@ impl Cx<'_> {
         if let Some(v) = t.constant()
             && !v.is_finite()
         {
-            let what = if v.is_nan() { "not a number (NaN)".to_string() } else { format!("{v}") };
-            self.diags.push(
-                Diagnostic::error(Code::E0224, "constant expression is not a finite number")
-                    .with_primary(span, format!("this evaluates to {what}"))
-                    .with_help("look for a division by zero, a logarithm of zero or a negative number, or an overflow"),
-            );
+            self.diags.push(CheckError::NonFiniteConstant { span, value: v });
             return None;
         }
         Some(t)
@@ -346,21 +301,12 @@ impl Cx<'_> {
         let (bop, dim) = match op {
             ast::ArithOp::Add | ast::ArithOp::Sub => {
                 if !compatible(a.dim, b.dim) {
-                    let what = format!("both sides of `{}`", op.symbol());
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0203,
-                            format!(
-                                "cannot {} {} and {}",
-                                if op == ast::ArithOp::Add { "add" } else { "subtract" },
-                                describe(a.dim),
-                                describe(b.dim)
-                            ),
-                        )
-                        .with_primary(b.span, format!("this is {}", dim_unit(b.dim)))
-                        .with_secondary(a.span, format!("this is {}", dim_unit(a.dim)))
-                        .with_note(format!("{what} must have the same dimension")),
-                    );
+                    self.diags.push(CheckError::AddDimensions {
+                        subtract: op != ast::ArithOp::Add,
+                        symbol: op.symbol(),
+                        left: (a.span, a.dim),
+                        right: (b.span, b.dim),
+                    });
                     return None;
                 }
                 (if op == ast::ArithOp::Add { BinaryOp::Add } else { BinaryOp::Sub }, join(a.dim, b.dim))
@@ -369,10 +315,7 @@ impl Cx<'_> {
             ast::ArithOp::Div => (BinaryOp::Div, a.dim.div(b.dim)),
             ast::ArithOp::Pow => {
                 let Some(k) = b.constant() else {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0224, "an exponent must be a constant")
-                            .with_primary(b.span, "depends on the state"),
-                    );
+                    self.diags.push(CheckError::ExponentNotConstant { span: b.span });
                     return None;
                 };
                 if !compatible(Dimension::NONE, b.dim) {
@@ -384,10 +327,7 @@ impl Cx<'_> {
                 } else if k.fract() == 0.0 && k.abs() <= 8.0 {
                     a.dim.powi(k as i8)
                 } else {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0224, "a quantity with a unit needs a whole exponent")
-                            .with_primary(b.span, format!("`{k}` is not a whole number from -8 to 8")),
-                    );
+                    self.diags.push(CheckError::ExponentNotWhole { span: b.span, exponent: k });
                     return None;
                 };
                 (BinaryOp::Pow, dim)
@@ -400,11 +340,7 @@ impl Cx<'_> {
         let v = units::parse_unit(&u.text);
         // A word the parser already reported as an unknown unit: poison, silently.
         if v.is_none() && !self.bad_units.contains(&u.span) {
-            self.diags.push(
-                Diagnostic::error(Code::E0103, format!("unknown unit `{}`", u.text))
-                    .with_primary(u.span, "not a unit")
-                    .with_note("powers must be whole numbers from -127 to 127"),
-            );
+            self.diags.push(CheckError::UnitPowerOutOfRange { span: u.span, text: u.text.clone() });
         }
         v
     }
@@ -421,17 +357,11 @@ impl Cx<'_> {
             return None;
         }
         let Some(v) = t.constant() else {
-            self.diags.push(
-                Diagnostic::error(Code::E0224, format!("{what} must be a constant"))
-                    .with_primary(t.span, "depends on a variable"),
-            );
+            self.diags.push(CheckError::NotConstant { what: what.to_string(), span: t.span });
             return None;
         };
         if !v.is_finite() {
-            self.diags.push(
-                Diagnostic::error(Code::E0224, format!("{what} is not a finite number"))
-                    .with_primary(t.span, format!("evaluates to {v}")),
-            );
+            self.diags.push(CheckError::NotFinite { what: what.to_string(), span: t.span, value: v });
             return None;
         }
         Some(v)
@@ -459,7 +389,7 @@ impl Cx<'_> {
                     let unit_span = iv.unit.as_ref().map_or(iv.span, |u| u.span);
                     cx.diags.push(
                         mismatch(t.span, "this end of the interval", u.dim, t.dim)
-                            .with_secondary(unit_span, "the interval's unit"),
+                            .with_other(unit_span, "the interval's unit"),
                     );
                     None
                 }
@@ -486,17 +416,8 @@ impl Cx<'_> {
     }
 }
 
-fn arity(func: &ast::Ident, expected: usize, found: usize, span: Span) -> Diagnostic {
-    Diagnostic::error(
-        Code::E0207,
-        format!(
-            "`{}` takes {expected} argument{}, but {found} {} given",
-            func.name,
-            if expected == 1 { "" } else { "s" },
-            if found == 1 { "was" } else { "were" }
-        ),
-    )
-    .with_primary(span, format!("expected {expected}"))
+fn arity(func: &ast::Ident, expected: usize, found: usize, span: Span) -> CheckError {
+    CheckError::Arity { func: func.name.clone(), takes: expected, given: found, span }
 }
 
 // ---- affine decomposition ---------------------------------------------------------------------

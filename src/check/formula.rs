@@ -18,7 +18,7 @@
 use super::Cx;
 use super::hir::{Formula, FormulaKind, Interval, ModelId, VehicleId};
 use super::sets::SetEnv;
-use crate::diagnostic::{Code, Diagnostic};
+use super::error::{CheckError, Temporal};
 use crate::model::{Dimension, Model};
 use crate::source::Span;
 use crate::syntax::ast::{Logic, LogicKind, TimeBound};
@@ -35,17 +35,18 @@ pub struct VehicleScope<'v> {
     pub horizon: f64,
 }
 
-fn op_name(k: &LogicKind) -> &'static str {
+/// The temporal operator at the top of `k` (`always` for the others; only called on the three).
+fn temporal(k: &LogicKind) -> Temporal {
     match k {
-        LogicKind::Until(..) => "until",
-        LogicKind::Eventually(..) => "eventually",
-        _ => "always",
+        LogicKind::Until(..) => Temporal::Until,
+        LogicKind::Eventually(..) => Temporal::Eventually,
+        _ => Temporal::Always,
     }
 }
 
 impl Cx<'_> {
     /// Check that a spec lies in the fragment the backend computes (see the module docs).
-    pub fn fragment(&mut self, l: &Logic, negated: bool, outer: Option<(&'static str, Span)>) {
+    pub fn fragment(&mut self, l: &Logic, negated: bool, outer: Option<(Temporal, Span)>) {
         match &l.kind {
             LogicKind::Not(a) => self.fragment(a, !negated, outer),
             LogicKind::And(a, b) | LogicKind::Or(a, b) => {
@@ -61,38 +62,13 @@ impl Cx<'_> {
                 self.fragment(b, negated, outer);
             }
             LogicKind::Until(..) | LogicKind::Eventually(..) | LogicKind::Always(..) => {
-                let name = op_name(&l.kind);
+                let name = temporal(&l.kind);
                 if negated {
-                    let (headline, help) = match &l.kind {
-                        LogicKind::Eventually(..) => (
-                            "negated `eventually` is not supported",
-                            "write `always not ...` instead: ¬◇a is □¬a",
-                        ),
-                        LogicKind::Always(..) => (
-                            "negated `always` is not supported",
-                            "write `eventually not ...` instead: ¬□a is ◇¬a",
-                        ),
-                        _ => (
-                            "negated `until` is not supported",
-                            "¬(a U b) has no reach-avoid tube; state what must hold instead, e.g. `always not b`",
-                        ),
-                    };
-                    self.diags.push(
-                        Diagnostic::error(Code::E0217, headline)
-                            .with_primary(l.op_span, format!("this `{name}` is under a negation"))
-                            .with_note("negation is pushed to the sets (negation normal form); it cannot pass a temporal operator here")
-                            .with_help(help),
-                    );
+                    self.diags.push(CheckError::NegatedTemporal { op: name, span: l.op_span });
                     return;
                 }
                 if let Some((o, s)) = outer {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0217, format!("`{name}` inside `{o}` is not supported"))
-                            .with_primary(l.op_span, format!("nested `{name}`"))
-                            .with_secondary(s, format!("inside this `{o}`"))
-                            .with_note("the backend computes each temporal operator as one tube whose target and constraint are sets")
-                            .with_help("combine temporal operators with `and`/`or` at the top level, e.g. `eventually g and always c`"),
-                    );
+                    self.diags.push(CheckError::NestedTemporal { op: name, span: l.op_span, outer: o, outer_span: s });
                     return;
                 }
                 let here = Some((name, l.op_span));
@@ -105,15 +81,8 @@ impl Cx<'_> {
                     _ => {}
                 }
             }
-            LogicKind::Conflict { .. } if !(negated && matches!(outer, Some(("always", _)))) => {
-                self.diags.push(
-                    Diagnostic::error(
-                        Code::E0218,
-                        "`conflict(...)` must appear as `always not conflict(...)`",
-                    )
-                    .with_primary(l.span, "the danger set can only be avoided")
-                    .with_help("write `always not conflict(higher)`"),
-                );
+            LogicKind::Conflict { .. } if !(negated && matches!(outer, Some((Temporal::Always, _)))) => {
+                self.diags.push(CheckError::ConflictNotAvoided { span: l.span });
             }
             _ => {}
         }
@@ -126,17 +95,11 @@ impl Cx<'_> {
         let hi = self.constant(&tb.hi, &scope, "a time bound", Dimension::TIME);
         let (lo, hi) = (lo?, hi?);
         if lo > hi {
-            self.diags.push(Diagnostic::error(Code::E0212, "time bounds are out of order").with_primary(
-                tb.span,
-                format!("{} s is after {} s", super::sets::fmt(lo), super::sets::fmt(hi)),
-            ));
+            self.diags.push(CheckError::TimeBoundsOutOfOrder { span: tb.span, lo, hi });
             return None;
         }
         if lo < 0.0 || hi > horizon + 1e-9 {
-            self.diags.push(
-                Diagnostic::error(Code::E0221, "time bound outside the horizon")
-                    .with_primary(tb.span, format!("the horizon is [0 s, {} s]", super::sets::fmt(horizon))),
-            );
+            self.diags.push(CheckError::TimeBoundOutsideHorizon { span: tb.span, horizon });
             return None;
         }
         Some(Some(Interval { lo, hi }))
@@ -217,37 +180,20 @@ impl Cx<'_> {
                                 ids.push(*id);
                             }
                         } else if v.names.contains(&n.name) {
-                            let why = if n.name == v.name {
-                                "a vehicle cannot conflict with itself".to_string()
-                            } else {
-                                format!("`{}` comes after `{}` in the priority order", n.name, v.name)
-                            };
-                            self.diags.push(
-                                Diagnostic::error(
-                                    Code::E0215,
-                                    format!("`{}` may only avoid vehicles of higher priority, not `{}`", v.name, n.name),
-                                )
-                                .with_primary(n.span, why)
-                                .with_note("lower-priority vehicles avoid higher ones; the reverse would make the order cyclic")
-                                .with_help(if v.higher.is_empty() {
-                                    format!("`{}` has the highest priority: remove this conflict", v.name)
-                                } else {
-                                    format!(
-                                        "vehicles above `{}`: {}",
-                                        v.name,
-                                        v.higher.iter().map(|id| v.names[id.0 as usize].as_str()).collect::<Vec<_>>().join(", ")
-                                    )
-                                }),
-                            );
+                            self.diags.push(CheckError::ConflictWithLower {
+                                vehicle: v.name.to_string(),
+                                other: n.name.clone(),
+                                span: n.span,
+                                higher: v.higher.iter().map(|id| v.names[id.0 as usize].clone()).collect(),
+                            });
                             ok = false;
                         } else {
-                            let mut d =
-                                Diagnostic::error(Code::E0201, format!("unknown vehicle `{}`", n.name))
-                                    .with_primary(n.span, "no vehicle of this name");
-                            if let Some(s) = super::suggest(&n.name, v.names.iter().map(String::as_str)) {
-                                d = d.with_help(format!("did you mean `{s}`?"));
-                            }
-                            self.diags.push(d);
+                            self.diags.push(CheckError::UnknownVehicle {
+                                name: n.name.clone(),
+                                span: n.span,
+                                suggestion: super::suggest(&n.name, v.names.iter().map(String::as_str)),
+                                not_in_order: false,
+                            });
                             ok = false;
                         }
                     }

@@ -15,6 +15,7 @@
 //!    including the LTL-fragment check), priority and `conflict(...)`;
 //! 6. lints ([`lints`]) on the finished HIR.
 
+pub mod error;
 pub mod expr;
 pub mod formula;
 pub mod hir;
@@ -26,6 +27,7 @@ pub mod units;
 pub mod vehicles;
 
 use crate::diagnostic::{Code, Diagnostic, Diagnostics};
+pub use error::{CheckError, suggest};
 use crate::model::{Dimension, GridSpec, Model};
 use crate::source::{SourceId, SourceMap, Span};
 use crate::syntax::{self, ast};
@@ -165,23 +167,16 @@ fn load_modules(
                         }
                         None => {
                             let written = segs.join("::");
-                            let mut d =
-                                Diagnostic::error(Code::E0222, format!("module `{written}` not found"))
-                                    .with_primary(u.target_span, "no such module")
-                                    .with_note(format!(
-                                        "the standard library has: {}",
-                                        stdlib::module_paths().join(", ")
-                                    ));
-                            let paths = stdlib::module_paths();
-                            if let Some(s) = suggest(&written, paths.iter().map(String::as_str)) {
-                                d = d.with_help(format!("did you mean `{s}`?"));
-                            }
-                            if segs.first() != Some(&"std") {
-                                d = d.with_help(
-                                    "to use a file, write its path in quotes: `use \"lanes.isl\";`",
-                                );
-                            }
-                            diags.push(d);
+                            let stdlib = stdlib::module_paths();
+                            let suggestion = suggest(&written, stdlib.iter().map(String::as_str));
+                            let std = segs.first() == Some(&"std");
+                            diags.push(CheckError::ModuleNotFound {
+                                span: u.target_span,
+                                written,
+                                stdlib,
+                                suggestion,
+                                std,
+                            });
                             None
                         }
                     }
@@ -196,11 +191,7 @@ fn load_modules(
                     let name = path.to_string_lossy().into_owned();
                     if !rel.ends_with(".isl") {
                         // Never read (nor quote in a syntax error) a file that is not a module.
-                        diags.push(
-                            Diagnostic::error(Code::E0222, format!("cannot use `{rel}`: not an .isl file"))
-                                .with_primary(u.target_span, "only `.isl` files can be used")
-                                .with_help("name a module file ending in `.isl`, e.g. `use \"lanes.isl\";`"),
-                        );
+                        diags.push(CheckError::NotAnIslFile { span: u.target_span, rel: rel.clone() });
                         continue;
                     }
                     match map.find(&name) {
@@ -208,12 +199,12 @@ fn load_modules(
                         None => match loader.load(&path) {
                             Ok(text) => Some(map.add(name, text, false)),
                             Err(e) => {
-                                diags.push(
-                                    Diagnostic::error(Code::E0222, format!("cannot read module `{rel}`"))
-                                        .with_primary(u.target_span, e.to_string())
-                                        .with_note(format!("looked for `{name}`"))
-                                        .with_help("paths are relative to the file that contains the `use`"),
-                                );
+                                diags.push(CheckError::ModuleUnreadable {
+                                    span: u.target_span,
+                                    rel: rel.clone(),
+                                    reason: e.to_string(),
+                                    looked_for: name,
+                                });
                                 None
                             }
                         },
@@ -261,19 +252,16 @@ pub(crate) fn match_args<'a>(
             Some(name) => match callee.params.iter().position(|p| p.name.name == name.name) {
                 Some(i) => i,
                 None => {
-                    let cands: Vec<&str> = callee.params.iter().map(|p| p.name.name.as_str()).collect();
-                    let mut d = Diagnostic::error(
-                        Code::E0207,
-                        format!("{} `{}` has no parameter `{}`", callee.kind, callee.name, name.name),
-                    )
-                    .with_primary(name.span, "unknown parameter")
-                    .with_secondary(callee.decl_span, format!("{} declared here", callee.kind));
-                    if let Some(s) = suggest(&name.name, cands.iter().copied()) {
-                        d = d.with_help(format!("did you mean `{s}`?"));
-                    } else if !cands.is_empty() {
-                        d = d.with_note(format!("parameters: {}", cands.join(", ")));
-                    }
-                    diags.push(d);
+                    let params: Vec<String> = callee.params.iter().map(|p| p.name.name.clone()).collect();
+                    diags.push(CheckError::UnknownParameter {
+                        callee_kind: callee.kind,
+                        callee: callee.name.to_string(),
+                        name: name.name.clone(),
+                        span: name.span,
+                        decl_span: callee.decl_span,
+                        suggestion: suggest(&name.name, params.iter().map(String::as_str)),
+                        params,
+                    });
                     ok = false;
                     continue;
                 }
@@ -284,57 +272,25 @@ pub(crate) fn match_args<'a>(
             }
         };
         if idx >= n {
-            diags.push(
-                Diagnostic::error(
-                    Code::E0207,
-                    format!(
-                        "{} `{}` takes {} argument{}, but {} were given",
-                        callee.kind,
-                        callee.name,
-                        n,
-                        if n == 1 { "" } else { "s" },
-                        args.len()
-                    ),
-                )
-                .with_primary(a.span, "extra argument")
-                .with_secondary(callee.decl_span, format!("{} declared here", callee.kind)),
-            );
+            diags.push(CheckError::TooManyArguments {
+                callee_kind: callee.kind,
+                callee: callee.name.to_string(),
+                takes: n,
+                given: args.len(),
+                span: a.span,
+                decl_span: callee.decl_span,
+            });
             ok = false;
             continue;
         }
         if std::mem::replace(&mut taken[idx], true) {
-            diags.push(
-                Diagnostic::error(
-                    Code::E0207,
-                    format!("parameter `{}` is given twice", callee.params[idx].name.name),
-                )
-                .with_primary(a.span, "given again here"),
-            );
+            diags.push(CheckError::ParameterTwice { param: callee.params[idx].name.name.clone(), span: a.span });
             ok = false;
             continue;
         }
         out.push((idx, a));
     }
     (out, ok)
-}
-
-/// The best did-you-mean candidate for `name`, if any is close enough.
-pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<String> {
-    let mut best: Option<(f64, &str)> = None;
-    for c in candidates {
-        if c == name {
-            continue;
-        }
-        let d = strsim::damerau_levenshtein(&name.to_lowercase(), &c.to_lowercase());
-        let limit = (name.chars().count().max(3) / 3).max(1);
-        if d <= limit {
-            let score = d as f64 - strsim::jaro_winkler(name, c) * 0.5;
-            if best.is_none_or(|(b, _)| score < b) {
-                best = Some((score, c));
-            }
-        }
-    }
-    best.map(|(_, c)| c.to_string())
 }
 
 /// A concrete model (a declaration with every parameter bound) and its grid.
@@ -489,16 +445,18 @@ impl<'a> Cx<'a> {
         for name in self.grids.keys().cloned().collect::<Vec<_>>() {
             let g = self.grids[&name];
             if !self.models.contains_key(&name) {
-                let cands: Vec<&str> = self.models.keys().map(String::as_str).collect();
-                let mut d = Diagnostic::error(Code::E0201, format!("grid for unknown model `{name}`"))
-                    .with_primary(g.model.span, "no model of this name");
-                if stdlib::lookup(&["models", &name]).is_some() {
+                let in_stdlib = stdlib::lookup(&["models", &name]).is_some();
+                if in_stdlib {
                     self.missing_std_models.insert(name.clone());
-                    d = d.with_help(format!("the standard library has it: add `use std::models::{name};`"));
-                } else if let Some(s) = suggest(&name, cands) {
-                    d = d.with_help(format!("did you mean `{s}`?"));
                 }
-                self.diags.push(d);
+                let suggestion = suggest(&name, self.models.keys().map(String::as_str));
+                self.diags.push(CheckError::UnknownModel {
+                    name,
+                    span: g.model.span,
+                    suggestion,
+                    in_stdlib,
+                    grid: true,
+                });
             } else {
                 self.grid_of(&name);
             }
@@ -526,14 +484,7 @@ impl<'a> Cx<'a> {
                 };
                 if let Some(n) = name {
                     if let Some(prev) = first.get(&n.name) {
-                        self.diags.push(
-                            Diagnostic::error(Code::E0202, format!("`{}` is defined twice", n.name))
-                                .with_primary(n.span, "defined again here")
-                                .with_secondary(*prev, "first defined here")
-                                .with_help(
-                                    "models, sets and constants share one namespace; rename one of them",
-                                ),
-                        );
+                        self.diags.push(CheckError::DefinedTwice { name: n.name.clone(), span: n.span, first: *prev });
                         continue;
                     }
                     first.insert(n.name.clone(), n.span);
@@ -551,38 +502,23 @@ impl<'a> Cx<'a> {
                     }
                     ast::Item::Grid(g) => {
                         if let Some(prev) = self.grids.get(&g.model.name) {
-                            self.diags.push(
-                                Diagnostic::error(
-                                    Code::E0202,
-                                    format!("two grids for model `{}`", g.model.name),
-                                )
-                                .with_primary(g.model.span, "second grid")
-                                .with_secondary(prev.model.span, "first grid"),
-                            );
+                            self.diags.push(CheckError::GridTwice {
+                                model: g.model.name.clone(),
+                                span: g.model.span,
+                                first: prev.model.span,
+                            });
                         } else {
                             self.grids.insert(g.model.name.clone(), g);
                         }
                     }
-                    _ if !is_root => {
-                        self.diags.push(
-                            Diagnostic::error(
-                                Code::E0225,
-                                "only models, grids, constants and sets can be imported",
-                            )
-                            .with_primary(item.span(), "not allowed in a module")
-                            .with_help("move vehicles, priority, horizon and clearance to the main file"),
-                        );
-                    }
+                    _ if !is_root => self.diags.push(CheckError::NotImportable { span: item.span() }),
                     ast::Item::Vehicle(v) => {
                         if let Some(prev) = vfirst.get(&v.name.name) {
-                            self.diags.push(
-                                Diagnostic::error(
-                                    Code::E0202,
-                                    format!("vehicle `{}` is defined twice", v.name.name),
-                                )
-                                .with_primary(v.name.span, "defined again here")
-                                .with_secondary(*prev, "first defined here"),
-                            );
+                            self.diags.push(CheckError::VehicleTwice {
+                                name: v.name.name.clone(),
+                                span: v.name.span,
+                                first: *prev,
+                            });
                             continue;
                         }
                         vfirst.insert(v.name.name.clone(), v.name.span);
@@ -600,11 +536,7 @@ impl<'a> Cx<'a> {
             ("clearance", self.clearances.iter().map(|h| h.span).collect()),
         ] {
             for s in spans.iter().skip(1) {
-                self.diags.push(
-                    Diagnostic::error(Code::E0202, format!("`{what}` is declared twice"))
-                        .with_primary(*s, "second declaration")
-                        .with_secondary(spans[0], "first declaration"),
-                );
+                self.diags.push(CheckError::DeclaredTwice { what, span: *s, first: spans[0] });
             }
         }
     }
@@ -637,23 +569,16 @@ impl<'a> Cx<'a> {
         }
         let decl = *self.const_decls.get(name)?;
         if stack.len() >= sets::MAX_DEPTH {
-            self.diags.push(
-                Diagnostic::error(
-                    Code::E0223,
-                    format!("constants refer to constants more than {} levels deep", sets::MAX_DEPTH),
-                )
-                .with_primary(decl.name.span, "too deep here")
-                .with_help("flatten the chain of constant definitions"),
-            );
+            self.diags.push(CheckError::ConstantsTooDeep { span: decl.name.span, depth: sets::MAX_DEPTH });
             self.consts.insert(name.to_string(), None);
             return None;
         }
         if stack.iter().any(|s| s == name) {
-            self.diags.push(
-                Diagnostic::error(Code::E0223, format!("constant `{name}` is defined in terms of itself"))
-                    .with_primary(decl.name.span, "cyclic definition")
-                    .with_note(format!("cycle: {} -> {name}", stack.join(" -> "))),
-            );
+            self.diags.push(CheckError::ConstantCycle {
+                name: name.to_string(),
+                span: decl.name.span,
+                cycle: stack.join(" -> "),
+            });
             self.consts.insert(name.to_string(), None);
             return None;
         }

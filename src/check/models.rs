@@ -8,8 +8,9 @@
 
 use super::expr::{self, Binding, Scope, Var};
 use super::units::compatible;
+use super::error::CheckError;
 use super::{Cx, Instance, suggest};
-use crate::diagnostic::{Code, Diagnostic, Diagnostics};
+use crate::diagnostic::Diagnostics;
 use crate::model::{AffineDynamics, BoundedVar, Dimension, GridAxis, GridSpec, Model, StateVar};
 use crate::source::Span;
 use crate::syntax::ast;
@@ -27,14 +28,12 @@ impl Cx<'_> {
                     Some(u) => {
                         let uv = self.unit(u)?;
                         if !compatible(d, uv.dim) || (d.angle != uv.dim.angle) {
-                            self.diags.push(
-                                Diagnostic::error(
-                                    Code::E0203,
-                                    format!("unit `{}` is not a unit of {}", u.text, d.describe()),
-                                )
-                                .with_primary(u.span, format!("this is {}", expr::dim_unit(uv.dim)))
-                                .with_help(format!("write `[{}]`", super::units::example_unit(d))),
-                            );
+                            self.diags.push(CheckError::UnitNotOfDimension {
+                                unit: u.text.clone(),
+                                dim: d,
+                                found: uv.dim,
+                                span: u.span,
+                            });
                             return None;
                         }
                         Some((d, u.text.clone()))
@@ -83,14 +82,12 @@ impl Cx<'_> {
         let mut seen: Vec<(String, Span)> = Vec::new();
         let mut dup = |cx: &mut Self, id: &ast::Ident| {
             if let Some((_, prev)) = seen.iter().find(|(n, _)| *n == id.name) {
-                cx.diags.push(
-                    Diagnostic::error(
-                        Code::E0202,
-                        format!("`{}` is declared twice in model `{}`", id.name, decl.name.name),
-                    )
-                    .with_primary(id.span, "declared again here")
-                    .with_secondary(*prev, "first declared here"),
-                );
+                cx.diags.push(CheckError::DeclaredTwiceInModel {
+                    name: id.name.clone(),
+                    model: decl.name.name.clone(),
+                    span: id.span,
+                    first: *prev,
+                });
             } else {
                 seen.push((id.name.clone(), id.span));
             }
@@ -112,14 +109,7 @@ impl Cx<'_> {
             let Some((dim, unit)) = self.ty(&s.ty) else { continue };
             let period = match s.periodic {
                 Some(span) if dim != Dimension::ANGLE => {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0210,
-                            format!("state `{}` is periodic but not an angle", s.name.name),
-                        )
-                        .with_primary(span, format!("`{}` is {}", s.name.name, dim.describe()))
-                        .with_help("only angles (period 2π) can be periodic"),
-                    );
+                    self.diags.push(CheckError::PeriodicNotAngle { state: s.name.name.clone(), dim, span });
                     None
                 }
                 Some(_) => Some(std::f64::consts::TAU),
@@ -135,14 +125,13 @@ impl Cx<'_> {
                 let w = format!("a bound of {what} `{}`", b.name.name);
                 let Some((lo, hi)) = cx.constant_interval(&b.bounds, &pscope, &w, dim) else { continue };
                 if lo > hi {
-                    cx.diags.push(
-                        Diagnostic::error(
-                            Code::E0212,
-                            format!("bounds of {what} `{}` are out of order", b.name.name),
-                        )
-                        .with_primary(b.bounds.span, format!("lower bound {lo} is above upper bound {hi}"))
-                        .with_help("write the lower bound first"),
-                    );
+                    cx.diags.push(CheckError::VariableBoundsOutOfOrder {
+                        what: what.to_string(),
+                        name: b.name.name.clone(),
+                        span: b.bounds.span,
+                        lo,
+                        hi,
+                    });
                     continue;
                 }
                 out.push(BoundedVar { name: b.name.name.clone(), dimension: dim, unit, lo, hi });
@@ -176,27 +165,16 @@ impl Cx<'_> {
         let mut seen_eq: Vec<Option<Span>> = vec![None; states.len()];
         for eq in &decl.equations {
             let Some(i) = states.iter().position(|s| s.name == eq.state.name) else {
-                let names: Vec<&str> = states.iter().map(|s| s.name.as_str()).collect();
-                let mut d = Diagnostic::error(
-                    Code::E0201,
-                    format!("`{}` is not a state of model `{}`", eq.state.name, decl.name.name),
-                )
-                .with_primary(eq.state.span, "not a state");
-                if let Some(s) = suggest(&eq.state.name, names) {
-                    d = d.with_help(format!("did you mean `{s}`?"));
-                } else {
-                    d = d.with_help(format!("declare it: `state {}: length [m];`", eq.state.name));
-                }
-                self.diags.push(d);
+                self.diags.push(CheckError::EquationForNonState {
+                    name: eq.state.name.clone(),
+                    model: decl.name.name.clone(),
+                    span: eq.state.span,
+                    suggestion: suggest(&eq.state.name, states.iter().map(|s| s.name.as_str())),
+                });
                 continue;
             };
             if let Some(prev) = seen_eq[i] {
-                self.diags.push(
-                    Diagnostic::error(Code::E0206, format!("state `{}` has two equations", eq.state.name))
-                        .with_primary(eq.span, "second equation")
-                        .with_secondary(prev, "first equation")
-                        .with_help("every state has exactly one equation `x' = ...`"),
-                );
+                self.diags.push(CheckError::TwoEquations { state: eq.state.name.clone(), span: eq.span, first: prev });
                 continue;
             }
             seen_eq[i] = Some(eq.span);
@@ -204,7 +182,7 @@ impl Cx<'_> {
             let want = states[i].dimension.per_time();
             if !compatible(want, t.dim) {
                 let what = format!("the right-hand side of `{}'`", eq.state.name);
-                self.diags.push(expr::mismatch(t.span, &what, want, t.dim).with_note(format!(
+                self.diags.push(expr::mismatch(t.span, &what, want, t.dim).with_reason(format!(
                     "`{}` is {}, so `{}'` is {} per second",
                     eq.state.name,
                     expr::describe(states[i].dimension),
@@ -217,35 +195,23 @@ impl Cx<'_> {
                 Ok(a) => eqs[i] = Some((eq.span, a)),
                 Err(span) => {
                     let text = self.text(span);
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0205,
-                            format!("the dynamics of `{}'` are not affine in the inputs and disturbances", eq.state.name),
-                        )
-                        .with_primary(span, format!("`{text}` is not affine in the inputs"))
-                        .with_note("islc needs ż = f(z) + G(z)·u + H(z)·w: an input or disturbance may only be multiplied by a function of the state")
-                        .with_help("make the nonlinear quantity a state and its rate the input (as `delta' = s` does for steering)"),
-                    );
+                    self.diags.push(CheckError::NotAffine { state: eq.state.name.clone(), span, text });
                 }
             }
         }
         for (i, s) in decl.states.iter().enumerate() {
             if seen_eq.get(i).is_some_and(|e| e.is_none()) {
-                self.diags.push(
-                    Diagnostic::error(Code::E0206, format!("state `{}` has no equation", s.name.name))
-                        .with_primary(s.name.span, "declared here without dynamics")
-                        .with_help(format!("add `{}' = ...;` to model `{}`", s.name.name, decl.name.name)),
-                );
+                self.diags.push(CheckError::NoEquation {
+                    state: s.name.name.clone(),
+                    model: decl.name.name.clone(),
+                    span: s.name.span,
+                });
             }
         }
         let mut position = None;
         for (k, p) in decl.positions.iter().enumerate() {
             if k > 0 {
-                self.diags.push(
-                    Diagnostic::error(Code::E0202, "`position` is declared twice")
-                        .with_primary(p.span, "second declaration")
-                        .with_secondary(decl.positions[0].span, "first declaration"),
-                );
+                self.diags.push(CheckError::PositionTwice { span: p.span, first: decl.positions[0].span });
                 continue;
             }
             let mut ax = [0usize; 2];
@@ -263,13 +229,11 @@ impl Cx<'_> {
                         good = false;
                     }
                     None => {
-                        let names: Vec<&str> = states.iter().map(|s| s.name.as_str()).collect();
-                        let mut d = Diagnostic::error(Code::E0201, format!("`{}` is not a state", id.name))
-                            .with_primary(id.span, "not a state of this model");
-                        if let Some(s) = suggest(&id.name, names) {
-                            d = d.with_help(format!("did you mean `{s}`?"));
-                        }
-                        self.diags.push(d);
+                        self.diags.push(CheckError::PositionNotState {
+                            name: id.name.clone(),
+                            span: id.span,
+                            suggestion: suggest(&id.name, states.iter().map(|s| s.name.as_str())),
+                        });
                         good = false;
                     }
                 }
@@ -288,13 +252,7 @@ impl Cx<'_> {
             let name = &states[i].name;
             let span =
                 decl.states.iter().find(|d| &d.name.name == name).map_or(decl.name.span, |d| d.name.span);
-            self.diags.push(
-                Diagnostic::error(Code::E0206, format!("state `{name}` has no usable equation"))
-                    .with_primary(span, "its dynamics could not be checked")
-                    .with_help(format!(
-                        "give `{name}' = ...;` a right-hand side in the model's states and inputs"
-                    )),
-            );
+            self.diags.push(CheckError::NoUsableEquation { state: name.clone(), span });
             return None;
         }
         let mut f = Vec::new();
@@ -334,25 +292,18 @@ impl Cx<'_> {
         let scope = self.const_scope("a grid bound");
         for a in &g.axes {
             let Some(i) = m.state_index(&a.name.name) else {
-                let names: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
-                let mut d = Diagnostic::error(
-                    Code::E0201,
-                    format!("`{}` is not a state of model `{model}`", a.name.name),
-                )
-                .with_primary(a.name.span, "no such state")
-                .with_note(format!("the states of `{model}` are {}", names.join(", ")));
-                if let Some(s) = suggest(&a.name.name, names) {
-                    d = d.with_help(format!("did you mean `{s}`?"));
-                }
-                self.diags.push(d);
+                let states: Vec<String> = m.states.iter().map(|s| s.name.clone()).collect();
+                self.diags.push(CheckError::GridAxisNotState {
+                    name: a.name.name.clone(),
+                    model: model.to_string(),
+                    span: a.name.span,
+                    suggestion: suggest(&a.name.name, states.iter().map(String::as_str)),
+                    states,
+                });
                 continue;
             };
             if let Some((_, prev)) = &axes[i] {
-                self.diags.push(
-                    Diagnostic::error(Code::E0202, format!("two grid axes for state `{}`", a.name.name))
-                        .with_primary(a.span, "second axis")
-                        .with_secondary(*prev, "first axis"),
-                );
+                self.diags.push(CheckError::GridAxisTwice { state: a.name.name.clone(), span: a.span, first: *prev });
                 continue;
             }
             let st = &m.states[i];
@@ -363,76 +314,38 @@ impl Cx<'_> {
             let n = match a.count.parse::<usize>() {
                 Ok(n) if (2..=1_000_000).contains(&n) => n,
                 _ => {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0209,
-                            format!("axis `{}` needs 2 to 1000000 nodes", st.name),
-                        )
-                        .with_primary(
-                            a.count_span,
-                            if a.count == "1" || a.count == "0" {
-                                format!("only {} node", a.count)
-                            } else {
-                                format!("{} nodes", a.count)
-                            },
-                        )
-                        .with_help("a grid axis needs at least two nodes"),
-                    );
+                    self.diags.push(CheckError::AxisCount {
+                        state: st.name.clone(),
+                        count: a.count.clone(),
+                        span: a.count_span,
+                    });
                     continue;
                 }
             };
             if lo >= hi {
-                self.diags.push(
-                    Diagnostic::error(Code::E0212, format!("bounds of axis `{}` are out of order", st.name))
-                        .with_primary(
-                            a.bounds.span,
-                            format!("lower bound {lo} is not below upper bound {hi}"),
-                        )
-                        .with_help("write the lower bound first"),
-                );
+                self.diags.push(CheckError::AxisOutOfOrder { state: st.name.clone(), span: a.bounds.span, lo, hi });
                 continue;
             }
             if a.bounds.lo_open {
-                self.diags.push(
-                    Diagnostic::error(Code::E0209, "a grid axis starts at a node")
-                        .with_primary(a.bounds.span, "open lower end")
-                        .with_help("write `[lo, hi]`, or `[lo, hi)` for a periodic axis"),
-                );
+                self.diags.push(CheckError::AxisOpenLower { span: a.bounds.span });
                 continue;
             }
             let periodic = a.bounds.hi_open;
             match (st.period, periodic) {
                 (Some(_), false) => {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0210,
-                            format!("state `{}` is periodic, but its axis is closed", st.name),
-                        )
-                        .with_primary(a.bounds.span, "closed at both ends")
-                        .with_help("a periodic axis excludes its endpoint: write `[-pi, pi)`"),
-                    );
+                    self.diags.push(CheckError::PeriodicAxisClosed { state: st.name.clone(), span: a.bounds.span });
                     continue;
                 }
                 (None, true) => {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0210,
-                            format!("axis `{}` is periodic, but the state is not", st.name),
-                        )
-                        .with_primary(a.bounds.span, "`)` makes the axis periodic")
-                        .with_help(format!("write `]`, or declare `state {}: ... periodic;`", st.name)),
-                    );
+                    self.diags.push(CheckError::AxisPeriodicStateNot { state: st.name.clone(), span: a.bounds.span });
                     continue;
                 }
                 (Some(p), true) if ((hi - lo) - p).abs() > 1e-9 * p => {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0210,
-                            format!("periodic axis `{}` must span one period", st.name),
-                        )
-                        .with_primary(a.bounds.span, format!("spans {:.6} rad, the period is 2π", hi - lo))
-                        .with_help("write `[-pi, pi)`"),
-                    );
+                    self.diags.push(CheckError::PeriodicAxisSpan {
+                        state: st.name.clone(),
+                        span: a.bounds.span,
+                        width: hi - lo,
+                    });
                     continue;
                 }
                 _ => {}
@@ -447,14 +360,11 @@ impl Cx<'_> {
             match a {
                 Some((a, _)) => out.push(a),
                 None => {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0209,
-                            format!("the grid of `{model}` has no axis for state `{}`", m.states[i].name),
-                        )
-                        .with_primary(g.model.span, "incomplete grid")
-                        .with_help(format!("add `{}: [lo, hi] / count;`", m.states[i].name)),
-                    );
+                    self.diags.push(CheckError::GridMissingAxis {
+                        model: model.to_string(),
+                        state: m.states[i].name.clone(),
+                        span: g.model.span,
+                    });
                 }
             }
         }
@@ -467,20 +377,17 @@ impl Cx<'_> {
     /// The concrete model of `decl_name` bound with a vehicle's arguments (deduplicated).
     pub fn instance(&mut self, model: &ast::Ident, args: &[ast::Arg], use_span: Span) -> Option<ModelId> {
         let Some(decl) = self.models.get(&model.name).copied() else {
-            let cands: Vec<&str> = self.models.keys().map(String::as_str).collect();
-            let mut d = Diagnostic::error(Code::E0201, format!("unknown model `{}`", model.name))
-                .with_primary(model.span, "no model of this name");
-            if let Some(s) = suggest(&model.name, cands) {
-                d = d.with_help(format!("did you mean `{s}`?"));
-            }
-            if super::stdlib::lookup(&["models", &model.name]).is_some() {
+            let in_stdlib = super::stdlib::lookup(&["models", &model.name]).is_some();
+            if in_stdlib {
                 self.missing_std_models.insert(model.name.clone());
-                d = d.with_help(format!(
-                    "the standard library has it: add `use std::models::{};`",
-                    model.name
-                ));
             }
-            self.diags.push(d);
+            self.diags.push(CheckError::UnknownModel {
+                name: model.name.clone(),
+                span: model.span,
+                suggestion: suggest(&model.name, self.models.keys().map(String::as_str)),
+                in_stdlib,
+                grid: false,
+            });
             return None;
         };
         let validated = self.decl_models.get(&model.name).cloned().flatten();
@@ -513,14 +420,13 @@ impl Cx<'_> {
                 None => match &p.default {
                     Some(_) => validated.as_ref().and_then(|m| m.params.get(i).map(|x| x.1)),
                     None => {
-                        self.diags.push(
-                            Diagnostic::error(
-                                Code::E0207,
-                                format!("missing argument `{}` of model `{}`", p.name.name, model.name),
-                            )
-                            .with_primary(use_span, format!("`{}` has no default", p.name.name))
-                            .with_secondary(p.span, "parameter declared here"),
-                        );
+                        self.diags.push(CheckError::MissingArgument {
+                            callee_kind: "model",
+                            callee: model.name.clone(),
+                            param: p.name.name.clone(),
+                            span: use_span,
+                            param_span: p.span,
+                        });
                         ok = false;
                         None
                     }
@@ -549,11 +455,7 @@ impl Cx<'_> {
         let _ = validated;
         let Some((grid, grid_span)) = self.grid_of(&model.name) else {
             if !self.grids.contains_key(&model.name) {
-                self.diags.push(
-                    Diagnostic::error(Code::E0220, format!("model `{}` has no grid", model.name))
-                        .with_primary(model.span, "used here")
-                        .with_help(format!("add `grid {} {{ ... }}` with one axis per state", model.name)),
-                );
+                self.diags.push(CheckError::NoGrid { model: model.name.clone(), span: model.span });
             }
             return None;
         };

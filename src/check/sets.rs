@@ -13,8 +13,9 @@
 
 use super::expr::{self, Binding, Scope, Term, Var};
 use super::units::compatible;
+use super::error::{CheckError, Temporal};
 use super::{Cx, names_in_expr, suggest};
-use crate::diagnostic::{Code, Diagnostic, Diagnostics};
+use crate::diagnostic::{Code, Diagnostics};
 use crate::model::{Dimension, Model, SetExpr};
 use crate::source::Span;
 use crate::syntax::ast::{self, Logic, LogicKind};
@@ -103,25 +104,11 @@ impl Cx<'_> {
                 let (a, b) = (self.set_expr(a, model, env), self.set_expr(b, model, env));
                 union(SetExpr::Complement(Box::new(a?)), b?)
             }
-            LogicKind::Until(..) | LogicKind::Eventually(..) | LogicKind::Always(..) => {
-                let op = match &l.kind {
-                    LogicKind::Until(..) => "until",
-                    LogicKind::Eventually(..) => "eventually",
-                    _ => "always",
-                };
-                self.diags.push(
-                    Diagnostic::error(Code::E0217, format!("temporal operator `{op}` inside a set"))
-                        .with_primary(l.op_span, "a set describes states, not behaviours over time")
-                        .with_help("use temporal operators in a vehicle's `spec`, over named sets"),
-                );
-                return None;
-            }
+            LogicKind::Until(..) => return self.temporal_in_set(Temporal::Until, l.op_span),
+            LogicKind::Eventually(..) => return self.temporal_in_set(Temporal::Eventually, l.op_span),
+            LogicKind::Always(..) => return self.temporal_in_set(Temporal::Always, l.op_span),
             LogicKind::Conflict { .. } => {
-                self.diags.push(
-                    Diagnostic::error(Code::E0218, "`conflict(...)` inside a set")
-                        .with_primary(l.span, "the danger set exists only while the vehicles are solved")
-                        .with_help("write `always not conflict(higher)` in the vehicle's `spec`"),
-                );
+                self.diags.push(CheckError::ConflictInSet { span: l.span });
                 return None;
             }
             LogicKind::Compare { first, rest } => self.compare(first, rest, model, env)?,
@@ -131,6 +118,11 @@ impl Cx<'_> {
             }
             LogicKind::SetRef { name, args } => self.set_ref(name, args, l.span, model, env)?,
         })
+    }
+
+    fn temporal_in_set(&mut self, op: Temporal, span: Span) -> Option<SetExpr> {
+        self.diags.push(CheckError::TemporalInSet { op, span });
+        None
     }
 
     fn compare(
@@ -150,22 +142,7 @@ impl Cx<'_> {
         for (k, (op, _)) in rest.iter().enumerate() {
             let (a, b) = (&terms[k], &terms[k + 1]);
             if !compatible(a.dim, b.dim) {
-                self.diags.push(
-                    Diagnostic::error(
-                        Code::E0203,
-                        format!("cannot compare {} with {}", expr::describe(a.dim), expr::describe(b.dim)),
-                    )
-                    .with_primary(b.span, format!("this is {}", expr::dim_unit(b.dim)))
-                    .with_secondary(a.span, format!("this is {}", expr::dim_unit(a.dim)))
-                    .with_help(if b.dim == Dimension::NONE || a.dim == Dimension::NONE {
-                        format!(
-                            "write a unit, e.g. `{}`",
-                            super::units::example_unit(if a.dim == Dimension::NONE { b.dim } else { a.dim })
-                        )
-                    } else {
-                        "both sides of a comparison must have the same dimension".to_string()
-                    }),
-                );
+                self.diags.push(CheckError::CompareDimensions { left: (a.span, a.dim), right: (b.span, b.dim) });
                 return None;
             }
             // a <= b  <=>  a - b <= 0 ;  a >= b  <=>  b - a <= 0
@@ -194,12 +171,7 @@ impl Cx<'_> {
             Ok((m, k)) => Some((m.into_iter().filter(|(_, c)| *c != 0.0).collect(), k)),
             Err(span) => {
                 let text = self.text(span);
-                self.diags.push(
-                    Diagnostic::error(Code::E0219, format!("`{text}` is not linear in the state"))
-                        .with_primary(span, "nonlinear term")
-                        .with_note("a comparison must be a half-space `a*x + b*y <= c`")
-                        .with_help("for a disk write `(x, y) in ball((cx, cy) m, r m)`"),
-                );
+                self.diags.push(CheckError::NotLinear { span, text });
                 None
             }
         }
@@ -233,14 +205,7 @@ impl Cx<'_> {
             return Some(SetExpr::AngleInterval { axis, lo: wrap_angle(lo), hi: wrap_angle(hi) });
         }
         if lo > hi {
-            self.diags.push(
-                Diagnostic::error(Code::E0212, "interval bounds are out of order")
-                    .with_primary(
-                        iv.span,
-                        format!("lower bound {} is above upper bound {}", fmt(lo), fmt(hi)),
-                    )
-                    .with_help("write the lower bound first (only intervals of a periodic angle may wrap)"),
-            );
+            self.diags.push(CheckError::IntervalOutOfOrder { span: iv.span, lo, hi });
             return None;
         }
         if let [(axis, c)] = coeffs[..] {
@@ -257,44 +222,28 @@ impl Cx<'_> {
         for v in vars {
             match model.state_index(&v.name) {
                 Some(i) if axes.contains(&i) => {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0219,
-                            format!("state `{}` appears twice in the tuple", v.name),
-                        )
-                        .with_primary(v.span, "repeated"),
-                    );
+                    self.diags.push(CheckError::StateRepeatedInTuple { name: v.name.clone(), span: v.span });
                     ok = false;
                 }
                 Some(i) => axes.push(i),
                 None if !model.states.is_empty() && !self.models_with_state(&v.name).is_empty() => {
-                    let owners = self.models_with_state(&v.name).join("`, `");
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0208,
-                            format!("`{}` is a state of model `{owners}`, not of model `{}`", v.name, model.name),
-                        )
-                        .with_primary(v.span, format!("a state of `{owners}`"))
-                        .with_note(format!(
-                            "this set is over `{}`; a set lives in the state space of exactly one model",
-                            model.name
-                        )),
-                    );
+                    self.diags.push(CheckError::StateOfOtherModel {
+                        name: v.name.clone(),
+                        span: v.span,
+                        owners: self.models_with_state(&v.name),
+                        model: model.name.clone(),
+                    });
                     ok = false;
                 }
                 None => {
-                    let names: Vec<&str> = model.states.iter().map(|s| s.name.as_str()).collect();
-                    let mut d = Diagnostic::error(
-                        Code::E0201,
-                        format!("`{}` is not a state of model `{}`", v.name, model.name),
-                    )
-                    .with_primary(v.span, "not a state");
-                    if let Some(s) = suggest(&v.name, names.iter().copied()) {
-                        d = d.with_help(format!("did you mean `{s}`?"));
-                    } else {
-                        d = d.with_note(format!("the states are {}", names.join(", ")));
-                    }
-                    self.diags.push(d);
+                    let states: Vec<String> = model.states.iter().map(|s| s.name.clone()).collect();
+                    self.diags.push(CheckError::NotAStateOfModel {
+                        name: v.name.clone(),
+                        span: v.span,
+                        model: model.name.clone(),
+                        suggestion: suggest(&v.name, states.iter().map(String::as_str)),
+                        states,
+                    });
                     ok = false;
                 }
             }
@@ -304,17 +253,7 @@ impl Cx<'_> {
 
     fn point(&mut self, p: &ast::Point, dims: &[Dimension], scope: &Scope) -> Option<Vec<f64>> {
         if p.coords.len() != dims.len() {
-            self.diags.push(
-                Diagnostic::error(
-                    Code::E0219,
-                    format!(
-                        "a point here has {} coordinates, but this one has {}",
-                        dims.len(),
-                        p.coords.len()
-                    ),
-                )
-                .with_primary(p.span, "wrong number of coordinates"),
-            );
+            self.diags.push(CheckError::PointArity { expected: dims.len(), found: p.coords.len(), span: p.span });
             return None;
         }
         let unit = match &p.unit {
@@ -362,18 +301,7 @@ impl Cx<'_> {
         match shape {
             ast::Shape::Box(ivs) => {
                 if ivs.len() != axes.len() {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0219,
-                            format!(
-                                "a box over {} variables needs {} intervals, found {}",
-                                axes.len(),
-                                axes.len(),
-                                ivs.len()
-                            ),
-                        )
-                        .with_primary(shape_span, format!("{} intervals", ivs.len())),
-                    );
+                    self.diags.push(CheckError::BoxArity { vars: axes.len(), found: ivs.len(), span: shape_span });
                     return None;
                 }
                 let (mut lo, mut hi) = (Vec::new(), Vec::new());
@@ -386,14 +314,7 @@ impl Cx<'_> {
                             hi.push(b);
                         }
                         Some((a, b)) => {
-                            self.diags.push(
-                                Diagnostic::error(Code::E0212, "box bounds are out of order")
-                                    .with_primary(
-                                        iv.span,
-                                        format!("lower bound {} is above upper bound {}", fmt(a), fmt(b)),
-                                    )
-                                    .with_help("write the lower bound first"),
-                            );
+                            self.diags.push(CheckError::BoxOutOfOrder { span: iv.span, lo: a, hi: b });
                             ok = false;
                         }
                         None => ok = false,
@@ -403,30 +324,22 @@ impl Cx<'_> {
             }
             ast::Shape::Ball { center, radius } => {
                 if dims.iter().any(|d| *d != dims[0]) {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0203, "a ball needs variables of one dimension")
-                            .with_primary(vars[0].span.to(vars[vars.len() - 1].span), "mixed dimensions"),
-                    );
+                    let span = vars[0].span.to(vars[vars.len() - 1].span);
+                    self.diags.push(CheckError::BallMixedDimensions { span });
                     return None;
                 }
                 let c = self.point(center, &dims, &scope);
                 let r = self.constant(radius, &scope, "the radius", dims[0]);
                 let (c, r) = (c?, r?);
                 if r <= 0.0 {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0212, "the radius of a ball must be positive")
-                            .with_primary(radius.span, format!("radius {}", fmt(r))),
-                    );
+                    self.diags.push(CheckError::BallRadius { span: radius.span, radius: r });
                     return None;
                 }
                 Some(SetExpr::Ball { axes, center: c, radius: r })
             }
             ast::Shape::Polygon(points) => {
                 if axes.len() != 2 {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0219, "a polygon lies in the plane of two variables")
-                            .with_primary(shape_span, format!("{} variables given", axes.len())),
-                    );
+                    self.diags.push(CheckError::PolygonNotPlanar { span: shape_span, vars: axes.len() });
                     return None;
                 }
                 let mut vs = Vec::new();
@@ -447,10 +360,7 @@ impl Cx<'_> {
     fn convex_ccw(&mut self, vs: &[([f64; 2], Span)], span: Span) -> Option<Vec<[f64; 2]>> {
         let n = vs.len();
         if n < 3 {
-            self.diags.push(
-                Diagnostic::error(Code::E0213, "a polygon needs at least three vertices")
-                    .with_primary(span, format!("{n} vertices")),
-            );
+            self.diags.push(CheckError::PolygonFewVertices { span, vertices: n });
             return None;
         }
         let cross = |k: usize| {
@@ -469,10 +379,7 @@ impl Cx<'_> {
             / 2.0;
         let scale = vs.iter().map(|(p, _)| p[0].abs().max(p[1].abs())).fold(1e-12, f64::max);
         if area.abs() <= 1e-12 * scale * scale {
-            self.diags.push(
-                Diagnostic::error(Code::E0213, "the polygon has no area")
-                    .with_primary(span, "its vertices are on one line"),
-            );
+            self.diags.push(CheckError::PolygonNoArea { span });
             return None;
         }
         let sign = area.signum();
@@ -480,15 +387,7 @@ impl Cx<'_> {
         for k in 0..n {
             let c = cross(k);
             if c * sign < -1e-12 * scale * scale {
-                let at = vs[(k + 1) % n].1;
-                self.diags.push(
-                    Diagnostic::error(Code::E0213, "the polygon is not convex")
-                        .with_primary(at, "the boundary turns the other way at this vertex")
-                        .with_note(
-                            "islc computes polygons as an intersection of half-planes, which needs convexity",
-                        )
-                        .with_help("split it into convex polygons joined with `or`"),
-                );
+                self.diags.push(CheckError::PolygonNotConvex { span: vs[(k + 1) % n].1 });
                 return None;
             }
             let [ax, ay] = vs[k].0;
@@ -498,11 +397,7 @@ impl Cx<'_> {
             turning += (ux * wy - uy * wx).atan2(ux * wx + uy * wy);
         }
         if (turning.abs() - TAU).abs() > 1e-6 {
-            self.diags.push(
-                Diagnostic::error(Code::E0213, "the polygon crosses itself")
-                    .with_primary(span, "its boundary winds more than once")
-                    .with_help("list the vertices in order around the polygon"),
-            );
+            self.diags.push(CheckError::PolygonSelfCrossing { span });
             return None;
         }
         let mut out: Vec<[f64; 2]> = vs.iter().map(|(p, _)| *p).collect();
@@ -520,54 +415,32 @@ impl Cx<'_> {
         model: &Model,
         env: &SetEnv,
     ) -> Option<SetExpr> {
-        if env.locals.iter().any(|(n, _, _)| *n == name.name) || self.consts.contains_key(&name.name) {
-            self.diags.push(
-                Diagnostic::error(Code::E0204, format!("`{}` is a number, not a set", name.name))
-                    .with_primary(name.span, "expected a set")
-                    .with_help(format!("compare it with a state, e.g. `theta >= {}`", name.name)),
-            );
+        let (n, span_n) = (name.name.clone(), name.span);
+        if env.locals.iter().any(|(l, _, _)| *l == name.name) || self.consts.contains_key(&name.name) {
+            self.diags.push(CheckError::NumberNotSet { name: n, span: span_n });
             return None;
         }
         let Some(decl) = self.sets.get(&name.name).copied() else {
-            let mut d;
-            if model.state_index(&name.name).is_some() {
-                d = Diagnostic::error(Code::E0204, format!("`{}` is a state variable, not a set", name.name))
-                    .with_primary(name.span, "expected a set")
-                    .with_help(format!("compare it: `{} >= ...` or `{} in [lo, hi]`", name.name, name.name));
+            let e = if model.state_index(&name.name).is_some() {
+                CheckError::StateNotSet { name: n, span: span_n }
             } else if self.models.contains_key(&name.name)
                 || self.vehicles.iter().any(|v| v.name.name == name.name)
             {
-                d = Diagnostic::error(Code::E0204, format!("`{}` is not a set", name.name))
-                    .with_primary(name.span, "expected a set");
+                CheckError::NotASet { name: n, span: span_n }
             } else {
-                d = Diagnostic::error(Code::E0201, format!("unknown set `{}`", name.name))
-                    .with_primary(name.span, "no set of this name");
-                let cands: Vec<&str> = self.sets.keys().map(String::as_str).collect();
-                if let Some(s) = suggest(&name.name, cands) {
-                    d = d.with_help(format!("did you mean `{s}`?"));
-                }
-            }
-            self.diags.push(d);
+                let suggestion = suggest(&name.name, self.sets.keys().map(String::as_str));
+                CheckError::UnknownSet { name: n, span: span_n, suggestion }
+            };
+            self.diags.push(e);
             return None;
         };
         if env.stack.len() >= MAX_DEPTH {
-            self.diags.push(
-                Diagnostic::error(
-                    Code::E0223,
-                    format!("sets refer to sets more than {MAX_DEPTH} levels deep"),
-                )
-                .with_primary(name.span, "too deep here")
-                .with_help("flatten the chain of set definitions"),
-            );
+            self.diags.push(CheckError::SetsTooDeep { span: span_n, depth: MAX_DEPTH });
             return None;
         }
         if let Some(k) = env.stack.iter().position(|s| *s == name.name) {
             let cycle = env.stack[k..].join(" -> ");
-            self.diags.push(
-                Diagnostic::error(Code::E0223, format!("set `{}` is defined in terms of itself", name.name))
-                    .with_primary(name.span, "used inside its own definition")
-                    .with_note(format!("cycle: {cycle} -> {}", name.name)),
-            );
+            self.diags.push(CheckError::SetCycle { name: n, span: span_n, cycle });
             return None;
         }
         // A set that mixes two models' states was reported at its definition (E0208).
@@ -580,17 +453,13 @@ impl Cx<'_> {
             && !homes.is_empty()
             && !homes.contains(&model.name)
         {
-            self.diags.push(
-                Diagnostic::error(
-                    Code::E0208,
-                    format!(
-                        "set `{}` is over model `{}`, but it is used with model `{}`",
-                        name.name, homes[0], model.name
-                    ),
-                )
-                .with_primary(span, format!("used with `{}` here", model.name))
-                .with_secondary(decl.name.span, format!("names states of `{}`", homes[0])),
-            );
+            self.diags.push(CheckError::SetOverOtherModel {
+                set: name.name.clone(),
+                home: homes[0].clone(),
+                model: model.name.clone(),
+                span,
+                decl_span: decl.name.span,
+            });
             return None;
         }
         self.used_sets.insert(name.name.clone());
@@ -666,14 +535,13 @@ impl Cx<'_> {
                     self.constant(e, &sc, &what, dim)
                 }
                 (None, None) => {
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0207,
-                            format!("missing argument `{}` of set `{}`", p.name.name, decl.name.name),
-                        )
-                        .with_primary(span, format!("`{}` has no default", p.name.name))
-                        .with_secondary(p.span, "parameter declared here"),
-                    );
+                    self.diags.push(CheckError::MissingArgument {
+                        callee_kind: "set",
+                        callee: decl.name.name.clone(),
+                        param: p.name.name.clone(),
+                        span,
+                        param_span: p.span,
+                    });
                     None
                 }
             };
@@ -780,17 +648,13 @@ impl Cx<'_> {
                         .map(|j| (i, j))
                 });
                 if let Some((i, j)) = pair {
-                    let ((n1, s1), (n2, s2)) = (&states[i], &states[j]);
-                    let (a, b) = (owners[i].join("`, `"), owners[j].join("`, `"));
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0208,
-                            format!("set `{name}` mixes state variables of models `{a}` and `{b}`"),
-                        )
-                        .with_primary(*s2, format!("`{n2}` is a state of `{b}`"))
-                        .with_secondary(*s1, format!("`{n1}` is a state of `{a}`"))
-                        .with_note("a set lives in the state space of exactly one model"),
-                    );
+                    self.diags.push(CheckError::SetMixesModels {
+                        set: name.clone(),
+                        first: owners[i].clone(),
+                        second: owners[j].clone(),
+                        state: states[j].clone(),
+                        other: Some(states[i].clone()),
+                    });
                 } else {
                     // Every pair shares a model, but no model has all of them (`x`, `theta`, `vx`
                     // over dubins3d and double_integrator, with `x` in both): name the first
@@ -806,19 +670,13 @@ impl Cx<'_> {
                         k += 1;
                     }
                     let k = k.min(states.len() - 1);
-                    let (nk, sk) = &states[k];
-                    self.diags.push(
-                        Diagnostic::error(
-                            Code::E0208,
-                            format!(
-                                "set `{name}` mixes state variables of models `{}` and `{}`",
-                                common.join("`, `"),
-                                owners[k].join("`, `")
-                            ),
-                        )
-                        .with_primary(*sk, format!("`{nk}` is a state of `{}`", owners[k].join("`, `")))
-                        .with_note("a set lives in the state space of exactly one model"),
-                    );
+                    self.diags.push(CheckError::SetMixesModels {
+                        set: name.clone(),
+                        first: common,
+                        second: owners[k].clone(),
+                        state: states[k].clone(),
+                        other: None,
+                    });
                 }
                 self.mixed_sets.insert(name.clone());
                 continue;
@@ -882,12 +740,8 @@ impl Cx<'_> {
             .filter(|(n, d)| d.span.source == self.root && !self.used_sets.contains(*n))
             .map(|(n, d)| (n.clone(), d.name.span))
             .collect();
-        for (n, span) in unused {
-            self.diags.push(
-                Diagnostic::warning(Code::W0201, format!("set `{n}` is never used"))
-                    .with_primary(span, "declared here")
-                    .with_help("use it in a vehicle's entry, exit or spec, or remove it"),
-            );
+        for (name, span) in unused {
+            self.diags.push(CheckError::UnusedSet { name, span });
         }
     }
 }

@@ -3,8 +3,9 @@
 use super::Cx;
 use super::formula::VehicleScope;
 use super::hir::{Hir, Interval, Vehicle, VehicleId, Window};
-use super::sets::{SetEnv, fmt};
-use crate::diagnostic::{Code, Diagnostic};
+use super::error::{CheckError, VehicleItem};
+use super::sets::SetEnv;
+use crate::diagnostic::Code;
 use crate::model::{Dimension, TimeSpec};
 use crate::source::Span;
 use crate::syntax::ast;
@@ -13,11 +14,7 @@ impl Cx<'_> {
     fn time_spec(&mut self) -> Option<TimeSpec> {
         let Some(h) = self.horizons.first().copied() else {
             if let Some(v) = self.vehicles.first() {
-                self.diags.push(
-                    Diagnostic::error(Code::E0220, "no `horizon` declared")
-                        .with_primary(v.name.span, "vehicles need a time horizon")
-                        .with_help("add e.g. `horizon 10 s every 0.2 s;`"),
-                );
+                self.diags.push(CheckError::NoHorizon { span: v.name.span });
             }
             return None;
         };
@@ -27,31 +24,16 @@ impl Cx<'_> {
         let (t, s) = (t?, s?);
         if t <= 0.0 || s <= 0.0 {
             let span = if t <= 0.0 { h.horizon.span } else { h.step.span };
-            self.diags.push(
-                Diagnostic::error(Code::E0211, "the horizon and the sampling step must be positive")
-                    .with_primary(span, format!("{} s", fmt(if t <= 0.0 { t } else { s }))),
-            );
+            self.diags.push(CheckError::HorizonNotPositive { span, value: if t <= 0.0 { t } else { s } });
             return None;
         }
         let ratio = t / s;
         if (ratio - ratio.round()).abs() > 1e-9 * ratio.max(1.0) || ratio.round() < 1.0 {
-            self.diags.push(
-                Diagnostic::error(Code::E0211, "the horizon is not a whole number of sampling steps")
-                    .with_primary(h.step.span, format!("{} s does not divide {} s", fmt(s), fmt(t)))
-                    .with_help(format!(
-                        "use a step of {} s ({} samples) or a horizon of {} s",
-                        fmt(t / ratio.round().max(1.0)),
-                        ratio.round().max(1.0) as u64 + 1,
-                        fmt(s * ratio.round().max(1.0))
-                    )),
-            );
+            self.diags.push(CheckError::HorizonNotMultiple { span: h.step.span, horizon: t, step: s });
             return None;
         }
         if ratio.round() > 100_000.0 {
-            self.diags.push(
-                Diagnostic::error(Code::E0211, "too many output samples")
-                    .with_primary(h.step.span, format!("{} samples; at most 100001", ratio.round() + 1.0)),
-            );
+            self.diags.push(CheckError::TooManySamples { span: h.step.span, samples: ratio.round() + 1.0 });
             return None;
         }
         Some(TimeSpec { horizon: t, step: s })
@@ -64,10 +46,7 @@ impl Cx<'_> {
             ast::WindowKind::WithinEarliest { width, min_samples } => {
                 let width_v = self.constant(width, &scope, "the window width", Dimension::TIME)?;
                 if width_v < 0.0 || width_v > time.horizon + 1e-9 {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0221, "window width outside the horizon")
-                            .with_primary(width.span, format!("the horizon is {} s", fmt(time.horizon))),
-                    );
+                    self.diags.push(CheckError::WindowWidthOutsideHorizon { span: width.span, horizon: time.horizon });
                     return None;
                 }
                 let n = match min_samples {
@@ -75,13 +54,7 @@ impl Cx<'_> {
                     Some((text, span)) => match text.parse::<u32>() {
                         Ok(n) if n >= 1 && n as usize <= time.num_samples() => n,
                         _ => {
-                            self.diags.push(
-                                Diagnostic::error(Code::E0221, "minimum window length out of range")
-                                    .with_primary(
-                                        *span,
-                                        format!("must be 1 to {} samples", time.num_samples()),
-                                    ),
-                            );
+                            self.diags.push(CheckError::MinSamplesOutOfRange { span: *span, max: time.num_samples() });
                             return None;
                         }
                     },
@@ -91,17 +64,11 @@ impl Cx<'_> {
             ast::WindowKind::Explicit(iv) => {
                 let (lo, hi) = self.constant_interval(iv, &scope, "a window bound", Dimension::TIME)?;
                 if lo > hi {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0212, "window bounds are out of order")
-                            .with_primary(iv.span, format!("{} s is after {} s", fmt(lo), fmt(hi))),
-                    );
+                    self.diags.push(CheckError::WindowOutOfOrder { span: iv.span, lo, hi });
                     return None;
                 }
                 if lo < 0.0 || hi > time.horizon + 1e-9 {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0221, "window outside the horizon")
-                            .with_primary(iv.span, format!("the horizon is [0 s, {} s]", fmt(time.horizon))),
-                    );
+                    self.diags.push(CheckError::WindowOutsideHorizon { span: iv.span, horizon: time.horizon });
                     return None;
                 }
                 Some(Window::Explicit(Interval { lo, hi }))
@@ -126,11 +93,7 @@ impl Cx<'_> {
                 0 => Some((Vec::new(), Span::new(self.root, 0, 0))),
                 1 => Some((vec![VehicleId(0)], self.vehicles[0].name.span)),
                 _ => {
-                    self.diags.push(
-                        Diagnostic::error(Code::E0214, "no priority order for the vehicles")
-                            .with_primary(self.vehicles[1].name.span, "a second vehicle needs an order")
-                            .with_help(format!("add `priority {};`", names.join(" > "))),
-                    );
+                    self.diags.push(CheckError::NoPriority { span: self.vehicles[1].name.span, names });
                     None
                 }
             };
@@ -147,14 +110,7 @@ impl Cx<'_> {
             match index.get(id.name.as_str()).copied() {
                 Some(i) => {
                     if let Some(prev) = seen[i] {
-                        diags.push(
-                            Diagnostic::error(
-                                Code::E0214,
-                                format!("vehicle `{}` appears twice in the priority order", id.name),
-                            )
-                            .with_primary(id.span, "named again here")
-                            .with_secondary(prev, "first named here"),
-                        );
+                        diags.push(CheckError::PriorityTwice { name: id.name.clone(), span: id.span, first: prev });
                         ok = false;
                     } else {
                         seen[i] = Some(id.span);
@@ -162,19 +118,16 @@ impl Cx<'_> {
                     }
                 }
                 None => {
-                    let mut d = Diagnostic::error(Code::E0201, format!("unknown vehicle `{}`", id.name))
-                        .with_primary(id.span, "no vehicle of this name");
                     let guess = super::suggest(&id.name, unnamed.iter().copied())
                         .or_else(|| (unnamed.len() == 1).then(|| unnamed[0].to_string()))
                         .or_else(|| super::suggest(&id.name, names.iter().map(String::as_str)));
-                    if let Some(s) = guess {
-                        d = d.with_help(if unnamed.contains(&s.as_str()) {
-                            format!("did you mean `{s}`? (the order does not name it)")
-                        } else {
-                            format!("did you mean `{s}`?")
-                        });
-                    }
-                    diags.push(d);
+                    let not_in_order = guess.as_ref().is_some_and(|s| unnamed.contains(&s.as_str()));
+                    diags.push(CheckError::UnknownVehicle {
+                        name: id.name.clone(),
+                        span: id.span,
+                        suggestion: guess,
+                        not_in_order,
+                    });
                     ok = false;
                 }
             }
@@ -182,20 +135,13 @@ impl Cx<'_> {
         let missing: Vec<&str> =
             names.iter().zip(&seen).filter(|(_, s)| s.is_none()).map(|(n, _)| n.as_str()).collect();
         if !missing.is_empty() {
-            diags.push(
-                Diagnostic::error(
-                    Code::E0214,
-                    format!(
-                        "the priority order does not name {}",
-                        missing.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ")
-                    ),
-                )
-                .with_primary(p.span, "incomplete priority order")
-                .with_help("every vehicle appears exactly once: `priority V1 > V2 > V3;`"),
-            );
+            let missing = missing.into_iter().map(str::to_string).collect();
+            diags.push(CheckError::PriorityIncomplete { span: p.span, missing });
             ok = false;
         }
-        self.diags.extend(diags);
+        for d in diags {
+            self.diags.push(d);
+        }
         ok.then_some((order, p.span))
     }
 
@@ -231,10 +177,7 @@ impl Cx<'_> {
                 let scope = self.const_scope("the clearance");
                 match self.constant(&c.value, &scope, "the clearance", Dimension::LENGTH) {
                     Some(v) if v < 0.0 => {
-                        self.diags.push(
-                            Diagnostic::error(Code::E0224, "the clearance must not be negative")
-                                .with_primary(c.value.span, format!("{} m", fmt(v))),
-                        );
+                        self.diags.push(CheckError::NegativeClearance { span: c.value.span, value: v });
                         None
                     }
                     v => v,
@@ -259,43 +202,20 @@ impl Cx<'_> {
                 &v.args,
                 v.model.span.to(v.args.last().map_or(v.model.span, |a| a.span)),
             );
-            let count = |cx: &mut Self, n: usize, what: &str, extra: &[Span]| -> bool {
-                if n == 0 {
-                    cx.diags.push(
-                        Diagnostic::error(Code::E0216, format!("vehicle `{}` has no `{what}`", v.name.name))
-                            .with_primary(v.name.span, format!("missing `{what}`"))
-                            .with_help(match what {
-                                "entry" => "add `entry SET depart within 2.2 s of earliest;`",
-                                "exit" => "add `exit SET arrive within 2.2 s of earliest;`",
-                                _ => "add `spec eventually EXIT and always ROADS and always not conflict(higher);`",
-                            }),
-                    );
-                    false
-                } else if n > 1 {
-                    cx.diags.push(
-                        Diagnostic::error(
-                            Code::E0216,
-                            format!("vehicle `{}` has more than one `{what}`", v.name.name),
-                        )
-                        .with_primary(extra[1], format!("second `{what}`"))
-                        .with_secondary(extra[0], "first one")
-                        .with_help(if what == "spec" {
-                            "join the specs with `and`"
-                        } else {
-                            "use `or` to allow several sets"
-                        }),
-                    );
-                    false
-                } else {
-                    true
+            let count = |cx: &mut Self, item: VehicleItem, spans: &[Span]| -> bool {
+                let vehicle = v.name.name.clone();
+                match spans {
+                    [] => cx.diags.push(CheckError::MissingVehicleItem { vehicle, item, span: v.name.span }),
+                    [first, second, ..] => {
+                        cx.diags.push(CheckError::VehicleItemTwice { vehicle, item, span: *second, first: *first })
+                    }
+                    [_] => return true,
                 }
+                false
             };
-            let e_ok =
-                count(self, v.entries.len(), "entry", &v.entries.iter().map(|e| e.span).collect::<Vec<_>>());
-            let x_ok =
-                count(self, v.exits.len(), "exit", &v.exits.iter().map(|e| e.span).collect::<Vec<_>>());
-            let s_ok =
-                count(self, v.specs.len(), "spec", &v.specs.iter().map(|e| e.span).collect::<Vec<_>>());
+            let e_ok = count(self, VehicleItem::Entry, &v.entries.iter().map(|e| e.span).collect::<Vec<_>>());
+            let x_ok = count(self, VehicleItem::Exit, &v.exits.iter().map(|e| e.span).collect::<Vec<_>>());
+            let s_ok = count(self, VehicleItem::Spec, &v.specs.iter().map(|e| e.span).collect::<Vec<_>>());
             let fragment_from = self.diags.len();
             for s in &v.specs {
                 self.fragment(s, false, None);
@@ -380,26 +300,19 @@ impl Cx<'_> {
     /// The radius of `footprint radius R;` (metres, 0 when absent); `None` after an error.
     fn footprint(&mut self, v: &ast::VehicleDecl) -> Option<f64> {
         if let [first, second, ..] = v.footprints.as_slice() {
-            self.diags.push(
-                Diagnostic::error(
-                    Code::E0216,
-                    format!("vehicle `{}` has more than one `footprint`", v.name.name),
-                )
-                .with_primary(second.span, "second `footprint`")
-                .with_secondary(first.span, "first one")
-                .with_help("keep one disc that covers the whole vehicle"),
-            );
+            self.diags.push(CheckError::VehicleItemTwice {
+                vehicle: v.name.name.clone(),
+                item: VehicleItem::Footprint,
+                span: second.span,
+                first: first.span,
+            });
             return None;
         }
         let Some(f) = v.footprints.first() else { return Some(0.0) };
         let scope = self.const_scope("a footprint");
         let r = self.constant(&f.radius, &scope, "the footprint radius", Dimension::LENGTH)?;
         if !(r.is_finite() && r >= 0.0) {
-            self.diags.push(
-                Diagnostic::error(Code::E0224, "the footprint radius must be a length of at least 0 m")
-                    .with_primary(f.radius.span, format!("{} m", fmt(r)))
-                    .with_help("the footprint is a disc around the reference point that covers the vehicle"),
-            );
+            self.diags.push(CheckError::BadFootprint { span: f.radius.span, radius: r });
             return None;
         }
         Some(r)

@@ -127,8 +127,8 @@ pub fn emit(
         None => None,
         Some(name) => Some(tlt.vehicle_by_name(name).ok_or_else(|| {
             let names: Vec<&str> = tlt.vehicles.iter().map(|v| v.name.as_str()).collect();
-            let close = names.iter().find(|n| strsim::levenshtein(n, name) <= 2);
-            let hint = close.map_or_else(String::new, |c| format!("; did you mean `{c}`?"));
+            let close = crate::check::suggest(name, names.iter().copied());
+            let hint = close.map_or_else(String::new, |c| format!("; {}", crate::check::error::did_you_mean(&c)));
             format!("no vehicle `{name}` (vehicles: {}){hint}", names.join(", "))
         })?),
     };

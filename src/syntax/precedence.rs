@@ -59,7 +59,7 @@ pub struct OpInfo {
 
 /// The operator table, loosest first. The grammar (`grammar/isl.pest`) spells the same
 /// operators; a test parses every spelling listed here and checks it yields this operator.
-pub const LOGIC_OPS: [OpInfo; 8] = [
+pub static LOGIC_OPS: [OpInfo; 8] = [
     OpInfo { op: LogicOp::Implies, rule: Rule::implies_op, level: 1, fixity: Fixity::Right, word: "implies", symbol: "→", aliases: &[] },
     OpInfo { op: LogicOp::Or, rule: Rule::or_op, level: 2, fixity: Fixity::Left, word: "or", symbol: "∨", aliases: &[] },
     OpInfo { op: LogicOp::And, rule: Rule::and_op, level: 3, fixity: Fixity::Left, word: "and", symbol: "∧", aliases: &[] },
