@@ -1,7 +1,7 @@
 //! Results do not depend on how a run was scheduled (issue 14, "what held, keep it so"): two
 //! verifies running at the same time on one cache, and one thread against two, give
-//! bit-identical tubes and identical verdicts. On `examples/crossing_2d.isl` at a coarse
-//! `--grid x=21,y=21` (seconds per run).
+//! bit-identical tubes and identical verdicts. On `examples/crossing_2d.isl` (41 × 41, 26
+//! samples: a fraction of a second per run).
 
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -20,7 +20,7 @@ fn start(out: &Path, cache: Option<&Path>, threads: usize) -> Child {
         Some(dir) => c.arg("--cache").arg(dir),
         None => c.arg("--no-cache"),
     };
-    c.args(["--grid", "x=21,y=21", "--threads", &threads.to_string(), "--quiet", "--format", "json"]);
+    c.args(["--threads", &threads.to_string(), "--quiet", "--format", "json"]);
     c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("islc runs")
 }
 
@@ -64,15 +64,18 @@ fn assert_same(a: &BTreeMap<String, Vec<u8>>, b: &BTreeMap<String, Vec<u8>>) {
 }
 
 #[test]
-fn two_concurrent_verifies_on_one_cache_give_identical_results() {
+fn concurrent_verifies_on_one_cache_give_identical_results() {
     let tmp = tempfile::tempdir().expect("tmp");
     let cache = tmp.path().join("cache");
     let (out_a, out_b) = (tmp.path().join("a"), tmp.path().join("b"));
-    // Both start on an empty cache: both solve, both write the same entries.
-    let (a, b) = (start(&out_a, Some(&cache), 1), start(&out_b, Some(&cache), 1));
-    let (va, vb) = (finish(a), finish(b));
+    // Three start on an empty cache: each solves and writes the same entries, racing.
+    let out_d = tmp.path().join("d");
+    let runs = [start(&out_a, Some(&cache), 1), start(&out_b, Some(&cache), 2), start(&out_d, Some(&cache), 1)];
+    let [va, vb, vd] = runs.map(finish);
     assert_eq!(va, vb, "verdicts differ");
+    assert_eq!(va, vd, "verdicts differ");
     assert_same(&tubes(&out_a), &tubes(&out_b));
+    assert_same(&tubes(&out_a), &tubes(&out_d));
     // A third run reads what the two left in the cache and agrees with both.
     let out_c = tmp.path().join("c");
     let vc = finish(start(&out_c, Some(&cache), 1));
