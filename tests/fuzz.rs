@@ -7,12 +7,16 @@
 //! - a file that formats and checks keeps its checked HIR (spans aside) and formats to a fixed
 //!   point (`fmt(fmt(x)) == fmt(x)`);
 //! - the LSP frame reader answers or forwards every frame and never panics;
-//! - no stage (one check, one format, one analysis, one frame stream) takes longer than
-//!   [`SLOW`].
+//! - no stage (one check, one format, one analysis, one frame stream, one editor session)
+//!   takes longer than [`SLOW`] of CPU time. CPU time, not wall time: on a shared machine a
+//!   process can wait a second for a core, and a stage's own cost is what a slow input shows.
+//!   The largest wall time is reported too. An editor session's time is the client thread's
+//!   plus the server thread's.
 //!
-//! CI runs a bounded share (`FUZZ_CASES` inputs per property, seconds in the test profile). A long run:
-//! `ISLC_FUZZ_CASES=100000 cargo test --release --test fuzz -- --nocapture` prints the number of
-//! inputs, the failures and the slowest input's time.
+//! CI runs a bounded share (`FUZZ_CASES` inputs per property, a tenth of them for editor
+//! sessions; seconds in the test profile). A long run:
+//! `ISLC_FUZZ_CASES=100000 cargo test --test fuzz -- --nocapture --test-threads 1` prints the
+//! number of inputs, the failures and the slowest input's CPU and wall time.
 
 use islc::check::{NoLoader, check_source};
 use islc::diagnostic::render;
@@ -148,33 +152,64 @@ fn apply(text: &str, edits: &[(u8, f64, usize, usize)]) -> String {
 
 struct Stats {
     inputs: u64,
-    /// The slowest single stage (one check, one format, one analysis, one frame stream).
+    /// The slowest single stage in CPU time (one check, one format, one analysis, one frame
+    /// stream, one session).
     slowest: Duration,
     slowest_stage: &'static str,
+    /// The largest wall time of any stage.
+    slowest_wall: Duration,
+}
+
+/// CPU time this thread has run (Linux: `/proc/thread-self/schedstat`); `None` elsewhere,
+/// where stages are timed by the wall clock.
+fn thread_cpu() -> Option<Duration> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse::<u64>().ok().map(Duration::from_nanos)
 }
 
 type Shared = std::cell::RefCell<Stats>;
 
 fn new_stats() -> Shared {
-    std::cell::RefCell::new(Stats { inputs: 0, slowest: Duration::ZERO, slowest_stage: "-" })
+    std::cell::RefCell::new(Stats {
+        inputs: 0,
+        slowest: Duration::ZERO,
+        slowest_stage: "-",
+        slowest_wall: Duration::ZERO,
+    })
 }
 
-/// Run one stage of the pipeline on an input, timed: each stage must finish within [`SLOW`].
+/// Run one stage of the pipeline on an input, timed: each stage must finish within [`SLOW`]
+/// of CPU time.
 fn stage<T>(
     stats: &Shared,
     name: &'static str,
     input: &str,
     f: impl FnOnce() -> T,
 ) -> Result<T, TestCaseError> {
-    let start = Instant::now();
-    let out = f();
-    let took = start.elapsed();
+    timed(stats, name, input, || (f(), Duration::ZERO))
+}
+
+/// [`stage`] for work that also runs on another thread: `f` returns that thread's CPU time.
+fn timed<T>(
+    stats: &Shared,
+    name: &'static str,
+    input: &str,
+    f: impl FnOnce() -> (T, Duration),
+) -> Result<T, TestCaseError> {
+    let (start, cpu0) = (Instant::now(), thread_cpu());
+    let (out, elsewhere) = f();
+    let wall = start.elapsed();
+    let took = match (cpu0, thread_cpu()) {
+        (Some(a), Some(b)) => b.saturating_sub(a) + elsewhere,
+        _ => wall,
+    };
     let mut st = stats.borrow_mut();
     if took > st.slowest {
         st.slowest = took;
         st.slowest_stage = name;
     }
-    prop_assert!(took < SLOW, "{name} took {took:?} on {input:?}");
+    st.slowest_wall = st.slowest_wall.max(wall);
+    prop_assert!(took < SLOW, "{name} took {took:?} of CPU time ({wall:?} wall) on {input:?}");
     Ok(out)
 }
 
@@ -219,7 +254,10 @@ fn check_and_fmt(stats: &Shared, src: &str) -> Result<(), TestCaseError> {
 
 fn report(what: &str, stats: &Shared) {
     let st = stats.borrow();
-    println!("fuzz {what}: {} inputs, slowest stage {:?} ({})", st.inputs, st.slowest, st.slowest_stage);
+    println!(
+        "fuzz {what}: {} inputs, slowest stage {:?} of CPU time ({}), largest wall time {:?}",
+        st.inputs, st.slowest, st.slowest_stage, st.slowest_wall
+    );
 }
 
 #[test]
@@ -295,31 +333,43 @@ fn lsp_session_case(stats: &Shared, text: &str, actions: &[(u8, u32, u32, u32, u
     stats.borrow_mut().inputs += 1;
     let uri = "file:///islc-fuzz/doc.isl";
     let (server, client) = Connection::memory();
-    let handle = std::thread::spawn(move || islc::lsp::serve(&server).map_err(|e| e.to_string()));
-    let send_req = |id: i32, method: &str, params: serde_json::Value| {
-        client.sender.send(Message::Request(Request::new(RequestId::from(id), method.into(), params))).unwrap();
-    };
-    let send_note = |method: &str, params: serde_json::Value| {
-        client.sender.send(Message::Notification(Notification::new(method.into(), params))).unwrap();
-    };
-    // Wait for the response to request `id`, skipping notifications.
-    let wait = |id: i32| -> Result<lsp_server::Response, TestCaseError> {
-        loop {
-            match client.receiver.recv_timeout(Duration::from_secs(30)) {
-                Ok(Message::Response(r)) if r.id == RequestId::from(id) => return Ok(r),
-                Ok(_) => {}
-                Err(e) => return Err(TestCaseError::fail(format!("no response to request {id}: {e}"))),
-            }
-        }
-    };
+    let handle = std::thread::spawn(move || {
+        let cpu0 = thread_cpu();
+        let served = islc::lsp::serve(&server).map_err(|e| e.to_string());
+        let cpu = match (cpu0, thread_cpu()) {
+            (Some(a), Some(b)) => b.saturating_sub(a),
+            _ => Duration::ZERO,
+        };
+        (served, cpu)
+    });
     let shown = format!("{text:?} {actions:?}");
-    stage(stats, "lsp session", &shown, || -> Result<(), TestCaseError> {
+    let text = text.to_string();
+    let actions = actions.to_vec();
+    // Owns the client: when the session ends, early or not, the connection closes and the
+    // server's loop ends.
+    let session = move || -> Result<(), TestCaseError> {
+        let send_req = |id: i32, method: &str, params: serde_json::Value| {
+            client.sender.send(Message::Request(Request::new(RequestId::from(id), method.into(), params))).unwrap();
+        };
+        let send_note = |method: &str, params: serde_json::Value| {
+            client.sender.send(Message::Notification(Notification::new(method.into(), params))).unwrap();
+        };
+        // Wait for the response to request `id`, skipping notifications.
+        let wait = |id: i32| -> Result<lsp_server::Response, TestCaseError> {
+            loop {
+                match client.receiver.recv_timeout(Duration::from_secs(30)) {
+                    Ok(Message::Response(r)) if r.id == RequestId::from(id) => return Ok(r),
+                    Ok(_) => {}
+                    Err(e) => return Err(TestCaseError::fail(format!("no response to request {id}: {e}"))),
+                }
+            }
+        };
         send_req(1, "initialize", json!({"capabilities": {}}));
         wait(1)?;
         send_note("initialized", json!({}));
         send_note("textDocument/didOpen", json!({"textDocument": {"uri": uri, "languageId": "isl", "version": 1, "text": text}}));
         let mut id = 2;
-        for &(kind, line, character, len, tok) in actions {
+        for &(kind, line, character, len, tok) in &actions {
             let pos = json!({"line": line, "character": character});
             let end = json!({"line": line + len / 8, "character": character + len});
             let method = match kind {
@@ -354,9 +404,18 @@ fn lsp_session_case(stats: &Shared, text: &str, actions: &[(u8, u32, u32, u32, u
         wait(id)?;
         send_note("exit", serde_json::Value::Null);
         Ok(())
+    };
+    let mut joined = None;
+    timed(stats, "lsp session", &shown, || {
+        let r = session();
+        let j = handle.join();
+        let cpu = j.as_ref().map_or(Duration::ZERO, |(_, c)| *c);
+        joined = Some(j);
+        (r, cpu)
     })??;
-    drop(client);
-    let served = handle.join().map_err(|_| TestCaseError::fail("the server thread panicked"))?;
+    let (served, _) = joined
+        .expect("the session ran")
+        .map_err(|_| TestCaseError::fail("the server thread panicked"))?;
     prop_assert!(served.is_ok(), "the message loop ended with {served:?}");
     Ok(())
 }

@@ -761,10 +761,10 @@ fn prec(l: &Logic) -> u8 {
 
 fn arith_prec(e: &Expr) -> u8 {
     match &e.kind {
-        ExprKind::Binary(ArithOp::Add | ArithOp::Sub, ..) => 1,
-        ExprKind::Binary(ArithOp::Mul | ArithOp::Div, ..) => 2,
-        ExprKind::Neg(_) => 3,
-        ExprKind::Binary(ArithOp::Pow, ..) => 4,
-        _ => 5,
+        ExprKind::Binary(op, ..) => op.level(),
+        ExprKind::Neg(_) => crate::syntax::precedence::neg_level(),
+        ExprKind::Quantity { .. } | ExprKind::Name(_) | ExprKind::Call { .. } | ExprKind::WithUnit(..) => {
+            crate::syntax::precedence::ARITH_ATOM_LEVEL
+        }
     }
 }

@@ -506,13 +506,8 @@ impl Builder {
                 Expr { kind: ExprKind::Neg(Box::new(rhs)), span }
             })
             .map_infix(|lhs, op, rhs| {
-                let o = match op.as_rule() {
-                    Rule::add_op => ArithOp::Add,
-                    Rule::sub_op => ArithOp::Sub,
-                    Rule::mul_op => ArithOp::Mul,
-                    Rule::div_op => ArithOp::Div,
-                    _ => ArithOp::Pow,
-                };
+                let o = ArithOp::of_rule(op.as_rule())
+                    .unwrap_or_else(|| unreachable!("invariant: the Pratt table has no infix {:?}", op.as_rule()));
                 let span = lhs.span.to(rhs.span);
                 Expr { kind: ExprKind::Binary(o, Box::new(lhs), Box::new(rhs)), span }
             })

@@ -13,7 +13,7 @@
 //! So `eventually g and always c` is `(◇g) ∧ (□c)`, and `not a and b` is `(¬a) ∧ b`.
 //! Arithmetic: `+ -` < `* /` < unary `-` < `^` (right associative), so `-x^2` is `-(x^2)`.
 
-use super::ast::LogicKind;
+use super::ast::{ArithOp, LogicKind};
 use super::parser::Rule;
 use pest::pratt_parser::{Assoc, Op, PrattParser};
 use std::sync::LazyLock;
@@ -138,13 +138,61 @@ pub static LOGIC: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {
     p
 });
 
-/// The precedence table of arithmetic.
+/// One row of the arithmetic table: the operator (`None` for prefix `-`), its grammar rule,
+/// level (1 binds loosest) and fixity.
+#[derive(Clone, Copy, Debug)]
+pub struct ArithInfo {
+    pub op: Option<ArithOp>,
+    pub rule: Rule,
+    pub level: u8,
+    pub fixity: Fixity,
+}
+
+/// Arithmetic, loosest first: `+ -` < `* /` < unary `-` < `^` (right associative), so `-x^2`
+/// is `-(x^2)`. The parser's Pratt table and the formatter's parenthesisation read it.
+pub static ARITH_OPS: [ArithInfo; 6] = [
+    ArithInfo { op: Some(ArithOp::Add), rule: Rule::add_op, level: 1, fixity: Fixity::Left },
+    ArithInfo { op: Some(ArithOp::Sub), rule: Rule::sub_op, level: 1, fixity: Fixity::Left },
+    ArithInfo { op: Some(ArithOp::Mul), rule: Rule::mul_op, level: 2, fixity: Fixity::Left },
+    ArithInfo { op: Some(ArithOp::Div), rule: Rule::div_op, level: 2, fixity: Fixity::Left },
+    ArithInfo { op: None, rule: Rule::neg_op, level: 3, fixity: Fixity::Prefix },
+    ArithInfo { op: Some(ArithOp::Pow), rule: Rule::pow_op, level: 4, fixity: Fixity::Right },
+];
+
+/// The level of arithmetic operands that are no operator.
+pub const ARITH_ATOM_LEVEL: u8 = 5;
+
+impl ArithOp {
+    /// The binary operator a grammar rule parses, if it parses one.
+    pub fn of_rule(rule: Rule) -> Option<ArithOp> {
+        ARITH_OPS.iter().find(|o| o.rule == rule).and_then(|o| o.op)
+    }
+
+    /// Precedence level (higher binds tighter).
+    pub fn level(self) -> u8 {
+        ARITH_OPS.iter().find(|o| o.op == Some(self)).map_or(ARITH_ATOM_LEVEL, |o| o.level)
+    }
+}
+
+/// The level of unary minus.
+pub fn neg_level() -> u8 {
+    ARITH_OPS.iter().find(|o| o.op.is_none()).map_or(ARITH_ATOM_LEVEL, |o| o.level)
+}
+
+/// The precedence table of arithmetic, built from [`ARITH_OPS`].
 pub static ARITH: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {
-    PrattParser::new()
-        .op(Op::infix(Rule::add_op, Assoc::Left) | Op::infix(Rule::sub_op, Assoc::Left))
-        .op(Op::infix(Rule::mul_op, Assoc::Left) | Op::infix(Rule::div_op, Assoc::Left))
-        .op(Op::prefix(Rule::neg_op))
-        .op(Op::infix(Rule::pow_op, Assoc::Right))
+    let mut p = PrattParser::new();
+    for level in 1..ARITH_ATOM_LEVEL {
+        let mut ops = ARITH_OPS.iter().filter(|o| o.level == level).map(|o| match o.fixity {
+            Fixity::Left => Op::infix(o.rule, Assoc::Left),
+            Fixity::Right => Op::infix(o.rule, Assoc::Right),
+            Fixity::Prefix => Op::prefix(o.rule),
+        });
+        if let Some(first) = ops.next() {
+            p = p.op(ops.fold(first, |acc, o| acc | o));
+        }
+    }
+    p
 });
 
 #[cfg(test)]
