@@ -53,7 +53,11 @@ fn lsp_latency(edits: usize) -> Vec<Duration> {
             _ => {}
         }
     };
-    send(Message::Request(Request::new(RequestId::from(1), "initialize".into(), json!({"capabilities": {}}))));
+    send(Message::Request(Request::new(
+        RequestId::from(1),
+        "initialize".into(),
+        json!({"capabilities": {}}),
+    )));
     while !matches!(client.receiver.recv(), Ok(Message::Response(_))) {}
     send(Message::Notification(Notification::new("initialized".into(), json!({}))));
     send(Message::Notification(Notification::new(

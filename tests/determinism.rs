@@ -70,7 +70,8 @@ fn concurrent_verifies_on_one_cache_give_identical_results() {
     let (out_a, out_b) = (tmp.path().join("a"), tmp.path().join("b"));
     // Three start on an empty cache: each solves and writes the same entries, racing.
     let out_d = tmp.path().join("d");
-    let runs = [start(&out_a, Some(&cache), 1), start(&out_b, Some(&cache), 2), start(&out_d, Some(&cache), 1)];
+    let runs =
+        [start(&out_a, Some(&cache), 1), start(&out_b, Some(&cache), 2), start(&out_d, Some(&cache), 1)];
     let [va, vb, vd] = runs.map(finish);
     assert_eq!(va, vb, "verdicts differ");
     assert_eq!(va, vd, "verdicts differ");

@@ -319,15 +319,24 @@ fn an_equation_with_an_unknown_unit_is_an_error_not_a_panic() {
     assert!(diags.iter().any(|d| d.is_error() && d.code.as_str() == "E0103"), "{diags:?}");
 }
 
+/// A mutation of a corpus file: which file, and its edits (see [`mutant`]).
+type Mutant = (usize, Vec<(u8, f64, usize, usize)>);
+/// One editor action: (kind, line, character, length, token).
+type Action = (u8, u32, u32, u32, usize);
+
 /// One editor session against the server's real message loop (`islc::lsp::serve` on an
 /// in-memory connection): open a mutated corpus file, then random ranged and whole-text edits,
 /// saves and requests (hover, definition, completion, symbols, formatting) at random places,
 /// some outside the document, then shutdown and exit.
-fn lsp_session() -> impl Strategy<Value = ((usize, Vec<(u8, f64, usize, usize)>), Vec<(u8, u32, u32, u32, usize)>)> {
+fn lsp_session() -> impl Strategy<Value = (Mutant, Vec<Action>)> {
     (mutant(), prop::collection::vec((0u8..8, 0u32..80, 0u32..120, 0u32..40, any::<usize>()), 1..10))
 }
 
-fn lsp_session_case(stats: &Shared, text: &str, actions: &[(u8, u32, u32, u32, usize)]) -> Result<(), TestCaseError> {
+fn lsp_session_case(
+    stats: &Shared,
+    text: &str,
+    actions: &[(u8, u32, u32, u32, usize)],
+) -> Result<(), TestCaseError> {
     use lsp_server::{Connection, Message, Notification, Request, RequestId};
     use serde_json::json;
     stats.borrow_mut().inputs += 1;
@@ -349,7 +358,10 @@ fn lsp_session_case(stats: &Shared, text: &str, actions: &[(u8, u32, u32, u32, u
     // server's loop ends.
     let session = move || -> Result<(), TestCaseError> {
         let send_req = |id: i32, method: &str, params: serde_json::Value| {
-            client.sender.send(Message::Request(Request::new(RequestId::from(id), method.into(), params))).unwrap();
+            client
+                .sender
+                .send(Message::Request(Request::new(RequestId::from(id), method.into(), params)))
+                .unwrap();
         };
         let send_note = |method: &str, params: serde_json::Value| {
             client.sender.send(Message::Notification(Notification::new(method.into(), params))).unwrap();
@@ -367,7 +379,10 @@ fn lsp_session_case(stats: &Shared, text: &str, actions: &[(u8, u32, u32, u32, u
         send_req(1, "initialize", json!({"capabilities": {}}));
         wait(1)?;
         send_note("initialized", json!({}));
-        send_note("textDocument/didOpen", json!({"textDocument": {"uri": uri, "languageId": "isl", "version": 1, "text": text}}));
+        send_note(
+            "textDocument/didOpen",
+            json!({"textDocument": {"uri": uri, "languageId": "isl", "version": 1, "text": text}}),
+        );
         let mut id = 2;
         for &(kind, line, character, len, tok) in &actions {
             let pos = json!({"line": line, "character": character});
@@ -395,7 +410,11 @@ fn lsp_session_case(stats: &Shared, text: &str, actions: &[(u8, u32, u32, u32, u
                     continue;
                 }
             };
-            send_req(id, method, json!({"textDocument": {"uri": uri}, "position": pos, "options": {"tabSize": 4, "insertSpaces": true}}));
+            send_req(
+                id,
+                method,
+                json!({"textDocument": {"uri": uri}, "position": pos, "options": {"tabSize": 4, "insertSpaces": true}}),
+            );
             let r = wait(id)?;
             prop_assert!(r.response_result.is_ok(), "{method} answered an error: {:?}", r.response_result);
             id += 1;
@@ -413,9 +432,8 @@ fn lsp_session_case(stats: &Shared, text: &str, actions: &[(u8, u32, u32, u32, u
         joined = Some(j);
         (r, cpu)
     })??;
-    let (served, _) = joined
-        .expect("the session ran")
-        .map_err(|_| TestCaseError::fail("the server thread panicked"))?;
+    let (served, _) =
+        joined.expect("the session ran").map_err(|_| TestCaseError::fail("the server thread panicked"))?;
     prop_assert!(served.is_ok(), "the message loop ended with {served:?}");
     Ok(())
 }

@@ -47,6 +47,8 @@ fn danger_sets_of_every_higher_vehicle_keep_the_queries_linear() {
     let (n, large) = check(400, true);
     assert_eq!(n, 400);
     let ratio = large as f64 / small as f64;
-    println!("reachability visits with danger sets: 100 vehicles {small}, 400 vehicles {large} ({ratio:.2}x)");
+    println!(
+        "reachability visits with danger sets: 100 vehicles {small}, 400 vehicles {large} ({ratio:.2}x)"
+    );
     assert!(ratio < 5.5, "4x the vehicles took {ratio:.1}x the reachability work ({small} -> {large})");
 }

@@ -131,7 +131,8 @@ fn every_front_end_code_has_a_fixture() {
 
 #[test]
 fn expect_directives_are_read() {
-    let codes = expected_codes("set a = x;\n// expect: E0208, E0201\n  // expect: W0102\n// expected: E0999\n");
+    let codes =
+        expected_codes("set a = x;\n// expect: E0208, E0201\n  // expect: W0102\n// expected: E0999\n");
     let want: BTreeSet<String> = ["E0201", "E0208", "W0102"].into_iter().map(String::from).collect();
     assert_eq!(codes, want);
 }

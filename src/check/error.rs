@@ -93,16 +93,48 @@ impl Temporal {
 #[derive(Clone, Debug, PartialEq)]
 pub enum CheckError {
     // ---- modules and declarations ---------------------------------------------------------
-    ModuleNotFound { span: Span, written: String, stdlib: Vec<String>, suggestion: Option<String>, std: bool },
-    NotAnIslFile { span: Span, rel: String },
-    ModuleUnreadable { span: Span, rel: String, reason: String, looked_for: String },
+    ModuleNotFound {
+        span: Span,
+        written: String,
+        stdlib: Vec<String>,
+        suggestion: Option<String>,
+        std: bool,
+    },
+    NotAnIslFile {
+        span: Span,
+        rel: String,
+    },
+    ModuleUnreadable {
+        span: Span,
+        rel: String,
+        reason: String,
+        looked_for: String,
+    },
     /// Models, sets and constants share one namespace.
-    DefinedTwice { name: String, span: Span, first: Span },
-    GridTwice { model: String, span: Span, first: Span },
-    VehicleTwice { name: String, span: Span, first: Span },
+    DefinedTwice {
+        name: String,
+        span: Span,
+        first: Span,
+    },
+    GridTwice {
+        model: String,
+        span: Span,
+        first: Span,
+    },
+    VehicleTwice {
+        name: String,
+        span: Span,
+        first: Span,
+    },
     /// `horizon`, `priority` or `clearance` declared twice.
-    DeclaredTwice { what: &'static str, span: Span, first: Span },
-    NotImportable { span: Span },
+    DeclaredTwice {
+        what: &'static str,
+        span: Span,
+        first: Span,
+    },
+    NotImportable {
+        span: Span,
+    },
 
     // ---- calls ------------------------------------------------------------------------------
     UnknownParameter {
@@ -114,20 +146,69 @@ pub enum CheckError {
         suggestion: Option<String>,
         params: Vec<String>,
     },
-    TooManyArguments { callee_kind: &'static str, callee: String, takes: usize, given: usize, span: Span, decl_span: Span },
-    ParameterTwice { param: String, span: Span },
-    MissingArgument { callee_kind: &'static str, callee: String, param: String, span: Span, param_span: Span },
+    TooManyArguments {
+        callee_kind: &'static str,
+        callee: String,
+        takes: usize,
+        given: usize,
+        span: Span,
+        decl_span: Span,
+    },
+    ParameterTwice {
+        param: String,
+        span: Span,
+    },
+    MissingArgument {
+        callee_kind: &'static str,
+        callee: String,
+        param: String,
+        span: Span,
+        param_span: Span,
+    },
 
     // ---- constants and expressions ----------------------------------------------------------
-    ConstantsTooDeep { span: Span, depth: usize },
-    ConstantCycle { name: String, span: Span, cycle: String },
-    NumberOutOfRange { span: Span },
-    Forbidden { what: &'static str, name: String, context: &'static str, span: Span },
-    SetAsNumber { name: String, span: Span, context: &'static str },
-    UnknownName { name: String, span: Span, context: &'static str, suggestion: Option<String> },
+    ConstantsTooDeep {
+        span: Span,
+        depth: usize,
+    },
+    ConstantCycle {
+        name: String,
+        span: Span,
+        cycle: String,
+    },
+    NumberOutOfRange {
+        span: Span,
+    },
+    Forbidden {
+        what: &'static str,
+        name: String,
+        context: &'static str,
+        span: Span,
+    },
+    SetAsNumber {
+        name: String,
+        span: Span,
+        context: &'static str,
+    },
+    UnknownName {
+        name: String,
+        span: Span,
+        context: &'static str,
+        suggestion: Option<String>,
+    },
     /// A state of another model inside a set over `model`.
-    StateOfOtherModel { name: String, span: Span, owners: Vec<String>, model: String },
-    Arity { func: String, takes: usize, given: usize, span: Span },
+    StateOfOtherModel {
+        name: String,
+        span: Span,
+        owners: Vec<String>,
+        model: String,
+    },
+    Arity {
+        func: String,
+        takes: usize,
+        given: usize,
+        span: Span,
+    },
     /// `what` must be of dimension `expected` but is `found`.
     Mismatch {
         span: Span,
@@ -137,41 +218,151 @@ pub enum CheckError {
         secondary: Option<(Span, String)>,
         note: Option<String>,
     },
-    SqrtOfOddPower { span: Span, dim: Dimension },
-    UnknownFunction { name: String, span: Span, suggestion: Option<String>, is_set: bool },
-    NonFiniteConstant { span: Span, value: f64 },
-    AddDimensions { subtract: bool, symbol: &'static str, left: (Span, Dimension), right: (Span, Dimension) },
-    ExponentNotConstant { span: Span },
-    ExponentNotWhole { span: Span, exponent: f64 },
-    UnitPowerOutOfRange { span: Span, text: String },
-    NotConstant { what: String, span: Span },
-    NotFinite { what: String, span: Span, value: f64 },
+    SqrtOfOddPower {
+        span: Span,
+        dim: Dimension,
+    },
+    UnknownFunction {
+        name: String,
+        span: Span,
+        suggestion: Option<String>,
+        is_set: bool,
+    },
+    NonFiniteConstant {
+        span: Span,
+        value: f64,
+    },
+    AddDimensions {
+        subtract: bool,
+        symbol: &'static str,
+        left: (Span, Dimension),
+        right: (Span, Dimension),
+    },
+    ExponentNotConstant {
+        span: Span,
+    },
+    ExponentNotWhole {
+        span: Span,
+        exponent: f64,
+    },
+    UnitPowerOutOfRange {
+        span: Span,
+        text: String,
+    },
+    NotConstant {
+        what: String,
+        span: Span,
+    },
+    NotFinite {
+        what: String,
+        span: Span,
+        value: f64,
+    },
 
     // ---- sets ---------------------------------------------------------------------------------
-    TemporalInSet { op: Temporal, span: Span },
-    ConflictInSet { span: Span },
-    CompareDimensions { left: (Span, Dimension), right: (Span, Dimension) },
-    NotLinear { span: Span, text: String },
-    IntervalOutOfOrder { span: Span, lo: f64, hi: f64 },
-    StateRepeatedInTuple { name: String, span: Span },
-    NotAStateOfModel { name: String, span: Span, model: String, suggestion: Option<String>, states: Vec<String> },
-    PointArity { expected: usize, found: usize, span: Span },
-    BoxArity { vars: usize, found: usize, span: Span },
-    BoxOutOfOrder { span: Span, lo: f64, hi: f64 },
-    BallMixedDimensions { span: Span },
-    BallRadius { span: Span, radius: f64 },
-    PolygonNotPlanar { span: Span, vars: usize },
-    PolygonFewVertices { span: Span, vertices: usize },
-    PolygonNoArea { span: Span },
-    PolygonNotConvex { span: Span },
-    PolygonSelfCrossing { span: Span },
-    NumberNotSet { name: String, span: Span },
-    StateNotSet { name: String, span: Span },
-    NotASet { name: String, span: Span },
-    UnknownSet { name: String, span: Span, suggestion: Option<String> },
-    SetsTooDeep { span: Span, depth: usize },
-    SetCycle { name: String, span: Span, cycle: String },
-    SetOverOtherModel { set: String, home: String, model: String, span: Span, decl_span: Span },
+    TemporalInSet {
+        op: Temporal,
+        span: Span,
+    },
+    ConflictInSet {
+        span: Span,
+    },
+    CompareDimensions {
+        left: (Span, Dimension),
+        right: (Span, Dimension),
+    },
+    NotLinear {
+        span: Span,
+        text: String,
+    },
+    IntervalOutOfOrder {
+        span: Span,
+        lo: f64,
+        hi: f64,
+    },
+    StateRepeatedInTuple {
+        name: String,
+        span: Span,
+    },
+    NotAStateOfModel {
+        name: String,
+        span: Span,
+        model: String,
+        suggestion: Option<String>,
+        states: Vec<String>,
+    },
+    PointArity {
+        expected: usize,
+        found: usize,
+        span: Span,
+    },
+    BoxArity {
+        vars: usize,
+        found: usize,
+        span: Span,
+    },
+    BoxOutOfOrder {
+        span: Span,
+        lo: f64,
+        hi: f64,
+    },
+    BallMixedDimensions {
+        span: Span,
+    },
+    BallRadius {
+        span: Span,
+        radius: f64,
+    },
+    PolygonNotPlanar {
+        span: Span,
+        vars: usize,
+    },
+    PolygonFewVertices {
+        span: Span,
+        vertices: usize,
+    },
+    PolygonNoArea {
+        span: Span,
+    },
+    PolygonNotConvex {
+        span: Span,
+    },
+    PolygonSelfCrossing {
+        span: Span,
+    },
+    NumberNotSet {
+        name: String,
+        span: Span,
+    },
+    StateNotSet {
+        name: String,
+        span: Span,
+    },
+    NotASet {
+        name: String,
+        span: Span,
+    },
+    UnknownSet {
+        name: String,
+        span: Span,
+        suggestion: Option<String>,
+    },
+    SetsTooDeep {
+        span: Span,
+        depth: usize,
+    },
+    SetCycle {
+        name: String,
+        span: Span,
+        cycle: String,
+    },
+    SetOverOtherModel {
+        set: String,
+        home: String,
+        model: String,
+        span: Span,
+        decl_span: Span,
+    },
     /// A set naming states of two models; `other` is the state of the first model, when the
     /// two are a pair no model has together.
     SetMixesModels {
@@ -181,67 +372,243 @@ pub enum CheckError {
         state: (String, Span),
         other: Option<(String, Span)>,
     },
-    UnusedSet { name: String, span: Span },
+    UnusedSet {
+        name: String,
+        span: Span,
+    },
 
     // ---- specifications -----------------------------------------------------------------------
-    NegatedTemporal { op: Temporal, span: Span },
-    NestedTemporal { op: Temporal, span: Span, outer: Temporal, outer_span: Span },
-    ConflictNotAvoided { span: Span },
-    TimeBoundsOutOfOrder { span: Span, lo: f64, hi: f64 },
-    TimeBoundOutsideHorizon { span: Span, horizon: f64 },
-    ConflictWithLower { vehicle: String, other: String, span: Span, higher: Vec<String> },
-    UnknownVehicle { name: String, span: Span, suggestion: Option<String>, not_in_order: bool },
+    NegatedTemporal {
+        op: Temporal,
+        span: Span,
+    },
+    NestedTemporal {
+        op: Temporal,
+        span: Span,
+        outer: Temporal,
+        outer_span: Span,
+    },
+    ConflictNotAvoided {
+        span: Span,
+    },
+    TimeBoundsOutOfOrder {
+        span: Span,
+        lo: f64,
+        hi: f64,
+    },
+    TimeBoundOutsideHorizon {
+        span: Span,
+        horizon: f64,
+    },
+    ConflictWithLower {
+        vehicle: String,
+        other: String,
+        span: Span,
+        higher: Vec<String>,
+    },
+    UnknownVehicle {
+        name: String,
+        span: Span,
+        suggestion: Option<String>,
+        not_in_order: bool,
+    },
 
     // ---- vehicles, time, priority -------------------------------------------------------------
-    NoHorizon { span: Span },
-    HorizonNotPositive { span: Span, value: f64 },
-    HorizonNotMultiple { span: Span, horizon: f64, step: f64 },
-    TooManySamples { span: Span, samples: f64 },
-    WindowWidthOutsideHorizon { span: Span, horizon: f64 },
-    MinSamplesOutOfRange { span: Span, max: usize },
-    WindowOutOfOrder { span: Span, lo: f64, hi: f64 },
-    WindowOutsideHorizon { span: Span, horizon: f64 },
-    NoPriority { span: Span, names: Vec<String> },
-    PriorityTwice { name: String, span: Span, first: Span },
-    PriorityIncomplete { span: Span, missing: Vec<String> },
-    NegativeClearance { span: Span, value: f64 },
-    MissingVehicleItem { vehicle: String, item: VehicleItem, span: Span },
-    VehicleItemTwice { vehicle: String, item: VehicleItem, span: Span, first: Span },
-    BadFootprint { span: Span, radius: f64 },
+    NoHorizon {
+        span: Span,
+    },
+    HorizonNotPositive {
+        span: Span,
+        value: f64,
+    },
+    HorizonNotMultiple {
+        span: Span,
+        horizon: f64,
+        step: f64,
+    },
+    TooManySamples {
+        span: Span,
+        samples: f64,
+    },
+    WindowWidthOutsideHorizon {
+        span: Span,
+        horizon: f64,
+    },
+    MinSamplesOutOfRange {
+        span: Span,
+        max: usize,
+    },
+    WindowOutOfOrder {
+        span: Span,
+        lo: f64,
+        hi: f64,
+    },
+    WindowOutsideHorizon {
+        span: Span,
+        horizon: f64,
+    },
+    NoPriority {
+        span: Span,
+        names: Vec<String>,
+    },
+    PriorityTwice {
+        name: String,
+        span: Span,
+        first: Span,
+    },
+    PriorityIncomplete {
+        span: Span,
+        missing: Vec<String>,
+    },
+    NegativeClearance {
+        span: Span,
+        value: f64,
+    },
+    MissingVehicleItem {
+        vehicle: String,
+        item: VehicleItem,
+        span: Span,
+    },
+    VehicleItemTwice {
+        vehicle: String,
+        item: VehicleItem,
+        span: Span,
+        first: Span,
+    },
+    BadFootprint {
+        span: Span,
+        radius: f64,
+    },
 
     // ---- models and grids ---------------------------------------------------------------------
-    UnitNotOfDimension { unit: String, dim: Dimension, found: Dimension, span: Span },
-    DeclaredTwiceInModel { name: String, model: String, span: Span, first: Span },
-    PeriodicNotAngle { state: String, dim: Dimension, span: Span },
-    VariableBoundsOutOfOrder { what: String, name: String, span: Span, lo: f64, hi: f64 },
-    EquationForNonState { name: String, model: String, span: Span, suggestion: Option<String> },
-    TwoEquations { state: String, span: Span, first: Span },
-    NotAffine { state: String, span: Span, text: String },
-    NoEquation { state: String, model: String, span: Span },
-    PositionTwice { span: Span, first: Span },
-    PositionNotState { name: String, span: Span, suggestion: Option<String> },
-    NoUsableEquation { state: String, span: Span },
-    GridAxisNotState { name: String, model: String, span: Span, states: Vec<String>, suggestion: Option<String> },
-    GridAxisTwice { state: String, span: Span, first: Span },
-    AxisCount { state: String, count: String, span: Span },
-    AxisOutOfOrder { state: String, span: Span, lo: f64, hi: f64 },
-    AxisOpenLower { span: Span },
-    PeriodicAxisClosed { state: String, span: Span },
-    AxisPeriodicStateNot { state: String, span: Span },
-    PeriodicAxisSpan { state: String, span: Span, width: f64 },
-    GridMissingAxis { model: String, state: String, span: Span },
+    UnitNotOfDimension {
+        unit: String,
+        dim: Dimension,
+        found: Dimension,
+        span: Span,
+    },
+    DeclaredTwiceInModel {
+        name: String,
+        model: String,
+        span: Span,
+        first: Span,
+    },
+    PeriodicNotAngle {
+        state: String,
+        dim: Dimension,
+        span: Span,
+    },
+    VariableBoundsOutOfOrder {
+        what: String,
+        name: String,
+        span: Span,
+        lo: f64,
+        hi: f64,
+    },
+    EquationForNonState {
+        name: String,
+        model: String,
+        span: Span,
+        suggestion: Option<String>,
+    },
+    TwoEquations {
+        state: String,
+        span: Span,
+        first: Span,
+    },
+    NotAffine {
+        state: String,
+        span: Span,
+        text: String,
+    },
+    NoEquation {
+        state: String,
+        model: String,
+        span: Span,
+    },
+    PositionTwice {
+        span: Span,
+        first: Span,
+    },
+    PositionNotState {
+        name: String,
+        span: Span,
+        suggestion: Option<String>,
+    },
+    NoUsableEquation {
+        state: String,
+        span: Span,
+    },
+    GridAxisNotState {
+        name: String,
+        model: String,
+        span: Span,
+        states: Vec<String>,
+        suggestion: Option<String>,
+    },
+    GridAxisTwice {
+        state: String,
+        span: Span,
+        first: Span,
+    },
+    AxisCount {
+        state: String,
+        count: String,
+        span: Span,
+    },
+    AxisOutOfOrder {
+        state: String,
+        span: Span,
+        lo: f64,
+        hi: f64,
+    },
+    AxisOpenLower {
+        span: Span,
+    },
+    PeriodicAxisClosed {
+        state: String,
+        span: Span,
+    },
+    AxisPeriodicStateNot {
+        state: String,
+        span: Span,
+    },
+    PeriodicAxisSpan {
+        state: String,
+        span: Span,
+        width: f64,
+    },
+    GridMissingAxis {
+        model: String,
+        state: String,
+        span: Span,
+    },
     /// A grid or a vehicle naming a model that is not declared (`grid` says which).
-    UnknownModel { name: String, span: Span, suggestion: Option<String>, in_stdlib: bool, grid: bool },
-    NoGrid { model: String, span: Span },
+    UnknownModel {
+        name: String,
+        span: Span,
+        suggestion: Option<String>,
+        in_stdlib: bool,
+        grid: bool,
+    },
+    NoGrid {
+        model: String,
+        span: Span,
+    },
 }
 
 impl CheckError {
     /// A dimension mismatch with a second place (the other operand, the interval's unit).
     pub fn with_other(self, span: Span, label: &str) -> CheckError {
         match self {
-            CheckError::Mismatch { span: s, what, expected, found, note, .. } => {
-                CheckError::Mismatch { span: s, what, expected, found, secondary: Some((span, label.into())), note }
-            }
+            CheckError::Mismatch { span: s, what, expected, found, note, .. } => CheckError::Mismatch {
+                span: s,
+                what,
+                expected,
+                found,
+                secondary: Some((span, label.into())),
+                note,
+            },
             other => other,
         }
     }

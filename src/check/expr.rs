@@ -2,8 +2,8 @@
 //! decompositions the later stages need: affine in inputs/disturbances (dynamics) and linear in
 //! the state (half-planes and intervals).
 
-use super::units::{self, compatible, join};
 use super::error::CheckError;
+use super::units::{self, compatible, join};
 use super::{Cx, suggest};
 use crate::model::{BinaryOp, Dimension, Expr, UnaryOp};
 use crate::source::Span;
@@ -267,7 +267,8 @@ impl Cx<'_> {
                     let (a, b) = (it.next().flatten()?, it.next().flatten()?);
                     if !compatible(a.dim, b.dim) {
                         let what = format!("the arguments of `{}`", func.name);
-                        self.diags.push(mismatch(b.span, &what, a.dim, b.dim).with_other(a.span, "first argument"));
+                        self.diags
+                            .push(mismatch(b.span, &what, a.dim, b.dim).with_other(a.span, "first argument"));
                         return None;
                     }
                     let dim = if op == BinaryOp::Atan2 { Dimension::ANGLE } else { join(a.dim, b.dim) };

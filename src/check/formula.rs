@@ -16,9 +16,9 @@
 //!   danger set of higher-priority vehicles is avoided, never sought.
 
 use super::Cx;
+use super::error::{CheckError, Temporal};
 use super::hir::{Formula, FormulaKind, Interval, ModelId, VehicleId};
 use super::sets::SetEnv;
-use super::error::{CheckError, Temporal};
 use crate::model::{Dimension, Model};
 use crate::source::Span;
 use crate::syntax::ast::{Logic, LogicKind, TimeBound};
@@ -68,7 +68,12 @@ impl Cx<'_> {
                     return;
                 }
                 if let Some((o, s)) = outer {
-                    self.diags.push(CheckError::NestedTemporal { op: name, span: l.op_span, outer: o, outer_span: s });
+                    self.diags.push(CheckError::NestedTemporal {
+                        op: name,
+                        span: l.op_span,
+                        outer: o,
+                        outer_span: s,
+                    });
                     return;
                 }
                 let here = Some((name, l.op_span));

@@ -14,6 +14,10 @@
 //! 5. vehicles ([`vehicles`]): model instance, grid, entry/exit/windows, spec ([`formula`],
 //!    including the LTL-fragment check), priority and `conflict(...)`;
 //! 6. lints ([`lints`]) on the finished HIR.
+//!
+//! Every error is a fact, a [`CheckError`] ([`error`]); its words live in that module's
+//! `IntoDiagnostic`, so the passes above decide what is wrong and never how to say it. The
+//! W01xx lints word their own warnings ([`lints`]).
 
 pub mod error;
 pub mod expr;
@@ -27,10 +31,10 @@ pub mod units;
 pub mod vehicles;
 
 use crate::diagnostic::{Code, Diagnostic, Diagnostics};
-pub use error::{CheckError, suggest};
 use crate::model::{Dimension, GridSpec, Model};
 use crate::source::{SourceId, SourceMap, Span};
 use crate::syntax::{self, ast};
+pub use error::{CheckError, suggest};
 use expr::{Binding, Scope};
 use hir::{Hir, ModelDef, ModelId, SetDef, SetId};
 use indexmap::IndexMap;
@@ -284,7 +288,10 @@ pub(crate) fn match_args<'a>(
             continue;
         }
         if std::mem::replace(&mut taken[idx], true) {
-            diags.push(CheckError::ParameterTwice { param: callee.params[idx].name.name.clone(), span: a.span });
+            diags.push(CheckError::ParameterTwice {
+                param: callee.params[idx].name.name.clone(),
+                span: a.span,
+            });
             ok = false;
             continue;
         }
@@ -484,7 +491,11 @@ impl<'a> Cx<'a> {
                 };
                 if let Some(n) = name {
                     if let Some(prev) = first.get(&n.name) {
-                        self.diags.push(CheckError::DefinedTwice { name: n.name.clone(), span: n.span, first: *prev });
+                        self.diags.push(CheckError::DefinedTwice {
+                            name: n.name.clone(),
+                            span: n.span,
+                            first: *prev,
+                        });
                         continue;
                     }
                     first.insert(n.name.clone(), n.span);

@@ -6,9 +6,9 @@
 //! (`rhs` must have the dimension of the state per second) and split into
 //! `ż = f(z) + G(z) u + H(z) w` ([`super::expr::affine`]); the offending term is named otherwise.
 
+use super::error::CheckError;
 use super::expr::{self, Binding, Scope, Var};
 use super::units::compatible;
-use super::error::CheckError;
 use super::{Cx, Instance, suggest};
 use crate::diagnostic::Diagnostics;
 use crate::model::{AffineDynamics, BoundedVar, Dimension, GridAxis, GridSpec, Model, StateVar};
@@ -174,7 +174,11 @@ impl Cx<'_> {
                 continue;
             };
             if let Some(prev) = seen_eq[i] {
-                self.diags.push(CheckError::TwoEquations { state: eq.state.name.clone(), span: eq.span, first: prev });
+                self.diags.push(CheckError::TwoEquations {
+                    state: eq.state.name.clone(),
+                    span: eq.span,
+                    first: prev,
+                });
                 continue;
             }
             seen_eq[i] = Some(eq.span);
@@ -303,7 +307,11 @@ impl Cx<'_> {
                 continue;
             };
             if let Some((_, prev)) = &axes[i] {
-                self.diags.push(CheckError::GridAxisTwice { state: a.name.name.clone(), span: a.span, first: *prev });
+                self.diags.push(CheckError::GridAxisTwice {
+                    state: a.name.name.clone(),
+                    span: a.span,
+                    first: *prev,
+                });
                 continue;
             }
             let st = &m.states[i];
@@ -323,7 +331,12 @@ impl Cx<'_> {
                 }
             };
             if lo >= hi {
-                self.diags.push(CheckError::AxisOutOfOrder { state: st.name.clone(), span: a.bounds.span, lo, hi });
+                self.diags.push(CheckError::AxisOutOfOrder {
+                    state: st.name.clone(),
+                    span: a.bounds.span,
+                    lo,
+                    hi,
+                });
                 continue;
             }
             if a.bounds.lo_open {
@@ -333,11 +346,15 @@ impl Cx<'_> {
             let periodic = a.bounds.hi_open;
             match (st.period, periodic) {
                 (Some(_), false) => {
-                    self.diags.push(CheckError::PeriodicAxisClosed { state: st.name.clone(), span: a.bounds.span });
+                    self.diags
+                        .push(CheckError::PeriodicAxisClosed { state: st.name.clone(), span: a.bounds.span });
                     continue;
                 }
                 (None, true) => {
-                    self.diags.push(CheckError::AxisPeriodicStateNot { state: st.name.clone(), span: a.bounds.span });
+                    self.diags.push(CheckError::AxisPeriodicStateNot {
+                        state: st.name.clone(),
+                        span: a.bounds.span,
+                    });
                     continue;
                 }
                 (Some(p), true) if ((hi - lo) - p).abs() > 1e-9 * p => {

@@ -11,9 +11,9 @@
 //! `(x, y) in box(...)`, `ball(centre, r)`, `polygon(p1, p2, ...)` (convex, either orientation;
 //! stored counter-clockwise), and `and or not minus implies` (also `∧ ∨ ¬ ∖ →`).
 
+use super::error::{CheckError, Temporal};
 use super::expr::{self, Binding, Scope, Term, Var};
 use super::units::compatible;
-use super::error::{CheckError, Temporal};
 use super::{Cx, names_in_expr, suggest};
 use crate::diagnostic::{Code, Diagnostics};
 use crate::model::{Dimension, Model, SetExpr};
@@ -142,7 +142,8 @@ impl Cx<'_> {
         for (k, (op, _)) in rest.iter().enumerate() {
             let (a, b) = (&terms[k], &terms[k + 1]);
             if !compatible(a.dim, b.dim) {
-                self.diags.push(CheckError::CompareDimensions { left: (a.span, a.dim), right: (b.span, b.dim) });
+                self.diags
+                    .push(CheckError::CompareDimensions { left: (a.span, a.dim), right: (b.span, b.dim) });
                 return None;
             }
             // a <= b  <=>  a - b <= 0 ;  a >= b  <=>  b - a <= 0
@@ -253,7 +254,11 @@ impl Cx<'_> {
 
     fn point(&mut self, p: &ast::Point, dims: &[Dimension], scope: &Scope) -> Option<Vec<f64>> {
         if p.coords.len() != dims.len() {
-            self.diags.push(CheckError::PointArity { expected: dims.len(), found: p.coords.len(), span: p.span });
+            self.diags.push(CheckError::PointArity {
+                expected: dims.len(),
+                found: p.coords.len(),
+                span: p.span,
+            });
             return None;
         }
         let unit = match &p.unit {
@@ -301,7 +306,11 @@ impl Cx<'_> {
         match shape {
             ast::Shape::Box(ivs) => {
                 if ivs.len() != axes.len() {
-                    self.diags.push(CheckError::BoxArity { vars: axes.len(), found: ivs.len(), span: shape_span });
+                    self.diags.push(CheckError::BoxArity {
+                        vars: axes.len(),
+                        found: ivs.len(),
+                        span: shape_span,
+                    });
                     return None;
                 }
                 let (mut lo, mut hi) = (Vec::new(), Vec::new());
@@ -641,7 +650,8 @@ impl Cx<'_> {
             if homes.is_empty() && !states.is_empty() {
                 // Two names no single model has together (a name both models share, such as
                 // `y`, pairs with neither): the first such pair in source order.
-                let owners: Vec<Vec<String>> = states.iter().map(|(n, _)| self.models_with_state(n)).collect();
+                let owners: Vec<Vec<String>> =
+                    states.iter().map(|(n, _)| self.models_with_state(n)).collect();
                 let pair = (0..states.len()).find_map(|i| {
                     (i + 1..states.len())
                         .find(|&j| !owners[i].iter().any(|m| owners[j].contains(m)))
@@ -662,7 +672,8 @@ impl Cx<'_> {
                     let mut common = owners[0].clone();
                     let mut k = 1;
                     while k < states.len() {
-                        let next: Vec<String> = common.iter().filter(|m| owners[k].contains(m)).cloned().collect();
+                        let next: Vec<String> =
+                            common.iter().filter(|m| owners[k].contains(m)).cloned().collect();
                         if next.is_empty() {
                             break;
                         }

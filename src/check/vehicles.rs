@@ -1,9 +1,9 @@
 //! Vehicles, priority, horizon and clearance -> the [`Hir`].
 
 use super::Cx;
+use super::error::{CheckError, VehicleItem};
 use super::formula::VehicleScope;
 use super::hir::{Hir, Interval, Vehicle, VehicleId, Window};
-use super::error::{CheckError, VehicleItem};
 use super::sets::SetEnv;
 use crate::diagnostic::Code;
 use crate::model::{Dimension, TimeSpec};
@@ -46,7 +46,10 @@ impl Cx<'_> {
             ast::WindowKind::WithinEarliest { width, min_samples } => {
                 let width_v = self.constant(width, &scope, "the window width", Dimension::TIME)?;
                 if width_v < 0.0 || width_v > time.horizon + 1e-9 {
-                    self.diags.push(CheckError::WindowWidthOutsideHorizon { span: width.span, horizon: time.horizon });
+                    self.diags.push(CheckError::WindowWidthOutsideHorizon {
+                        span: width.span,
+                        horizon: time.horizon,
+                    });
                     return None;
                 }
                 let n = match min_samples {
@@ -54,7 +57,10 @@ impl Cx<'_> {
                     Some((text, span)) => match text.parse::<u32>() {
                         Ok(n) if n >= 1 && n as usize <= time.num_samples() => n,
                         _ => {
-                            self.diags.push(CheckError::MinSamplesOutOfRange { span: *span, max: time.num_samples() });
+                            self.diags.push(CheckError::MinSamplesOutOfRange {
+                                span: *span,
+                                max: time.num_samples(),
+                            });
                             return None;
                         }
                     },
@@ -68,7 +74,8 @@ impl Cx<'_> {
                     return None;
                 }
                 if lo < 0.0 || hi > time.horizon + 1e-9 {
-                    self.diags.push(CheckError::WindowOutsideHorizon { span: iv.span, horizon: time.horizon });
+                    self.diags
+                        .push(CheckError::WindowOutsideHorizon { span: iv.span, horizon: time.horizon });
                     return None;
                 }
                 Some(Window::Explicit(Interval { lo, hi }))
@@ -110,7 +117,11 @@ impl Cx<'_> {
             match index.get(id.name.as_str()).copied() {
                 Some(i) => {
                     if let Some(prev) = seen[i] {
-                        diags.push(CheckError::PriorityTwice { name: id.name.clone(), span: id.span, first: prev });
+                        diags.push(CheckError::PriorityTwice {
+                            name: id.name.clone(),
+                            span: id.span,
+                            first: prev,
+                        });
                         ok = false;
                     } else {
                         seen[i] = Some(id.span);
@@ -206,9 +217,12 @@ impl Cx<'_> {
                 let vehicle = v.name.name.clone();
                 match spans {
                     [] => cx.diags.push(CheckError::MissingVehicleItem { vehicle, item, span: v.name.span }),
-                    [first, second, ..] => {
-                        cx.diags.push(CheckError::VehicleItemTwice { vehicle, item, span: *second, first: *first })
-                    }
+                    [first, second, ..] => cx.diags.push(CheckError::VehicleItemTwice {
+                        vehicle,
+                        item,
+                        span: *second,
+                        first: *first,
+                    }),
                     [_] => return true,
                 }
                 false

@@ -10,10 +10,10 @@
 
 use super::{EXIT_ERRORS, EXIT_OK, EXIT_USAGE};
 use crate::check::FsLoader;
-use crate::fmt::{OpStyle, Options, format_source, meaning};
-use crate::source::read_source;
 use crate::diagnostic::render;
+use crate::fmt::{OpStyle, Options, format_source, meaning};
 use crate::source::SourceMap;
+use crate::source::read_source;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 

@@ -4,12 +4,12 @@
 //! The tree goes to stdout; diagnostics (front end, lowering, and the W03xx lints of the stage
 //! shown) go to stderr. Exit codes as for `check`: 0 no errors, 1 errors, 2 usage or I/O.
 
-use crate::source::read_source;
 use super::{ColorChoice, EXIT_ERRORS, EXIT_OK, EXIT_USAGE};
 use crate::check::{FsLoader, check_source};
 use crate::diagnostic::{Diagnostics, render};
 use crate::opt::{self, Analysis};
 use crate::source::SourceMap;
+use crate::source::read_source;
 use crate::tlt::print;
 use clap::ValueEnum;
 use std::path::PathBuf;
@@ -128,7 +128,8 @@ pub fn emit(
         Some(name) => Some(tlt.vehicle_by_name(name).ok_or_else(|| {
             let names: Vec<&str> = tlt.vehicles.iter().map(|v| v.name.as_str()).collect();
             let close = crate::check::suggest(name, names.iter().copied());
-            let hint = close.map_or_else(String::new, |c| format!("; {}", crate::check::error::did_you_mean(&c)));
+            let hint =
+                close.map_or_else(String::new, |c| format!("; {}", crate::check::error::did_you_mean(&c)));
             format!("no vehicle `{name}` (vehicles: {}){hint}", names.join(", "))
         })?),
     };

@@ -2,8 +2,8 @@
 
 use super::comments::{self, Comment};
 use super::{OpStyle, Options};
-use crate::syntax::precedence::{Fixity, LogicOp};
 use crate::syntax::ast::*;
+use crate::syntax::precedence::{Fixity, LogicOp};
 
 const INDENT: &str = "    ";
 

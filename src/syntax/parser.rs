@@ -506,8 +506,9 @@ impl Builder {
                 Expr { kind: ExprKind::Neg(Box::new(rhs)), span }
             })
             .map_infix(|lhs, op, rhs| {
-                let o = ArithOp::of_rule(op.as_rule())
-                    .unwrap_or_else(|| unreachable!("invariant: the Pratt table has no infix {:?}", op.as_rule()));
+                let o = ArithOp::of_rule(op.as_rule()).unwrap_or_else(|| {
+                    unreachable!("invariant: the Pratt table has no infix {:?}", op.as_rule())
+                });
                 let span = lhs.span.to(rhs.span);
                 Expr { kind: ExprKind::Binary(o, Box::new(lhs), Box::new(rhs)), span }
             })
