@@ -20,7 +20,7 @@
 //! - around them: [`fmt::format_source`] (the canonical layout, which never changes the checked
 //!   meaning, [`fmt::meaning`]), [`lsp::serve`] (the language server's message loop),
 //!   [`control`] and [`sim`] (queries and closed-loop simulation of a results directory),
-//!   [`plot`], and [`cli`] (one file per subcommand).
+//!   [`plot`], and [`cli`] (one file per subcommand; every exit code is defined in [`exit`]).
 //!
 //! Each stage is a plain function from the previous stage's type to its own, plus diagnostics;
 //! later stages run only when earlier ones reported no errors. Sources are read in one place,
@@ -37,6 +37,7 @@ pub mod check;
 pub mod cli;
 pub mod control;
 pub mod diagnostic;
+pub mod exit;
 pub mod fmt;
 pub mod fsread;
 pub mod hj;
