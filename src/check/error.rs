@@ -372,6 +372,12 @@ pub enum CheckError {
         state: (String, Span),
         other: Option<(String, Span)>,
     },
+    /// W0110: an angle beyond a full turn written as a plain number (radians).
+    AngleWithoutUnit {
+        what: String,
+        span: Span,
+        value: f64,
+    },
     UnusedSet {
         name: String,
         span: Span,
@@ -939,6 +945,16 @@ impl IntoDiagnostic for CheckError {
                 };
                 d.with_note("a set lives in the state space of exactly one model")
             }
+            E::AngleWithoutUnit { what, span, value } => Diagnostic::warning(
+                Code::W0110,
+                format!("{what} is {} rad, more than a full turn", super::sets::fmt(value)),
+            )
+            .with_primary(span, "a plain number is an angle in radians")
+            .with_help(format!(
+                "did you mean `{} deg` ({} rad)? Write the unit to silence this",
+                super::sets::fmt(value),
+                super::sets::fmt(value.to_radians())
+            )),
             E::UnusedSet { name, span } => Diagnostic::warning(Code::W0201, format!("set `{name}` is never used"))
                 .with_primary(span, "declared here")
                 .with_help("use it in a vehicle's entry, exit or spec, or remove it"),

@@ -368,18 +368,7 @@ impl Cx<'_> {
         // An angle written as a plain number is in radians; beyond a full turn it was most
         // likely meant in degrees (`heading(90)`).
         if dim == Dimension::ANGLE && t.dim == Dimension::NONE && v.abs() > std::f64::consts::TAU + 1e-9 {
-            self.diags.push(
-                Diagnostic::warning(
-                    Code::W0110,
-                    format!("{what} is {} rad, more than a full turn", super::sets::fmt(v)),
-                )
-                .with_primary(t.span, "a plain number is an angle in radians")
-                .with_help(format!(
-                    "did you mean `{} deg` ({} rad)? Write the unit to silence this",
-                    super::sets::fmt(v),
-                    super::sets::fmt(v.to_radians())
-                )),
-            );
+            self.diags.push(CheckError::AngleWithoutUnit { what: what.to_string(), span: t.span, value: v });
         }
         Some(v)
     }

@@ -444,7 +444,9 @@ fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
         let (hx, hy) = (md.grid.axes[px].spacing(), md.grid.axes[py].spacing());
         let physical = hir.clearance + v.footprint + lower_footprint;
         let sweep = 0.5 * speed[2] * dt;
-        if (speed[0] * dt > hx * (1.0 + 1e-9) || speed[1] * dt > hy * (1.0 + 1e-9)) && sweep > physical * (1.0 + 1e-9) {
+        if (speed[0] * dt > hx * (1.0 + 1e-9) || speed[1] * dt > hy * (1.0 + 1e-9))
+            && sweep > physical * (1.0 + 1e-9)
+        {
             match groups.iter_mut().find(|g| g.0 == v.model && g.1 == speed) {
                 Some(g) => g.2.push(v.name.clone()),
                 None => groups.push((v.model, speed, vec![v.name.clone()])),

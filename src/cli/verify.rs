@@ -6,7 +6,6 @@
 //! Exit codes: 0 every vehicle feasible; 3 the run completed and some vehicle is infeasible;
 //! 1 errors in the file or in the run; 2 usage or I/O errors (unreadable file, bad `--grid`).
 
-use super::check::read_source;
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
 use crate::check::hir::Hir;
 use crate::check::{FsLoader, check_source};
@@ -15,6 +14,7 @@ use crate::diagnostic::Code;
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
 use crate::hj::Accuracy;
 use crate::source::SourceMap;
+use crate::source::read_source;
 use crate::verify::cache::{Cache, cache_unavailable_warning};
 use crate::verify::output::{RefineReport, RefineVehicle, percent};
 use crate::verify::output::{human_bytes, human_summary};

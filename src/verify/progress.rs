@@ -1,9 +1,11 @@
 //! Progress of the runtime's passes, for `islc verify`.
 //!
-//! The runtime knows nothing of terminals: it calls a `FnMut(done, total)` once per output time
-//! sample it has finished ([`SampleProgress`]; any such closure implements it). The executor
-//! makes one [`PassProgress`] per pass from a [`Progress`] and hands the runtime
-//! [`PassProgress::callback`]. What the user sees depends on the [`ProgressMode`]:
+//! The runtime knows nothing of terminals: `hj::solve` calls a closure with an `hj::Progress`
+//! once per output time sample it has finished. The executor (`verify/exec.rs`) makes one
+//! [`PassProgress`] per pass from a [`Progress`] and forwards each call to
+//! [`PassProgress::update`]. ([`SampleProgress`] is that `(done, total)` interface as a trait,
+//! which any `FnMut(done, total)` and [`PassProgress`] implement; [`PassProgress::callback`]
+//! gives it as a closure.) What the user sees depends on the [`ProgressMode`]:
 //!
 //! - [`ProgressMode::Bars`] (stderr is a terminal): an indicatif bar per pass with samples done,
 //!   elapsed time and ETA, left on screen when the pass ends;
