@@ -3,7 +3,7 @@
 //! f32; target exit2, constraint = east arm westbound lane ∪ stem southbound lane ∪ crossing box.
 //!
 //! ```text
-//! cargo bench --bench offline -- [--grid 31|21|11] [--preset high] [--threads N] [--dump V.npy]
+//! cargo bench --bench offline -- [--grid 31|21|11] [--preset high] [--threads N] [--isa avx2] [--dump V.npy]
 //! ```
 //! Prints wall time, steps, per-step time and node-updates per second (`nodes × stages / s`).
 //! `--dump` writes V(z, 0) for `bench/reference/side_by_side.py`.
@@ -12,7 +12,7 @@
 mod hj_common;
 
 use hj_common::{bicycle, bicycle_grid};
-use islc::hj::{self, Accuracy, Dynamics, Grid, Problem, Progress, SolverSettings, TimeField, surface};
+use islc::hj::{self, Accuracy, Dynamics, Grid, Isa, Problem, Progress, SolverSettings, TimeField, surface};
 use islc::model::{SetExpr, TimeSpec};
 use ndarray::ArrayD;
 use std::f64::consts::PI;
@@ -50,7 +50,8 @@ fn main() {
     // g > 0 where the rules are violated: the implicit surface of the allowed set itself.
     let g: ArrayD<f32> = surface::evaluate(&v1_rules(), &grid).expect("constraint");
     let dy = Dynamics::<f32>::new(&bicycle(), &grid).expect("dynamics");
-    let settings = SolverSettings::with_accuracy(preset);
+    let isa = opt("--isa").map(|s| Isa::from_name(&s).expect("--isa baseline|avx2|avx512"));
+    let settings = SolverSettings::with_accuracy(preset).isa(isa);
     let times = TimeSpec { horizon: 10.0, step: 0.2 };
     let setup_s = setup.elapsed().as_secs_f64();
     let mut last_print = Instant::now();
@@ -75,15 +76,19 @@ fn main() {
     let st = tube.stats;
     let nodes = grid.num_nodes() as f64;
     println!(
-        "grid {:?} ({} nodes), preset {}, f32, {} threads",
+        "grid {:?} ({} nodes), preset {}, f32, {} threads, kernel {}",
         grid.shape(),
         grid.num_nodes(),
         preset.name(),
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        st.isa.name()
     );
     println!("setup {setup_s:.3} s");
     println!("wall {:.3} s", st.wall_s);
-    println!("steps {} (dt {:.7} s), stages {}", st.steps, st.dt, st.stages);
+    println!(
+        "steps {} (dt {:.7} s), stages {}, intervals skipped at a fixed point {}",
+        st.steps, st.dt, st.stages, st.skipped_intervals
+    );
     println!(
         "per step {:.2} ms, per stage {:.2} ms",
         1e3 * st.wall_s / st.steps as f64,

@@ -395,3 +395,76 @@ fn guards_report_errors_instead_of_panicking() {
     assert!(matches!(Dynamics::<f32>::new(&m, &grid), Err(SolveError::NonFiniteDynamics { .. })));
     let _ = Expr::Const(0.0);
 }
+
+/// A small bicycle reach-avoid solve (odd plane sizes, so every vector loop has a tail).
+fn bicycle_solve<T: hj::Real>(settings: &SolverSettings, threads: usize, horizon: f64) -> hj::Tube<T> {
+    let grid = Grid::new(&bicycle_grid(9, 7, 5, 5)).expect("grid");
+    let target = SetExpr::Box { axes: vec![0, 1], lo: vec![-0.4, -1.0], hi: vec![-0.1, -0.7] };
+    let obstacle = SetExpr::Ball { axes: vec![0, 1], center: vec![0.0, 0.0], radius: 0.3 };
+    let l: ArrayD<T> = surface::evaluate(&target, &grid).expect("surface");
+    let g: ArrayD<T> = surface::evaluate(&SetExpr::Complement(Box::new(obstacle)), &grid).expect("surface");
+    let dy = Dynamics::<T>::new(&bicycle(), &grid).expect("dynamics");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+    pool.install(|| {
+        hj::solve(
+            &grid,
+            &dy,
+            settings,
+            &TimeSpec { horizon, step: 0.2 },
+            &Problem::ReachAvoid {
+                target: TimeField::Constant(l.view()),
+                constraint: TimeField::Constant(g.view()),
+                terminal: None,
+            },
+            &mut no_progress,
+        )
+        .expect("solve")
+    })
+}
+
+fn same_bits<T: hj::Real>(a: &hj::Tube<T>, b: &hj::Tube<T>) -> bool {
+    a.values.shape() == b.values.shape()
+        && a.values.iter().zip(b.values.iter()).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+#[test]
+fn dispatched_kernels_give_identical_bits() {
+    // Every scheme (each is its own monomorphized kernel), every instruction-set variant this
+    // CPU runs, 1 and 2 threads: the same bits as the baseline variant on one thread.
+    for acc in Accuracy::ALL {
+        let base =
+            bicycle_solve::<f32>(&SolverSettings::with_accuracy(acc).isa(Some(hj::Isa::Baseline)), 1, 1.0);
+        assert_eq!(base.stats.isa, hj::Isa::Baseline);
+        assert!(base.values.iter().any(|&x| x < 0.0) && base.values.iter().any(|&x| x > 0.0));
+        for isa in hj::Isa::ALL {
+            if !isa.available() {
+                eprintln!("{acc:?}: kernel variant `{}` skipped: this CPU cannot run it", isa.name());
+                continue;
+            }
+            for threads in [1, 2] {
+                let t =
+                    bicycle_solve::<f32>(&SolverSettings::with_accuracy(acc).isa(Some(isa)), threads, 1.0);
+                assert_eq!(t.stats.isa, isa);
+                assert!(same_bits(&base, &t), "{acc:?}, kernel {}, {threads} threads differ", isa.name());
+            }
+        }
+    }
+    // f64 (the precision of the reference comparisons) too.
+    let s = |isa| SolverSettings::with_accuracy(Accuracy::High).isa(Some(isa));
+    let base = bicycle_solve::<f64>(&s(hj::Isa::Baseline), 1, 1.0);
+    for isa in hj::Isa::ALL.into_iter().filter(|i| i.available()) {
+        assert!(same_bits(&base, &bicycle_solve::<f64>(&s(isa), 2, 1.0)), "f64, kernel {}", isa.name());
+    }
+}
+
+#[test]
+fn a_fixed_point_stops_the_stepping_with_the_same_bits() {
+    // A long horizon: the tube stops changing, and the skipped samples are what stepping gives.
+    let on = SolverSettings::with_accuracy(Accuracy::Low);
+    let stepped = bicycle_solve::<f32>(&on.clone().fixed_point_stop(false), 2, 30.0);
+    let stopped = bicycle_solve::<f32>(&on, 2, 30.0);
+    assert_eq!(stepped.stats.skipped_intervals, 0);
+    assert!(stopped.stats.skipped_intervals > 0, "no fixed point reached in 30 s");
+    assert!(stopped.stats.steps < stepped.stats.steps);
+    assert!(same_bits(&stepped, &stopped));
+}

@@ -17,6 +17,7 @@
 //! is computed by the same arithmetic, and no reduction crosses nodes).
 
 use super::Real;
+use super::dispatch::{Isa, planes_for};
 use super::dynamics::{Coef, Dynamics, RowCoef};
 use super::stencil::{MAX_G, MAX_ROWS, Stencil};
 use rayon::prelude::*;
@@ -134,8 +135,11 @@ pub(crate) struct Post<'a, T> {
 /// Run one stage over the whole grid. `w` is the field whose derivatives are taken, `base`
 /// the field of the convex combination, `out` the destination (all of the grid's size, C-order
 /// in the solver's internal axis order).
+/// The chunks run in parallel, each in the instruction-set variant `isa` (see
+/// [`super::dispatch`]).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn stage<T: Real, S: Stencil>(
+    isa: Isa,
     lay: &Layout<T>,
     dy: &Dynamics<T>,
     w: &[T],
@@ -145,27 +149,44 @@ pub(crate) fn stage<T: Real, S: Stencil>(
     out: &mut [T],
     scratch: &mut [Scratch<T>],
 ) {
-    let len = lay.plane();
-    let chunk = lay.chunk_planes * len;
-    let outer_dims = lay.plane_strides.len();
+    let chunk = lay.chunk_planes * lay.plane();
     out.par_chunks_mut(chunk).zip(scratch.par_iter_mut()).enumerate().for_each(|(c, (out, sc))| {
-        let p0 = c * lay.chunk_planes;
-        let mut rem = p0;
-        for a in 0..outer_dims {
-            sc.outer[a] = rem / lay.plane_strides[a];
-            rem %= lay.plane_strides[a];
-        }
-        for (i, o) in out.chunks_mut(len).enumerate() {
-            plane::<T, S>(lay, dy, w, base, k, post, p0 + i, o, sc);
-            for a in (0..outer_dims).rev() {
-                sc.outer[a] += 1;
-                if sc.outer[a] < lay.shape[a] {
-                    break;
-                }
-                sc.outer[a] = 0;
-            }
-        }
+        planes_for::<T, S>(isa, lay, dy, w, base, k, post, c * lay.chunk_planes, out, sc)
     });
+}
+
+/// The planes `p0, p0 + 1, ...` of one chunk (`out` holds them). Everything it calls is
+/// inlined, so each instruction-set variant of it is the whole kernel in that variant.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn planes<T: Real, S: Stencil>(
+    lay: &Layout<T>,
+    dy: &Dynamics<T>,
+    w: &[T],
+    base: &[T],
+    k: StageCoefs<T>,
+    post: Post<'_, T>,
+    p0: usize,
+    out: &mut [T],
+    sc: &mut Scratch<T>,
+) {
+    let len = lay.plane();
+    let outer_dims = lay.plane_strides.len();
+    let mut rem = p0;
+    for a in 0..outer_dims {
+        sc.outer[a] = rem / lay.plane_strides[a];
+        rem %= lay.plane_strides[a];
+    }
+    for (i, o) in out.chunks_mut(len).enumerate() {
+        plane::<T, S>(lay, dy, w, base, k, post, p0 + i, o, sc);
+        for a in (0..outer_dims).rev() {
+            sc.outer[a] += 1;
+            if sc.outer[a] < lay.shape[a] {
+                break;
+            }
+            sc.outer[a] = 0;
+        }
+    }
 }
 
 #[inline(always)]

@@ -53,6 +53,7 @@
 // Index loops over equal-length slices are deliberate: they are what LLVM vectorizes.
 #![allow(clippy::needless_range_loop)]
 
+mod dispatch;
 mod dynamics;
 mod error;
 mod grid;
@@ -65,6 +66,7 @@ mod stencil;
 pub mod surface;
 pub mod tube;
 
+pub use dispatch::Isa;
 pub use dynamics::{Coef, Dynamics, InputColumn};
 pub use error::SolveError;
 pub use grid::Grid;

@@ -32,6 +32,8 @@ pub trait Real:
     fn min(self, o: Self) -> Self;
     fn max(self, o: Self) -> Self;
     fn is_finite(self) -> bool;
+    /// The bit pattern, widened to 64 bits (for exact comparisons).
+    fn to_bits(self) -> u64;
     /// The sign with `sign(0) = 0` (as `jnp.sign`), not Rust's `signum` (which gives `±1` for `±0`).
     fn sign0(self) -> Self {
         if self > Self::ZERO {
@@ -73,6 +75,10 @@ macro_rules! impl_real {
             #[inline(always)]
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
+            }
+            #[inline(always)]
+            fn to_bits(self) -> u64 {
+                <$t>::to_bits(self) as u64
             }
         }
     };

@@ -89,6 +89,19 @@ pub struct SolverSettings {
     pub memory_limit: u64,
     /// Refuse a problem needing more CFL sub-steps than this for one output interval.
     pub max_steps_per_interval: u64,
+    /// Force an instruction-set variant of the stage kernel (`None`: the widest this CPU runs;
+    /// a variant the CPU cannot run falls back to that too). Every variant gives the same bits
+    /// (see `hj::dispatch`), so this is for tests and benchmarks; it is not part of cache keys.
+    #[serde(skip)]
+    pub isa: Option<super::Isa>,
+    /// Stop stepping at a fixed point (see [`super::solve`]): the samples after it are copies,
+    /// bit for bit what stepping gives. On by default; off only to measure or test that.
+    #[serde(skip, default = "yes")]
+    pub fixed_point_stop: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for SolverSettings {
@@ -113,6 +126,8 @@ impl SolverSettings {
             cfl: 0.75,
             memory_limit: 8 << 30,
             max_steps_per_interval: 100_000,
+            isa: None,
+            fixed_point_stop: true,
         }
     }
 
@@ -123,6 +138,16 @@ impl SolverSettings {
 
     pub fn dissipation(mut self, d: Dissipation) -> Self {
         self.dissipation = d;
+        self
+    }
+
+    pub fn isa(mut self, isa: Option<super::Isa>) -> Self {
+        self.isa = isa;
+        self
+    }
+
+    pub fn fixed_point_stop(mut self, on: bool) -> Self {
+        self.fixed_point_stop = on;
         self
     }
 

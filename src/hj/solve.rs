@@ -2,6 +2,7 @@
 //! tube, online re-solve), CFL sub-steps between output samples, TVD Runge-Kutta, the value
 //! post-processor once per full step, guards, and progress reporting.
 
+use super::dispatch::Isa;
 use super::kernel::{self, Layout, Post, Scratch, StageCoefs};
 use super::stencil::{Eno2, Stencil, Upwind1, Weno3, Weno5};
 use super::{Dynamics, Grid, Real, Scheme, SolveError, SolverSettings, TimeIntegrator, Tube};
@@ -51,7 +52,7 @@ pub struct Progress {
 }
 
 /// Counters of one solve.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveStats {
     /// Full (Runge-Kutta) steps.
     pub steps: u64,
@@ -61,6 +62,11 @@ pub struct SolveStats {
     pub dt: f64,
     /// Wall time of the time stepping (s), excluding setup.
     pub wall_s: f64,
+    /// Output intervals not stepped because the value had reached a fixed point of the same
+    /// interval map (see [`solve`]): their samples are copies, bit for bit what stepping gives.
+    pub skipped_intervals: u64,
+    /// The instruction-set variant of the stage kernel that ran.
+    pub isa: Isa,
 }
 
 fn check_shape<T>(a: &ArrayViewD<'_, T>, grid: &Grid) -> Result<(), SolveError> {
@@ -72,7 +78,50 @@ fn check_shape<T>(a: &ArrayViewD<'_, T>, grid: &Grid) -> Result<(), SolveError> 
 
 /// Copy a state-order array into the solver's internal axis order (C-order data).
 fn to_internal<T: Real>(a: ArrayViewD<'_, T>, perm: &[usize]) -> Vec<T> {
-    a.permuted_axes(IxDyn(perm)).iter().copied().collect()
+    match a.as_slice() {
+        Some(src) => {
+            let mut out = vec![T::ZERO; src.len()];
+            permute_into(src, a.shape(), perm, &mut out);
+            out
+        }
+        None => a.permuted_axes(IxDyn(perm)).iter().copied().collect(),
+    }
+}
+
+/// `dst` (C-order, axes `perm[0], perm[1], ...` of `src`) from `src` (C-order, shape `shape`):
+/// `dst[i_0, i_1, ...] = src[j]` with `j_{perm[k]} = i_k`. A strided gather along the last
+/// destination axis under an odometer over the others (ndarray's generic permuted iterator
+/// costs several times more per element, and this runs for every output sample).
+fn permute_into<T: Copy>(src: &[T], shape: &[usize], perm: &[usize], dst: &mut [T]) {
+    let d = shape.len();
+    debug_assert_eq!(src.len(), dst.len());
+    let mut src_strides = vec![1usize; d];
+    for a in (0..d.saturating_sub(1)).rev() {
+        src_strides[a] = src_strides[a + 1] * shape[a + 1];
+    }
+    if d == 0 || perm.iter().enumerate().all(|(k, &a)| k == a) {
+        dst.copy_from_slice(src);
+        return;
+    }
+    let dshape: Vec<usize> = perm.iter().map(|&a| shape[a]).collect();
+    let dstr: Vec<usize> = perm.iter().map(|&a| src_strides[a]).collect();
+    let (n, step) = (dshape[d - 1], dstr[d - 1]);
+    let mut idx = vec![0usize; d - 1];
+    let mut base = 0usize;
+    for row in dst.chunks_exact_mut(n) {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = src[base + j * step];
+        }
+        for a in (0..d - 1).rev() {
+            idx[a] += 1;
+            base += dstr[a];
+            if idx[a] < dshape[a] {
+                break;
+            }
+            base -= dstr[a] * dshape[a];
+            idx[a] = 0;
+        }
+    }
 }
 
 /// A field resolved to contiguous internal-order data for one sample.
@@ -119,11 +168,7 @@ impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
             TimeField::Constant(_) => self.constant.as_deref(),
             TimeField::PerSample(f) => {
                 f(k, &mut self.raw);
-                let view = ArrayViewD::from_shape(IxDyn(&self.shape), &self.raw)
-                    .expect("invariant: the buffer has the grid's size");
-                for (b, &x) in self.buf.iter_mut().zip(view.permuted_axes(IxDyn(&self.perm)).iter()) {
-                    *b = x;
-                }
+                permute_into(&self.raw, &self.shape, &self.perm, &mut self.buf);
                 Some(&self.buf)
             }
         }
@@ -139,6 +184,11 @@ impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
 /// step's first stage), the last one clipped to land on the sample. Time-varying targets and
 /// constraints use, for every sub-step of the interval `(t_k, t_{k+1})`, the surface of the
 /// sample `k` the interval ends on (backward in time). `progress` is called after each sample.
+///
+/// Once an interval returns its input bit for bit and the next interval has the same length
+/// and the same surfaces bit for bit, that interval is not stepped: its map is the same, so
+/// the sample is a copy, exactly what stepping gives ([`SolveStats::skipped_intervals`];
+/// [`SolverSettings::fixed_point_stop`] turns this off).
 pub fn solve<T: Real>(
     grid: &Grid,
     dynamics: &Dynamics<T>,
@@ -237,19 +287,23 @@ pub fn solve<T: Real>(
         if identity {
             dst.copy_from_slice(v);
         } else {
-            let view = ArrayViewD::from_shape(IxDyn(&ishape), v).expect("invariant: v has the grid's size");
             let mut inv = vec![0; perm.len()];
             for (k, &a) in perm.iter().enumerate() {
                 inv[a] = k;
             }
-            for (d, &x) in dst.iter_mut().zip(view.permuted_axes(IxDyn(&inv)).iter()) {
-                *d = x;
-            }
+            permute_into(v, &ishape, &inv, dst);
         }
     };
     check_finite(&v, last)?;
     store(&mut tube, slot(last), &v);
-    let mut stats = SolveStats { dt: dt_cfl.min(times.step), ..SolveStats::default() };
+    let mut stats = SolveStats {
+        steps: 0,
+        stages: 0,
+        dt: dt_cfl.min(times.step),
+        wall_s: 0.0,
+        skipped_intervals: 0,
+        isa: Isa::Baseline,
+    };
     progress(&Progress { done: 1, samples, time: times.sample(slot(last)), steps: 0 });
 
     let ig = &dynamics.internal;
@@ -263,29 +317,56 @@ pub fn solve<T: Real>(
         .collect();
     let mut a = vec![T::ZERO; nn];
     let mut b = vec![T::ZERO; nn];
+    let isa = Isa::resolve(settings.isa);
+    stats.isa = isa;
     let start = Instant::now();
     let stages = match settings.integrator {
         TimeIntegrator::Rk1 => 1,
         TimeIntegrator::Rk2 => 2,
         TimeIntegrator::Rk3 => 3,
     };
+    // Early stop at a fixed point. One output interval maps `v` to `Φ(v)`, where `Φ` is a
+    // deterministic function of `v`, the interval's length (which fixes the sub-step sequence)
+    // and the surfaces `l(k)`, `g(k)` of the sample it ends on. If an interval gave back its
+    // input bit for bit (`Φ(v) = v`) and the next interval has the same length and the same
+    // surfaces bit for bit, its map is the same `Φ`, so stepping it would give `v` again:
+    // the sample is a copy, exactly what stepping computes. `fixed` holds the interval
+    // length of the last such fixed point; `prev_*` the surfaces it was found with.
+    let mut fixed: Option<u64> = None;
+    let mut before: Vec<T> = Vec::new();
+    let (mut prev_l, mut prev_g): (Vec<T>, Vec<T>) = (Vec::new(), Vec::new());
     for k in (0..last).rev() {
         // Surfaces of the sample this interval ends on.
         let l = if brt && !brt_post_target { None } else { lbuf.load(k) };
         let g = gbuf.load(k);
         let post = Post { target: l, constraint: g };
         let length = times.sample(k + 1) - times.sample(k);
-        let mut done = 0.0f64;
-        loop {
-            let rest = length - done;
-            let (h, finished) = if rest <= dt_cfl * (1.0 + 1e-12) { (rest, true) } else { (dt_cfl, false) };
-            let args = StepArgs { lay: &lay, dy: dynamics, dt: T::from_f64(h), brt, post };
-            step(settings.scheme, settings.integrator, &args, &mut v, &mut a, &mut b, &mut scratch);
-            stats.steps += 1;
-            stats.stages += stages;
-            done += h;
-            if finished {
-                break;
+        let same_surfaces = same_bits_opt(l, &prev_l) && same_bits_opt(g, &prev_g);
+        if settings.fixed_point_stop && fixed == Some(length.to_bits()) && same_surfaces {
+            stats.skipped_intervals += 1;
+        } else {
+            before.clear();
+            before.extend_from_slice(&v);
+            let mut done = 0.0f64;
+            loop {
+                let rest = length - done;
+                let (h, finished) =
+                    if rest <= dt_cfl * (1.0 + 1e-12) { (rest, true) } else { (dt_cfl, false) };
+                let args = StepArgs { isa, lay: &lay, dy: dynamics, dt: T::from_f64(h), brt, post };
+                step(settings.scheme, settings.integrator, &args, &mut v, &mut a, &mut b, &mut scratch);
+                stats.steps += 1;
+                stats.stages += stages;
+                done += h;
+                if finished {
+                    break;
+                }
+            }
+            fixed = same_bits(&before, &v).then_some(length.to_bits());
+            for (keep, now) in [(&mut prev_l, l), (&mut prev_g, g)] {
+                keep.clear();
+                if let Some(now) = now {
+                    keep.extend_from_slice(now);
+                }
             }
         }
         check_finite(&v, k)?;
@@ -300,7 +381,23 @@ pub fn solve<T: Real>(
     Ok(Tube { values, times: (0..samples).map(|k| times.sample(k)).collect(), stats })
 }
 
+/// Whether two arrays hold the same values bit for bit (`-0.0` and `0.0` differ, as they may in
+/// later arithmetic).
+fn same_bits<T: Real>(a: &[T], b: &[T]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// [`same_bits`] for an optional surface against the one kept from an earlier interval (an
+/// absent surface is kept as an empty array).
+fn same_bits_opt<T: Real>(a: Option<&[T]>, kept: &[T]) -> bool {
+    match a {
+        Some(a) => same_bits(a, kept),
+        None => kept.is_empty(),
+    }
+}
+
 struct StepArgs<'x, T> {
+    isa: Isa,
     lay: &'x Layout<T>,
     dy: &'x Dynamics<T>,
     dt: T,
@@ -339,19 +436,44 @@ fn step_with<T: Real, S: Stencil>(
     let none = Post::default();
     match integ {
         TimeIntegrator::Rk1 => {
-            kernel::stage::<T, S>(x.lay, x.dy, v, v, c(0.0, 1.0), x.post, a, scratch);
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, v, v, c(0.0, 1.0), x.post, a, scratch);
             std::mem::swap(v, a);
         }
         TimeIntegrator::Rk2 => {
-            kernel::stage::<T, S>(x.lay, x.dy, v, v, c(0.0, 1.0), none, a, scratch);
-            kernel::stage::<T, S>(x.lay, x.dy, a, v, c(0.5, 0.5), x.post, b, scratch);
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, v, v, c(0.0, 1.0), none, a, scratch);
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, a, v, c(0.5, 0.5), x.post, b, scratch);
             std::mem::swap(v, b);
         }
         TimeIntegrator::Rk3 => {
-            kernel::stage::<T, S>(x.lay, x.dy, v, v, c(0.0, 1.0), none, a, scratch);
-            kernel::stage::<T, S>(x.lay, x.dy, a, v, c(0.75, 0.25), none, b, scratch);
-            kernel::stage::<T, S>(x.lay, x.dy, b, v, c(1.0 / 3.0, 2.0 / 3.0), x.post, a, scratch);
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, v, v, c(0.0, 1.0), none, a, scratch);
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, a, v, c(0.75, 0.25), none, b, scratch);
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, b, v, c(1.0 / 3.0, 2.0 / 3.0), x.post, a, scratch);
             std::mem::swap(v, a);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn permute_into_matches_ndarray_for_every_axis_order() {
+        let shape = [3usize, 4, 2, 5];
+        let src: Vec<f32> = (0..120).map(|i| i as f32).collect();
+        let a = ArrayViewD::from_shape(IxDyn(&shape), &src).unwrap();
+        let perms = [[0, 1, 2, 3], [0, 1, 3, 2], [3, 2, 1, 0], [1, 3, 0, 2], [2, 0, 3, 1]];
+        for perm in perms {
+            let want: Vec<f32> = a.view().permuted_axes(IxDyn(&perm)).iter().copied().collect();
+            let mut got = vec![0.0; 120];
+            permute_into(&src, &shape, &perm, &mut got);
+            assert_eq!(got, want, "{perm:?}");
+            assert_eq!(to_internal(a.view(), &perm), want);
+        }
+        // A non-contiguous view takes ndarray's path and agrees.
+        let t = a.view().reversed_axes();
+        let perm = [1, 0, 3, 2];
+        let want: Vec<f32> = t.clone().permuted_axes(IxDyn(&perm)).iter().copied().collect();
+        assert_eq!(to_internal(t, &perm), want);
     }
 }

@@ -20,8 +20,14 @@
 //! 16      H     header: UTF-8 JSON {"key", "dtype": "<f4", "shape": [n_times, n_1, ...],
 //!               "payload_bytes", "meta": <caller's JSON>}
 //! 16+H    P     payload: the tube's values, f32 little-endian, C (row-major) order
-//! 16+H+P  32    SHA-256 of every byte before it (magic, version, header, payload)
+//! 16+H+P  32    BLAKE3 of every byte before it (magic, version, header, payload)
 //! ```
+//!
+//! Version 1 had the same layout with a SHA-256 checksum; its entries (`*.v1.tube`) are
+//! misses for this version and `islc cache list` marks them "format version 1 (this islc
+//! reads 2)"; the size limit evicts them like any other entry. BLAKE3 hashes the payload on
+//! all threads (the `rayon` feature) at several GB/s, where SHA-256 over the 2.8 GB of the
+//! reference scenario's entries dominated a second run's cache reads.
 //!
 //! A file whose checksum, length, magic, version, header, dtype, shape or key does not match is
 //! reported as [`CacheLookup::Corrupt`] and never returned as data; the caller warns
@@ -58,16 +64,16 @@ use std::fs::{self, File};
 use std::io::{self, BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
+use blake3::Hasher;
 use ndarray::{ArrayD, ArrayViewD, IxDyn};
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
 
 /// Version of the on-disk entry format. Bump it whenever the layout above, the meaning of the
 /// values, or anything the key does not cover but the tube depends on changes: old entries
 /// then become invisible (their file names carry the old version).
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 const MAGIC: &[u8; 8] = b"ISLCTUBE";
 const CHECKSUM_LEN: usize = 32;
@@ -75,8 +81,9 @@ const CHECKSUM_LEN: usize = 32;
 const MAX_HEADER: u32 = 1 << 24;
 /// Longest accepted key (a SHA-512 in hex is 128 characters).
 const MAX_KEY_LEN: usize = 128;
-/// Values are streamed through a buffer of this many bytes when reading and writing.
-const CHUNK: usize = 1 << 20;
+/// Values are streamed through a buffer of this many bytes when reading and writing (large
+/// enough for the multi-threaded hash to split it across threads).
+const CHUNK: usize = 8 << 20;
 /// Age in seconds after which a `.tmp-*` file is a leftover of a killed writer.
 pub const STALE_TMP_SECS: u64 = 15 * 60;
 /// Default size limit of a cache directory (10 GiB).
@@ -389,7 +396,7 @@ impl Cache {
         {
             let mut w = HashingWriter {
                 inner: BufWriter::with_capacity(CHUNK, tmp.as_file_mut()),
-                hash: Sha256::new(),
+                hash: Hasher::new(),
             };
             w.write_all(MAGIC).map_err(write_err)?;
             w.write_all(&FORMAT_VERSION.to_le_bytes()).map_err(write_err)?;
@@ -405,7 +412,7 @@ impl Cache {
             }
             w.write_all(&buf).map_err(write_err)?;
             let digest = w.hash.finalize();
-            w.inner.write_all(&digest).map_err(write_err)?;
+            w.inner.write_all(digest.as_bytes()).map_err(write_err)?;
             w.inner.flush().map_err(write_err)?;
         }
         #[cfg(unix)]
@@ -518,7 +525,7 @@ impl Cache {
             } else {
                 let header = File::open(e.path())
                     .map_err(EntryError::Io)
-                    .and_then(|f| read_header(&mut BufReader::new(f), md.len(), &mut Sha256::new()));
+                    .and_then(|f| read_header(&mut BufReader::new(f), md.len(), &mut Hasher::new()));
                 match header {
                     Ok((h, header_len)) if h.key == key => {
                         info.problem = size_problem(&h, header_len, md.len());
@@ -589,13 +596,23 @@ fn check_key(key: &str) -> Result<(), CacheError> {
 
 struct HashingWriter<W: Write> {
     inner: W,
-    hash: Sha256,
+    hash: Hasher,
+}
+
+/// Feed `buf` to the hash, on all threads when it is large (BLAKE3's tree mode gives the same
+/// digest however the input is split).
+fn hash_update(hash: &mut Hasher, buf: &[u8]) {
+    if buf.len() >= 1 << 20 {
+        hash.update_rayon(buf);
+    } else {
+        hash.update(buf);
+    }
 }
 
 impl<W: Write> Write for HashingWriter<W> {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
         let n = self.inner.write(buf)?;
-        self.hash.update(&buf[..n]);
+        hash_update(&mut self.hash, &buf[..n]);
         Ok(n)
     }
     fn flush(&mut self) -> io::Result<()> {
@@ -621,7 +638,7 @@ fn invalid<T>(reason: impl Into<String>) -> Result<T, EntryError> {
 /// Reads the fixed part and the header of an entry of `file_len` bytes, feeding every byte
 /// read to `hash`; checks magic, version, header and that the shape matches the payload size.
 /// Returns the header and its length.
-fn read_header(r: &mut impl Read, file_len: u64, hash: &mut Sha256) -> Result<(Header, u32), EntryError> {
+fn read_header(r: &mut impl Read, file_len: u64, hash: &mut Hasher) -> Result<(Header, u32), EntryError> {
     let mut read_hashed = |r: &mut dyn Read, buf: &mut [u8]| -> io::Result<()> {
         r.read_exact(buf)?;
         hash.update(&*buf);
@@ -683,15 +700,16 @@ fn size_problem(header: &Header, header_len: u32, file_len: u64) -> Option<Strin
 /// Reads and verifies one entry; the values are returned only once the checksum matched.
 fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
     let file_len = file.metadata()?.len();
-    let mut r = BufReader::with_capacity(CHUNK, file);
-    let mut hash = Sha256::new();
+    // Payload reads are whole chunks straight into `buf`; the buffer only serves the header.
+    let mut r = BufReader::with_capacity(1 << 16, file);
+    let mut hash = Hasher::new();
     let (header, header_len) = read_header(&mut r, file_len, &mut hash)?;
     if header.key != key {
         return invalid(format!("entry holds key `{}`", header.key));
     }
     let mut read_hashed = |r: &mut BufReader<File>, buf: &mut [u8]| -> io::Result<()> {
         r.read_exact(buf)?;
-        hash.update(&*buf);
+        hash_update(&mut hash, buf);
         Ok(())
     };
     if let Some(problem) = size_problem(&header, header_len, file_len) {
@@ -714,7 +732,7 @@ fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
     }
     let mut stored = [0u8; CHECKSUM_LEN];
     r.read_exact(&mut stored)?;
-    if hash.finalize().as_slice() != stored {
+    if hash.finalize() != blake3::Hash::from_bytes(stored) {
         return invalid("checksum mismatch (the entry was modified or damaged)");
     }
     // A well-checksummed entry can still hold garbage (written by something else, or by a bug):
@@ -848,13 +866,20 @@ mod tests {
         // An entry of another version, under its own name, is simply not found.
         fs::rename(&path, dir.path().join(format!("{KEY}.v{}.tube", FORMAT_VERSION + 1))).unwrap();
         assert_eq!(cache.get(KEY).unwrap(), CacheLookup::Miss);
+        // So is an entry of version 1 (SHA-256 checksums), and `cache list` says why it is unused.
+        fs::write(dir.path().join(format!("{KEY}.v1.tube")), &good).unwrap();
+        assert_eq!(cache.get(KEY).unwrap(), CacheLookup::Miss);
+        let listed = Cache::list(dir.path()).unwrap();
+        let v1 = listed.iter().find(|e| e.file == format!("{KEY}.v1.tube")).unwrap();
+        assert_eq!(v1.problem.as_deref(), Some("format version 1 (this islc reads 2)"));
+        fs::remove_file(dir.path().join(format!("{KEY}.v1.tube"))).unwrap();
         // A file named for this version with another version inside (even with a recomputed
         // checksum) is rejected, not trusted.
         let mut other = good.clone();
         other[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
         let n = other.len() - CHECKSUM_LEN;
-        let digest = Sha256::digest(&other[..n]);
-        other[n..].copy_from_slice(&digest);
+        let digest = blake3::hash(&other[..n]);
+        other[n..].copy_from_slice(digest.as_bytes());
         fs::write(&path, &other).unwrap();
         match cache.get(KEY).unwrap() {
             CacheLookup::Corrupt(reason) => assert!(reason.contains("format version"), "{reason}"),
@@ -992,21 +1017,22 @@ mod tests {
         let names: Vec<&str> = l.iter().map(|e| e.file.as_str()).collect();
         let mut want = vec![
             format!("{KEY}.v0.tube"),
-            format!("{KEY}.v1.tube"),
-            format!("{other}.v1.tube"),
-            format!("{bad}.v1.tube"),
+            format!("{KEY}.v{FORMAT_VERSION}.tube"),
+            format!("{other}.v{FORMAT_VERSION}.tube"),
+            format!("{bad}.v{FORMAT_VERSION}.tube"),
         ];
         want.sort();
         assert_eq!(names, want);
         let by = |f: &str| l.iter().find(|e| e.file == f).unwrap();
-        let ok = by(&format!("{KEY}.v1.tube"));
+        let ok = by(&format!("{KEY}.v{FORMAT_VERSION}.tube"));
         assert_eq!((ok.shape.clone(), ok.problem.clone()), (Some(vec![5, 7, 6, 3]), None));
         assert_eq!(ok.meta, json!({"model": "bicycle", "n": 3}));
         assert_eq!(ok.bytes, std::fs::metadata(cache.entry_path(KEY).unwrap()).unwrap().len());
-        assert_eq!(by(&format!("{other}.v1.tube")).meta["kind"], "corridor");
+        assert_eq!(by(&format!("{other}.v{FORMAT_VERSION}.tube")).meta["kind"], "corridor");
         assert!(by(&format!("{KEY}.v0.tube")).problem.as_deref().unwrap().contains("format version 0"));
         assert!(
-            by(&format!("{bad}.v1.tube")).problem.is_some() && by(&format!("{bad}.v1.tube")).shape.is_none()
+            by(&format!("{bad}.v{FORMAT_VERSION}.tube")).problem.is_some()
+                && by(&format!("{bad}.v{FORMAT_VERSION}.tube")).shape.is_none()
         );
 
         let c = Cache::clear(dir.path()).unwrap();
