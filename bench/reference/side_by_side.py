@@ -30,12 +30,18 @@ import problems as P  # noqa: E402
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 
 
-def run_islc(grid, preset, dump):
-    subprocess.run(["cargo", "bench", "--bench", "offline", "--no-run"], cwd=ROOT, check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    out = subprocess.run(["cargo", "bench", "--bench", "offline", "--", "--grid", str(grid), "--preset", preset,
-                          "--dump", dump], cwd=ROOT, check=True, capture_output=True, text=True).stdout
-    print(out.strip())
+def run_islc(grid, preset, dump, binary=None):
+    """islc's offline benchmark: through cargo, or an already built bench binary (e.g. a
+    baseline or a portable build, to compare builds in the same run)."""
+    args = ["--grid", str(grid), "--preset", preset, "--dump", dump]
+    if binary is None:
+        subprocess.run(["cargo", "bench", "--bench", "offline", "--no-run"], cwd=ROOT, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        cmd = ["cargo", "bench", "--bench", "offline", "--"] + args
+    else:
+        cmd = [binary] + args
+    out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
+    print(out.strip(), flush=True)
     return float(re.search(r"^wall ([0-9.]+) s", out, re.M).group(1)), out
 
 
@@ -63,11 +69,19 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--grid", type=int, default=31)
     ap.add_argument("--preset", default="high")
+    ap.add_argument("--also", action="append", default=[], metavar="BENCH_BINARY",
+                    help="another islc offline bench binary to time in the same run (repeatable)")
     args = ap.parse_args()
+    others = []
     with tempfile.TemporaryDirectory() as tmp:
         dump = os.path.join(tmp, "islc_v0.npy")
         islc_s, _ = run_islc(args.grid, args.preset, dump)
         ours = np.load(dump)
+        for b in args.also:
+            other_dump = os.path.join(tmp, "other_v0.npy")
+            s, _ = run_islc(args.grid, args.preset, other_dump, b)
+            same = np.array_equal(np.load(other_dump).view(np.uint32), ours.view(np.uint32))
+            others.append((b, s, same))
     # Peak RSS of the benchmark process (the largest waited-for descendant), in KiB on Linux.
     islc_rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}, hj_reachability (float32)", flush=True)
@@ -79,6 +93,9 @@ def main():
     print(f"jax compile:          {compile_s:.2f} s")
     print(f"jax run:              {run_s:.2f} s")
     print(f"ratio (jax run / islc): {run_s / islc_s:.2f}x  (with compile: {(run_s + compile_s) / islc_s:.2f}x)")
+    for b, s, same in others:
+        print(f"also {b}: {s:.2f} s, jax run / it {run_s / s:.2f}x, "
+              f"V(0) {'bit-identical to' if same else 'DIFFERS from'} the first islc run")
     print(f"sign agreement:       {100 * sign:.4f}% of {finite.sum()} nodes "
           f"(inside: islc {np.sum(ours <= 0)}, jax {np.sum(ref <= 0)}, both {both_in})")
     print(f"max |dV| = {np.max(np.abs(ours[finite] - ref[finite])):.4f} (value range {np.ptp(ref[finite]):.3f})")
