@@ -69,13 +69,15 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--grid", type=int, default=31)
     ap.add_argument("--preset", default="high")
+    ap.add_argument("--islc-bench", metavar="BENCH_BINARY",
+                    help="time this built offline bench binary instead of `cargo bench --bench offline`")
     ap.add_argument("--also", action="append", default=[], metavar="BENCH_BINARY",
                     help="another islc offline bench binary to time in the same run (repeatable)")
     args = ap.parse_args()
     others = []
     with tempfile.TemporaryDirectory() as tmp:
         dump = os.path.join(tmp, "islc_v0.npy")
-        islc_s, _ = run_islc(args.grid, args.preset, dump)
+        islc_s, _ = run_islc(args.grid, args.preset, dump, args.islc_bench)
         ours = np.load(dump)
         for b in args.also:
             other_dump = os.path.join(tmp, "other_v0.npy")
