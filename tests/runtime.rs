@@ -459,12 +459,40 @@ fn dispatched_kernels_give_identical_bits() {
 
 #[test]
 fn a_fixed_point_stops_the_stepping_with_the_same_bits() {
-    // A long horizon: the tube stops changing, and the skipped samples are what stepping gives.
-    let on = SolverSettings::with_accuracy(Accuracy::Low);
-    let stepped = bicycle_solve::<f32>(&on.clone().fixed_point_stop(false), 2, 30.0);
-    let stopped = bicycle_solve::<f32>(&on, 2, 30.0);
-    assert_eq!(stepped.stats.skipped_intervals, 0);
-    assert!(stopped.stats.skipped_intervals > 0, "no fixed point reached in 30 s");
-    assert!(stopped.stats.steps < stepped.stats.steps);
-    assert!(same_bits(&stepped, &stopped));
+    // ż = u, |u| ≤ 1 on [-1, 1]: reach [-0.2, 0.2] while staying in [-0.8, 0.8]. The value
+    // settles (to the target's minimum inside the allowed set, to the constraint outside it)
+    // within a few seconds; over 30 s the solver must stop stepping at the fixed point and give
+    // exactly the samples that stepping every interval gives. (With WENO3, `high`, this problem
+    // does not settle bit for bit within 30 s: the stop then never fires, which is also exact.)
+    let grid = Grid::new(&GridSpec { axes: vec![axis(-1.0, 1.0, 21, false)] }).expect("grid");
+    let l: ArrayD<f32> =
+        surface::evaluate(&SetExpr::Interval { axis: 0, lo: -0.2, hi: 0.2 }, &grid).expect("surface");
+    let g: ArrayD<f32> =
+        surface::evaluate(&SetExpr::Interval { axis: 0, lo: -0.8, hi: 0.8 }, &grid).expect("surface");
+    let dy = Dynamics::<f32>::new(&single_integrator(1), &grid).expect("dynamics");
+    let run = |settings: &SolverSettings| {
+        hj::solve(
+            &grid,
+            &dy,
+            settings,
+            &TimeSpec { horizon: 30.0, step: 0.2 },
+            &Problem::ReachAvoid {
+                target: TimeField::Constant(l.view()),
+                constraint: TimeField::Constant(g.view()),
+                terminal: None,
+            },
+            &mut no_progress,
+        )
+        .expect("solve")
+    };
+    for acc in [Accuracy::Low, Accuracy::Medium] {
+        let on = SolverSettings::with_accuracy(acc);
+        let stepped = run(&on.clone().fixed_point_stop(false));
+        let stopped = run(&on);
+        assert_eq!(stepped.stats.skipped_intervals, 0);
+        assert!(stopped.stats.skipped_intervals > 0, "{acc:?}: no fixed point reached in 30 s");
+        assert!(stopped.stats.steps < stepped.stats.steps);
+        assert!(same_bits(&stepped, &stopped), "{acc:?}");
+        eprintln!("{acc:?}: {} of 150 intervals skipped", stopped.stats.skipped_intervals);
+    }
 }
