@@ -26,6 +26,7 @@ pub mod model;
 pub mod opt;
 pub mod plot;
 pub mod results_guard;
+pub mod serve;
 pub mod sim;
 pub mod source;
 pub mod syntax;

@@ -1,0 +1,504 @@
+//! The manager's state machine: routes, active reservations, the admission of one request at a
+//! time, the situation cache and the suggestion of a later departure. It knows nothing of HTTP
+//! (see [`super::http`]) and computes no tube itself: the [`Admission`] it is given decides one
+//! newcomer against a list of shifted reservations ([`super::admit`] is the real one, built on
+//! `verify`'s executor; unit tests use a fake).
+//!
+//! ## Frames and shifts
+//! Every request has its own frame: time 0 of its route's windows and tubes is its
+//! `earliest_departure` `t0`. A reservation admitted at origin `o` (its request's `t0`) has
+//! corridor cells at `o + kΔt`. Seen from a newcomer's frame (origin `t0 ≥ o`), the
+//! reservation's sample `k` is at `(k − d)Δt` with `d = (t0 − o)/Δt ≥ 0` ([`Shift::of`]). When
+//! `d` is a whole number `w`, the newcomer's sample `j` is the reservation's sample `j + w`,
+//! exactly as in a batch run. When it is not, the newcomer's sample `j` lies strictly between
+//! the reservation's samples `⌊d⌋ + j` and `⌊d⌋ + j + 1`, and [`shift_cells`] marks both (see
+//! there for why that keeps a batch verdict's guarantee).
+
+use crate::verify::output::Reason;
+use ndarray::{Array3, Axis, Zip};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::{HashMap, VecDeque};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// A route: one `vehicle` declaration of the served file.
+#[derive(Clone, Debug, Serialize)]
+pub struct RouteInfo {
+    pub name: String,
+    pub model: String,
+    /// Footprint radius (m).
+    pub footprint: f64,
+    /// The departure and arrival rules as written (relative to a request's departure time).
+    pub departure: String,
+    pub arrival: String,
+}
+
+/// The sampling every route shares.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Frame {
+    pub samples: usize,
+    pub step: f64,
+}
+
+impl Frame {
+    pub fn horizon(&self) -> f64 {
+        (self.samples.saturating_sub(1)) as f64 * self.step
+    }
+}
+
+/// Relative times closer than this many samples to a whole number of samples count as that
+/// number (f64 arithmetic on client times: `(12.6 − 12.0) / 0.2 = 2.9999999999999964`). At a
+/// planar speed `v`, the error this admits is `v · 1e-9 Δt`, nine orders of magnitude below the
+/// sampling margin `v Δt / 2` that every danger set already keeps.
+pub const WHOLE_TOLERANCE: f64 = 1e-9;
+
+/// A reservation's time offset as seen from a newcomer: `d = (t0 − o)/Δt` samples, as the
+/// whole part and whether there is a fractional rest. Two situations with equal shifts give
+/// equal danger sets, so this (not the seconds) is what the situation cache keys on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub struct Shift {
+    pub whole: usize,
+    pub fractional: bool,
+}
+
+impl Shift {
+    /// The shift of a reservation `seconds ≥ 0` older than the newcomer (`None` when negative
+    /// or not finite, which the manager never asks for).
+    pub fn of(seconds: f64, step: f64) -> Option<Shift> {
+        let d = seconds / step;
+        if !d.is_finite() || d < -WHOLE_TOLERANCE {
+            return None;
+        }
+        let r = d.round();
+        if (d - r).abs() <= WHOLE_TOLERANCE * r.max(1.0) {
+            return Some(Shift { whole: r as usize, fractional: false });
+        }
+        Some(Shift { whole: d.floor() as usize, fractional: true })
+    }
+}
+
+/// A reservation's x–y corridor cells `[n_times, n_x, n_y]` (`≤ 0` marked) in the newcomer's
+/// frame: sample `j` is the reservation's sample `j + w`, or, with a fractional shift, the
+/// union of its samples `j + w` and `j + w + 1`; samples past the reservation's horizon are
+/// empty (`big`).
+///
+/// Why the union is enough: the danger set a newcomer's sample `j` gets
+/// (`verify::danger::danger_xy`) is built from the marks of its samples `j` and `j + 1`,
+/// inflated by `v Δt / 2`, and must hold the higher vehicle during `[t_j, t_{j+1}]`. In the
+/// reservation's frame that interval is `[j + d, j + 1 + d]Δt`, inside
+/// `[j + w, j + w + 2]Δt`. At any time of it, the reservation is in one of its sample
+/// intervals `[k, k+1]` with `k = j + w` or `j + w + 1`, hence within `v Δt / 2` of its marks
+/// at `k` or `k + 1`: all of which are in the shifted marks of `j` (`j + w`, `j + w + 1`)
+/// and `j + 1` (`j + w + 1`, `j + w + 2`). With a whole shift the shifted cells are the
+/// reservation's own, so the danger set is exactly a batch run's.
+pub fn shift_cells(cells: &Array3<f32>, shift: Shift, big: f32) -> Array3<f32> {
+    let n = cells.len_of(Axis(0));
+    let mut out = Array3::from_elem(cells.dim(), big);
+    for j in 0..n {
+        let k = j + shift.whole;
+        if k >= n {
+            break;
+        }
+        let mut plane = out.index_axis_mut(Axis(0), j);
+        plane.assign(&cells.index_axis(Axis(0), k));
+        if shift.fractional && k + 1 < n {
+            Zip::from(&mut plane).and(cells.index_axis(Axis(0), k + 1)).for_each(|a, &b| *a = a.min(b));
+        }
+    }
+    out
+}
+
+/// A reservation as the newcomer sees it.
+pub struct Blocker<'a> {
+    pub id: &'a str,
+    pub route: usize,
+    pub cells: &'a Arc<Array3<f32>>,
+    pub shift: Shift,
+}
+
+/// The verdict on one newcomer (windows relative to its frame).
+#[derive(Clone, Debug)]
+pub struct Decision {
+    pub admitted: bool,
+    pub departure: Option<[f64; 2]>,
+    pub arrival: Option<[f64; 2]>,
+    pub reason: Option<Reason>,
+    /// The newcomer's corridor cells (its frame), when admitted.
+    pub cells: Option<Arc<Array3<f32>>>,
+}
+
+/// Decides one newcomer of `route` at the lowest priority, below `higher`.
+pub trait Admission: Send {
+    fn decide(&mut self, route: usize, higher: &[Blocker<'_>]) -> Result<Decision, String>;
+}
+
+/// A request, as posted.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Request {
+    pub route: String,
+    pub earliest_departure: f64,
+    #[serde(default)]
+    pub id: Option<String>,
+}
+
+/// The answer to a request (absolute times on the clients' clock).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct Answer {
+    pub id: String,
+    /// Position in the admission order (1, 2, ...), over every answered request.
+    pub seq: u64,
+    pub route: String,
+    pub earliest_departure: f64,
+    pub admitted: bool,
+    pub departure: Option<[f64; 2]>,
+    pub arrival: Option<[f64; 2]>,
+    pub reason: Option<Reason>,
+    /// For a refusal: the earliest later departure (a whole number of samples after
+    /// `earliest_departure`, within the horizon) that would be admitted against the same
+    /// reservations, if there is one.
+    pub suggested_departure: Option<f64>,
+    /// Seconds spent deciding (the admission and the suggestion search).
+    pub seconds: f64,
+    /// Whether the decision came from the situation cache.
+    pub cached: bool,
+}
+
+/// An active reservation.
+#[derive(Clone, Debug)]
+pub struct Reservation {
+    pub id: String,
+    pub seq: u64,
+    pub route: usize,
+    /// Its request's `earliest_departure`: time 0 of its frame.
+    pub origin: f64,
+    pub departure: [f64; 2],
+    pub arrival: [f64; 2],
+    pub cells: Arc<Array3<f32>>,
+    /// SHA-256 of the cells (the situation cache's name for them).
+    pub hash: [u8; 32],
+}
+
+/// What `GET /reservations` lists.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ReservationView {
+    pub id: String,
+    pub seq: u64,
+    pub route: String,
+    pub departure: [f64; 2],
+    pub arrival: [f64; 2],
+}
+
+/// A request the manager refuses to decide (a 4xx/5xx answer).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ApiError {
+    pub status: u16,
+    pub code: &'static str,
+    pub message: String,
+}
+
+impl ApiError {
+    pub fn new(status: u16, code: &'static str, message: impl Into<String>) -> ApiError {
+        ApiError { status, code, message: message.into() }
+    }
+}
+
+/// SHA-256 of an array's values (little-endian f32) and shape.
+pub fn cells_hash(cells: &Array3<f32>) -> [u8; 32] {
+    let mut h = Sha256::new();
+    for d in cells.shape() {
+        h.update((*d as u64).to_le_bytes());
+    }
+    for v in cells.iter() {
+        h.update(v.to_le_bytes());
+    }
+    h.finalize().into()
+}
+
+/// Where the manager writes what it decides (the database; a no-op in some unit tests).
+pub trait Store: Send {
+    /// Record one answer, the reservation it made (if admitted), the reservations that ended
+    /// before it, and the latest time answered: all or nothing, durable when this returns.
+    fn record(
+        &mut self,
+        answer: &Answer,
+        admitted: Option<&Reservation>,
+        expired: &[String],
+        latest: f64,
+    ) -> Result<(), String>;
+    /// Record that a reservation was cancelled.
+    fn cancel(&mut self, id: &str) -> Result<(), String>;
+}
+
+/// What a restarted manager starts from.
+#[derive(Default)]
+pub struct Restored {
+    pub latest: Option<f64>,
+    pub answers: Vec<Answer>,
+    pub active: Vec<Reservation>,
+}
+
+/// Situation cache entries kept (the oldest is dropped first).
+pub const SITUATION_CACHE_ENTRIES: usize = 512;
+
+type SituationKey = (usize, Vec<(usize, [u8; 32], Shift)>);
+
+/// The manager.
+pub struct Manager<A: Admission, S: Store> {
+    admission: A,
+    store: S,
+    routes: Vec<RouteInfo>,
+    frame: Frame,
+    active: Vec<Reservation>,
+    latest: Option<f64>,
+    answers: HashMap<String, Answer>,
+    next_seq: u64,
+    memo: HashMap<SituationKey, Decision>,
+    memo_order: VecDeque<SituationKey>,
+    /// Samples after a refused request's departure that the suggestion search tries.
+    suggest_samples: usize,
+    /// Situation cache hits and misses.
+    pub hits: u64,
+    pub misses: u64,
+}
+
+impl<A: Admission, S: Store> Manager<A, S> {
+    pub fn new(
+        admission: A,
+        store: S,
+        routes: Vec<RouteInfo>,
+        frame: Frame,
+        restored: Restored,
+        suggest_samples: usize,
+    ) -> Self {
+        let next_seq = restored.answers.iter().map(|a| a.seq).max().unwrap_or(0) + 1;
+        Manager {
+            admission,
+            store,
+            routes,
+            frame,
+            active: restored.active,
+            latest: restored.latest,
+            answers: restored.answers.into_iter().map(|a| (a.id.clone(), a)).collect(),
+            next_seq,
+            memo: HashMap::new(),
+            memo_order: VecDeque::new(),
+            suggest_samples,
+            hits: 0,
+            misses: 0,
+        }
+    }
+
+    pub fn routes(&self) -> &[RouteInfo] {
+        &self.routes
+    }
+
+    pub fn latest(&self) -> Option<f64> {
+        self.latest
+    }
+
+    pub fn reservations(&self) -> Vec<ReservationView> {
+        self.active
+            .iter()
+            .map(|r| ReservationView {
+                id: r.id.clone(),
+                seq: r.seq,
+                route: self.routes[r.route].name.clone(),
+                departure: r.departure,
+                arrival: r.arrival,
+            })
+            .collect()
+    }
+
+    /// Decide a request, record it, and answer. A request whose id was answered before gets
+    /// that answer again (a client retrying after a lost connection or a restart).
+    pub fn request(&mut self, req: Request) -> Result<Answer, ApiError> {
+        if let Some(id) = &req.id {
+            check_id(id)?;
+            if let Some(a) = self.answers.get(id) {
+                if a.route == req.route && a.earliest_departure == req.earliest_departure {
+                    return Ok(a.clone());
+                }
+                return Err(ApiError::new(
+                    409,
+                    "id-conflict",
+                    format!("request `{id}` was answered before, for route {} at {}", a.route, a.earliest_departure),
+                ));
+            }
+        }
+        let Some(route) = self.routes.iter().position(|r| r.name == req.route) else {
+            let names: Vec<&str> = self.routes.iter().map(|r| r.name.as_str()).collect();
+            return Err(ApiError::new(
+                404,
+                "unknown-route",
+                format!("no route `{}`; the routes are {}", req.route, names.join(", ")),
+            ));
+        };
+        let t0 = req.earliest_departure;
+        if !t0.is_finite() || t0.abs() > 1e12 {
+            return Err(ApiError::new(
+                400,
+                "bad-time",
+                "earliest_departure must be a finite number of seconds (|t| ≤ 1e12)",
+            ));
+        }
+        if let Some(l) = self.latest
+            && t0 < l
+        {
+            return Err(ApiError::new(
+                409,
+                "time-backwards",
+                format!("earliest_departure {t0} is before {l}, the latest time already answered: time goes forward only"),
+            ));
+        }
+        let started = Instant::now();
+        // Reservations whose arrival window ended before t0 have left the scene.
+        let expired: Vec<String> =
+            self.active.iter().filter(|r| r.arrival[1] < t0).map(|r| r.id.clone()).collect();
+        let (decision, cached) = self.decide(route, t0).map_err(internal)?;
+        let mut suggested = None;
+        if !decision.admitted {
+            for m in 1..=self.suggest_samples {
+                let t = t0 + m as f64 * self.frame.step;
+                let (d, _) = self.decide(route, t).map_err(internal)?;
+                if d.admitted {
+                    suggested = Some(t);
+                    break;
+                }
+            }
+        }
+        let seq = self.next_seq;
+        let id = match req.id {
+            Some(id) => id,
+            None => {
+                let mut n = seq;
+                while self.answers.contains_key(&format!("r{n}")) {
+                    n += 1;
+                }
+                format!("r{n}")
+            }
+        };
+        let abs = |w: Option<[f64; 2]>| w.map(|[a, b]| [t0 + a, t0 + b]);
+        let answer = Answer {
+            id: id.clone(),
+            seq,
+            route: req.route,
+            earliest_departure: t0,
+            admitted: decision.admitted,
+            departure: abs(decision.departure),
+            arrival: abs(decision.arrival),
+            reason: decision.reason.clone(),
+            suggested_departure: suggested,
+            seconds: started.elapsed().as_secs_f64(),
+            cached,
+        };
+        let reservation = match (&answer.departure, &answer.arrival, &decision.cells) {
+            (Some(dep), Some(arr), Some(cells)) if decision.admitted => Some(Reservation {
+                id: id.clone(),
+                seq,
+                route,
+                origin: t0,
+                departure: *dep,
+                arrival: *arr,
+                hash: cells_hash(cells),
+                cells: cells.clone(),
+            }),
+            _ if decision.admitted => {
+                return Err(internal("an admitted decision without windows or corridor cells".into()));
+            }
+            _ => None,
+        };
+        let latest = self.latest.map_or(t0, |l| l.max(t0));
+        self.store
+            .record(&answer, reservation.as_ref(), &expired, latest)
+            .map_err(|e| ApiError::new(503, "database", format!("the answer could not be recorded: {e}")))?;
+        self.next_seq += 1;
+        self.latest = Some(latest);
+        self.active.retain(|r| !expired.contains(&r.id));
+        if let Some(r) = reservation {
+            self.active.push(r);
+        }
+        self.answers.insert(id, answer.clone());
+        Ok(answer)
+    }
+
+    /// Cancel an active reservation (its vehicle left, or will not come).
+    pub fn cancel(&mut self, id: &str) -> Result<ReservationView, ApiError> {
+        let Some(i) = self.active.iter().position(|r| r.id == id) else {
+            return Err(ApiError::new(404, "unknown-reservation", format!("no active reservation `{id}`")));
+        };
+        self.store
+            .cancel(id)
+            .map_err(|e| ApiError::new(503, "database", format!("the cancellation could not be recorded: {e}")))?;
+        let r = self.active.remove(i);
+        Ok(ReservationView {
+            id: r.id,
+            seq: r.seq,
+            route: self.routes[r.route].name.clone(),
+            departure: r.departure,
+            arrival: r.arrival,
+        })
+    }
+
+    /// The decision for a newcomer of `route` departing at `t0`, against the reservations
+    /// still in the scene then; from the situation cache when the same route met the same
+    /// corridors at the same shifts before.
+    fn decide(&mut self, route: usize, t0: f64) -> Result<(Decision, bool), String> {
+        let step = self.frame.step;
+        let mut higher = Vec::new();
+        for r in self.active.iter().filter(|r| r.arrival[1] >= t0) {
+            let shift = Shift::of(t0 - r.origin, step).ok_or("a reservation departs after the newcomer")?;
+            if shift.whole >= self.frame.samples {
+                continue;
+            }
+            higher.push((r, shift));
+        }
+        let mut key: Vec<(usize, [u8; 32], Shift)> = higher.iter().map(|(r, s)| (r.route, r.hash, *s)).collect();
+        key.sort();
+        let key = (route, key);
+        if let Some(d) = self.memo.get(&key) {
+            self.hits += 1;
+            return Ok((d.clone(), true));
+        }
+        self.misses += 1;
+        let blockers: Vec<Blocker<'_>> = higher
+            .iter()
+            .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
+            .collect();
+        let d = self.admission.decide(route, &blockers)?;
+        if let Some(c) = &d.cells
+            && c.len_of(Axis(0)) != self.frame.samples
+        {
+            return Err(format!("corridor cells with {} samples, expected {}", c.len_of(Axis(0)), self.frame.samples));
+        }
+        // The reason names reservations by id: a cached decision is only reused when nobody is
+        // named (the ids of the same situation differ).
+        if d.reason.is_none() || higher.is_empty() {
+            if self.memo_order.len() >= SITUATION_CACHE_ENTRIES
+                && let Some(old) = self.memo_order.pop_front()
+            {
+                self.memo.remove(&old);
+            }
+            self.memo_order.push_back(key.clone());
+            self.memo.insert(key, d.clone());
+        }
+        Ok((d, false))
+    }
+}
+
+fn internal(msg: String) -> ApiError {
+    ApiError::new(500, "internal", format!("the admission failed: {msg}"))
+}
+
+/// Ids are 1 to 64 characters of `A-Z a-z 0-9 . _ -` (they appear in URLs).
+pub fn check_id(id: &str) -> Result<(), ApiError> {
+    let ok = !id.is_empty()
+        && id.len() <= 64
+        && id.bytes().all(|b| b.is_ascii_alphanumeric() || matches!(b, b'.' | b'_' | b'-'));
+    if ok {
+        Ok(())
+    } else {
+        Err(ApiError::new(400, "bad-id", "an id is 1 to 64 characters of A-Z a-z 0-9 . _ -"))
+    }
+}

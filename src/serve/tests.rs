@@ -1,0 +1,350 @@
+//! The manager's state machine, database and HTTP layer, with a fake admission (the real one
+//! is tested end to end in `tests/serve_e2e.rs`).
+
+use super::db::{Db, DbError};
+use super::engine::*;
+use super::http::{BODY_LIMIT, Server};
+use crate::verify::output::Reason;
+use ndarray::Array3;
+use serde_json::{Value, json};
+use std::sync::Arc;
+
+const SAMPLES: usize = 11;
+const STEP: f64 = 0.2;
+
+/// Route `i` marks cell `(0, i % 2)` from sample 2 to 5. A newcomer is refused when the
+/// sample 0 of some shifted reservation marks its own column.
+struct Fake {
+    calls: usize,
+}
+
+impl Admission for Fake {
+    fn decide(&mut self, route: usize, higher: &[Blocker<'_>]) -> Result<Decision, String> {
+        self.calls += 1;
+        let mut cells = Array3::from_elem((SAMPLES, 1, 2), 1.0f32);
+        for k in 2..=5 {
+            cells[[k, 0, route % 2]] = -1.0;
+        }
+        for b in higher {
+            let shifted = shift_cells(b.cells, b.shift, 1.0);
+            if shifted[[0, 0, route % 2]] <= 0.0 {
+                return Ok(Decision {
+                    admitted: false,
+                    departure: None,
+                    arrival: None,
+                    reason: Some(Reason { kind: "no-departure-window".into(), message: format!("blocked by {}", b.id) }),
+                    cells: None,
+                });
+            }
+        }
+        Ok(Decision {
+            admitted: true,
+            departure: Some([0.0, 0.4]),
+            arrival: Some([0.6, 1.0]),
+            reason: None,
+            cells: Some(Arc::new(cells)),
+        })
+    }
+}
+
+struct NoStore;
+
+impl Store for NoStore {
+    fn record(&mut self, _: &Answer, _: Option<&Reservation>, _: &[String], _: f64) -> Result<(), String> {
+        Ok(())
+    }
+    fn cancel(&mut self, _: &str) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+fn routes() -> Vec<RouteInfo> {
+    ["A", "B", "C"]
+        .iter()
+        .map(|n| RouteInfo {
+            name: n.to_string(),
+            model: "m".into(),
+            footprint: 0.0,
+            departure: "within 0.4 s".into(),
+            arrival: "within 0.4 s".into(),
+        })
+        .collect()
+}
+
+fn frame() -> Frame {
+    Frame { samples: SAMPLES, step: STEP }
+}
+
+fn manager<S: Store>(store: S, restored: Restored) -> Manager<Fake, S> {
+    Manager::new(Fake { calls: 0 }, store, routes(), frame(), restored, SAMPLES - 1)
+}
+
+fn req(route: &str, t: f64, id: Option<&str>) -> Request {
+    Request { route: route.into(), earliest_departure: t, id: id.map(String::from) }
+}
+
+#[test]
+fn shifts_are_whole_up_to_float_noise_and_fractional_otherwise() {
+    assert_eq!(Shift::of(12.6 - 12.0, 0.2), Some(Shift { whole: 3, fractional: false }));
+    assert_eq!(Shift::of(0.0, 0.2), Some(Shift { whole: 0, fractional: false }));
+    assert_eq!(Shift::of(0.5, 0.2), Some(Shift { whole: 2, fractional: true }));
+    assert_eq!(Shift::of(0.21, 0.2), Some(Shift { whole: 1, fractional: true }));
+    assert_eq!(Shift::of(-1.0, 0.2), None);
+    assert_eq!(Shift::of(f64::NAN, 0.2), None);
+}
+
+#[test]
+fn shifted_cells_are_the_reservations_own_or_the_union_of_two_neighbours() {
+    let mut c = Array3::from_elem((5, 1, 3), 1.0f32);
+    for k in 0..5 {
+        c[[k, 0, k % 3]] = -(k as f32) - 1.0;
+    }
+    let whole = shift_cells(&c, Shift { whole: 2, fractional: false }, 9.0);
+    for j in 0..3 {
+        assert_eq!(whole.index_axis(ndarray::Axis(0), j), c.index_axis(ndarray::Axis(0), j + 2));
+    }
+    assert!(whole.index_axis(ndarray::Axis(0), 3).iter().all(|&v| v == 9.0));
+    let frac = shift_cells(&c, Shift { whole: 1, fractional: true }, 9.0);
+    // Sample 0 = union of samples 1 and 2: marks at columns 1 and 2.
+    assert_eq!(frac[[0, 0, 1]], -2.0);
+    assert_eq!(frac[[0, 0, 2]], -3.0);
+    assert_eq!(frac[[0, 0, 0]], 1.0);
+    // The last sample of the reservation has no neighbour after it: its own marks.
+    assert_eq!(frac[[3, 0, 1]], -5.0);
+    assert!(frac.index_axis(ndarray::Axis(0), 4).iter().all(|&v| v == 9.0));
+}
+
+fn close(w: Option<[f64; 2]>, want: [f64; 2]) -> bool {
+    w.is_some_and(|w| (w[0] - want[0]).abs() < 1e-9 && (w[1] - want[1]).abs() < 1e-9)
+}
+
+#[test]
+fn requests_are_admitted_in_order_refused_with_a_suggestion_and_expire() {
+    let mut m = manager(NoStore, Restored::default());
+    let a = m.request(req("A", 10.0, None)).expect("answered");
+    assert!(a.admitted);
+    assert_eq!((a.id.as_str(), a.seq), ("r1", 1));
+    assert!(close(a.departure, [10.0, 10.4]) && close(a.arrival, [10.6, 11.0]), "{a:?}");
+    // B is in the other column: admitted at the same time.
+    assert!(m.request(req("B", 10.0, Some("b1"))).expect("answered").admitted);
+    // C shares A's column: refused at 10.4 (A's marks at samples 2..5, shifted by 2); the
+    // first later sample-aligned departure that would be admitted is at shift 6: 11.2.
+    let c = m.request(req("C", 10.4, None)).expect("answered");
+    assert!(!c.admitted);
+    assert_eq!(c.reason.as_ref().map(|r| r.message.as_str()), Some("blocked by r1"));
+    let s = c.suggested_departure.expect("a later departure");
+    assert!((s - 11.2).abs() < 1e-9, "{s}");
+    // Time goes forward only.
+    let e = m.request(req("A", 10.3, None)).expect_err("backwards");
+    assert_eq!((e.status, e.code), (409, "time-backwards"));
+    let e = m.request(req("Z", 12.0, None)).expect_err("unknown");
+    assert_eq!((e.status, e.code), (404, "unknown-route"));
+    let e = m.request(req("A", f64::INFINITY, None)).expect_err("inf");
+    assert_eq!(e.code, "bad-time");
+    let e = m.request(req("A", 12.0, Some("a b"))).expect_err("bad id");
+    assert_eq!(e.code, "bad-id");
+    assert_eq!(m.reservations().len(), 2);
+    // After A's and B's arrival windows end (11.0) both expire.
+    let late = m.request(req("C", 11.2, None)).expect("answered");
+    assert!(late.admitted);
+    let ids: Vec<String> = m.reservations().into_iter().map(|r| r.id).collect();
+    assert_eq!(ids, vec![late.id.clone()]);
+}
+
+#[test]
+fn a_fractional_shift_counts_the_later_neighbouring_sample_too() {
+    // A whole shift of 1: A's sample 1 (unmarked) is the newcomer's sample 0.
+    let mut m = manager(NoStore, Restored::default());
+    m.request(req("A", 0.0, None)).expect("answered");
+    assert!(m.request(req("C", 0.2, None)).expect("answered").admitted);
+    // 1.5 samples: between A's samples 1 and 2, and sample 2 is marked.
+    let mut m = manager(NoStore, Restored::default());
+    m.request(req("A", 0.0, None)).expect("answered");
+    assert!(!m.request(req("C", 0.3, None)).expect("answered").admitted);
+}
+
+#[test]
+fn a_retried_id_gets_its_answer_again_and_a_different_request_under_it_is_a_conflict() {
+    let mut m = manager(NoStore, Restored::default());
+    let a = m.request(req("A", 1.0, Some("v-1"))).expect("answered");
+    let again = m.request(req("A", 1.0, Some("v-1"))).expect("answered");
+    assert_eq!(a, again);
+    let e = m.request(req("B", 1.0, Some("v-1"))).expect_err("conflict");
+    assert_eq!((e.status, e.code), (409, "id-conflict"));
+    // An automatic id never takes a client's.
+    let b = m.request(req("B", 1.0, Some("r2"))).expect("answered");
+    let c = m.request(req("C", 2.4, None)).expect("answered");
+    assert_eq!(b.seq, 2);
+    assert_ne!(c.id, "r2");
+}
+
+#[test]
+fn identical_situations_up_to_a_time_shift_hit_the_situation_cache() {
+    let mut m = manager(NoStore, Restored::default());
+    let a = m.request(req("A", 0.0, None)).expect("answered");
+    assert!(!a.cached);
+    let b = m.request(req("B", 0.6, None)).expect("answered");
+    assert!(b.admitted && !b.cached);
+    // 10 s later (both expired), the same pair at the same relative shift.
+    let a2 = m.request(req("A", 10.0, None)).expect("answered");
+    assert!(a2.cached, "A alone again");
+    let b2 = m.request(req("B", 10.6, None)).expect("answered");
+    assert!(b2.cached, "B 3 samples after an A whose corridor is the same");
+    assert!(close(a2.departure, [10.0, 10.4]) && close(b2.arrival, [11.2, 11.6]));
+    assert_eq!((m.hits, m.misses), (2, 2));
+}
+
+#[test]
+fn cancelled_reservations_stop_blocking() {
+    let mut m = manager(NoStore, Restored::default());
+    let a = m.request(req("A", 0.0, None)).expect("answered");
+    assert!(!m.request(req("C", 0.4, None)).expect("answered").admitted);
+    assert_eq!(m.cancel(&a.id).expect("cancelled").id, a.id);
+    assert_eq!(m.cancel(&a.id).expect_err("gone").code, "unknown-reservation");
+    assert!(m.request(req("C", 0.6, None)).expect("answered").admitted);
+}
+
+#[test]
+fn the_database_restores_reservations_answers_and_the_latest_time() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("m.db");
+    let answers: Vec<Answer>;
+    {
+        let db = Db::open(&path, "scenario-1").expect("open");
+        let restored = db.restore(|n| routes().iter().position(|r| r.name == n)).expect("restore");
+        let mut m = manager(db, restored);
+        answers = vec![
+            m.request(req("A", 0.0, None)).expect("answered"),
+            m.request(req("C", 0.4, None)).expect("answered"),
+            m.request(req("B", 0.6, Some("x"))).expect("answered"),
+        ];
+        m.cancel("x").expect("cancelled");
+    }
+    let db = Db::open(&path, "scenario-1").expect("reopen");
+    let restored = db.restore(|n| routes().iter().position(|r| r.name == n)).expect("restore");
+    assert_eq!(restored.latest, Some(0.6));
+    assert_eq!(restored.answers, answers);
+    let active: Vec<&str> = restored.active.iter().map(|r| r.id.as_str()).collect();
+    assert_eq!(active, vec!["r1"], "B was cancelled, C refused");
+    let mut m = manager(db, restored);
+    // Same answers after the restart: the retry, and a new request that A still blocks.
+    assert_eq!(m.request(req("A", 0.0, Some("r1"))).expect("replayed"), answers[0]);
+    assert_eq!(m.request(req("C", 0.6, None)).map(|a| (a.admitted, a.seq)), Ok((false, 4)));
+    assert_eq!(m.request(req("A", 0.3, None)).expect_err("backwards").code, "time-backwards");
+    drop(m);
+    assert!(matches!(Db::open(&path, "scenario-2"), Err(DbError::OtherScenario)));
+}
+
+#[test]
+fn a_corrupted_reservation_is_reported_not_trusted() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("m.db");
+    {
+        let db = Db::open(&path, "s").expect("open");
+        let mut m = manager(db, Restored::default());
+        m.request(req("A", 0.0, None)).expect("answered");
+    }
+    let conn = rusqlite::Connection::open(&path).expect("open");
+    conn.execute("UPDATE reservations SET cells = zeroblob(length(cells))", []).expect("update");
+    drop(conn);
+    let db = Db::open(&path, "s").expect("open");
+    let err = db.restore(|_| Some(0)).err().expect("damaged");
+    assert!(err.to_string().contains("checksum"), "{err}");
+}
+
+fn agent() -> ureq::Agent {
+    ureq::Agent::config_builder().http_status_as_error(false).build().into()
+}
+
+fn call(agent: &ureq::Agent, method: &str, url: &str, body: Option<&str>) -> (u16, String) {
+    let resp = match (method, body) {
+        ("GET", _) => agent.get(url).call(),
+        ("DELETE", _) => agent.delete(url).call(),
+        (_, Some(b)) => agent.post(url).header("Content-Type", "application/json").send(b),
+        _ => agent.post(url).send_empty(),
+    };
+    let mut resp = resp.expect("a response");
+    let status = resp.status().as_u16();
+    (status, resp.body_mut().read_to_string().unwrap_or_default())
+}
+
+fn error_code(body: &str) -> String {
+    let v: Value = serde_json::from_str(body).expect("JSON error body");
+    v["error"]["code"].as_str().expect("a code").to_string()
+}
+
+#[test]
+fn the_http_api_answers_every_endpoint_and_every_bad_request_with_a_json_error() {
+    let server = Server::start("127.0.0.1:0", 4).expect("listen");
+    let base = format!("http://{}", server.addr());
+    let shared = server.shared();
+    shared.set_routes(routes(), frame());
+    shared.set_progress(1, 3, "A");
+    let ag = agent();
+    let (s, body) = call(&ag, "GET", &format!("{base}/health"), None);
+    let h: Value = serde_json::from_str(&body).expect("json");
+    assert_eq!((s, h["status"].as_str(), h["progress"]["total"].as_u64()), (200, Some("loading"), Some(3)));
+    let (s, body) = call(&ag, "POST", &format!("{base}/requests"), Some(r#"{"route":"A","earliest_departure":0}"#));
+    assert_eq!((s, error_code(&body).as_str()), (503, "loading"));
+    let stopper = server.stopper();
+    let worker = std::thread::spawn(move || server.serve(manager(NoStore, Restored::default())));
+    let ready = (0..200).any(|_| {
+        let (_, b) = call(&ag, "GET", &format!("{base}/health"), None);
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        b.contains("\"ready\"")
+    });
+    assert!(ready);
+    let (s, body) = call(&ag, "GET", &format!("{base}/routes"), None);
+    let r: Value = serde_json::from_str(&body).expect("json");
+    assert_eq!((s, r["routes"][1]["name"].as_str(), r["samples"].as_u64()), (200, Some("B"), Some(11)));
+    let post = |b: &str| call(&ag, "POST", &format!("{base}/requests"), Some(b));
+    let (s, body) = post(r#"{"route":"A","earliest_departure":1.0,"id":"a"}"#);
+    let a: Answer = serde_json::from_str(&body).expect("an answer");
+    assert_eq!((s, a.admitted), (200, true));
+    assert!(close(a.departure, [1.0, 1.4]));
+    let (s, body) = post(r#"{"route":"C","earliest_departure":1.4}"#);
+    let c: Value = serde_json::from_str(&body).expect("json");
+    assert_eq!((s, &c["admitted"], &c["reason"]["kind"]), (200, &json!(false), &json!("no-departure-window")));
+    for (body, status, code) in [
+        (r#"{"route":"A","earliest_departure":"#, 400, "malformed-json"),
+        ("not json", 400, "malformed-json"),
+        (r#"{"route":"A"}"#, 400, "bad-request"),
+        (r#"{"route":"A","earliest_departure":2,"colour":"red"}"#, 400, "bad-request"),
+        (r#"{"route":"Q","earliest_departure":2}"#, 404, "unknown-route"),
+        (r#"{"route":"A","earliest_departure":0.5}"#, 409, "time-backwards"),
+        (r#"{"route":"A","earliest_departure":1e300}"#, 400, "bad-time"),
+    ] {
+        let (s, b) = post(body);
+        assert_eq!((s, error_code(&b)), (status, code.to_string()), "{body}");
+    }
+    let big = format!(r#"{{"route":"A","earliest_departure":2,"id":"{}"}}"#, "x".repeat(BODY_LIMIT));
+    let (s, b) = post(&big);
+    assert_eq!((s, error_code(&b).as_str()), (413, "body-too-large"));
+    let (s, b) = call(&ag, "GET", &format!("{base}/nowhere"), None);
+    assert_eq!((s, error_code(&b).as_str()), (404, "not-found"));
+    let (s, b) = call(&ag, "DELETE", &format!("{base}/routes"), None);
+    assert_eq!((s, error_code(&b).as_str()), (405, "method-not-allowed"));
+    let (s, body) = call(&ag, "GET", &format!("{base}/reservations"), None);
+    let list: Value = serde_json::from_str(&body).expect("json");
+    assert_eq!((s, list["reservations"][0]["id"].as_str()), (200, Some("a")));
+    let (s, b) = call(&ag, "DELETE", &format!("{base}/reservations/nope"), None);
+    assert_eq!((s, error_code(&b).as_str()), (404, "unknown-reservation"));
+    let (s, _) = call(&ag, "DELETE", &format!("{base}/reservations/a"), None);
+    assert_eq!(s, 200);
+    let (_, body) = call(&ag, "GET", &format!("{base}/reservations"), None);
+    assert!(body.contains("[]"), "{body}");
+    let (s, text) = call(&ag, "GET", &format!("{base}/metrics"), None);
+    assert_eq!(s, 200);
+    for line in [
+        "islc_admissions_total 1",
+        "islc_refusals_total 1",
+        "islc_admission_seconds_count 2",
+        "islc_http_errors_total{code=\"time-backwards\"} 1",
+        "islc_http_requests_total{endpoint=\"requests\"} 11",
+        "# TYPE islc_admission_seconds histogram",
+    ] {
+        assert!(text.lines().any(|l| l == line), "missing `{line}` in\n{text}");
+    }
+    stopper.stop();
+    worker.join().expect("the worker ends");
+}
