@@ -8,6 +8,7 @@ pub mod check;
 pub mod completions;
 pub mod plot;
 pub mod query;
+pub mod serve;
 pub mod simulate;
 pub mod tlt;
 pub mod verify;
@@ -42,6 +43,9 @@ pub enum Command {
     /// pairwise separation) under optimal controllers, checked against the specifications
     /// (exit 0 all satisfy, 3 some do not, 1 errors, 2 usage).
     Simulate(simulate::SimulateArgs),
+    /// Run the intersection manager: admit vehicles over HTTP as they arrive (README, "Running
+    /// the manager").
+    Serve(serve::ServeArgs),
     /// List or clear the tube cache of `islc verify` (offline tubes and corridors).
     Cache(cache::CacheArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
@@ -107,6 +111,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Lsp => crate::lsp::run(),
         Command::Query(a) => query::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::Serve(a) => serve::run(&a),
         Command::Cache(a) => cache::run(&a),
         Command::Completions(a) => completions::run_completions(&a),
         Command::Man(a) => completions::run_man(&a),

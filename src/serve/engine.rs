@@ -231,6 +231,18 @@ pub trait Store: Send {
     fn cancel(&mut self, id: &str) -> Result<(), String>;
 }
 
+/// A store that keeps nothing: for in-process managers (replays, tests, benchmarks).
+pub struct NoStore;
+
+impl Store for NoStore {
+    fn record(&mut self, _: &Answer, _: Option<&Reservation>, _: &[String], _: f64) -> Result<(), String> {
+        Ok(())
+    }
+    fn cancel(&mut self, _: &str) -> Result<(), String> {
+        Ok(())
+    }
+}
+
 /// What a restarted manager starts from.
 #[derive(Default)]
 pub struct Restored {
@@ -445,15 +457,7 @@ impl<A: Admission, S: Store> Manager<A, S> {
     /// still in the scene then; from the situation cache when the same route met the same
     /// corridors at the same shifts before.
     fn decide(&mut self, route: usize, t0: f64) -> Result<(Decision, bool), String> {
-        let step = self.frame.step;
-        let mut higher = Vec::new();
-        for r in self.active.iter().filter(|r| r.arrival[1] >= t0) {
-            let shift = Shift::of(t0 - r.origin, step).ok_or("a reservation departs after the newcomer")?;
-            if shift.whole >= self.frame.samples {
-                continue;
-            }
-            higher.push((r, shift));
-        }
+        let higher = in_scene(&self.active, t0, self.frame)?;
         let mut key: Vec<(usize, [u8; 32], Shift)> = higher.iter().map(|(r, s)| (r.route, r.hash, *s)).collect();
         key.sort();
         let key = (route, key);
@@ -472,19 +476,28 @@ impl<A: Admission, S: Store> Manager<A, S> {
         {
             return Err(format!("corridor cells with {} samples, expected {}", c.len_of(Axis(0)), self.frame.samples));
         }
-        // The reason names reservations by id: a cached decision is only reused when nobody is
-        // named (the ids of the same situation differ).
-        if d.reason.is_none() || higher.is_empty() {
-            if self.memo_order.len() >= SITUATION_CACHE_ENTRIES
-                && let Some(old) = self.memo_order.pop_front()
-            {
-                self.memo.remove(&old);
-            }
-            self.memo_order.push_back(key.clone());
-            self.memo.insert(key, d.clone());
+        if self.memo_order.len() >= SITUATION_CACHE_ENTRIES
+            && let Some(old) = self.memo_order.pop_front()
+        {
+            self.memo.remove(&old);
         }
+        self.memo_order.push_back(key.clone());
+        self.memo.insert(key, d.clone());
         Ok((d, false))
     }
+}
+
+/// The reservations still in the scene for a newcomer departing at `t0` (their arrival
+/// window has not ended and their horizon reaches `t0`), with their shifts.
+pub fn in_scene(active: &[Reservation], t0: f64, frame: Frame) -> Result<Vec<(&Reservation, Shift)>, String> {
+    let mut out = Vec::new();
+    for r in active.iter().filter(|r| r.arrival[1] >= t0) {
+        let shift = Shift::of(t0 - r.origin, frame.step).ok_or("a reservation departs after the newcomer")?;
+        if shift.whole < frame.samples {
+            out.push((r, shift));
+        }
+    }
+    Ok(out)
 }
 
 fn internal(msg: String) -> ApiError {

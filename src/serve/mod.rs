@@ -10,6 +10,7 @@
 //! - [`http`]: the HTTP + JSON API on tiny_http, one admission worker behind a FIFO queue;
 //! - [`metrics`]: Prometheus counters and the latency histogram.
 
+pub mod admit;
 pub mod db;
 pub mod engine;
 pub mod http;

@@ -47,17 +47,6 @@ impl Admission for Fake {
     }
 }
 
-struct NoStore;
-
-impl Store for NoStore {
-    fn record(&mut self, _: &Answer, _: Option<&Reservation>, _: &[String], _: f64) -> Result<(), String> {
-        Ok(())
-    }
-    fn cancel(&mut self, _: &str) -> Result<(), String> {
-        Ok(())
-    }
-}
-
 fn routes() -> Vec<RouteInfo> {
     ["A", "B", "C"]
         .iter()

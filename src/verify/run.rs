@@ -431,6 +431,7 @@ struct Exec<'a> {
     vehicle_models: BTreeMap<crate::check::hir::VehicleId, ModelId>,
     /// Per corridor node: its x–y cells `[n_times, n_x, n_y]` (see [`super::cells`]).
     cells_xy: BTreeMap<NodeId, Arc<Array3<f32>>>,
+    hooks: Option<&'a ServeHooks>,
 }
 
 fn operands(op: &Op) -> Vec<NodeId> {
@@ -466,8 +467,61 @@ fn end_reads(v: &VehiclePlan) -> Vec<NodeId> {
     r
 }
 
+/// How `islc serve` runs one route's plan (`crate::serve::admit`): the placeholder vehicle
+/// stands for the active reservations.
+pub struct ServeHooks {
+    /// Only its set steps run (the route may share them); it counts as admitted and gets no
+    /// report.
+    pub placeholder: crate::check::hir::VehicleId,
+    /// What a danger step reads in place of the placeholder's corridor, one per reservation.
+    pub reservations: Vec<ExternalCorridor>,
+    /// Offline tubes kept in memory by cache key (read before the cache, filled after).
+    pub offline: Arc<std::sync::Mutex<std::collections::HashMap<String, Arc<ArrayD<f32>>>>>,
+    /// Whether to hand back the route's satisfaction and corridor tubes too.
+    pub keep_tubes: bool,
+    /// Out: what the route's run produced.
+    pub result: std::sync::Mutex<Option<ServeResult>>,
+}
+
+/// A reservation's corridor as a danger step reads it.
+pub struct ExternalCorridor {
+    pub name: String,
+    /// Its x–y corridor cells in the newcomer's frame `[n_times, n_x, n_y]`.
+    pub cells: Arc<Array3<f32>>,
+    pub footprint: f64,
+    /// The planar speed bound of its model.
+    pub speed: f64,
+}
+
+/// What one route's run hands back.
+pub struct ServeResult {
+    /// Its corridor's x–y cells (when it has a corridor).
+    pub cells: Option<Arc<Array3<f32>>>,
+    pub satisfaction: Option<ArrayD<f32>>,
+    pub corridor: Option<ArrayD<f32>>,
+}
+
 /// Execute `plan`. Every vehicle must use the same grid (the results directory has one).
 pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Outcome, VerifyError> {
+    run_plan(plan, opts, progress, None)
+}
+
+/// Execute a route's plan for `islc serve` (see [`ServeHooks`]).
+pub fn execute_serve(
+    plan: &Plan,
+    opts: &RunOptions,
+    progress: &Progress,
+    hooks: &ServeHooks,
+) -> Result<Outcome, VerifyError> {
+    run_plan(plan, opts, progress, Some(hooks))
+}
+
+fn run_plan(
+    plan: &Plan,
+    opts: &RunOptions,
+    progress: &Progress,
+    hooks: Option<&ServeHooks>,
+) -> Result<Outcome, VerifyError> {
     let started = Instant::now();
     let settings = SolverSettings::with_accuracy(opts.accuracy);
     let mut ex = Exec {
@@ -487,6 +541,7 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
         speeds: BTreeMap::new(),
         vehicle_models: plan.vehicles.iter().map(|v| (v.vehicle, v.model)).collect(),
         cells_xy: BTreeMap::new(),
+        hooks,
     };
     // Liveness: global indices of steps, with one extra index per vehicle end.
     let mut g = 0usize;
@@ -587,7 +642,21 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
     let mut g = 0usize;
     for (vi, v) in plan.vehicles.iter().enumerate() {
         let mut st = VehicleState::default();
+        if hooks.is_some_and(|h| h.placeholder == v.vehicle) {
+            for s in &v.steps {
+                if s.phase == Phase::Sets {
+                    ex.step(v, s, g, &mut st)?;
+                }
+                ex.release(g, false);
+                g += 1;
+            }
+            ex.admitted.insert(v.vehicle, true);
+            ex.release(g, true);
+            g += 1;
+            continue;
+        }
         let corridor_key = match (&opts.cache, replaceable[vi], node_hashes.get(&v.corridor)) {
+            _ if hooks.is_some() => None,
             (Some(_), true, Some(h)) => {
                 Some(corridor_cache_key(h, &ex.scheme, &ex.ctx(v.model).spec, &plan.time))
             }
@@ -614,6 +683,18 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
             ex.store_corridor(v, key, &st);
         }
         let report = ex.finish_vehicle(v, &mut st, writer.as_mut(), &mut road, position)?;
+        if let Some(h) = hooks {
+            let shape = ex.ctx(v.model).shape.clone();
+            let tube = |n: NodeId| ex.values.get(&n).map(|f| f.to_tube(plan.samples, &shape).as_ref().clone());
+            let result = ServeResult {
+                cells: ex.cells_xy.get(&v.corridor).cloned(),
+                satisfaction: if h.keep_tubes { tube(v.satisfaction) } else { None },
+                corridor: if h.keep_tubes { tube(v.corridor) } else { None },
+            };
+            if let Ok(mut r) = h.result.lock() {
+                *r = Some(result);
+            }
+        }
         ex.admitted.insert(v.vehicle, report.admitted);
         reports.push(report);
         ex.release(g, true);
@@ -769,7 +850,17 @@ impl Exec<'_> {
             Op::Intersection { of } => self.intersection(v, g, of)?,
             Op::OfflineTube { tube, target, constraint, window, hash } => {
                 let key = cache_key(hash, &self.scheme, &self.ctx(v.model).spec);
-                if let Some((f, secs, _)) = self.cached(v, &key, PassKind::Offline)? {
+                let memory = self.hooks.map(|h| h.offline.clone());
+                let kept = memory.as_ref().and_then(|m| m.lock().ok()?.get(&key).cloned());
+                if let Some(t) = kept {
+                    st.passes.push(PassReport { kind: PassKind::Offline, seconds: 0.0, cached: true });
+                    Field::Tube(t)
+                } else if let Some((f, secs, _)) = self.cached(v, &key, PassKind::Offline)? {
+                    if let (Some(m), Field::Tube(t)) = (&memory, &f)
+                        && let Ok(mut m) = m.lock()
+                    {
+                        m.insert(key.clone(), t.clone());
+                    }
                     st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: true });
                     f
                 } else {
@@ -785,7 +876,13 @@ impl Exec<'_> {
                             self.warnings.push(super::cache::cache_unavailable_warning(&e));
                         }
                     }
-                    Field::Tube(Arc::new(values))
+                    let t = Arc::new(values);
+                    if let Some(m) = &memory
+                        && let Ok(mut m) = m.lock()
+                    {
+                        m.insert(key.clone(), t.clone());
+                    }
+                    Field::Tube(t)
                 }
             }
             Op::Tube { tube, target, constraint, window } => {
@@ -1244,6 +1341,18 @@ impl Exec<'_> {
         let [nx, ny] = [ctx.shape[position[0]], ctx.shape[position[1]]];
         let mut acc = Array3::from_elem((self.samples, nx, ny), big);
         for h in higher {
+            if let Some(hooks) = self.hooks.filter(|x| x.placeholder == h.vehicle) {
+                // The active reservations, in place of the placeholder's corridor.
+                for e in &hooks.reservations {
+                    let m = super::danger::margins(clearance, footprint + e.footprint, spacing, e.speed, self.step);
+                    st.margins = Some(super::danger::widest(st.margins, m));
+                    let d = super::danger::danger_xy(&e.cells, spacing, m.total, big).map_err(|source| {
+                        VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
+                    })?;
+                    ndarray::Zip::from(&mut acc).and(&d).for_each(|x, &y| *x = x.min(y));
+                }
+                continue;
+            }
             if !self.admitted.get(&h.vehicle).copied().unwrap_or(false) {
                 if !st.verified_without.contains(&h.name) {
                     st.verified_without.push(h.name.clone());

@@ -1,0 +1,214 @@
+//! `islc serve FILE [--listen ADDR] [--db PATH] [--cache DIR | --no-cache]
+//! [--grid AXIS=N,... | --grid-scale F] [--accuracy ...] [--http-threads N] [--suggest-within S]`
+//!
+//! The intersection manager (README, "Running the manager"): checks the file, listens, loads or
+//! computes every route's offline tube (`/health` says `loading` with progress meanwhile),
+//! restores the database, says ready and admits requests until killed. Prints
+//! `islc serve: listening on http://ADDR` and `islc serve: ready` on stdout.
+//!
+//! Exit codes: 1 errors in the file, the database or the tubes; 2 usage or I/O errors (the file
+//! cannot be read, the address cannot be bound, a bad flag).
+
+use super::check::read_source;
+use super::verify::{AccuracyArg, MAX_GRID_SCALE};
+use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
+use crate::check::{FsLoader, check_source};
+use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
+use crate::serve::admit::Routes;
+use crate::serve::db::Db;
+use crate::serve::engine::Manager;
+use crate::serve::http::Server;
+use crate::source::SourceMap;
+use crate::verify::cache::{Cache, cache_unavailable_warning};
+use crate::verify::run::GridOverride;
+use std::io::Write;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct ServeArgs {
+    /// The `.isl` file whose vehicles are the routes
+    pub file: PathBuf,
+    /// Address to listen on (`127.0.0.1:0` picks a free port)
+    #[arg(long, default_value = "127.0.0.1:7878")]
+    pub listen: String,
+    /// The reservations database (SQLite) [default: `<file stem>.serve.db` in the current directory]
+    #[arg(long)]
+    pub db: Option<PathBuf>,
+    /// Offline-tube cache directory [default: as `islc verify`]
+    #[arg(long, conflicts_with = "no_cache")]
+    pub cache: Option<PathBuf>,
+    /// Do not read or write the tube cache
+    #[arg(long)]
+    pub no_cache: bool,
+    /// Override grid node counts, e.g. `x=21,y=21`
+    #[arg(long, conflicts_with = "grid_scale")]
+    pub grid: Option<String>,
+    /// Scale every axis' node count by F (rounded, at least 2; 0 < F <= 100)
+    #[arg(long)]
+    pub grid_scale: Option<f64>,
+    /// Numerical scheme preset
+    #[arg(long, value_enum, default_value = "high")]
+    pub accuracy: AccuracyArg,
+    /// HTTP handler threads (admissions are decided by one worker whatever this is)
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub http_threads: u16,
+    /// How far after a refused departure to search for one that would be admitted (seconds,
+    /// whole samples; 0 turns the search off) [default: the horizon]
+    #[arg(long)]
+    pub suggest_within: Option<f64>,
+    /// Refuse to start when the tubes' memory estimate exceeds this size (e.g. `4G`)
+    #[arg(long, value_parser = crate::hj::memory::parse_bytes)]
+    pub max_memory: Option<u64>,
+    /// Colour of diagnostics
+    #[arg(long, value_enum, default_value = "auto")]
+    pub color: ColorChoice,
+}
+
+pub fn run(a: &ServeArgs) -> i32 {
+    let color = a.color.enabled();
+    let text = match read_source(&a.file) {
+        Ok(t) => t,
+        Err(msg) => {
+            eprintln!("islc: error[E0701]: {msg}");
+            return EXIT_USAGE;
+        }
+    };
+    if let Some(f) = a.grid_scale
+        && !(f.is_finite() && f > 0.0 && f <= MAX_GRID_SCALE)
+    {
+        eprintln!("islc: error: invalid --grid-scale {f}: give a factor in (0, {MAX_GRID_SCALE}]");
+        return EXIT_USAGE;
+    }
+    if let Some(s) = a.suggest_within
+        && !(s.is_finite() && s >= 0.0)
+    {
+        eprintln!("islc: error: invalid --suggest-within {s}: give a number of seconds ≥ 0");
+        return EXIT_USAGE;
+    }
+    let over = match (&a.grid, a.grid_scale) {
+        (Some(g), _) => match GridOverride::parse_counts(g) {
+            Ok(o) => Some(o),
+            Err(msg) => {
+                eprintln!("islc: error: invalid --grid: {msg}");
+                return EXIT_USAGE;
+            }
+        },
+        (None, Some(f)) => Some(GridOverride::Scale(f)),
+        (None, None) => None,
+    };
+    let mut map = SourceMap::new();
+    let id = map.add(a.file.display().to_string(), text, false);
+    let (hir, diags) = check_source(&mut map, id, &FsLoader);
+    let diags = diags.sorted();
+    let print = |ds: &[Diagnostic]| {
+        if !ds.is_empty() {
+            eprint!("{}", render::human(&map, ds, color));
+        }
+    };
+    print(&diags);
+    let Some(mut hir) = hir else { return EXIT_ERRORS };
+    if let Some(o) = &over {
+        match o.apply(&mut hir) {
+            Ok(true) => print(&crate::check::lints::resolution_lints(&hir)),
+            Ok(false) => {}
+            Err(msg) => {
+                eprintln!("islc: error: invalid --grid: {msg}");
+                return EXIT_USAGE;
+            }
+        }
+    }
+    if let Err(e) = crate::hj::memory::check_run(&hir, a.max_memory) {
+        print(&[e.into_diagnostic()]);
+        return EXIT_ERRORS;
+    }
+    let cache = if a.no_cache {
+        None
+    } else {
+        let dir = a.cache.clone().unwrap_or_else(Cache::default_dir);
+        match Cache::open(&dir) {
+            Ok(c) => Some(c),
+            Err(e) if a.cache.is_some() => {
+                print(&[e.into_diagnostic()]);
+                return EXIT_ERRORS;
+            }
+            Err(e) => {
+                print(&[cache_unavailable_warning(&e)]);
+                None
+            }
+        }
+    };
+    let mut routes = match Routes::new(&hir, accuracy(a.accuracy), cache) {
+        Ok(r) => r,
+        Err(ds) => {
+            print(&ds);
+            return EXIT_ERRORS;
+        }
+    };
+    let server = match Server::start(&a.listen, a.http_threads as usize) {
+        Ok(s) => s,
+        Err(msg) => {
+            eprintln!("islc: error: {msg}");
+            return EXIT_USAGE;
+        }
+    };
+    println!("islc serve: listening on http://{}", server.addr());
+    let _ = std::io::stdout().flush();
+    let shared = server.shared();
+    shared.set_routes(routes.infos(), routes.frame());
+    let loaded = routes.load(|done, total, current| {
+        shared.set_progress(done, total, current);
+        if !current.is_empty() {
+            eprintln!("islc serve: route {current} ({}/{total})", done + 1);
+        }
+    });
+    if let Err(e) = loaded {
+        print(&[e.into_diagnostic()]);
+        return EXIT_ERRORS;
+    }
+    let db_path = a.db.clone().unwrap_or_else(|| {
+        let stem = a.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "islc".into());
+        PathBuf::from(format!("{stem}.serve.db"))
+    });
+    let db = match Db::open(&db_path, &routes.scenario_key()) {
+        Ok(db) => db,
+        Err(e) => {
+            eprintln!("islc: error: database `{}`: {e}", db_path.display());
+            return EXIT_ERRORS;
+        }
+    };
+    let infos = routes.infos();
+    let restored = match db.restore(|n| infos.iter().position(|r| r.name == n)) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("islc: error: database `{}`: {e}", db_path.display());
+            return EXIT_ERRORS;
+        }
+    };
+    let frame = routes.frame();
+    let suggest = match a.suggest_within {
+        Some(s) => ((s / frame.step) + 1e-9).floor() as usize,
+        None => frame.samples.saturating_sub(1),
+    };
+    eprintln!(
+        "islc serve: {} route(s); database {} ({} active reservation(s), latest time {})",
+        infos.len(),
+        db_path.display(),
+        restored.active.len(),
+        restored.latest.map_or("none".into(), |t| format!("{t} s"))
+    );
+    let manager = Manager::new(routes, db, infos, frame, restored, suggest);
+    println!("islc serve: ready");
+    let _ = std::io::stdout().flush();
+    server.serve(manager);
+    super::EXIT_OK
+}
+
+fn accuracy(a: AccuracyArg) -> crate::hj::Accuracy {
+    use crate::hj::Accuracy;
+    match a {
+        AccuracyArg::Low => Accuracy::Low,
+        AccuracyArg::Medium => Accuracy::Medium,
+        AccuracyArg::High => Accuracy::High,
+        AccuracyArg::VeryHigh => Accuracy::VeryHigh,
+    }
+}

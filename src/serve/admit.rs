@@ -1,0 +1,290 @@
+//! The real admission: one route's plan run by `verify`'s executor against the active
+//! reservations, exactly as a batch `islc verify` runs a vehicle against admitted higher ones.
+//!
+//! **The plan of a route.** For route `R` (a `vehicle` of the file) the manager builds a
+//! two-vehicle scenario: a placeholder `P` ("reservations", highest priority) and `R` below it,
+//! whose specification names `P` wherever the file's names higher vehicles
+//! (`conflict(higher)`), and gets `□ ¬conflict(P)` added when it has no such conjunct: every
+//! newcomer keeps out of every reservation, whatever its specification says about priorities.
+//! The plan is lowered and optimized by the default pipeline, so `R`'s offline tube is the
+//! very node (and cache key) a batch run computes.
+//!
+//! **Running it** ([`crate::verify::run::execute_serve`]): `P`'s tube and corridor steps are not
+//! run (only set steps, which `R` may share); `P` counts as admitted, and the danger step that
+//! reads `P`'s corridor is built from the reservations instead: each reservation's x–y corridor
+//! cells, shifted into the newcomer's frame ([`super::engine::shift_cells`]), through the same
+//! `verify::danger` functions and margins (clearance, both footprints, the grid term, the
+//! reservation's speed × Δt / 2) as a batch run, the pointwise minimum over reservations. The
+//! online pass, corridor and verdict are the executor's own. Offline tubes are read from (or
+//! written to) the tube cache once and then kept in memory; corridors are not cached on disk
+//! (their plan hash cannot name the reservations), the manager's situation cache does that.
+
+use super::engine::{Admission, Blocker, Decision, Frame, RouteInfo, shift_cells};
+use crate::check::hir::{Formula, FormulaKind, Hir, Vehicle, VehicleId, Window};
+use crate::diagnostic::Diagnostic;
+use crate::hj::{Accuracy, Dynamics, Grid};
+use crate::opt::plan::{Op, Plan};
+use crate::verify::cache::Cache;
+use crate::verify::progress::{Progress, ProgressMode};
+use crate::verify::run::{ExternalCorridor, RunOptions, ServeHooks, ServeResult, VerifyError, execute_serve};
+use ndarray::{Array3, ArrayD};
+use sha2::{Digest, Sha256};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+/// The placeholder vehicle's id in every route's scenario (the route itself is 0).
+const PLACEHOLDER: VehicleId = VehicleId(1);
+
+/// Offline tubes kept in memory, by cache key.
+pub type Offline = Arc<Mutex<HashMap<String, Arc<ArrayD<f32>>>>>;
+
+/// Every route of a file, ready to be admitted.
+pub struct Routes {
+    infos: Vec<RouteInfo>,
+    plans: Vec<Plan>,
+    frame: Frame,
+    big: f32,
+    /// Per route: the planar speed bound of its model, its footprint radius.
+    speeds: Vec<f64>,
+    footprints: Vec<f64>,
+    accuracy: Accuracy,
+    cache: Option<Cache>,
+    offline: Offline,
+    key: String,
+}
+
+/// What one admission computed, with the tubes when asked for (the traffic replay).
+pub struct Admitted {
+    pub decision: Decision,
+    pub tubes: Option<ServeResult>,
+}
+
+fn describe(w: &Window) -> String {
+    match w {
+        Window::Explicit(i) => format!("in [{} s, {} s]", i.lo, i.hi),
+        Window::WithinEarliest { width, min_samples } => {
+            format!("within {width} s of earliest (min {min_samples} samples)")
+        }
+    }
+}
+
+/// `spec` with every `conflict(...)` naming the placeholder, and `□ ¬conflict(P)` as a conjunct.
+fn guarded(spec: &Formula) -> Formula {
+    fn rename(f: &Formula) -> Formula {
+        let b = |x: &Formula| Box::new(rename(x));
+        let kind = match &f.kind {
+            FormulaKind::Conflict(_) => FormulaKind::Conflict(vec![PLACEHOLDER]),
+            FormulaKind::Not(a) => FormulaKind::Not(b(a)),
+            FormulaKind::And(xs) => FormulaKind::And(xs.iter().map(rename).collect()),
+            FormulaKind::Or(xs) => FormulaKind::Or(xs.iter().map(rename).collect()),
+            FormulaKind::Implies(a, c) => FormulaKind::Implies(b(a), b(c)),
+            FormulaKind::Until(a, c, w) => FormulaKind::Until(b(a), b(c), *w),
+            FormulaKind::Eventually(a, w) => FormulaKind::Eventually(b(a), *w),
+            FormulaKind::Always(a, w) => FormulaKind::Always(b(a), *w),
+            k => k.clone(),
+        };
+        Formula { kind, span: f.span }
+    }
+    let is_guard = |f: &Formula| match &f.kind {
+        FormulaKind::Always(a, None) => {
+            matches!(&a.kind, FormulaKind::Not(c) if matches!(c.kind, FormulaKind::Conflict(_)))
+        }
+        _ => false,
+    };
+    let spec = rename(spec);
+    let span = spec.span;
+    let guard = Formula {
+        kind: FormulaKind::Always(
+            Box::new(Formula {
+                kind: FormulaKind::Not(Box::new(Formula { kind: FormulaKind::Conflict(vec![PLACEHOLDER]), span })),
+                span,
+            }),
+            None,
+        ),
+        span,
+    };
+    match spec.kind {
+        FormulaKind::And(xs) if xs.iter().any(is_guard) => Formula { kind: FormulaKind::And(xs), span },
+        FormulaKind::And(mut xs) => {
+            xs.push(guard);
+            Formula { kind: FormulaKind::And(xs), span }
+        }
+        _ if is_guard(&spec) => spec,
+        _ => Formula { kind: FormulaKind::And(vec![spec, guard]), span },
+    }
+}
+
+/// Route `r`'s two-vehicle scenario (see the module documentation).
+pub fn route_scenario(hir: &Hir, r: usize) -> Hir {
+    let v = &hir.vehicles[r];
+    let mut h = hir.clone();
+    let route = Vehicle { spec: guarded(&v.spec), ..v.clone() };
+    let name = if v.name == "reservations" { "reservations_".to_string() } else { "reservations".to_string() };
+    let placeholder = Vehicle {
+        name,
+        spec: Formula { kind: FormulaKind::True, span: v.spec.span },
+        footprint: 0.0,
+        ..v.clone()
+    };
+    h.vehicles = vec![route, placeholder];
+    h.priority = vec![PLACEHOLDER, VehicleId(0)];
+    h
+}
+
+impl Routes {
+    /// Plan every route of `hir` (checked, with any grid override applied).
+    pub fn new(hir: &Hir, accuracy: Accuracy, cache: Option<Cache>) -> Result<Routes, Vec<Diagnostic>> {
+        let internal = |m: String| vec![Diagnostic::internal(m)];
+        if hir.vehicles.is_empty() {
+            return Err(internal("the file declares no vehicle: there is no route to serve".into()));
+        }
+        let mut plans = Vec::new();
+        let mut infos = Vec::new();
+        let mut speeds = Vec::new();
+        let mut footprints = Vec::new();
+        let mut key = Sha256::new();
+        let mut big = f32::MAX;
+        for (r, v) in hir.vehicles.iter().enumerate() {
+            let scenario = route_scenario(hir, r);
+            let analysis =
+                crate::opt::analyze(&scenario, "default").map_err(|e| internal(e.to_string()))?;
+            let errors: Vec<Diagnostic> =
+                analysis.diagnostics.sorted().into_iter().filter(Diagnostic::is_error).collect();
+            if !errors.is_empty() {
+                return Err(errors);
+            }
+            let plan = analysis.plan;
+            let rp = plan.vehicles.iter().find(|p| p.vehicle == VehicleId(0));
+            let reads_reservations = rp.is_some_and(|p| {
+                p.steps.iter().any(|s| matches!(&s.op, Op::Danger { vehicles, .. } if vehicles == &[PLACEHOLDER]))
+            });
+            if !reads_reservations {
+                return Err(internal(format!("route {}: its plan has no danger set of the reservations", v.name)));
+            }
+            let md = hir.model(v.model);
+            let grid = Grid::new(&md.grid).map_err(|e| internal(format!("route {}: {e}", v.name)))?;
+            let position = md.model.position.ok_or_else(|| {
+                internal(format!("route {}: model `{}` declares no position axes (x, y)", v.name, md.model.name))
+            })?;
+            let dynamics =
+                Dynamics::<f32>::new(&md.model, &grid).map_err(|e| internal(format!("route {}: {e}", v.name)))?;
+            speeds.push(dynamics.max_planar_speed(position));
+            footprints.push(v.footprint);
+            big = big.min(grid.big() as f32);
+            let hashes = crate::opt::hash::plan_node_hashes(&plan);
+            let corridor = rp.and_then(|p| hashes.get(&p.corridor)).cloned().unwrap_or_default();
+            key.update(format!("{}\n{corridor}\n", v.name));
+            infos.push(RouteInfo {
+                name: v.name.clone(),
+                model: md.model.name.clone(),
+                footprint: v.footprint,
+                departure: describe(&v.departure),
+                arrival: describe(&v.arrival),
+            });
+            plans.push(plan);
+        }
+        let first = &hir.model(hir.vehicles[0].model).grid;
+        if hir.vehicles.iter().any(|v| &hir.model(v.model).grid != first) {
+            return Err(internal("every route must use the same grid".into()));
+        }
+        let frame = Frame { samples: hir.time.num_samples(), step: hir.time.step };
+        key.update(
+            serde_json::json!({
+                "grid": first, "time": hir.time, "accuracy": format!("{accuracy:?}"),
+                "clearance": hir.clearance, "serve": 1,
+            })
+            .to_string(),
+        );
+        let key = key.finalize().iter().map(|b| format!("{b:02x}")).collect();
+        Ok(Routes {
+            infos,
+            plans,
+            frame,
+            big,
+            speeds,
+            footprints,
+            accuracy,
+            cache,
+            offline: Arc::new(Mutex::new(HashMap::new())),
+            key,
+        })
+    }
+
+    pub fn infos(&self) -> Vec<RouteInfo> {
+        self.infos.clone()
+    }
+
+    pub fn frame(&self) -> Frame {
+        self.frame
+    }
+
+    /// The value marking an empty sample.
+    pub fn big(&self) -> f32 {
+        self.big
+    }
+
+    /// Names the routes, grid, sampling and scheme (the database is tied to it).
+    pub fn scenario_key(&self) -> String {
+        self.key.clone()
+    }
+
+    /// Load or compute every route's offline tube (deciding each route alone), reporting
+    /// `(done, total, route)` before each and `(total, total, "")` at the end.
+    pub fn load(&mut self, mut progress: impl FnMut(usize, usize, &str)) -> Result<(), VerifyError> {
+        let n = self.infos.len();
+        for r in 0..n {
+            let name = self.infos[r].name.clone();
+            progress(r, n, &name);
+            self.run(r, &[], false)?;
+        }
+        progress(n, n, "");
+        Ok(())
+    }
+
+    /// Run route `r`'s plan against `higher`.
+    pub fn run(&mut self, r: usize, higher: &[Blocker<'_>], keep_tubes: bool) -> Result<Admitted, VerifyError> {
+        let reservations: Vec<ExternalCorridor> = higher
+            .iter()
+            .map(|b| ExternalCorridor {
+                name: b.id.to_string(),
+                cells: Arc::new(shift_cells(b.cells, b.shift, self.big)),
+                footprint: self.footprints[b.route],
+                speed: self.speeds[b.route],
+            })
+            .collect();
+        let hooks = ServeHooks {
+            placeholder: PLACEHOLDER,
+            reservations,
+            offline: self.offline.clone(),
+            keep_tubes,
+            result: Mutex::new(None),
+        };
+        let opts = RunOptions {
+            accuracy: self.accuracy,
+            cache: self.cache.clone(),
+            out: None,
+            input: self.infos[r].name.clone(),
+            grid_overridden: false,
+        };
+        let outcome = execute_serve(&self.plans[r], &opts, &Progress::new(ProgressMode::Quiet), &hooks)?;
+        let report = outcome.report.vehicles.iter().find(|v| v.name == self.infos[r].name).ok_or_else(|| {
+            VerifyError::Unsupported { vehicle: self.infos[r].name.clone(), what: "no report for the route".into() }
+        })?;
+        let result = hooks.result.into_inner().unwrap_or(None);
+        let cells: Option<Arc<Array3<f32>>> = result.as_ref().and_then(|r| r.cells.clone());
+        let decision = Decision {
+            admitted: report.admitted,
+            departure: report.departure,
+            arrival: report.arrival,
+            reason: report.reason.clone(),
+            cells: if report.admitted { cells } else { None },
+        };
+        Ok(Admitted { decision, tubes: if keep_tubes { result } else { None } })
+    }
+}
+
+impl Admission for Routes {
+    fn decide(&mut self, route: usize, higher: &[Blocker<'_>]) -> Result<Decision, String> {
+        self.run(route, higher, false).map(|a| a.decision).map_err(|e| e.to_string())
+    }
+}
