@@ -1,0 +1,275 @@
+//! `islc serve` end to end on `examples/crossing_2d.isl` (41 × 41, 26 samples): a real process
+//! on a free port driven over HTTP, killed with SIGKILL between requests and restarted on the
+//! same database; 50 concurrent clients; and the manager's admissions against a batch
+//! `islc verify` of the same priority order.
+
+use islc::check::{FsLoader, check_source};
+use islc::serve::admit::Routes;
+use islc::serve::engine::{Answer, Frame, Manager, NoStore, Request, Restored};
+use islc::source::SourceMap;
+use islc::verify::cache::Cache;
+use islc::verify::progress::{Progress, ProgressMode};
+use islc::verify::run::{RunOptions, verify};
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn example() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/crossing_2d.isl")
+}
+
+/// A running `islc serve`.
+struct Served {
+    child: Child,
+    base: String,
+    agent: ureq::Agent,
+}
+
+impl Served {
+    fn start(db: &Path, cache: &Path) -> Served {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_islc"))
+            .args(["serve", example().to_str().expect("utf-8"), "--listen", "127.0.0.1:0"])
+            .arg("--db")
+            .arg(db)
+            .arg("--cache")
+            .arg(cache)
+            .args(["--color", "never"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("islc serve starts");
+        let mut lines = BufReader::new(child.stdout.take().expect("stdout")).lines();
+        let first = lines.next().expect("a first line").expect("utf-8");
+        let addr = first.strip_prefix("islc serve: listening on ").expect("the listening line").to_string();
+        // Keep reading stdout so the server never blocks on a full pipe.
+        std::thread::spawn(move || for _ in lines {});
+        let agent: ureq::Agent = ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .timeout_global(Some(Duration::from_secs(300)))
+            .build()
+            .into();
+        let s = Served { child, base: addr, agent };
+        let started = Instant::now();
+        loop {
+            let (code, h) = s.get("/health");
+            if code == 200 && h["status"] == "ready" {
+                break;
+            }
+            assert!(started.elapsed() < Duration::from_secs(600), "not ready: {h}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        s
+    }
+
+    fn get(&self, path: &str) -> (u16, Value) {
+        match self.agent.get(format!("{}{path}", self.base)).call() {
+            Ok(mut r) => (r.status().as_u16(), r.body_mut().read_json().unwrap_or(Value::Null)),
+            Err(_) => (0, Value::Null),
+        }
+    }
+
+    fn post(&self, body: &str) -> (u16, Value) {
+        let mut r = self
+            .agent
+            .post(format!("{}/requests", self.base))
+            .header("Content-Type", "application/json")
+            .send(body)
+            .expect("an answer");
+        (r.status().as_u16(), r.body_mut().read_json().expect("JSON"))
+    }
+
+    fn request(&self, route: &str, t: f64, id: &str) -> Answer {
+        let (code, v) = self.post(&format!(r#"{{"route":"{route}","earliest_departure":{t},"id":"{id}"}}"#));
+        assert_eq!(code, 200, "{v}");
+        serde_json::from_value(v).expect("an answer")
+    }
+
+    /// SIGKILL, no shutdown of any kind.
+    fn kill(mut self) {
+        self.child.kill().expect("SIGKILL");
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// An answer without what legitimately differs between two runs (compute time, cache hit).
+fn decided(a: &Answer) -> Answer {
+    Answer { seconds: 0.0, cached: false, ..a.clone() }
+}
+
+/// The request sequence: admissions, a refusal with a later departure, fractional shifts.
+const SEQUENCE: &[(&str, f64, &str)] = &[
+    ("A", 0.0, "a1"),
+    ("B", 0.0, "b1"),
+    ("B", 0.1, "b2"),
+    ("A", 0.2, "a2"),
+    ("A", 1.0, "a3"),
+    ("B", 1.3, "b3"),
+    ("A", 6.0, "a4"),
+    ("B", 6.0, "b4"),
+];
+
+#[test]
+fn a_killed_manager_restarts_with_its_reservations_and_answers_the_same_way() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    // The reference: the whole sequence on one manager.
+    let reference: Vec<Answer> = {
+        let s = Served::start(&dir.path().join("ref.db"), &cache);
+        SEQUENCE.iter().map(|(r, t, id)| s.request(r, *t, id)).collect()
+    };
+    assert!(reference.iter().any(|a| a.admitted) && reference.iter().any(|a| !a.admitted));
+    let refused = reference.iter().find(|a| !a.admitted).expect("a refusal");
+    assert!(refused.reason.is_some() && refused.suggested_departure.is_some(), "{refused:?}");
+    // The same sequence with a SIGKILL after every third request.
+    let db = dir.path().join("m.db");
+    let mut got = Vec::new();
+    let mut s = Served::start(&db, &cache);
+    for (i, (r, t, id)) in SEQUENCE.iter().enumerate() {
+        if i > 0 && i % 3 == 0 {
+            let (_, before) = s.get("/reservations");
+            s.kill();
+            s = Served::start(&db, &cache);
+            let (_, after) = s.get("/reservations");
+            assert_eq!(before, after, "the active reservations survive a SIGKILL");
+            // A retry of an answered request gets its answer again, not a new decision.
+            let last: &Answer = got.last().expect("an answer");
+            assert_eq!(&s.request(&last.route, last.earliest_departure, &last.id), last);
+            // Time still goes forward only.
+            let (code, e) = s.post(r#"{"route":"A","earliest_departure":-1}"#);
+            assert_eq!((code, e["error"]["code"].as_str()), (409, Some("time-backwards")));
+        }
+        got.push(s.request(r, *t, id));
+    }
+    let a: Vec<Answer> = reference.iter().map(decided).collect();
+    let b: Vec<Answer> = got.iter().map(decided).collect();
+    assert_eq!(a, b);
+    // Bad requests against the real process: JSON errors, the server lives on.
+    for (body, code, what) in [
+        ("{", 400, "malformed-json"),
+        (r#"{"route":"Z","earliest_departure":9}"#, 404, "unknown-route"),
+        (r#"{"route":"A","earliest_departure":0}"#, 409, "time-backwards"),
+        (r#"{"route":"A","earliest_departure":9,"id":"a1"}"#, 409, "id-conflict"),
+    ] {
+        let (c, e) = s.post(body);
+        assert_eq!((c, e["error"]["code"].as_str()), (code, Some(what)), "{body}");
+    }
+    let huge = format!(r#"{{"route":"A","earliest_departure":9,"id":"{}"}}"#, "x".repeat(100_000));
+    let (c, e) = s.post(&huge);
+    assert_eq!((c, e["error"]["code"].as_str()), (413, Some("body-too-large")));
+    let (c, h) = s.get("/health");
+    assert_eq!((c, h["status"].as_str()), (200, Some("ready")));
+    // A cancellation is durable too.
+    let admitted = got.iter().rev().find(|a| a.admitted).expect("an admission");
+    let r = s.agent.delete(format!("{}/reservations/{}", s.base, admitted.id)).call().expect("answer");
+    assert_eq!(r.status().as_u16(), 200);
+    s.kill();
+    let s = Served::start(&db, &cache);
+    let (_, list) = s.get("/reservations");
+    let ids: Vec<&str> = list["reservations"].as_array().expect("list").iter().filter_map(|r| r["id"].as_str()).collect();
+    assert!(!ids.contains(&admitted.id.as_str()), "{ids:?}");
+}
+
+#[test]
+fn fifty_concurrent_clients_are_all_answered_in_one_consistent_admission_order() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let s = Served::start(&dir.path().join("m.db"), &cache);
+    let n = 50;
+    let answers: Vec<Answer> = std::thread::scope(|scope| {
+        let hs: Vec<_> = (0..n)
+            .map(|i| {
+                let s = &s;
+                scope.spawn(move || {
+                    let route = if i % 2 == 0 { "A" } else { "B" };
+                    let (code, v) = s.post(&format!(r#"{{"route":"{route}","earliest_departure":2.0,"id":"c{i}"}}"#));
+                    (code, v)
+                })
+            })
+            .collect();
+        hs.into_iter()
+            .map(|h| {
+                let (code, v) = h.join().expect("client");
+                assert_eq!(code, 200, "{v}");
+                serde_json::from_value(v).expect("an answer")
+            })
+            .collect()
+    });
+    // Every client answered, each at its own place in one order.
+    let mut seqs: Vec<u64> = answers.iter().map(|a| a.seq).collect();
+    seqs.sort_unstable();
+    assert_eq!(seqs, (1..=n as u64).collect::<Vec<_>>());
+    // The order is consistent: deciding the requests one by one in that order gives the same
+    // answers, and the active reservations are the admitted ones.
+    let mut ordered = answers.clone();
+    ordered.sort_by_key(|a| a.seq);
+    let (routes, frame) = routes(&cache);
+    let mut m = Manager::new(routes.0, NoStore, routes.1, frame, Restored::default(), frame.samples - 1);
+    for a in &ordered {
+        let again = m
+            .request(Request { route: a.route.clone(), earliest_departure: 2.0, id: Some(a.id.clone()) })
+            .expect("decided");
+        assert_eq!(decided(&again), decided(a));
+    }
+    let (_, list) = s.get("/reservations");
+    let ids: Vec<&str> = list["reservations"].as_array().expect("list").iter().filter_map(|r| r["id"].as_str()).collect();
+    let admitted: Vec<&str> = ordered.iter().filter(|a| a.admitted).map(|a| a.id.as_str()).collect();
+    assert_eq!(ids, admitted);
+    assert!(admitted.len() >= 2 && admitted.len() < n, "{admitted:?}");
+}
+
+/// The file's routes, in process (sharing the test's tube cache).
+fn routes(cache: &Path) -> ((Routes, Vec<islc::serve::engine::RouteInfo>), Frame) {
+    let hir = check(&example());
+    let mut r = Routes::new(&hir, islc::hj::Accuracy::High, Some(Cache::open(cache).expect("cache")))
+        .unwrap_or_else(|d| panic!("{d:?}"));
+    r.load(|_, _, _| {}).expect("tubes");
+    let infos = r.infos();
+    let frame = r.frame();
+    ((r, infos), frame)
+}
+
+fn check(file: &Path) -> islc::check::hir::Hir {
+    let mut map = SourceMap::new();
+    let id = map.add(file.display().to_string(), std::fs::read_to_string(file).expect("read"), false);
+    let (hir, diags) = check_source(&mut map, id, &FsLoader);
+    hir.unwrap_or_else(|| panic!("{diags:?}"))
+}
+
+#[test]
+fn admissions_in_a_batch_priority_order_match_islc_verify_of_that_order() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let hir = check(&example());
+    let opts = RunOptions {
+        accuracy: islc::hj::Accuracy::High,
+        cache: Some(Cache::open(&cache).expect("cache")),
+        out: None,
+        input: "crossing_2d".into(),
+        grid_overridden: false,
+    };
+    let batch = verify(&hir, &opts, &Progress::new(ProgressMode::Quiet)).expect("verified").report;
+    let ((r, infos), frame) = routes(&cache);
+    let mut m = Manager::new(r, NoStore, infos, frame, Restored::default(), 0);
+    for &v in &hir.priority {
+        let name = &hir.vehicle(v).name;
+        let a = m
+            .request(Request { route: name.clone(), earliest_departure: 0.0, id: None })
+            .expect("decided");
+        let b = batch.vehicles.iter().find(|x| &x.name == name).expect("in the report");
+        assert_eq!(
+            (a.admitted, a.departure, a.arrival, &a.reason),
+            (b.admitted, b.departure, b.arrival, &b.reason),
+            "{name}"
+        );
+    }
+    assert!(batch.vehicles.iter().all(|v| v.admitted), "both vehicles are admitted in the batch");
+}
