@@ -20,7 +20,7 @@ use crate::serve::engine::Manager;
 use crate::serve::http::Server;
 use crate::source::SourceMap;
 use crate::verify::cache::{Cache, cache_unavailable_warning};
-use crate::verify::run::GridOverride;
+use crate::cli::grid::GridOverride;
 use std::io::Write;
 use std::path::PathBuf;
 
