@@ -1,5 +1,6 @@
 //! `islc serve FILE [--listen ADDR] [--db PATH] [--cache DIR | --no-cache]
-//! [--grid AXIS=N,... | --grid-scale F] [--accuracy ...] [--http-threads N] [--suggest-within S]`
+//! [--grid AXIS=N,... | --grid-scale F] [--accuracy ...] [--http-threads N] [--suggest-within S]
+//! [--max-memory SIZE]`
 //!
 //! The intersection manager (README, "Running the manager"): checks the file, listens, loads or
 //! computes every route's offline tube (`/health` says `loading` with progress meanwhile),
@@ -12,6 +13,7 @@
 use super::check::read_source;
 use super::verify::{AccuracyArg, MAX_GRID_SCALE};
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
+use crate::check::hir::Hir;
 use crate::check::{FsLoader, check_source};
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
 use crate::serve::admit::Routes;
@@ -24,16 +26,11 @@ use crate::cli::grid::GridOverride;
 use std::io::Write;
 use std::path::PathBuf;
 
+/// The scenario a manager serves (or a traffic client replays): the file, its grid and scheme.
 #[derive(clap::Args, Debug)]
-pub struct ServeArgs {
+pub struct ScenarioArgs {
     /// The `.isl` file whose vehicles are the routes
     pub file: PathBuf,
-    /// Address to listen on (`127.0.0.1:0` picks a free port)
-    #[arg(long, default_value = "127.0.0.1:7878")]
-    pub listen: String,
-    /// The reservations database (SQLite) [default: `<file stem>.serve.db` in the current directory]
-    #[arg(long)]
-    pub db: Option<PathBuf>,
     /// Offline-tube cache directory [default: as `islc verify`]
     #[arg(long, conflicts_with = "no_cache")]
     pub cache: Option<PathBuf>,
@@ -49,13 +46,6 @@ pub struct ServeArgs {
     /// Numerical scheme preset
     #[arg(long, value_enum, default_value = "high")]
     pub accuracy: AccuracyArg,
-    /// HTTP handler threads (admissions are decided by one worker whatever this is)
-    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=256))]
-    pub http_threads: u16,
-    /// How far after a refused departure to search for one that would be admitted (seconds,
-    /// whole samples; 0 turns the search off) [default: the horizon]
-    #[arg(long)]
-    pub suggest_within: Option<f64>,
     /// Refuse to start when the tubes' memory estimate exceeds this size (e.g. `4G`)
     #[arg(long, value_parser = crate::hj::memory::parse_bytes)]
     pub max_memory: Option<u64>,
@@ -64,85 +54,115 @@ pub struct ServeArgs {
     pub color: ColorChoice,
 }
 
-pub fn run(a: &ServeArgs) -> i32 {
-    let color = a.color.enabled();
-    let text = match read_source(&a.file) {
-        Ok(t) => t,
-        Err(msg) => {
-            eprintln!("islc: error[E0701]: {msg}");
-            return EXIT_USAGE;
+impl ScenarioArgs {
+    /// Check the file, apply the grid override, check the memory estimate, open the cache and
+    /// plan every route; diagnostics go to stderr, and a failure is the exit code.
+    pub fn routes(&self) -> Result<(Hir, Routes), i32> {
+        let color = self.color.enabled();
+        let text = match read_source(&self.file) {
+            Ok(t) => t,
+            Err(msg) => {
+                eprintln!("islc: error[E0701]: {msg}");
+                return Err(EXIT_USAGE);
+            }
+        };
+        if let Some(f) = self.grid_scale
+            && !(f.is_finite() && f > 0.0 && f <= MAX_GRID_SCALE)
+        {
+            eprintln!("islc: error: invalid --grid-scale {f}: give a factor in (0, {MAX_GRID_SCALE}]");
+            return Err(EXIT_USAGE);
         }
-    };
-    if let Some(f) = a.grid_scale
-        && !(f.is_finite() && f > 0.0 && f <= MAX_GRID_SCALE)
-    {
-        eprintln!("islc: error: invalid --grid-scale {f}: give a factor in (0, {MAX_GRID_SCALE}]");
-        return EXIT_USAGE;
+        let over = match (&self.grid, self.grid_scale) {
+            (Some(g), _) => match GridOverride::parse_counts(g) {
+                Ok(o) => Some(o),
+                Err(msg) => {
+                    eprintln!("islc: error: invalid --grid: {msg}");
+                    return Err(EXIT_USAGE);
+                }
+            },
+            (None, Some(f)) => Some(GridOverride::Scale(f)),
+            (None, None) => None,
+        };
+        let mut map = SourceMap::new();
+        let id = map.add(self.file.display().to_string(), text, false);
+        let (hir, diags) = check_source(&mut map, id, &FsLoader);
+        let diags = diags.sorted();
+        let print = |ds: &[Diagnostic]| {
+            if !ds.is_empty() {
+                eprint!("{}", render::human(&map, ds, color));
+            }
+        };
+        print(&diags);
+        let Some(mut hir) = hir else { return Err(EXIT_ERRORS) };
+        if let Some(o) = &over {
+            match o.apply(&mut hir) {
+                Ok(true) => print(&crate::check::lints::resolution_lints(&hir)),
+                Ok(false) => {}
+                Err(msg) => {
+                    eprintln!("islc: error: invalid --grid: {msg}");
+                    return Err(EXIT_USAGE);
+                }
+            }
+        }
+        if let Err(e) = crate::hj::memory::check_run(&hir, self.max_memory) {
+            print(&[e.into_diagnostic()]);
+            return Err(EXIT_ERRORS);
+        }
+        let cache = if self.no_cache {
+            None
+        } else {
+            let dir = self.cache.clone().unwrap_or_else(Cache::default_dir);
+            match Cache::open(&dir) {
+                Ok(c) => Some(c),
+                Err(e) if self.cache.is_some() => {
+                    print(&[e.into_diagnostic()]);
+                    return Err(EXIT_ERRORS);
+                }
+                Err(e) => {
+                    print(&[cache_unavailable_warning(&e)]);
+                    None
+                }
+            }
+        };
+        match Routes::new(&hir, accuracy(self.accuracy), cache) {
+            Ok(r) => Ok((hir, r)),
+            Err(ds) => {
+                print(&ds);
+                Err(EXIT_ERRORS)
+            }
+        }
     }
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ServeArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Address to listen on (`127.0.0.1:0` picks a free port)
+    #[arg(long, default_value = "127.0.0.1:7878")]
+    pub listen: String,
+    /// The reservations database (SQLite) [default: `<file stem>.serve.db` in the current directory]
+    #[arg(long)]
+    pub db: Option<PathBuf>,
+    /// HTTP handler threads (admissions are decided by one worker whatever this is)
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub http_threads: u16,
+    /// How far after a refused departure to search for one that would be admitted (seconds,
+    /// whole samples; 0 turns the search off) [default: the horizon]
+    #[arg(long)]
+    pub suggest_within: Option<f64>,
+}
+
+pub fn run(a: &ServeArgs) -> i32 {
     if let Some(s) = a.suggest_within
         && !(s.is_finite() && s >= 0.0)
     {
         eprintln!("islc: error: invalid --suggest-within {s}: give a number of seconds ≥ 0");
         return EXIT_USAGE;
     }
-    let over = match (&a.grid, a.grid_scale) {
-        (Some(g), _) => match GridOverride::parse_counts(g) {
-            Ok(o) => Some(o),
-            Err(msg) => {
-                eprintln!("islc: error: invalid --grid: {msg}");
-                return EXIT_USAGE;
-            }
-        },
-        (None, Some(f)) => Some(GridOverride::Scale(f)),
-        (None, None) => None,
-    };
-    let mut map = SourceMap::new();
-    let id = map.add(a.file.display().to_string(), text, false);
-    let (hir, diags) = check_source(&mut map, id, &FsLoader);
-    let diags = diags.sorted();
-    let print = |ds: &[Diagnostic]| {
-        if !ds.is_empty() {
-            eprint!("{}", render::human(&map, ds, color));
-        }
-    };
-    print(&diags);
-    let Some(mut hir) = hir else { return EXIT_ERRORS };
-    if let Some(o) = &over {
-        match o.apply(&mut hir) {
-            Ok(true) => print(&crate::check::lints::resolution_lints(&hir)),
-            Ok(false) => {}
-            Err(msg) => {
-                eprintln!("islc: error: invalid --grid: {msg}");
-                return EXIT_USAGE;
-            }
-        }
-    }
-    if let Err(e) = crate::hj::memory::check_run(&hir, a.max_memory) {
-        print(&[e.into_diagnostic()]);
-        return EXIT_ERRORS;
-    }
-    let cache = if a.no_cache {
-        None
-    } else {
-        let dir = a.cache.clone().unwrap_or_else(Cache::default_dir);
-        match Cache::open(&dir) {
-            Ok(c) => Some(c),
-            Err(e) if a.cache.is_some() => {
-                print(&[e.into_diagnostic()]);
-                return EXIT_ERRORS;
-            }
-            Err(e) => {
-                print(&[cache_unavailable_warning(&e)]);
-                None
-            }
-        }
-    };
-    let mut routes = match Routes::new(&hir, accuracy(a.accuracy), cache) {
+    let (_, mut routes) = match a.scenario.routes() {
         Ok(r) => r,
-        Err(ds) => {
-            print(&ds);
-            return EXIT_ERRORS;
-        }
+        Err(code) => return code,
     };
     let server = match Server::start(&a.listen, a.http_threads as usize) {
         Ok(s) => s,
@@ -154,7 +174,7 @@ pub fn run(a: &ServeArgs) -> i32 {
     println!("islc serve: listening on http://{}", server.addr());
     let _ = std::io::stdout().flush();
     let shared = server.shared();
-    shared.set_routes(routes.infos(), routes.frame());
+    shared.set_routes(routes.infos(), routes.frame(), routes.scenario_key());
     let loaded = routes.load(|done, total, current| {
         shared.set_progress(done, total, current);
         if !current.is_empty() {
@@ -162,11 +182,12 @@ pub fn run(a: &ServeArgs) -> i32 {
         }
     });
     if let Err(e) = loaded {
-        print(&[e.into_diagnostic()]);
+        eprintln!("islc: error: {}", e.into_diagnostic().message);
         return EXIT_ERRORS;
     }
+    let file = &a.scenario.file;
     let db_path = a.db.clone().unwrap_or_else(|| {
-        let stem = a.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "islc".into());
+        let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "islc".into());
         PathBuf::from(format!("{stem}.serve.db"))
     });
     let db = match Db::open(&db_path, &routes.scenario_key()) {

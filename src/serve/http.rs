@@ -50,6 +50,7 @@ struct View {
     reservations: Vec<ReservationView>,
     latest: Option<f64>,
     answered: u64,
+    scenario: String,
 }
 
 /// State shared by the handler threads and the worker.
@@ -67,10 +68,12 @@ impl Shared {
         }
     }
 
-    pub fn set_routes(&self, routes: Vec<RouteInfo>, frame: Frame) {
+    /// The routes, the sampling and the scenario key (clients check they replay the same).
+    pub fn set_routes(&self, routes: Vec<RouteInfo>, frame: Frame, scenario: String) {
         if let Ok(mut v) = self.view.write() {
             v.routes = routes;
             v.frame = Some(frame);
+            v.scenario = scenario;
         }
     }
 }
@@ -288,6 +291,7 @@ fn routes(shared: &Shared) -> Value {
             "samples": v.frame.map(|f| f.samples),
             "step": v.frame.map(|f| f.step),
             "horizon": v.frame.map(|f| f.horizon()),
+            "scenario": v.scenario,
         }),
         Err(_) => json!({ "routes": [] }),
     }

@@ -267,7 +267,7 @@ fn the_http_api_answers_every_endpoint_and_every_bad_request_with_a_json_error()
     let server = Server::start("127.0.0.1:0", 4).expect("listen");
     let base = format!("http://{}", server.addr());
     let shared = server.shared();
-    shared.set_routes(routes(), frame());
+    shared.set_routes(routes(), frame(), "test".into());
     shared.set_progress(1, 3, "A");
     let ag = agent();
     let (s, body) = call(&ag, "GET", &format!("{base}/health"), None);
