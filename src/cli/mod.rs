@@ -12,6 +12,7 @@ pub mod query;
 pub mod serve;
 pub mod simulate;
 pub mod tlt;
+pub mod traffic;
 pub mod verify;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -47,6 +48,9 @@ pub enum Command {
     /// Run the intersection manager: admit vehicles over HTTP as they arrive (README, "Running
     /// the manager").
     Serve(serve::ServeArgs),
+    /// Poisson arrivals against a running manager, then the admitted vehicles replayed in the
+    /// joint adversarial simulation (exit 0 no violation, 3 violations or mismatches).
+    SimulateTraffic(traffic::TrafficArgs),
     /// List or clear the tube cache of `islc verify` (offline tubes and corridors).
     Cache(cache::CacheArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
@@ -111,6 +115,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Query(a) => query::run(&a),
         Command::Simulate(a) => simulate::run(&a),
         Command::Serve(a) => serve::run(&a),
+        Command::SimulateTraffic(a) => traffic::run(&a),
         Command::Cache(a) => cache::run(&a),
         Command::Completions(a) => completions::run_completions(&a),
         Command::Man(a) => completions::run_man(&a),

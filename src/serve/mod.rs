@@ -15,6 +15,7 @@ pub mod db;
 pub mod engine;
 pub mod http;
 pub mod metrics;
+pub mod traffic;
 
 #[cfg(test)]
 mod tests;

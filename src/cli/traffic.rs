@@ -1,0 +1,137 @@
+//! `islc simulate-traffic FILE --rate R --duration S [--server URL] [--seed N] [--scenarios K]
+//! [--format human|json]` and the scenario flags of `islc serve` (the same file, grid and
+//! accuracy as the manager's: the client checks the scenario key).
+//!
+//! Sends Poisson arrivals to a running manager, then replays the admitted vehicles in the joint
+//! adversarial simulation ([`crate::serve::traffic`]). Exit codes: 0 no violation and no
+//! mismatch; 3 a violation or a mismatch; 1 errors in the file; 2 usage errors or a manager that
+//! cannot be reached.
+
+use super::serve::ScenarioArgs;
+use super::{EXIT_OK, EXIT_USAGE};
+use crate::serve::traffic::{TrafficReport, TrafficSettings, run as run_traffic};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TrafficFormat {
+    Human,
+    Json,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TrafficArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Arrivals per second of the clients' clock (over all routes)
+    #[arg(long)]
+    pub rate: f64,
+    /// Seconds of the clients' clock to send arrivals over
+    #[arg(long)]
+    pub duration: f64,
+    /// The manager's URL
+    #[arg(long, default_value = "http://127.0.0.1:7878")]
+    pub server: String,
+    /// Seed of the arrivals and of the adversarial scenarios
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Adversarial scenarios of the replay (0: no replay)
+    #[arg(long, default_value_t = 100)]
+    pub scenarios: usize,
+    /// RK4 steps per output sample in the replay
+    #[arg(long, default_value_t = 20)]
+    pub substeps: usize,
+    /// Output format
+    #[arg(long, value_enum, default_value = "human")]
+    pub format: TrafficFormat,
+}
+
+/// Exit code when a violation or a mismatch was found.
+const EXIT_FOUND: i32 = 3;
+
+pub fn run(a: &TrafficArgs) -> i32 {
+    if !(a.rate.is_finite() && a.rate > 0.0 && a.duration.is_finite() && a.duration > 0.0) {
+        eprintln!("islc: error: --rate and --duration must be positive numbers");
+        return EXIT_USAGE;
+    }
+    if a.rate * a.duration > 100_000.0 {
+        eprintln!("islc: error: --rate × --duration asks for more than 100,000 requests");
+        return EXIT_USAGE;
+    }
+    let (hir, mut routes) = match a.scenario.routes() {
+        Ok(r) => r,
+        Err(code) => return code,
+    };
+    let settings = TrafficSettings {
+        server: a.server.clone(),
+        rate: a.rate,
+        duration: a.duration,
+        seed: a.seed,
+        scenarios: a.scenarios,
+        substeps: a.substeps,
+    };
+    let report = match run_traffic(&hir, &mut routes, &settings) {
+        Ok(r) => r,
+        Err(msg) => {
+            eprintln!("islc: error: {msg}");
+            return EXIT_USAGE;
+        }
+    };
+    match a.format {
+        TrafficFormat::Json => match serde_json::to_string_pretty(&report) {
+            Ok(s) => println!("{s}"),
+            Err(e) => {
+                eprintln!("islc: error: {e}");
+                return EXIT_USAGE;
+            }
+        },
+        TrafficFormat::Human => print_human(&report),
+    }
+    let violations = report.adversarial.as_ref().is_some_and(|s| !s.violations.is_empty());
+    if violations || !report.mismatches.is_empty() { EXIT_FOUND } else { EXIT_OK }
+}
+
+fn print_human(r: &TrafficReport) {
+    let ms = |x: f64| x * 1e3;
+    println!(
+        "traffic: {} requests ({} per s over {} s, seed {}) to {}",
+        r.requests, r.rate, r.duration, r.seed, r.server
+    );
+    println!(
+        "  admitted {}, refused {} ({} with a later departure), errors {}",
+        r.admitted,
+        r.refused,
+        r.suggested,
+        r.errors.len()
+    );
+    println!(
+        "  decision time: median {:.2} ms, p95 {:.2} ms, max {:.2} ms",
+        ms(r.decision.median),
+        ms(r.decision.p95),
+        ms(r.decision.max)
+    );
+    println!(
+        "  round trip: median {:.2} ms, p95 {:.2} ms; throughput {:.1} requests/s ({:.2} s wall)",
+        ms(r.round_trip.median),
+        ms(r.round_trip.p95),
+        r.throughput,
+        r.wall_seconds
+    );
+    match &r.adversarial {
+        None => println!("  no replay (fewer than two admissions, or --scenarios 0)"),
+        Some(s) => {
+            println!("  replay: {} mismatches with the manager's decisions", r.mismatches.len());
+            println!("  adversarial: {} scenarios, seed {}", s.scenarios, s.seed);
+            match (&s.min_distance, &s.min_pair) {
+                (Some(d), Some((h, l, k))) => println!("    minimum distance {d:.4} m ({h}–{l}, scenario {k})"),
+                _ => println!("    no adversary and later vehicle were ever in the scene together"),
+            }
+            println!("    scenarios with a trapped adversary: {}", s.trapped);
+            println!("    violations: {}", s.violations.len());
+            for v in s.violations.iter().take(20) {
+                println!(
+                    "      scenario {}: {}–{} {:.4} m < {:.4} m at t = {:.3} s",
+                    v.scenario, v.higher, v.lower, v.distance, v.required, v.at
+                );
+            }
+        }
+    }
+}
