@@ -145,7 +145,7 @@ pub struct ServeArgs {
     #[arg(long)]
     pub db: Option<PathBuf>,
     /// HTTP handler threads (admissions are decided by one worker whatever this is)
-    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=256))]
+    #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u16).range(1..=256))]
     pub http_threads: u16,
     /// How far after a refused departure to search for one that would be admitted (seconds,
     /// whole samples; 0 turns the search off) [default: the horizon]

@@ -92,7 +92,7 @@ pub struct TrafficReport {
 fn agent() -> ureq::Agent {
     ureq::Agent::config_builder()
         .http_status_as_error(false)
-        .timeout_global(Some(Duration::from_secs(600)))
+        .timeout_global(Some(Duration::from_secs(3600)))
         .build()
         .into()
 }

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Admission latency and throughput of `islc serve` under the Poisson client.
+#
+#   bench/serve.sh FILE RATE DURATION [flags...]
+#
+# Starts `islc serve FILE flags...` (release build) on a free port with a fresh database, waits
+# until it is ready, runs `islc simulate-traffic FILE --rate RATE --duration DURATION flags...`
+# against it (human summary on stdout, JSON in $OUT, default /tmp/islc-serve-bench.json), and
+# stops the server. Flags are given to both commands, so only flags both take belong here:
+# `--grid`, `--grid-scale`, `--accuracy`, `--cache`, `--no-cache`. Environment: SCENARIOS
+# (adversarial replay scenarios, default 100; 0 skips the replay), SUGGEST (the server's
+# `--suggest-within`, seconds; default the horizon), SEED (default 1).
+set -euo pipefail
+file=$1 rate=$2 duration=$3
+shift 3
+bin=${ISLC:-target/release/islc}
+out=${OUT:-/tmp/islc-serve-bench.json}
+dir=$(mktemp -d)
+suggest=()
+if [[ -n "${SUGGEST:-}" ]]; then suggest=(--suggest-within "$SUGGEST"); fi
+"$bin" serve "$file" --listen 127.0.0.1:0 --db "$dir/bench.db" --color never "${suggest[@]}" "$@" \
+    >"$dir/serve.out" 2>"$dir/serve.err" &
+pid=$!
+trap 'kill "$pid" 2>/dev/null || true; wait "$pid" 2>/dev/null || true; rm -rf "$dir"' EXIT
+started=$(date +%s)
+until grep -q 'islc serve: ready' "$dir/serve.out" 2>/dev/null; do
+    if ! kill -0 "$pid" 2>/dev/null; then cat "$dir/serve.err" >&2; exit 1; fi
+    sleep 0.5
+done
+url=$(sed -n 's/^islc serve: listening on //p' "$dir/serve.out")
+echo "bench: $file ready at $url after $(( $(date +%s) - started )) s (offline tubes loaded or computed)"
+"$bin" simulate-traffic "$file" --rate "$rate" --duration "$duration" --server "$url" \
+    --scenarios "${SCENARIOS:-100}" --seed "${SEED:-1}" --color never "$@" --format json >"$out" || true
+python3 - "$out" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+ms = lambda x: f"{1e3 * x:.1f} ms"
+print(f"requests {r['requests']} (rate {r['rate']}/s over {r['duration']} s): admitted {r['admitted']}, refused {r['refused']}, errors {len(r['errors'])}")
+d, t = r["decision"], r["round_trip"]
+print(f"decision: median {ms(d['median'])}, p95 {ms(d['p95'])}, max {ms(d['max'])}")
+print(f"round trip: median {ms(t['median'])}, p95 {ms(t['p95'])}; throughput {r['throughput']:.2f} requests/s")
+a = r.get("adversarial")
+if a:
+    print(f"replay: {len(r['mismatches'])} mismatches; {a['scenarios']} adversarial scenarios, min distance {a['min_distance']}, violations {len(a['violations'])}, trapped {a['trapped']}")
+PY
