@@ -174,7 +174,8 @@ fn a_killed_manager_restarts_with_its_reservations_and_answers_the_same_way() {
     s.kill();
     let s = Served::start(&db, &cache);
     let (_, list) = s.get("/reservations");
-    let ids: Vec<&str> = list["reservations"].as_array().expect("list").iter().filter_map(|r| r["id"].as_str()).collect();
+    let ids: Vec<&str> =
+        list["reservations"].as_array().expect("list").iter().filter_map(|r| r["id"].as_str()).collect();
     assert!(!ids.contains(&admitted.id.as_str()), "{ids:?}");
 }
 
@@ -190,7 +191,8 @@ fn fifty_concurrent_clients_are_all_answered_in_one_consistent_admission_order()
                 let s = &s;
                 scope.spawn(move || {
                     let route = if i % 2 == 0 { "A" } else { "B" };
-                    let (code, v) = s.post(&format!(r#"{{"route":"{route}","earliest_departure":2.0,"id":"c{i}"}}"#));
+                    let (code, v) =
+                        s.post(&format!(r#"{{"route":"{route}","earliest_departure":2.0,"id":"c{i}"}}"#));
                     (code, v)
                 })
             })
@@ -220,7 +222,8 @@ fn fifty_concurrent_clients_are_all_answered_in_one_consistent_admission_order()
         assert_eq!(decided(&again), decided(a));
     }
     let (_, list) = s.get("/reservations");
-    let ids: Vec<&str> = list["reservations"].as_array().expect("list").iter().filter_map(|r| r["id"].as_str()).collect();
+    let ids: Vec<&str> =
+        list["reservations"].as_array().expect("list").iter().filter_map(|r| r["id"].as_str()).collect();
     let admitted: Vec<&str> = ordered.iter().filter(|a| a.admitted).map(|a| a.id.as_str()).collect();
     assert_eq!(ids, admitted);
     assert!(admitted.len() >= 2 && admitted.len() < n, "{admitted:?}");
@@ -261,9 +264,8 @@ fn admissions_in_a_batch_priority_order_match_islc_verify_of_that_order() {
     let mut m = Manager::new(r, NoStore, infos, frame, Restored::default(), 0);
     for &v in &hir.priority {
         let name = &hir.vehicle(v).name;
-        let a = m
-            .request(Request { route: name.clone(), earliest_departure: 0.0, id: None })
-            .expect("decided");
+        let a =
+            m.request(Request { route: name.clone(), earliest_departure: 0.0, id: None }).expect("decided");
         let b = batch.vehicles.iter().find(|x| &x.name == name).expect("in the report");
         assert_eq!(
             (a.admitted, a.departure, a.arrival, &a.reason),

@@ -15,6 +15,7 @@ use super::verify::{AccuracyArg, MAX_GRID_SCALE};
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
 use crate::check::hir::Hir;
 use crate::check::{FsLoader, check_source};
+use crate::cli::grid::GridOverride;
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
 use crate::serve::admit::Routes;
 use crate::serve::db::Db;
@@ -22,7 +23,6 @@ use crate::serve::engine::Manager;
 use crate::serve::http::Server;
 use crate::source::SourceMap;
 use crate::verify::cache::{Cache, cache_unavailable_warning};
-use crate::cli::grid::GridOverride;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -187,7 +187,8 @@ pub fn run(a: &ServeArgs) -> i32 {
     }
     let file = &a.scenario.file;
     let db_path = a.db.clone().unwrap_or_else(|| {
-        let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "islc".into());
+        let stem =
+            file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "islc".into());
         PathBuf::from(format!("{stem}.serve.db"))
     });
     let db = match Db::open(&db_path, &routes.scenario_key()) {

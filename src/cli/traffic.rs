@@ -121,7 +121,9 @@ fn print_human(r: &TrafficReport) {
             println!("  replay: {} mismatches with the manager's decisions", r.mismatches.len());
             println!("  adversarial: {} scenarios, seed {}", s.scenarios, s.seed);
             match (&s.min_distance, &s.min_pair) {
-                (Some(d), Some((h, l, k))) => println!("    minimum distance {d:.4} m ({h}–{l}, scenario {k})"),
+                (Some(d), Some((h, l, k))) => {
+                    println!("    minimum distance {d:.4} m ({h}–{l}, scenario {k})")
+                }
                 _ => println!("    no adversary and later vehicle were ever in the scene together"),
             }
             println!("    scenarios with a trapped adversary: {}", s.trapped);

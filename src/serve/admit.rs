@@ -24,11 +24,11 @@ use crate::check::hir::{Formula, FormulaKind, Hir, Vehicle, VehicleId, Window};
 use crate::diagnostic::Diagnostic;
 use crate::hj::{Accuracy, Dynamics, Grid};
 use crate::opt::plan::{Op, Plan};
+use crate::verify::VerifyError;
 use crate::verify::cache::Cache;
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::run::{RunOptions, execute_serve};
 use crate::verify::serve::{ExternalCorridor, ServeHooks, ServeResult};
-use crate::verify::VerifyError;
 use ndarray::{Array3, ArrayD};
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
@@ -98,7 +98,10 @@ fn guarded(spec: &Formula) -> Formula {
     let guard = Formula {
         kind: FormulaKind::Always(
             Box::new(Formula {
-                kind: FormulaKind::Not(Box::new(Formula { kind: FormulaKind::Conflict(vec![PLACEHOLDER]), span })),
+                kind: FormulaKind::Not(Box::new(Formula {
+                    kind: FormulaKind::Conflict(vec![PLACEHOLDER]),
+                    span,
+                })),
                 span,
             }),
             None,
@@ -121,7 +124,8 @@ pub fn route_scenario(hir: &Hir, r: usize) -> Hir {
     let v = &hir.vehicles[r];
     let mut h = hir.clone();
     let route = Vehicle { spec: guarded(&v.spec), ..v.clone() };
-    let name = if v.name == "reservations" { "reservations_".to_string() } else { "reservations".to_string() };
+    let name =
+        if v.name == "reservations" { "reservations_".to_string() } else { "reservations".to_string() };
     let placeholder = Vehicle {
         name,
         spec: Formula { kind: FormulaKind::True, span: v.spec.span },
@@ -148,8 +152,7 @@ impl Routes {
         let mut big = f32::MAX;
         for (r, v) in hir.vehicles.iter().enumerate() {
             let scenario = route_scenario(hir, r);
-            let analysis =
-                crate::opt::analyze(&scenario, "default").map_err(|e| internal(e.to_string()))?;
+            let analysis = crate::opt::analyze(&scenario, "default").map_err(|e| internal(e.to_string()))?;
             let errors: Vec<Diagnostic> =
                 analysis.diagnostics.sorted().into_iter().filter(Diagnostic::is_error).collect();
             if !errors.is_empty() {
@@ -158,18 +161,26 @@ impl Routes {
             let plan = analysis.plan;
             let rp = plan.vehicles.iter().find(|p| p.vehicle == VehicleId(0));
             let reads_reservations = rp.is_some_and(|p| {
-                p.steps.iter().any(|s| matches!(&s.op, Op::Danger { vehicles, .. } if vehicles == &[PLACEHOLDER]))
+                p.steps
+                    .iter()
+                    .any(|s| matches!(&s.op, Op::Danger { vehicles, .. } if vehicles == &[PLACEHOLDER]))
             });
             if !reads_reservations {
-                return Err(internal(format!("route {}: its plan has no danger set of the reservations", v.name)));
+                return Err(internal(format!(
+                    "route {}: its plan has no danger set of the reservations",
+                    v.name
+                )));
             }
             let md = hir.model(v.model);
             let grid = Grid::new(&md.grid).map_err(|e| internal(format!("route {}: {e}", v.name)))?;
             let position = md.model.position.ok_or_else(|| {
-                internal(format!("route {}: model `{}` declares no position axes (x, y)", v.name, md.model.name))
+                internal(format!(
+                    "route {}: model `{}` declares no position axes (x, y)",
+                    v.name, md.model.name
+                ))
             })?;
-            let dynamics =
-                Dynamics::<f32>::new(&md.model, &grid).map_err(|e| internal(format!("route {}: {e}", v.name)))?;
+            let dynamics = Dynamics::<f32>::new(&md.model, &grid)
+                .map_err(|e| internal(format!("route {}: {e}", v.name)))?;
             speeds.push(dynamics.max_planar_speed(position));
             footprints.push(v.footprint);
             big = big.min(grid.big() as f32);
@@ -244,7 +255,12 @@ impl Routes {
     }
 
     /// Run route `r`'s plan against `higher`.
-    pub fn run(&mut self, r: usize, higher: &[Blocker<'_>], keep_tubes: bool) -> Result<Admitted, VerifyError> {
+    pub fn run(
+        &mut self,
+        r: usize,
+        higher: &[Blocker<'_>],
+        keep_tubes: bool,
+    ) -> Result<Admitted, VerifyError> {
         let reservations: Vec<ExternalCorridor> = higher
             .iter()
             .map(|b| ExternalCorridor {
@@ -269,9 +285,13 @@ impl Routes {
             grid_overridden: false,
         };
         let outcome = execute_serve(&self.plans[r], &opts, &Progress::new(ProgressMode::Quiet), &hooks)?;
-        let report = outcome.report.vehicles.iter().find(|v| v.name == self.infos[r].name).ok_or_else(|| {
-            VerifyError::Unsupported { vehicle: self.infos[r].name.clone(), what: "no report for the route".into() }
-        })?;
+        let report =
+            outcome.report.vehicles.iter().find(|v| v.name == self.infos[r].name).ok_or_else(|| {
+                VerifyError::Unsupported {
+                    vehicle: self.infos[r].name.clone(),
+                    what: "no report for the route".into(),
+                }
+            })?;
         let result = hooks.result.into_inner().unwrap_or(None);
         let cells: Option<Arc<Array3<f32>>> = result.as_ref().and_then(|r| r.cells.clone());
         let decision = Decision {
@@ -288,5 +308,66 @@ impl Routes {
 impl Admission for Routes {
     fn decide(&mut self, route: usize, higher: &[Blocker<'_>]) -> Result<Decision, String> {
         self.run(route, higher, false).map(|a| a.decision).map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::check::hir::SetId;
+    use crate::source::Span;
+
+    fn f(kind: FormulaKind) -> Formula {
+        Formula { kind, span: Span::new(crate::source::SourceId(0), 0, 0) }
+    }
+
+    fn always_not_conflict(vs: Vec<VehicleId>) -> Formula {
+        f(FormulaKind::Always(Box::new(f(FormulaKind::Not(Box::new(f(FormulaKind::Conflict(vs)))))), None))
+    }
+
+    fn conflicts(x: &Formula, out: &mut Vec<Vec<VehicleId>>) {
+        match &x.kind {
+            FormulaKind::Conflict(v) => out.push(v.clone()),
+            FormulaKind::Not(a) | FormulaKind::Eventually(a, _) | FormulaKind::Always(a, _) => {
+                conflicts(a, out)
+            }
+            FormulaKind::And(xs) | FormulaKind::Or(xs) => xs.iter().for_each(|y| conflicts(y, out)),
+            FormulaKind::Implies(a, b) | FormulaKind::Until(a, b, _) => {
+                conflicts(a, out);
+                conflicts(b, out);
+            }
+            _ => {}
+        }
+    }
+
+    #[test]
+    fn a_route_without_conflict_gets_the_guard_and_one_with_it_names_the_reservations() {
+        let goal = f(FormulaKind::Eventually(Box::new(f(FormulaKind::Atom(SetId(0)))), None));
+        let g = guarded(&goal);
+        let mut c = Vec::new();
+        conflicts(&g, &mut c);
+        assert_eq!(c, vec![vec![PLACEHOLDER]]);
+        assert!(matches!(&g.kind, FormulaKind::And(xs) if xs.len() == 2));
+        // `◇ exit ∧ □ ¬conflict(A, B)`: renamed, no second guard.
+        let spec =
+            f(FormulaKind::And(vec![goal.clone(), always_not_conflict(vec![VehicleId(3), VehicleId(4)])]));
+        let g = guarded(&spec);
+        let mut c = Vec::new();
+        conflicts(&g, &mut c);
+        assert_eq!(c, vec![vec![PLACEHOLDER]]);
+        // A conflict under a disjunction is renamed and the guard is added besides.
+        let odd = f(FormulaKind::And(vec![
+            goal,
+            f(FormulaKind::Always(
+                Box::new(f(FormulaKind::Or(vec![
+                    f(FormulaKind::Atom(SetId(1))),
+                    f(FormulaKind::Not(Box::new(f(FormulaKind::Conflict(vec![VehicleId(2)]))))),
+                ]))),
+                None,
+            )),
+        ]));
+        let mut c = Vec::new();
+        conflicts(&guarded(&odd), &mut c);
+        assert_eq!(c, vec![vec![PLACEHOLDER], vec![PLACEHOLDER]]);
     }
 }

@@ -86,8 +86,10 @@ impl Db {
     /// What a restarted manager starts from; `route_index` maps a stored route name to the
     /// route's index (`None`: the route is gone, which the scenario check rules out).
     pub fn restore(&self, route_index: impl Fn(&str) -> Option<usize>) -> Result<Restored, DbError> {
-        let latest: Option<String> =
-            self.conn.query_row("SELECT value FROM meta WHERE key = 'latest'", [], |r| r.get(0)).optional()?;
+        let latest: Option<String> = self
+            .conn
+            .query_row("SELECT value FROM meta WHERE key = 'latest'", [], |r| r.get(0))
+            .optional()?;
         let latest = match latest {
             None => None,
             Some(s) => Some(s.parse::<f64>().map_err(|_| DbError::Damaged(format!("latest time `{s}`")))?),
@@ -118,11 +120,15 @@ impl Db {
         })?;
         for row in rows {
             let (id, seq, route, t, dims, blob, hash) = row?;
-            let route = route_index(&route).ok_or_else(|| DbError::Damaged(format!("reservation {id}: route `{route}`")))?;
+            let route = route_index(&route)
+                .ok_or_else(|| DbError::Damaged(format!("reservation {id}: route `{route}`")))?;
             let dims: Vec<usize> = dims.iter().map(|&d| usize::try_from(d).unwrap_or(0)).collect();
             let n: usize = dims.iter().product();
             if n == 0 || blob.len() != 4 * n {
-                return Err(DbError::Damaged(format!("reservation {id}: {} bytes of cells for {dims:?}", blob.len())));
+                return Err(DbError::Damaged(format!(
+                    "reservation {id}: {} bytes of cells for {dims:?}",
+                    blob.len()
+                )));
             }
             let values: Vec<f32> =
                 blob.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
@@ -130,7 +136,9 @@ impl Db {
                 .map_err(|e| DbError::Damaged(format!("reservation {id}: {e}")))?;
             let h = cells_hash(&cells);
             if hash.as_slice() != h.as_slice() {
-                return Err(DbError::Damaged(format!("reservation {id}: its corridor cells do not match their checksum")));
+                return Err(DbError::Damaged(format!(
+                    "reservation {id}: its corridor cells do not match their checksum"
+                )));
             }
             active.push(Reservation {
                 id,
@@ -207,7 +215,10 @@ impl Store for Db {
 
     fn cancel(&mut self, id: &str) -> Result<(), String> {
         self.conn
-            .execute("UPDATE reservations SET active = 0, ended = 'cancelled' WHERE id = ?1 AND active = 1", [id])
+            .execute(
+                "UPDATE reservations SET active = 0, ended = 'cancelled' WHERE id = ?1 AND active = 1",
+                [id],
+            )
             .map(|_| ())
             .map_err(|e| e.to_string())
     }

@@ -335,7 +335,10 @@ impl<A: Admission, S: Store> Manager<A, S> {
                 return Err(ApiError::new(
                     409,
                     "id-conflict",
-                    format!("request `{id}` was answered before, for route {} at {}", a.route, a.earliest_departure),
+                    format!(
+                        "request `{id}` was answered before, for route {} at {}",
+                        a.route, a.earliest_departure
+                    ),
                 ));
             }
         }
@@ -361,7 +364,9 @@ impl<A: Admission, S: Store> Manager<A, S> {
             return Err(ApiError::new(
                 409,
                 "time-backwards",
-                format!("earliest_departure {t0} is before {l}, the latest time already answered: time goes forward only"),
+                format!(
+                    "earliest_departure {t0} is before {l}, the latest time already answered: time goes forward only"
+                ),
             ));
         }
         let started = Instant::now();
@@ -440,9 +445,9 @@ impl<A: Admission, S: Store> Manager<A, S> {
         let Some(i) = self.active.iter().position(|r| r.id == id) else {
             return Err(ApiError::new(404, "unknown-reservation", format!("no active reservation `{id}`")));
         };
-        self.store
-            .cancel(id)
-            .map_err(|e| ApiError::new(503, "database", format!("the cancellation could not be recorded: {e}")))?;
+        self.store.cancel(id).map_err(|e| {
+            ApiError::new(503, "database", format!("the cancellation could not be recorded: {e}"))
+        })?;
         let r = self.active.remove(i);
         Ok(ReservationView {
             id: r.id,
@@ -458,7 +463,8 @@ impl<A: Admission, S: Store> Manager<A, S> {
     /// corridors at the same shifts before.
     fn decide(&mut self, route: usize, t0: f64) -> Result<(Decision, bool), String> {
         let higher = in_scene(&self.active, t0, self.frame)?;
-        let mut key: Vec<(usize, [u8; 32], Shift)> = higher.iter().map(|(r, s)| (r.route, r.hash, *s)).collect();
+        let mut key: Vec<(usize, [u8; 32], Shift)> =
+            higher.iter().map(|(r, s)| (r.route, r.hash, *s)).collect();
         key.sort();
         let key = (route, key);
         if let Some(d) = self.memo.get(&key) {
@@ -474,7 +480,11 @@ impl<A: Admission, S: Store> Manager<A, S> {
         if let Some(c) = &d.cells
             && c.len_of(Axis(0)) != self.frame.samples
         {
-            return Err(format!("corridor cells with {} samples, expected {}", c.len_of(Axis(0)), self.frame.samples));
+            return Err(format!(
+                "corridor cells with {} samples, expected {}",
+                c.len_of(Axis(0)),
+                self.frame.samples
+            ));
         }
         if self.memo_order.len() >= SITUATION_CACHE_ENTRIES
             && let Some(old) = self.memo_order.pop_front()

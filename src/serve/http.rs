@@ -15,7 +15,9 @@
 //! Errors are `{"error": {"code", "message"}}` with a 4xx or 5xx status. A handler or admission
 //! that panics answers 500 `internal`; the server goes on.
 
-use super::engine::{Admission, Answer, ApiError, Frame, Manager, Request, ReservationView, RouteInfo, Store};
+use super::engine::{
+    Admission, Answer, ApiError, Frame, Manager, Request, ReservationView, RouteInfo, Store,
+};
 use super::metrics::Metrics;
 use serde_json::{Value, json};
 use std::io::Read;
@@ -307,12 +309,17 @@ fn reservations(shared: &Shared) -> Value {
 fn queue(shared: &Shared) -> Result<mpsc::Sender<Job>, ApiError> {
     let q = shared.queue.lock().map_err(|_| ApiError::new(500, "internal", "the queue is poisoned"))?;
     q.clone().ok_or_else(|| {
-        ApiError::new(503, "loading", "the manager is still loading its routes' tubes: retry when /health says ready")
+        ApiError::new(
+            503,
+            "loading",
+            "the manager is still loading its routes' tubes: retry when /health says ready",
+        )
     })
 }
 
 fn post_request(shared: &Shared, req: &mut tiny_http::Request) -> Result<(u16, Value), ApiError> {
-    let too_large = || ApiError::new(413, "body-too-large", format!("a request body is at most {BODY_LIMIT} bytes"));
+    let too_large =
+        || ApiError::new(413, "body-too-large", format!("a request body is at most {BODY_LIMIT} bytes"));
     // An oversized body is read (up to DRAIN_LIMIT, so that the client sees the answer rather
     // than a reset connection) and dropped.
     let drain = |req: &mut tiny_http::Request| {
@@ -342,7 +349,8 @@ fn post_request(shared: &Shared, req: &mut tiny_http::Request) -> Result<(u16, V
     })?;
     let q = queue(shared)?;
     let (tx, rx) = mpsc::channel();
-    q.send(Job::Request(request, tx)).map_err(|_| ApiError::new(503, "stopping", "the manager is stopping"))?;
+    q.send(Job::Request(request, tx))
+        .map_err(|_| ApiError::new(503, "stopping", "the manager is stopping"))?;
     let answer = rx.recv().map_err(|_| ApiError::new(500, "internal", "the admission worker stopped"))??;
     Ok((200, serde_json::to_value(&answer).unwrap_or(Value::Null)))
 }
@@ -351,7 +359,8 @@ fn cancel(shared: &Shared, id: &str) -> Result<(u16, Value), ApiError> {
     super::engine::check_id(id)?;
     let q = queue(shared)?;
     let (tx, rx) = mpsc::channel();
-    q.send(Job::Cancel(id.to_string(), tx)).map_err(|_| ApiError::new(503, "stopping", "the manager is stopping"))?;
+    q.send(Job::Cancel(id.to_string(), tx))
+        .map_err(|_| ApiError::new(503, "stopping", "the manager is stopping"))?;
     let r = rx.recv().map_err(|_| ApiError::new(500, "internal", "the admission worker stopped"))??;
     Ok((200, json!({ "cancelled": r })))
 }

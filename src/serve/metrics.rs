@@ -1,7 +1,9 @@
 //! `GET /metrics`: the manager's counters in the Prometheus text format (the `prometheus`
 //! crate's registry and text encoder, without its protobuf feature).
 
-use prometheus::{Encoder, Histogram, HistogramOpts, IntCounter, IntCounterVec, IntGauge, Opts, Registry, TextEncoder};
+use prometheus::{
+    Encoder, Histogram, HistogramOpts, IntCounter, IntCounterVec, IntGauge, Opts, Registry, TextEncoder,
+};
 
 pub struct Metrics {
     registry: Registry,
@@ -43,12 +45,14 @@ impl Metrics {
             .buckets(vec![0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0]),
         )
         .expect("invariant: valid metric");
-        let active =
-            IntGauge::new("islc_active_reservations", "Reservations active now").expect("invariant: valid metric");
-        let cache_hits = IntGauge::new("islc_situation_cache_hits", "Decisions taken from the situation cache")
+        let active = IntGauge::new("islc_active_reservations", "Reservations active now")
             .expect("invariant: valid metric");
-        let cache_misses = IntGauge::new("islc_situation_cache_misses", "Decisions computed (situation cache misses)")
-            .expect("invariant: valid metric");
+        let cache_hits =
+            IntGauge::new("islc_situation_cache_hits", "Decisions taken from the situation cache")
+                .expect("invariant: valid metric");
+        let cache_misses =
+            IntGauge::new("islc_situation_cache_misses", "Decisions computed (situation cache misses)")
+                .expect("invariant: valid metric");
         for c in [
             Box::new(requests.clone()) as Box<dyn prometheus::core::Collector>,
             Box::new(errors.clone()),
@@ -61,7 +65,17 @@ impl Metrics {
         ] {
             registry.register(c).expect("invariant: distinct metric names");
         }
-        Metrics { registry, requests, errors, admissions, refusals, latency, active, cache_hits, cache_misses }
+        Metrics {
+            registry,
+            requests,
+            errors,
+            admissions,
+            refusals,
+            latency,
+            active,
+            cache_hits,
+            cache_misses,
+        }
     }
 
     /// The text exposition format.

@@ -32,7 +32,10 @@ impl Admission for Fake {
                     admitted: false,
                     departure: None,
                     arrival: None,
-                    reason: Some(Reason { kind: "no-departure-window".into(), message: format!("blocked by {}", b.id) }),
+                    reason: Some(Reason {
+                        kind: "no-departure-window".into(),
+                        message: format!("blocked by {}", b.id),
+                    }),
                     cells: None,
                 });
             }
@@ -273,7 +276,8 @@ fn the_http_api_answers_every_endpoint_and_every_bad_request_with_a_json_error()
     let (s, body) = call(&ag, "GET", &format!("{base}/health"), None);
     let h: Value = serde_json::from_str(&body).expect("json");
     assert_eq!((s, h["status"].as_str(), h["progress"]["total"].as_u64()), (200, Some("loading"), Some(3)));
-    let (s, body) = call(&ag, "POST", &format!("{base}/requests"), Some(r#"{"route":"A","earliest_departure":0}"#));
+    let (s, body) =
+        call(&ag, "POST", &format!("{base}/requests"), Some(r#"{"route":"A","earliest_departure":0}"#));
     assert_eq!((s, error_code(&body).as_str()), (503, "loading"));
     let stopper = server.stopper();
     let worker = std::thread::spawn(move || server.serve(manager(NoStore, Restored::default())));
@@ -293,7 +297,10 @@ fn the_http_api_answers_every_endpoint_and_every_bad_request_with_a_json_error()
     assert!(close(a.departure, [1.0, 1.4]));
     let (s, body) = post(r#"{"route":"C","earliest_departure":1.4}"#);
     let c: Value = serde_json::from_str(&body).expect("json");
-    assert_eq!((s, &c["admitted"], &c["reason"]["kind"]), (200, &json!(false), &json!("no-departure-window")));
+    assert_eq!(
+        (s, &c["admitted"], &c["reason"]["kind"]),
+        (200, &json!(false), &json!("no-departure-window"))
+    );
     for (body, status, code) in [
         (r#"{"route":"A","earliest_departure":"#, 400, "malformed-json"),
         ("not json", 400, "malformed-json"),

@@ -184,6 +184,10 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
     Ok(report)
 }
 
+/// The replayed vehicles, their origins (absolute departure-window time 0), and the ids whose
+/// decision differs from the manager's.
+type Replayed = (Vec<JointVehicle>, Vec<f64>, Vec<String>);
+
 /// The admitted vehicles decided again in process, with their tubes; the ids whose decision
 /// differs from the manager's.
 fn replay(
@@ -191,11 +195,13 @@ fn replay(
     routes: &mut Routes,
     admitted: &[&Answer],
     before: &serde_json::Value,
-) -> Result<(Vec<JointVehicle>, Vec<f64>, Vec<String>), String> {
+) -> Result<Replayed, String> {
     if before["reservations"].as_array().is_some_and(|a| !a.is_empty()) {
-        return Err("the manager had active reservations before this run: the replay cannot know their corridors \
+        return Err(
+            "the manager had active reservations before this run: the replay cannot know their corridors \
                     (start it on a fresh database, or wait until they end)"
-            .into());
+                .into(),
+        );
     }
     let infos = routes.infos();
     let frame = routes.frame();
@@ -214,7 +220,12 @@ fn replay(
         let scene = in_scene(&active, t0, frame)?;
         let blockers: Vec<super::engine::Blocker<'_>> = scene
             .iter()
-            .map(|(x, shift)| super::engine::Blocker { id: &x.id, route: x.route, cells: &x.cells, shift: *shift })
+            .map(|(x, shift)| super::engine::Blocker {
+                id: &x.id,
+                route: x.route,
+                cells: &x.cells,
+                shift: *shift,
+            })
             .collect();
         let out = routes.run(r, &blockers, true).map_err(|e| e.to_string())?;
         let d = out.decision;
@@ -270,7 +281,12 @@ fn replay(
 }
 
 /// The adversarial scenarios over the replayed vehicles (tracks in absolute time).
-fn adversarial(vehicles: &[JointVehicle], origins: &[f64], clearance: f64, s: &TrafficSettings) -> AdversarialSummary {
+fn adversarial(
+    vehicles: &[JointVehicle],
+    origins: &[f64],
+    clearance: f64,
+    s: &TrafficSettings,
+) -> AdversarialSummary {
     let settings = SimSettings { substeps: s.substeps.max(1), ..SimSettings::default() };
     let mut rng = Rng::new(s.seed ^ 0x5EED);
     let starts = draw_starts(vehicles, s.scenarios, &mut rng, s.scenarios.max(1) * 20_000);
@@ -285,7 +301,7 @@ fn adversarial(vehicles: &[JointVehicle], origins: &[f64], clearance: f64, s: &T
     let scenarios: Vec<AdversarialScenario> = (0..n)
         .map(|k| {
             let mut rng = Rng::new(s.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let adversary: Vec<bool> = vehicles.iter().map(|_| rng.next_u64() % 2 == 0).collect();
+            let adversary: Vec<bool> = vehicles.iter().map(|_| rng.next_u64().is_multiple_of(2)).collect();
             let mut tracks = Vec::new();
             let (mut trapped, mut trapped_why) = (Vec::new(), Vec::new());
             for (i, v) in vehicles.iter().enumerate() {
