@@ -38,6 +38,8 @@ ms = lambda x: f"{1e3 * x:.1f} ms"
 print(f"requests {r['requests']} (rate {r['rate']}/s over {r['duration']} s): admitted {r['admitted']}, refused {r['refused']}, errors {len(r['errors'])}")
 d, t = r["decision"], r["round_trip"]
 print(f"decision: median {ms(d['median'])}, p95 {ms(d['p95'])}, max {ms(d['max'])}")
+da, dr = r["decision_admitted"], r["decision_refused"]
+print(f"  admissions: median {ms(da['median'])}, p95 {ms(da['p95'])}; refusals (with the search): median {ms(dr['median'])}, p95 {ms(dr['p95'])}")
 print(f"round trip: median {ms(t['median'])}, p95 {ms(t['p95'])}; throughput {r['throughput']:.2f} requests/s")
 a = r.get("adversarial")
 if a:

@@ -109,6 +109,13 @@ fn print_human(r: &TrafficReport) {
         ms(r.decision.max)
     );
     println!(
+        "    admissions: median {:.2} ms, p95 {:.2} ms; refusals (with the search): median {:.2} ms, p95 {:.2} ms",
+        ms(r.decision_admitted.median),
+        ms(r.decision_admitted.p95),
+        ms(r.decision_refused.median),
+        ms(r.decision_refused.p95)
+    );
+    println!(
         "  round trip: median {:.2} ms, p95 {:.2} ms; throughput {:.1} requests/s ({:.2} s wall)",
         ms(r.round_trip.median),
         ms(r.round_trip.p95),

@@ -53,6 +53,11 @@ pub struct Routes {
     cache: Option<Cache>,
     offline: Offline,
     key: String,
+    /// Per route: its corridor cells when it is alone (where it would be), once loaded.
+    free: Vec<Option<Arc<Array3<f32>>>>,
+    /// The x–y spacing and the clearance (for the danger sets of [`Routes::in_the_way`]).
+    spacing: [f64; 2],
+    clearance: f64,
 }
 
 /// What one admission computed, with the tubes when asked for (the traffic replay).
@@ -150,6 +155,7 @@ impl Routes {
         let mut footprints = Vec::new();
         let mut key = Sha256::new();
         let mut big = f32::MAX;
+        let mut spacing = [0.0; 2];
         for (r, v) in hir.vehicles.iter().enumerate() {
             let scenario = route_scenario(hir, r);
             let analysis = crate::opt::analyze(&scenario, "default").map_err(|e| internal(e.to_string()))?;
@@ -184,6 +190,7 @@ impl Routes {
             speeds.push(dynamics.max_planar_speed(position));
             footprints.push(v.footprint);
             big = big.min(grid.big() as f32);
+            spacing = [grid.spacing[position[0]], grid.spacing[position[1]]];
             let hashes = crate::opt::hash::plan_node_hashes(&plan);
             let corridor = rp.and_then(|p| hashes.get(&p.corridor)).cloned().unwrap_or_default();
             key.update(format!("{}\n{corridor}\n", v.name));
@@ -220,6 +227,9 @@ impl Routes {
             cache,
             offline: Arc::new(Mutex::new(HashMap::new())),
             key,
+            free: vec![None; hir.vehicles.len()],
+            spacing,
+            clearance: hir.clearance,
         })
     }
 
@@ -248,7 +258,7 @@ impl Routes {
         for r in 0..n {
             let name = self.infos[r].name.clone();
             progress(r, n, &name);
-            self.run(r, &[], false)?;
+            self.free[r] = self.run(r, &[], false)?.decision.cells;
         }
         progress(n, n, "");
         Ok(())
@@ -302,6 +312,39 @@ impl Routes {
             cells: if report.admitted { cells } else { None },
         };
         Ok(Admitted { decision, tubes: if keep_tubes { result } else { None } })
+    }
+}
+
+impl Routes {
+    /// The reservations in route `r`'s way: those whose danger set (as the admission builds it)
+    /// meets the corridor cells `r` has when alone, with the times `[from, to]` (the route's
+    /// frame) of the samples where it does. Empty when `r` alone has no corridor.
+    pub fn in_the_way(&self, r: usize, higher: &[Blocker<'_>]) -> Vec<(String, [f64; 2])> {
+        let Some(free) = &self.free[r] else { return Vec::new() };
+        let step = self.frame.step;
+        let mut out = Vec::new();
+        for b in higher {
+            let m = crate::verify::danger::margins(
+                self.clearance,
+                self.footprints[r] + self.footprints[b.route],
+                self.spacing,
+                self.speeds[b.route],
+                step,
+            );
+            let cells = shift_cells(b.cells, b.shift, self.big);
+            let Ok(d) = crate::verify::danger::danger_xy(&cells, self.spacing, m.total, self.big) else { continue };
+            let hit: Vec<usize> = (0..self.frame.samples)
+                .filter(|&k| {
+                    ndarray::Zip::from(d.index_axis(ndarray::Axis(0), k))
+                        .and(free.index_axis(ndarray::Axis(0), k))
+                        .fold(false, |acc, &x, &y| acc || (x <= 0.0 && y <= 0.0))
+                })
+                .collect();
+            if let (Some(&a), Some(&z)) = (hit.first(), hit.last()) {
+                out.push((b.id.to_string(), [a as f64 * step, ((z + 1).min(self.frame.samples - 1)) as f64 * step]));
+            }
+        }
+        out
     }
 }
 

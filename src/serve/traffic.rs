@@ -81,8 +81,11 @@ pub struct TrafficReport {
     pub throughput: f64,
     /// Round trips seen by the client.
     pub round_trip: Latency,
-    /// The manager's own decision times (`seconds` of the answers).
+    /// The manager's own decision times (`seconds` of the answers): all, admissions, refusals
+    /// (a refusal includes the search for a later departure).
     pub decision: Latency,
+    pub decision_admitted: Latency,
+    pub decision_refused: Latency,
     /// Admissions the in-process replay decided differently (ids).
     pub mismatches: Vec<String>,
     /// The adversarial replay (`None` without one).
@@ -173,6 +176,10 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
         throughput: if wall > 0.0 { answers.len() as f64 / wall } else { 0.0 },
         round_trip: Latency::of(&round_trips),
         decision: Latency::of(&answers.iter().map(|a| a.seconds).collect::<Vec<_>>()),
+        decision_admitted: Latency::of(&admitted.iter().map(|a| a.seconds).collect::<Vec<_>>()),
+        decision_refused: Latency::of(
+            &answers.iter().filter(|a| !a.admitted).map(|a| a.seconds).collect::<Vec<_>>(),
+        ),
         mismatches: Vec::new(),
         adversarial: None,
     };
