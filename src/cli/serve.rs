@@ -92,15 +92,29 @@ impl ScenarioArgs {
                 eprint!("{}", render::human(&map, ds, color));
             }
         };
-        print(&diags);
-        let Some(mut hir) = hir else { return Err(EXIT_ERRORS) };
-        if let Some(o) = &over {
-            match o.apply(&mut hir) {
-                Ok(true) => print(&crate::check::lints::resolution_lints(&hir)),
-                Ok(false) => {}
-                Err(msg) => {
-                    eprintln!("islc: error: invalid --grid: {msg}");
-                    return Err(EXIT_USAGE);
+        let Some(mut hir) = hir else {
+            print(&diags);
+            return Err(EXIT_ERRORS);
+        };
+        match &over {
+            None => print(&diags),
+            Some(o) => {
+                // The grid lints are for the grid that is solved: the file's grid's go (as verify).
+                let head = |s| crate::check::lints::decl_head(&map, s);
+                let file_grid = crate::check::lints::grid_lints(&hir, &head);
+                match o.apply(&mut hir) {
+                    Ok(true) => {
+                        let mut ds: Vec<Diagnostic> =
+                            diags.iter().filter(|d| !file_grid.contains(d)).cloned().collect();
+                        ds.extend(crate::check::lints::grid_lints(&hir, &head));
+                        print(&ds);
+                    }
+                    Ok(false) => print(&diags),
+                    Err(msg) => {
+                        print(&diags);
+                        eprintln!("islc: error: invalid --grid: {msg}");
+                        return Err(EXIT_USAGE);
+                    }
                 }
             }
         }

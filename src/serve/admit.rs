@@ -53,11 +53,6 @@ pub struct Routes {
     cache: Option<Cache>,
     offline: Offline,
     key: String,
-    /// Per route: its corridor cells when it is alone (where it would be), once loaded.
-    free: Vec<Option<Arc<Array3<f32>>>>,
-    /// The x–y spacing and the clearance (for the danger sets of [`Routes::in_the_way`]).
-    spacing: [f64; 2],
-    clearance: f64,
 }
 
 /// What one admission computed, with the tubes when asked for (the traffic replay).
@@ -155,7 +150,6 @@ impl Routes {
         let mut footprints = Vec::new();
         let mut key = Sha256::new();
         let mut big = f32::MAX;
-        let mut spacing = [0.0; 2];
         for (r, v) in hir.vehicles.iter().enumerate() {
             let scenario = route_scenario(hir, r);
             let analysis = crate::opt::analyze(&scenario, "default").map_err(|e| internal(e.to_string()))?;
@@ -190,7 +184,6 @@ impl Routes {
             speeds.push(dynamics.max_planar_speed(position));
             footprints.push(v.footprint);
             big = big.min(grid.big() as f32);
-            spacing = [grid.spacing[position[0]], grid.spacing[position[1]]];
             let hashes = crate::opt::hash::plan_node_hashes(&plan);
             let corridor = rp.and_then(|p| hashes.get(&p.corridor)).cloned().unwrap_or_default();
             key.update(format!("{}\n{corridor}\n", v.name));
@@ -227,9 +220,6 @@ impl Routes {
             cache,
             offline: Arc::new(Mutex::new(HashMap::new())),
             key,
-            free: vec![None; hir.vehicles.len()],
-            spacing,
-            clearance: hir.clearance,
         })
     }
 
@@ -258,18 +248,20 @@ impl Routes {
         for r in 0..n {
             let name = self.infos[r].name.clone();
             progress(r, n, &name);
-            self.free[r] = self.run(r, &[], false)?.decision.cells;
+            self.run(r, &[], false, false)?;
         }
         progress(n, n, "");
         Ok(())
     }
 
-    /// Run route `r`'s plan against `higher`.
+    /// Run route `r`'s plan against `higher`; `explain`: a `blocked` reason names the
+    /// reservations that block (one more online pass each) rather than all of them.
     pub fn run(
         &mut self,
         r: usize,
         higher: &[Blocker<'_>],
         keep_tubes: bool,
+        explain: bool,
     ) -> Result<Admitted, VerifyError> {
         let reservations: Vec<ExternalCorridor> = higher
             .iter()
@@ -285,6 +277,7 @@ impl Routes {
             reservations,
             offline: self.offline.clone(),
             keep_tubes,
+            explain,
             result: Mutex::new(None),
         };
         let opts = RunOptions {
@@ -315,42 +308,9 @@ impl Routes {
     }
 }
 
-impl Routes {
-    /// The reservations in route `r`'s way: those whose danger set (as the admission builds it)
-    /// meets the corridor cells `r` has when alone, with the times `[from, to]` (the route's
-    /// frame) of the samples where it does. Empty when `r` alone has no corridor.
-    pub fn in_the_way(&self, r: usize, higher: &[Blocker<'_>]) -> Vec<(String, [f64; 2])> {
-        let Some(free) = &self.free[r] else { return Vec::new() };
-        let step = self.frame.step;
-        let mut out = Vec::new();
-        for b in higher {
-            let m = crate::verify::danger::margins(
-                self.clearance,
-                self.footprints[r] + self.footprints[b.route],
-                self.spacing,
-                self.speeds[b.route],
-                step,
-            );
-            let cells = shift_cells(b.cells, b.shift, self.big);
-            let Ok(d) = crate::verify::danger::danger_xy(&cells, self.spacing, m.total, self.big) else { continue };
-            let hit: Vec<usize> = (0..self.frame.samples)
-                .filter(|&k| {
-                    ndarray::Zip::from(d.index_axis(ndarray::Axis(0), k))
-                        .and(free.index_axis(ndarray::Axis(0), k))
-                        .fold(false, |acc, &x, &y| acc || (x <= 0.0 && y <= 0.0))
-                })
-                .collect();
-            if let (Some(&a), Some(&z)) = (hit.first(), hit.last()) {
-                out.push((b.id.to_string(), [a as f64 * step, ((z + 1).min(self.frame.samples - 1)) as f64 * step]));
-            }
-        }
-        out
-    }
-}
-
 impl Admission for Routes {
-    fn decide(&mut self, route: usize, higher: &[Blocker<'_>]) -> Result<Decision, String> {
-        self.run(route, higher, false).map(|a| a.decision).map_err(|e| e.to_string())
+    fn decide(&mut self, route: usize, higher: &[Blocker<'_>], explain: bool) -> Result<Decision, String> {
+        self.run(route, higher, false, explain).map(|a| a.decision).map_err(|e| e.to_string())
     }
 }
 

@@ -128,9 +128,11 @@ pub struct Decision {
     pub cells: Option<Arc<Array3<f32>>>,
 }
 
-/// Decides one newcomer of `route` at the lowest priority, below `higher`.
+/// Decides one newcomer of `route` at the lowest priority, below `higher`. With `explain`, a
+/// refusal's reason names the reservations that block (which may cost more); without, it may
+/// name them all.
 pub trait Admission: Send {
-    fn decide(&mut self, route: usize, higher: &[Blocker<'_>]) -> Result<Decision, String>;
+    fn decide(&mut self, route: usize, higher: &[Blocker<'_>], explain: bool) -> Result<Decision, String>;
 }
 
 /// A request, as posted.
@@ -254,7 +256,21 @@ pub struct Restored {
 /// Situation cache entries kept (the oldest is dropped first).
 pub const SITUATION_CACHE_ENTRIES: usize = 512;
 
-type SituationKey = (usize, Vec<(usize, [u8; 32], Shift)>);
+type SituationKey = (usize, bool, Vec<(usize, [u8; 32], Shift)>);
+
+/// In a reason, each reservation named `from` becomes `to` (in `vehicles` and, between
+/// backticks, in the message): the situation cache keeps reasons with placeholders `#k` for
+/// the `k`-th reservation of the situation, since the same situation recurs with other ids.
+fn rename(reason: &mut Reason, map: &[(String, String)]) {
+    for v in &mut reason.vehicles {
+        if let Some((_, to)) = map.iter().find(|(from, _)| from == v) {
+            v.clone_from(to);
+        }
+    }
+    for (from, to) in map {
+        reason.message = reason.message.replace(&format!("`{from}`"), &format!("`{to}`"));
+    }
+}
 
 /// The manager.
 pub struct Manager<A: Admission, S: Store> {
@@ -373,12 +389,12 @@ impl<A: Admission, S: Store> Manager<A, S> {
         // Reservations whose arrival window ended before t0 have left the scene.
         let expired: Vec<String> =
             self.active.iter().filter(|r| r.arrival[1] < t0).map(|r| r.id.clone()).collect();
-        let (decision, cached) = self.decide(route, t0).map_err(internal)?;
+        let (decision, cached) = self.decide(route, t0, true).map_err(internal)?;
         let mut suggested = None;
         if !decision.admitted {
             for m in 1..=self.suggest_samples {
                 let t = t0 + m as f64 * self.frame.step;
-                let (d, _) = self.decide(route, t).map_err(internal)?;
+                let (d, _) = self.decide(route, t, false).map_err(internal)?;
                 if d.admitted {
                     suggested = Some(t);
                     break;
@@ -405,7 +421,10 @@ impl<A: Admission, S: Store> Manager<A, S> {
             admitted: decision.admitted,
             departure: abs(decision.departure),
             arrival: abs(decision.arrival),
-            reason: decision.reason.clone(),
+            reason: decision.reason.clone().map(|mut r| {
+                r.times = abs(r.times);
+                r
+            }),
             suggested_departure: suggested,
             seconds: started.elapsed().as_secs_f64(),
             cached,
@@ -461,22 +480,28 @@ impl<A: Admission, S: Store> Manager<A, S> {
     /// The decision for a newcomer of `route` departing at `t0`, against the reservations
     /// still in the scene then; from the situation cache when the same route met the same
     /// corridors at the same shifts before.
-    fn decide(&mut self, route: usize, t0: f64) -> Result<(Decision, bool), String> {
-        let higher = in_scene(&self.active, t0, self.frame)?;
-        let mut key: Vec<(usize, [u8; 32], Shift)> =
-            higher.iter().map(|(r, s)| (r.route, r.hash, *s)).collect();
-        key.sort();
-        let key = (route, key);
+    fn decide(&mut self, route: usize, t0: f64, explain: bool) -> Result<(Decision, bool), String> {
+        let mut higher = in_scene(&self.active, t0, self.frame)?;
+        higher.sort_by(|(a, s), (b, t)| (a.route, a.hash, *s).cmp(&(b.route, b.hash, *t)));
+        let key: Vec<(usize, [u8; 32], Shift)> = higher.iter().map(|(r, s)| (r.route, r.hash, *s)).collect();
+        let key = (route, explain, key);
+        // `#k` ↔ the id of the situation's `k`-th reservation.
+        let to_ids: Vec<(String, String)> =
+            higher.iter().enumerate().map(|(k, (r, _))| (format!("#{k}"), r.id.clone())).collect();
         if let Some(d) = self.memo.get(&key) {
             self.hits += 1;
-            return Ok((d.clone(), true));
+            let mut d = d.clone();
+            if let Some(r) = &mut d.reason {
+                rename(r, &to_ids);
+            }
+            return Ok((d, true));
         }
         self.misses += 1;
         let blockers: Vec<Blocker<'_>> = higher
             .iter()
             .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
             .collect();
-        let d = self.admission.decide(route, &blockers)?;
+        let d = self.admission.decide(route, &blockers, explain)?;
         if let Some(c) = &d.cells
             && c.len_of(Axis(0)) != self.frame.samples
         {
@@ -492,7 +517,13 @@ impl<A: Admission, S: Store> Manager<A, S> {
             self.memo.remove(&old);
         }
         self.memo_order.push_back(key.clone());
-        self.memo.insert(key, d.clone());
+        let mut kept = d.clone();
+        if let Some(r) = &mut kept.reason {
+            let to_marks: Vec<(String, String)> =
+                to_ids.iter().map(|(k, id)| (id.clone(), k.clone())).collect();
+            rename(r, &to_marks);
+        }
+        self.memo.insert(key, kept);
         Ok((d, false))
     }
 }

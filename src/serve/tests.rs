@@ -4,7 +4,7 @@
 use super::db::{Db, DbError};
 use super::engine::*;
 use super::http::{BODY_LIMIT, Server};
-use crate::verify::output::Reason;
+use crate::verify::output::{Reason, ReasonKind};
 use ndarray::Array3;
 use serde_json::{Value, json};
 use std::sync::Arc;
@@ -19,7 +19,7 @@ struct Fake {
 }
 
 impl Admission for Fake {
-    fn decide(&mut self, route: usize, higher: &[Blocker<'_>]) -> Result<Decision, String> {
+    fn decide(&mut self, route: usize, higher: &[Blocker<'_>], _explain: bool) -> Result<Decision, String> {
         self.calls += 1;
         let mut cells = Array3::from_elem((SAMPLES, 1, 2), 1.0f32);
         for k in 2..=5 {
@@ -33,8 +33,9 @@ impl Admission for Fake {
                     departure: None,
                     arrival: None,
                     reason: Some(Reason {
-                        kind: "no-departure-window".into(),
-                        message: format!("blocked by {}", b.id),
+                        vehicles: vec![b.id.to_string()],
+                        times: Some([0.0, 0.2]),
+                        ..Reason::new(ReasonKind::Blocked, format!("blocked by `{}`", b.id))
                     }),
                     cells: None,
                 });
@@ -123,7 +124,7 @@ fn requests_are_admitted_in_order_refused_with_a_suggestion_and_expire() {
     // first later sample-aligned departure that would be admitted is at shift 6: 11.2.
     let c = m.request(req("C", 10.4, None)).expect("answered");
     assert!(!c.admitted);
-    assert_eq!(c.reason.as_ref().map(|r| r.message.as_str()), Some("blocked by r1"));
+    assert_eq!(c.reason.as_ref().map(|r| r.message.as_str()), Some("blocked by `r1`"));
     let s = c.suggested_departure.expect("a later departure");
     assert!((s - 11.2).abs() < 1e-9, "{s}");
     // Time goes forward only.
@@ -184,6 +185,23 @@ fn identical_situations_up_to_a_time_shift_hit_the_situation_cache() {
     assert!(b2.cached, "B 3 samples after an A whose corridor is the same");
     assert!(close(a2.departure, [10.0, 10.4]) && close(b2.arrival, [11.2, 11.6]));
     assert_eq!((m.hits, m.misses), (2, 2));
+}
+
+#[test]
+fn a_cached_refusal_names_the_reservations_of_its_own_situation_at_absolute_times() {
+    let mut m = manager(NoStore, Restored::default());
+    m.request(req("A", 0.0, Some("first"))).expect("answered");
+    let c = m.request(req("C", 0.4, None)).expect("answered");
+    let r = c.reason.expect("a reason");
+    assert_eq!((r.vehicles, r.message.as_str()), (vec!["first".to_string()], "blocked by `first`"));
+    assert!(close(r.times, [0.4, 0.6]), "{:?}", r.times);
+    // The same situation 10 s later, with another reservation's id: from the cache.
+    m.request(req("A", 10.0, Some("second"))).expect("answered");
+    let c = m.request(req("C", 10.4, None)).expect("answered");
+    assert!(c.cached);
+    let r = c.reason.expect("a reason");
+    assert_eq!((r.vehicles, r.message.as_str()), (vec!["second".to_string()], "blocked by `second`"));
+    assert!(close(r.times, [10.4, 10.6]), "{:?}", r.times);
 }
 
 #[test]
@@ -297,10 +315,7 @@ fn the_http_api_answers_every_endpoint_and_every_bad_request_with_a_json_error()
     assert!(close(a.departure, [1.0, 1.4]));
     let (s, body) = post(r#"{"route":"C","earliest_departure":1.4}"#);
     let c: Value = serde_json::from_str(&body).expect("json");
-    assert_eq!(
-        (s, &c["admitted"], &c["reason"]["kind"]),
-        (200, &json!(false), &json!("no-departure-window"))
-    );
+    assert_eq!((s, &c["admitted"], &c["reason"]["kind"]), (200, &json!(false), &json!("blocked")));
     for (body, status, code) in [
         (r#"{"route":"A","earliest_departure":"#, 400, "malformed-json"),
         ("not json", 400, "malformed-json"),

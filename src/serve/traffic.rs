@@ -234,7 +234,7 @@ fn replay(
                 shift: *shift,
             })
             .collect();
-        let out = routes.run(r, &blockers, true).map_err(|e| e.to_string())?;
+        let out = routes.run(r, &blockers, true, false).map_err(|e| e.to_string())?;
         let d = out.decision;
         let abs = |w: Option<[f64; 2]>| w.map(|[p, q]| [t0 + p, t0 + q]);
         let same = |x: Option<[f64; 2]>, y: Option<[f64; 2]>| match (x, y) {

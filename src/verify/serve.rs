@@ -2,7 +2,8 @@
 //! placeholder vehicle stands for the active reservations. Its set steps run (the route may
 //! share them), its tubes do not; it counts as admitted and gets no report; the danger step
 //! that reads its corridor reads the reservations' shifted corridor cells instead, through the
-//! same [`super::danger`] functions and margins as any admitted higher vehicle. Offline tubes
+//! same [`super::danger`] functions and margins as any admitted higher vehicle (each one a
+//! danger part of its own, so that a `blocked` verdict names reservations). Offline tubes
 //! are kept in memory across runs, and the route's corridor cells (and, for replays, its
 //! tubes) are handed back.
 
@@ -25,6 +26,9 @@ pub struct ServeHooks {
     pub offline: Arc<Mutex<HashMap<String, Arc<ArrayD<f32>>>>>,
     /// Whether to hand back the route's satisfaction and corridor tubes too.
     pub keep_tubes: bool,
+    /// Whether a `blocked` verdict names the reservations that block (one more online pass per
+    /// reservation) or all of them together.
+    pub explain: bool,
     /// Out: what the route's run produced.
     pub result: Mutex<Option<ServeResult>>,
 }
@@ -79,6 +83,8 @@ impl Exec<'_> {
                 VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
             })?;
             Zip::from(&mut *acc).and(&d).for_each(|x, &y| *x = x.min(y));
+            // Kept per reservation: a `blocked` verdict names the ones that block.
+            st.danger_parts.push((e.name.clone(), Arc::new(d)));
         }
         Ok(true)
     }

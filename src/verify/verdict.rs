@@ -270,7 +270,8 @@ impl Exec<'_> {
     ) -> Result<Reason, VerifyError> {
         let parts = st.danger_parts.clone();
         let mut blockers: Vec<usize> = Vec::new();
-        if let (Some(inputs), Some(c)) = (st.online, rules_node(v)) {
+        let explain = self.hooks.is_none_or(|h| h.explain);
+        if let (true, Some(inputs), Some(c)) = (explain, st.online, rules_node(v)) {
             let off = self.value(v, inputs.offline)?.to_tube(self.samples, shape);
             let target = self.value(v, inputs.target)?;
             let rules = self.value(v, c)?;
