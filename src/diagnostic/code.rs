@@ -71,9 +71,9 @@ codes! {
     E0225 => "item not allowed here (e.g. a vehicle in an imported module)",
 
     // ---- E03xx: lowering and TLT (owned by tlt/ and opt/) ---------------------------------
-    E0301 => "`not` applied to `until` cannot be computed with reach-avoid tubes",
-    E0302 => "time window of a temporal operator lies outside the horizon",
-    E0303 => "bounded temporal operator nested inside another temporal operator",
+    // E0301–E0303 are retired (never reused): the checker owns the LTL fragment (E0217 for
+    // negated or nested temporal operators, E0221 for windows outside the horizon); lowering
+    // meets such formulas only in an unchecked HIR and reports an internal error (E0001).
     E0304 => "bounded `until` whose window starts after 0 cannot be computed exactly",
 
     // ---- E04xx: runtime (owned by hj/) ----------------------------------------------------
@@ -121,6 +121,7 @@ codes! {
     W0107 => "set narrower than two grid cells",
     W0108 => "vehicle moves more than a grid cell between samples",
     W0109 => "no state of an entry set obeys the vehicle's always rules",
+    W0110 => "an angle beyond a full turn written without a unit (radians; degrees meant?)",
     W0201 => "set declared but never used",
 
     // ---- W03xx: TLT lints (owned by tlt/ and opt/) ----------------------------------------
