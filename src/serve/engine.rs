@@ -482,7 +482,7 @@ impl<A: Admission, S: Store> Manager<A, S> {
     /// corridors at the same shifts before.
     fn decide(&mut self, route: usize, t0: f64, explain: bool) -> Result<(Decision, bool), String> {
         let mut higher = in_scene(&self.active, t0, self.frame)?;
-        higher.sort_by(|(a, s), (b, t)| (a.route, a.hash, *s).cmp(&(b.route, b.hash, *t)));
+        higher.sort_by_key(|(r, s)| (r.route, r.hash, *s));
         let key: Vec<(usize, [u8; 32], Shift)> = higher.iter().map(|(r, s)| (r.route, r.hash, *s)).collect();
         let key = (route, explain, key);
         // `#k` ↔ the id of the situation's `k`-th reservation.
