@@ -115,6 +115,8 @@ pub(super) struct Exec<'a> {
     pub(super) vehicle_models: BTreeMap<crate::check::hir::VehicleId, ModelId>,
     /// Per corridor node: its x–y cells `[n_times, n_x, n_y]` (see [`super::cells`]).
     pub(super) cells_xy: BTreeMap<NodeId, Arc<Array3<f32>>>,
+    /// `islc serve`'s changes to the run ([`super::serve`]).
+    pub(super) hooks: Option<&'a super::serve::ServeHooks>,
 }
 
 pub(super) fn operands(op: &Op) -> Vec<NodeId> {
@@ -261,8 +263,14 @@ impl Exec<'_> {
             Op::Intersection { of } => self.intersection(v, g, of)?,
             Op::OfflineTube { tube, target, constraint, window, hash } => {
                 let key = cache_key(hash, &self.scheme, &self.ctx(v.model).spec);
-                if let Some((f, secs, _)) = self.cached(v, &key, PassKind::Offline)? {
+                if let Some(t) = self.kept_offline(&key) {
+                    st.passes.push(PassReport { kind: PassKind::Offline, seconds: 0.0, cached: true });
+                    Field::Tube(t)
+                } else if let Some((f, secs, _)) = self.cached(v, &key, PassKind::Offline)? {
                     st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: true });
+                    if let Field::Tube(t) = &f {
+                        self.keep_offline(&key, t);
+                    }
                     f
                 } else {
                     let (values, secs) =
@@ -277,7 +285,9 @@ impl Exec<'_> {
                             self.warnings.push(super::cache::cache_unavailable_warning(&e));
                         }
                     }
-                    Field::Tube(Arc::new(values))
+                    let t = Arc::new(values);
+                    self.keep_offline(&key, &t);
+                    Field::Tube(t)
                 }
             }
             Op::Tube { tube, target, constraint, window } => {

@@ -32,6 +32,7 @@ mod online;
 pub mod output;
 pub mod progress;
 pub mod run;
+pub mod serve;
 mod verdict;
 pub mod window;
 

@@ -37,6 +37,9 @@ impl Exec<'_> {
         let [nx, ny] = [ctx.shape[position[0]], ctx.shape[position[1]]];
         let mut acc = Array3::from_elem((self.samples, nx, ny), big);
         for h in higher {
+            if self.reservations_danger(v, h.vehicle, (clearance, footprint, spacing), &mut acc, st)? {
+                continue;
+            }
             if !self.admitted.get(&h.vehicle).copied().unwrap_or(false) {
                 if !st.verified_without.contains(&h.name) {
                     st.verified_without.push(h.name.clone());

@@ -56,6 +56,7 @@ use super::output::{
     AxisInfo, CacheInfo, Manifest, PassKind, RegionKind, Report, ResultsWriter, RunInfo, SchemeInfo, TimeInfo,
 };
 use super::progress::Progress;
+use super::serve::ServeHooks;
 use crate::check::hir::Hir;
 use crate::diagnostic::{Diagnostic, Severity};
 use crate::hj::{self, Accuracy, Dynamics, Grid, SolverSettings};
@@ -110,6 +111,25 @@ pub fn verify(hir: &Hir, opts: &RunOptions, progress: &Progress) -> Result<Outco
 
 /// Execute `plan`. Every vehicle must use the same grid (the results directory has one).
 pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Outcome, VerifyError> {
+    run_plan(plan, opts, progress, None)
+}
+
+/// Execute a route's plan for `islc serve` ([`super::serve`]).
+pub fn execute_serve(
+    plan: &Plan,
+    opts: &RunOptions,
+    progress: &Progress,
+    hooks: &ServeHooks,
+) -> Result<Outcome, VerifyError> {
+    run_plan(plan, opts, progress, Some(hooks))
+}
+
+fn run_plan(
+    plan: &Plan,
+    opts: &RunOptions,
+    progress: &Progress,
+    hooks: Option<&ServeHooks>,
+) -> Result<Outcome, VerifyError> {
     let started = Instant::now();
     let settings = SolverSettings::with_accuracy(opts.accuracy);
     let mut ex = Exec {
@@ -129,6 +149,7 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
         speeds: BTreeMap::new(),
         vehicle_models: plan.vehicles.iter().map(|v| (v.vehicle, v.model)).collect(),
         cells_xy: BTreeMap::new(),
+        hooks,
     };
     // Liveness: global indices of steps, with one extra index per vehicle end.
     let mut g = 0usize;
@@ -229,7 +250,23 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
     let mut g = 0usize;
     for (vi, v) in plan.vehicles.iter().enumerate() {
         let mut st = VehicleState::default();
+        if hooks.is_some_and(|h| h.placeholder == v.vehicle) {
+            // The reservations: their sets only (the route may share them), admitted, no report.
+            for s in &v.steps {
+                if s.phase == Phase::Sets {
+                    ex.step(v, s, g, &mut st)?;
+                }
+                ex.release(g, false);
+                g += 1;
+            }
+            ex.admitted.insert(v.vehicle, true);
+            ex.release(g, true);
+            g += 1;
+            continue;
+        }
+        // A serve run's corridor depends on the reservations, which its plan hash cannot name.
         let corridor_key = match (&opts.cache, replaceable[vi], node_hashes.get(&v.corridor)) {
+            _ if hooks.is_some() => None,
             (Some(_), true, Some(h)) => {
                 Some(corridor_cache_key(h, &ex.scheme, &ex.ctx(v.model).spec, &plan.time))
             }
@@ -256,6 +293,7 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
             ex.store_corridor(v, key, &st);
         }
         let report = ex.finish_vehicle(v, &mut st, writer.as_mut(), &mut road, position)?;
+        ex.hand_back(v);
         ex.admitted.insert(v.vehicle, report.admitted);
         reports.push(report);
         ex.release(g, true);
