@@ -419,9 +419,9 @@ fn on_road(
 
 /// W0108: a vehicle that lower-priority vehicles avoid, whose speed (inside its `always` rules)
 /// carries it further than a cell of the position plane between two samples, so far that half
-/// a step's travel (the sweep added to the danger set around it) exceeds the clearance and
-/// footprints: the sampling then sets the safety distance, not the rules (as W0106 for the
-/// grid). Verdicts stay sound.
+/// a step's travel (the sweep added to the danger set around it) exceeds the rest of the safety
+/// distance (clearance, footprints, half the cell diagonal): the sampling then sets most of the
+/// safety distance, not the rules (as W0106 for the grid). Verdicts stay sound.
 fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
     let dt = hir.time.step;
     // Vehicles of one model whose rules allow the same speeds share one warning.
@@ -442,10 +442,11 @@ fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
         let road = road_constraint(hir, &v.spec);
         let Some(speed) = planar_speed(&md.model, &md.grid, road.as_ref()) else { continue };
         let (hx, hy) = (md.grid.axes[px].spacing(), md.grid.axes[py].spacing());
-        let physical = hir.clearance + v.footprint + lower_footprint;
+        // The rest of the safety distance: clearance, footprints, half the cell diagonal.
+        let rest = hir.clearance + v.footprint + lower_footprint + 0.5 * hx.hypot(hy);
         let sweep = 0.5 * speed[2] * dt;
         if (speed[0] * dt > hx * (1.0 + 1e-9) || speed[1] * dt > hy * (1.0 + 1e-9))
-            && sweep > physical * (1.0 + 1e-9)
+            && sweep > rest * (1.0 + 1e-9)
         {
             match groups.iter_mut().find(|g| g.0 == v.model && g.1 == speed) {
                 Some(g) => g.2.push(v.name.clone()),
@@ -464,14 +465,14 @@ fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
         let verb = if names.len() == 1 { "moves" } else { "move" };
         let every = dt * (hx / mx.max(1e-300)).min(hy / my.max(1e-300));
         out.push(
-            Diagnostic::warning(Code::W0108, format!("{who} {verb} more than a grid cell between two samples"))
+            Diagnostic::warning(Code::W0108, format!("{who} {verb} more than a grid cell per time step"))
                 .with_primary(head(md.grid_span), format!("cells of {} m × {} m on `{nx}`, `{ny}`", fmt(hx), fmt(hy)))
                 .with_note(format!(
                     "within the rules, up to {mx:.3} m along `{nx}` and {my:.3} m along `{ny}` in one step of {} s",
                     fmt(dt)
                 ))
                 .with_note(
-                    "verdicts stay sound (danger sets are swept over each step), but lower-priority vehicles keep half a step's travel more away, more than the clearance and footprints: the sampling sets the safety distance",
+                    "verdicts stay sound (danger sets are swept over each step), but lower-priority vehicles keep half a step's travel more away, more than the clearance, footprints and grid margin together: the sampling sets most of the safety distance",
                 )
                 .with_help(format!("sample every {every:.3} s or less (`every`)")),
         );
