@@ -32,7 +32,11 @@ def merge(tmp_path_factory):
 
 
 def test_check_returns_diagnostics_as_dicts(tmp_path):
-    assert islc.check(CROSSING) == []
+    # The merge example checks clean; the crossing example has one warning (W0108: its 0.21 m
+    # sampling sweep is most of B's safety distance), given as a dict like every diagnostic.
+    assert islc.check(MERGE) == []
+    (w,) = islc.check(CROSSING)
+    assert w["code"] == "W0108" and w["severity"] == "warning", w
     bad = tmp_path / "bad.isl"
     bad.write_text("// x\nset s = x in [0, 1] m ∧ y ≤ 2 s;\n", encoding="utf-8")
     ds = islc.check(str(bad))
