@@ -154,6 +154,36 @@ impl Expr {
         }
     }
 
+    /// Why the expression is not finite at `z`: the innermost operation whose operands are
+    /// finite but whose result is not (`"a division by zero"`, …). `None` when it is finite.
+    pub fn non_finite_cause(&self, z: &[f64]) -> Option<String> {
+        if self.eval(z).is_finite() {
+            return None;
+        }
+        let operands: Vec<&Expr> = match self {
+            Expr::Const(_) | Expr::State(_) => vec![],
+            Expr::Unary(_, a) => vec![a],
+            Expr::Binary(_, a, b) => vec![a, b],
+        };
+        if let Some(c) = operands.iter().find_map(|e| e.non_finite_cause(z)) {
+            return Some(c);
+        }
+        let vals: Vec<f64> = operands.iter().map(|e| e.eval(z)).collect();
+        Some(match self {
+            Expr::Const(c) => format!("the constant {c}"),
+            Expr::State(i) => format!("state {i} is {}", z.get(*i).copied().unwrap_or(f64::NAN)),
+            Expr::Binary(BinaryOp::Div, ..) if vals[1] == 0.0 => "a division by zero".into(),
+            Expr::Unary(UnaryOp::Ln, _) => format!("the logarithm of {}", vals[0]),
+            Expr::Unary(UnaryOp::Sqrt, _) => format!("the square root of {}", vals[0]),
+            Expr::Binary(BinaryOp::Pow, ..) if vals[0] == 0.0 => format!("0 raised to the power {}", vals[1]),
+            Expr::Binary(BinaryOp::Pow, ..) if vals[0] < 0.0 => {
+                format!("the negative number {} raised to the power {}", vals[0], vals[1])
+            }
+            Expr::Binary(BinaryOp::Mul, ..) => "a product that overflows".into(),
+            _ => "an overflow".into(),
+        })
+    }
+
     /// `Some(c)` when the expression does not depend on the state.
     pub fn as_const(&self) -> Option<f64> {
         if self.depends_on_state() { None } else { Some(self.eval(&[])) }
@@ -429,6 +459,25 @@ mod tests {
         let east = SetExpr::AngleInterval { axis: 0, lo: -0.2 * PI, hi: 0.2 * PI };
         assert!(east.contains(&[0.0], &per));
         assert!(!east.contains(&[PI], &per));
+    }
+
+    #[test]
+    fn non_finite_causes_name_the_innermost_failing_operation() {
+        let x = || Box::new(Expr::State(0));
+        let c = |v| Box::new(Expr::Const(v));
+        let div = Expr::Binary(BinaryOp::Add, c(1.0), Box::new(Expr::Binary(BinaryOp::Div, c(2.0), x())));
+        assert_eq!(div.non_finite_cause(&[0.0]).as_deref(), Some("a division by zero"));
+        assert_eq!(div.non_finite_cause(&[0.5]), None);
+        let ln = Expr::Binary(BinaryOp::Mul, c(3.0), Box::new(Expr::Unary(UnaryOp::Ln, x())));
+        assert_eq!(ln.non_finite_cause(&[-1.0]).as_deref(), Some("the logarithm of -1"));
+        assert_eq!(ln.non_finite_cause(&[0.0]).as_deref(), Some("the logarithm of 0"));
+        let sqrt = Expr::Unary(UnaryOp::Sqrt, x());
+        assert_eq!(sqrt.non_finite_cause(&[-4.0]).as_deref(), Some("the square root of -4"));
+        let big = Expr::Binary(BinaryOp::Mul, x(), x());
+        assert_eq!(big.non_finite_cause(&[1e200]).as_deref(), Some("a product that overflows"));
+        // The innermost cause wins: ln(1/x) at 0 is the division, not the logarithm.
+        let nested = Expr::Unary(UnaryOp::Ln, Box::new(Expr::Binary(BinaryOp::Div, c(1.0), x())));
+        assert_eq!(nested.non_finite_cause(&[0.0]).as_deref(), Some("a division by zero"));
     }
 
     #[test]

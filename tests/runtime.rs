@@ -284,7 +284,7 @@ fn forward_tube_of_a_drifting_box_moves_and_grows() {
         &Problem::ForwardReach { initial: l.view() },
         &mut no_progress,
     );
-    assert!(matches!(err, Err(SolveError::ReversalMismatch { forward: true })));
+    assert!(matches!(err, Err(SolveError::ReversalMismatch)));
 }
 
 #[test]

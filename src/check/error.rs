@@ -165,6 +165,32 @@ pub enum CheckError {
         span: Span,
         param_span: Span,
     },
+    /// A parameter's value (an argument, or its default) violates one of its declared bounds.
+    ParamOutOfBounds {
+        callee_kind: &'static str,
+        callee: String,
+        param: String,
+        /// The value as written.
+        value: String,
+        /// The violated bound as written (`> 0`).
+        bound: String,
+        span: Span,
+        bound_span: Span,
+        default: bool,
+    },
+    /// A model's equation divides by a constant that is zero with these parameter values.
+    DynamicsDivideByZero {
+        model: String,
+        state: String,
+        equation: Span,
+        denominator: Span,
+        denominator_text: String,
+        /// The parameters the denominator is made of.
+        params: Vec<String>,
+        /// Where those parameters' values are written (arguments or defaults): span,
+        /// parameter, value as written.
+        arguments: Vec<(Span, String, String)>,
+    },
 
     // ---- constants and expressions ----------------------------------------------------------
     ConstantsTooDeep {
@@ -713,6 +739,48 @@ impl IntoDiagnostic for CheckError {
             )
             .with_primary(span, format!("`{param}` has no default"))
             .with_secondary(param_span, "parameter declared here"),
+            E::ParamOutOfBounds { callee_kind, callee, param, value, bound, span, bound_span, default } => {
+                let head = if default {
+                    format!("the default of `{param}` is outside its bounds")
+                } else {
+                    format!("argument `{param}` of {callee_kind} `{callee}` is outside its bounds")
+                };
+                Diagnostic::error(Code::E0224, head)
+                    .with_primary(span, format!("`{value}` is not `{bound}`"))
+                    .with_secondary(bound_span, format!("`{param}` must be `{bound}`"))
+                    .with_help(format!("give `{param}` a value `{bound}`"))
+            }
+            E::DynamicsDivideByZero {
+                model,
+                state,
+                equation,
+                denominator,
+                denominator_text,
+                params,
+                arguments,
+            } => {
+                let mut d = Diagnostic::error(
+                    Code::E0226,
+                    format!("the dynamics of model `{model}` are not finite: `{state}'` divides by zero"),
+                )
+                .with_primary(denominator, format!("`{denominator_text}` is 0 here"))
+                .with_secondary(equation, format!("in the equation of `{state}'`"));
+                for (span, param, value) in arguments {
+                    d = d.with_secondary(span, format!("`{param}` is `{value}`"));
+                }
+                match params.as_slice() {
+                    [p] if *p == denominator_text => d.with_help(format!(
+                        "give `{p}` a value that is not 0, and let the model rule zero out: declare \
+                         `{p}: ..., > 0` in its parameter list"
+                    )),
+                    [] => d.with_help("make the denominator non-zero"),
+                    ps => d.with_help(format!(
+                        "choose values of {} for which `{denominator_text}` is not 0; a parameter can \
+                         declare bounds that rule such values out (`name: type = value, > 0`)",
+                        ps.iter().map(|p| format!("`{p}`")).collect::<Vec<_>>().join(", ")
+                    )),
+                }
+            }
 
             // ---- constants and expressions ----------------------------------------------------
             E::ConstantsTooDeep { span, depth } => Diagnostic::error(

@@ -48,6 +48,10 @@ pub struct ModelDef {
     pub span: Span,
     /// The `grid` declaration.
     pub grid_span: Span,
+    /// The `grid` declaration's first line, `grid bicycle5d` (for labels).
+    pub grid_head: Span,
+    /// Each state's equation `x' = ...`, in state order.
+    pub equations: Vec<Span>,
 }
 
 /// A named (or anonymous) set over one model's state.
@@ -93,6 +97,8 @@ pub struct Vehicle {
     /// body (`footprint radius R;`, default 0: a point).
     pub footprint: f64,
     pub span: Span,
+    /// The model with its arguments, `bicycle5d(wheelbase = 0.3 m)`.
+    pub model_span: Span,
 }
 
 /// A checked LTL formula over one vehicle's model.

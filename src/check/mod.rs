@@ -25,6 +25,7 @@ pub mod formula;
 pub mod hir;
 pub mod lints;
 pub mod models;
+pub mod params;
 pub mod sets;
 pub mod stdlib;
 pub mod units;
@@ -352,6 +353,8 @@ pub struct Cx<'a> {
     pub home_cache: BTreeMap<String, Option<Vec<String>>>,
     /// Sets that name states of two models (E0208 at their definition): uses report nothing more.
     pub mixed_sets: BTreeSet<String>,
+    /// Checked parameter bounds by the parameter's span (`None` after an error in a bound).
+    pub param_bound_cache: std::collections::HashMap<Span, Option<Vec<params::CheckedBound>>>,
 }
 
 impl<'a> Cx<'a> {
@@ -387,6 +390,7 @@ impl<'a> Cx<'a> {
             visit_log: Vec::new(),
             home_cache: BTreeMap::new(),
             mixed_sets: BTreeSet::new(),
+            param_bound_cache: std::collections::HashMap::new(),
         }
     }
 

@@ -13,7 +13,7 @@ use super::{Cx, Instance, suggest};
 use crate::diagnostic::Diagnostics;
 use crate::model::{AffineDynamics, BoundedVar, Dimension, GridAxis, GridSpec, Model, StateVar};
 use crate::source::Span;
-use crate::syntax::ast;
+use crate::syntax::ast::{self, CmpOp};
 use hir::{ModelDef, ModelId};
 
 use super::hir;
@@ -62,9 +62,23 @@ impl Cx<'_> {
                 Some(e) => {
                     let scope = self.const_scope("a parameter default");
                     let what = format!("the default of `{}`", p.name.name);
-                    self.constant(e, &scope, &what, dim)
+                    self.constant(e, &scope, &what, dim).filter(|&v| {
+                        self.check_param_value("model", &decl.name.name, p, dim, v, e.span, true)
+                    })
                 }
-                None => Some(1.0),
+                None => self.param_bounds(p, dim).map(|b| {
+                    // No default: check the model with a value inside the bounds.
+                    let mut v = 1.0;
+                    for _ in 0..64 {
+                        match b.iter().find(|b| !b.holds(v)) {
+                            Some(b) => {
+                                v = b.value + if matches!(b.op, CmpOp::Gt | CmpOp::Ge) { 1.0 } else { -1.0 }
+                            }
+                            None => break,
+                        }
+                    }
+                    v
+                }),
             };
             match v {
                 Some(v) => bound.push((p.name.name.clone(), v)),
@@ -72,12 +86,24 @@ impl Cx<'_> {
             }
         }
         let errors = self.diags.error_count();
-        let m = self.build_model(decl, &bound);
+        let defaults: Vec<(String, Span)> = decl
+            .params
+            .iter()
+            .filter_map(|p| Some((p.name.name.clone(), p.default.as_ref()?.span)))
+            .collect();
+        let m = self.build_model(decl, &bound, &defaults).map(|(m, _)| m);
         (ok && self.diags.error_count() == errors).then_some(m).flatten()
     }
 
-    /// Build a model with every parameter bound (SI values, declaration order).
-    fn build_model(&mut self, decl: &ast::ModelDecl, bound: &[(String, f64)]) -> Option<Model> {
+    /// Build a model with every parameter bound (SI values, declaration order). `given` is
+    /// where each parameter's value is written (an argument, or the declaration's default), for
+    /// the labels of errors that the values cause.
+    fn build_model(
+        &mut self,
+        decl: &ast::ModelDecl,
+        bound: &[(String, f64)],
+        given: &[(String, Span)],
+    ) -> Option<(Model, Vec<Span>)> {
         let errors = self.diags.error_count();
         let mut seen: Vec<(String, Span)> = Vec::new();
         let mut dup = |cx: &mut Self, id: &ast::Ident| {
@@ -183,6 +209,23 @@ impl Cx<'_> {
             }
             seen_eq[i] = Some(eq.span);
             let Some(t) = self.term(&eq.rhs, &scope) else { continue };
+            if let Some((den, params)) = zero_denominator(self, &t, &param_dims) {
+                let arguments = given
+                    .iter()
+                    .filter(|(n, _)| params.contains(n))
+                    .map(|(n, s)| (*s, n.clone(), self.text(*s)))
+                    .collect();
+                self.diags.push(CheckError::DynamicsDivideByZero {
+                    model: decl.name.name.clone(),
+                    state: eq.state.name.clone(),
+                    equation: eq.span,
+                    denominator: den,
+                    denominator_text: self.text(den),
+                    params,
+                    arguments,
+                });
+                continue;
+            }
             let want = states[i].dimension.per_time();
             if !compatible(want, t.dim) {
                 let what = format!("the right-hand side of `{}'`", eq.state.name);
@@ -262,12 +305,14 @@ impl Cx<'_> {
         let mut f = Vec::new();
         let mut g = Vec::new();
         let mut h = Vec::new();
-        for (_, a) in eqs.into_iter().flatten() {
+        let mut spans = Vec::new();
+        for (span, a) in eqs.into_iter().flatten() {
             f.push(a.f);
             g.push(a.g);
             h.push(a.h);
+            spans.push(span);
         }
-        Some(Model {
+        let model = Model {
             name: decl.name.name.clone(),
             params: bound.to_vec(),
             states,
@@ -275,7 +320,8 @@ impl Cx<'_> {
             disturbances,
             dynamics: AffineDynamics { f, g, h },
             position,
-        })
+        };
+        Some((model, spans))
     }
 
     /// The checked grid of a model declaration (memoized). `None` when it is missing or wrong.
@@ -418,6 +464,7 @@ impl Cx<'_> {
             params: &decl.params,
         };
         let (matched, mut ok) = super::match_args(&callee, args, &mut self.diags);
+        let mut arg_spans: Vec<(String, Span)> = Vec::new();
         for (idx, a) in matched {
             let p = &decl.params[idx];
             let Some((dim, _)) = self.ty(&p.ty) else {
@@ -426,9 +473,12 @@ impl Cx<'_> {
             };
             let what = format!("argument `{}`", p.name.name);
             match self.constant(&a.value, &scope, &what, dim) {
-                Some(v) => values[idx] = Some(v),
-                None => ok = false,
+                Some(v) if self.check_param_value("model", &model.name, p, dim, v, a.value.span, false) => {
+                    values[idx] = Some(v)
+                }
+                _ => ok = false,
             }
+            arg_spans.push((p.name.name.clone(), a.value.span));
         }
         let mut bound = Vec::new();
         for (i, p) in decl.params.iter().enumerate() {
@@ -463,12 +513,12 @@ impl Cx<'_> {
         }
         // Build with the arguments; an error here comes from the values (e.g. bounds out of order).
         let saved = std::mem::replace(&mut self.diags, Diagnostics::new());
-        let m = self.build_model(decl, &bound);
+        let m = self.build_model(decl, &bound, &arg_spans);
         let scratch = std::mem::replace(&mut self.diags, saved);
         for d in scratch.sorted() {
             self.diags.push(d.with_secondary(use_span, "with these arguments"));
         }
-        let m = m?;
+        let (m, equations) = m?;
         let _ = validated;
         let Some((grid, grid_span)) = self.grid_of(&model.name) else {
             if !self.grids.contains_key(&model.name) {
@@ -480,8 +530,55 @@ impl Cx<'_> {
         self.instances.push(Instance {
             decl: model.name.clone(),
             key,
-            def: ModelDef { model: m, grid, span: decl.span, grid_span },
+            def: ModelDef {
+                model: m,
+                grid,
+                span: decl.span,
+                grid_span,
+                grid_head: super::lints::decl_head(self.map, grid_span),
+                equations,
+            },
         });
         Some(ModelId(self.instances.len() as u32 - 1))
+    }
+}
+
+/// The first division in `t` whose denominator is a constant equal to zero (with these
+/// parameter values), with the parameters it is made of.
+fn zero_denominator(
+    cx: &Cx<'_>,
+    t: &expr::Term,
+    params: &[(String, Dimension)],
+) -> Option<(Span, Vec<String>)> {
+    use crate::model::BinaryOp;
+    use expr::TermKind;
+    fn names(cx: &Cx<'_>, t: &expr::Term, params: &[(String, Dimension)], out: &mut Vec<String>) {
+        match &t.kind {
+            TermKind::Const(_) => {
+                let text = cx.text(t.span);
+                if params.iter().any(|(n, _)| *n == text) && !out.contains(&text) {
+                    out.push(text);
+                }
+            }
+            TermKind::Var(_) => {}
+            TermKind::Unary(_, a) => names(cx, a, params, out),
+            TermKind::Binary(_, a, b) => {
+                names(cx, a, params, out);
+                names(cx, b, params, out);
+            }
+        }
+    }
+    match &t.kind {
+        TermKind::Const(_) | TermKind::Var(_) => None,
+        TermKind::Unary(_, a) => zero_denominator(cx, a, params),
+        TermKind::Binary(op, a, b) => {
+            zero_denominator(cx, a, params).or_else(|| zero_denominator(cx, b, params)).or_else(|| {
+                (*op == BinaryOp::Div && b.constant() == Some(0.0)).then(|| {
+                    let mut out = Vec::new();
+                    names(cx, b, params, &mut out);
+                    (b.span, out)
+                })
+            })
+        }
     }
 }

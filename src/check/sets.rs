@@ -526,8 +526,10 @@ impl Cx<'_> {
             };
             let what = format!("argument `{}`", p.name.name);
             match self.constant(&a.value, &scope, &what, dim) {
-                Some(v) => values[idx] = Some(v),
-                None => ok = false,
+                Some(v) if self.check_param_value("set", &decl.name.name, p, dim, v, a.value.span, false) => {
+                    values[idx] = Some(v)
+                }
+                _ => ok = false,
             }
         }
         let mut out = Vec::new();
@@ -713,9 +715,15 @@ impl Cx<'_> {
                     Some(e) => {
                         let sc = self.const_scope("a parameter default");
                         let what = format!("the default of `{}`", p.name.name);
-                        self.constant(e, &sc, &what, dim)
+                        self.constant(e, &sc, &what, dim).filter(|&v| {
+                            self.check_param_value("set", &decl.name.name, p, dim, v, e.span, true)
+                        })
                     }
-                    None => None,
+                    None => {
+                        // Report errors in the bounds themselves.
+                        let _ = self.param_bounds(p, dim);
+                        None
+                    }
                 };
                 if v.is_none() {
                     placeholder = true;

@@ -208,11 +208,8 @@ impl Cx<'_> {
         let mut ok = true;
         for (vi, v) in self.vehicles.clone().into_iter().enumerate() {
             let me = VehicleId(vi as u32);
-            let model_id = self.instance(
-                &v.model,
-                &v.args,
-                v.model.span.to(v.args.last().map_or(v.model.span, |a| a.span)),
-            );
+            let model_span = v.model.span.to(v.args.last().map_or(v.model.span, |a| a.span));
+            let model_id = self.instance(&v.model, &v.args, model_span);
             let count = |cx: &mut Self, item: VehicleItem, spans: &[Span]| -> bool {
                 let vehicle = v.name.name.clone();
                 match spans {
@@ -285,6 +282,7 @@ impl Cx<'_> {
                     spec,
                     footprint: footprint.unwrap_or(0.0),
                     span: v.span,
+                    model_span,
                 }),
                 _ => ok = false,
             }

@@ -92,15 +92,7 @@ impl ValueTube {
     /// The sample interval `[k, k+1]` containing `t` and the weight of `k + 1`
     /// (`k = 0`, weight 0 for a single sample).
     fn interval(&self, t: f64) -> (usize, f64) {
-        let n = self.times.len();
-        if n == 1 {
-            return (0, 0.0);
-        }
-        let (t0, t1) = (self.times[0], self.times[n - 1]);
-        let step = (t1 - t0) / (n - 1) as f64;
-        let p = ((t - t0) / step).clamp(0.0, (n - 1) as f64);
-        let k = (p.floor() as usize).min(n - 2);
-        (k, p - k as f64)
+        crate::hj::sample_interval(&self.times, t)
     }
 
     /// `V(z, t)`: multilinear in space, linear in time; NaN off the grid or horizon.

@@ -69,6 +69,7 @@ codes! {
     E0223 => "cyclic definition",
     E0224 => "value not a constant or out of range",
     E0225 => "item not allowed here (e.g. a vehicle in an imported module)",
+    E0226 => "model dynamics not finite with these parameters (a division by zero)",
 
     // ---- E03xx: lowering and TLT (owned by tlt/ and opt/) ---------------------------------
     // E0301–E0303 are retired (never reused): the checker owns the LTL fragment (E0217 for

@@ -386,7 +386,12 @@ impl<'a> Printer<'a> {
 
     fn param(&self, p: &Param) -> String {
         let d = p.default.as_ref().map_or(String::new(), |e| format!(" = {}", self.expr(e)));
-        format!("{}: {}{d}", p.name.name, self.ty(&p.ty))
+        let mut s = format!("{}: {}{d}", p.name.name, self.ty(&p.ty));
+        for b in &p.bounds {
+            let uni = self.has_between(b.span.start as usize, b.value.span.start as usize, &['≤', '≥']);
+            s.push_str(&format!(", {} {}", self.cmp(uni, b.op), self.expr(&b.value)));
+        }
+        s
     }
 
     fn ty(&self, t: &Type) -> String {
@@ -500,6 +505,17 @@ impl<'a> Printer<'a> {
         op
     }
 
+    /// A comparison operator, in the Unicode spelling where the source used it.
+    fn cmp(&self, uni: bool, op: CmpOp) -> &'static str {
+        let (a, u) = match op {
+            CmpOp::Le => ("<=", "≤"),
+            CmpOp::Lt => ("<", "<"),
+            CmpOp::Ge => (">=", "≥"),
+            CmpOp::Gt => (">", ">"),
+        };
+        self.pick(uni, a, u)
+    }
+
     fn logic(&self, l: &Logic) -> String {
         match &l.kind {
             LogicKind::Compare { first, rest } => {
@@ -507,13 +523,7 @@ impl<'a> Printer<'a> {
                 let mut prev = first.span.end as usize;
                 for (op, e) in rest {
                     let uni = self.has_between(prev, e.span.start as usize, &['≤', '≥']);
-                    let (a, u) = match op {
-                        CmpOp::Le => ("<=", "≤"),
-                        CmpOp::Lt => ("<", "<"),
-                        CmpOp::Ge => (">=", "≥"),
-                        CmpOp::Gt => (">", ">"),
-                    };
-                    s.push_str(&format!(" {} {}", self.pick(uni, a, u), self.expr(e)));
+                    s.push_str(&format!(" {} {}", self.cmp(uni, *op), self.expr(e)));
                     prev = e.span.end as usize;
                 }
                 s

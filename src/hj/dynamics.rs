@@ -6,6 +6,7 @@
 //! and the hot loop reads one contiguous slice per plane, or one broadcast constant. No
 //! expression interpreter runs in the time-stepping loop.
 
+use super::error::DynTerm;
 use super::{Dissipation, Grid, Real, SolveError};
 use crate::model::{Expr, Model};
 
@@ -69,13 +70,19 @@ impl<T: Real> Coef<T> {
         Ok(Coef::Table { data, strides })
     }
 
-    fn from_expr(grid: &Grid, e: &Expr, scale: f64, what: &str) -> Result<Coef<T>, SolveError> {
+    fn from_expr(
+        grid: &Grid,
+        e: &Expr,
+        scale: f64,
+        row: usize,
+        term: DynTerm,
+    ) -> Result<Coef<T>, SolveError> {
+        let err = |state| SolveError::NonFiniteDynamics { row, term, state, axes: e.states() };
         match e.as_const() {
             Some(c) if c * scale == 0.0 => Ok(Coef::Zero),
             Some(c) if (c * scale).is_finite() => Ok(Coef::Const(T::from_f64(c * scale))),
-            Some(_) => Err(SolveError::NonFiniteDynamics { what: what.into(), state: vec![] }),
-            None => Self::tabulate(grid, &e.states(), |z| scale * e.eval(z))
-                .map_err(|state| SolveError::NonFiniteDynamics { what: what.into(), state }),
+            Some(_) => Err(err(vec![])),
+            None => Self::tabulate(grid, &e.states(), |z| scale * e.eval(z)).map_err(err),
         }
     }
 
@@ -217,7 +224,8 @@ impl<T: Real> Dynamics<T> {
             g: perm.iter().map(|&a| dy.g[a].iter().map(|e| remap(e, &inv)).collect()).collect(),
             h: perm.iter().map(|&a| dy.h[a].iter().map(|e| remap(e, &inv)).collect()).collect(),
         };
-        let mut out = Self::build_internal(&pm, &internal, dissipation, reversed)?;
+        let mut out = Self::build_internal(&pm, &internal, dissipation, reversed)
+            .map_err(|e| e.to_state_order(&perm))?;
         out.perm = perm;
         out.internal = internal;
         Ok(out)
@@ -238,22 +246,22 @@ impl<T: Real> Dynamics<T> {
             }
         }
         let f = (0..d)
-            .map(|i| Coef::from_expr(grid, &dy.f[i], s, &format!("f[{i}]")))
+            .map(|i| Coef::from_expr(grid, &dy.f[i], s, i, DynTerm::Drift))
             .collect::<Result<Vec<_>, _>>()?;
-        let column = |rows: &Vec<Vec<Expr>>, j: usize, b: &crate::model::BoundedVar, tag: &str| {
+        let column = |rows: &Vec<Vec<Expr>>, j: usize, b: &crate::model::BoundedVar, term: DynTerm| {
             let coef = (0..d)
                 .map(|i| match rows[i].get(j) {
-                    Some(e) => Coef::from_expr(grid, e, s, &format!("{tag}[{i}][{j}]")),
+                    Some(e) => Coef::from_expr(grid, e, s, i, term),
                     None => Ok(Coef::Zero),
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             Ok::<_, SolveError>(InputColumn { coef, lo: T::from_f64(b.lo), hi: T::from_f64(b.hi) })
         };
         let controls = (0..model.inputs.len())
-            .map(|j| column(&dy.g, j, &model.inputs[j], "g"))
+            .map(|j| column(&dy.g, j, &model.inputs[j], DynTerm::Control(j)))
             .collect::<Result<Vec<_>, _>>()?;
         let disturbances = (0..model.disturbances.len())
-            .map(|k| column(&dy.h, k, &model.disturbances[k], "h"))
+            .map(|k| column(&dy.h, k, &model.disturbances[k], DynTerm::Disturbance(k)))
             .collect::<Result<Vec<_>, _>>()?;
 
         // α_i over the union of the axes of row i's expressions, evaluated in f64.
@@ -289,7 +297,12 @@ impl<T: Real> Dynamics<T> {
                     }
                 }
             })
-            .map_err(|state| SolveError::NonFiniteDynamics { what: format!("alpha[{i}]"), state })?;
+            .map_err(|state| SolveError::NonFiniteDynamics {
+                row: i,
+                term: DynTerm::Dissipation,
+                state,
+                axes: deps.clone(),
+            })?;
             // Always a plane-expanded table (even when constant), so the kernel fuses the
             // dissipation into its stencil loop.
             alpha.push(a);

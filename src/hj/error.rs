@@ -17,8 +17,11 @@ pub enum SolveError {
     ShapeMismatch { expected: Vec<usize>, found: Vec<usize> },
     #[error("the set refers to axis {axis}, but the grid has only {dim} axes")]
     SetAxisOutOfRange { axis: usize, dim: usize },
-    #[error("the dynamics are not finite at state {state:?} (entry {what})")]
-    NonFiniteDynamics { what: String, state: Vec<f64> },
+    /// A coefficient of state equation `row` (state order) is not finite at a grid node.
+    /// `state` is that node (state order; only the coordinates in `axes`, the axes the
+    /// coefficient depends on, matter), or empty for a non-finite constant.
+    #[error("the dynamics are not finite: the {term} of state equation {row} at state {state:?}")]
+    NonFiniteDynamics { row: usize, term: DynTerm, state: Vec<f64>, axes: Vec<usize> },
     #[error("input `{name}` has bounds [{lo}, {hi}]; they must be finite with lo <= hi")]
     BadInputBounds { name: String, lo: f64, hi: f64 },
     #[error("CFL number {cfl} is outside (0, 1]")]
@@ -36,15 +39,61 @@ pub enum SolveError {
     MemoryLimit { needed: u64, limit: u64 },
     #[error("the projection keeps axes {axes:?}, which are not distinct axes of a {dim}-D grid")]
     BadProjection { axes: Vec<usize>, dim: usize },
-    #[error("a forward tube needs dynamics built reversed, and a backward one forward (forward: {forward})")]
-    ReversalMismatch { forward: bool },
+    #[error("a forward tube needs the dynamics built reversed (`Dynamics::build(.., reversed = true)`)")]
+    ReversalMismatch,
     #[error("the problem has no {what}")]
     MissingSet { what: &'static str },
     #[error("inflation needs a 2-D set and a finite radius >= 0 (got {dim}-D, radius {radius})")]
     BadInflation { dim: usize, radius: f64 },
 }
 
+/// A term of a state equation `ż_i = f_i(z) + Σ_j G_ij(z) u_j + Σ_k H_ik(z) w_k`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DynTerm {
+    /// `f_i`.
+    Drift,
+    /// `G_ij`, the coefficient of input `j`.
+    Control(usize),
+    /// `H_ik`, the coefficient of disturbance `k`.
+    Disturbance(usize),
+    /// The Lax-Friedrichs dissipation `α_i` (a bound of `|ż_i|` over the input box).
+    Dissipation,
+}
+
+impl std::fmt::Display for DynTerm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DynTerm::Drift => write!(f, "drift"),
+            DynTerm::Control(j) => write!(f, "coefficient of input {j}"),
+            DynTerm::Disturbance(k) => write!(f, "coefficient of disturbance {k}"),
+            DynTerm::Dissipation => write!(f, "dissipation bound"),
+        }
+    }
+}
+
 impl SolveError {
+    /// The same error with the solver's internal axis order (`perm[k]` = the state axis of
+    /// internal axis `k`) mapped back to state order.
+    pub fn to_state_order(self, perm: &[usize]) -> SolveError {
+        match self {
+            SolveError::NonFiniteDynamics { row, term, state, axes } => SolveError::NonFiniteDynamics {
+                row: perm.get(row).copied().unwrap_or(row),
+                term,
+                state: if state.len() == perm.len() {
+                    let mut z = vec![0.0; state.len()];
+                    for (k, &a) in perm.iter().enumerate() {
+                        z[a] = state[k];
+                    }
+                    z
+                } else {
+                    state
+                },
+                axes: axes.iter().map(|&k| perm.get(k).copied().unwrap_or(k)).collect(),
+            },
+            e => e,
+        }
+    }
+
     /// The diagnostic code the CLI reports this error under.
     pub fn code(&self) -> Code {
         use SolveError::*;
@@ -53,7 +102,7 @@ impl SolveError {
             DimensionMismatch { .. }
             | ShapeMismatch { .. }
             | SetAxisOutOfRange { .. }
-            | ReversalMismatch { .. }
+            | ReversalMismatch
             | MissingSet { .. } => Code::E0402,
             NonFiniteDynamics { .. } | BadInputBounds { .. } => Code::E0403,
             CflOutOfRange { .. } | TooManySteps { .. } => Code::E0404,

@@ -68,10 +68,10 @@ pub mod tube;
 
 pub use dispatch::Isa;
 pub use dynamics::{Coef, Dynamics, InputColumn};
-pub use error::SolveError;
+pub use error::{DynTerm, SolveError};
 pub use grid::Grid;
 pub use real::Real;
 pub use settings::{Accuracy, Dissipation, Scheme, SolverSettings, TimeIntegrator};
 pub use solve::{Problem, Progress, SolveStats, TimeField, solve};
 pub use stencil::upwind_1d;
-pub use tube::{Tube, broadcast, inflate_2d, interpolate, project};
+pub use tube::{Tube, broadcast, inflate_2d, interpolate, project, sample_interval};

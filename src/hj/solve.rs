@@ -231,8 +231,11 @@ pub fn solve<T: Real>(
         Problem::Invariance { constraint } => (&none, constraint, None, false, false),
         Problem::ForwardReach { initial } => (&none, &none, Some(initial), true, true),
     };
-    if forward != dynamics.reversed {
-        return Err(SolveError::ReversalMismatch { forward });
+    // A forward tube needs the time-reversed dynamics. A backward problem may use either: on
+    // the reversed dynamics it is the original system's forward tube with time running from
+    // the last sample (how `verify` computes its constrained forward tubes).
+    if forward && !dynamics.reversed {
+        return Err(SolveError::ReversalMismatch);
     }
     if let Some(s) = seed {
         check_shape(s, grid)?;

@@ -56,6 +56,21 @@ impl<T: Real> Tube<T> {
     }
 }
 
+/// The sample interval `[k, k + 1]` of the uniform sample times `times` that contains `t`
+/// (clamped to the ends), and the weight of sample `k + 1`: a tube at `t` is
+/// `(1 − w)·V_k + w·V_{k+1}`. A single sample gives `(0, 0)`.
+pub fn sample_interval(times: &[f64], t: f64) -> (usize, f64) {
+    let n = times.len();
+    if n < 2 {
+        return (0, 0.0);
+    }
+    let (t0, t1) = (times[0], times[n - 1]);
+    let step = (t1 - t0) / (n - 1) as f64;
+    let p = ((t - t0) / step).clamp(0.0, (n - 1) as f64);
+    let k = (p.floor() as usize).min(n - 2);
+    (k, p - k as f64)
+}
+
 /// Multilinear interpolation of `values` (shape = the grid's) at state `z`: periodic axes wrap,
 /// other axes give NaN outside `[lo, hi]` (as the reference's `Grid.interpolate`).
 pub fn interpolate<T: Real>(grid: &Grid, values: ArrayViewD<'_, T>, z: &[f64]) -> f64 {

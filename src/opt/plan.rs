@@ -21,7 +21,8 @@
 use super::hash::{CACHE_FORMAT_VERSION, SCHEME_PLACEHOLDER, content_hash};
 use crate::check::hir::{ModelId, SetId, VehicleId};
 use crate::model::{GridSpec, Model, SetExpr, TimeSpec};
-use crate::tlt::ir::{Approx, NodeId, NodeKind, TimeVariance, Tlt, TubeWindow};
+use crate::source::Span;
+use crate::tlt::ir::{Approx, NodeId, NodeKind, Origin, TimeVariance, Tlt, TubeWindow};
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -45,6 +46,27 @@ pub struct PlanModel {
     pub id: ModelId,
     pub model: Model,
     pub grid: GridSpec,
+    /// Where the model and its grid are written (for runtime errors; not part of the plan's
+    /// content, so not serialized).
+    #[serde(skip)]
+    pub source: ModelSource,
+}
+
+/// The source of a model: its declaration, its grid and each state's equation.
+#[derive(Clone, Debug, Default)]
+pub struct ModelSource {
+    pub decl: Option<Span>,
+    pub grid: Option<Span>,
+    /// In state order (empty when unknown).
+    pub equations: Vec<Span>,
+}
+
+/// The source of a vehicle: its declaration, its `spec` and its model with arguments.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct VehicleSource {
+    pub decl: Option<Span>,
+    pub spec: Option<Span>,
+    pub model: Option<Span>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -72,6 +94,9 @@ pub struct VehiclePlan {
     /// Nodes this vehicle uses that an earlier vehicle's steps compute.
     pub reuses: Vec<NodeId>,
     pub steps: Vec<Step>,
+    /// Where the vehicle is written (for runtime errors; not serialized).
+    #[serde(skip)]
+    pub source: VehicleSource,
 }
 
 /// How a vehicle's satisfaction set is computed.
@@ -117,6 +142,9 @@ pub struct Step {
     pub phase: Phase,
     #[serde(flatten)]
     pub op: Op,
+    /// The source of the TLT node this step computes (for runtime errors; not serialized).
+    #[serde(skip)]
+    pub origin: Origin,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -323,7 +351,7 @@ impl Plan {
                         t_b: TB_RULE.into(),
                     },
                 };
-                steps.push(Step { node: id, phase: ph, op });
+                steps.push(Step { node: id, phase: ph, op, origin: node.origin });
             }
             let sat = tlt.node(tree.satisfaction);
             let offline_ref = |off: NodeId| OfflineRef {
@@ -376,6 +404,11 @@ impl Plan {
                 corridor_used_by,
                 reuses,
                 steps,
+                source: VehicleSource {
+                    decl: Some(tree.span),
+                    spec: Some(tree.spec_span),
+                    model: Some(tree.model_span),
+                },
             });
         }
         let mut model_ids: Vec<ModelId> = tlt.vehicles.iter().map(|v| v.model).collect();
@@ -385,7 +418,16 @@ impl Plan {
             .into_iter()
             .map(|id| {
                 let d = &tlt.models[id.0 as usize];
-                PlanModel { id, model: d.model.clone(), grid: d.grid.clone() }
+                PlanModel {
+                    id,
+                    model: d.model.clone(),
+                    grid: d.grid.clone(),
+                    source: ModelSource {
+                        decl: Some(d.span),
+                        grid: Some(d.grid_head),
+                        equations: d.equations.clone(),
+                    },
+                }
             })
             .collect();
         Plan {

@@ -272,10 +272,7 @@ impl Danger {
         if n == 1 {
             return interpolate(&self.grid, self.values.index_axis(Axis(0), 0), &p);
         }
-        let step = (self.times[n - 1] - self.times[0]) / (n - 1) as f64;
-        let q = ((t - self.times[0]) / step).clamp(0.0, (n - 1) as f64);
-        let k = (q.floor() as usize).min(n - 2);
-        let w = q - k as f64;
+        let (k, w) = crate::hj::sample_interval(&self.times, t);
         let a = interpolate(&self.grid, self.values.index_axis(Axis(0), k), &p);
         let b = interpolate(&self.grid, self.values.index_axis(Axis(0), k + 1), &p);
         (1.0 - w) * a + w * b

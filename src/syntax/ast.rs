@@ -90,6 +90,16 @@ pub struct Param {
     pub name: Ident,
     pub ty: Type,
     pub default: Option<Expr>,
+    /// `, > 0`: bounds every value of the parameter must satisfy (defaults and arguments).
+    pub bounds: Vec<ParamBound>,
+    pub span: Span,
+}
+
+/// One bound `op value` of a parameter (`> 0`, `<= 10 m`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamBound {
+    pub op: CmpOp,
+    pub value: Expr,
     pub span: Span,
 }
 

@@ -182,6 +182,16 @@ fn is_keyword(r: Rule) -> bool {
 
 type P<'i> = Pair<'i, Rule>;
 
+/// The comparison operator spelled `s` (ASCII or Unicode).
+fn cmp_op(s: &str) -> CmpOp {
+    match s {
+        "<=" | "≤" => CmpOp::Le,
+        "<" => CmpOp::Lt,
+        ">=" | "≥" => CmpOp::Ge,
+        _ => CmpOp::Gt,
+    }
+}
+
 fn kids<'i>(p: P<'i>) -> impl Iterator<Item = P<'i>> {
     p.into_inner().filter(|c| !is_keyword(c.as_rule()))
 }
@@ -268,8 +278,21 @@ impl Builder {
                 let mut k = kids(q);
                 let name = self.ident(k.next().expect("invariant: param has a name"));
                 let ty = self.ty(k.next().expect("invariant: param has a type"));
-                let default = k.next().map(|e| self.expr(e));
-                Param { name, ty, default, span }
+                let mut default = None;
+                let mut bounds = Vec::new();
+                for c in k {
+                    if c.as_rule() == Rule::param_bound {
+                        let mut b = kids(c);
+                        let op = b.next().expect("invariant: a bound has an operator");
+                        let value = self.expr(b.next().expect("invariant: a bound has a value"));
+                        // The bound is `> 0`, without the comma before it.
+                        let span = self.span(&op).to(value.span);
+                        bounds.push(ParamBound { op: cmp_op(op.as_str()), value, span });
+                    } else {
+                        default = Some(self.expr(c));
+                    }
+                }
+                Param { name, ty, default, bounds, span }
             })
             .collect()
     }
@@ -647,13 +670,7 @@ impl Builder {
                 let first = self.expr(k.next().expect("invariant: comparison lhs"));
                 let mut rest = Vec::new();
                 while let (Some(op), Some(e)) = (k.next(), k.next()) {
-                    let op = match op.as_str() {
-                        "<=" | "≤" => CmpOp::Le,
-                        "<" => CmpOp::Lt,
-                        ">=" | "≥" => CmpOp::Ge,
-                        _ => CmpOp::Gt,
-                    };
-                    rest.push((op, self.expr(e)));
+                    rest.push((cmp_op(op.as_str()), self.expr(e)));
                 }
                 LogicKind::Compare { first, rest }
             }

@@ -390,6 +390,8 @@ pub struct VehicleTree {
     /// The `vehicle` declaration and its specification.
     pub span: Span,
     pub spec_span: Span,
+    /// The model with its arguments.
+    pub model_span: Span,
 }
 
 /// The Temporal Logic Tree of a whole scenario: one arena shared by every vehicle (so that

@@ -219,6 +219,7 @@ impl Lower<'_> {
             footprint: v.footprint,
             span: v.span,
             spec_span: v.spec.span,
+            model_span: v.model_span,
         }
     }
 }

@@ -164,7 +164,14 @@ impl F<'_> {
 /// speed of at least 0.5 m/s, which is not the declared exit.
 pub fn reference_hir_with(goal_is_exit: bool) -> Hir {
     let mut sp = Spans::new();
-    let model = ModelDef { model: bicycle(0.32), grid: grid(), span: sp.next(), grid_span: sp.next() };
+    let model = ModelDef {
+        model: bicycle(0.32),
+        grid: grid(),
+        span: sp.next(),
+        grid_span: sp.next(),
+        grid_head: sp.next(),
+        equations: vec![],
+    };
     let north = || heading(PI / 2.0 - PI / 5.0, PI / 2.0 + PI / 5.0);
     let south = || heading(-PI / 2.0 - PI / 5.0, -PI / 2.0 + PI / 5.0);
     let east = || heading(-PI / 5.0, PI / 5.0);
@@ -231,6 +238,7 @@ pub fn reference_hir_with(goal_is_exit: bool) -> Hir {
             spec,
             footprint: 0.0,
             span: sp.next(),
+            model_span: sp.next(),
         });
     }
     Hir {

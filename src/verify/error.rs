@@ -3,14 +3,27 @@
 use super::cache::CacheError;
 use super::output::{OutputError, PassKind};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
-use crate::hj::SolveError;
+use crate::hj::{DynTerm, SolveError};
+use crate::model::{Expr, Model};
+use crate::opt::plan::{ModelSource, Plan, Step, VehiclePlan};
+use crate::source::Span;
 
 #[derive(Debug, thiserror::Error)]
 pub enum VerifyError {
     #[error("the specification has errors")]
     Analysis(Vec<Diagnostic>),
     #[error("{vehicle}: the {pass} pass failed: {source}")]
-    Solve { vehicle: String, pass: PassKind, source: SolveError },
+    Solve {
+        vehicle: String,
+        pass: PassKind,
+        source: SolveError,
+        /// Where in the source the failing step comes from (the first is the primary label);
+        /// empty until [`VerifyError::at_step`] or the caller attaches them.
+        labels: Vec<(Span, String)>,
+    },
+    /// A model's dynamics are not finite at a grid node (a division by zero, …).
+    #[error("the dynamics of model `{}` are not finite", .0.model)]
+    Dynamics(Box<DynamicsFailure>),
     #[error(transparent)]
     Cache(#[from] CacheError),
     #[error(transparent)]
@@ -28,14 +41,31 @@ impl IntoDiagnostic for VerifyError {
                     .next()
                     .unwrap_or_else(|| Diagnostic::internal("analysis failed without an error diagnostic"))
             }
-            VerifyError::Solve { vehicle, pass, source } => {
+            VerifyError::Solve { vehicle, pass, source, labels } => {
                 let code = source.code();
-                Diagnostic::error(code, format!("the {pass} pass of `{vehicle}` failed"))
+                let help = match &source {
+                    SolveError::TooManySteps { .. } | SolveError::MemoryLimit { .. } => {
+                        "coarsen the grid with `--grid AXIS=N,...` or `--grid-scale F`, or lower the model's speeds"
+                    }
+                    SolveError::NonFinite { .. } => {
+                        "check the sets and the model for values that overflow; run with a coarser grid to see \
+                         whether the failure depends on it"
+                    }
+                    _ => "coarsen the grid with `--grid AXIS=N,...` or `--grid-scale F`, or check the model",
+                };
+                let mut d = Diagnostic::error(code, format!("the {pass} pass of `{vehicle}` failed"))
                     .with_note(source.to_string())
-                    .with_help(
-                        "coarsen the grid with `--grid AXIS=N,...` or `--grid-scale F`, or check the model",
-                    )
+                    .with_help(help);
+                let mut labels = labels.into_iter();
+                if let Some((span, msg)) = labels.next() {
+                    d = d.with_primary(span, msg);
+                }
+                for (span, msg) in labels {
+                    d = d.with_secondary(span, msg);
+                }
+                d
             }
+            VerifyError::Dynamics(f) => f.into_diagnostic(),
             VerifyError::Cache(e) => e.into_diagnostic(),
             VerifyError::Output(e) => e.into_diagnostic(),
             VerifyError::Unsupported { vehicle, what } => {
@@ -60,4 +90,154 @@ pub(super) fn no_arrival_warning(vehicle: &str) -> Diagnostic {
     Diagnostic::warning(Code::W0503, format!("`{vehicle}` has no arrival window"))
         .with_note("its forward tube never meets the exit for long enough")
         .with_note("it is infeasible and not admitted: lower-priority vehicles are verified without it")
+}
+
+impl VerifyError {
+    /// Attach the source of the step that failed: the part of the specification the step
+    /// computes, the vehicle's model and the model's grid. A non-finite dynamics error
+    /// becomes [`VerifyError::Dynamics`], labelled at the equation.
+    pub(super) fn at_step(self, plan: &Plan, v: &VehiclePlan, step: &Step) -> VerifyError {
+        match self {
+            VerifyError::Solve { vehicle, pass, source, labels } if labels.is_empty() => {
+                let Some(pm) = plan.models.iter().find(|m| m.id == v.model) else {
+                    return VerifyError::Solve { vehicle, pass, source, labels };
+                };
+                if matches!(source, SolveError::NonFiniteDynamics { .. }) {
+                    return dynamics_error(plan, &pm.model, &pm.source, v.model, source);
+                }
+                let origin = step.origin.span();
+                let grid = pm.source.grid;
+                let what = format!("`{vehicle}`'s {pass} pass computes this");
+                let grid_label = format!("the grid of `{}`", pm.model.name);
+                let mut labels = Vec::new();
+                let grid_first = matches!(
+                    source,
+                    SolveError::TooManySteps { .. }
+                        | SolveError::MemoryLimit { .. }
+                        | SolveError::AxisTooSmall { .. }
+                        | SolveError::BadAxisBounds { .. }
+                );
+                let (a, b) = ((origin, what), (grid, grid_label));
+                let (first, second) = if grid_first { (b, a) } else { (a, b) };
+                for (span, msg) in [first, second] {
+                    if let Some(span) = span {
+                        labels.push((span, msg));
+                    }
+                }
+                if let Some(span) = v.source.model {
+                    labels.push((span, format!("`{vehicle}` uses this model")));
+                }
+                VerifyError::Solve { vehicle, pass, source, labels }
+            }
+            e => e,
+        }
+    }
+}
+
+/// A model's dynamics, not finite at a grid node: the facts for the diagnostic.
+#[derive(Debug)]
+pub struct DynamicsFailure {
+    pub model: String,
+    /// The state whose equation fails, e.g. `theta`.
+    pub state: String,
+    pub term: DynTerm,
+    /// The grid node, on the axes the failing coefficient depends on: `y = 0 m`.
+    pub at: Vec<String>,
+    /// What makes it non-finite (`a division by zero`), when it can be told.
+    pub cause: Option<String>,
+    pub equation: Option<Span>,
+    /// The vehicles that use the model, with where they name it.
+    pub users: Vec<(String, Option<Span>)>,
+}
+
+/// Turn a [`SolveError::NonFiniteDynamics`] of `model` into a [`VerifyError::Dynamics`].
+pub(super) fn dynamics_error(
+    plan: &Plan,
+    model: &Model,
+    src: &ModelSource,
+    id: crate::check::hir::ModelId,
+    e: SolveError,
+) -> VerifyError {
+    let SolveError::NonFiniteDynamics { row, term, state, axes } = &e else {
+        return VerifyError::Solve {
+            vehicle: model.name.clone(),
+            pass: PassKind::Offline,
+            source: e,
+            labels: vec![],
+        };
+    };
+    let dy = &model.dynamics;
+    let exprs: Vec<&Expr> = match term {
+        DynTerm::Drift => dy.f.get(*row).into_iter().collect(),
+        DynTerm::Control(j) => dy.g.get(*row).and_then(|r| r.get(*j)).into_iter().collect(),
+        DynTerm::Disturbance(k) => dy.h.get(*row).and_then(|r| r.get(*k)).into_iter().collect(),
+        DynTerm::Dissipation => {
+            dy.f.get(*row)
+                .into_iter()
+                .chain(dy.g.get(*row).into_iter().flatten())
+                .chain(dy.h.get(*row).into_iter().flatten())
+                .collect()
+        }
+    };
+    let z: Vec<f64> = if state.len() == model.dim() { state.clone() } else { vec![0.0; model.dim()] };
+    let cause = exprs.iter().find_map(|e| e.non_finite_cause(&z));
+    let at = axes
+        .iter()
+        .filter_map(|&a| {
+            let s = model.states.get(a)?;
+            let factor = crate::check::units::parse_unit(&s.unit).map_or(1.0, |u| u.factor);
+            Some(format!("{} = {} {}", s.name, crate::check::sets::fmt(z[a] / factor), s.unit))
+        })
+        .collect();
+    VerifyError::Dynamics(Box::new(DynamicsFailure {
+        model: model.name.clone(),
+        state: model.states.get(*row).map_or_else(|| format!("state {row}"), |s| s.name.clone()),
+        term: *term,
+        at,
+        cause,
+        equation: src.equations.get(*row).copied(),
+        users: plan
+            .vehicles
+            .iter()
+            .filter(|v| v.model == id)
+            .map(|v| (v.name.clone(), v.source.model))
+            .collect(),
+    }))
+}
+
+impl IntoDiagnostic for DynamicsFailure {
+    fn into_diagnostic(self) -> Diagnostic {
+        let who = match self.users.as_slice() {
+            [(v, _)] => format!("vehicle `{v}`"),
+            [] => format!("model `{}`", self.model),
+            vs => format!(
+                "vehicles {}",
+                vs.iter().map(|(v, _)| format!("`{v}`")).collect::<Vec<_>>().join(", ")
+            ),
+        };
+        let at =
+            if self.at.is_empty() { "everywhere".to_string() } else { format!("at {}", self.at.join(", ")) };
+        let what = match self.term {
+            DynTerm::Drift | DynTerm::Dissipation => format!("`{}'`", self.state),
+            DynTerm::Control(_) | DynTerm::Disturbance(_) => {
+                format!("an input's coefficient in `{}'`", self.state)
+            }
+        };
+        let cause = self
+            .cause
+            .as_ref()
+            .map_or_else(|| format!("{what} is not finite"), |c| format!("{what} has {c}"));
+        let mut d =
+            Diagnostic::error(Code::E0403, format!("the dynamics of {who} are not finite {at}: {cause}"));
+        if let Some(span) = self.equation {
+            d = d.with_primary(span, format!("not finite {at}"));
+        }
+        for (v, span) in self.users {
+            if let Some(span) = span {
+                d = d.with_secondary(span, format!("`{v}` uses model `{}`", self.model));
+            }
+        }
+        d.with_note("the solver evaluates the dynamics at every grid node")
+            .with_help("make the right-hand side finite on the whole grid, e.g. by moving the grid's bounds off the singularity")
+    }
 }

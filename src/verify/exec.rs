@@ -13,7 +13,7 @@ use super::window::SampleRange;
 use crate::check::hir::ModelId;
 use crate::diagnostic::Diagnostic;
 use crate::hj::{self, Dynamics, Grid, Problem, SolverSettings, TimeField};
-use crate::model::{AffineDynamics, Expr, GridSpec, Model, SetExpr, TimeSpec, UnaryOp};
+use crate::model::{GridSpec, Model, SetExpr, TimeSpec};
 use crate::opt::plan::{Op, Step, VehiclePlan};
 use crate::tlt::ir::{NodeId, TubeWindow};
 use ndarray::{Array3, ArrayD, Axis, IxDyn};
@@ -29,26 +29,9 @@ pub(super) struct ModelCtx {
     pub(super) grid: Grid,
     pub(super) shape: Vec<usize>,
     pub(super) forward: Dynamics<f32>,
-    /// The time-reversed model's dynamics (built on first use).
+    /// The reversed dynamics (`Dynamics::build(.., reversed = true)`), built on first use.
     pub(super) reversed: Option<Dynamics<f32>>,
     pub(super) big: f32,
-}
-
-/// The model with `f`, `G`, `H` negated: its backward tubes are the original's forward tubes.
-pub(super) fn time_reversed(model: &Model) -> Model {
-    let neg = |e: &Expr| match e.as_const() {
-        Some(c) => Expr::Const(-c),
-        None => Expr::Unary(UnaryOp::Neg, Box::new(e.clone())),
-    };
-    let d = &model.dynamics;
-    Model {
-        dynamics: AffineDynamics {
-            f: d.f.iter().map(neg).collect(),
-            g: d.g.iter().map(|r| r.iter().map(neg).collect()).collect(),
-            h: d.h.iter().map(|r| r.iter().map(neg).collect()).collect(),
-        },
-        ..model.clone()
-    }
 }
 
 pub(super) type SampleFn<'a> = dyn Fn(usize, &mut [f32]) + Sync + 'a;
@@ -212,10 +195,15 @@ impl Exec<'_> {
     }
 
     pub(super) fn solve(&mut self, s: SolveSpec<'_>) -> Result<(ArrayD<f32>, f64), VerifyError> {
-        let err = |source| VerifyError::Solve { vehicle: s.vehicle.to_string(), pass: s.kind, source };
+        let err = |source| VerifyError::Solve {
+            vehicle: s.vehicle.to_string(),
+            pass: s.kind,
+            source,
+            labels: vec![],
+        };
         if s.reversed && self.models[&s.model].reversed.is_none() {
             let ctx = &self.models[&s.model];
-            let rev = Dynamics::new(&time_reversed(&ctx.model), &ctx.grid).map_err(err)?;
+            let rev = Dynamics::build(&ctx.model, &ctx.grid, hj::Dissipation::Global, true).map_err(err)?;
             self.models.get_mut(&s.model).expect("invariant: model exists").reversed = Some(rev);
         }
         let ctx = &self.models[&s.model];
@@ -254,6 +242,7 @@ impl Exec<'_> {
                     vehicle: v.name.clone(),
                     pass: PassKind::Offline,
                     source,
+                    labels: vec![],
                 })?;
                 self.exprs.insert(s.node, expr.clone());
                 Field::Static(Arc::new(a))
@@ -513,16 +502,30 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_time_reversed_model_negates_every_coefficient() {
+    fn reversed_dynamics_negate_every_coefficient() {
+        // The corridor's forward tubes are backward tubes of the reversed dynamics: hj's own
+        // reversal negates f, G and H exactly, and keeps the dissipation and the time step.
         let m = crate::tlt::testing::bicycle(0.32);
-        let r = time_reversed(&m);
-        let z = [0.1, -0.2, 0.7, 0.3, 0.8];
-        for i in 0..5 {
-            assert_eq!(r.dynamics.f[i].eval(&z), -m.dynamics.f[i].eval(&z));
-            for j in 0..2 {
-                assert_eq!(r.dynamics.g[i][j].eval(&z), -m.dynamics.g[i][j].eval(&z));
+        let grid = hj::Grid::new(&crate::tlt::testing::grid()).expect("grid");
+        let fwd = Dynamics::<f32>::new(&m, &grid).expect("dynamics");
+        let rev = Dynamics::<f32>::build(&m, &grid, hj::Dissipation::Global, true).expect("dynamics");
+        assert!(rev.reversed && !fwd.reversed);
+        assert_eq!(rev.cfl_rate, fwd.cfl_rate);
+        assert_eq!(rev.alpha, fwd.alpha);
+        let neg = |c: &hj::Coef<f32>| match c {
+            hj::Coef::Zero => hj::Coef::Zero,
+            hj::Coef::Const(x) => hj::Coef::Const(-x),
+            hj::Coef::Table { data, strides } => {
+                hj::Coef::Table { data: data.iter().map(|x| -x).collect(), strides: strides.clone() }
+            }
+        };
+        for (a, b) in fwd.f.iter().zip(&rev.f) {
+            assert_eq!(&neg(a), b);
+        }
+        for (ca, cb) in fwd.controls.iter().zip(&rev.controls) {
+            for (a, b) in ca.coef.iter().zip(&cb.coef) {
+                assert_eq!(&neg(a), b);
             }
         }
-        assert_eq!(r.states, m.states);
     }
 }

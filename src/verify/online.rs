@@ -55,7 +55,7 @@ impl Exec<'_> {
                 None => self.xy_of(v, h.node, position)?,
             };
             let d = super::danger::danger_xy(&xy, spacing, m.total, big).map_err(|source| {
-                VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
+                VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source, labels: vec![] }
             })?;
             ndarray::Zip::from(&mut acc).and(&d).for_each(|x, &y| *x = x.min(y));
             // Kept per vehicle: an infeasible verdict names the vehicles that block.

@@ -170,16 +170,20 @@ fn run_plan(
         g += 1;
     }
     for pm in &plan.models {
+        let user = plan.vehicles.iter().find(|v| v.model == pm.id);
         let grid = Grid::new(&pm.grid).map_err(|source| VerifyError::Solve {
-            vehicle: plan.vehicles.first().map(|v| v.name.clone()).unwrap_or_default(),
+            vehicle: user.map(|v| v.name.clone()).unwrap_or_default(),
             pass: PassKind::Offline,
             source,
+            labels: pm
+                .source
+                .grid
+                .map(|s| (s, format!("the grid of `{}`", pm.model.name)))
+                .into_iter()
+                .collect(),
         })?;
-        let forward = Dynamics::new(&pm.model, &grid).map_err(|source| VerifyError::Solve {
-            vehicle: pm.model.name.clone(),
-            pass: PassKind::Offline,
-            source,
-        })?;
+        let forward = Dynamics::new(&pm.model, &grid)
+            .map_err(|source| super::error::dynamics_error(plan, &pm.model, &pm.source, pm.id, source))?;
         if let Some(p) = pm.model.position {
             ex.speeds.insert(pm.id, forward.max_planar_speed(p));
         }
@@ -254,7 +258,7 @@ fn run_plan(
             // The reservations: their sets only (the route may share them), admitted, no report.
             for s in &v.steps {
                 if s.phase == Phase::Sets {
-                    ex.step(v, s, g, &mut st)?;
+                    ex.step(v, s, g, &mut st).map_err(|e| e.at_step(plan, v, s))?;
                 }
                 ex.release(g, false);
                 g += 1;
@@ -281,7 +285,7 @@ fn run_plan(
                 }
             }
             if !(s.phase == Phase::Corridor && st.corridor_cached) {
-                ex.step(v, s, g, &mut st)?;
+                ex.step(v, s, g, &mut st).map_err(|e| e.at_step(plan, v, s))?;
             }
             ex.release(g, false);
             g += 1;

@@ -80,7 +80,7 @@ impl Exec<'_> {
             let m = super::danger::margins(clearance, footprint + e.footprint, spacing, e.speed, self.step);
             st.margins = Some(super::danger::widest(st.margins, m));
             let d = super::danger::danger_xy(&e.cells, spacing, m.total, big).map_err(|source| {
-                VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
+                VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source, labels: vec![] }
             })?;
             Zip::from(&mut *acc).and(&d).for_each(|x, &y| *x = x.min(y));
             // Kept per reservation: a `blocked` verdict names the ones that block.

@@ -5,9 +5,9 @@
 // parameters; their defaults are the paper's vehicle (0.32 m, |s| <= pi rad/s,
 // |a| <= 0.5 m/s^2).
 model bicycle5d(
-    wheelbase: length [m] = 0.32 m,
-    max_steer_rate: angular_rate [rad/s] = pi rad/s,
-    max_accel: acceleration [m/s^2] = 0.5 m/s^2,
+    wheelbase: length [m] = 0.32 m, > 0,
+    max_steer_rate: angular_rate [rad/s] = pi rad/s, >= 0,
+    max_accel: acceleration [m/s^2] = 0.5 m/s^2, >= 0,
 ) {
     state x: length [m];
     state y: length [m];

@@ -1,7 +1,7 @@
 // The planar double integrator: a point mass with bounded acceleration on each axis.
 //
 // State z = (x, y, vx, vy). Inputs: accelerations ax, ay.
-model double_integrator(max_accel: acceleration [m/s^2] = 1 m/s^2) {
+model double_integrator(max_accel: acceleration [m/s^2] = 1 m/s^2, >= 0) {
     state x: length [m];
     state y: length [m];
     state vx: speed [m/s];

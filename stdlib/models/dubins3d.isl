@@ -4,8 +4,8 @@
 // State z = (x, y, theta). Input: turn rate w. Disturbance: turn-rate noise d.
 model dubins3d(
     speed: speed [m/s] = 0.5 m/s,
-    max_turn_rate: angular_rate [rad/s] = 1 rad/s,
-    max_disturbance: angular_rate [rad/s] = 0 rad/s,
+    max_turn_rate: angular_rate [rad/s] = 1 rad/s, >= 0,
+    max_disturbance: angular_rate [rad/s] = 0 rad/s, >= 0,
 ) {
     state x: length [m];
     state y: length [m];
