@@ -258,7 +258,7 @@ impl Indexer<'_> {
                     self.def(&m.name, DefKind::Model, m.span, None, None);
                     for p in &m.params {
                         self.def(&p.name, DefKind::ModelParam, p.span, o, Some(&p.ty));
-                        if let Some(e) = &p.default {
+                        for e in p.default.iter().chain(p.bounds.iter().map(|b| &b.value)) {
                             self.expr(e, o);
                         }
                     }
@@ -302,7 +302,7 @@ impl Indexer<'_> {
                     let o = Some(s.name.name.as_str());
                     for p in &s.params {
                         self.def(&p.name, DefKind::SetParam, p.span, o, Some(&p.ty));
-                        if let Some(e) = &p.default {
+                        for e in p.default.iter().chain(p.bounds.iter().map(|b| &b.value)) {
                             self.expr(e, None);
                         }
                     }

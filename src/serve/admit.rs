@@ -293,6 +293,7 @@ impl Routes {
                 VerifyError::Unsupported {
                     vehicle: self.infos[r].name.clone(),
                     what: "no report for the route".into(),
+                    span: None,
                 }
             })?;
         let result = hooks.result.into_inner().unwrap_or(None);

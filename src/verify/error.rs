@@ -29,7 +29,12 @@ pub enum VerifyError {
     #[error(transparent)]
     Output(#[from] OutputError),
     #[error("{vehicle}: {what}")]
-    Unsupported { vehicle: String, what: String },
+    Unsupported {
+        vehicle: String,
+        what: String,
+        /// Where the vehicle names the model at fault, when it is a user's choice.
+        span: Option<Span>,
+    },
 }
 
 impl IntoDiagnostic for VerifyError {
@@ -68,9 +73,14 @@ impl IntoDiagnostic for VerifyError {
             VerifyError::Dynamics(f) => f.into_diagnostic(),
             VerifyError::Cache(e) => e.into_diagnostic(),
             VerifyError::Output(e) => e.into_diagnostic(),
-            VerifyError::Unsupported { vehicle, what } => {
-                Diagnostic::error(Code::E0505, format!("`{vehicle}` cannot be executed: {what}"))
-                    .with_help("simplify the specification, or run `islc tlt` to see the plan")
+            VerifyError::Unsupported { vehicle, what, span } => {
+                let d = Diagnostic::error(Code::E0505, format!("`{vehicle}` cannot be executed: {what}"));
+                match span {
+                    Some(span) => d.with_primary(span, "this model").with_help(
+                        "give every vehicle a model with the same grid and position axes `position (x, y);`",
+                    ),
+                    None => d.with_help("simplify the specification, or run `islc tlt` to see the plan"),
+                }
             }
         }
     }

@@ -163,6 +163,7 @@ impl Exec<'_> {
         self.values.get(&n).cloned().ok_or_else(|| VerifyError::Unsupported {
             vehicle: v.name.clone(),
             what: format!("{n} is read before it is computed (internal error)"),
+            span: None,
         })
     }
 
@@ -413,6 +414,7 @@ impl Exec<'_> {
             return Err(VerifyError::Unsupported {
                 vehicle: v.name.clone(),
                 what: "a tube other than a corridor has an 'earliest feasible' window".into(),
+                span: None,
             });
         }
         let con = self.value(v, constraint)?;
@@ -462,6 +464,7 @@ impl Exec<'_> {
         ctx.model.position.ok_or_else(|| VerifyError::Unsupported {
             vehicle: v.name.clone(),
             what: format!("model `{}` declares no position axes (x, y)", ctx.model.name),
+            span: None,
         })
     }
 }

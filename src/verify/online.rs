@@ -88,6 +88,7 @@ impl Exec<'_> {
         let danger = st.danger.clone().ok_or_else(|| VerifyError::Unsupported {
             vehicle: v.name.clone(),
             what: "an online tube without a danger set".into(),
+            span: None,
         })?;
         let tgt = self.value(v, target)?;
         let con = self.value(v, constraint)?;

@@ -203,11 +203,13 @@ fn run_plan(
     let first = plan.vehicles.first().ok_or_else(|| VerifyError::Unsupported {
         vehicle: "-".into(),
         what: "the scenario has no vehicle".into(),
+        span: None,
     })?;
     let m0 = &ex.models[&first.model];
     let position = m0.model.position.ok_or_else(|| VerifyError::Unsupported {
         vehicle: first.name.clone(),
         what: format!("model `{}` declares no position axes (x, y)", m0.model.name),
+        span: first.source.model,
     })?;
     for v in &plan.vehicles {
         let m = &ex.models[&v.model];
@@ -215,6 +217,7 @@ fn run_plan(
             return Err(VerifyError::Unsupported {
                 vehicle: v.name.clone(),
                 what: "every vehicle must use the same grid and position axes".into(),
+                span: v.source.model,
             });
         }
     }
