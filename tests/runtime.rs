@@ -255,6 +255,9 @@ fn forward_tube_of_a_drifting_box_moves_and_grows() {
         vec![vec![c(1.0), c(0.0)], vec![c(0.0), c(1.0)]],
         vec![vec![], vec![]],
     );
+    // The forward tube is the backward reach tube of the reversed dynamics, read from the
+    // last sample: sample `last - k` is the set reachable within `[0, t_k]` (how `verify`
+    // computes its forward tubes).
     let dy = Dynamics::<f64>::build(&m, &grid, hj::Dissipation::Global, true).expect("dynamics");
     let x0 = SetExpr::Box { axes: vec![0, 1], lo: vec![-0.1, -0.1], hi: vec![0.1, 0.1] };
     let l: ArrayD<f64> = surface::evaluate(&x0, &grid).expect("surface");
@@ -263,28 +266,31 @@ fn forward_tube_of_a_drifting_box_moves_and_grows() {
         &dy,
         &SolverSettings::with_accuracy(Accuracy::High),
         &TimeSpec { horizon: 1.0, step: 0.5 },
-        &Problem::ForwardReach { initial: l.view() },
+        &Problem::BackwardReach { target: TimeField::Constant(l.view()) },
         &mut no_progress,
     )
     .expect("solve");
-    // Sample 0 is the initial set; sample 2 (t = 1) the tube up to t = 1.
-    assert!(tube.at(0).iter().zip(l.iter()).all(|(a, b)| a == b));
-    let v = tube.at(2);
+    // The last sample is the initial set; sample 0 (t = 1 forward) the tube up to t = 1.
+    assert!(tube.at(2).iter().zip(l.iter()).all(|(a, b)| a == b));
+    let v = tube.at(0);
     let probe = |x: f64, y: f64| hj::interpolate(&grid, v.view(), &[x, y]);
     assert!(probe(1.4, 0.0) < 0.0 && probe(1.7, 0.0) > 0.0);
     assert!(probe(0.5, 0.45) < 0.0 && probe(0.5, 0.75) > 0.0);
     assert!(probe(-0.1, 0.0) < 0.0 && probe(-0.35, 0.0) > 0.0);
-    // Wrongly oriented dynamics are refused.
+    // On the forward dynamics the same problem is the backward tube: it moves the other way.
     let fwd = Dynamics::<f64>::new(&m, &grid).expect("dynamics");
-    let err = hj::solve(
+    let back = hj::solve(
         &grid,
         &fwd,
-        &SolverSettings::default(),
+        &SolverSettings::with_accuracy(Accuracy::High),
         &TimeSpec { horizon: 1.0, step: 0.5 },
-        &Problem::ForwardReach { initial: l.view() },
+        &Problem::BackwardReach { target: TimeField::Constant(l.view()) },
         &mut no_progress,
-    );
-    assert!(matches!(err, Err(SolveError::ReversalMismatch)));
+    )
+    .expect("solve");
+    let b = back.at(0);
+    let probe = |x: f64, y: f64| hj::interpolate(&grid, b.view(), &[x, y]);
+    assert!(probe(-0.5, 0.0) < 0.0 && probe(1.4, 0.0) > 0.0);
 }
 
 #[test]

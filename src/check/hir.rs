@@ -48,9 +48,12 @@ pub struct ModelDef {
     pub span: Span,
     /// The `grid` declaration.
     pub grid_span: Span,
-    /// The `grid` declaration's first line, `grid bicycle5d` (for labels).
+    /// The `grid` declaration's first line, `grid bicycle5d` (for labels; source positions
+    /// only, so not serialized).
+    #[serde(skip)]
     pub grid_head: Span,
-    /// Each state's equation `x' = ...`, in state order.
+    /// Each state's equation `x' = ...`, in state order (not serialized).
+    #[serde(skip)]
     pub equations: Vec<Span>,
 }
 
@@ -97,7 +100,8 @@ pub struct Vehicle {
     /// body (`footprint radius R;`, default 0: a point).
     pub footprint: f64,
     pub span: Span,
-    /// The model with its arguments, `bicycle5d(wheelbase = 0.3 m)`.
+    /// The model with its arguments, `bicycle5d(wheelbase = 0.3 m)` (not serialized).
+    #[serde(skip)]
     pub model_span: Span,
 }
 

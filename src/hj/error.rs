@@ -39,8 +39,6 @@ pub enum SolveError {
     MemoryLimit { needed: u64, limit: u64 },
     #[error("the projection keeps axes {axes:?}, which are not distinct axes of a {dim}-D grid")]
     BadProjection { axes: Vec<usize>, dim: usize },
-    #[error("a forward tube needs the dynamics built reversed (`Dynamics::build(.., reversed = true)`)")]
-    ReversalMismatch,
     #[error("the problem has no {what}")]
     MissingSet { what: &'static str },
     #[error("inflation needs a 2-D set and a finite radius >= 0 (got {dim}-D, radius {radius})")]
@@ -102,7 +100,6 @@ impl SolveError {
             DimensionMismatch { .. }
             | ShapeMismatch { .. }
             | SetAxisOutOfRange { .. }
-            | ReversalMismatch
             | MissingSet { .. } => Code::E0402,
             NonFiniteDynamics { .. } | BadInputBounds { .. } => Code::E0403,
             CflOutOfRange { .. } | TooManySteps { .. } => Code::E0404,

@@ -27,8 +27,8 @@
 //! Precision is the type parameter: `f32` (default, the reference's default) or `f64`.
 //! Problems: [`Problem::BackwardReach`] (BRT), [`Problem::ReachAvoid`] (also the online re-solve
 //! over `[0, t_b]`: horizon `t_b`, `terminal = Some(V_offline(t_b))`, a per-sample constraint),
-//! [`Problem::Invariance`] (`RCI(C)`), [`Problem::ForwardReach`] (build the dynamics with
-//! `Dynamics::build(.., reversed = true)`).
+//! [`Problem::Invariance`] (`RCI(C)`); a forward tube is any of these on the dynamics built
+//! with `Dynamics::build(.., reversed = true)`, read from the last sample.
 //!
 //! # Numerics (as `hj_reachability` 0.7.0)
 //! - Ghost values: periodic wrap, or "extrapolate away from zero" `V_0 + sign(V_0)·|V_1 − V_0|·j`

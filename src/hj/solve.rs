@@ -1,5 +1,5 @@
-//! The time-stepping driver: problems (backward reach tube, reach-avoid, invariance, forward
-//! tube, online re-solve), CFL sub-steps between output samples, TVD Runge-Kutta, the value
+//! The time-stepping driver: problems (backward reach tube, reach-avoid, invariance, online
+//! re-solve; forward tubes are these problems on the reversed dynamics), CFL sub-steps between output samples, TVD Runge-Kutta, the value
 //! post-processor once per full step, guards, and progress reporting.
 
 use super::dispatch::Isa;
@@ -34,9 +34,6 @@ pub enum Problem<'a, T> {
     ReachAvoid { target: TimeField<'a, T>, constraint: TimeField<'a, T>, terminal: Option<ArrayViewD<'a, T>> },
     /// Robust control invariance `RCI(C)` over the horizon: `V(T) = g`, `V ← max(V, g(t))`.
     Invariance { constraint: TimeField<'a, T> },
-    /// Forward reachable tube from `initial` (requires dynamics built with `reversed = true`);
-    /// the tube's sample `k` is the set reachable within `[0, t_k]`.
-    ForwardReach { initial: ArrayViewD<'a, T> },
 }
 
 /// Reported after every output sample.
@@ -176,7 +173,10 @@ impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
 }
 
 /// Solve `problem` on `grid` with `dynamics` over the samples of `times`, backward from the
-/// last sample (forward from the first for [`Problem::ForwardReach`]).
+/// last sample. On dynamics built with `reversed = true` this is the original system's forward
+/// tube, with time running from the last sample: sample `k` of a [`Problem::BackwardReach`] of
+/// an initial set is the set reachable from it within `[0, horizon − t_k]` (how `verify`
+/// computes its forward tubes, as reach-avoid problems).
 ///
 /// Between consecutive output samples the solver takes CFL sub-steps
 /// `dt = cfl / max_z Σ_i α_i(z)/Δ_i` (the dissipation coefficients do not depend on the values
@@ -223,20 +223,13 @@ pub fn solve<T: Real>(
     }
 
     let none = TimeField::None;
-    let (target, constraint, seed, brt, forward) = match problem {
-        Problem::BackwardReach { target } => (target, &none, None, true, false),
+    let (target, constraint, seed, brt) = match problem {
+        Problem::BackwardReach { target } => (target, &none, None, true),
         Problem::ReachAvoid { target, constraint, terminal } => {
-            (target, constraint, terminal.as_ref(), false, false)
+            (target, constraint, terminal.as_ref(), false)
         }
-        Problem::Invariance { constraint } => (&none, constraint, None, false, false),
-        Problem::ForwardReach { initial } => (&none, &none, Some(initial), true, true),
+        Problem::Invariance { constraint } => (&none, constraint, None, false),
     };
-    // A forward tube needs the time-reversed dynamics. A backward problem may use either: on
-    // the reversed dynamics it is the original system's forward tube with time running from
-    // the last sample (how `verify` computes its constrained forward tubes).
-    if forward && !dynamics.reversed {
-        return Err(SolveError::ReversalMismatch);
-    }
     if let Some(s) = seed {
         check_shape(s, grid)?;
     }
@@ -267,7 +260,7 @@ pub fn solve<T: Real>(
             },
         },
     };
-    if !forward {
+    {
         let combine = seed.is_some() || gbuf.is_some();
         if let (true, Some(l)) = (combine, lbuf.load(last)) {
             v.iter_mut().zip(l).for_each(|(x, &l)| *x = x.min(l));
@@ -276,11 +269,10 @@ pub fn solve<T: Real>(
             v.iter_mut().zip(g).for_each(|(x, &g)| *x = x.max(g));
         }
     }
-    let slot = |k: usize| if forward { last - k } else { k };
     let check_finite = |v: &[T], k: usize| -> Result<(), SolveError> {
         let count = v.iter().filter(|x| !x.is_finite()).count();
         if count > 0 {
-            return Err(SolveError::NonFinite { sample: slot(k), time: times.sample(slot(k)), count });
+            return Err(SolveError::NonFinite { sample: k, time: times.sample(k), count });
         }
         Ok(())
     };
@@ -298,7 +290,7 @@ pub fn solve<T: Real>(
         }
     };
     check_finite(&v, last)?;
-    store(&mut tube, slot(last), &v);
+    store(&mut tube, last, &v);
     let mut stats = SolveStats {
         steps: 0,
         stages: 0,
@@ -307,7 +299,7 @@ pub fn solve<T: Real>(
         skipped_intervals: 0,
         isa: Isa::Baseline,
     };
-    progress(&Progress { done: 1, samples, time: times.sample(slot(last)), steps: 0 });
+    progress(&Progress { done: 1, samples, time: times.sample(last), steps: 0 });
 
     let ig = &dynamics.internal;
     let lay = Layout::<T>::new(
@@ -373,8 +365,8 @@ pub fn solve<T: Real>(
             }
         }
         check_finite(&v, k)?;
-        store(&mut tube, slot(k), &v);
-        progress(&Progress { done: last - k + 1, samples, time: times.sample(slot(k)), steps: stats.steps });
+        store(&mut tube, k, &v);
+        progress(&Progress { done: last - k + 1, samples, time: times.sample(k), steps: stats.steps });
     }
     stats.wall_s = start.elapsed().as_secs_f64();
     let mut shape = vec![samples];

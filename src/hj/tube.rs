@@ -31,13 +31,7 @@ impl<T: Real> Tube<T> {
         if !(t >= t0 && t <= t1) {
             return f64::NAN;
         }
-        if self.times.len() == 1 {
-            return interpolate(grid, self.at(0), z);
-        }
-        let step = (t1 - t0) / (self.times.len() - 1) as f64;
-        let p = ((t - t0) / step).clamp(0.0, (self.times.len() - 1) as f64);
-        let k = (p.floor() as usize).min(self.times.len() - 2);
-        let w = p - k as f64;
+        let (k, w) = sample_interval(&self.times, t);
         let a = interpolate(grid, self.at(k), z);
         if w == 0.0 {
             return a;

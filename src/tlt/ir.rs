@@ -390,7 +390,8 @@ pub struct VehicleTree {
     /// The `vehicle` declaration and its specification.
     pub span: Span,
     pub spec_span: Span,
-    /// The model with its arguments.
+    /// The model with its arguments (not serialized: the IR's JSON is unchanged).
+    #[serde(skip)]
     pub model_span: Span,
 }
 

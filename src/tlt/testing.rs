@@ -169,7 +169,8 @@ pub fn reference_hir_with(goal_is_exit: bool) -> Hir {
         grid: grid(),
         span: sp.next(),
         grid_span: sp.next(),
-        grid_head: sp.next(),
+        // Labels only: no span of its own, so the other nodes' spans stay as snapshotted.
+        grid_head: crate::source::Span::new(crate::source::SourceId(0), 0, 0),
         equations: vec![],
     };
     let north = || heading(PI / 2.0 - PI / 5.0, PI / 2.0 + PI / 5.0);
@@ -238,7 +239,7 @@ pub fn reference_hir_with(goal_is_exit: bool) -> Hir {
             spec,
             footprint: 0.0,
             span: sp.next(),
-            model_span: sp.next(),
+            model_span: crate::source::Span::new(crate::source::SourceId(0), 0, 0),
         });
     }
     Hir {
