@@ -23,7 +23,11 @@
 //!   [`plot`], and [`cli`] (one file per subcommand; every exit code is defined in [`exit`]).
 //!
 //! Each stage is a plain function from the previous stage's type to its own, plus diagnostics;
-//! later stages run only when earlier ones reported no errors. Sources are read in one place,
+//! later stages run only when earlier ones reported no errors. Provenance runs the whole way:
+//! every TLT node has an [`tlt::Origin`], every plan step keeps it ([`opt::plan::Step`]), the
+//! plan keeps its models' equation and grid spans and its vehicles' ([`opt::plan::ModelSource`],
+//! [`opt::plan::VehicleSource`]), and a runtime failure ([`hj::SolveError`]) becomes a
+//! [`verify::VerifyError`] labelled at them, so an E04xx points at the user's source. Sources are read in one place,
 //! [`source::read_source`] (regular files within a size limit, [`fsread`]); the library does no
 //! other file I/O except where a command asks it to (the verifier's cache and results, `fmt`'s
 //! atomic rewrite), and never panics on user input.
