@@ -194,8 +194,10 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
         );
         assert_eq!(passes(&second.report, v, PassKind::Corridor), [true], "{v}: no corridor solve either");
     }
-    // What runs the second time is the online pass alone.
-    assert_eq!(passes(&second.report, "B", PassKind::Online), [false]);
+    // B's online segment depends on A's corridor, and its node hash covers that chain: the
+    // second run reads it too, and solves nothing.
+    assert_eq!(passes(&first.report, "B", PassKind::Online), [false]);
+    assert_eq!(passes(&second.report, "B", PassKind::Online), [true], "B: no online solve either");
     let sat2 = tube(second.manifest.as_ref().expect("m"), &out, "B", TubeKind::Satisfaction);
     assert_eq!(sat1, sat2, "cached tubes give the same result");
     for (v, c1) in ["A", "B"].iter().zip(&cor1) {
@@ -213,7 +215,11 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
         .map(|e| e.expect("entry").path())
         .filter(|p| p.extension().is_some_and(|e| e == "tube"))
         .collect();
-    assert_eq!(entries.len(), 6, "two offline tubes, two corridors and their x–y cells: {entries:?}");
+    assert_eq!(
+        entries.len(),
+        7,
+        "two offline tubes, B's online segment, two corridors and their x–y cells: {entries:?}"
+    );
     for p in &entries {
         let mut bytes = std::fs::read(p).expect("read");
         let i = bytes.len() / 2;
@@ -222,12 +228,13 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
     }
     let third = run(&hir, Some(&cache), Some(&out));
     let w: Vec<Code> = third.warnings.iter().map(|d| d.code).filter(|&c| c == Code::W0501).collect();
-    assert_eq!(w, [Code::W0501; 4]);
-    assert_eq!(third.report.warnings.iter().filter(|l| l.starts_with("W0501")).count(), 4);
+    assert_eq!(w, [Code::W0501; 5]);
+    assert_eq!(third.report.warnings.iter().filter(|l| l.starts_with("W0501")).count(), 5);
     for v in ["A", "B"] {
         assert_eq!(passes(&third.report, v, PassKind::Offline), [false], "{v} recomputed");
         assert_eq!(passes(&third.report, v, PassKind::Corridor), [false], "{v} recomputed");
     }
+    assert_eq!(passes(&third.report, "B", PassKind::Online), [false], "B's online segment recomputed");
     let sat3 = tube(third.manifest.as_ref().expect("m"), &out, "B", TubeKind::Satisfaction);
     assert_eq!(sat1, sat3);
     // The entries were rewritten: the fourth run hits again.
@@ -235,6 +242,7 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
     assert!(fourth.warnings.iter().all(|d| d.code != Code::W0501) && fourth.manifest.is_none());
     assert_eq!(passes(&fourth.report, "B", PassKind::Offline), [true]);
     assert_eq!(passes(&fourth.report, "B", PassKind::Corridor), [true]);
+    assert_eq!(passes(&fourth.report, "B", PassKind::Online), [true]);
 
     // A corridor entry whose checksum is right but whose windows are missing is not trusted
     // either: W0501, and the corridor is solved again (and its entry rewritten).
@@ -295,9 +303,11 @@ fn t_intersection_on_a_coarse_grid_and_priority_changes_reuse_the_cache() {
     }
     // V2 now goes first: no online pass; V1 must avoid V2.
     assert_eq!(passes(&s.report, "V2", PassKind::Online), Vec::<bool>::new());
-    // Corridors depend on the order: none is reused.
+    // Corridors depend on the order: none is reused, and neither is an online segment (their
+    // danger sets come from other corridors now).
     for v in ["V1", "V2", "V3"] {
         assert_eq!(passes(&s.report, v, PassKind::Corridor), [false], "{v}");
+        assert!(!passes(&s.report, v, PassKind::Online).contains(&true), "{v}");
     }
 
     // A change to the lowest vehicle alone: V1's and V2's corridors come from the cache (the
@@ -314,6 +324,12 @@ fn t_intersection_on_a_coarse_grid_and_priority_changes_reuse_the_cache() {
     assert_eq!(passes(&l.report, "V1", PassKind::Corridor), [true]);
     assert_eq!(passes(&l.report, "V2", PassKind::Corridor), [true]);
     assert_eq!(passes(&l.report, "V3", PassKind::Corridor), [false]);
+    // V3's online segment reads V1's and V2's corridors and its own offline tube, not its
+    // departure window: it is read from the cache, as V2's is.
+    for (v, first) in [("V2", &r.vehicles[1]), ("V3", &r.vehicles[2])] {
+        let expected: Vec<bool> = first.t_b.map(|_| true).into_iter().collect();
+        assert_eq!(passes(&l.report, v, PassKind::Online), expected, "{v}");
+    }
     for (a, b) in r.vehicles.iter().zip(&l.report.vehicles).take(2) {
         assert_eq!(
             (a.t_a, a.t_b, a.departure, a.arrival),
@@ -401,15 +417,23 @@ fn command_line_verify_and_plot() {
     kinds.sort();
     assert_eq!(
         kinds,
-        ["A corridor", "A corridor-cells", "A offline", "B corridor", "B corridor-cells", "B offline"],
+        [
+            "A corridor",
+            "A corridor-cells",
+            "A offline",
+            "B corridor",
+            "B corridor-cells",
+            "B offline",
+            "B online"
+        ],
         "{stdout}"
     );
     let (code, stdout, _) = islc(&["cache", "list", "--cache", c]);
     assert_eq!(code, 0);
-    assert!(stdout.contains("6 entries") && stdout.contains("corridor"), "{stdout}");
+    assert!(stdout.contains("7 entries") && stdout.contains("corridor"), "{stdout}");
     let (code, stdout, _) = islc(&["cache", "clear", "--cache", c]);
     assert_eq!(code, 0);
-    assert!(stdout.starts_with("removed 6 files"), "{stdout}");
+    assert!(stdout.starts_with("removed 7 files"), "{stdout}");
     let (_, stdout, _) = islc(&["cache", "--cache", c]);
     assert!(stdout.contains("0 entries"), "{stdout}");
     // Usage errors: exit 2.

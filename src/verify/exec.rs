@@ -100,6 +100,8 @@ pub(super) struct Exec<'a> {
     pub(super) cells_xy: BTreeMap<NodeId, Arc<Array3<f32>>>,
     /// `islc serve`'s changes to the run ([`super::serve`]).
     pub(super) hooks: Option<&'a super::serve::ServeHooks>,
+    /// Cache keys of the online segments, by online node (empty without a cache or in serve).
+    pub(super) online_keys: BTreeMap<NodeId, String>,
 }
 
 pub(super) fn operands(op: &Op) -> Vec<NodeId> {
@@ -312,7 +314,7 @@ impl Exec<'_> {
             }
             Op::Corridor { forward, backward } => self.corridor_node(v, s.node, *forward, *backward)?,
             Op::OnlineTube { offline, target, constraint, .. } => {
-                self.online(v, *offline, *target, *constraint, st)?
+                self.online(v, s.node, *offline, *target, *constraint, st)?
             }
             Op::ForwardTube { source, constraint, window } => {
                 self.forward_tube(v, *source, *constraint, *window, st)?

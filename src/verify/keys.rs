@@ -1,4 +1,4 @@
-//! Cache keys: what an offline tube or a corridor depends on, hashed.
+//! Cache keys: what an offline tube, an online segment or a corridor depends on, hashed.
 
 use crate::hj::{self, Scheme, SolverSettings};
 use crate::model::{GridSpec, TimeSpec};
@@ -55,8 +55,20 @@ pub fn cache_key(plan_hash: &str, scheme: &str, grid: &GridSpec) -> String {
 /// its danger set reads), the scheme id, the precision, the grid and sampling actually used and
 /// the format versions.
 pub fn corridor_cache_key(node_hash: &str, scheme: &str, grid: &GridSpec, time: &TimeSpec) -> String {
+    node_key("corridor", node_hash, scheme, grid, time)
+}
+
+/// The cache key of a vehicle's online segment (the re-solve over `[0, t_b]`): as a
+/// corridor's, over the online node's hash, which covers the offline tube, the target, the
+/// constraint and the danger set with the chain of higher-priority corridors it reads.
+pub fn online_cache_key(node_hash: &str, scheme: &str, grid: &GridSpec, time: &TimeSpec) -> String {
+    node_key("online", node_hash, scheme, grid, time)
+}
+
+/// The key of a plan node's value computed at run time (`kind`: `corridor` or `online`).
+fn node_key(kind: &str, node_hash: &str, scheme: &str, grid: &GridSpec, time: &TimeSpec) -> String {
     let canon = json!({
-        "kind": "corridor",
+        "kind": kind,
         "node_hash": node_hash,
         "scheme": scheme,
         "precision": "f32",

@@ -1,5 +1,6 @@
 //! Danger sets from the admitted higher-priority corridors, and the online pass over `[0, t_b]`.
 
+use super::cache::CacheLookup;
 use super::error::VerifyError;
 use super::exec::{Exec, SolveSpec, VehicleState};
 use super::field::Field;
@@ -78,6 +79,7 @@ impl Exec<'_> {
     pub(super) fn online(
         &mut self,
         v: &VehiclePlan,
+        node: NodeId,
         offline: NodeId,
         target: NodeId,
         constraint: NodeId,
@@ -93,12 +95,69 @@ impl Exec<'_> {
         let tgt = self.value(v, target)?;
         let con = self.value(v, constraint)?;
         st.online = Some(OnlineInputs { offline, target });
+        let key = self.online_keys.get(&node).cloned();
+        if let Some(key) = &key
+            && let Some((sub, t_a, t_b, seconds)) = self.cached_online(v, key)?
+        {
+            st.t_a = Some(t_a as f64 * self.step);
+            st.t_b = Some(t_b as f64 * self.step);
+            st.passes.push(PassReport { kind: PassKind::Online, seconds, cached: true });
+            let mut sat = (*off).clone();
+            sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..t_b + 1)).assign(&sub);
+            return Ok(Field::Tube(Arc::new(sat)));
+        }
         let pass = self.online_pass(v, &off, &tgt, &con, &danger)?;
         let Some(pass) = pass else { return Ok(Field::Tube(off)) };
         st.t_a = Some(pass.t_a as f64 * self.step);
         st.t_b = Some(pass.t_b as f64 * self.step);
         st.passes.push(PassReport { kind: PassKind::Online, seconds: pass.seconds, cached: false });
+        if let (Some(key), Some(cache)) = (&key, &self.opts.cache) {
+            let sub = pass.sat.slice_axis(Axis(0), ndarray::Slice::from(0..pass.t_b + 1));
+            let meta = serde_json::json!({
+                "kind": "online", "vehicle": v.name, "scheme": self.scheme, "grid": self.ctx(v.model).spec,
+                "t_a": pass.t_a, "t_b": pass.t_b,
+            });
+            if let Err(e) = cache.put(key, &sub, &meta) {
+                self.warnings.push(super::cache::cache_unavailable_warning(&e));
+            }
+        }
         Ok(Field::Tube(pass.sat))
+    }
+
+    /// Looks a vehicle's online segment up in the cache: the re-solved samples `0..=t_b`, the
+    /// samples `t_a`, `t_b` and the read time. An entry whose windows or shape do not fit is
+    /// corrupt (W0501) and recomputed.
+    fn cached_online(
+        &mut self,
+        v: &VehiclePlan,
+        key: &str,
+    ) -> Result<Option<(ArrayD<f32>, usize, usize, f64)>, VerifyError> {
+        let Some(cache) = &self.opts.cache else { return Ok(None) };
+        let started = std::time::Instant::now();
+        let reason = match cache.get(key)? {
+            CacheLookup::Miss => return Ok(None),
+            CacheLookup::Corrupt(reason) => reason,
+            CacheLookup::Hit(t) => {
+                let at = |k: &str| t.meta.get(k).and_then(|x| x.as_u64()).map(|x| x as usize);
+                let mut expected = vec![0];
+                expected.extend_from_slice(&self.ctx(v.model).shape);
+                match (t.meta.get("kind").and_then(|k| k.as_str()), at("t_a"), at("t_b")) {
+                    (Some("online"), Some(t_a), Some(t_b)) if t_a <= t_b && t_b < self.samples => {
+                        expected[0] = t_b + 1;
+                        if t.values.shape() == expected.as_slice() {
+                            let secs = started.elapsed();
+                            self.progress.cached(&v.name, PassKind::Online, secs);
+                            return Ok(Some((t.values, t_a, t_b, secs.as_secs_f64())));
+                        }
+                        format!("shape {:?}, expected {expected:?}", t.values.shape())
+                    }
+                    _ => "it is not an online entry with its samples t_a, t_b".to_string(),
+                }
+            }
+        };
+        let path = cache.entry_path(key)?;
+        self.warnings.push(super::cache::corrupt_entry_warning(&path, &reason));
+        Ok(None)
     }
 
     /// One online pass against `danger`: `None` when the offline tube never meets it (the

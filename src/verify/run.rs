@@ -150,6 +150,7 @@ fn run_plan(
         vehicle_models: plan.vehicles.iter().map(|v| (v.vehicle, v.model)).collect(),
         cells_xy: BTreeMap::new(),
         hooks,
+        online_keys: BTreeMap::new(),
     };
     // Liveness: global indices of steps, with one extra index per vehicle end.
     let mut g = 0usize;
@@ -253,6 +254,18 @@ fn run_plan(
     let mut road: Option<Array2<f32>> = None;
     let mut reports = Vec::new();
     let node_hashes = crate::opt::hash::plan_node_hashes(plan);
+    // Online segments are cached by their node's hash; a serve run's danger comes from the
+    // reservations, which the hash cannot name.
+    if opts.cache.is_some() && hooks.is_none() {
+        for v in &plan.vehicles {
+            for s in v.steps.iter().filter(|s| matches!(s.op, Op::OnlineTube { .. })) {
+                if let Some(h) = node_hashes.get(&s.node) {
+                    let key = super::keys::online_cache_key(h, &ex.scheme, &ex.ctx(v.model).spec, &plan.time);
+                    ex.online_keys.insert(s.node, key);
+                }
+            }
+        }
+    }
     let replaceable = corridor_replaceable(plan);
     let mut g = 0usize;
     for (vi, v) in plan.vehicles.iter().enumerate() {
