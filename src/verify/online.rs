@@ -97,14 +97,12 @@ impl Exec<'_> {
         st.online = Some(OnlineInputs { offline, target });
         let key = self.online_keys.get(&node).cloned();
         if let Some(key) = &key
-            && let Some((sub, t_a, t_b, seconds)) = self.cached_online(v, key)?
+            && let Some(pass) = self.cached_online(v, key, &off)?
         {
-            st.t_a = Some(t_a as f64 * self.step);
-            st.t_b = Some(t_b as f64 * self.step);
-            st.passes.push(PassReport { kind: PassKind::Online, seconds, cached: true });
-            let mut sat = (*off).clone();
-            sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..t_b + 1)).assign(&sub);
-            return Ok(Field::Tube(Arc::new(sat)));
+            st.t_a = Some(pass.t_a as f64 * self.step);
+            st.t_b = Some(pass.t_b as f64 * self.step);
+            st.passes.push(PassReport { kind: PassKind::Online, seconds: pass.seconds, cached: true });
+            return Ok(Field::Tube(pass.sat));
         }
         let pass = self.online_pass(v, &off, &tgt, &con, &danger)?;
         let Some(pass) = pass else { return Ok(Field::Tube(off)) };
@@ -124,14 +122,15 @@ impl Exec<'_> {
         Ok(Field::Tube(pass.sat))
     }
 
-    /// Looks a vehicle's online segment up in the cache: the re-solved samples `0..=t_b`, the
-    /// samples `t_a`, `t_b` and the read time. An entry whose windows or shape do not fit is
-    /// corrupt (W0501) and recomputed.
+    /// Looks a vehicle's online segment up in the cache (the re-solved samples `0..=t_b` with
+    /// `t_a`, `t_b`) and puts it over the offline tube `off`; `seconds` is the read time. An
+    /// entry whose windows or shape do not fit is corrupt (W0501) and recomputed.
     fn cached_online(
         &mut self,
         v: &VehiclePlan,
         key: &str,
-    ) -> Result<Option<(ArrayD<f32>, usize, usize, f64)>, VerifyError> {
+        off: &ArrayD<f32>,
+    ) -> Result<Option<OnlinePass>, VerifyError> {
         let Some(cache) = &self.opts.cache else { return Ok(None) };
         let started = std::time::Instant::now();
         let reason = match cache.get(key)? {
@@ -145,9 +144,12 @@ impl Exec<'_> {
                     (Some("online"), Some(t_a), Some(t_b)) if t_a <= t_b && t_b < self.samples => {
                         expected[0] = t_b + 1;
                         if t.values.shape() == expected.as_slice() {
+                            let mut sat = off.clone();
+                            sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..t_b + 1)).assign(&t.values);
                             let secs = started.elapsed();
                             self.progress.cached(&v.name, PassKind::Online, secs);
-                            return Ok(Some((t.values, t_a, t_b, secs.as_secs_f64())));
+                            let seconds = secs.as_secs_f64();
+                            return Ok(Some(OnlinePass { sat: Arc::new(sat), t_a, t_b, seconds }));
                         }
                         format!("shape {:?}, expected {expected:?}", t.values.shape())
                     }
