@@ -716,19 +716,18 @@ fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
         return invalid(problem);
     }
     let count = (header.payload_bytes / 4) as usize;
-    let mut values = Vec::new();
+    let mut values: Vec<f32> = Vec::new();
     if values.try_reserve_exact(count).is_err() {
         return invalid(format!("a payload of {} bytes cannot be allocated", header.payload_bytes));
     }
-    let mut buf = vec![0u8; CHUNK];
-    let mut left = header.payload_bytes as usize;
-    while left > 0 {
-        let n = left.min(CHUNK);
-        read_hashed(&mut r, &mut buf[..n])?;
-        values.extend(
-            buf[..n].chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().expect("invariant: 4 bytes"))),
-        );
-        left -= n;
+    values.resize(count, 0.0);
+    // The payload is read straight into the values' bytes, a chunk at a time (each chunk is
+    // hashed while it is in cache), with no per-value decoding: the format is little-endian f32.
+    for chunk in bytemuck::cast_slice_mut::<f32, u8>(&mut values).chunks_mut(CHUNK) {
+        read_hashed(&mut r, chunk)?;
+    }
+    if cfg!(target_endian = "big") {
+        values.iter_mut().for_each(|v| *v = f32::from_bits(u32::from_le(v.to_bits())));
     }
     let mut stored = [0u8; CHECKSUM_LEN];
     r.read_exact(&mut stored)?;
