@@ -9,13 +9,16 @@
 # stops the server. Flags are given to both commands, so only flags both take belong here:
 # `--grid`, `--grid-scale`, `--accuracy`, `--cache`, `--no-cache`. Environment: SCENARIOS
 # (adversarial replay scenarios, default 100; 0 skips the replay), SUGGEST (the server's
-# `--suggest-within`, seconds; default the horizon), SEED (default 1).
+# `--suggest-within`, seconds; default the horizon), SEED (default 1). The machine's load
+# (`uptime`) is printed before the server starts, when it is ready and after the client ends: the
+# times mean little without it. `bench/serve_suite.sh` runs the measured configurations.
 set -euo pipefail
 file=$1 rate=$2 duration=$3
 shift 3
 bin=${ISLC:-target/release/islc}
 out=${OUT:-/tmp/islc-serve-bench.json}
 dir=$(mktemp -d)
+echo "bench: load at start: $(uptime)"
 suggest=()
 if [[ -n "${SUGGEST:-}" ]]; then suggest=(--suggest-within "$SUGGEST"); fi
 "$bin" serve "$file" --listen 127.0.0.1:0 --db "$dir/bench.db" --color never "${suggest[@]}" "$@" \
@@ -29,8 +32,10 @@ until grep -q 'islc serve: ready' "$dir/serve.out" 2>/dev/null; do
 done
 url=$(sed -n 's/^islc serve: listening on //p' "$dir/serve.out")
 echo "bench: $file ready at $url after $(( $(date +%s) - started )) s (offline tubes loaded or computed)"
+echo "bench: load when ready: $(uptime)"
 "$bin" simulate-traffic "$file" --rate "$rate" --duration "$duration" --server "$url" \
     --scenarios "${SCENARIOS:-100}" --seed "${SEED:-1}" --color never "$@" --format json >"$out" || true
+echo "bench: load at the end: $(uptime)"
 python3 - "$out" <<'PY'
 import json, sys
 r = json.load(open(sys.argv[1]))

@@ -275,3 +275,256 @@ fn admissions_in_a_batch_priority_order_match_islc_verify_of_that_order() {
     }
     assert!(batch.vehicles.iter().all(|v| v.admitted), "both vehicles are admitted in the batch");
 }
+
+/// `docs/openapi.yaml`, parsed.
+fn openapi() -> Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/openapi.yaml");
+    let text = std::fs::read_to_string(&path).expect("docs/openapi.yaml");
+    serde_norway::from_str(&text).expect("docs/openapi.yaml is YAML")
+}
+
+/// A validator for one of the file's schemas (usually a `$ref` into its components).
+fn validator(doc: &Value, schema: &Value) -> jsonschema::Validator {
+    let mut root = schema.clone();
+    root.as_object_mut()
+        .expect("a schema is an object")
+        .insert("components".into(), doc["components"].clone());
+    jsonschema::draft202012::new(&root).unwrap_or_else(|e| panic!("schema {schema}: {e}"))
+}
+
+/// The dotted paths of every object key in `v` (`[]` for array elements): what two JSON values
+/// must share to have the same shape.
+fn key_paths(v: &Value, at: &str, out: &mut std::collections::BTreeSet<String>) {
+    match v {
+        Value::Object(m) => {
+            for (k, x) in m {
+                let p = format!("{at}.{k}");
+                out.insert(p.clone());
+                key_paths(x, &p, out);
+            }
+        }
+        Value::Array(xs) => xs.iter().for_each(|x| key_paths(x, &format!("{at}[]"), out)),
+        _ => {}
+    }
+}
+
+fn shape(v: &Value) -> std::collections::BTreeSet<String> {
+    let mut out = std::collections::BTreeSet::new();
+    key_paths(v, "", &mut out);
+    out
+}
+
+const METHODS: [&str; 7] = ["get", "put", "post", "delete", "patch", "head", "options"];
+
+/// Any method on any path, with an optional body: the status, the `Content-Type` and the text.
+fn call(s: &Served, method: &str, path: &str, body: Option<&str>) -> (u16, String, String) {
+    let uri = format!("{}{path}", s.base);
+    let b = ureq::http::Request::builder().method(method).uri(&uri);
+    let r = match body {
+        Some(text) => s.agent.run(b.body(text.to_string()).expect("a request")),
+        None => s.agent.run(b.body(()).expect("a request")),
+    };
+    let mut r = r.unwrap_or_else(|e| panic!("{method} {path}: {e}"));
+    let ct = r.headers().get("content-type").and_then(|h| h.to_str().ok()).unwrap_or("").to_string();
+    let text = if method == "HEAD" { String::new() } else { r.body_mut().read_to_string().expect("a body") };
+    (r.status().as_u16(), ct, text)
+}
+
+#[test]
+fn the_openapi_file_describes_the_live_api() {
+    use islc::serve::http::ENDPOINTS;
+    use std::collections::BTreeSet;
+    let doc = openapi();
+    assert!(doc["openapi"].as_str().is_some_and(|v| v.starts_with("3.1.")), "{}", doc["openapi"]);
+    let paths = doc["paths"].as_object().expect("paths");
+
+    // Its operations are exactly the server's dispatch table.
+    let documented: BTreeSet<(String, String)> = paths
+        .iter()
+        .flat_map(|(p, ops)| {
+            let ops = ops.as_object().expect("a path item");
+            ops.keys().filter(|m| METHODS.contains(&m.as_str())).map(|m| (m.to_uppercase(), p.clone()))
+        })
+        .collect();
+    let served: BTreeSet<(String, String)> =
+        ENDPOINTS.iter().map(|e| (e.method.to_string(), e.path.to_string())).collect();
+    assert_eq!(documented, served, "docs/openapi.yaml against src/serve/http.rs's ENDPOINTS");
+
+    // Every response (the operations' and the shared ones) with its status; every JSON example
+    // validates against its schema.
+    let mut responses: Vec<(u16, &Value)> = Vec::new();
+    for ops in paths.values() {
+        for (m, op) in ops.as_object().expect("a path item") {
+            if !METHODS.contains(&m.as_str()) {
+                continue;
+            }
+            for (status, r) in op["responses"].as_object().expect("responses") {
+                responses.push((status.parse().expect("a numeric status"), r));
+            }
+            if let Some(body) = op.get("requestBody") {
+                responses.push((0, body));
+            }
+        }
+    }
+    for r in doc["components"]["responses"].as_object().expect("components.responses").values() {
+        responses.push((r["x-status"].as_u64().expect("x-status") as u16, r));
+    }
+    let mut examples = 0;
+    for (_, r) in &responses {
+        let Some(json) = r["content"].get("application/json") else { continue };
+        let v = validator(&doc, &json["schema"]);
+        for (name, ex) in json["examples"].as_object().into_iter().flatten() {
+            if let Err(e) = v.validate(&ex["value"]) {
+                panic!("example {name} does not validate against its schema: {e}");
+            }
+            examples += 1;
+        }
+    }
+    assert!(examples >= 15, "{examples} examples");
+
+    // Every error the server's code can give is documented under its status, and nothing else.
+    let documented_codes: BTreeSet<(u16, String)> = responses
+        .iter()
+        .flat_map(|(status, r)| {
+            r["x-error-codes"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|c| (*status, c.as_str().expect("a code").into()))
+        })
+        .collect();
+    let re = regex::Regex::new(r#"ApiError::new\(\s*(\d{3}),\s*"([a-z-]+)""#).expect("regex");
+    let mut source_codes = BTreeSet::new();
+    for file in ["engine.rs", "http.rs", "admit.rs", "db.rs"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/serve").join(file);
+        let text = std::fs::read_to_string(&path).expect("source");
+        for c in re.captures_iter(&text) {
+            source_codes.insert((c[1].parse::<u16>().expect("status"), c[2].to_string()));
+        }
+    }
+    assert!(source_codes.len() >= 15, "{source_codes:?}");
+    let undocumented: Vec<_> = source_codes.difference(&documented_codes).collect();
+    assert!(
+        undocumented.is_empty(),
+        "error codes the server gives but docs/openapi.yaml does not list: {undocumented:?}"
+    );
+    let unknown: Vec<_> = documented_codes.difference(&source_codes).collect();
+    assert!(
+        unknown.is_empty(),
+        "error codes docs/openapi.yaml lists but the server never gives: {unknown:?}"
+    );
+    let enum_codes: BTreeSet<String> =
+        doc["components"]["schemas"]["Error"]["properties"]["error"]["properties"]["code"]["enum"]
+            .as_array()
+            .expect("the codes")
+            .iter()
+            .map(|c| c.as_str().expect("a code").to_string())
+            .collect();
+    assert_eq!(enum_codes, source_codes.iter().map(|(_, c)| c.clone()).collect::<BTreeSet<_>>());
+
+    // A live server's answers validate against the schema of their operation and status, error
+    // codes are among those listed there, and each example has the shape of a live answer.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = Served::start(&dir.path().join("m.db"), &dir.path().join("cache"));
+    let check = |method: &str, tmpl: &str, path: &str, body: Option<&str>| -> (u16, Value) {
+        let (status, ct, text) = call(&s, method, path, body);
+        let op = &doc["paths"][tmpl][method.to_lowercase()];
+        let r = &op["responses"][status.to_string()];
+        assert!(
+            r.is_object(),
+            "{method} {path} answered {status}, which docs/openapi.yaml does not list: {text}"
+        );
+        let content = r["content"].as_object().expect("content");
+        assert!(
+            content.contains_key(&ct),
+            "{method} {path}: Content-Type {ct} is not among {:?}",
+            content.keys()
+        );
+        if ct != "application/json" {
+            return (status, Value::String(text));
+        }
+        let v: Value = serde_json::from_str(&text).expect("JSON");
+        if let Err(e) = validator(&doc, &content[&ct]["schema"]).validate(&v) {
+            panic!("{method} {path} → {status} does not validate: {e}\n{v:#}");
+        }
+        if let Some(code) = v["error"]["code"].as_str() {
+            let listed = r["x-error-codes"].as_array().expect("x-error-codes");
+            assert!(listed.iter().any(|c| c == code), "{method} {path}: code {code} not listed for {status}");
+        }
+        (status, v)
+    };
+    let example = |tmpl: &str, method: &str, status: &str, name: &str| -> Value {
+        let v = &doc["paths"][tmpl][method]["responses"][status]["content"]["application/json"]["examples"]
+            [name]["value"];
+        assert!(!v.is_null(), "no example {name} under {method} {tmpl} {status}");
+        v.clone()
+    };
+    let (_, health) = check("GET", "/health", "/health", None);
+    assert_eq!(shape(&health), shape(&example("/health", "get", "200", "ready")));
+    let (_, routes) = check("GET", "/routes", "/routes", None);
+    assert_eq!(shape(&routes), shape(&example("/routes", "get", "200", "crossing_2d")));
+    // Admissions and a blocked refusal (the sequence of the README's example).
+    let mut answers = Vec::new();
+    for (route, t) in [("A", 0.0), ("B", 0.0), ("B", 0.1), ("A", 0.2)] {
+        let body = format!(r#"{{"route":"{route}","earliest_departure":{t}}}"#);
+        let (status, a) = check("POST", "/requests", "/requests", Some(&body));
+        assert_eq!(status, 200, "{a}");
+        answers.push(a);
+    }
+    let admitted = answers.iter().find(|a| a["admitted"] == true).expect("an admission");
+    let refused = answers.iter().find(|a| a["reason"]["kind"] == "blocked").expect("a blocked refusal");
+    assert_eq!(shape(admitted), shape(&example("/requests", "post", "200", "admitted")));
+    assert_eq!(shape(refused), shape(&example("/requests", "post", "200", "refused")));
+    let (_, list) = check("GET", "/reservations", "/reservations", None);
+    assert_eq!(shape(&list), shape(&example("/reservations", "get", "200", "two")));
+    let id = admitted["id"].as_str().expect("an id");
+    let one = format!("/reservations/{id}");
+    let (status, cancelled) = check("DELETE", "/reservations/{id}", &one, None);
+    assert_eq!(status, 200);
+    assert_eq!(shape(&cancelled), shape(&example("/reservations/{id}", "delete", "200", "cancelled")));
+    let (status, gone) = check("DELETE", "/reservations/{id}", &one, None);
+    assert_eq!(status, 404);
+    assert_eq!(shape(&gone), shape(&example("/reservations/{id}", "delete", "404", "unknown")));
+    assert_eq!(check("DELETE", "/reservations/{id}", "/reservations/a%20b", None).0, 400);
+    // Bad requests.
+    let huge = format!(r#"{{"route":"A","earliest_departure":9,"id":"{}"}}"#, "x".repeat(100_000));
+    for (body, want) in [
+        ("{", 400),
+        (r#"{"route":"A"}"#, 400),
+        (r#"{"route":"A","earliest_departure":1e300}"#, 400),
+        (r#"{"route":"A","earliest_departure":9,"id":"a b"}"#, 400),
+        (r#"{"route":"Z","earliest_departure":9}"#, 404),
+        (r#"{"route":"A","earliest_departure":-1}"#, 409),
+        (huge.as_str(), 413),
+    ] {
+        let (status, e) = check("POST", "/requests", "/requests", Some(body));
+        assert_eq!(status, want, "{e}");
+    }
+    let (_, missing) = check("POST", "/requests", "/requests", Some(r#"{"route":"A"}"#));
+    assert_eq!(shape(&missing), shape(&example("/requests", "post", "400", "missing_field")));
+    let (_, metrics) = check("GET", "/metrics", "/metrics", None);
+    assert!(metrics.as_str().is_some_and(|t| t.contains("islc_admissions_total")), "{metrics}");
+    // What is not an operation: 404 for another path, 405 for another method on a path.
+    let shared = |name: &str, status: u16, (got, ct, text): (u16, String, String)| {
+        let r = &doc["components"]["responses"][name];
+        assert_eq!((got, ct.as_str()), (status, "application/json"), "{name}: {text}");
+        let v: Value = serde_json::from_str(&text).expect("JSON");
+        if let Err(e) = validator(&doc, &r["content"]["application/json"]["schema"]).validate(&v) {
+            panic!("{name}: {e}");
+        }
+        assert!(
+            r["x-error-codes"].as_array().expect("codes").iter().any(|c| c == &v["error"]["code"]),
+            "{v}"
+        );
+    };
+    shared("NotFound", 404, call(&s, "GET", "/nope", None));
+    for (tmpl, ops) in paths {
+        let path = tmpl.replace("{id}", "x");
+        for m in ["GET", "PUT", "POST", "DELETE", "PATCH", "OPTIONS"] {
+            if ops.get(m.to_lowercase()).is_none() {
+                let body = matches!(m, "PUT" | "POST" | "PATCH").then_some("");
+                shared("MethodNotAllowed", 405, call(&s, m, &path, body));
+            }
+        }
+    }
+}

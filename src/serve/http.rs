@@ -224,35 +224,60 @@ fn error_body(e: &ApiError) -> Value {
     json!({ "error": { "code": e.code, "message": e.message } })
 }
 
+/// One operation of the API: its method, its path (`{id}` stands for one path segment's worth of
+/// id, checked by [`super::engine::check_id`]) and its name in the metrics' `endpoint` label.
+/// [`handle`] dispatches through this table, and `docs/openapi.yaml` must describe exactly these
+/// operations (`tests/serve_e2e.rs` checks both ways).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Endpoint {
+    pub method: &'static str,
+    pub path: &'static str,
+    pub label: &'static str,
+}
+
+/// Every operation the server answers; any other method on these paths is 405, any other path 404.
+pub const ENDPOINTS: &[Endpoint] = &[
+    Endpoint { method: "GET", path: "/health", label: "health" },
+    Endpoint { method: "GET", path: "/routes", label: "routes" },
+    Endpoint { method: "POST", path: "/requests", label: "requests" },
+    Endpoint { method: "GET", path: "/reservations", label: "reservations" },
+    Endpoint { method: "DELETE", path: "/reservations/{id}", label: "reservation" },
+    Endpoint { method: "GET", path: "/metrics", label: "metrics" },
+];
+
+/// Whether `path` (without its query) is an instance of the template `tmpl`, and the id it holds.
+fn matches<'a>(tmpl: &str, path: &'a str) -> Option<Option<&'a str>> {
+    match tmpl.strip_suffix("{id}") {
+        Some(prefix) => path.strip_prefix(prefix).map(Some),
+        None => (tmpl == path).then_some(None),
+    }
+}
+
 fn handle(shared: &Shared, mut req: tiny_http::Request) {
-    use tiny_http::Method;
     let path = req.url().split('?').next().unwrap_or("").to_string();
-    let method = req.method().clone();
-    let endpoint = match path.as_str() {
-        "/health" => "health",
-        "/routes" => "routes",
-        "/requests" => "requests",
-        "/reservations" => "reservations",
-        "/metrics" => "metrics",
-        p if p.starts_with("/reservations/") => "reservation",
-        _ => "other",
-    };
-    shared.metrics.requests.with_label_values(&[endpoint]).inc();
-    let result: Result<(u16, Value), ApiError> = match (&method, endpoint) {
-        (Method::Get, "health") => Ok((200, health(shared))),
-        (Method::Get, "routes") => Ok((200, routes(shared))),
-        (Method::Get, "reservations") => Ok((200, reservations(shared))),
-        (Method::Get, "metrics") => {
-            let text = shared.metrics.render();
-            let resp = tiny_http::Response::from_data(text.into_bytes())
-                .with_header(header("Content-Type", "text/plain; version=0.0.4; charset=utf-8"));
-            let _ = req.respond(resp);
-            return;
-        }
-        (Method::Post, "requests") => post_request(shared, &mut req),
-        (Method::Delete, "reservation") => cancel(shared, &path["/reservations/".len()..]),
-        (_, "other") => Err(ApiError::new(404, "not-found", format!("no endpoint {path}"))),
-        _ => Err(ApiError::new(405, "method-not-allowed", format!("{method} is not allowed on {path}"))),
+    let method = req.method().as_str().to_string();
+    let on_path: Vec<(&Endpoint, Option<&str>)> =
+        ENDPOINTS.iter().filter_map(|e| matches(e.path, &path).map(|id| (e, id))).collect();
+    let label = on_path.first().map_or("other", |(e, _)| e.label);
+    shared.metrics.requests.with_label_values(&[label]).inc();
+    let result: Result<(u16, Value), ApiError> = match on_path.iter().find(|(e, _)| e.method == method) {
+        None if on_path.is_empty() => Err(ApiError::new(404, "not-found", format!("no endpoint {path}"))),
+        None => Err(ApiError::new(405, "method-not-allowed", format!("{method} is not allowed on {path}"))),
+        Some((e, id)) => match (e.path, id) {
+            ("/health", _) => Ok((200, health(shared))),
+            ("/routes", _) => Ok((200, routes(shared))),
+            ("/reservations", _) => Ok((200, reservations(shared))),
+            ("/metrics", _) => {
+                let text = shared.metrics.render();
+                let resp = tiny_http::Response::from_data(text.into_bytes())
+                    .with_header(header("Content-Type", "text/plain; version=0.0.4; charset=utf-8"));
+                let _ = req.respond(resp);
+                return;
+            }
+            ("/requests", _) => post_request(shared, &mut req),
+            ("/reservations/{id}", Some(id)) => cancel(shared, id),
+            _ => Err(ApiError::new(500, "internal", format!("no handler for {method} {}", e.path))),
+        },
     };
     let resp = match result {
         Ok((status, body)) => json_response(status, &body),

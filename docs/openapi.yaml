@@ -1,0 +1,612 @@
+openapi: 3.1.0
+info:
+  title: islc serve — the intersection manager
+  version: "1"
+  summary: Admits vehicles on the routes of an ISL file, one request at a time, against the reservations already made.
+  description: |
+    The HTTP + JSON API of `islc serve FILE` (README, "Running the manager"). Every `vehicle`
+    declaration of `FILE` is a route. Times are seconds on the clients' clock: the manager keeps
+    no clock of its own, and time goes forward only (a request earlier than the latest time
+    already answered is refused with `time-backwards`).
+
+    Requests (`POST /requests`) and cancellations (`DELETE /reservations/{id}`) are decided one at
+    a time by a single admission worker, in the order they reach it. The read-only endpoints are
+    answered by the HTTP handler threads from the state published after each decision.
+
+    Every error is a JSON `Error` body with a 4xx or 5xx status; the codes an operation can give
+    are listed under each of its error responses (`x-error-codes`). A path that is not one of
+    these is `404 not-found`; a method not listed for a path is `405 method-not-allowed`. Query
+    strings are ignored. Request bodies are read as JSON whatever their `Content-Type`.
+
+    This file is kept true by `tests/serve_e2e.rs` (`the_openapi_file_describes_the_live_api`):
+    its operations are the server's dispatch table (`src/serve/http.rs`, `ENDPOINTS`), its
+    examples validate against its schemas, and a live server's answers validate against them.
+  license:
+    name: see the repository
+servers:
+  - url: http://127.0.0.1:7878
+    description: the default `--listen` address
+paths:
+  /health:
+    get:
+      operationId: health
+      summary: Whether the manager is still loading its routes' offline tubes, or ready.
+      responses:
+        "200":
+          description: |
+            `loading` while the offline tubes are loaded or computed (requests get
+            `503 loading` meanwhile), then `ready`.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Health"
+              examples:
+                ready:
+                  value:
+                    status: ready
+                    progress: null
+                    active_reservations: 2
+                    latest: 1.3
+                    answered_since_start: 6
+                loading:
+                  value:
+                    status: loading
+                    progress:
+                      done: 1
+                      total: 3
+                      current: V2
+  /routes:
+    get:
+      operationId: routes
+      summary: The routes (the file's vehicles), the sampling they share and the scenario key.
+      responses:
+        "200":
+          description: The routes, in declaration order.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Routes"
+              examples:
+                crossing_2d:
+                  value:
+                    routes:
+                      - name: A
+                        model: single_integrator
+                        footprint: 0.0
+                        departure: within 1 s of earliest (min 3 samples)
+                        arrival: within 1 s of earliest (min 3 samples)
+                      - name: B
+                        model: single_integrator
+                        footprint: 0.0
+                        departure: in [0 s, 3 s]
+                        arrival: within 1 s of earliest (min 3 samples)
+                    samples: 26
+                    step: 0.2
+                    horizon: 5.0
+                    scenario: c056037f03c310d613fadf698ab252caf9fae618def83a394925b7881661155a
+  /requests:
+    post:
+      operationId: request
+      summary: Ask for a route at an earliest departure time; admitted (a reservation) or refused.
+      description: |
+        Decided at the lowest priority, below every active reservation. An admission becomes a
+        reservation until its arrival window ends or it is cancelled. A refusal carries the
+        verdict's `reason` and, when the search finds one within `--suggest-within`, the earliest
+        later departure that would be admitted now (`suggested_departure`; it reserves nothing).
+        The answer is written to the database before it is sent. A request repeated with the id
+        of an answered one (same route and time) gets that answer again; another request under
+        that id is `409 id-conflict`.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/Request"
+            examples:
+              anonymous:
+                value:
+                  route: A
+                  earliest_departure: 0
+              with_id:
+                value:
+                  route: B
+                  earliest_departure: 0.1
+                  id: bus-7
+      responses:
+        "200":
+          description: The decision (admitted or refused); all times absolute, on the clients' clock.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Answer"
+              examples:
+                admitted:
+                  value:
+                    id: r1
+                    seq: 1
+                    route: A
+                    earliest_departure: 0.0
+                    admitted: true
+                    departure: [0.0, 0.8]
+                    arrival: [2.0, 2.8000000000000003]
+                    reason: null
+                    suggested_departure: null
+                    seconds: 0.010549559
+                    cached: false
+                refused:
+                  value:
+                    id: r6
+                    seq: 6
+                    route: B
+                    earliest_departure: 1.3
+                    admitted: false
+                    departure: null
+                    arrival: null
+                    reason:
+                      kind: blocked
+                      message: "feasible alone (it needs 2.20 s), but the danger sets of `r5`, `r2`, `r3` cover its way from 0.00 s to 4.20 s in x ∈ [-0.50, 0.50] m, y ∈ [-2.00, 2.00] m, and its window is [0.00 s, 3.00 s]"
+                      vehicles: [r5, r2, r3]
+                      times: [1.3, 5.5]
+                      region:
+                        x: [-0.5, 0.5]
+                        "y": [-2.0, 2.0]
+                      grid: []
+                    suggested_departure: 1.9000000000000001
+                    seconds: 0.064990835
+                    cached: false
+        "400":
+          description: The body is not JSON, not a request, or holds a bad time or id.
+          x-error-codes: [malformed-json, bad-request, bad-time, bad-id, bad-body]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+              examples:
+                missing_field:
+                  value:
+                    error:
+                      code: bad-request
+                      message: "expected {\"route\": NAME, \"earliest_departure\": SECONDS, \"id\": optional}: missing field `earliest_departure`"
+        "404":
+          description: No such route.
+          x-error-codes: [unknown-route]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+              examples:
+                unknown_route:
+                  value:
+                    error:
+                      code: unknown-route
+                      message: no route `Z`; the routes are A, B
+        "409":
+          description: Time went backwards, or the id was answered before for another request.
+          x-error-codes: [time-backwards, id-conflict]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+              examples:
+                time_backwards:
+                  value:
+                    error:
+                      code: time-backwards
+                      message: "earliest_departure -1 is before 1.3, the latest time already answered: time goes forward only"
+        "413":
+          description: The body is larger than 64 KiB.
+          x-error-codes: [body-too-large]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+        "500":
+          description: The admission failed or panicked; nothing was recorded, and the server goes on.
+          x-error-codes: [internal]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+        "503":
+          description: Still loading, stopping, or the answer could not be recorded (and is not given).
+          x-error-codes: [loading, stopping, database]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+  /reservations:
+    get:
+      operationId: reservations
+      summary: The active reservations, in admission order, and the latest time answered.
+      responses:
+        "200":
+          description: The active reservations (expired and cancelled ones are not listed).
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Reservations"
+              examples:
+                two:
+                  value:
+                    reservations:
+                      - id: r1
+                        seq: 1
+                        route: A
+                        departure: [0.0, 0.8]
+                        arrival: [2.0, 2.8000000000000003]
+                      - id: bus-7
+                        seq: 2
+                        route: B
+                        departure: [0.1, 2.9000000000000004]
+                        arrival: [3.3000000000000003, 4.1]
+                    latest: 0.1
+  /reservations/{id}:
+    delete:
+      operationId: cancel
+      summary: Cancel an active reservation (its vehicle left, or will not come).
+      parameters:
+        - name: id
+          in: path
+          required: true
+          schema:
+            $ref: "#/components/schemas/Id"
+      responses:
+        "200":
+          description: The cancelled reservation; the cancellation is in the database before the answer.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Cancelled"
+              examples:
+                cancelled:
+                  value:
+                    cancelled:
+                      id: bus-7
+                      seq: 2
+                      route: B
+                      departure: [0.1, 2.9000000000000004]
+                      arrival: [3.3000000000000003, 4.1]
+        "400":
+          description: Not a valid id.
+          x-error-codes: [bad-id]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+        "404":
+          description: No active reservation has this id (never admitted, expired, or cancelled before).
+          x-error-codes: [unknown-reservation]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+              examples:
+                unknown:
+                  value:
+                    error:
+                      code: unknown-reservation
+                      message: no active reservation `bus-7`
+        "500":
+          description: The cancellation panicked or the worker stopped.
+          x-error-codes: [internal]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+        "503":
+          description: Still loading, stopping, or the cancellation could not be recorded.
+          x-error-codes: [loading, stopping, database]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+  /metrics:
+    get:
+      operationId: metrics
+      summary: Prometheus text exposition format.
+      description: |
+        `islc_http_requests_total{endpoint}` (endpoint: health, routes, requests, reservations,
+        reservation, metrics, other), `islc_http_errors_total{code}`, `islc_admissions_total`,
+        `islc_refusals_total`, `islc_admission_seconds` (histogram of decision seconds, buckets
+        0.001 to 100), `islc_active_reservations`, `islc_situation_cache_hits`,
+        `islc_situation_cache_misses`.
+      responses:
+        "200":
+          description: The metrics.
+          content:
+            text/plain; version=0.0.4; charset=utf-8:
+              schema:
+                type: string
+              example: |
+                # HELP islc_active_reservations Reservations active now
+                # TYPE islc_active_reservations gauge
+                islc_active_reservations 2
+                # HELP islc_admissions_total Requests admitted
+                # TYPE islc_admissions_total counter
+                islc_admissions_total 3
+components:
+  responses:
+    NotFound:
+      description: Any path that is not one of the above.
+      x-status: 404
+      x-error-codes: [not-found]
+      content:
+        application/json:
+          schema:
+            $ref: "#/components/schemas/Error"
+          examples:
+            not_found:
+              value:
+                error:
+                  code: not-found
+                  message: no endpoint /nope
+    MethodNotAllowed:
+      description: A method not listed for a path (HEAD and OPTIONS included).
+      x-status: 405
+      x-error-codes: [method-not-allowed]
+      content:
+        application/json:
+          schema:
+            $ref: "#/components/schemas/Error"
+          examples:
+            put_health:
+              value:
+                error:
+                  code: method-not-allowed
+                  message: PUT is not allowed on /health
+  schemas:
+    Id:
+      type: string
+      description: 1 to 64 characters of `A-Z a-z 0-9 . _ -` (ids appear in URLs).
+      pattern: "^[A-Za-z0-9._-]{1,64}$"
+    Window:
+      type: array
+      description: "`[from, to]`, seconds."
+      items:
+        type: number
+      minItems: 2
+      maxItems: 2
+    Health:
+      oneOf:
+        - $ref: "#/components/schemas/HealthLoading"
+        - $ref: "#/components/schemas/HealthReady"
+    HealthLoading:
+      type: object
+      additionalProperties: false
+      required: [status, progress]
+      properties:
+        status:
+          const: loading
+        progress:
+          type: object
+          additionalProperties: false
+          required: [done, total, current]
+          properties:
+            done:
+              type: integer
+              minimum: 0
+              description: Routes whose offline tube is loaded.
+            total:
+              type: integer
+              minimum: 0
+            current:
+              type: string
+              description: The route being loaded or computed (empty when none).
+    HealthReady:
+      type: object
+      additionalProperties: false
+      required: [status, progress, active_reservations, latest, answered_since_start]
+      properties:
+        status:
+          const: ready
+        progress:
+          type: "null"
+        active_reservations:
+          type: integer
+          minimum: 0
+        latest:
+          type: [number, "null"]
+          description: The latest `earliest_departure` answered (restored from the database); null before any.
+        answered_since_start:
+          type: integer
+          minimum: 0
+    Route:
+      type: object
+      additionalProperties: false
+      required: [name, model, footprint, departure, arrival]
+      properties:
+        name:
+          type: string
+        model:
+          type: string
+        footprint:
+          type: number
+          description: Footprint radius, metres.
+        departure:
+          type: string
+          description: The departure rule as written, relative to a request's `earliest_departure`.
+        arrival:
+          type: string
+          description: The arrival rule as written, relative to a request's `earliest_departure`.
+    Routes:
+      type: object
+      additionalProperties: false
+      required: [routes, samples, step, horizon, scenario]
+      properties:
+        routes:
+          type: array
+          items:
+            $ref: "#/components/schemas/Route"
+        samples:
+          type: [integer, "null"]
+          description: Output samples of the horizon (null only before the file is planned).
+        step:
+          type: [number, "null"]
+          description: Seconds between samples; suggested departures are whole numbers of it after a request.
+        horizon:
+          type: [number, "null"]
+          description: Seconds, `(samples − 1) · step`.
+        scenario:
+          type: string
+          description: A key of the file, grid, sampling, clearance and accuracy (a database or a traffic client for another scenario is refused).
+    Request:
+      type: object
+      additionalProperties: false
+      required: [route, earliest_departure]
+      properties:
+        route:
+          type: string
+          description: A route's name (`GET /routes`).
+        earliest_departure:
+          type: number
+          description: Seconds on the clients' clock, finite, |t| ≤ 1e12, not before the latest time answered.
+        id:
+          description: Optional; without one the manager names the answer `r<seq>`.
+          oneOf:
+            - $ref: "#/components/schemas/Id"
+            - type: "null"
+    Reason:
+      type: object
+      description: Why a route is refused (the verdict's reason, as in `islc verify`'s `report.json`).
+      additionalProperties: false
+      required: [kind, message, vehicles, times, region, grid]
+      properties:
+        kind:
+          enum: [grid, entry-outside-rules, goal-unreachable, blocked, no-departure-window, no-arrival-window]
+        message:
+          type: string
+          description: Times inside the text are the route's own, relative to `earliest_departure`.
+        vehicles:
+          type: array
+          description: For `blocked`, the ids of the reservations that block (all of them when no single one is enough).
+          items:
+            type: string
+        times:
+          description: The times concerned, absolute.
+          oneOf:
+            - $ref: "#/components/schemas/Window"
+            - type: "null"
+        region:
+          oneOf:
+            - $ref: "#/components/schemas/XyRegion"
+            - type: "null"
+        grid:
+          type: array
+          description: Resolution facts that may cause the verdict, each naming a lint.
+          items:
+            type: string
+    XyRegion:
+      type: object
+      additionalProperties: false
+      required: [x, "y"]
+      properties:
+        x:
+          $ref: "#/components/schemas/Window"
+        "y":
+          $ref: "#/components/schemas/Window"
+    Answer:
+      type: object
+      additionalProperties: false
+      required: [id, seq, route, earliest_departure, admitted, departure, arrival, reason, suggested_departure, seconds, cached]
+      properties:
+        id:
+          $ref: "#/components/schemas/Id"
+        seq:
+          type: integer
+          minimum: 1
+          description: Position in the admission order, over every answered request.
+        route:
+          type: string
+        earliest_departure:
+          type: number
+        admitted:
+          type: boolean
+        departure:
+          description: The departure window (admitted), absolute; null when refused.
+          oneOf:
+            - $ref: "#/components/schemas/Window"
+            - type: "null"
+        arrival:
+          description: The arrival window (admitted), absolute; null when refused.
+          oneOf:
+            - $ref: "#/components/schemas/Window"
+            - type: "null"
+        reason:
+          description: Why it was refused; null when admitted.
+          oneOf:
+            - $ref: "#/components/schemas/Reason"
+            - type: "null"
+        suggested_departure:
+          type: [number, "null"]
+          description: For a refusal, the earliest `earliest_departure + m·step` (m = 1, 2, ... up to `--suggest-within`) that would be admitted against the same reservations; null when none or admitted.
+        seconds:
+          type: number
+          minimum: 0
+          description: Seconds spent deciding (the admission and the suggestion search).
+        cached:
+          type: boolean
+          description: Whether the decision came from the situation cache.
+    Reservation:
+      type: object
+      additionalProperties: false
+      required: [id, seq, route, departure, arrival]
+      properties:
+        id:
+          $ref: "#/components/schemas/Id"
+        seq:
+          type: integer
+          minimum: 1
+        route:
+          type: string
+        departure:
+          $ref: "#/components/schemas/Window"
+        arrival:
+          $ref: "#/components/schemas/Window"
+    Reservations:
+      type: object
+      additionalProperties: false
+      required: [reservations, latest]
+      properties:
+        reservations:
+          type: array
+          items:
+            $ref: "#/components/schemas/Reservation"
+        latest:
+          type: [number, "null"]
+    Cancelled:
+      type: object
+      additionalProperties: false
+      required: [cancelled]
+      properties:
+        cancelled:
+          $ref: "#/components/schemas/Reservation"
+    Error:
+      type: object
+      additionalProperties: false
+      required: [error]
+      properties:
+        error:
+          type: object
+          additionalProperties: false
+          required: [code, message]
+          properties:
+            code:
+              enum:
+                - malformed-json
+                - bad-request
+                - bad-time
+                - bad-id
+                - bad-body
+                - unknown-route
+                - unknown-reservation
+                - not-found
+                - method-not-allowed
+                - time-backwards
+                - id-conflict
+                - body-too-large
+                - loading
+                - stopping
+                - database
+                - internal
+            message:
+              type: string
