@@ -55,7 +55,7 @@ impl Exec<'_> {
                 None => self.xy_of(v, h.node, position)?,
             };
             let d = super::danger::danger_xy(&xy, spacing, m.total, big).map_err(|source| {
-                VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source }
+                VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source, labels: vec![] }
             })?;
             ndarray::Zip::from(&mut acc).and(&d).for_each(|x, &y| *x = x.min(y));
             // Kept per vehicle: an infeasible verdict names the vehicles that block.
@@ -88,6 +88,7 @@ impl Exec<'_> {
         let danger = st.danger.clone().ok_or_else(|| VerifyError::Unsupported {
             vehicle: v.name.clone(),
             what: "an online tube without a danger set".into(),
+            span: None,
         })?;
         let tgt = self.value(v, target)?;
         let con = self.value(v, constraint)?;
