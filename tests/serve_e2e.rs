@@ -349,6 +349,26 @@ fn the_openapi_file_describes_the_live_api() {
     let served: BTreeSet<(String, String)> =
         ENDPOINTS.iter().map(|e| (e.method.to_string(), e.path.to_string())).collect();
     assert_eq!(documented, served, "docs/openapi.yaml against src/serve/http.rs's ENDPOINTS");
+    // README's `curl` examples of the manager use these operations.
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).expect("README");
+    let section = readme.split("## Running the manager").nth(1).expect("the manager's section");
+    let curl = regex::Regex::new(r"curl -s (?:-X ([A-Z]+) )?localhost:7878(/[^ ]*)(.*)").expect("regex");
+    let mut shown = BTreeSet::new();
+    for c in section.lines().filter_map(|l| curl.captures(l)) {
+        let path = &c[2];
+        let method = c.get(1).map_or(if c[3].contains(" -d ") { "POST" } else { "GET" }, |m| m.as_str());
+        let op = ENDPOINTS.iter().find(|e| {
+            e.method == method
+                && match e.path.strip_suffix("{id}") {
+                    Some(prefix) => path.starts_with(prefix) && path.len() > prefix.len(),
+                    None => e.path == path,
+                }
+        });
+        let op = op.unwrap_or_else(|| panic!("README: `curl` {method} {path} is not an operation"));
+        shown.insert((op.method.to_string(), op.path.to_string()));
+    }
+    assert_eq!(shown, served, "README's curl examples show every operation");
 
     // Every response (the operations' and the shared ones) with its status; every JSON example
     // validates against its schema.

@@ -306,7 +306,11 @@ pub fn run(a: &VerifyArgs) -> i32 {
             Some(n) => rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
                 .build()
-                .map_err(|e| VerifyError::Unsupported { vehicle: "-".into(), what: e.to_string(), span: None })
+                .map_err(|e| VerifyError::Unsupported {
+                    vehicle: "-".into(),
+                    what: e.to_string(),
+                    span: None,
+                })
                 .and_then(|pool| pool.install(|| verify(hir, opts, &progress))),
             None => verify(hir, opts, &progress),
         };
