@@ -68,21 +68,53 @@ pub fn node_min(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool]) {
 pub fn corridor_cells(tubes: &[&ArrayD<f32>], periodic: &[bool], big: f32) -> ArrayD<f32> {
     let Some((first, rest)) = tubes.split_first() else { return ArrayD::zeros(ndarray::IxDyn(&[0])) };
     let mut out = (*first).clone();
-    out.axis_iter_mut(Axis(0)).into_par_iter().enumerate().for_each(|(k, mut acc)| {
-        let live = |x: &f32| *x <= 0.0;
-        if !acc.iter().any(live) || rest.iter().any(|t| !t.index_axis(Axis(0), k).iter().any(live)) {
-            acc.fill(big);
-            return;
-        }
-        neighbourhood_min(&mut acc, periodic);
-        for t in rest {
-            let mut c = t.index_axis(Axis(0), k).to_owned();
-            neighbourhood_min(&mut c.view_mut(), periodic);
-            Zip::from(&mut acc).and(&c).for_each(|x, &y| *x = x.max(y));
-        }
-        acc.mapv_inplace(|x| if x.is_finite() { x } else { big });
-    });
+    out.axis_iter_mut(Axis(0))
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(k, mut acc)| cells_sample(&mut acc, k, rest, periodic, big));
     out
+}
+
+/// [`corridor_cells`] projected sample by sample with `project` (e.g. onto x–y), without the
+/// whole cell-wise tube in memory: one sample per thread at a time. Sample `k` of the result is
+/// `project` of sample `k` of [`corridor_cells`]'s.
+pub fn corridor_cells_projected<T: Send>(
+    tubes: &[&ArrayD<f32>],
+    periodic: &[bool],
+    big: f32,
+    project: impl Fn(ndarray::ArrayViewD<'_, f32>) -> T + Sync,
+) -> Vec<T> {
+    let Some((first, rest)) = tubes.split_first() else { return Vec::new() };
+    (0..first.len_of(Axis(0)))
+        .into_par_iter()
+        .map(|k| {
+            let mut acc = first.index_axis(Axis(0), k).to_owned();
+            cells_sample(&mut acc.view_mut(), k, rest, periodic, big);
+            project(acc.view())
+        })
+        .collect()
+}
+
+/// Sample `k` of [`corridor_cells`], in place in `acc` (which holds sample `k` of the first tube).
+fn cells_sample(
+    acc: &mut ArrayViewMutD<'_, f32>,
+    k: usize,
+    rest: &[&ArrayD<f32>],
+    periodic: &[bool],
+    big: f32,
+) {
+    let live = |x: &f32| *x <= 0.0;
+    if !acc.iter().any(live) || rest.iter().any(|t| !t.index_axis(Axis(0), k).iter().any(live)) {
+        acc.fill(big);
+        return;
+    }
+    neighbourhood_min(acc, periodic);
+    for t in rest {
+        let mut c = t.index_axis(Axis(0), k).to_owned();
+        neighbourhood_min(&mut c.view_mut(), periodic);
+        Zip::from(&mut *acc).and(&c).for_each(|x, &y| *x = x.max(y));
+    }
+    acc.mapv_inplace(|x| if x.is_finite() { x } else { big });
 }
 
 /// In place: the minimum over every node that shares a cell with the node (itself and its
@@ -203,5 +235,35 @@ mod tests {
         b[[1, 0, 0]] = 2.0;
         let c = corridor_cells(&[&f, &b], &[false, false], 9.0);
         assert!(c.iter().all(|&v| v == 9.0));
+    }
+
+    #[test]
+    fn projected_cells_equal_the_projection_of_the_cells_bit_for_bit() {
+        // 3 samples of a 5×4×3 grid (x, theta, y), the last axis periodic; values with ±0.
+        let wave = |ix: IxDyn, phase: f32| {
+            let (k, i, j, l) = (ix[0] as f32, ix[1] as f32, ix[2] as f32, ix[3] as f32);
+            let v = ((i - 2.0 + 0.7 * k).abs() + (l - 1.0).abs() * 0.5 - 1.2 + 0.1 * (j * phase).sin())
+                .round()
+                * 0.5;
+            if v == 0.0 && (i as usize + l as usize).is_multiple_of(2) { -0.0 } else { v }
+        };
+        let f = Array::from_shape_fn(IxDyn(&[3, 5, 4, 3]), |ix| wave(ix, 1.0));
+        let b = Array::from_shape_fn(IxDyn(&[3, 5, 4, 3]), |ix| wave(ix, 2.0) - 0.5);
+        let periodic = [false, false, true];
+        let position = [0, 2];
+        let whole = crate::verify::output::project_tube_xy(
+            &corridor_cells(&[&f, &b], &periodic, 7.0).view(),
+            position,
+        );
+        let per = corridor_cells_projected(&[&f, &b], &periodic, 7.0, |s| {
+            crate::verify::output::project_tube_xy(&s.insert_axis(Axis(0)), position)
+        });
+        assert_eq!(per.len(), 3);
+        for (k, p) in per.iter().enumerate() {
+            let a = whole.index_axis(Axis(0), k);
+            let b = p.index_axis(Axis(0), 0);
+            assert!(a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits()), "sample {k}");
+        }
+        assert!(whole.iter().any(|&v| v <= 0.0) && whole.iter().any(|&v| v == 7.0 || v > 0.0));
     }
 }

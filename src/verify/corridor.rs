@@ -256,18 +256,28 @@ impl Exec<'_> {
         node: NodeId,
         forward: NodeId,
         backward: NodeId,
+        g: usize,
     ) -> Result<Field, VerifyError> {
         let ctx = self.ctx(v.model);
         let (shape, big, samples) = (ctx.shape.clone(), ctx.big, self.samples);
         let periodic: Vec<bool> = ctx.spec.axes.iter().map(|a| a.periodic).collect();
         let f = self.value(v, forward)?.to_tube(samples, &shape);
         let b = self.value(v, backward)?.to_tube(samples, &shape);
-        // What lower vehicles avoid: the x–y cells (sound whatever the corridor's width).
-        let cells = super::cells::corridor_cells(&[&f, &b], &periodic, big);
+        // What lower vehicles avoid: the x–y cells (sound whatever the corridor's width),
+        // projected a sample at a time, so no cell-wise tube is ever whole in memory.
         let position = self.position(v)?;
-        self.cells_xy.insert(node, Arc::new(output::project_tube_xy(&cells.view(), position)));
-        drop(cells);
-        // The corridor as a value function (controllers, plots): both tubes at the nodes.
+        let per_sample = super::cells::corridor_cells_projected(&[&f, &b], &periodic, big, |s| {
+            output::project_tube_xy(&s.insert_axis(Axis(0)), position)
+        });
+        let views: Vec<_> = per_sample.iter().map(|a| a.view()).collect();
+        let xy = ndarray::concatenate(Axis(0), &views).expect("invariant: samples of one grid's projection");
+        drop(per_sample);
+        self.cells_xy.insert(node, Arc::new(xy));
+        // The corridor as a value function (controllers, plots): both tubes at the nodes. When
+        // this step is the backward tube's last reader, its buffer becomes the corridor's.
+        if self.last_use.get(&backward).is_some_and(|&u| u <= g) {
+            self.values.remove(&backward);
+        }
         let mut c = Arc::unwrap_or_clone(b);
         ndarray::Zip::from(&mut c).and(&*f).par_for_each(|x, &y| *x = x.max(y));
         Ok(Field::Tube(Arc::new(c)))

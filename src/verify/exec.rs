@@ -312,7 +312,7 @@ impl Exec<'_> {
                     .collect();
                 self.danger(v, &higher, *clearance, *footprint, st)?
             }
-            Op::Corridor { forward, backward } => self.corridor_node(v, s.node, *forward, *backward)?,
+            Op::Corridor { forward, backward } => self.corridor_node(v, s.node, *forward, *backward, g)?,
             Op::OnlineTube { offline, target, constraint, .. } => {
                 self.online(v, s.node, *offline, *target, *constraint, st)?
             }
