@@ -134,11 +134,7 @@ fn bicycle_reach_avoid_matches_per_preset() {
             &dy,
             &SolverSettings::with_accuracy(acc),
             &TimeSpec { horizon: 2.0, step: 0.2 },
-            &Problem::ReachAvoid {
-                target: TimeField::Constant(l.view()),
-                constraint: TimeField::Constant(g.view()),
-                terminal: None,
-            },
+            &reach_avoid(&l, &g),
             &mut |_: &Progress| {},
         )
         .expect("solve");

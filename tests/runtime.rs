@@ -169,11 +169,7 @@ fn one_and_many_threads_give_identical_bits() {
                 &dy,
                 &SolverSettings::with_accuracy(Accuracy::High),
                 &TimeSpec { horizon: 1.0, step: 0.2 },
-                &Problem::ReachAvoid {
-                    target: TimeField::Constant(l.view()),
-                    constraint: TimeField::Constant(g.view()),
-                    terminal: None,
-                },
+                &reach_avoid(&l, &g),
                 &mut no_progress,
             )
             .expect("solve")
@@ -417,11 +413,7 @@ fn bicycle_solve<T: hj::Real>(settings: &SolverSettings, threads: usize, horizon
             &dy,
             settings,
             &TimeSpec { horizon, step: 0.2 },
-            &Problem::ReachAvoid {
-                target: TimeField::Constant(l.view()),
-                constraint: TimeField::Constant(g.view()),
-                terminal: None,
-            },
+            &reach_avoid(&l, &g),
             &mut no_progress,
         )
         .expect("solve")
@@ -482,11 +474,7 @@ fn a_fixed_point_stops_the_stepping_with_the_same_bits() {
             &dy,
             settings,
             &TimeSpec { horizon: 30.0, step: 0.2 },
-            &Problem::ReachAvoid {
-                target: TimeField::Constant(l.view()),
-                constraint: TimeField::Constant(g.view()),
-                terminal: None,
-            },
+            &reach_avoid(&l, &g),
             &mut no_progress,
         )
         .expect("solve")

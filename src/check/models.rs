@@ -13,7 +13,7 @@ use super::{Cx, Instance, suggest};
 use crate::diagnostic::Diagnostics;
 use crate::model::{AffineDynamics, BoundedVar, Dimension, GridAxis, GridSpec, Model, StateVar};
 use crate::source::Span;
-use crate::syntax::ast::{self, CmpOp};
+use crate::syntax::ast;
 use hir::{ModelDef, ModelId};
 
 use super::hir;
@@ -66,19 +66,7 @@ impl Cx<'_> {
                         self.check_param_value("model", &decl.name.name, p, dim, v, e.span, true)
                     })
                 }
-                None => self.param_bounds(p, dim).map(|b| {
-                    // No default: check the model with a value inside the bounds.
-                    let mut v = 1.0;
-                    for _ in 0..64 {
-                        match b.iter().find(|b| !b.holds(v)) {
-                            Some(b) => {
-                                v = b.value + if matches!(b.op, CmpOp::Gt | CmpOp::Ge) { 1.0 } else { -1.0 }
-                            }
-                            None => break,
-                        }
-                    }
-                    v
-                }),
+                None => self.param_bounds(p, dim).map(|b| super::params::inside(&b)),
             };
             match v {
                 Some(v) => bound.push((p.name.name.clone(), v)),

@@ -37,6 +37,25 @@ impl CheckedBound {
     }
 }
 
+/// A value for a parameter without a default, used only to check its model's declaration: 1
+/// when the bounds allow it, else a value inside them (the midpoint of the tightest lower and
+/// upper bound, or one unit beyond the only one).
+pub fn inside(bounds: &[CheckedBound]) -> f64 {
+    if bounds.iter().all(|b| b.holds(1.0)) {
+        return 1.0;
+    }
+    let lo =
+        bounds.iter().filter(|b| matches!(b.op, CmpOp::Gt | CmpOp::Ge)).map(|b| b.value).reduce(f64::max);
+    let hi =
+        bounds.iter().filter(|b| matches!(b.op, CmpOp::Lt | CmpOp::Le)).map(|b| b.value).reduce(f64::min);
+    match (lo, hi) {
+        (Some(lo), Some(hi)) => (lo + hi) / 2.0,
+        (Some(lo), None) => lo + 1.0,
+        (None, Some(hi)) => hi - 1.0,
+        (None, None) => 1.0,
+    }
+}
+
 impl Cx<'_> {
     /// The bounds of parameter `p` of dimension `dim`; `None` when a bound has an error
     /// (reported the first time only).
@@ -93,5 +112,27 @@ impl Cx<'_> {
             default,
         });
         false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::SourceId;
+
+    fn b(op: CmpOp, value: f64) -> CheckedBound {
+        CheckedBound { op, value, span: Span::new(SourceId(0), 0, 0), text: String::new() }
+    }
+
+    #[test]
+    fn a_value_inside_the_bounds_stands_in_for_a_missing_default() {
+        assert_eq!(inside(&[]), 1.0);
+        assert_eq!(inside(&[b(CmpOp::Gt, 0.0)]), 1.0);
+        assert_eq!(inside(&[b(CmpOp::Gt, 5.0)]), 6.0);
+        assert_eq!(inside(&[b(CmpOp::Le, -2.0)]), -3.0);
+        let two = [b(CmpOp::Gt, 0.0), b(CmpOp::Lt, 0.5)];
+        assert!(two.iter().all(|x| x.holds(inside(&two))));
+        let three = [b(CmpOp::Ge, 2.0), b(CmpOp::Gt, 3.0), b(CmpOp::Le, 4.0)];
+        assert_eq!(inside(&three), 3.5);
     }
 }

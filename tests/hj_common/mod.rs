@@ -104,3 +104,12 @@ pub fn dubins() -> Model {
         vec![vec![c(0.0)], vec![c(0.0)], vec![c(1.0)]],
     )
 }
+
+/// The reach-avoid problem `R(l; g)` with a fixed target and constraint, from `l` at the horizon.
+pub fn reach_avoid<'a, T>(l: &'a ndarray::ArrayD<T>, g: &'a ndarray::ArrayD<T>) -> islc::hj::Problem<'a, T> {
+    islc::hj::Problem::ReachAvoid {
+        target: islc::hj::TimeField::Constant(l.view()),
+        constraint: islc::hj::TimeField::Constant(g.view()),
+        terminal: None,
+    }
+}
