@@ -25,9 +25,10 @@
 //!
 //! Version 1 had the same layout with a SHA-256 checksum; its entries (`*.v1.tube`) are
 //! misses for this version and `islc cache list` marks them "format version 1 (this islc
-//! reads 2)"; the size limit evicts them like any other entry. BLAKE3 hashes the payload on
-//! all threads (the `rayon` feature) at several GB/s, where SHA-256 over the 2.8 GB of the
-//! reference scenario's entries dominated a second run's cache reads.
+//! reads 2)"; the size limit evicts them like any other entry. BLAKE3 hashes at several GB/s
+//! (a writer hashes on all threads, the `rayon` feature; a reader hashes one piece of the
+//! payload while the next is read), where SHA-256 over the 2.8 GB of the reference scenario's
+//! entries dominated a second run's cache reads.
 //!
 //! A file whose checksum, length, magic, version, header, dtype, shape or key does not match is
 //! reported as [`CacheLookup::Corrupt`] and never returned as data; the caller warns
@@ -61,7 +62,7 @@
 //! same on demand.
 
 use std::fs::{self, File};
-use std::io::{self, BufReader, BufWriter, Read, Write};
+use std::io::{self, BufReader, BufWriter, Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
 use blake3::Hasher;
@@ -81,8 +82,8 @@ const CHECKSUM_LEN: usize = 32;
 const MAX_HEADER: u32 = 1 << 24;
 /// Longest accepted key (a SHA-512 in hex is 128 characters).
 const MAX_KEY_LEN: usize = 128;
-/// Values are streamed through a buffer of this many bytes when reading and writing (large
-/// enough for the multi-threaded hash to split it across threads).
+/// Values are streamed through a buffer of this many bytes when writing (large enough for the
+/// multi-threaded hash to split it across threads); reads use [`READ_CHUNK`].
 const CHUNK: usize = 8 << 20;
 /// Age in seconds after which a `.tmp-*` file is a leftover of a killed writer.
 pub const STALE_TMP_SECS: u64 = 15 * 60;
@@ -697,51 +698,89 @@ fn size_problem(header: &Header, header_len: u32, file_len: u64) -> Option<Strin
     None
 }
 
+/// Bytes of the payload read (on one thread) while the previous ones are hashed and checked
+/// for finite values (on the other): small enough to stay in cache between the two.
+const READ_CHUNK: usize = 1 << 20;
+
 /// Reads and verifies one entry; the values are returned only once the checksum matched.
+///
+/// The values' buffer comes from the allocator zeroed ([`bytemuck::try_zeroed_vec`]: fresh
+/// pages of the operating system, not written by islc), and the payload is read into it in
+/// [`READ_CHUNK`] pieces while the previous piece is fed to the hash and scanned for non-finite
+/// values ([`read_payload`]): one pass over the payload instead of four (zeroing, reading,
+/// hashing, scanning). Nothing leaves this function before the checksum over every byte
+/// matched.
 fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
     let file_len = file.metadata()?.len();
-    // Payload reads are whole chunks straight into `buf`; the buffer only serves the header.
     let mut r = BufReader::with_capacity(1 << 16, file);
     let mut hash = Hasher::new();
     let (header, header_len) = read_header(&mut r, file_len, &mut hash)?;
     if header.key != key {
         return invalid(format!("entry holds key `{}`", header.key));
     }
-    let mut read_hashed = |r: &mut BufReader<File>, buf: &mut [u8]| -> io::Result<()> {
-        r.read_exact(buf)?;
-        hash_update(&mut hash, buf);
-        Ok(())
-    };
     if let Some(problem) = size_problem(&header, header_len, file_len) {
         return invalid(problem);
     }
+    // The header was read through the buffer; the payload is read straight from the file.
+    r.seek(io::SeekFrom::Start(16 + u64::from(header_len)))?;
+    let mut file = r.into_inner();
     let count = (header.payload_bytes / 4) as usize;
-    let mut values: Vec<f32> = Vec::new();
-    if values.try_reserve_exact(count).is_err() {
+    let Ok(mut values) = bytemuck::try_zeroed_vec::<f32>(count) else {
         return invalid(format!("a payload of {} bytes cannot be allocated", header.payload_bytes));
-    }
-    values.resize(count, 0.0);
-    // The payload is read straight into the values' bytes, a chunk at a time (each chunk is
-    // hashed while it is in cache), with no per-value decoding: the format is little-endian f32.
-    for chunk in bytemuck::cast_slice_mut::<f32, u8>(&mut values).chunks_mut(CHUNK) {
-        read_hashed(&mut r, chunk)?;
+    };
+    let finite = read_payload(&mut file, bytemuck::cast_slice_mut(&mut values), &mut hash)?;
+    let mut stored = [0u8; CHECKSUM_LEN];
+    file.read_exact(&mut stored)?;
+    if hash.finalize() != blake3::Hash::from_bytes(stored) {
+        return invalid("checksum mismatch (the entry was modified or damaged)");
     }
     if cfg!(target_endian = "big") {
         values.iter_mut().for_each(|v| *v = f32::from_bits(u32::from_le(v.to_bits())));
     }
-    let mut stored = [0u8; CHECKSUM_LEN];
-    r.read_exact(&mut stored)?;
-    if hash.finalize() != blake3::Hash::from_bytes(stored) {
-        return invalid("checksum mismatch (the entry was modified or damaged)");
-    }
     // A well-checksummed entry can still hold garbage (written by something else, or by a bug):
     // a NaN value function would silently turn every verdict.
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+    if !finite && let Some(i) = values.iter().position(|v| !v.is_finite()) {
         return invalid(format!("value {i} of the tube is not finite ({})", values[i]));
     }
     let values = ArrayD::from_shape_vec(IxDyn(&header.shape), values)
         .map_err(|e| EntryError::Invalid(format!("shape error: {e}")))?;
     Ok(CachedTube { values, meta: header.meta })
+}
+
+/// Fills `payload` from `r` and feeds it, in order, to `hash`; returns whether every value
+/// (little-endian f32) is finite. Piece `i + 1` is read while piece `i` is hashed and scanned
+/// (two threads of the rayon pool), so the read (the copy out of the page cache, and the page
+/// faults of a fresh buffer) overlaps the hash. On an error the payload is partly filled and
+/// `hash` incomplete: the caller discards both.
+fn read_payload(r: &mut (impl Read + Send), payload: &mut [u8], hash: &mut Hasher) -> io::Result<bool> {
+    let mut pieces = payload.chunks_mut(READ_CHUNK);
+    let Some(mut current) = pieces.next() else { return Ok(true) };
+    r.read_exact(current)?;
+    let mut finite = true;
+    loop {
+        let next = pieces.next();
+        let (read, ()) = rayon::join(
+            || next.map(|n| r.read_exact(n).map(|()| n)).transpose(),
+            || {
+                hash.update(current);
+                finite &= all_finite(current);
+            },
+        );
+        match read? {
+            Some(n) => current = n,
+            None => return Ok(finite),
+        }
+    }
+}
+
+/// Whether every little-endian f32 in `bytes` (a whole number of values) is finite: its
+/// exponent bits are not all ones. Branch-free, so the scan vectorises.
+fn all_finite(bytes: &[u8]) -> bool {
+    const EXPONENT: u32 = 0x7f80_0000;
+    bytes
+        .chunks_exact(4)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) & EXPONENT)
+        .fold(true, |ok, e| ok & (e != EXPONENT))
 }
 
 #[cfg(test)]
@@ -936,6 +975,135 @@ mod tests {
         let CacheLookup::Hit(hit) = cache.get(KEY).unwrap() else { panic!("expected a hit") };
         assert_eq!(hit.values, t);
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    // ---- the pipelined payload read -----------------------------------------------------
+
+    /// A tube of several read pieces ([`READ_CHUNK`]) and a partial one.
+    fn multi_piece_tube() -> ArrayD<f32> {
+        let n = (2 * READ_CHUNK + READ_CHUNK / 2 + 12) / 4;
+        Array::from_shape_fn(IxDyn(&[n / 3, 3]), |ix| (ix[0] as f32).sin() * 1e3 + ix[1] as f32)
+    }
+
+    #[test]
+    fn a_multi_piece_entry_round_trips_and_a_flip_in_any_piece_is_caught() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let t = multi_piece_tube();
+        cache.put(KEY, &t.view(), &json!({})).unwrap();
+        let CacheLookup::Hit(hit) = cache.get(KEY).unwrap() else { panic!("expected a hit") };
+        assert_eq!(hit.values, t);
+        let path = cache.entry_path(KEY).unwrap();
+        let good = fs::read(&path).unwrap();
+        let payload_at = good.len() - CHECKSUM_LEN - t.len() * 4;
+        // The first and last byte of every piece, one inside the partial piece, the checksum.
+        let mut at: Vec<usize> = (0..3).flat_map(|p| [p * READ_CHUNK, (p + 1) * READ_CHUNK - 1]).collect();
+        at.retain(|&o| o < t.len() * 4);
+        at.extend([t.len() * 4 - 1, 2 * READ_CHUNK + 77]);
+        for off in at.into_iter().map(|o| payload_at + o).chain([good.len() - 1]) {
+            let mut bad = good.clone();
+            bad[off] ^= 0x10;
+            fs::write(&path, &bad).unwrap();
+            assert!(corrupt(cache.get(KEY).unwrap()).contains("checksum"), "flip at {off}");
+        }
+        // Cut inside the second piece: a length mismatch, caught before any read.
+        fs::write(&path, &good[..payload_at + READ_CHUNK + 5]).unwrap();
+        assert!(corrupt(cache.get(KEY).unwrap()).contains("truncated"));
+    }
+
+    #[test]
+    fn a_non_finite_value_in_a_late_piece_is_found_after_the_checksum() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let mut t = multi_piece_tube();
+        let i = t.len() - 3;
+        for bad in [f32::INFINITY, f32::NEG_INFINITY, f32::NAN, f32::from_bits(0xffc0_0001)] {
+            let mut u = t.clone();
+            *u.iter_mut().nth(i).unwrap() = bad;
+            cache.put(KEY, &u.view(), &json!({})).unwrap();
+            let why = corrupt(cache.get(KEY).unwrap());
+            assert!(why.contains(&format!("value {i} of the tube is not finite")), "{why}");
+        }
+        // Extremes that are finite pass.
+        t.iter_mut()
+            .take(4)
+            .zip([f32::MAX, f32::MIN, f32::MIN_POSITIVE, f32::from_bits(1)])
+            .for_each(|(a, b)| *a = b);
+        cache.put(KEY, &t.view(), &json!({})).unwrap();
+        assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Hit(h) if h.values == t));
+    }
+
+    /// Returns at most 7 bytes a call (short reads), or fails after `fail_after` bytes.
+    struct Trickle<'a> {
+        data: &'a [u8],
+        at: usize,
+        fail_after: usize,
+    }
+
+    impl Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+            if self.at >= self.fail_after {
+                return Err(io::Error::other("device gone"));
+            }
+            let n = buf.len().min(7).min(self.data.len() - self.at).min(self.fail_after - self.at);
+            buf[..n].copy_from_slice(&self.data[self.at..self.at + n]);
+            self.at += n;
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn read_payload_hashes_every_byte_in_order_on_one_or_two_threads() {
+        let data: Vec<u8> = (0..2 * READ_CHUNK + 4 * 1000).map(|i| (i % 251) as u8).collect();
+        for len in [0, 4, READ_CHUNK, READ_CHUNK + 4, 2 * READ_CHUNK, data.len()] {
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let mut out = vec![0u8; len];
+                let mut hash = Hasher::new();
+                hash.update(b"header");
+                let mut r = Trickle { data: &data, at: 0, fail_after: usize::MAX };
+                let finite = pool.install(|| read_payload(&mut r, &mut out, &mut hash)).unwrap();
+                assert_eq!(out, data[..len], "len {len}, {threads} threads");
+                let mut want = Hasher::new();
+                want.update(b"header");
+                want.update(&data[..len]);
+                assert_eq!(hash.finalize(), want.finalize(), "len {len}, {threads} threads");
+                let want_finite = data[..len]
+                    .chunks_exact(4)
+                    .all(|b| f32::from_le_bytes(b.try_into().unwrap()).is_finite());
+                assert_eq!(finite, want_finite, "len {len}");
+            }
+        }
+        // A read error in any piece is returned, not a partial success.
+        for fail_after in [3, READ_CHUNK + 1, 2 * READ_CHUNK + 9] {
+            let mut out = vec![0u8; data.len()];
+            let mut r = Trickle { data: &data, at: 0, fail_after };
+            assert!(read_payload(&mut r, &mut out, &mut Hasher::new()).is_err(), "fail after {fail_after}");
+        }
+        // A payload longer than the input is an unexpected end.
+        let mut out = vec![0u8; data.len() + 4];
+        let mut r = Trickle { data: &data, at: 0, fail_after: usize::MAX };
+        let e = read_payload(&mut r, &mut out, &mut Hasher::new()).unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::UnexpectedEof);
+    }
+
+    #[test]
+    fn all_finite_is_false_exactly_for_an_exponent_of_all_ones() {
+        let le = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        assert!(all_finite(&[]));
+        assert!(all_finite(&le(&[0.0, -0.0, 1.0, f32::MAX, f32::MIN, f32::MIN_POSITIVE, f32::from_bits(1)])));
+        for bad in [f32::INFINITY, f32::NEG_INFINITY, f32::NAN, -f32::NAN, f32::from_bits(0x7f80_0001)] {
+            for at in 0..5 {
+                let mut v = vec![1.5f32; 5];
+                v[at] = bad;
+                assert!(!all_finite(&le(&v)), "{bad} at {at}");
+            }
+        }
+        // Every exponent: only 0xff is non-finite.
+        for e in 0u32..=255 {
+            let x = f32::from_bits((e << 23) | 0x1234);
+            assert_eq!(all_finite(&le(&[x])), x.is_finite(), "exponent {e}");
+        }
     }
 
     proptest::proptest! {

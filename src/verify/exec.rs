@@ -486,6 +486,12 @@ pub(super) fn empty_tube(samples: usize, shape: &[usize], big: f32) -> ArrayD<f3
 }
 
 /// A full tube whose sample `k` is `sub`'s sample `map(k)`, and empty where `map` is `None`.
+///
+/// When `map` places `sub`'s samples in order on one run of samples (`k ↦ k − first` on
+/// `first..first + len`, as a backward corridor tube's does), `sub`'s own buffer is grown and
+/// its values moved into place: the tube and its embedding are never both in memory (on the
+/// reference grid that was up to a second 468 MB tube at a corridor pass's peak; glibc grows
+/// a buffer that large by remapping its pages, without a copy).
 pub(super) fn embed(
     sub: ArrayD<f32>,
     samples: usize,
@@ -493,6 +499,29 @@ pub(super) fn embed(
     big: f32,
     map: impl Fn(usize) -> Option<usize>,
 ) -> ArrayD<f32> {
+    let len = sub.len_of(Axis(0));
+    let n: usize = shape.iter().product();
+    let first = (0..samples).find(|&k| map(k).is_some());
+    let run = first.filter(|&f| {
+        f + len <= samples && (0..samples).all(|k| map(k) == (f..f + len).contains(&k).then(|| k - f))
+    });
+    if let Some(f) = run
+        && sub.shape()[1..] == *shape
+        && sub.is_standard_layout()
+    {
+        let (mut values, offset) = sub.into_raw_vec_and_offset();
+        let offset = offset.unwrap_or(0);
+        if offset != 0 || values.len() != len * n {
+            values = values[offset..][..len * n].to_vec();
+        }
+        // Growing at the end keeps the buffer (a large one is remapped, not copied).
+        values.resize(samples * n, big);
+        values.copy_within(0..len * n, f * n);
+        values[..f * n].fill(big);
+        let mut full = vec![samples];
+        full.extend_from_slice(shape);
+        return ArrayD::from_shape_vec(IxDyn(&full), values).expect("invariant: buffer has the tube's size");
+    }
     let mut out = empty_tube(samples, shape, big);
     for k in 0..samples {
         if let Some(s) = map(k) {
@@ -505,6 +534,70 @@ pub(super) fn embed(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ndarray::ShapeBuilder;
+
+    /// `embed` as it was before it reused `sub`'s buffer: the reference for every map.
+    fn embed_by_copy(
+        sub: &ArrayD<f32>,
+        samples: usize,
+        shape: &[usize],
+        big: f32,
+        map: impl Fn(usize) -> Option<usize>,
+    ) -> ArrayD<f32> {
+        let mut out = empty_tube(samples, shape, big);
+        for k in 0..samples {
+            if let Some(s) = map(k) {
+                out.index_axis_mut(Axis(0), k).assign(&sub.index_axis(Axis(0), s));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn embedding_in_place_gives_the_copy_bit_for_bit() {
+        let shape = [4, 3];
+        let big = 7.5f32;
+        for len in 1..=6 {
+            let sub = ArrayD::from_shape_fn(IxDyn(&[len, 4, 3]), |ix| {
+                -((ix[0] * 12 + ix[1] * 3 + ix[2]) as f32) - 0.5
+            });
+            for start in 0..=(6 - len) {
+                let shift = |k: usize| (k >= start && k < start + len).then(|| k - start);
+                let want = embed_by_copy(&sub, 6, &shape, big, shift);
+                assert_eq!(embed(sub.clone(), 6, &shape, big, shift), want, "len {len} start {start}");
+                // The same run given by a Fortran-order or offset (sliced) buffer.
+                let mut f = ArrayD::zeros(IxDyn(&[len, 4, 3]).f());
+                f.assign(&sub);
+                assert_eq!(embed(f, 6, &shape, big, shift), want);
+                let mut wide = ArrayD::from_elem(IxDyn(&[len + 2, 4, 3]), 1.0f32);
+                wide.slice_axis_mut(Axis(0), ndarray::Slice::from(1..len + 1)).assign(&sub);
+                wide.slice_axis_inplace(Axis(0), ndarray::Slice::from(1..len + 1));
+                assert_eq!(embed(wide, 6, &shape, big, shift), want);
+            }
+        }
+        // Maps that are not one run in order take the general path: reversed, with a gap,
+        // repeated, cut short, or none at all.
+        let sub = ArrayD::from_shape_fn(IxDyn(&[3, 4, 3]), |ix| (ix[0] * 100 + ix[1] * 10 + ix[2]) as f32);
+        let maps: [&dyn Fn(usize) -> Option<usize>; 5] = [
+            &|k| (k < 3).then(|| 2 - k),
+            &|k| match k {
+                0 => Some(0),
+                2 => Some(1),
+                3 => Some(2),
+                _ => None,
+            },
+            &|k| (k < 4).then_some(0),
+            &|k| (k >= 1 && k < 3).then(|| k - 1),
+            &|_| None,
+        ];
+        for (i, map) in maps.iter().enumerate() {
+            assert_eq!(
+                embed(sub.clone(), 6, &shape, big, map),
+                embed_by_copy(&sub, 6, &shape, big, map),
+                "map {i}"
+            );
+        }
+    }
 
     #[test]
     fn reversed_dynamics_negate_every_coefficient() {

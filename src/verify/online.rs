@@ -144,8 +144,7 @@ impl Exec<'_> {
                     (Some("online"), Some(t_a), Some(t_b)) if t_a <= t_b && t_b < self.samples => {
                         expected[0] = t_b + 1;
                         if t.values.shape() == expected.as_slice() {
-                            let mut sat = off.clone();
-                            sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..t_b + 1)).assign(&t.values);
+                            let sat = over_offline(t.values, off);
                             let secs = started.elapsed();
                             self.progress.cached(&v.name, PassKind::Online, secs);
                             let seconds = secs.as_secs_f64();
@@ -199,10 +198,37 @@ impl Exec<'_> {
             constraint: Some(&cs),
             terminal: Some(seed),
         })?;
-        let mut sat = (**off).clone();
-        sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..kb + 1)).assign(&sub);
+        let sat = over_offline(sub, off);
         Ok(Some(OnlinePass { sat: Arc::new(sat), t_a: ka, t_b: kb, seconds }))
     }
+}
+
+/// The satisfaction tube of a cached online segment: `segment` (samples `0..=t_b`, the
+/// offline tube's shape otherwise; the caller checked it) followed by the offline tube's
+/// samples after `t_b`: the values of `off` with its first samples replaced. The segment's
+/// own buffer is extended in place, so neither the segment nor the whole of `off` is copied
+/// a second time (it used to be a clone of `off`, overwritten).
+pub(super) fn over_offline(segment: ArrayD<f32>, off: &ArrayD<f32>) -> ArrayD<f32> {
+    let head = segment.len();
+    let Some(all) = off.as_slice().filter(|a| head <= a.len()) else {
+        let mut sat = off.clone();
+        sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..segment.len_of(Axis(0)))).assign(&segment);
+        return sat;
+    };
+    let mut values = if segment.is_standard_layout() {
+        let (values, offset) = segment.into_raw_vec_and_offset();
+        if offset.unwrap_or(0) == 0 && values.len() == head {
+            values
+        } else {
+            values[offset.unwrap_or(0)..][..head].to_vec()
+        }
+    } else {
+        segment.iter().copied().collect()
+    };
+    values.reserve_exact(all.len() - head);
+    values.extend_from_slice(&all[head..]);
+    ArrayD::from_shape_vec(off.raw_dim(), values)
+        .expect("invariant: the segment has the offline tube's shape but for its first axis")
 }
 
 /// The result of [`Exec::online_pass`]: the satisfaction tube, the samples `t_a`, `t_b`, and
@@ -220,4 +246,48 @@ pub(super) struct OnlinePass {
 pub(super) struct OnlineInputs {
     pub(super) offline: NodeId,
     pub(super) target: NodeId,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::over_offline;
+    use ndarray::{Array, ArrayD, Axis, IxDyn, ShapeBuilder, Slice};
+
+    fn reference(segment: &ArrayD<f32>, off: &ArrayD<f32>) -> ArrayD<f32> {
+        let mut sat = off.clone();
+        sat.slice_axis_mut(Axis(0), Slice::from(0..segment.len_of(Axis(0)))).assign(segment);
+        sat
+    }
+
+    #[test]
+    fn a_segment_over_the_offline_tube_is_the_offline_tube_with_its_first_samples_replaced() {
+        let off = Array::from_shape_fn(IxDyn(&[6, 4, 3]), |ix| (ix[0] * 100 + ix[1] * 10 + ix[2]) as f32);
+        for head in 1..=6 {
+            let segment = Array::from_shape_fn(IxDyn(&[head, 4, 3]), |ix| {
+                -1.0 - (ix[0] * 12 + ix[1] * 3 + ix[2]) as f32
+            });
+            let want = reference(&segment, &off);
+            let got = over_offline(segment.clone(), &off);
+            assert_eq!(got, want, "head {head}");
+            assert!(got.is_standard_layout());
+            // A segment in another memory layout (transposed twice) or sliced out of a larger
+            // buffer gives the same values.
+            let mut f = Array::zeros(IxDyn(&[head, 4, 3]).f());
+            f.assign(&segment);
+            assert_eq!(over_offline(f, &off), want);
+            let mut big = Array::from_elem(IxDyn(&[head + 1, 4, 3]), 7.0f32);
+            big.slice_axis_mut(Axis(0), Slice::from(1..)).assign(&segment);
+            big.slice_axis_inplace(Axis(0), Slice::from(1..));
+            assert_eq!(over_offline(big, &off), want);
+        }
+        // An offline tube that is not contiguous takes the general path.
+        let mut wide = Array::from_elem(IxDyn(&[6, 4, 6]), 0.0f32);
+        wide.slice_axis_mut(Axis(2), Slice::from(0..3)).assign(&off);
+        let view = wide.slice_axis(Axis(2), Slice::from(0..3)).to_owned();
+        let strided = wide.slice_axis(Axis(2), Slice::from(0..3));
+        let segment = Array::from_elem(IxDyn(&[2, 4, 3]), -5.0f32);
+        let mut off2: ArrayD<f32> = Array::from_elem(IxDyn(&[6, 4, 3]).f(), 0.0);
+        off2.assign(&strided);
+        assert_eq!(over_offline(segment.clone(), &off2), reference(&segment, &view));
+    }
 }
