@@ -189,15 +189,49 @@ pub(crate) fn planes<T: Real, S: Stencil>(
     }
 }
 
+/// Which accumulators of a plane hold a value so far: bit 0 the Hamiltonian term, bit 1 the
+/// dissipation, bit `2 + j` control `j`'s switching term, bit `2 + nu + k` disturbance `k`'s.
+/// An accumulator's first contribution is written as `0 + p·c`, exactly what adding it to a
+/// zeroed buffer gives (signed zeros included: `0 + (−0) = +0`), so no plane buffer is zeroed
+/// per plane; one that no axis contributes to is zeroed at the end.
+#[derive(Clone, Copy)]
+struct Written(u64);
+
+impl Written {
+    /// The most accumulators the mask tracks; with more inputs every buffer is zeroed up front
+    /// and counted as written.
+    const MAX: usize = 64;
+    const HAM: usize = 0;
+    const DISS: usize = 1;
+
+    #[inline(always)]
+    fn has(self, bit: usize) -> bool {
+        self.0 >> bit & 1 == 1
+    }
+}
+
+/// `acc += p·c`, or `acc = 0 + p·c` when `acc` holds nothing yet (bit `bit` of `written`).
 #[inline(always)]
-fn add_product<T: Real>(acc: &mut [T], p: &[T], c: RowCoef<'_, T>) {
+fn add_product<T: Real>(acc: &mut [T], p: &[T], c: RowCoef<'_, T>, written: &mut Written, bit: usize) {
     let n = acc.len();
     let p = &p[..n];
+    let first = !written.has(bit);
     match c {
-        RowCoef::Zero => {}
+        RowCoef::Zero => return,
+        RowCoef::Scalar(s) if first => {
+            for j in 0..n {
+                acc[j] = T::ZERO + p[j] * s;
+            }
+        }
         RowCoef::Scalar(s) => {
             for j in 0..n {
                 acc[j] += p[j] * s;
+            }
+        }
+        RowCoef::Slice(s) if first => {
+            let s = &s[..n];
+            for j in 0..n {
+                acc[j] = T::ZERO + p[j] * s[j];
             }
         }
         RowCoef::Slice(s) => {
@@ -206,6 +240,38 @@ fn add_product<T: Real>(acc: &mut [T], p: &[T], c: RowCoef<'_, T>) {
                 acc[j] += p[j] * s[j];
             }
         }
+    }
+    written.0 |= 1 << bit;
+}
+
+/// The Hamiltonian terms of one axis's central gradient `pb` (and of `dp`, the jump, for the
+/// dissipation unless `fused_diss`: the stencil has added it already).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn accumulate<T: Real>(
+    dy: &Dynamics<T>,
+    axis: usize,
+    outer: &[usize],
+    pb: &[T],
+    dp: Option<&[T]>,
+    ham: &mut [T],
+    diss: &mut [T],
+    su: &mut [T],
+    sw: &mut [T],
+    written: &mut Written,
+) {
+    let len = pb.len();
+    add_product(ham, pb, dy.f[axis].plane(outer, len), written, Written::HAM);
+    if let Some(dp) = dp {
+        add_product(diss, dp, dy.alpha[axis].plane(outer, len), written, Written::DISS);
+    }
+    let nu = dy.controls.len();
+    for (j, col) in dy.controls.iter().enumerate() {
+        add_product(&mut su[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len), written, 2 + j);
+    }
+    for (j, col) in dy.disturbances.iter().enumerate() {
+        let bit = 2 + nu + j;
+        add_product(&mut sw[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len), written, bit);
     }
 }
 
@@ -225,21 +291,19 @@ fn fused<T: Real, S: Stencil>(
     diss: &mut [T],
     su: &mut [T],
     sw: &mut [T],
+    written: &mut Written,
 ) {
     let len = pb.len();
     match dy.alpha[axis].plane(outer, len) {
-        RowCoef::Slice(alpha) => S::row_fused(nb, inv_dx, pb, dp, alpha, diss),
-        other => {
-            S::row(nb, inv_dx, pb, dp);
-            add_product(diss, dp, other);
+        RowCoef::Slice(alpha) => {
+            S::row_fused(nb, inv_dx, pb, dp, alpha, diss, !written.has(Written::DISS));
+            written.0 |= 1 << Written::DISS;
+            accumulate(dy, axis, outer, pb, None, ham, diss, su, sw, written);
         }
-    }
-    add_product(ham, pb, dy.f[axis].plane(outer, len));
-    for (j, col) in dy.controls.iter().enumerate() {
-        add_product(&mut su[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len));
-    }
-    for (j, col) in dy.disturbances.iter().enumerate() {
-        add_product(&mut sw[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len));
+        _ => {
+            S::row(nb, inv_dx, pb, dp);
+            accumulate(dy, axis, outer, pb, Some(dp), ham, diss, su, sw, written);
+        }
     }
 }
 
@@ -282,22 +346,14 @@ fn plane<T: Real, S: Stencil>(
     let outer_dims = lay.plane_strides.len();
     let outer = &outer[..outer_dims];
     let me = &w[p * len..(p + 1) * len];
-    ham.fill(T::ZERO);
-    diss.fill(T::ZERO);
-    su.fill(T::ZERO);
-    sw.fill(T::ZERO);
-
-    let accumulate =
-        |axis: usize, pb: &[T], dp: &[T], ham: &mut [T], diss: &mut [T], su: &mut [T], sw: &mut [T]| {
-            add_product(ham, pb, dy.f[axis].plane(outer, len));
-            add_product(diss, dp, dy.alpha[axis].plane(outer, len));
-            for (j, col) in dy.controls.iter().enumerate() {
-                add_product(&mut su[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len));
-            }
-            for (j, col) in dy.disturbances.iter().enumerate() {
-                add_product(&mut sw[j * len..(j + 1) * len], pb, col.coef[axis].plane(outer, len));
-            }
-        };
+    let (nu, nw) = (dy.controls.len(), dy.disturbances.len());
+    let mut written = Written(0);
+    if 2 + nu + nw > Written::MAX {
+        for buf in [&mut ham[..], &mut diss[..], &mut su[..], &mut sw[..]] {
+            buf.fill(T::ZERO);
+        }
+        written = Written(u64::MAX);
+    }
 
     // Outer axes: neighbours are whole planes of `w` (or wrapped planes, or ghost planes).
     for a in 0..outer_dims {
@@ -336,7 +392,7 @@ fn plane<T: Real, S: Stencil>(
                 &ghosts[slot * len..(slot + 1) * len]
             };
         }
-        fused::<T, S>(dy, a, outer, &nb, lay.inv_dx[a], pb, dp, ham, diss, su, sw);
+        fused::<T, S>(dy, a, outer, &nb, lay.inv_dx[a], pb, dp, ham, diss, su, sw, &mut written);
     }
 
     // Second-to-last axis: row-shifted slices of the plane padded with g ghost rows each side.
@@ -367,7 +423,7 @@ fn plane<T: Real, S: Stencil>(
         for (slot, r) in nb.iter_mut().enumerate().take(2 * g + 1) {
             *r = &padr[slot * n..slot * n + len];
         }
-        fused::<T, S>(dy, a, outer, &nb, lay.inv_dx[a], pb, dp, ham, diss, su, sw);
+        fused::<T, S>(dy, a, outer, &nb, lay.inv_dx[a], pb, dp, ham, diss, su, sw, &mut written);
     }
 
     // Last axis: shifted slices of the plane padded per row; derivatives are computed on the
@@ -403,11 +459,24 @@ fn plane<T: Real, S: Stencil>(
             pb[i * n..(i + 1) * n].copy_from_slice(&pbc[i * w2..i * w2 + n]);
             dp[i * n..(i + 1) * n].copy_from_slice(&dpc[i * w2..i * w2 + n]);
         }
-        accumulate(a, pb, dp, ham, diss, su, sw);
+        accumulate(dy, a, outer, pb, Some(dp), ham, diss, su, sw, &mut written);
     }
 
     // Bang-bang inputs at p̄: a minimizing control takes lo where (p̄ᵀG)_j > 0, else hi (ties
     // give hi); a maximizing disturbance takes lo where (p̄ᵀH)_k < 0, else hi.
+    // Accumulators no axis contributed to hold zero (an input that moves nothing).
+    if !written.has(Written::HAM) {
+        ham.fill(T::ZERO);
+    }
+    if !written.has(Written::DISS) {
+        diss.fill(T::ZERO);
+    }
+    for j in 0..nu + nw {
+        if !written.has(2 + j) {
+            let buf = if j < nu { &mut su[j * len..(j + 1) * len] } else { &mut sw[(j - nu) * len..(j - nu + 1) * len] };
+            buf.fill(T::ZERO);
+        }
+    }
     let ham = &mut ham[..len];
     for (j, col) in dy.controls.iter().enumerate() {
         let s = &su[j * len..(j + 1) * len];

@@ -21,7 +21,8 @@ pub(crate) trait Stencil {
     fn row<T: Real>(rows: &[&[T]; MAX_ROWS], inv_dx: T, pb: &mut [T], dp: &mut [T]);
 
     /// As [`Stencil::row`], but accumulating the dissipation `diss += alpha·(p⁺ − p⁻)` instead
-    /// of writing the jump (`dp` is scratch).
+    /// of writing the jump (`dp` is scratch); with `first`, `diss = 0 + alpha·(p⁺ − p⁻)` (what
+    /// adding to zero gives, bit for bit).
     #[inline(always)]
     fn row_fused<T: Real>(
         rows: &[&[T]; MAX_ROWS],
@@ -30,12 +31,19 @@ pub(crate) trait Stencil {
         dp: &mut [T],
         alpha: &[T],
         diss: &mut [T],
+        first: bool,
     ) {
         Self::row(rows, inv_dx, pb, dp);
         let n = pb.len();
         let (dp, alpha, diss) = (&dp[..n], &alpha[..n], &mut diss[..n]);
-        for j in 0..n {
-            diss[j] += alpha[j] * dp[j];
+        if first {
+            for j in 0..n {
+                diss[j] = T::ZERO + alpha[j] * dp[j];
+            }
+        } else {
+            for j in 0..n {
+                diss[j] += alpha[j] * dp[j];
+            }
         }
     }
 }
@@ -128,7 +136,20 @@ impl Stencil for Weno3 {
         _dp: &mut [T],
         alpha: &[T],
         diss: &mut [T],
+        first: bool,
     ) {
+        if first {
+            weno3_fused::<T, true>(rows, s, pb, alpha, diss);
+        } else {
+            weno3_fused::<T, false>(rows, s, pb, alpha, diss);
+        }
+    }
+}
+
+/// WENO3's fused row: `pb` and `diss (+)= alpha·(p⁺ − p⁻)` (`FIRST`: `diss = 0 + …`).
+#[inline(always)]
+fn weno3_fused<T: Real, const FIRST: bool>(rows: &[&[T]; MAX_ROWS], s: T, pb: &mut [T], alpha: &[T], diss: &mut [T]) {
+    {
         let n = pb.len();
         let (rm2, rm1, r0, rp1, rp2) =
             (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n], &rows[4][..n]);
@@ -154,7 +175,8 @@ impl Stencil for Weno3 {
             let l = nl * dr * inv;
             let r = nr * dl * inv;
             pb[j] = (l + r) * half;
-            diss[j] += alpha[j] * (r - l);
+            let acc = if FIRST { T::ZERO } else { diss[j] };
+            diss[j] = acc + alpha[j] * (r - l);
         }
     }
 }
