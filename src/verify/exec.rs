@@ -562,7 +562,7 @@ mod tests {
                 -((ix[0] * 12 + ix[1] * 3 + ix[2]) as f32) - 0.5
             });
             for start in 0..=(6 - len) {
-                let shift = |k: usize| (k >= start && k < start + len).then(|| k - start);
+                let shift = |k: usize| (start..start + len).contains(&k).then(|| k - start);
                 let want = embed_by_copy(&sub, 6, &shape, big, shift);
                 assert_eq!(embed(sub.clone(), 6, &shape, big, shift), want, "len {len} start {start}");
                 // The same run given by a Fortran-order or offset (sliced) buffer.
@@ -587,7 +587,7 @@ mod tests {
                 _ => None,
             },
             &|k| (k < 4).then_some(0),
-            &|k| (k >= 1 && k < 3).then(|| k - 1),
+            &|k| (1..3).contains(&k).then(|| k - 1),
             &|_| None,
         ];
         for (i, map) in maps.iter().enumerate() {
