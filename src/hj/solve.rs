@@ -8,6 +8,7 @@ use super::stencil::{Eno2, Stencil, Upwind1, Weno3, Weno5};
 use super::{Dynamics, Grid, Real, Scheme, SolveError, SolverSettings, TimeIntegrator, Tube};
 use crate::model::TimeSpec;
 use ndarray::{ArrayD, ArrayViewD, IxDyn};
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// A target or constraint surface: fixed, or given per output sample.
@@ -88,8 +89,9 @@ fn to_internal<T: Real>(a: ArrayViewD<'_, T>, perm: &[usize]) -> Vec<T> {
 /// `dst` (C-order, axes `perm[0], perm[1], ...` of `src`) from `src` (C-order, shape `shape`):
 /// `dst[i_0, i_1, ...] = src[j]` with `j_{perm[k]} = i_k`. A strided gather along the last
 /// destination axis under an odometer over the others (ndarray's generic permuted iterator
-/// costs several times more per element, and this runs for every output sample).
-fn permute_into<T: Copy>(src: &[T], shape: &[usize], perm: &[usize], dst: &mut [T]) {
+/// costs several times more per element, and this runs for every output sample), on all
+/// threads: each block of destination rows starts its odometer at its first row.
+fn permute_into<T: Copy + Send + Sync>(src: &[T], shape: &[usize], perm: &[usize], dst: &mut [T]) {
     let d = shape.len();
     debug_assert_eq!(src.len(), dst.len());
     let mut src_strides = vec![1usize; d];
@@ -103,22 +105,35 @@ fn permute_into<T: Copy>(src: &[T], shape: &[usize], perm: &[usize], dst: &mut [
     let dshape: Vec<usize> = perm.iter().map(|&a| shape[a]).collect();
     let dstr: Vec<usize> = perm.iter().map(|&a| src_strides[a]).collect();
     let (n, step) = (dshape[d - 1], dstr[d - 1]);
-    let mut idx = vec![0usize; d - 1];
-    let mut base = 0usize;
-    for row in dst.chunks_exact_mut(n) {
-        for (j, x) in row.iter_mut().enumerate() {
-            *x = src[base + j * step];
-        }
-        for a in (0..d - 1).rev() {
-            idx[a] += 1;
-            base += dstr[a];
-            if idx[a] < dshape[a] {
-                break;
-            }
-            base -= dstr[a] * dshape[a];
-            idx[a] = 0;
-        }
+    if n == 0 {
+        return;
     }
+    // About 64 Ki values per block.
+    let rows_per_block = (65536 / n).max(1);
+    dst.par_chunks_mut(rows_per_block * n).enumerate().for_each(|(blk, out)| {
+        // The odometer at the block's first row (mixed radix over the outer destination axes).
+        let mut idx = vec![0usize; d - 1];
+        let mut rem = blk * rows_per_block;
+        for a in (0..d - 1).rev() {
+            idx[a] = rem % dshape[a];
+            rem /= dshape[a];
+        }
+        let mut base: usize = idx.iter().zip(&dstr).map(|(i, s)| i * s).sum();
+        for row in out.chunks_exact_mut(n) {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = src[base + j * step];
+            }
+            for a in (0..d - 1).rev() {
+                idx[a] += 1;
+                base += dstr[a];
+                if idx[a] < dshape[a] {
+                    break;
+                }
+                base -= dstr[a] * dshape[a];
+                idx[a] = 0;
+            }
+        }
+    });
 }
 
 /// A field resolved to contiguous internal-order data for one sample.
@@ -270,7 +285,7 @@ pub fn solve<T: Real>(
         }
     }
     let check_finite = |v: &[T], k: usize| -> Result<(), SolveError> {
-        let count = v.iter().filter(|x| !x.is_finite()).count();
+        let count = v.par_iter().filter(|x| !x.is_finite()).count();
         if count > 0 {
             return Err(SolveError::NonFinite { sample: k, time: times.sample(k), count });
         }
@@ -379,7 +394,7 @@ pub fn solve<T: Real>(
 /// Whether two arrays hold the same values bit for bit (`-0.0` and `0.0` differ, as they may in
 /// later arithmetic).
 fn same_bits<T: Real>(a: &[T], b: &[T]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+    a.len() == b.len() && a.par_iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 /// [`same_bits`] for an optional surface against the one kept from an earlier interval (an
@@ -464,6 +479,17 @@ mod tests {
             permute_into(&src, &shape, &perm, &mut got);
             assert_eq!(got, want, "{perm:?}");
             assert_eq!(to_internal(a.view(), &perm), want);
+        }
+        // Large enough for many blocks of rows (each restarts the odometer mid-array), with a
+        // row length that does not divide the block size.
+        let shape = [9usize, 37, 13, 83];
+        let src: Vec<f32> = (0..shape.iter().product::<usize>()).map(|i| i as f32).collect();
+        let a = ArrayViewD::from_shape(IxDyn(&shape), &src).unwrap();
+        for perm in [[3, 0, 2, 1], [1, 2, 3, 0], [0, 1, 3, 2]] {
+            let want: Vec<f32> = a.view().permuted_axes(IxDyn(&perm)).iter().copied().collect();
+            let mut got = vec![0.0; src.len()];
+            permute_into(&src, &shape, &perm, &mut got);
+            assert_eq!(got, want, "{perm:?}");
         }
         // A non-contiguous view takes ndarray's path and agrees.
         let t = a.view().reversed_axes();

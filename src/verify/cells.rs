@@ -26,30 +26,111 @@ use rayon::prelude::*;
 /// In place: `a[i] ← min over the corners of the cell whose lowest corner is node i`. On a
 /// non-periodic axis the last node starts no cell: its value becomes `+∞`.
 pub fn cell_min(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool]) {
-    for (ax, &p) in periodic.iter().enumerate() {
-        for mut lane in a.lanes_mut(Axis(ax)) {
-            let n = lane.len();
-            let first = lane[0];
-            for i in 0..n - 1 {
-                lane[i] = lane[i].min(lane[i + 1]);
+    let shape = a.shape().to_vec();
+    match a.as_slice_mut() {
+        Some(data) => {
+            for (ax, &p) in periodic.iter().enumerate() {
+                blocked_pass(data, &shape, ax, p, Pass::Cell);
             }
-            lane[n - 1] = if p { lane[n - 1].min(first) } else { f32::INFINITY };
         }
+        None => lane_passes(a, periodic, Pass::Cell),
     }
 }
 
 /// In place: `a[i] ← min over the cells node i is a corner of` (the inverse spreading of
 /// [`cell_min`]: `a` holds one value per cell, indexed by its lowest corner).
 pub fn node_min(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool]) {
+    let shape = a.shape().to_vec();
+    match a.as_slice_mut() {
+        Some(data) => {
+            for (ax, &p) in periodic.iter().enumerate() {
+                blocked_pass(data, &shape, ax, p, Pass::Node);
+            }
+        }
+        None => lane_passes(a, periodic, Pass::Node),
+    }
+}
+
+/// One of the two separable passes along an axis.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Pass {
+    /// `x_i ← min(x_i, x_{i+1})`; the last node gets `min(x_{n−1}, x_0)` (periodic) or `+∞`.
+    Cell,
+    /// `x_i ← min(x_i, x_{i−1})`, from the last node down; the first gets `min(x_0, x_{n−1})`
+    /// (periodic, with the old `x_{n−1}`) or keeps its value.
+    Node,
+}
+
+/// `pass` along every axis of `a` on its lanes (any memory layout): the definition the blocked
+/// passes reproduce bit for bit (same operations, same operand order).
+fn lane_passes(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool], pass: Pass) {
     for (ax, &p) in periodic.iter().enumerate() {
         for mut lane in a.lanes_mut(Axis(ax)) {
             let n = lane.len();
-            let last = lane[n - 1];
-            for i in (1..n).rev() {
-                lane[i] = lane[i].min(lane[i - 1]);
+            match pass {
+                Pass::Cell => {
+                    let first = lane[0];
+                    for i in 0..n - 1 {
+                        lane[i] = lane[i].min(lane[i + 1]);
+                    }
+                    lane[n - 1] = if p { lane[n - 1].min(first) } else { f32::INFINITY };
+                }
+                Pass::Node => {
+                    let last = lane[n - 1];
+                    for i in (1..n).rev() {
+                        lane[i] = lane[i].min(lane[i - 1]);
+                    }
+                    if p {
+                        lane[0] = lane[0].min(last);
+                    }
+                }
             }
-            if p {
-                lane[0] = lane[0].min(last);
+        }
+    }
+}
+
+/// `pass` along axis `ax` of C-order `data` of `shape`, as whole contiguous rows: the array is
+/// `outer × n × inner` around the axis, and each step combines two rows of `inner` values
+/// (vectorized), instead of walking one strided lane at a time. Same values as
+/// [`lane_passes`], bit for bit.
+fn blocked_pass(data: &mut [f32], shape: &[usize], ax: usize, periodic: bool, pass: Pass) {
+    let n = shape[ax];
+    let inner: usize = shape[ax + 1..].iter().product();
+    if n == 0 || inner == 0 {
+        return;
+    }
+    let block = n * inner;
+    let mut wrap = vec![0f32; inner];
+    for blk in data.chunks_exact_mut(block) {
+        match pass {
+            Pass::Cell => {
+                if periodic {
+                    wrap.copy_from_slice(&blk[..inner]);
+                }
+                for i in 0..n - 1 {
+                    let (lo, hi) = blk.split_at_mut((i + 1) * inner);
+                    let (row, next) = (&mut lo[i * inner..], &hi[..inner]);
+                    row.iter_mut().zip(next).for_each(|(x, &y)| *x = x.min(y));
+                }
+                let last = &mut blk[(n - 1) * inner..];
+                if periodic {
+                    last.iter_mut().zip(&wrap).for_each(|(x, &y)| *x = x.min(y));
+                } else {
+                    last.fill(f32::INFINITY);
+                }
+            }
+            Pass::Node => {
+                if periodic {
+                    wrap.copy_from_slice(&blk[(n - 1) * inner..]);
+                }
+                for i in (1..n).rev() {
+                    let (lo, hi) = blk.split_at_mut(i * inner);
+                    let (prev, row) = (&lo[(i - 1) * inner..], &mut hi[..inner]);
+                    row.iter_mut().zip(prev).for_each(|(x, &y)| *x = x.min(y));
+                }
+                if periodic {
+                    blk[..inner].iter_mut().zip(&wrap).for_each(|(x, &y)| *x = x.min(y));
+                }
             }
         }
     }
@@ -178,6 +259,44 @@ mod tests {
             let node: Vec<usize> = (0..d).map(|a| ix[a]).collect();
             nbh_min(f, &node).max(nbh_min(b, &node))
         })
+    }
+
+    #[test]
+    fn blocked_passes_equal_the_lane_passes_bit_for_bit() {
+        // Every axis position, periodic and not, with ±0 and repeated values; a non-contiguous
+        // view takes the lane path and must agree as well.
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let v = ((seed >> 40) % 7) as f32 - 3.0;
+            if v == 0.0 && seed & 1 == 1 { -0.0 } else { v * 0.25 }
+        };
+        for shape in [vec![7usize], vec![4, 5], vec![3, 1, 4], vec![2, 3, 4, 5], vec![5, 2, 1, 3, 2]] {
+            let d = shape.len();
+            let a = Array::from_shape_fn(IxDyn(&shape), |_| rnd());
+            for mask in 0..(1u32 << d) {
+                let periodic: Vec<bool> = (0..d).map(|k| mask >> k & 1 == 1).collect();
+                for pass in [Pass::Cell, Pass::Node] {
+                    let mut want = a.clone();
+                    lane_passes(&mut want.view_mut(), &periodic, pass);
+                    let mut got = a.clone();
+                    match pass {
+                        Pass::Cell => cell_min(&mut got.view_mut(), &periodic),
+                        Pass::Node => node_min(&mut got.view_mut(), &periodic),
+                    }
+                    let same = got.iter().zip(want.iter()).all(|(x, y)| x.to_bits() == y.to_bits());
+                    assert!(same, "{shape:?} {periodic:?} {pass:?}");
+                }
+            }
+        }
+        let a = Array::from_shape_fn(IxDyn(&[4, 6]), |_| rnd());
+        let mut t = a.t().to_owned();
+        let mut v = a.clone();
+        let mut view = v.view_mut().reversed_axes();
+        assert!(view.as_slice_mut().is_none());
+        cell_min(&mut view, &[true, false]);
+        cell_min(&mut t.view_mut(), &[true, false]);
+        assert!(view.iter().zip(t.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
     }
 
     #[test]
