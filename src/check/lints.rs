@@ -312,12 +312,18 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
                 .with_note(
                     "a tube that must stay in it erodes: a verdict may be infeasible because of the grid",
                 )
-                .with_help(format!(
-                    "use at least {} nodes on `{}` (cells of {} {unit} or less), or widen the set",
-                    nodes_for(a, width / 2.0),
-                    st.name,
-                    fmt(width / 2.0)
-                )),
+                .with_help(match nodes_for(a, width / 2.0) {
+                    Some(n) => format!(
+                        "use at least {n} nodes on `{}` (cells of {} {unit} or less), or widen the set",
+                        st.name,
+                        fmt(width / 2.0)
+                    ),
+                    None => format!(
+                        "widen the set: cells of {} {unit} on `{}` would take more than {MAX_SUGGESTED_NODES} nodes",
+                        fmt(width / 2.0),
+                        st.name
+                    ),
+                }),
             );
         }
     }
@@ -565,27 +571,41 @@ pub fn resolution_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnosti
                 )
                 .with_primary(head(md.grid_span), format!("`{}` is kept {} m more away (half a cell diagonal)", v.name, fmt(diag)))
                 .with_note("verdicts stay sound, but a lower-priority vehicle may be infeasible only because the grid is coarse")
-                .with_help(format!(
-                    "use at least {} nodes on `{}` and {} on `{}` for cells no wider than {} m",
-                    nodes_for(&md.grid.axes[px], physical),
-                    md.model.states[px].name,
-                    nodes_for(&md.grid.axes[py], physical),
-                    md.model.states[py].name,
-                    fmt(physical)
-                )),
+                .with_help(match (nodes_for(&md.grid.axes[px], physical), nodes_for(&md.grid.axes[py], physical)) {
+                    (Some(nx), Some(ny)) => format!(
+                        "use at least {nx} nodes on `{}` and {ny} on `{}` for cells no wider than {} m",
+                        md.model.states[px].name,
+                        md.model.states[py].name,
+                        fmt(physical)
+                    ),
+                    _ => format!(
+                        "cells no wider than {} m would take more than {MAX_SUGGESTED_NODES} nodes on an axis: \
+                         the clearance or the footprints are too small to be resolved by any grid",
+                        fmt(physical)
+                    ),
+                }),
             );
         }
     }
     out
 }
 
-/// Nodes an axis needs for a spacing of at most `h`.
-fn nodes_for(a: &crate::model::GridAxis, h: f64) -> usize {
+/// Most nodes on one axis that a help line suggests: beyond it no grid islc can hold in memory
+/// would do, and the help says what to change instead.
+const MAX_SUGGESTED_NODES: usize = 1 << 20;
+
+/// Nodes an axis needs for a spacing of at most `h`; `None` when that is more than
+/// [`MAX_SUGGESTED_NODES`] (a width or distance tiny against the axis, e.g. `1e-300 m`).
+fn nodes_for(a: &crate::model::GridAxis, h: f64) -> Option<usize> {
     if h <= 0.0 {
-        return a.n;
+        return Some(a.n);
     }
-    let cells = ((a.hi - a.lo) / h).ceil() as usize;
-    if a.periodic { cells.max(2) } else { cells + 1 }
+    let cells = ((a.hi - a.lo) / h).ceil();
+    if !(cells < MAX_SUGGESTED_NODES as f64) {
+        return None;
+    }
+    let cells = cells as usize;
+    Some(if a.periodic { cells.max(2) } else { cells + 1 })
 }
 
 /// The higher-priority vehicles a specification's `conflict(..)` atoms name.
@@ -604,4 +624,27 @@ fn conflicts(f: &super::hir::Formula) -> Vec<super::hir::VehicleId> {
     out.sort_unstable();
     out.dedup();
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{MAX_SUGGESTED_NODES, nodes_for};
+    use crate::model::GridAxis;
+
+    #[test]
+    fn suggested_node_counts_are_exact_and_bounded() {
+        let a = GridAxis { lo: -2.0, hi: 2.0, n: 21, periodic: false };
+        assert_eq!(nodes_for(&a, 0.2), Some(21));
+        assert_eq!(nodes_for(&a, 0.1), Some(41));
+        assert_eq!(nodes_for(&a, 0.15), Some(28));
+        assert_eq!(nodes_for(&a, 0.0), Some(21));
+        let p = GridAxis { lo: 0.0, hi: std::f64::consts::TAU, n: 11, periodic: true };
+        assert_eq!(nodes_for(&p, 1.0), Some(7));
+        assert_eq!(nodes_for(&p, 100.0), Some(2));
+        // Distances no grid resolves give no count (they used to overflow the addition).
+        for h in [4.0 / MAX_SUGGESTED_NODES as f64, 1e-12, 1e-300, f64::MIN_POSITIVE, f64::NAN] {
+            assert_eq!(nodes_for(&a, h), None, "{h}");
+        }
+        assert_eq!(nodes_for(&a, 4.0 / (MAX_SUGGESTED_NODES - 1) as f64), Some(MAX_SUGGESTED_NODES));
+    }
 }

@@ -765,10 +765,20 @@ impl Cx<'_> {
     }
 }
 
+/// A number for a message: at most six decimals, trailing zeros dropped; a nonzero value that
+/// would print as `0` (below about 5e-7), or one of 1e15 and more, in scientific notation
+/// (`1e-300`).
 pub fn fmt(x: f64) -> String {
+    if x.is_finite() && x.abs() >= 1e15 {
+        return format!("{x:e}");
+    }
     let s = format!("{x:.6}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" { "0".into() } else { s.to_string() }
+    match s {
+        "0" | "-0" if x != 0.0 => format!("{x:e}"),
+        "-0" => "0".into(),
+        _ => s.to_string(),
+    }
 }
 
 /// A model without states, to check sets that name no state variable.
@@ -829,5 +839,29 @@ pub fn logic_names<'e>(l: &'e Logic, idents: &mut Vec<&'e ast::Ident>, refs: &mu
             logic_names(a, idents, refs);
             logic_names(b, idents, refs);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fmt;
+
+    #[test]
+    fn numbers_in_messages_keep_six_decimals_and_never_print_a_nonzero_as_zero() {
+        assert_eq!(fmt(0.0), "0");
+        assert_eq!(fmt(-0.0), "0");
+        assert_eq!(fmt(0.257), "0.257");
+        assert_eq!(fmt(-1.5), "-1.5");
+        assert_eq!(fmt(2.0), "2");
+        assert_eq!(fmt(1e-6), "0.000001");
+        assert_eq!(fmt(6e-7), "0.000001");
+        assert_eq!(fmt(4e-7), "4e-7");
+        assert_eq!(fmt(-4e-7), "-4e-7");
+        assert_eq!(fmt(1e-300), "1e-300");
+        assert_eq!(fmt(-1e-300), "-1e-300");
+        assert_eq!(fmt(123456.5), "123456.5");
+        assert_eq!(fmt(1e15), "1e15");
+        assert_eq!(fmt(f64::MAX), "1.7976931348623157e308");
+        assert_eq!(fmt(f64::INFINITY), "inf");
     }
 }

@@ -473,7 +473,11 @@ fn plane<T: Real, S: Stencil>(
     }
     for j in 0..nu + nw {
         if !written.has(2 + j) {
-            let buf = if j < nu { &mut su[j * len..(j + 1) * len] } else { &mut sw[(j - nu) * len..(j - nu + 1) * len] };
+            let buf = if j < nu {
+                &mut su[j * len..(j + 1) * len]
+            } else {
+                &mut sw[(j - nu) * len..(j - nu + 1) * len]
+            };
             buf.fill(T::ZERO);
         }
     }

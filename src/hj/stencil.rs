@@ -148,7 +148,13 @@ impl Stencil for Weno3 {
 
 /// WENO3's fused row: `pb` and `diss (+)= alpha·(p⁺ − p⁻)` (`FIRST`: `diss = 0 + …`).
 #[inline(always)]
-fn weno3_fused<T: Real, const FIRST: bool>(rows: &[&[T]; MAX_ROWS], s: T, pb: &mut [T], alpha: &[T], diss: &mut [T]) {
+fn weno3_fused<T: Real, const FIRST: bool>(
+    rows: &[&[T]; MAX_ROWS],
+    s: T,
+    pb: &mut [T],
+    alpha: &[T],
+    diss: &mut [T],
+) {
     {
         let n = pb.len();
         let (rm2, rm1, r0, rp1, rp2) =
