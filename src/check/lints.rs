@@ -601,7 +601,7 @@ fn nodes_for(a: &crate::model::GridAxis, h: f64) -> Option<usize> {
         return Some(a.n);
     }
     let cells = ((a.hi - a.lo) / h).ceil();
-    if !(cells < MAX_SUGGESTED_NODES as f64) {
+    if cells.is_nan() || cells >= MAX_SUGGESTED_NODES as f64 {
         return None;
     }
     let cells = cells as usize;
