@@ -117,7 +117,7 @@ impl Exec<'_> {
             "vehicle": v.name,
             "scheme": self.scheme,
             "grid": self.ctx(v.model).spec,
-            "release": range(st.forward.as_ref().and_then(|f| f.2)),
+            "release": range(st.forward.as_ref().and_then(|f| f.1)),
             "arrival": range(st.arrival),
         });
         let t = f.to_tube(self.samples, &self.ctx(v.model).shape);
@@ -155,7 +155,7 @@ impl Exec<'_> {
         let mask: Vec<bool> = (0..samples).map(|k| release.nonempty_at(k, &shape, &mut buf)).collect();
         let win = window::resolve(window, &mask, step);
         let Some(w) = win else {
-            st.forward = Some((constraint, Field::Tube(Arc::new(empty_tube(samples, &shape, big))), None));
+            st.forward = Some((constraint, None));
             return Ok(Field::Tube(Arc::new(empty_tube(samples, &shape, big))));
         };
         // The arrival rule, when the plan's backward corridor tube follows.
@@ -223,10 +223,9 @@ impl Exec<'_> {
             }
             k0 = k1;
         }
-        let f = Field::Tube(Arc::new(full));
-        st.forward = Some((constraint, f.clone(), win));
+        st.forward = Some((constraint, win));
         st.arrive = arrive;
-        Ok(f)
+        Ok(Field::Tube(Arc::new(full)))
     }
 }
 
@@ -301,27 +300,28 @@ impl Exec<'_> {
         // window's start on, staying in the satisfaction set (not in the forward tube:
         // a forward tube thinner than a cell has no node, and constraining to its nodes
         // would cut admitted trajectories out; the corridor node intersects cell-wise).
-        let (fwd, start) = match &st.forward {
-            Some((c, f, Some(w))) if *c == constraint => (Some(f.clone()), w.first),
-            Some((c, _, None)) if *c == constraint => {
+        let (after_forward, start) = match st.forward {
+            Some((c, Some(w))) if c == constraint => (true, w.first),
+            Some((c, None)) if c == constraint => {
                 return Ok(Field::Tube(Arc::new(empty_tube(samples, &shape, big))));
             }
-            _ => (None, 0),
+            _ => (false, 0),
         };
         let arrive = Field::intersection(vec![tgt0, con.clone()]);
         let mut buf = vec![0f32; shape.iter().product()];
         let mask: Vec<bool> = (0..samples)
             .map(|k| {
                 k >= start
-                    && match &fwd {
-                        Some(_) => st.arrive.get(k).copied().unwrap_or(false),
-                        None => arrive.nonempty_at(k, &shape, &mut buf),
+                    && if after_forward {
+                        st.arrive.get(k).copied().unwrap_or(false)
+                    } else {
+                        arrive.nonempty_at(k, &shape, &mut buf)
                     }
             })
             .collect();
         drop(buf);
         let win = window::resolve(window, &mask, self.step);
-        if st.forward.as_ref().is_some_and(|(c, _, _)| *c == constraint) {
+        if st.forward.is_some_and(|(c, _)| c == constraint) {
             st.arrival = win;
             if win.is_none() {
                 self.warnings.push(no_arrival_warning(&v.name));

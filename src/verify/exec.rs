@@ -54,8 +54,10 @@ pub(super) struct VehicleState {
     pub(super) t_a: Option<f64>,
     pub(super) t_b: Option<f64>,
     pub(super) danger: Option<Arc<Array3<f32>>>,
-    /// The forward corridor tube: (its constraint node, value, departure window).
-    pub(super) forward: Option<(NodeId, Field, Option<SampleRange>)>,
+    /// The forward corridor tube that was solved: its constraint node and departure window.
+    /// Not its value: that stays in the plan's values only until its last reader (the corridor
+    /// node), so it is not held through the rest of the vehicle (0.44 GiB on the reference grid).
+    pub(super) forward: Option<(NodeId, Option<SampleRange>)>,
     pub(super) departure: Option<SampleRange>,
     pub(super) arrival: Option<SampleRange>,
     pub(super) corridor_seconds: f64,
