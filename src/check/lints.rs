@@ -312,18 +312,13 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
                 .with_note(
                     "a tube that must stay in it erodes: a verdict may be infeasible because of the grid",
                 )
-                .with_help(match nodes_for(a, width / 2.0) {
-                    Some(n) => format!(
-                        "use at least {n} nodes on `{}` (cells of {} {unit} or less), or widen the set",
-                        st.name,
-                        fmt(width / 2.0)
-                    ),
-                    None => format!(
-                        "widen the set: cells of {} {unit} on `{}` would take more than {MAX_SUGGESTED_NODES} nodes",
-                        fmt(width / 2.0),
-                        st.name
-                    ),
-                }),
+                .with_help(format!(
+                    "use at least {} nodes on `{}` (cells of {} {unit} or less), or widen the set",
+                    // The set is at least one cell wide here: about twice the axis's nodes.
+                    nodes_for(a, width / 2.0).unwrap_or(2 * a.n),
+                    st.name,
+                    fmt(width / 2.0)
+                )),
             );
         }
     }

@@ -204,9 +204,18 @@ impl Written {
     const HAM: usize = 0;
     const DISS: usize = 1;
 
+    /// Whether accumulator `bit` holds a value (beyond [`Written::MAX`]: always, as every
+    /// buffer was zeroed up front).
     #[inline(always)]
     fn has(self, bit: usize) -> bool {
-        self.0 >> bit & 1 == 1
+        bit >= Self::MAX || self.0 >> bit & 1 == 1
+    }
+
+    #[inline(always)]
+    fn set(&mut self, bit: usize) {
+        if bit < Self::MAX {
+            self.0 |= 1 << bit;
+        }
     }
 }
 
@@ -241,11 +250,11 @@ fn add_product<T: Real>(acc: &mut [T], p: &[T], c: RowCoef<'_, T>, written: &mut
             }
         }
     }
-    written.0 |= 1 << bit;
+    written.set(bit);
 }
 
-/// The Hamiltonian terms of one axis's central gradient `pb` (and of `dp`, the jump, for the
-/// dissipation unless `fused_diss`: the stencil has added it already).
+/// The Hamiltonian terms of one axis's central gradient `pb`, and the dissipation of `dp`, the
+/// jump, when given (`None`: the stencil has added the dissipation already).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn accumulate<T: Real>(
@@ -297,7 +306,7 @@ fn fused<T: Real, S: Stencil>(
     match dy.alpha[axis].plane(outer, len) {
         RowCoef::Slice(alpha) => {
             S::row_fused(nb, inv_dx, pb, dp, alpha, diss, !written.has(Written::DISS));
-            written.0 |= 1 << Written::DISS;
+            written.set(Written::DISS);
             accumulate(dy, axis, outer, pb, None, ham, diss, su, sw, written);
         }
         _ => {

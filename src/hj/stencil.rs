@@ -155,35 +155,33 @@ fn weno3_fused<T: Real, const FIRST: bool>(
     alpha: &[T],
     diss: &mut [T],
 ) {
-    {
-        let n = pb.len();
-        let (rm2, rm1, r0, rp1, rp2) =
-            (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n], &rows[4][..n]);
-        let (alpha, diss) = (&alpha[..n], &mut diss[..n]);
-        let (half, c15, two, eps) = (T::from_f64(0.5), T::from_f64(1.5), T::from_f64(2.0), T::from_f64(EPS));
-        for j in 0..n {
-            let dm2 = (rm1[j] - rm2[j]) * s;
-            let dm1 = (r0[j] - rm1[j]) * s;
-            let d0 = (rp1[j] - r0[j]) * s;
-            let d1 = (rp2[j] - rp1[j]) * s;
-            let a0 = -half * dm2 + c15 * dm1;
-            let a1 = half * dm1 + half * d0;
-            let a2 = c15 * d0 - half * d1;
-            let q0 = (dm1 - dm2) * (dm1 - dm2) + eps;
-            let q1 = (d0 - dm1) * (d0 - dm1) + eps;
-            let q2 = (d1 - d0) * (d1 - d0) + eps;
-            let (q0, q1, q2) = (q0 * q0, q1 * q1, q2 * q2);
-            // l = nl/dl and r = nr/dr with one division: 1/(dl·dr). The weights' denominators
-            // are ≥ ε² = 1e-12 and, for values of grid-sized magnitude, far below f32's range.
-            let (nl, dl) = (q1 * a0 + two * q0 * a1, q1 + two * q0);
-            let (nr, dr) = (two * q2 * a1 + q1 * a2, two * q2 + q1);
-            let inv = T::ONE / (dl * dr);
-            let l = nl * dr * inv;
-            let r = nr * dl * inv;
-            pb[j] = (l + r) * half;
-            let acc = if FIRST { T::ZERO } else { diss[j] };
-            diss[j] = acc + alpha[j] * (r - l);
-        }
+    let n = pb.len();
+    let (rm2, rm1, r0, rp1, rp2) =
+        (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n], &rows[4][..n]);
+    let (alpha, diss) = (&alpha[..n], &mut diss[..n]);
+    let (half, c15, two, eps) = (T::from_f64(0.5), T::from_f64(1.5), T::from_f64(2.0), T::from_f64(EPS));
+    for j in 0..n {
+        let dm2 = (rm1[j] - rm2[j]) * s;
+        let dm1 = (r0[j] - rm1[j]) * s;
+        let d0 = (rp1[j] - r0[j]) * s;
+        let d1 = (rp2[j] - rp1[j]) * s;
+        let a0 = -half * dm2 + c15 * dm1;
+        let a1 = half * dm1 + half * d0;
+        let a2 = c15 * d0 - half * d1;
+        let q0 = (dm1 - dm2) * (dm1 - dm2) + eps;
+        let q1 = (d0 - dm1) * (d0 - dm1) + eps;
+        let q2 = (d1 - d0) * (d1 - d0) + eps;
+        let (q0, q1, q2) = (q0 * q0, q1 * q1, q2 * q2);
+        // l = nl/dl and r = nr/dr with one division: 1/(dl·dr). The weights' denominators
+        // are ≥ ε² = 1e-12 and, for values of grid-sized magnitude, far below f32's range.
+        let (nl, dl) = (q1 * a0 + two * q0 * a1, q1 + two * q0);
+        let (nr, dr) = (two * q2 * a1 + q1 * a2, two * q2 + q1);
+        let inv = T::ONE / (dl * dr);
+        let l = nl * dr * inv;
+        let r = nr * dl * inv;
+        pb[j] = (l + r) * half;
+        let acc = if FIRST { T::ZERO } else { diss[j] };
+        diss[j] = acc + alpha[j] * (r - l);
     }
 }
 

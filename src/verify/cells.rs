@@ -26,28 +26,26 @@ use rayon::prelude::*;
 /// In place: `a[i] ← min over the corners of the cell whose lowest corner is node i`. On a
 /// non-periodic axis the last node starts no cell: its value becomes `+∞`.
 pub fn cell_min(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool]) {
-    let shape = a.shape().to_vec();
-    match a.as_slice_mut() {
-        Some(data) => {
-            for (ax, &p) in periodic.iter().enumerate() {
-                blocked_pass(data, &shape, ax, p, Pass::Cell);
-            }
-        }
-        None => lane_passes(a, periodic, Pass::Cell),
-    }
+    passes(a, periodic, Pass::Cell);
 }
 
 /// In place: `a[i] ← min over the cells node i is a corner of` (the inverse spreading of
 /// [`cell_min`]: `a` holds one value per cell, indexed by its lowest corner).
 pub fn node_min(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool]) {
+    passes(a, periodic, Pass::Node);
+}
+
+/// `pass` along every axis: on whole rows when `a` is contiguous in C order, on its lanes
+/// otherwise (the same values either way).
+fn passes(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool], pass: Pass) {
     let shape = a.shape().to_vec();
     match a.as_slice_mut() {
         Some(data) => {
             for (ax, &p) in periodic.iter().enumerate() {
-                blocked_pass(data, &shape, ax, p, Pass::Node);
+                blocked_pass(data, &shape, ax, p, pass);
             }
         }
-        None => lane_passes(a, periodic, Pass::Node),
+        None => lane_passes(a, periodic, pass),
     }
 }
 
