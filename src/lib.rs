@@ -46,6 +46,8 @@ pub mod fmt;
 pub mod fsread;
 pub mod hj;
 pub mod lsp;
+#[cfg(all(target_os = "linux", target_endian = "little"))]
+pub mod mapped;
 pub mod model;
 pub mod opt;
 pub mod plot;
@@ -56,3 +58,8 @@ pub mod source;
 pub mod syntax;
 pub mod tlt;
 pub mod verify;
+
+/// The system allocator, which also frees the cache's file-backed tubes ([`mapped`]).
+#[cfg(all(target_os = "linux", target_endian = "little"))]
+#[global_allocator]
+static ALLOCATOR: mapped::Allocator = mapped::Allocator;

@@ -18,7 +18,8 @@
 //! 8       4     format version, u32 little-endian (must equal FORMAT_VERSION)
 //! 12      4     header length H, u32 little-endian
 //! 16      H     header: UTF-8 JSON {"key", "dtype": "<f4", "shape": [n_times, n_1, ...],
-//!               "payload_bytes", "meta": <caller's JSON>}
+//!               "payload_bytes", "meta": <caller's JSON>}, padded with spaces so that
+//!               16 + H is a multiple of 64 (readers accept any H)
 //! 16+H    P     payload: the tube's values, f32 little-endian, C (row-major) order
 //! 16+H+P  32    BLAKE3 of every byte before it (magic, version, header, payload)
 //! ```
@@ -29,6 +30,19 @@
 //! (a writer hashes on all threads, the `rayon` feature; a reader hashes one piece of the
 //! payload while the next is read), where SHA-256 over the 2.8 GB of the reference scenario's
 //! entries dominated a second run's cache reads.
+//!
+//! # Reading in place
+//! On Linux an entry of at least [`crate::mapped::MIN_BYTES`] whose payload starts at a multiple
+//! of 4 (every entry this islc writes: the header is padded to 64) is not read but mapped
+//! ([`crate::mapped::Mapping`]): private, copy-on-write, populated from the page cache in
+//! 2 MiB pages. The checksum and the finiteness scan run over the mapping, and only once both
+//! passed does the mapping become the tube's `Vec` (the global allocator unmaps it when the
+//! tube is dropped). On the reference scenario's second run this takes the 3.3 GB of entries
+//! from ≈ 2.3 s of reading to ≈ 0.5 s. An entry written by an older islc (payload at an odd
+//! offset), a small one, or a file system that cannot map is read as before. islc never
+//! changes an entry in place (it writes a temporary file and renames it), which is what makes
+//! a mapping safe; another program truncating an entry in place while islc runs would crash it
+//! (`SIGBUS`).
 //!
 //! A file whose checksum, length, magic, version, header, dtype, shape or key does not match is
 //! reported as [`CacheLookup::Corrupt`] and never returned as data; the caller warns
@@ -78,6 +92,9 @@ pub const FORMAT_VERSION: u32 = 2;
 
 const MAGIC: &[u8; 8] = b"ISLCTUBE";
 const CHECKSUM_LEN: usize = 32;
+/// The writer pads the header so that the payload starts at a multiple of this many bytes
+/// (a cache line; at least the 4 an `f32` needs to be used in place, see [`crate::mapped`]).
+const PAYLOAD_ALIGN: usize = 64;
 /// Largest accepted header; guards against allocating for a garbage length field.
 const MAX_HEADER: u32 = 1 << 24;
 /// Longest accepted key (a SHA-512 in hex is 128 characters).
@@ -387,7 +404,10 @@ impl Cache {
         let payload_bytes = (values.len() as u64) * 4;
         let header =
             Header { key: key.to_string(), dtype: DTYPE.into(), shape, payload_bytes, meta: meta.clone() };
-        let header = serde_json::to_vec(&header).expect("invariant: a header always serializes");
+        let mut header = serde_json::to_vec(&header).expect("invariant: a header always serializes");
+        // Pad the JSON with spaces so that the payload starts at a multiple of PAYLOAD_ALIGN:
+        // a reader can then use the mapped file's bytes as the values in place.
+        header.resize((16 + header.len()).next_multiple_of(PAYLOAD_ALIGN) - 16, b' ');
         let header_len = u32::try_from(header.len()).ok().filter(|&n| n <= MAX_HEADER).ok_or_else(|| {
             CacheError::BadTube { shape: values.shape().to_vec(), reason: "metadata too large".into() }
         })?;
@@ -721,10 +741,19 @@ fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
     if let Some(problem) = size_problem(&header, header_len, file_len) {
         return invalid(problem);
     }
-    // The header was read through the buffer; the payload is read straight from the file.
-    r.seek(io::SeekFrom::Start(16 + u64::from(header_len)))?;
-    let mut file = r.into_inner();
     let count = (header.payload_bytes / 4) as usize;
+    let offset = 16 + header_len as usize;
+    #[cfg(all(target_os = "linux", target_endian = "little"))]
+    if offset.is_multiple_of(4) && header.payload_bytes >= crate::mapped::MIN_BYTES as u64 {
+        // The usual case for an entry written by this islc (its payload starts at a multiple
+        // of 64); a failed mapping (a file system without mmap) falls back to reading.
+        if let Ok(mapping) = crate::mapped::Mapping::map(r.get_ref(), file_len as usize) {
+            return verify_mapped(mapping, header, offset, count, hash);
+        }
+    }
+    // The header was read through the buffer; the payload is read straight from the file.
+    r.seek(io::SeekFrom::Start(offset as u64))?;
+    let mut file = r.into_inner();
     let Ok(mut values) = bytemuck::try_zeroed_vec::<f32>(count) else {
         return invalid(format!("a payload of {} bytes cannot be allocated", header.payload_bytes));
     };
@@ -746,6 +775,54 @@ fn read_entry(file: File, key: &str) -> Result<CachedTube, EntryError> {
         .map_err(|e| EntryError::Invalid(format!("shape error: {e}")))?;
     Ok(CachedTube { values, meta: header.meta })
 }
+
+/// Verifies an entry mapped whole ([`crate::mapped`]): its payload of `count` values at byte
+/// `offset` is fed to `hash` (which has seen every byte before it) and scanned for non-finite
+/// values in [`MAPPED_PIECE`] pieces, each hashed on all threads and then scanned while it is
+/// still in the cache; the stored checksum is compared; only then does the mapping become the
+/// tube's values.
+#[cfg(all(target_os = "linux", target_endian = "little"))]
+fn verify_mapped(
+    mapping: crate::mapped::Mapping,
+    header: Header,
+    offset: usize,
+    count: usize,
+    mut hash: Hasher,
+) -> Result<CachedTube, EntryError> {
+    use rayon::prelude::*;
+    let bytes = mapping.bytes();
+    let payload = &bytes[offset..offset + count * 4];
+    let mut finite = true;
+    for piece in payload.chunks(MAPPED_PIECE) {
+        hash.update_rayon(piece);
+        finite &= piece.par_chunks(1 << 16).map(all_finite).reduce(|| true, |a, b| a & b);
+    }
+    let stored = &bytes[offset + count * 4..];
+    if stored.len() != CHECKSUM_LEN
+        || hash.finalize() != blake3::Hash::from_bytes(stored.try_into().expect("32 bytes"))
+    {
+        return invalid("checksum mismatch (the entry was modified or damaged)");
+    }
+    if !finite {
+        let values: &[f32] = bytemuck::cast_slice(payload);
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return invalid(format!("value {i} of the tube is not finite ({})", values[i]));
+        }
+    }
+    // More mapped tubes alive than the allocator's table holds: copy this one out.
+    let values = mapping.into_vec(offset, count).unwrap_or_else(|mapping| {
+        bytemuck::cast_slice(&mapping.bytes()[offset..offset + count * 4]).to_vec()
+    });
+    let values = ArrayD::from_shape_vec(IxDyn(&header.shape), values)
+        .map_err(|e| EntryError::Invalid(format!("shape error: {e}")))?;
+    Ok(CachedTube { values, meta: header.meta })
+}
+
+/// Bytes of a mapped payload hashed, then scanned for finite values, at a time: small enough
+/// to be scanned from the last-level cache after the hash read it, large enough for the hash
+/// to split across threads.
+#[cfg_attr(not(all(target_os = "linux", target_endian = "little")), allow(dead_code))]
+const MAPPED_PIECE: usize = 8 << 20;
 
 /// Fills `payload` from `r` and feeds it, in order, to `hash`; returns whether every value
 /// (little-endian f32) is finite. Piece `i + 1` is read while piece `i` is hashed and scanned
@@ -979,58 +1056,132 @@ mod tests {
 
     // ---- the pipelined payload read -----------------------------------------------------
 
-    /// A tube of several read pieces ([`READ_CHUNK`]) and a partial one.
+    /// A tube of several read pieces ([`READ_CHUNK`]), more than one mapped piece
+    /// ([`MAPPED_PIECE`]) and a partial one of each.
     fn multi_piece_tube() -> ArrayD<f32> {
-        let n = (2 * READ_CHUNK + READ_CHUNK / 2 + 12) / 4;
+        let n = (MAPPED_PIECE + 2 * READ_CHUNK + READ_CHUNK / 2 + 12) / 4;
         Array::from_shape_fn(IxDyn(&[n / 3, 3]), |ix| (ix[0] as f32).sin() * 1e3 + ix[1] as f32)
+    }
+
+    /// How an entry is laid out on disk, so that both ways of reading it are tested.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    enum Layout {
+        /// As this islc writes it: the payload at a multiple of [`PAYLOAD_ALIGN`] (mapped on
+        /// Linux).
+        Written,
+        /// As an older islc wrote it: the payload at an odd offset (always read).
+        OddOffset,
+    }
+
+    /// Rewrites the entry at `path` with one more space in its header (so its payload starts
+    /// one byte later) and a checksum that matches again.
+    fn shift_payload_by_one(path: &Path) {
+        let old = fs::read(path).unwrap();
+        let h = u32::from_le_bytes(old[12..16].try_into().unwrap()) as usize;
+        let mut new = old[..12].to_vec();
+        new.extend_from_slice(&(h as u32 + 1).to_le_bytes());
+        new.extend_from_slice(&old[16..16 + h]);
+        new.push(b' ');
+        new.extend_from_slice(&old[16 + h..old.len() - CHECKSUM_LEN]);
+        let digest = blake3::hash(&new);
+        new.extend_from_slice(digest.as_bytes());
+        fs::write(path, new).unwrap();
+    }
+
+    /// Puts `t` under [`KEY`] in `layout`.
+    fn put_as(cache: &Cache, t: &ArrayD<f32>, layout: Layout) {
+        cache.put(KEY, &t.view(), &json!({"n": 1})).unwrap();
+        let path = cache.entry_path(KEY).unwrap();
+        let header = u32::from_le_bytes(fs::read(&path).unwrap()[12..16].try_into().unwrap()) as usize;
+        assert_eq!((16 + header) % PAYLOAD_ALIGN, 0, "the writer aligns the payload");
+        if layout == Layout::OddOffset {
+            shift_payload_by_one(&path);
+        }
+    }
+
+    /// Whether `values` lives in a mapping of the entry (rather than in memory it was read into).
+    fn mapped(values: &ArrayD<f32>) -> bool {
+        #[cfg(all(target_os = "linux", target_endian = "little"))]
+        return crate::mapped::is_mapped(values.as_ptr());
+        #[cfg(not(all(target_os = "linux", target_endian = "little")))]
+        return false;
     }
 
     #[test]
     fn a_multi_piece_entry_round_trips_and_a_flip_in_any_piece_is_caught() {
-        let dir = tempfile::tempdir().unwrap();
-        let cache = Cache::open(dir.path()).unwrap();
-        let t = multi_piece_tube();
-        cache.put(KEY, &t.view(), &json!({})).unwrap();
-        let CacheLookup::Hit(hit) = cache.get(KEY).unwrap() else { panic!("expected a hit") };
-        assert_eq!(hit.values, t);
-        let path = cache.entry_path(KEY).unwrap();
-        let good = fs::read(&path).unwrap();
-        let payload_at = good.len() - CHECKSUM_LEN - t.len() * 4;
-        // The first and last byte of every piece, one inside the partial piece, the checksum.
-        let mut at: Vec<usize> = (0..3).flat_map(|p| [p * READ_CHUNK, (p + 1) * READ_CHUNK - 1]).collect();
-        at.retain(|&o| o < t.len() * 4);
-        at.extend([t.len() * 4 - 1, 2 * READ_CHUNK + 77]);
-        for off in at.into_iter().map(|o| payload_at + o).chain([good.len() - 1]) {
-            let mut bad = good.clone();
-            bad[off] ^= 0x10;
-            fs::write(&path, &bad).unwrap();
-            assert!(corrupt(cache.get(KEY).unwrap()).contains("checksum"), "flip at {off}");
+        for layout in [Layout::Written, Layout::OddOffset] {
+            let dir = tempfile::tempdir().unwrap();
+            let cache = Cache::open(dir.path()).unwrap();
+            let t = multi_piece_tube();
+            put_as(&cache, &t, layout);
+            let CacheLookup::Hit(hit) = cache.get(KEY).unwrap() else { panic!("expected a hit") };
+            assert_eq!(hit.values, t);
+            assert_eq!(hit.meta, json!({"n": 1}));
+            let in_place =
+                cfg!(all(target_os = "linux", target_endian = "little")) && layout == Layout::Written;
+            assert_eq!(mapped(&hit.values), in_place, "{layout:?}");
+            // The tube is an ordinary array: written to, grown, dropped.
+            let mut values = hit.values.into_raw_vec_and_offset().0;
+            values[0] = -0.0;
+            values.extend_from_slice(&[1.0; 1000]);
+            assert_eq!(values.len(), t.len() + 1000);
+            drop(values);
+            let path = cache.entry_path(KEY).unwrap();
+            let good = fs::read(&path).unwrap();
+            let CacheLookup::Hit(again) = cache.get(KEY).unwrap() else { panic!("expected a hit") };
+            assert_eq!(again.values, t, "writing to a mapped tube never reaches the file");
+            let payload_at = good.len() - CHECKSUM_LEN - t.len() * 4;
+            // The first and last byte of every piece of either reader, one inside the partial
+            // piece, the checksum.
+            let mut at: Vec<usize> =
+                (0..10).flat_map(|p| [p * READ_CHUNK, (p + 1) * READ_CHUNK - 1]).collect();
+            at.extend([MAPPED_PIECE - 1, MAPPED_PIECE, t.len() * 4 - 1, 2 * READ_CHUNK + 77]);
+            at.retain(|&o| o < t.len() * 4);
+            for off in at.into_iter().map(|o| payload_at + o).chain([good.len() - 1, payload_at - 1]) {
+                let mut bad = good.clone();
+                bad[off] ^= 0x10;
+                fs::write(&path, &bad).unwrap();
+                let why = corrupt(cache.get(KEY).unwrap());
+                // A flip in the header's padding is a checksum mismatch too, or (where it turns a
+                // space into a `0`) an unreadable header.
+                assert!(
+                    why.contains("checksum") || why.contains("header"),
+                    "{layout:?}: flip at {off}: {why}"
+                );
+            }
+            // Cut inside the second piece: a length mismatch, caught before any read.
+            fs::write(&path, &good[..payload_at + READ_CHUNK + 5]).unwrap();
+            assert!(corrupt(cache.get(KEY).unwrap()).contains("truncated"));
         }
-        // Cut inside the second piece: a length mismatch, caught before any read.
-        fs::write(&path, &good[..payload_at + READ_CHUNK + 5]).unwrap();
-        assert!(corrupt(cache.get(KEY).unwrap()).contains("truncated"));
     }
 
     #[test]
     fn a_non_finite_value_in_a_late_piece_is_found_after_the_checksum() {
-        let dir = tempfile::tempdir().unwrap();
-        let cache = Cache::open(dir.path()).unwrap();
-        let mut t = multi_piece_tube();
-        let i = t.len() - 3;
-        for bad in [f32::INFINITY, f32::NEG_INFINITY, f32::NAN, f32::from_bits(0xffc0_0001)] {
-            let mut u = t.clone();
-            *u.iter_mut().nth(i).unwrap() = bad;
-            cache.put(KEY, &u.view(), &json!({})).unwrap();
-            let why = corrupt(cache.get(KEY).unwrap());
-            assert!(why.contains(&format!("value {i} of the tube is not finite")), "{why}");
+        for layout in [Layout::Written, Layout::OddOffset] {
+            let dir = tempfile::tempdir().unwrap();
+            let cache = Cache::open(dir.path()).unwrap();
+            let mut t = multi_piece_tube();
+            // In the last mapped piece and in the first (of both readers).
+            for i in [t.len() - 3, 5] {
+                for bad in [f32::INFINITY, f32::NEG_INFINITY, f32::NAN, f32::from_bits(0xffc0_0001)] {
+                    let mut u = t.clone();
+                    *u.iter_mut().nth(i).unwrap() = bad;
+                    put_as(&cache, &u, layout);
+                    let why = corrupt(cache.get(KEY).unwrap());
+                    assert!(
+                        why.contains(&format!("value {i} of the tube is not finite")),
+                        "{layout:?}: {why}"
+                    );
+                }
+            }
+            // Extremes that are finite pass.
+            t.iter_mut()
+                .take(4)
+                .zip([f32::MAX, f32::MIN, f32::MIN_POSITIVE, f32::from_bits(1)])
+                .for_each(|(a, b)| *a = b);
+            put_as(&cache, &t, layout);
+            assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Hit(h) if h.values == t));
         }
-        // Extremes that are finite pass.
-        t.iter_mut()
-            .take(4)
-            .zip([f32::MAX, f32::MIN, f32::MIN_POSITIVE, f32::from_bits(1)])
-            .for_each(|(a, b)| *a = b);
-        cache.put(KEY, &t.view(), &json!({})).unwrap();
-        assert!(matches!(cache.get(KEY).unwrap(), CacheLookup::Hit(h) if h.values == t));
     }
 
     /// Returns at most 7 bytes a call (short reads), or fails after `fail_after` bytes.
