@@ -21,6 +21,11 @@
 //! system allocator first), any other goes to the system allocator. So the `Vec` may be dropped,
 //! grown, shrunk or turned into an `ndarray` array like any other; only where it lives differs.
 //!
+//! [`stitch`] puts a cached online segment over a cached offline tube the same way: the
+//! segment's pages are moved (`mremap`) in front of a fresh mapping of the offline entry's
+//! tail, which is compared with the offline tube in memory before it is used, and only the one
+//! page where the two meet is copied. (Copying instead costs a whole tube's page faults.)
+//!
 //! # Safety
 //! - Every pointer in the table is the start of a payload inside a live mapping that this
 //!   module created; it is removed from the table in the same critical section that unmaps it,
@@ -58,9 +63,12 @@ struct Region {
     /// The mapping's start and length.
     base: usize,
     len: usize,
+    /// The mapped file (open, so that [`stitch`] can map more of it), or -1. The file is mapped
+    /// from offset 0 at `base`.
+    fd: i32,
 }
 
-const FREE: Region = Region { ptr: 0, base: 0, len: 0 };
+const FREE: Region = Region { ptr: 0, base: 0, len: 0, fd: -1 };
 
 static REGIONS: Mutex<[Region; SLOTS]> = Mutex::new([FREE; SLOTS]);
 /// Number of occupied slots: lets a large deallocation skip the lock while nothing is mapped.
@@ -97,7 +105,7 @@ unsafe impl GlobalAlloc for Allocator {
                 drop(table);
                 // SAFETY: `r` is a live mapping of ours (module doc); it was just removed from
                 // the table, so no one else unmaps it.
-                unsafe { unmap(r.base, r.len) };
+                unsafe { release(r) };
                 return;
             }
         }
@@ -130,6 +138,20 @@ unsafe impl GlobalAlloc for Allocator {
     }
 }
 
+/// Unmaps a region taken out of the table and closes its file.
+///
+/// # Safety
+/// As for [`unmap`]; `r.fd` is ours to close.
+unsafe fn release(r: Region) {
+    // SAFETY: the caller's contract.
+    unsafe {
+        unmap(r.base, r.len);
+        if r.fd >= 0 {
+            libc::close(r.fd);
+        }
+    }
+}
+
 /// Unmaps `len` bytes at `base`.
 ///
 /// # Safety
@@ -145,6 +167,8 @@ unsafe fn unmap(base: usize, len: usize) {
 pub struct Mapping {
     base: *mut u8,
     len: usize,
+    /// The file, kept open for [`stitch`].
+    file: Option<File>,
 }
 
 // SAFETY: the mapping is plain memory owned by this value alone.
@@ -199,7 +223,7 @@ impl Mapping {
                 unmap(aligned, end - aligned);
                 return Err(e);
             }
-            let mapping = Mapping { base: m.cast(), len };
+            let mapping = Mapping { base: m.cast(), len, file: file.try_clone().ok() };
             if libc::mprotect(m, len, libc::PROT_READ | libc::PROT_WRITE) != 0 {
                 return Err(io::Error::last_os_error());
             }
@@ -226,10 +250,11 @@ impl Mapping {
         let ptr = self.base.wrapping_add(offset);
         let mut table = regions();
         let Some(slot) = table.iter_mut().find(|r| r.ptr == 0) else { return Err(self) };
-        *slot = Region { ptr: ptr as usize, base: self.base as usize, len: self.len };
+        let mut this = std::mem::ManuallyDrop::new(self);
+        let fd = this.file.take().map_or(-1, std::os::fd::IntoRawFd::into_raw_fd);
+        *slot = Region { ptr: ptr as usize, base: this.base as usize, len: this.len, fd };
         LIVE.fetch_add(1, Ordering::Release);
         drop(table);
-        std::mem::forget(self);
         // SAFETY: `ptr` is 4-aligned, `count` f32 fit in the writable mapping, and the block is
         // in the table, so the global allocator unmaps it when the `Vec` frees it with the
         // layout of `count` f32 (at least MIN_BYTES, so it is looked up).
@@ -239,9 +264,172 @@ impl Mapping {
 
 impl Drop for Mapping {
     fn drop(&mut self) {
-        // SAFETY: ours, and not in the table (`into_vec` forgets `self`).
+        // SAFETY: ours, and not in the table (`into_vec` does not drop `self`); the file
+        // closes itself.
         unsafe { unmap(self.base as usize, self.len) };
     }
+}
+
+/// `head` followed by `full[head.len()..]`, as one `Vec` of `full.len()` values, built from
+/// mappings instead of copies where both are mapped cache payloads: `head`'s pages are moved
+/// (`mremap`, so whatever was written to them stays), `full`'s tail is mapped again from its
+/// file and compared with `full` (so a tube written to since it was read is never replaced by
+/// the file's bytes), and only the one page where the two meet is copied. `Err(head)`, with
+/// `head` unchanged, where that does not apply (either is not mapped, their payloads do not
+/// start at the same offset within a page, `head` is longer, the tail differs from its file,
+/// or a system call fails): the caller then copies.
+pub fn stitch(head: Vec<f32>, full: &[f32]) -> Result<Vec<f32>, Vec<f32>> {
+    let page = page_size();
+    let find = |p: usize| regions().iter().find(|r| r.ptr == p).copied();
+    let (Some(h), Some(f)) = (find(head.as_ptr() as usize), find(full.as_ptr() as usize)) else {
+        return Err(head);
+    };
+    let (o_h, o_f) = (h.ptr - h.base, f.ptr - f.base);
+    if f.fd < 0 || o_h % page != o_f % page || head.len() > full.len() || head.len() != head.capacity() {
+        return Err(head);
+    }
+    let r = o_h % page;
+    let (head_bytes, full_bytes) = (head.len() * 4, full.len() * 4);
+    // The new mapping starts at S, where payload byte i lies at S + r + i: bytes [0, k) of it
+    // are `head`'s pages, [k, k + page) the meeting page when `head` ends inside one, the rest
+    // `full`'s file.
+    let total = (r + full_bytes).next_multiple_of(page);
+    let k = (r + head_bytes) / page * page;
+    let tail_at = if (r + head_bytes).is_multiple_of(page) { k } else { k + page };
+    let Some(reserve) = total.checked_add(HUGE) else { return Err(head) };
+    // SAFETY: every range changed below is either inside the fresh reservation or `head`'s
+    // own mapping, which this function owns (it holds the `Vec`); on every failure before
+    // `head`'s pages move, only the reservation is unmapped and `head` is returned intact.
+    unsafe {
+        let res = libc::mmap(
+            std::ptr::null_mut(),
+            reserve,
+            libc::PROT_NONE,
+            libc::MAP_PRIVATE | libc::MAP_ANONYMOUS | libc::MAP_NORESERVE,
+            -1,
+            0,
+        );
+        if res == libc::MAP_FAILED {
+            return Err(head);
+        }
+        let start = res as usize;
+        // S ≡ the head's page-aligned file offset (mod 2 MiB), so 2 MiB folios stay whole.
+        let want = (o_h - r) % HUGE;
+        let s_addr = start + (want + HUGE - start % HUGE) % HUGE;
+        let fail = |head: Vec<f32>| {
+            unmap(start, reserve);
+            Err(head)
+        };
+        // The tail, from `full`'s file, compared with `full` before anything else changes.
+        if tail_at < total {
+            let m = libc::mmap(
+                (s_addr + tail_at) as *mut libc::c_void,
+                total - tail_at,
+                libc::PROT_READ,
+                libc::MAP_PRIVATE | libc::MAP_FIXED | libc::MAP_POPULATE,
+                f.fd,
+                (o_f - r + tail_at) as libc::off_t,
+            );
+            if m == libc::MAP_FAILED {
+                return fail(head);
+            }
+            let mapped = std::slice::from_raw_parts(m as *const u8, full_bytes + r - tail_at);
+            let wanted = &bytemuck_bytes(full)[tail_at - r..];
+            if mapped != wanted {
+                return fail(head);
+            }
+        }
+        // The meeting page: `head`'s last bytes, then `full`'s.
+        if tail_at > k {
+            let m = libc::mmap(
+                (s_addr + k) as *mut libc::c_void,
+                page,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_PRIVATE | libc::MAP_ANONYMOUS | libc::MAP_FIXED,
+                -1,
+                0,
+            );
+            if m == libc::MAP_FAILED {
+                return fail(head);
+            }
+            let dst = std::slice::from_raw_parts_mut(m as *mut u8, page);
+            let from = k - r; // payload index of the page's first byte (k ≥ page > r)
+            let split = head_bytes - from;
+            dst[..split].copy_from_slice(&bytemuck_bytes(&head)[from..]);
+            let end = (from + page).min(full_bytes);
+            dst[split..end - from].copy_from_slice(&bytemuck_bytes(full)[head_bytes..end]);
+        }
+        // `head`'s pages move into place; from here on `head`'s old mapping is released.
+        if k > 0 {
+            let old = h.base + o_h - r;
+            let m = libc::mremap(
+                old as *mut libc::c_void,
+                k,
+                k,
+                libc::MREMAP_MAYMOVE | libc::MREMAP_FIXED,
+                s_addr as *mut libc::c_void,
+            );
+            if m == libc::MAP_FAILED {
+                return fail(head);
+            }
+        }
+        if libc::mprotect(s_addr as *mut libc::c_void, total, libc::PROT_READ | libc::PROT_WRITE) != 0 {
+            // The head's pages are here now: give them back to a Vec by copying out.
+            let mut out = full.to_vec();
+            out[..head.len()]
+                .copy_from_slice(std::slice::from_raw_parts((s_addr + r) as *const f32, head.len()));
+            forget_region(head);
+            unmap(start, reserve);
+            return Ok(out);
+        }
+        // The reservation's head and tail beyond [S, S + total) go back.
+        if s_addr > start {
+            unmap(start, s_addr - start);
+        }
+        if start + reserve > s_addr + total {
+            unmap(s_addr + total, start + reserve - s_addr - total);
+        }
+        let ptr = s_addr + r;
+        forget_region(head);
+        let mut table = regions();
+        match table.iter_mut().find(|x| x.ptr == 0) {
+            Some(slot) => {
+                *slot = Region { ptr, base: s_addr, len: total, fd: -1 };
+                LIVE.fetch_add(1, Ordering::Release);
+                drop(table);
+                Ok(Vec::from_raw_parts(ptr as *mut f32, full.len(), full.len()))
+            }
+            None => {
+                // Cannot happen (`head`'s slot was just freed), but stay correct: copy out.
+                drop(table);
+                let out = std::slice::from_raw_parts(ptr as *const f32, full.len()).to_vec();
+                unmap(s_addr, total);
+                Ok(out)
+            }
+        }
+    }
+}
+
+/// Releases a mapped `Vec`'s table entry and mapping without touching ranges that were moved
+/// out of it (unmapping a hole is a no-op).
+///
+/// # Safety
+/// `v` is a mapped block (in the table).
+unsafe fn forget_region(v: Vec<f32>) {
+    let v = std::mem::ManuallyDrop::new(v);
+    let p = v.as_ptr() as usize;
+    let mut table = regions();
+    if let Some(slot) = table.iter_mut().find(|r| r.ptr == p) {
+        let r = std::mem::replace(slot, FREE);
+        LIVE.fetch_sub(1, Ordering::Release);
+        drop(table);
+        // SAFETY: the caller's contract; what was moved out is no longer mapped here.
+        unsafe { release(r) };
+    }
+}
+
+fn bytemuck_bytes(v: &[f32]) -> &[u8] {
+    bytemuck::cast_slice(v)
 }
 
 fn page_size() -> usize {
@@ -311,6 +499,80 @@ mod tests {
         assert_eq!(a[n - 1], values[n - 1]);
         drop(a);
         assert!(!is_mapped(third), "dropping the array unmapped it");
+    }
+
+    /// `values` written at byte `offset` of a file, mapped and adopted.
+    fn mapped_vec(values: &[f32], offset: usize) -> Vec<f32> {
+        let f = file_with(values, offset);
+        let len = f.metadata().unwrap().len() as usize;
+        Mapping::map(&f, len).unwrap().into_vec(offset, values.len()).unwrap_or_else(|_| panic!("maps"))
+    }
+
+    fn reference(head: &[f32], full: &[f32]) -> Vec<f32> {
+        let mut want = full.to_vec();
+        want[..head.len()].copy_from_slice(head);
+        want
+    }
+
+    #[test]
+    fn stitching_puts_a_head_over_a_tube_exactly_for_every_end_of_the_head() {
+        let page = page_size();
+        let n = (3 << 20) / 4 + 123;
+        let full: Vec<f32> = (0..n).map(|i| i as f32).collect();
+        for offset in [4096, 4096 + 64] {
+            let full_m = mapped_vec(&full, offset);
+            // Heads ending on a page boundary, one value before and after it, and mid-page.
+            let on_page = ((2 << 20) + 3 * page - offset % page) / 4;
+            for len in [on_page, on_page - 1, on_page + 1, on_page + 517, n - 1, n, MIN_BYTES / 4] {
+                let head: Vec<f32> = (0..len).map(|i| -(i as f32) - 0.5).collect();
+                let mut head_m = mapped_vec(&head, offset);
+                // A write to the head before stitching is kept (its pages move, they are not
+                // mapped again from the file), at its start and in its last page.
+                head_m[0] = 1e9;
+                head_m[len - 1] = 2e9;
+                let mut want_head = head.clone();
+                want_head[0] = 1e9;
+                want_head[len - 1] = 2e9;
+                let got = stitch(head_m, &full_m)
+                    .unwrap_or_else(|_| panic!("stitches: offset {offset}, len {len}"));
+                assert!(is_mapped(got.as_ptr()));
+                assert_eq!(got, reference(&want_head, &full), "offset {offset}, len {len}");
+                let mut got = got;
+                got[n - 1] = 5.0; // copy-on-write, the file and `full_m` stay
+                assert_eq!(full_m[n - 1], full[n - 1]);
+                got.push(1.0);
+                assert_eq!(got[n], 1.0);
+            }
+            assert_eq!(full_m, full);
+        }
+    }
+
+    #[test]
+    fn stitching_refuses_what_it_cannot_do_exactly_and_hands_the_head_back() {
+        let n = (3 << 20) / 4;
+        let full: Vec<f32> = (0..n).map(|i| i as f32).collect();
+        let head: Vec<f32> = vec![-1.0; n / 2];
+        // The tube's tail was written to since it was read: its file no longer holds it.
+        let mut full_m = mapped_vec(&full, 4096);
+        full_m[n - 10] = 0.25;
+        let back = stitch(mapped_vec(&head, 4096), &full_m).expect_err("tail differs from its file");
+        assert!(is_mapped(back.as_ptr()) && back == head);
+        // ... but a write inside the head's part does not matter.
+        full_m[n - 10] = full[n - 10];
+        full_m[3] = 0.25;
+        let got = stitch(back, &full_m).unwrap_or_else(|_| panic!("stitches"));
+        assert_eq!(got, reference(&head, &full));
+        // Payloads at different offsets within a page, an unmapped tube, a longer head.
+        let back = stitch(mapped_vec(&head, 4096 + 64), &mapped_vec(&full, 4096)).expect_err("offsets");
+        assert_eq!(back, head);
+        let back = stitch(back, &full).expect_err("tube not mapped");
+        assert_eq!(back, head);
+        let back = stitch(head.clone(), &mapped_vec(&full, 4096)).expect_err("head not mapped");
+        assert_eq!(back, head);
+        let long = mapped_vec(&full, 4096);
+        let short = mapped_vec(&head, 4096);
+        let back = stitch(long, &short).expect_err("head longer than the tube");
+        assert_eq!(back, full);
     }
 
     #[test]

@@ -19,7 +19,7 @@
 //! 12      4     header length H, u32 little-endian
 //! 16      H     header: UTF-8 JSON {"key", "dtype": "<f4", "shape": [n_times, n_1, ...],
 //!               "payload_bytes", "meta": <caller's JSON>}, padded with spaces so that
-//!               16 + H is a multiple of 64 (readers accept any H)
+//!               16 + H is a multiple of 4096 (readers accept any H)
 //! 16+H    P     payload: the tube's values, f32 little-endian, C (row-major) order
 //! 16+H+P  32    BLAKE3 of every byte before it (magic, version, header, payload)
 //! ```
@@ -33,7 +33,7 @@
 //!
 //! # Reading in place
 //! On Linux an entry of at least [`crate::mapped::MIN_BYTES`] whose payload starts at a multiple
-//! of 4 (every entry this islc writes: the header is padded to 64) is not read but mapped
+//! of 4 (every entry this islc writes: the header is padded to a page) is not read but mapped
 //! ([`crate::mapped::Mapping`]): private, copy-on-write, populated from the page cache in
 //! 2 MiB pages. The checksum and the finiteness scan run over the mapping, and only once both
 //! passed does the mapping become the tube's `Vec` (the global allocator unmaps it when the
@@ -92,9 +92,10 @@ pub const FORMAT_VERSION: u32 = 2;
 
 const MAGIC: &[u8; 8] = b"ISLCTUBE";
 const CHECKSUM_LEN: usize = 32;
-/// The writer pads the header so that the payload starts at a multiple of this many bytes
-/// (a cache line; at least the 4 an `f32` needs to be used in place, see [`crate::mapped`]).
-const PAYLOAD_ALIGN: usize = 64;
+/// The writer pads the header so that the payload starts at a multiple of this many bytes: a
+/// page, so that a reader can use the mapped file's bytes as the values in place, and put two
+/// entries' payloads together page by page ([`crate::mapped::stitch`]).
+const PAYLOAD_ALIGN: usize = 4096;
 /// Largest accepted header; guards against allocating for a garbage length field.
 const MAX_HEADER: u32 = 1 << 24;
 /// Longest accepted key (a SHA-512 in hex is 128 characters).
@@ -405,8 +406,7 @@ impl Cache {
         let header =
             Header { key: key.to_string(), dtype: DTYPE.into(), shape, payload_bytes, meta: meta.clone() };
         let mut header = serde_json::to_vec(&header).expect("invariant: a header always serializes");
-        // Pad the JSON with spaces so that the payload starts at a multiple of PAYLOAD_ALIGN:
-        // a reader can then use the mapped file's bytes as the values in place.
+        // Pad the JSON with spaces so that the payload starts at a multiple of PAYLOAD_ALIGN.
         header.resize((16 + header.len()).next_multiple_of(PAYLOAD_ALIGN) - 16, b' ');
         let header_len = u32::try_from(header.len()).ok().filter(|&n| n <= MAX_HEADER).ok_or_else(|| {
             CacheError::BadTube { shape: values.shape().to_vec(), reason: "metadata too large".into() }

@@ -215,7 +215,7 @@ pub(super) fn over_offline(segment: ArrayD<f32>, off: &ArrayD<f32>) -> ArrayD<f3
         sat.slice_axis_mut(Axis(0), ndarray::Slice::from(0..segment.len_of(Axis(0)))).assign(&segment);
         return sat;
     };
-    let mut values = if segment.is_standard_layout() {
+    let values = if segment.is_standard_layout() {
         let (values, offset) = segment.into_raw_vec_and_offset();
         if offset.unwrap_or(0) == 0 && values.len() == head {
             values
@@ -225,6 +225,18 @@ pub(super) fn over_offline(segment: ArrayD<f32>, off: &ArrayD<f32>) -> ArrayD<f3
     } else {
         segment.iter().copied().collect()
     };
+    // Both read from the cache in place (a cache hit of both entries): the segment's pages and
+    // the offline entry's tail are put together by mapping, not copying.
+    #[cfg(all(target_os = "linux", target_endian = "little"))]
+    let mut values = match crate::mapped::stitch(values, all) {
+        Ok(v) => {
+            return ArrayD::from_shape_vec(off.raw_dim(), v)
+                .expect("invariant: the stitched tube has the offline tube's size");
+        }
+        Err(v) => v,
+    };
+    #[cfg(not(all(target_os = "linux", target_endian = "little")))]
+    let mut values = values;
     values.reserve_exact(all.len() - head);
     values.extend_from_slice(&all[head..]);
     ArrayD::from_shape_vec(off.raw_dim(), values)
@@ -289,5 +301,35 @@ mod tests {
         let mut off2: ArrayD<f32> = Array::from_elem(IxDyn(&[6, 4, 3]).f(), 0.0);
         off2.assign(&strided);
         assert_eq!(over_offline(segment.clone(), &off2), reference(&segment, &view));
+    }
+
+    /// A cache hit of both entries (the segment and the offline tube read in place) gives the
+    /// same tube as the copying path, for segments ending on and off a page boundary.
+    #[test]
+    fn a_cached_segment_over_a_cached_offline_tube_is_put_together_exactly() {
+        use crate::verify::cache::{Cache, CacheLookup};
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        // 9 samples of 1000 × 301 values (1.2 MB, over the smallest mapped payload): a sample
+        // is not a whole number of pages.
+        let off = Array::from_shape_fn(IxDyn(&[9, 1000, 301]), |ix| {
+            (ix[0] * 1_000_000 + ix[1] * 301 + ix[2]) as f32
+        });
+        cache.put("0ff", &off.view(), &serde_json::json!({})).unwrap();
+        let get = |key: &str| match cache.get(key).unwrap() {
+            CacheLookup::Hit(h) => h.values,
+            other => panic!("expected a hit, got {other:?}"),
+        };
+        for head in [1, 4, 8, 9] {
+            let segment =
+                Array::from_shape_fn(IxDyn(&[head, 1000, 301]), |ix| -((ix[1] * 301 + ix[2]) as f32) - 0.5);
+            cache.put("5e9", &segment.view(), &serde_json::json!({})).unwrap();
+            let off_hit = get("0ff");
+            let got = over_offline(get("5e9"), &off_hit);
+            assert_eq!(got, reference(&segment, &off), "head {head}");
+            #[cfg(all(target_os = "linux", target_endian = "little"))]
+            assert!(crate::mapped::is_mapped(got.as_ptr()), "head {head}: put together in place");
+            assert_eq!(off_hit, off);
+        }
     }
 }
