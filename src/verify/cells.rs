@@ -20,7 +20,7 @@
 //! Periodic axes wrap (the cell between the last node and the first exists); on other axes a
 //! node has one cell less on the far side.
 
-use ndarray::{ArrayD, ArrayViewMutD, Axis, Zip};
+use ndarray::{ArrayD, ArrayViewD, ArrayViewMutD, Axis, Zip};
 use rayon::prelude::*;
 
 /// In place: `a[i] ← min over the corners of the cell whose lowest corner is node i`. On a
@@ -146,11 +146,12 @@ fn blocked_pass(data: &mut [f32], shape: &[usize], ax: usize, periodic: bool, pa
 /// is empty (`big`).
 pub fn corridor_cells(tubes: &[&ArrayD<f32>], periodic: &[bool], big: f32) -> ArrayD<f32> {
     let Some((first, rest)) = tubes.split_first() else { return ArrayD::zeros(ndarray::IxDyn(&[0])) };
+    let rest: Vec<ArrayViewD<'_, f32>> = rest.iter().map(|t| t.view()).collect();
     let mut out = (*first).clone();
     out.axis_iter_mut(Axis(0))
         .into_par_iter()
         .enumerate()
-        .for_each(|(k, mut acc)| cells_sample(&mut acc, k, rest, periodic, big));
+        .for_each(|(k, mut acc)| cells_sample(&mut acc, k, &rest, periodic, big));
     out
 }
 
@@ -158,7 +159,7 @@ pub fn corridor_cells(tubes: &[&ArrayD<f32>], periodic: &[bool], big: f32) -> Ar
 /// whole cell-wise tube in memory: one sample per thread at a time. Sample `k` of the result is
 /// `project` of sample `k` of [`corridor_cells`]'s.
 pub fn corridor_cells_projected<T: Send>(
-    tubes: &[&ArrayD<f32>],
+    tubes: &[ArrayViewD<'_, f32>],
     periodic: &[bool],
     big: f32,
     project: impl Fn(ndarray::ArrayViewD<'_, f32>) -> T + Sync,
@@ -178,7 +179,7 @@ pub fn corridor_cells_projected<T: Send>(
 fn cells_sample(
     acc: &mut ArrayViewMutD<'_, f32>,
     k: usize,
-    rest: &[&ArrayD<f32>],
+    rest: &[ArrayViewD<'_, f32>],
     periodic: &[bool],
     big: f32,
 ) {
@@ -372,7 +373,7 @@ mod tests {
             &corridor_cells(&[&f, &b], &periodic, 7.0).view(),
             position,
         );
-        let per = corridor_cells_projected(&[&f, &b], &periodic, 7.0, |s| {
+        let per = corridor_cells_projected(&[f.view(), b.view()], &periodic, 7.0, |s| {
             crate::verify::output::project_tube_xy(&s.insert_axis(Axis(0)), position)
         });
         assert_eq!(per.len(), 3);

@@ -171,7 +171,11 @@ impl Exec<'_> {
         };
         let periodic = self.periodic(v.model);
         let last = samples - 1;
-        let mut full = empty_tube(samples, &shape, big);
+        let n: usize = shape.iter().product();
+        // Samples `w.first..` in order, as far as they are computed. The capacity is reserved
+        // (address space only: untouched pages take no memory); samples after the last chunk
+        // are never held (the tube is a `Field::Window`, empty there).
+        let mut held: Vec<f32> = Vec::with_capacity((samples - w.first) * n);
         let mut arrive = vec![false; samples];
         let mut k0 = w.first;
         let mut seed: Option<ArrayD<f32>> = None;
@@ -194,8 +198,14 @@ impl Exec<'_> {
             })?;
             st.corridor_seconds += secs;
             st.corridor_ran = true;
+            // Sample k0 was the previous chunk's last: this chunk's value of it replaces it.
+            held.truncate((k0 - w.first) * n);
             for k in k0..=k1 {
-                full.index_axis_mut(Axis(0), k).assign(&sub.index_axis(Axis(0), k1 - k));
+                let s = sub.index_axis(Axis(0), k1 - k);
+                match s.as_slice() {
+                    Some(s) => held.extend_from_slice(s),
+                    None => held.extend(s.iter().copied()),
+                }
             }
             seed = Some(sub.index_axis(Axis(0), 0).to_owned());
             if let Some(exit) = &exit {
@@ -225,7 +235,11 @@ impl Exec<'_> {
         }
         st.forward = Some((constraint, win));
         st.arrive = arrive;
-        Ok(Field::Tube(Arc::new(full)))
+        let mut dims = vec![held.len() / n];
+        dims.extend_from_slice(&shape);
+        let tube = ArrayD::from_shape_vec(ndarray::IxDyn(&dims), held)
+            .expect("invariant: whole samples of the grid's shape");
+        Ok(Field::Window { tube: Arc::new(tube), first: w.first, big })
     }
 }
 
@@ -260,15 +274,30 @@ impl Exec<'_> {
         let ctx = self.ctx(v.model);
         let (shape, big, samples) = (ctx.shape.clone(), ctx.big, self.samples);
         let periodic: Vec<bool> = ctx.spec.axes.iter().map(|a| a.periodic).collect();
-        let f = self.value(v, forward)?.to_tube(samples, &shape);
+        // The forward tube over the samples it holds (`first..first + len`); every other
+        // sample of it is empty (`big` at every node).
+        let (f, first) = match self.value(v, forward)? {
+            Field::Window { tube, first, big: b } if b == big => (tube, first),
+            other => (other.to_tube(samples, &shape), 0),
+        };
+        let len = f.len_of(Axis(0));
         let b = self.value(v, backward)?.to_tube(samples, &shape);
         // What lower vehicles avoid: the x–y cells (sound whatever the corridor's width),
-        // projected a sample at a time, so no cell-wise tube is ever whole in memory.
+        // projected a sample at a time, so no cell-wise tube is ever whole in memory. Where the
+        // forward tube is empty, so is the sample's cell-wise intersection: `big` everywhere.
         let position = self.position(v)?;
-        let per_sample = super::cells::corridor_cells_projected(&[&f, &b], &periodic, big, |s| {
+        let held = b.slice_axis(Axis(0), ndarray::Slice::from(first..first + len));
+        let per_sample = super::cells::corridor_cells_projected(&[f.view(), held], &periodic, big, |s| {
             output::project_tube_xy(&s.insert_axis(Axis(0)), position)
         });
-        let views: Vec<_> = per_sample.iter().map(|a| a.view()).collect();
+        let [nx, ny] = [shape[position[0]], shape[position[1]]];
+        let empty = ndarray::Array3::from_elem((1, nx, ny), big);
+        let views: Vec<_> = (0..samples)
+            .map(|k| match k.checked_sub(first).filter(|&i| i < len) {
+                Some(i) => per_sample[i].view(),
+                None => empty.view(),
+            })
+            .collect();
         let xy = ndarray::concatenate(Axis(0), &views).expect("invariant: samples of one grid's projection");
         drop(per_sample);
         self.cells_xy.insert(node, Arc::new(xy));
@@ -278,7 +307,12 @@ impl Exec<'_> {
             self.values.remove(&backward);
         }
         let mut c = Arc::unwrap_or_clone(b);
-        ndarray::Zip::from(&mut c).and(&*f).par_for_each(|x, &y| *x = x.max(y));
+        for (k, mut ck) in c.axis_iter_mut(Axis(0)).enumerate() {
+            match k.checked_sub(first).filter(|&i| i < len) {
+                Some(i) => ndarray::Zip::from(&mut ck).and(f.index_axis(Axis(0), i)).par_for_each(|x, &y| *x = x.max(y)),
+                None => ck.par_map_inplace(|x| *x = x.max(big)),
+            }
+        }
         Ok(Field::Tube(Arc::new(c)))
     }
 

@@ -28,6 +28,15 @@ pub enum Field {
         xy: Arc<Array3<f32>>,
         axes: [usize; 2],
     },
+    /// A tube held only over the samples `first..first + n` (shape `[n, n_1, …, n_d]`), empty
+    /// (`big` at every node) at every other sample: a forward corridor tube, which is computed
+    /// from its departure window up to the arrival window only, so the samples outside are never
+    /// held in memory.
+    Window {
+        tube: Arc<ArrayD<f32>>,
+        first: usize,
+        big: f32,
+    },
     Complement(Box<Field>),
     Intersection(Vec<Field>),
     Union(Vec<Field>),
@@ -38,7 +47,7 @@ impl Field {
     pub fn is_varying(&self) -> bool {
         match self {
             Field::Static(_) => false,
-            Field::Tube(_) | Field::Xy { .. } => true,
+            Field::Tube(_) | Field::Xy { .. } | Field::Window { .. } => true,
             Field::Complement(a) => a.is_varying(),
             Field::Intersection(xs) | Field::Union(xs) => xs.iter().any(Field::is_varying),
         }
@@ -93,6 +102,10 @@ impl Field {
         match self {
             Field::Static(a) => copy_into(a.view(), out),
             Field::Tube(t) => copy_into(t.index_axis(Axis(0), k), out),
+            Field::Window { tube, first, big } => match k.checked_sub(*first).filter(|&i| i < tube.len_of(Axis(0))) {
+                Some(i) => copy_into(tube.index_axis(Axis(0), i), out),
+                None => out.par_iter_mut().for_each(|o| *o = *big),
+            },
             Field::Xy { xy, axes } => {
                 let plane = xy.index_axis(Axis(0), k);
                 let strides = strides(shape);
@@ -141,7 +154,8 @@ impl Field {
         buf.par_iter().any(|&v| v <= 0.0)
     }
 
-    /// The whole value as a tube `[n_times, grid…]` (a copy, unless it already is one).
+    /// The whole value as a tube `[n_times, grid…]` (a copy, unless it already is one; a
+    /// [`Field::Window`] is filled out with its empty samples).
     pub fn to_tube(&self, samples: usize, shape: &[usize]) -> Arc<ArrayD<f32>> {
         if let Field::Tube(t) = self {
             return t.clone();
@@ -195,6 +209,26 @@ mod tests {
         let s = f.sample(0, &shape());
         assert_eq!(s[[2, 3, 1]], 21.0);
         assert_eq!(s[[1, 0, 0]], 10.0);
+    }
+
+    #[test]
+    fn a_window_is_its_tube_inside_and_empty_outside() {
+        let tube = Array::from_shape_fn(IxDyn(&[2, 3, 4, 2]), |ix| ix[0] as f32 - 0.5 + ix[1] as f32 * 0.01);
+        let w = Field::Window { tube: Arc::new(tube.clone()), first: 3, big: 9.0 };
+        assert!(w.is_varying());
+        let whole = w.to_tube(6, &shape());
+        assert_eq!(whole.shape(), &[6, 3, 4, 2]);
+        for k in 0..6 {
+            let s = whole.index_axis(Axis(0), k);
+            match k {
+                3 | 4 => assert_eq!(s, tube.index_axis(Axis(0), k - 3), "sample {k}"),
+                _ => assert!(s.iter().all(|&v| v == 9.0), "sample {k} is empty"),
+            }
+        }
+        let mut buf = vec![0f32; 24];
+        assert!(w.nonempty_at(3, &shape(), &mut buf) && !w.nonempty_at(4, &shape(), &mut buf));
+        assert!(!w.nonempty_at(5, &shape(), &mut buf) && !w.nonempty_at(0, &shape(), &mut buf));
+        assert_eq!(w.complement().sample(1, &shape())[[0, 0, 0]], -9.0);
     }
 
     #[test]
