@@ -136,8 +136,9 @@ impl Exec<'_> {
     /// model with time-reversed fields. It is solved in chunks of [`FORWARD_CHUNK`] samples,
     /// each seeded with the last value of the one before (the recurrence is Markov in `V`, so
     /// this is exactly the one-piece solve), and stops once the arrival window of the corridor's
-    /// backward tube (the plan's next corridor step with the same constraint) is decided;
-    /// later samples stay empty: the corridor ends with the arrival window.
+    /// backward tube (the plan's next corridor step with the same constraint) is decided (a
+    /// chunk ends at the sample that decides it, once that is known); later samples stay empty:
+    /// the corridor ends with the arrival window.
     pub(super) fn forward_tube(
         &mut self,
         v: &VehiclePlan,
@@ -179,8 +180,19 @@ impl Exec<'_> {
         let mut arrive = vec![false; samples];
         let mut k0 = w.first;
         let mut seed: Option<ArrayD<f32>> = None;
+        // The sample by which the arrival window is decided at the latest, once that is known:
+        // no chunk runs past it (where the chunks end does not change a value, see above).
+        let mut decided_by = match (arrival, &exit) {
+            (Some((_, TubeWindow::Within { hi, .. })), Some(_)) => {
+                (0..=last).find(|&k| (k as f64) * step >= hi - 1e-9)
+            }
+            _ => None,
+        };
         loop {
-            let k1 = (k0 + FORWARD_CHUNK).min(last);
+            let mut k1 = (k0 + FORWARD_CHUNK).min(last);
+            if let Some(d) = decided_by {
+                k1 = k1.min(d.max(k0 + 1)).min(last);
+            }
             let tgt = |sub: usize, out: &mut [f32]| {
                 let k = k1 - sub;
                 if w.contains(k) { release.fill(k, &shape, out) } else { out.fill(big) }
@@ -213,6 +225,11 @@ impl Exec<'_> {
                     let here = sub.index_axis(Axis(0), k1 - k).to_owned();
                     *flag = arrival_possible(&here, exit, k, &shape, &periodic);
                 }
+            }
+            if let (Some((_, rule @ TubeWindow::WithinEarliest { width, .. })), Some(_)) = (arrival, &exit)
+                && let Some(a) = window::resolve(rule, &arrive[..=k1], step)
+            {
+                decided_by = Some(a.first + window::earliest_span(width, step));
             }
             if k1 == last {
                 break;

@@ -53,12 +53,17 @@ pub fn resolve(rule: TubeWindow, feasible: &[bool], step: f64) -> Option<SampleR
             let n = feasible.len();
             let first = (0..n).find(|&i| i + need <= n && feasible[i..i + need].iter().all(|&f| f))?;
             let run_end = (first..n).take_while(|&k| feasible[k]).last().unwrap_or(first);
-            // Samples strictly less than `width` after the first.
-            let span = ((width / step) - EPS).ceil().max(1.0) as usize;
-            let last = run_end.min(first + span - 1);
+            let last = run_end.min(first + earliest_span(width, step) - 1);
             Some(SampleRange { first, last })
         }
     }
+}
+
+/// How many samples a [`TubeWindow::WithinEarliest`] window of `width` seconds spans at most:
+/// the samples strictly less than `width` after its first. So once its first sample `f` is
+/// known, the window is decided by sample `f + earliest_span(width, step)`.
+pub fn earliest_span(width: f64, step: f64) -> usize {
+    ((width / step) - EPS).ceil().max(1.0) as usize
 }
 
 #[cfg(test)]
