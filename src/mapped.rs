@@ -138,6 +138,23 @@ unsafe impl GlobalAlloc for Allocator {
     }
 }
 
+/// Reserves `len` bytes of address space (no access, no memory behind it) and returns its start;
+/// the caller maps into it with `MAP_FIXED` and unmaps what it does not use.
+fn reserve_space(len: usize) -> io::Result<usize> {
+    // SAFETY: a fresh anonymous mapping somewhere the kernel chooses.
+    let r = unsafe {
+        libc::mmap(
+            std::ptr::null_mut(),
+            len,
+            libc::PROT_NONE,
+            libc::MAP_PRIVATE | libc::MAP_ANONYMOUS | libc::MAP_NORESERVE,
+            -1,
+            0,
+        )
+    };
+    if r == libc::MAP_FAILED { Err(io::Error::last_os_error()) } else { Ok(r as usize) }
+}
+
 /// Unmaps a region taken out of the table and closes its file.
 ///
 /// # Safety
@@ -188,18 +205,7 @@ impl Mapping {
         // SAFETY: a fresh anonymous reservation (no access); only our own ranges are changed
         // below, and on every error path what was mapped is unmapped again.
         unsafe {
-            let r = libc::mmap(
-                std::ptr::null_mut(),
-                reserve,
-                libc::PROT_NONE,
-                libc::MAP_PRIVATE | libc::MAP_ANONYMOUS | libc::MAP_NORESERVE,
-                -1,
-                0,
-            );
-            if r == libc::MAP_FAILED {
-                return Err(io::Error::last_os_error());
-            }
-            let start = r as usize;
+            let start = reserve_space(reserve)?;
             let aligned = start.next_multiple_of(HUGE);
             let page = page_size();
             let end = (aligned + len).next_multiple_of(page);
@@ -301,18 +307,7 @@ pub fn stitch(head: Vec<f32>, full: &[f32]) -> Result<Vec<f32>, Vec<f32>> {
     // own mapping, which this function owns (it holds the `Vec`); on every failure before
     // `head`'s pages move, only the reservation is unmapped and `head` is returned intact.
     unsafe {
-        let res = libc::mmap(
-            std::ptr::null_mut(),
-            reserve,
-            libc::PROT_NONE,
-            libc::MAP_PRIVATE | libc::MAP_ANONYMOUS | libc::MAP_NORESERVE,
-            -1,
-            0,
-        );
-        if res == libc::MAP_FAILED {
-            return Err(head);
-        }
-        let start = res as usize;
+        let Ok(start) = reserve_space(reserve) else { return Err(head) };
         // S ≡ the head's page-aligned file offset (mod 2 MiB), so 2 MiB folios stay whole.
         let want = (o_h - r) % HUGE;
         let s_addr = start + (want + HUGE - start % HUGE) % HUGE;

@@ -326,7 +326,9 @@ impl Exec<'_> {
         let mut c = Arc::unwrap_or_clone(b);
         for (k, mut ck) in c.axis_iter_mut(Axis(0)).enumerate() {
             match k.checked_sub(first).filter(|&i| i < len) {
-                Some(i) => ndarray::Zip::from(&mut ck).and(f.index_axis(Axis(0), i)).par_for_each(|x, &y| *x = x.max(y)),
+                Some(i) => ndarray::Zip::from(&mut ck)
+                    .and(f.index_axis(Axis(0), i))
+                    .par_for_each(|x, &y| *x = x.max(y)),
                 None => ck.par_map_inplace(|x| *x = x.max(big)),
             }
         }

@@ -102,10 +102,12 @@ impl Field {
         match self {
             Field::Static(a) => copy_into(a.view(), out),
             Field::Tube(t) => copy_into(t.index_axis(Axis(0), k), out),
-            Field::Window { tube, first, big } => match k.checked_sub(*first).filter(|&i| i < tube.len_of(Axis(0))) {
-                Some(i) => copy_into(tube.index_axis(Axis(0), i), out),
-                None => out.par_iter_mut().for_each(|o| *o = *big),
-            },
+            Field::Window { tube, first, big } => {
+                match k.checked_sub(*first).filter(|&i| i < tube.len_of(Axis(0))) {
+                    Some(i) => copy_into(tube.index_axis(Axis(0), i), out),
+                    None => out.par_iter_mut().for_each(|o| *o = *big),
+                }
+            }
             Field::Xy { xy, axes } => {
                 let plane = xy.index_axis(Axis(0), k);
                 let strides = strides(shape);
