@@ -38,8 +38,9 @@
 //! 2 MiB pages. The checksum and the finiteness scan run over the mapping, and only once both
 //! passed does the mapping become the tube's `Vec` (the global allocator unmaps it when the
 //! tube is dropped). On the reference scenario's second run this takes the 3.3 GB of entries
-//! from ≈ 2.3 s of reading to ≈ 0.5 s. An entry written by an older islc (payload at an odd
-//! offset), a small one, or a file system that cannot map is read as before. islc never
+//! from 2.2–3.5 s of reading to 0.7–0.9 s (bench/RESULTS.md). An entry written by an older
+//! islc (payload at an odd offset), a small one, or a file system that cannot map is read as
+//! before. islc never
 //! changes an entry in place (it writes a temporary file and renames it), which is what makes
 //! a mapping safe; another program truncating an entry in place while islc runs would crash it
 //! (`SIGBUS`).
