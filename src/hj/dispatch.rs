@@ -1,4 +1,5 @@
-//! Runtime CPU dispatch of the stage kernel: the one module of islc with `unsafe` code.
+//! Runtime CPU dispatch of the stage kernel: one of the two modules of islc with `unsafe` code
+//! (the other is `crate::mapped`, the cache's file-backed tubes).
 //!
 //! The stage kernel's inner loops are plain slice loops that LLVM vectorizes for whatever
 //! instruction set the function is compiled for. A portable binary (`-C target-cpu=x86-64`)
