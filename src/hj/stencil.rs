@@ -106,19 +106,9 @@ impl Stencil for Weno3 {
         let (rm2, rm1, r0, rp1, rp2) =
             (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n], &rows[4][..n]);
         let dp = &mut dp[..n];
-        let (half, c15, two, eps) = (T::from_f64(0.5), T::from_f64(1.5), T::from_f64(2.0), T::from_f64(EPS));
+        let (half, two) = (T::from_f64(0.5), T::from_f64(2.0));
         for j in 0..n {
-            let dm2 = (rm1[j] - rm2[j]) * s;
-            let dm1 = (r0[j] - rm1[j]) * s;
-            let d0 = (rp1[j] - r0[j]) * s;
-            let d1 = (rp2[j] - rp1[j]) * s;
-            let a0 = -half * dm2 + c15 * dm1;
-            let a1 = half * dm1 + half * d0;
-            let a2 = c15 * d0 - half * d1;
-            let q0 = (dm1 - dm2) * (dm1 - dm2) + eps;
-            let q1 = (d0 - dm1) * (d0 - dm1) + eps;
-            let q2 = (d1 - d0) * (d1 - d0) + eps;
-            let (q0, q1, q2) = (q0 * q0, q1 * q1, q2 * q2);
+            let [a0, a1, a2, q0, q1, q2] = weno3_candidates([rm2[j], rm1[j], r0[j], rp1[j], rp2[j]], s);
             // Left: weights (1/3)/q0 on a0 and (2/3)/q1 on a1, normalized: one division.
             let l = (q1 * a0 + two * q0 * a1) / (q1 + two * q0);
             // Right: (2/3)/q1 on a1 and (1/3)/q2 on a2.
@@ -146,6 +136,26 @@ impl Stencil for Weno3 {
     }
 }
 
+/// WENO3 at one node from the five values `v[i-2..=i+2]` along the axis (`s` = 1/dx): the three
+/// candidate one-sided derivatives `a0, a1, a2` and the squared smoothness terms `q0, q1, q2`
+/// (ε added) that weight them, shared by [`Weno3::row`] and [`weno3_fused`].
+#[inline(always)]
+fn weno3_candidates<T: Real>(v: [T; 5], s: T) -> [T; 6] {
+    let (half, c15, eps) = (T::from_f64(0.5), T::from_f64(1.5), T::from_f64(EPS));
+    let [rm2, rm1, r0, rp1, rp2] = v;
+    let dm2 = (rm1 - rm2) * s;
+    let dm1 = (r0 - rm1) * s;
+    let d0 = (rp1 - r0) * s;
+    let d1 = (rp2 - rp1) * s;
+    let a0 = -half * dm2 + c15 * dm1;
+    let a1 = half * dm1 + half * d0;
+    let a2 = c15 * d0 - half * d1;
+    let q0 = (dm1 - dm2) * (dm1 - dm2) + eps;
+    let q1 = (d0 - dm1) * (d0 - dm1) + eps;
+    let q2 = (d1 - d0) * (d1 - d0) + eps;
+    [a0, a1, a2, q0 * q0, q1 * q1, q2 * q2]
+}
+
 /// WENO3's fused row: `pb` and `diss (+)= alpha·(p⁺ − p⁻)` (`FIRST`: `diss = 0 + …`).
 #[inline(always)]
 fn weno3_fused<T: Real, const FIRST: bool>(
@@ -159,19 +169,9 @@ fn weno3_fused<T: Real, const FIRST: bool>(
     let (rm2, rm1, r0, rp1, rp2) =
         (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n], &rows[4][..n]);
     let (alpha, diss) = (&alpha[..n], &mut diss[..n]);
-    let (half, c15, two, eps) = (T::from_f64(0.5), T::from_f64(1.5), T::from_f64(2.0), T::from_f64(EPS));
+    let (half, two) = (T::from_f64(0.5), T::from_f64(2.0));
     for j in 0..n {
-        let dm2 = (rm1[j] - rm2[j]) * s;
-        let dm1 = (r0[j] - rm1[j]) * s;
-        let d0 = (rp1[j] - r0[j]) * s;
-        let d1 = (rp2[j] - rp1[j]) * s;
-        let a0 = -half * dm2 + c15 * dm1;
-        let a1 = half * dm1 + half * d0;
-        let a2 = c15 * d0 - half * d1;
-        let q0 = (dm1 - dm2) * (dm1 - dm2) + eps;
-        let q1 = (d0 - dm1) * (d0 - dm1) + eps;
-        let q2 = (d1 - d0) * (d1 - d0) + eps;
-        let (q0, q1, q2) = (q0 * q0, q1 * q1, q2 * q2);
+        let [a0, a1, a2, q0, q1, q2] = weno3_candidates([rm2[j], rm1[j], r0[j], rp1[j], rp2[j]], s);
         // l = nl/dl and r = nr/dr with one division: 1/(dl·dr). The weights' denominators
         // are ≥ ε² = 1e-12 and, for values of grid-sized magnitude, far below f32's range.
         let (nl, dl) = (q1 * a0 + two * q0 * a1, q1 + two * q0);
