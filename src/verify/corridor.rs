@@ -4,7 +4,7 @@
 use super::cache::{CacheLookup, corrupt_entry_warning};
 use super::error::{VerifyError, no_arrival_warning};
 use super::exec::{Exec, SolveSpec, VehicleState, embed, empty_tube, end_reads, operands};
-use super::field::Field;
+use super::field::{Field, held_index};
 use super::keys::cells_key;
 use super::output::{self, PassKind};
 use super::window::{self, SampleRange};
@@ -310,7 +310,7 @@ impl Exec<'_> {
         let [nx, ny] = [shape[position[0]], shape[position[1]]];
         let empty = ndarray::Array3::from_elem((1, nx, ny), big);
         let views: Vec<_> = (0..samples)
-            .map(|k| match k.checked_sub(first).filter(|&i| i < len) {
+            .map(|k| match held_index(k, first, len) {
                 Some(i) => per_sample[i].view(),
                 None => empty.view(),
             })
@@ -325,7 +325,7 @@ impl Exec<'_> {
         }
         let mut c = Arc::unwrap_or_clone(b);
         for (k, mut ck) in c.axis_iter_mut(Axis(0)).enumerate() {
-            match k.checked_sub(first).filter(|&i| i < len) {
+            match held_index(k, first, len) {
                 Some(i) => ndarray::Zip::from(&mut ck)
                     .and(f.index_axis(Axis(0), i))
                     .par_for_each(|x, &y| *x = x.max(y)),

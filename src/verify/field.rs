@@ -102,12 +102,10 @@ impl Field {
         match self {
             Field::Static(a) => copy_into(a.view(), out),
             Field::Tube(t) => copy_into(t.index_axis(Axis(0), k), out),
-            Field::Window { tube, first, big } => {
-                match k.checked_sub(*first).filter(|&i| i < tube.len_of(Axis(0))) {
-                    Some(i) => copy_into(tube.index_axis(Axis(0), i), out),
-                    None => out.par_iter_mut().for_each(|o| *o = *big),
-                }
-            }
+            Field::Window { tube, first, big } => match held_index(k, *first, tube.len_of(Axis(0))) {
+                Some(i) => copy_into(tube.index_axis(Axis(0), i), out),
+                None => out.par_iter_mut().for_each(|o| *o = *big),
+            },
             Field::Xy { xy, axes } => {
                 let plane = xy.index_axis(Axis(0), k);
                 let strides = strides(shape);
@@ -171,6 +169,11 @@ impl Field {
         full.extend_from_slice(shape);
         Arc::new(ArrayD::from_shape_vec(IxDyn(&full), data).expect("invariant: buffer has the tube's size"))
     }
+}
+
+/// Which of a [`Field::Window`]'s held samples `first..first + len` sample `k` is, if any.
+pub(super) fn held_index(k: usize, first: usize, len: usize) -> Option<usize> {
+    k.checked_sub(first).filter(|&i| i < len)
 }
 
 fn strides(shape: &[usize]) -> Vec<usize> {
