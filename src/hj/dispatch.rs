@@ -9,13 +9,22 @@
 //! from what the CPU reports (`is_x86_feature_detected!`), or forced through
 //! [`super::SolverSettings::isa`].
 //!
+//! islc is built for the generic x86-64 target (`.cargo/config.toml`). The vector width LLVM
+//! picks inside a `#[target_feature]` function follows the build's CPU *tuning*: the generic
+//! tuning lets the AVX-512 variant use 512-bit vectors, while `-C target-cpu=native` on an Ice
+//! Lake or Sapphire Rapids CPU (tuned to prefer 256 bits) holds it to 256 (1.12-1.15x slower
+//! on the 21-grid tube, one thread). The kernel's loops run over whole blocks of
+//! [`super::kernel::LANES`] (16) values, one 512-bit vector, so at neither width do its
+//! arithmetic loops leave a scalar remainder.
+//!
 //! # Why the variants give the same bits
 //! The variants differ only in vector width. Rust never contracts `a * b + c` into a fused
 //! multiply-add (there is no fast-math), so every lane computes the same IEEE-754 operations
 //! in the same order as the scalar code: `+ − × ÷` are correctly rounded, `abs` and the
 //! comparisons are exact, and `f32::min`/`max` are `minNum`/`maxNum` in every width. No loop
 //! reduces across lanes (every node's arithmetic is its own), so neither the vector width
-//! nor the split of a loop into vector body and scalar tail changes a result. The test
+//! nor the split of a loop into vector body and scalar tail changes a result (nor the values
+//! computed past a plane's end in its last block, which are discarded). The test
 //! `tests/runtime.rs::dispatched_kernels_give_identical_bits` pins this on the machine at hand.
 //!
 //! # Safety

@@ -18,6 +18,7 @@ pub enum Coef<T> {
     /// `data` is C-order over the dependent axes, which always include the plane axes (the
     /// last two grid axes); `strides[a]` is the element stride of grid axis `a` in `data` (0
     /// for axes it does not depend on). A plane (fixed outer indices) is a contiguous slice.
+    /// `kernel::PAD` zeros follow the values, so a plane can be read in whole blocks.
     Table {
         data: Vec<T>,
         strides: Vec<usize>,
@@ -67,6 +68,8 @@ impl<T: Real> Coef<T> {
                 idx[k] = 0;
             }
         }
+        // Room for the kernel's last block (see `kernel::PAD`).
+        data.resize(size + super::kernel::PAD, T::ZERO);
         Ok(Coef::Table { data, strides })
     }
 
@@ -87,7 +90,8 @@ impl<T: Real> Coef<T> {
     }
 
     /// This coefficient over the plane with outer indices `outer` (one per non-plane axis);
-    /// `len` is the plane's size.
+    /// `len` is the plane's size, or the kernel's padded plane (which reads on into the next
+    /// plane, or the zeros past the table).
     #[inline]
     pub fn plane(&self, outer: &[usize], len: usize) -> RowCoef<'_, T> {
         match self {

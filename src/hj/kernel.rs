@@ -15,12 +15,32 @@
 //! processed in parallel with rayon, each with its own preallocated scratch, so there is no
 //! allocation per step and the result does not depend on the number of threads (every node
 //! is computed by the same arithmetic, and no reduction crosses nodes).
+//!
+//! The derivative, accumulation and update loops run over the plane rounded up to whole blocks
+//! of [`LANES`] values, so they have no scalar remainder (a remainder of up to 7 nodes per loop,
+//! each costing as much as a whole vector iteration, was ≈ 15 % of the kernel on the 21 grid).
+//! The values past the plane are read from the next plane (the fields, the post-processor's
+//! surfaces and the coefficient tables carry [`PAD`] zeros at their end for the last one) and
+//! what is computed from them is discarded: every node's arithmetic is its own, so they change
+//! no node's value.
 
 use super::Real;
 use super::dispatch::{Isa, planes_for};
 use super::dynamics::{Coef, Dynamics, RowCoef};
-use super::stencil::{MAX_G, MAX_ROWS, Stencil};
+use super::stencil::{MAX_G, MAX_ROWS, Stencil, shifted_extent};
 use rayon::prelude::*;
+
+/// The kernel's loops run over whole blocks of this many values (one 512-bit vector of `f32`).
+pub(crate) const LANES: usize = 16;
+
+/// Values a field or a coefficient table carries past its end, so that the last plane can be
+/// read in whole blocks of [`LANES`].
+pub(crate) const PAD: usize = LANES;
+
+/// `len` rounded up to whole blocks of [`LANES`].
+pub(crate) fn padded(len: usize) -> usize {
+    len.div_ceil(LANES) * LANES
+}
 
 /// Geometry of the plane walk.
 #[derive(Clone, Debug)]
@@ -35,6 +55,8 @@ pub(crate) struct Layout<T> {
     pub n: usize,
     /// Planes per parallel chunk.
     pub chunk_planes: usize,
+    /// The plane rounded up to whole blocks ([`padded`]).
+    pub lenp: usize,
 }
 
 impl<T: Real> Layout<T> {
@@ -58,6 +80,7 @@ impl<T: Real> Layout<T> {
             rows,
             n,
             chunk_planes,
+            lenp: padded(rows * n),
         }
     }
 
@@ -73,6 +96,23 @@ impl<T: Real> Layout<T> {
     pub fn num_chunks(&self) -> usize {
         self.planes().div_ceil(self.chunk_planes)
     }
+
+    /// Nodes of the grid.
+    pub fn nodes(&self) -> usize {
+        self.planes() * self.plane()
+    }
+
+    /// The length of a field the kernel reads: the grid and [`PAD`] values after it.
+    pub fn field_len(&self) -> usize {
+        self.nodes() + PAD
+    }
+
+    /// Room for the last axis's rows padded for the widest stencil, `rows × (n + 2·MAX_G)`
+    /// values rounded up to whole blocks: the stencil's centres (all but the first and last g
+    /// values, in whole blocks) fit in it.
+    fn padc_span(&self) -> usize {
+        padded(self.rows * (self.n + 2 * MAX_G))
+    }
 }
 
 /// Per-chunk scratch (plane-sized buffers).
@@ -84,6 +124,10 @@ pub(crate) struct Scratch<T> {
     padc: Vec<T>,
     pbc: Vec<T>,
     dpc: Vec<T>,
+    /// Divided differences and smoothness terms of an in-plane axis
+    /// ([`Stencil::row_shifted`]).
+    dd: Vec<T>,
+    ee: Vec<T>,
     ghosts: Vec<T>,
     pb: Vec<T>,
     dp: Vec<T>,
@@ -96,13 +140,20 @@ pub(crate) struct Scratch<T> {
 
 impl<T: Real> Scratch<T> {
     pub fn new(lay: &Layout<T>, nu: usize, nw: usize) -> Scratch<T> {
-        let (rows, n, len) = (lay.rows, lay.n, lay.plane());
+        let (rows, n, len) = (lay.rows, lay.n, lay.lenp);
         let z = T::ZERO;
+        let span = lay.padc_span();
+        // The row axis reads `padr` at stride n for the plane's nodes, the last axis `padc` at
+        // stride 1 for up to `span` nodes.
+        let (row_reads, row_d, row_e) = shifted_extent(len, n);
+        let (col_reads, col_d, col_e) = shifted_extent(span, 1);
         Scratch {
-            padr: vec![z; (rows + 2 * MAX_G) * n],
-            padc: vec![z; rows * (n + 2 * MAX_G)],
-            pbc: vec![z; rows * (n + 2 * MAX_G)],
-            dpc: vec![z; rows * (n + 2 * MAX_G)],
+            padr: vec![z; ((rows + 2 * MAX_G) * n + PAD).max(row_reads)],
+            padc: vec![z; (span + 2 * MAX_G).max(col_reads)],
+            pbc: vec![z; span],
+            dpc: vec![z; span],
+            dd: vec![z; row_d.max(col_d)],
+            ee: vec![z; row_e.max(col_e)],
             ghosts: vec![z; MAX_ROWS * len],
             pb: vec![z; len],
             dp: vec![z; len],
@@ -133,8 +184,10 @@ pub(crate) struct Post<'a, T> {
 }
 
 /// Run one stage over the whole grid. `w` is the field whose derivatives are taken, `base`
-/// the field of the convex combination, `out` the destination (all of the grid's size, C-order
-/// in the solver's internal axis order).
+/// the field of the convex combination, `out` the destination (C-order in the solver's
+/// internal axis order; `w`, `base` and the post-processor's surfaces of
+/// [`Layout::field_len`], their last [`PAD`] values zero; `out` of at least the grid's size,
+/// of which the first [`Layout::nodes`] values are written).
 /// The chunks run in parallel, each in the instruction-set variant `isa` (see
 /// [`super::dispatch`]).
 #[allow(clippy::too_many_arguments)]
@@ -149,10 +202,13 @@ pub(crate) fn stage<T: Real, S: Stencil>(
     out: &mut [T],
     scratch: &mut [Scratch<T>],
 ) {
+    let fl = lay.field_len();
+    assert!(w.len() >= fl && base.len() >= fl && out.len() >= lay.nodes());
+    assert!([post.target, post.constraint].iter().flatten().all(|s| s.len() >= fl));
     let chunk = lay.chunk_planes * lay.plane();
-    out.par_chunks_mut(chunk).zip(scratch.par_iter_mut()).enumerate().for_each(|(c, (out, sc))| {
-        planes_for::<T, S>(isa, lay, dy, w, base, k, post, c * lay.chunk_planes, out, sc)
-    });
+    out[..lay.nodes()].par_chunks_mut(chunk).zip(scratch.par_iter_mut()).enumerate().for_each(
+        |(c, (out, sc))| planes_for::<T, S>(isa, lay, dy, w, base, k, post, c * lay.chunk_planes, out, sc),
+    );
 }
 
 /// The planes `p0, p0 + 1, ...` of one chunk (`out` holds them). Everything it calls is
@@ -350,11 +406,13 @@ fn plane<T: Real, S: Stencil>(
 ) {
     let d = lay.shape.len();
     let g = S::G;
-    let (rows, n, len) = (lay.rows, lay.n, lay.plane());
-    let Scratch { padr, padc, pbc, dpc, ghosts, pb, dp, ham, diss, su, sw, outer } = sc;
+    let (rows, n, len, lenp) = (lay.rows, lay.n, lay.plane(), lay.lenp);
+    let Scratch { padr, padc, pbc, dpc, dd, ee, ghosts, pb, dp, ham, diss, su, sw, outer } = sc;
     let outer_dims = lay.plane_strides.len();
     let outer = &outer[..outer_dims];
     let me = &w[p * len..(p + 1) * len];
+    // The plane and the values after it up to a whole block (see the module's notes).
+    let mep = &w[p * len..p * len + lenp];
     let (nu, nw) = (dy.controls.len(), dy.disturbances.len());
     let mut written = Written(0);
     if 2 + nu + nw > Written::MAX {
@@ -374,7 +432,7 @@ fn plane<T: Real, S: Stencil>(
         let ps = lay.plane_strides[a] as isize;
         let plane_at = |idx: isize| -> &[T] {
             let q = (p as isize + (idx - ia) * ps) as usize;
-            &w[q * len..(q + 1) * len]
+            &w[q * len..q * len + lenp]
         };
         for m in -(g as isize)..=(g as isize) {
             let kk = ia + m;
@@ -382,14 +440,14 @@ fn plane<T: Real, S: Stencil>(
                 continue;
             }
             let slot = (m + g as isize) as usize;
-            let gr = &mut ghosts[slot * len..(slot + 1) * len];
+            let gr = &mut ghosts[slot * lenp..(slot + 1) * lenp];
             if kk < 0 {
                 ghost(gr, plane_at(0), plane_at(1), (-kk) as usize);
             } else {
                 ghost(gr, plane_at(na - 1), plane_at(na - 2), (kk - na + 1) as usize);
             }
         }
-        let mut nb: [&[T]; MAX_ROWS] = [me; MAX_ROWS];
+        let mut nb: [&[T]; MAX_ROWS] = [mep; MAX_ROWS];
         for m in -(g as isize)..=(g as isize) {
             let kk = ia + m;
             let slot = (m + g as isize) as usize;
@@ -398,7 +456,7 @@ fn plane<T: Real, S: Stencil>(
             } else if lay.periodic[a] {
                 plane_at(kk.rem_euclid(na))
             } else {
-                &ghosts[slot * len..(slot + 1) * len]
+                &ghosts[slot * lenp..(slot + 1) * lenp]
             };
         }
         fused::<T, S>(dy, a, outer, &nb, lay.inv_dx[a], pb, dp, ham, diss, su, sw, &mut written);
@@ -407,7 +465,6 @@ fn plane<T: Real, S: Stencil>(
     // Second-to-last axis: row-shifted slices of the plane padded with g ghost rows each side.
     if d >= 2 && moves_along(dy, d - 2) {
         let a = d - 2;
-        let padr = &mut padr[..(rows + 2 * g) * n];
         padr[g * n..(g + rows) * n].copy_from_slice(me);
         for j in 1..=g {
             if lay.periodic[a] {
@@ -428,11 +485,17 @@ fn plane<T: Real, S: Stencil>(
             }
         }
         let padr: &[T] = padr;
-        let mut nb: [&[T]; MAX_ROWS] = [me; MAX_ROWS];
-        for (slot, r) in nb.iter_mut().enumerate().take(2 * g + 1) {
-            *r = &padr[slot * n..slot * n + len];
+        if let RowCoef::Slice(_) = dy.alpha[a].plane(outer, lenp) {
+            let mut nb: [&[T]; MAX_ROWS] = [mep; MAX_ROWS];
+            for (slot, r) in nb.iter_mut().enumerate().take(2 * g + 1) {
+                *r = &padr[slot * n..slot * n + lenp];
+            }
+            fused::<T, S>(dy, a, outer, &nb, lay.inv_dx[a], pb, dp, ham, diss, su, sw, &mut written);
+        } else {
+            // What `fused` does for an α that is not tabulated, on the shifted plane.
+            S::row_shifted(padr, n, lay.inv_dx[a], pb, dp, dd, ee);
+            accumulate(dy, a, outer, pb, Some(dp), ham, diss, su, sw, &mut written);
         }
-        fused::<T, S>(dy, a, outer, &nb, lay.inv_dx[a], pb, dp, ham, diss, su, sw, &mut written);
     }
 
     // Last axis: shifted slices of the plane padded per row; derivatives are computed on the
@@ -440,7 +503,6 @@ fn plane<T: Real, S: Stencil>(
     if moves_along(dy, d - 1) {
         let a = d - 1;
         let w2 = n + 2 * g;
-        let padc = &mut padc[..rows * w2];
         for i in 0..rows {
             let src = &me[i * n..(i + 1) * n];
             let dst = &mut padc[i * w2..(i + 1) * w2];
@@ -457,13 +519,10 @@ fn plane<T: Real, S: Stencil>(
                 }
             }
         }
-        let m = rows * w2 - 2 * g;
-        let padc: &[T] = padc;
-        let mut nb: [&[T]; MAX_ROWS] = [me; MAX_ROWS];
-        for (slot, r) in nb.iter_mut().enumerate().take(2 * g + 1) {
-            *r = &padc[slot..slot + m];
-        }
-        S::row(&nb, lay.inv_dx[a], &mut pbc[..m], &mut dpc[..m]);
+        // The stencil's centres run over all but the first and last g values of the padded
+        // rows, rounded up to whole blocks (the buffer has room past its rows for that).
+        let m = padded(rows * w2 - 2 * g);
+        S::row_shifted(padc, 1, lay.inv_dx[a], &mut pbc[..m], &mut dpc[..m], dd, ee);
         for i in 0..rows {
             pb[i * n..(i + 1) * n].copy_from_slice(&pbc[i * w2..i * w2 + n]);
             dp[i * n..(i + 1) * n].copy_from_slice(&dpc[i * w2..i * w2 + n]);
@@ -483,47 +542,199 @@ fn plane<T: Real, S: Stencil>(
     for j in 0..nu + nw {
         if !written.has(2 + j) {
             let buf = if j < nu {
-                &mut su[j * len..(j + 1) * len]
+                &mut su[j * lenp..(j + 1) * lenp]
             } else {
-                &mut sw[(j - nu) * len..(j - nu + 1) * len]
+                &mut sw[(j - nu) * lenp..(j - nu + 1) * lenp]
             };
             buf.fill(T::ZERO);
         }
     }
-    let ham = &mut ham[..len];
+    // From here on every loop runs over the padded plane too (the post-processor's surfaces
+    // and `base` are padded like the fields); the plane's values are copied out at the end.
+    // The input bounds are read into locals first: selecting between two fields of `col`
+    // compiled to a gather of their addresses.
+    let ham = &mut ham[..lenp];
     for (j, col) in dy.controls.iter().enumerate() {
-        let s = &su[j * len..(j + 1) * len];
-        for t in 0..len {
-            ham[t] += s[t] * if s[t] > T::ZERO { col.lo } else { col.hi };
+        let s = &su[j * lenp..(j + 1) * lenp];
+        let (lo, hi) = (col.lo, col.hi);
+        for t in 0..lenp {
+            ham[t] += s[t] * if s[t] > T::ZERO { lo } else { hi };
         }
     }
     for (j, col) in dy.disturbances.iter().enumerate() {
-        let s = &sw[j * len..(j + 1) * len];
-        for t in 0..len {
-            ham[t] += s[t] * if s[t] < T::ZERO { col.lo } else { col.hi };
+        let s = &sw[j * lenp..(j + 1) * lenp];
+        let (lo, hi) = (col.lo, col.hi);
+        for t in 0..lenp {
+            ham[t] += s[t] * if s[t] < T::ZERO { lo } else { hi };
         }
     }
     let half = T::from_f64(0.5);
-    let b = &base[p * len..(p + 1) * len];
-    let diss = &diss[..len];
-    let out = &mut out[..len];
-    for t in 0..len {
-        let mut h = ham[t] + diss[t] * half;
+    let b = &base[p * len..p * len + lenp];
+    let diss = &diss[..lenp];
+    let res = ham;
+    for t in 0..lenp {
+        let mut h = res[t] + diss[t] * half;
         if k.brt {
             h = h.min(T::ZERO);
         }
-        out[t] = k.c0 * b[t] + k.c1 * (me[t] + k.dt * h);
+        res[t] = k.c0 * b[t] + k.c1 * (mep[t] + k.dt * h);
     }
     if let Some(l) = post.target {
-        let l = &l[p * len..(p + 1) * len];
-        for t in 0..len {
-            out[t] = out[t].min(l[t]);
+        let l = &l[p * len..p * len + lenp];
+        for t in 0..lenp {
+            res[t] = res[t].min(l[t]);
         }
     }
     if let Some(gc) = post.constraint {
-        let gc = &gc[p * len..(p + 1) * len];
-        for t in 0..len {
-            out[t] = out[t].max(gc[t]);
+        let gc = &gc[p * len..p * len + lenp];
+        for t in 0..lenp {
+            res[t] = res[t].max(gc[t]);
+        }
+    }
+    out[..len].copy_from_slice(&res[..len]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hj::stencil::{Eno2, Upwind1, Weno3, Weno5};
+    use crate::hj::{Coef, Grid};
+    use crate::model::{
+        AffineDynamics, BinaryOp, BoundedVar, Dimension, Expr, GridAxis, GridSpec, Model, StateVar, UnaryOp,
+    };
+
+    /// A model whose every coefficient depends on the state (so every kind of coefficient
+    /// table is read in blocks): `ż_i = sin(z_{i+1}) + u_0·cos(z_i) + w_0·z_{i+1}`, with the
+    /// last state periodic.
+    fn model(d: usize) -> Model {
+        let st = |i: usize| Expr::State(i % d);
+        let un = |op, e| Expr::Unary(op, Box::new(e));
+        let var = |name: &str, lo, hi| BoundedVar {
+            name: name.into(),
+            dimension: Dimension::NONE,
+            unit: String::new(),
+            lo,
+            hi,
+        };
+        Model {
+            name: "test".into(),
+            params: vec![],
+            states: (0..d)
+                .map(|i| StateVar {
+                    name: format!("z{i}"),
+                    dimension: Dimension::NONE,
+                    unit: String::new(),
+                    period: (i == d - 1).then_some(2.0),
+                })
+                .collect(),
+            inputs: vec![var("u", -0.7, 1.0)],
+            disturbances: vec![var("w", -0.2, 0.3)],
+            dynamics: AffineDynamics {
+                f: (0..d).map(|i| un(UnaryOp::Sin, st(i + 1))).collect(),
+                g: (0..d).map(|i| vec![un(UnaryOp::Cos, st(i))]).collect(),
+                h: (0..d)
+                    .map(|i| {
+                        vec![Expr::Binary(BinaryOp::Mul, Box::new(st(i + 1)), Box::new(Expr::Const(1.0)))]
+                    })
+                    .collect(),
+            },
+            position: None,
+        }
+    }
+
+    /// One stage with `lay` on the grid of `shape`, from `w` (values past the grid included).
+    fn run<S: Stencil>(
+        lay: &Layout<f64>,
+        dy: &Dynamics<f64>,
+        w: &[f64],
+        l: &[f64],
+        g: &[f64],
+        brt: bool,
+    ) -> Vec<f64> {
+        let nn = lay.nodes();
+        let mut out = vec![0.0; nn];
+        let mut scratch: Vec<Scratch<f64>> = (0..lay.num_chunks()).map(|_| Scratch::new(lay, 1, 1)).collect();
+        let k = StageCoefs { c0: 0.25, c1: 0.75, dt: 0.01, brt };
+        let post = Post { target: Some(l), constraint: Some(g) };
+        stage::<f64, S>(Isa::best(), lay, dy, w, w, k, post, &mut out, &mut scratch);
+        out
+    }
+
+    struct Case<'a> {
+        lay: &'a Layout<f64>,
+        exact: &'a Layout<f64>,
+        dy: &'a Dynamics<f64>,
+        w: &'a [f64],
+        l: &'a [f64],
+        g: &'a [f64],
+        shape: &'a [usize],
+    }
+
+    /// Scheme `S` with and without the post-processor's BRT clamp: the padded walk of `c.lay`
+    /// against the exact one of `c.exact`.
+    fn check<S: Stencil>(c: &Case<'_>, name: &str) {
+        for brt in [false, true] {
+            let a = run::<S>(c.lay, c.dy, c.w, c.l, c.g, brt);
+            let b = run::<S>(c.exact, c.dy, c.w, c.l, c.g, brt);
+            let shape = c.shape;
+            assert!(a.iter().all(|x| x.is_finite()), "{shape:?} {name}: a node read past the grid");
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "{shape:?} {name} brt={brt}");
+        }
+    }
+
+    #[test]
+    fn whole_blocks_give_the_bits_of_exact_lengths_and_never_read_into_a_node() {
+        // Planes of 13, 63, 42, 18 and 35 nodes (none a whole number of blocks, one under a
+        // block), 1-D to 5-D, every scheme. The padded walk must give exactly what the walk
+        // over the exact plane length gives, with everything past the grid (the fields' and
+        // the coefficient tables' padding) set to NaN, which any node reading it would show.
+        let shapes: [&[usize]; 5] = [&[13], &[7, 9], &[3, 6, 7], &[4, 3, 2, 9], &[3, 4, 3, 5, 7]];
+        for shape in shapes {
+            let d = shape.len();
+            let spec = GridSpec {
+                axes: shape
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &n)| GridAxis { lo: -1.0, hi: 1.0, n, periodic: i == d - 1 })
+                    .collect(),
+            };
+            let grid = Grid::new(&spec).unwrap();
+            let mut dy = Dynamics::<f64>::new(&model(d), &grid).unwrap();
+            // The solver's internal order moves the longest axis last; these grids already
+            // have it there, so the internal grid is the grid.
+            assert_eq!(dy.perm, (0..d).collect::<Vec<_>>());
+            let mut tables = 0;
+            for c in
+                dy.f.iter_mut()
+                    .chain(dy.alpha.iter_mut())
+                    .chain(dy.controls.iter_mut().flat_map(|c| c.coef.iter_mut()))
+            {
+                if let Coef::Table { data, .. } = c {
+                    let n = data.len();
+                    data[n - PAD..].fill(f64::NAN);
+                    tables += 1;
+                }
+            }
+            assert!(tables >= 2 * d, "{shape:?}: coefficients not tabulated");
+            let lay = Layout::<f64>::new(
+                grid.shape(),
+                &(0..d).map(|a| grid.is_periodic(a)).collect::<Vec<_>>(),
+                &grid.spacing,
+            );
+            let exact = Layout { lenp: lay.plane(), ..lay.clone() };
+            assert!(lay.lenp > lay.plane() && lay.lenp.is_multiple_of(LANES));
+            let nn = lay.nodes();
+            let field = |seed: f64| -> Vec<f64> {
+                let mut v: Vec<f64> = (0..nn).map(|i| ((i as f64 + seed) * 0.618).sin() - 0.2).collect();
+                v.extend([f64::NAN; PAD]);
+                v
+            };
+            let (w, l, g) = (field(0.0), field(7.0), field(3.0).iter().map(|x| x - 0.5).collect::<Vec<_>>());
+            let c = Case { lay: &lay, exact: &exact, dy: &dy, w: &w, l: &l, g: &g, shape };
+            check::<Upwind1>(&c, "upwind1");
+            check::<Eno2>(&c, "eno2");
+            check::<Weno3>(&c, "weno3");
+            check::<Weno5>(&c, "weno5");
         }
     }
 }

@@ -136,7 +136,8 @@ fn permute_into<T: Copy + Send + Sync>(src: &[T], shape: &[usize], perm: &[usize
     });
 }
 
-/// A field resolved to contiguous internal-order data for one sample.
+/// A field resolved to contiguous internal-order data for one sample, followed by
+/// [`kernel::PAD`] zeros (the kernel reads it in whole blocks).
 struct FieldBuf<'f, 'a, T> {
     field: &'f TimeField<'a, T>,
     constant: Option<Vec<T>>,
@@ -156,11 +157,13 @@ impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
             }
             TimeField::Constant(a) => {
                 check_shape(a, grid)?;
-                let c = to_internal(a.view(), &perm);
+                let mut c = to_internal(a.view(), &perm);
+                c.resize(n + kernel::PAD, T::ZERO);
                 FieldBuf { field, constant: Some(c), buf: Vec::new(), raw: Vec::new(), shape, perm }
             }
             TimeField::PerSample(_) => {
-                FieldBuf { field, constant: None, buf: vec![T::ZERO; n], raw: vec![T::ZERO; n], shape, perm }
+                let buf = vec![T::ZERO; n + kernel::PAD];
+                FieldBuf { field, constant: None, buf, raw: vec![T::ZERO; n], shape, perm }
             }
         })
     }
@@ -180,7 +183,8 @@ impl<'f, 'a, T: Real> FieldBuf<'f, 'a, T> {
             TimeField::Constant(_) => self.constant.as_deref(),
             TimeField::PerSample(f) => {
                 f(k, &mut self.raw);
-                permute_into(&self.raw, &self.shape, &self.perm, &mut self.buf);
+                let n = self.raw.len();
+                permute_into(&self.raw, &self.shape, &self.perm, &mut self.buf[..n]);
                 Some(&self.buf)
             }
         }
@@ -304,8 +308,10 @@ pub fn solve<T: Real>(
             permute_into(v, &ishape, &inv, dst);
         }
     };
-    check_finite(&v, last)?;
-    store(&mut tube, last, &v);
+    // The kernel reads its fields in whole blocks: zeros past the grid (never written).
+    v.resize(nn + kernel::PAD, T::ZERO);
+    check_finite(&v[..nn], last)?;
+    store(&mut tube, last, &v[..nn]);
     let mut stats = SolveStats {
         steps: 0,
         stages: 0,
@@ -325,8 +331,8 @@ pub fn solve<T: Real>(
     let mut scratch: Vec<Scratch<T>> = (0..lay.num_chunks())
         .map(|_| Scratch::new(&lay, dynamics.controls.len(), dynamics.disturbances.len()))
         .collect();
-    let mut a = vec![T::ZERO; nn];
-    let mut b = vec![T::ZERO; nn];
+    let mut a = vec![T::ZERO; nn + kernel::PAD];
+    let mut b = vec![T::ZERO; nn + kernel::PAD];
     let isa = Isa::resolve(settings.isa);
     stats.isa = isa;
     let start = Instant::now();
@@ -356,7 +362,7 @@ pub fn solve<T: Real>(
             stats.skipped_intervals += 1;
         } else {
             before.clear();
-            before.extend_from_slice(&v);
+            before.extend_from_slice(&v[..nn]);
             let mut done = 0.0f64;
             loop {
                 let rest = length - done;
@@ -371,7 +377,7 @@ pub fn solve<T: Real>(
                     break;
                 }
             }
-            fixed = same_bits(&before, &v).then_some(length.to_bits());
+            fixed = same_bits(&before, &v[..nn]).then_some(length.to_bits());
             for (keep, now) in [(&mut prev_l, l), (&mut prev_g, g)] {
                 keep.clear();
                 if let Some(now) = now {
@@ -379,8 +385,8 @@ pub fn solve<T: Real>(
                 }
             }
         }
-        check_finite(&v, k)?;
-        store(&mut tube, k, &v);
+        check_finite(&v[..nn], k)?;
+        store(&mut tube, k, &v[..nn]);
         progress(&Progress { done: last - k + 1, samples, time: times.sample(k), steps: stats.steps });
     }
     stats.wall_s = start.elapsed().as_secs_f64();

@@ -46,6 +46,38 @@ pub(crate) trait Stencil {
             }
         }
     }
+
+    /// As [`Stencil::row`] for an axis inside the plane: the value at offset `m ∈ [-g, g]` of
+    /// node `k` is `buf[k + (m + g)·stride]` (one buffer, shifted). `buf`, `d` and `e` hold at
+    /// least the [`shifted_extent`] of `pb.len()` and `stride`; schemes that share work
+    /// between neighbouring nodes this way override it (the default reads `2g·stride + n`).
+    #[inline(always)]
+    fn row_shifted<T: Real>(
+        buf: &[T],
+        stride: usize,
+        inv_dx: T,
+        pb: &mut [T],
+        dp: &mut [T],
+        _d: &mut [T],
+        _e: &mut [T],
+    ) {
+        let n = pb.len();
+        let mut rows: [&[T]; MAX_ROWS] = [&buf[..n]; MAX_ROWS];
+        for (slot, r) in rows.iter_mut().enumerate().take(2 * Self::G + 1) {
+            *r = &buf[slot * stride..slot * stride + n];
+        }
+        Self::row(&rows, inv_dx, pb, dp);
+    }
+}
+
+/// The extent of [`Stencil::row_shifted`] for `n` nodes at `stride` (its loops run in whole
+/// blocks of [`super::kernel::LANES`]): `(values it may read from buf, length of d, length of
+/// e)`, for any scheme.
+pub(crate) fn shifted_extent(n: usize, stride: usize) -> (usize, usize, usize) {
+    use super::kernel::padded;
+    let e = padded(n + 2 * stride);
+    let d = padded(e + stride);
+    (stride + d, d, e)
 }
 
 pub(crate) struct Upwind1;
@@ -106,13 +138,52 @@ impl Stencil for Weno3 {
         let (rm2, rm1, r0, rp1, rp2) =
             (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n], &rows[4][..n]);
         let dp = &mut dp[..n];
-        let (half, two) = (T::from_f64(0.5), T::from_f64(2.0));
+        let half = T::from_f64(0.5);
         for j in 0..n {
             let [a0, a1, a2, q0, q1, q2] = weno3_candidates([rm2[j], rm1[j], r0[j], rp1[j], rp2[j]], s);
-            // Left: weights (1/3)/q0 on a0 and (2/3)/q1 on a1, normalized: one division.
-            let l = (q1 * a0 + two * q0 * a1) / (q1 + two * q0);
-            // Right: (2/3)/q1 on a1 and (1/3)/q2 on a2.
-            let r = (two * q2 * a1 + q1 * a2) / (two * q2 + q1);
+            let (l, r) = weno3_sides([a0, a1, a2], [q0, q1, q2]);
+            pb[j] = (l + r) * half;
+            dp[j] = r - l;
+        }
+    }
+
+    /// A node's four divided differences and three smoothness terms are its neighbours' too,
+    /// shifted by one node along the axis: they are computed once per position (`d`, `e`), by
+    /// the same operations as [`weno3_candidates`] (its helpers), so every value is the same
+    /// bits as [`Weno3::row`]'s.
+    #[inline(always)]
+    fn row_shifted<T: Real>(
+        buf: &[T],
+        st: usize,
+        s: T,
+        pb: &mut [T],
+        dp: &mut [T],
+        d: &mut [T],
+        e: &mut [T],
+    ) {
+        let n = pb.len();
+        let (_, nd, ne) = shifted_extent(n, st);
+        let (b0, b1) = (&buf[..nd], &buf[st..st + nd]);
+        let d = &mut d[..nd];
+        for i in 0..nd {
+            d[i] = (b1[i] - b0[i]) * s;
+        }
+        let d: &[T] = d;
+        let eps = T::from_f64(EPS);
+        {
+            let (d0, d1, e) = (&d[..ne], &d[st..st + ne], &mut e[..ne]);
+            for i in 0..ne {
+                e[i] = weno3_smoothness(d0[i], d1[i], eps);
+            }
+        }
+        let e: &[T] = e;
+        let (dm2, dm1, d0, d1) = (&d[..n], &d[st..st + n], &d[2 * st..2 * st + n], &d[3 * st..3 * st + n]);
+        let (q0, q1, q2) = (&e[..n], &e[st..st + n], &e[2 * st..2 * st + n]);
+        let dp = &mut dp[..n];
+        let half = T::from_f64(0.5);
+        for j in 0..n {
+            let a = weno3_one_sided([dm2[j], dm1[j], d0[j], d1[j]]);
+            let (l, r) = weno3_sides(a, [q0[j], q1[j], q2[j]]);
             pb[j] = (l + r) * half;
             dp[j] = r - l;
         }
@@ -138,22 +209,45 @@ impl Stencil for Weno3 {
 
 /// WENO3 at one node from the five values `v[i-2..=i+2]` along the axis (`s` = 1/dx): the three
 /// candidate one-sided derivatives `a0, a1, a2` and the squared smoothness terms `q0, q1, q2`
-/// (ε added) that weight them, shared by [`Weno3::row`] and [`weno3_fused`].
+/// (ε added) that weight them, shared by [`Weno3::row`] and [`weno3_fused`]; the in-plane
+/// form computes the same terms through the same helpers.
 #[inline(always)]
 fn weno3_candidates<T: Real>(v: [T; 5], s: T) -> [T; 6] {
-    let (half, c15, eps) = (T::from_f64(0.5), T::from_f64(1.5), T::from_f64(EPS));
+    let eps = T::from_f64(EPS);
     let [rm2, rm1, r0, rp1, rp2] = v;
     let dm2 = (rm1 - rm2) * s;
     let dm1 = (r0 - rm1) * s;
     let d0 = (rp1 - r0) * s;
     let d1 = (rp2 - rp1) * s;
-    let a0 = -half * dm2 + c15 * dm1;
-    let a1 = half * dm1 + half * d0;
-    let a2 = c15 * d0 - half * d1;
-    let q0 = (dm1 - dm2) * (dm1 - dm2) + eps;
-    let q1 = (d0 - dm1) * (d0 - dm1) + eps;
-    let q2 = (d1 - d0) * (d1 - d0) + eps;
-    [a0, a1, a2, q0 * q0, q1 * q1, q2 * q2]
+    let [a0, a1, a2] = weno3_one_sided([dm2, dm1, d0, d1]);
+    let q0 = weno3_smoothness(dm2, dm1, eps);
+    let q1 = weno3_smoothness(dm1, d0, eps);
+    let q2 = weno3_smoothness(d0, d1, eps);
+    [a0, a1, a2, q0, q1, q2]
+}
+
+/// WENO3's candidate derivatives from the divided differences `D_{-2}, D_{-1}, D_0, D_1`:
+/// left-biased `a0`, central `a1`, right-biased `a2`.
+#[inline(always)]
+fn weno3_one_sided<T: Real>([dm2, dm1, d0, d1]: [T; 4]) -> [T; 3] {
+    let (half, c15) = (T::from_f64(0.5), T::from_f64(1.5));
+    [-half * dm2 + c15 * dm1, half * dm1 + half * d0, c15 * d0 - half * d1]
+}
+
+/// A squared smoothness term from two consecutive divided differences: `((hi − lo)² + ε)²`.
+#[inline(always)]
+fn weno3_smoothness<T: Real>(lo: T, hi: T, eps: T) -> T {
+    let q = (hi - lo) * (hi - lo) + eps;
+    q * q
+}
+
+/// The left and right derivatives from the candidates and the squared smoothness terms, one
+/// division each: left weights (1/3)/q0 on a0 and (2/3)/q1 on a1, right (2/3)/q1 on a1 and
+/// (1/3)/q2 on a2, normalized.
+#[inline(always)]
+fn weno3_sides<T: Real>([a0, a1, a2]: [T; 3], [q0, q1, q2]: [T; 3]) -> (T, T) {
+    let two = T::from_f64(2.0);
+    ((q1 * a0 + two * q0 * a1) / (q1 + two * q0), (two * q2 * a1 + q1 * a2) / (two * q2 + q1))
 }
 
 /// WENO3's fused row: `pb` and `diss (+)= alpha·(p⁺ − p⁻)` (`FIRST`: `diss = 0 + …`).
@@ -260,4 +354,39 @@ pub fn upwind_1d(scheme: super::Scheme, values: &[f64], dx: f64, periodic: bool)
         super::Scheme::Weno5 => Weno5::row(&rows, s, &mut pb, &mut dp),
     }
     pb.iter().zip(&dp).map(|(&p, &d)| (p - d / 2.0, p + d / 2.0)).unzip()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weno3_along_a_shifted_buffer_gives_the_bits_of_its_rows() {
+        // The in-plane path shares differences and smoothness terms between neighbours; every
+        // node must still get exactly what the five-row form computes, at strides 1 (the last
+        // axis) and 11 (the row axis), for lengths in and out of whole blocks.
+        for (stride, n) in [(1usize, 37usize), (1, 48), (11, 33), (11, 16), (5, 3)] {
+            let (reads, nd, ne) = shifted_extent(n, stride);
+            let buf: Vec<f32> =
+                (0..reads).map(|i| ((i * i) as f32 * 0.37).sin() * (1.0 + (i % 3) as f32)).collect();
+            let mut rows: [&[f32]; MAX_ROWS] = [&buf[..n]; MAX_ROWS];
+            for (m, r) in rows.iter_mut().enumerate().take(5) {
+                *r = &buf[m * stride..m * stride + n];
+            }
+            let (mut pb, mut dp) = (vec![0.0f32; n], vec![0.0f32; n]);
+            Weno3::row(&rows, 3.0, &mut pb, &mut dp);
+            let (mut pb2, mut dp2, mut d, mut e) =
+                (vec![0.0f32; n], vec![0.0f32; n], vec![0.0; nd], vec![0.0; ne]);
+            Weno3::row_shifted(&buf, stride, 3.0, &mut pb2, &mut dp2, &mut d, &mut e);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&pb), bits(&pb2), "stride {stride}, {n} nodes");
+            assert_eq!(bits(&dp), bits(&dp2), "stride {stride}, {n} nodes");
+            // And the default (unshared) form is the five-row form itself.
+            let (mut pb3, mut dp3) = (vec![0.0f32; n], vec![0.0f32; n]);
+            Eno2::row_shifted(&buf, stride, 3.0, &mut pb3, &mut dp3, &mut d, &mut e);
+            Eno2::row(&rows, 3.0, &mut pb, &mut dp);
+            assert_eq!(bits(&pb), bits(&pb3));
+            assert_eq!(bits(&dp), bits(&dp3));
+        }
+    }
 }
