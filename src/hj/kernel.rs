@@ -129,6 +129,8 @@ pub(crate) struct Scratch<T> {
     dd: Vec<T>,
     ee: Vec<T>,
     ghosts: Vec<T>,
+    /// The central gradient and the jump of one axis over the padded plane, and [`LANES`]
+    /// values more (room for [`copy_blocks`] past the last row).
     pb: Vec<T>,
     dp: Vec<T>,
     ham: Vec<T>,
@@ -149,14 +151,16 @@ impl<T: Real> Scratch<T> {
         let (col_reads, col_d, col_e) = shifted_extent(span, 1);
         Scratch {
             padr: vec![z; ((rows + 2 * MAX_G) * n + PAD).max(row_reads)],
-            padc: vec![z; (span + 2 * MAX_G).max(col_reads)],
-            pbc: vec![z; span],
-            dpc: vec![z; span],
+            // `LANES` more than the loops read: the last row's copy in whole blocks
+            // ([`copy_blocks`]) may run past it.
+            padc: vec![z; (span + 2 * MAX_G).max(col_reads) + LANES],
+            pbc: vec![z; span + LANES],
+            dpc: vec![z; span + LANES],
             dd: vec![z; row_d.max(col_d)],
             ee: vec![z; row_e.max(col_e)],
             ghosts: vec![z; MAX_ROWS * len],
-            pb: vec![z; len],
-            dp: vec![z; len],
+            pb: vec![z; len + LANES],
+            dp: vec![z; len + LANES],
             ham: vec![z; len],
             diss: vec![z; len],
             su: vec![z; nu.max(1) * len],
@@ -372,7 +376,24 @@ fn fused<T: Real, S: Stencil>(
     }
 }
 
+/// `dst[..n] = src[..n]`, in whole blocks of [`LANES`]: writes `padded(n)` values of `dst`
+/// (those past `n` are `src`'s next values) and reads as many of `src`. Fixed-size copies
+/// compile to vector moves; a copy of a run-time length (`copy_from_slice`) is a call to
+/// `memmove`, which for the plane's short rows (11–31 values, three per row and stage) was
+/// 8 % of the kernel's time on a Zen 4 CPU.
+#[inline(always)]
+fn copy_blocks<T: Copy>(dst: &mut [T], src: &[T], n: usize) {
+    let m = padded(n);
+    let (dst, src) = (&mut dst[..m], &src[..m]);
+    let (dst, _) = dst.as_chunks_mut::<LANES>();
+    let (src, _) = src.as_chunks::<LANES>();
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = *s;
+    }
+}
+
 /// Whether anything moves along `axis` (otherwise its derivatives are not needed).
+#[inline(always)]
 fn moves_along<T: Real>(dy: &Dynamics<T>, axis: usize) -> bool {
     !(matches!(dy.f[axis], Coef::Zero)
         && matches!(dy.alpha[axis], Coef::Zero)
@@ -407,7 +428,8 @@ fn plane<T: Real, S: Stencil>(
     let d = lay.shape.len();
     let g = S::G;
     let (rows, n, len, lenp) = (lay.rows, lay.n, lay.plane(), lay.lenp);
-    let Scratch { padr, padc, pbc, dpc, dd, ee, ghosts, pb, dp, ham, diss, su, sw, outer } = sc;
+    let Scratch { padr, padc, pbc, dpc, dd, ee, ghosts, pb: pbx, dp: dpx, ham, diss, su, sw, outer } = sc;
+    let (pb, dp) = (&mut pbx[..lenp], &mut dpx[..lenp]);
     let outer_dims = lay.plane_strides.len();
     let outer = &outer[..outer_dims];
     let me = &w[p * len..(p + 1) * len];
@@ -465,7 +487,8 @@ fn plane<T: Real, S: Stencil>(
     // Second-to-last axis: row-shifted slices of the plane padded with g ghost rows each side.
     if d >= 2 && moves_along(dy, d - 2) {
         let a = d - 2;
-        padr[g * n..(g + rows) * n].copy_from_slice(me);
+        // In whole blocks: what runs past the plane lands in the ghost rows, written next.
+        copy_blocks(&mut padr[g * n..], &w[p * len..], len);
         for j in 1..=g {
             if lay.periodic[a] {
                 let src_l = (rows as isize - j as isize).rem_euclid(rows as isize) as usize;
@@ -503,10 +526,14 @@ fn plane<T: Real, S: Stencil>(
     if moves_along(dy, d - 1) {
         let a = d - 1;
         let w2 = n + 2 * g;
+        // Rows in order, each copied in whole blocks (its last block runs into the next row,
+        // which is written after it; the last row's into the buffer's tail, never read as a
+        // node), then its ghosts.
+        let plane_start = p * len;
         for i in 0..rows {
             let src = &me[i * n..(i + 1) * n];
+            copy_blocks(&mut padc[i * w2 + g..], &w[plane_start + i * n..], n);
             let dst = &mut padc[i * w2..(i + 1) * w2];
-            dst[g..g + n].copy_from_slice(src);
             for j in 1..=g {
                 if lay.periodic[a] {
                     dst[g - j] = src[(n as isize - j as isize).rem_euclid(n as isize) as usize];
@@ -523,10 +550,13 @@ fn plane<T: Real, S: Stencil>(
         // rows, rounded up to whole blocks (the buffer has room past its rows for that).
         let m = padded(rows * w2 - 2 * g);
         S::row_shifted(padc, 1, lay.inv_dx[a], &mut pbc[..m], &mut dpc[..m], dd, ee);
+        // Back into the plane's layout, rows in order and in whole blocks as above (the last
+        // row's last block into the `LANES` values past the padded plane).
         for i in 0..rows {
-            pb[i * n..(i + 1) * n].copy_from_slice(&pbc[i * w2..i * w2 + n]);
-            dp[i * n..(i + 1) * n].copy_from_slice(&dpc[i * w2..i * w2 + n]);
+            copy_blocks(&mut pbx[i * n..], &pbc[i * w2..], n);
+            copy_blocks(&mut dpx[i * n..], &dpc[i * w2..], n);
         }
+        let (pb, dp) = (&pbx[..lenp], &dpx[..lenp]);
         accumulate(dy, a, outer, pb, Some(dp), ham, diss, su, sw, &mut written);
     }
 
@@ -591,7 +621,11 @@ fn plane<T: Real, S: Stencil>(
             res[t] = res[t].max(gc[t]);
         }
     }
-    out[..len].copy_from_slice(&res[..len]);
+    // The whole blocks without a call to `memmove` (see [`copy_blocks`]), then the rest (the
+    // next plane is not this chunk's to write past).
+    let full = len / LANES * LANES;
+    copy_blocks(&mut out[..full], &res[..full], full);
+    out[full..len].copy_from_slice(&res[full..len]);
 }
 
 #[cfg(test)]
