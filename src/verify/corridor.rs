@@ -182,12 +182,8 @@ impl Exec<'_> {
         let mut seed: Option<ArrayD<f32>> = None;
         // The sample by which the arrival window is decided at the latest, once that is known:
         // no chunk runs past it (where the chunks end does not change a value, see above).
-        let mut decided_by = match (arrival, &exit) {
-            (Some((_, TubeWindow::Within { hi, .. })), Some(_)) => {
-                (0..=last).find(|&k| (k as f64) * step >= hi - 1e-9)
-            }
-            _ => None,
-        };
+        let rule = arrival.filter(|_| exit.is_some()).map(|(_, rule)| rule);
+        let mut decided_by = rule.and_then(|r| window::decided_by(r, &[], step));
         loop {
             let mut k1 = (k0 + FORWARD_CHUNK).min(last);
             if let Some(d) = decided_by {
@@ -226,26 +222,14 @@ impl Exec<'_> {
                     *flag = arrival_possible(&here, exit, k, &shape, &periodic);
                 }
             }
-            if let (Some((_, rule @ TubeWindow::WithinEarliest { width, .. })), Some(_)) = (arrival, &exit)
-                && let Some(a) = window::resolve(rule, &arrive[..=k1], step)
+            if let Some(r) = rule
+                && let Some(d) = window::decided_by(r, &arrive[..=k1], step)
             {
-                decided_by = Some(a.first + window::earliest_span(width, step));
+                decided_by = Some(d);
             }
-            if k1 == last {
-                break;
-            }
-            // Stop once the arrival window cannot change any more.
-            let decided = match (arrival, &exit) {
-                (Some((_, rule)), Some(_)) => match rule {
-                    TubeWindow::Horizon => false,
-                    TubeWindow::Within { hi, .. } => (k1 as f64) * step >= hi - 1e-9,
-                    TubeWindow::WithinEarliest { .. } => {
-                        window::resolve(rule, &arrive[..=k1], step).is_some_and(|a| a.last < k1)
-                    }
-                },
-                _ => false,
-            };
-            if decided {
+            // Stop at the horizon or once no later sample can change the arrival window (the
+            // samples after it are not part of the corridor: the backward tube ends with it).
+            if k1 == last || rule.is_some_and(|r| window::decided(r, &arrive[..=k1], step)) {
                 break;
             }
             k0 = k1;
