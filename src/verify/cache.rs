@@ -415,7 +415,24 @@ impl Cache {
         let write_err = |source| CacheError::Write { path: path.clone(), source };
 
         let mut tmp = tempfile::Builder::new().prefix(".tmp-").tempfile_in(&self.dir).map_err(write_err)?;
-        {
+        // Contiguous values on a little-endian Unix machine: their memory is the payload,
+        // written on all threads; otherwise the values are streamed in order.
+        #[cfg(all(unix, target_endian = "little"))]
+        let written = match values.as_slice() {
+            Some(v) => {
+                let mut prefix = Vec::with_capacity(16 + header.len());
+                prefix.extend_from_slice(MAGIC);
+                prefix.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+                prefix.extend_from_slice(&header_len.to_le_bytes());
+                prefix.extend_from_slice(&header);
+                write_entry_parallel(tmp.as_file(), &prefix, bytemuck::cast_slice(v)).map_err(write_err)?;
+                true
+            }
+            None => false,
+        };
+        #[cfg(not(all(unix, target_endian = "little")))]
+        let written = false;
+        if !written {
             let mut w = HashingWriter {
                 inner: BufWriter::with_capacity(CHUNK, tmp.as_file_mut()),
                 hash: Hasher::new(),
@@ -629,6 +646,36 @@ fn hash_update(hash: &mut Hasher, buf: &[u8]) {
     } else {
         hash.update(buf);
     }
+}
+
+/// Writes an entry (`prefix`, `payload`, then the BLAKE3 digest of both) into the empty file
+/// `file`: the payload hashed and written on all threads at once, each thread writing whole
+/// [`CHUNK`]s at their offsets (`pwrite`), so neither the hash nor the page-cache copy of a
+/// large tube waits for the other or runs on one core. The bytes are those of the streamed
+/// writer, digest included (BLAKE3's tree mode gives the same digest however the input is
+/// split).
+#[cfg(all(unix, target_endian = "little"))]
+fn write_entry_parallel(file: &File, prefix: &[u8], payload: &[u8]) -> io::Result<()> {
+    use rayon::prelude::*;
+    use std::os::unix::fs::FileExt;
+    let base = prefix.len() as u64;
+    let (digest, written) = rayon::join(
+        || {
+            let mut hash = Hasher::new();
+            hash.update(prefix);
+            hash_update(&mut hash, payload);
+            hash.finalize()
+        },
+        || {
+            payload
+                .par_chunks(CHUNK)
+                .enumerate()
+                .try_for_each(|(i, c)| file.write_all_at(c, base + (i * CHUNK) as u64))
+        },
+    );
+    written?;
+    file.write_all_at(prefix, 0)?;
+    file.write_all_at(digest.as_bytes(), base + payload.len() as u64)
 }
 
 impl<W: Write> Write for HashingWriter<W> {
@@ -1294,6 +1341,34 @@ mod tests {
             fs::write(&path, &bytes).unwrap();
             proptest::prop_assert!(matches!(cache.get("ab12").unwrap(), CacheLookup::Corrupt(_)), "flip at {}", pos);
         }
+    }
+
+    /// A contiguous tube is written on all threads, chunk by chunk at its offsets; any other
+    /// view is streamed value by value. Both give the same file, byte for byte, and it reads
+    /// back: here with a payload of several chunks and a partial last one.
+    #[test]
+    fn parallel_and_streamed_writes_give_the_same_entry() {
+        let n = 2 * CHUNK / 4 + 12_345;
+        let values: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin() * 1e3).collect();
+        let a = ArrayD::from_shape_vec(IxDyn(&[n / 5, 5]), values[..n / 5 * 5].to_vec()).unwrap();
+        // The same values in Fortran order: a transposed view of it is `a` again, but not
+        // contiguous in C order.
+        let f = a.t().as_standard_layout().into_owned();
+        let v = f.t();
+        assert!(v.as_slice().is_none());
+        assert_eq!(v, a.view());
+        let (d1, d2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let (c1, c2) = (Cache::open(d1.path()).unwrap(), Cache::open(d2.path()).unwrap());
+        c1.put("cd34", &a.view(), &json!({"k": 1})).unwrap();
+        c2.put("cd34", &v.into_dyn(), &json!({"k": 1})).unwrap();
+        let (b1, b2) = (
+            fs::read(c1.entry_path("cd34").unwrap()).unwrap(),
+            fs::read(c2.entry_path("cd34").unwrap()).unwrap(),
+        );
+        assert_eq!(b1.len(), b2.len());
+        assert!(b1 == b2, "the two writers' entries differ");
+        let CacheLookup::Hit(hit) = c1.get("cd34").unwrap() else { panic!("expected a hit") };
+        assert_eq!(hit.values, a);
     }
 
     #[test]
