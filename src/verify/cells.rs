@@ -206,15 +206,74 @@ pub fn neighbourhood_min(a: &mut ArrayViewMutD<'_, f32>, periodic: &[bool]) {
 
 /// Whether some grid cell may meet both sets (one sample each, the grid's shape): the cell
 /// test of [`corridor_cells`] without building the result.
-pub fn cells_meet(a: &ArrayD<f32>, b: &ArrayD<f32>, periodic: &[bool]) -> bool {
-    let live = |x: &f32| *x <= 0.0;
-    if !a.iter().any(live) || !b.iter().any(live) {
-        return false;
+///
+/// Only the cells inside both sets' bounding boxes are tested: a cell has a corner `≤ 0` in a
+/// set only if its lowest corner lies in the set's box grown by one node downwards, so on a
+/// non-periodic axis the cells that may meet both start in `[max(lo_a, lo_b) − 1,
+/// min(hi_a, hi_b)]` (and not at the last node, which starts no cell). Those cells' corners are
+/// copied out (one node more on the high side) and tested as the whole grid would be; a
+/// periodic axis is kept whole. The answer is that of the whole grid's test
+/// (`the_bounding_box_test_is_the_whole_grids`).
+pub fn cells_meet(a: ArrayViewD<'_, f32>, b: ArrayViewD<'_, f32>, periodic: &[bool]) -> bool {
+    let (Some(ba), Some(bb)) = (live_box(&a), live_box(&b)) else { return false };
+    let mut ranges = Vec::with_capacity(a.ndim());
+    for (ax, &n) in a.shape().iter().enumerate() {
+        if periodic.get(ax).copied().unwrap_or(false) {
+            ranges.push((0, n));
+            continue;
+        }
+        let lo = ba[ax].0.max(bb[ax].0).saturating_sub(1);
+        let hi = ba[ax].1.min(bb[ax].1).min(n.saturating_sub(2));
+        if n < 2 || lo > hi {
+            return false;
+        }
+        ranges.push((lo, hi + 2));
     }
-    let (mut ca, mut cb) = (a.clone(), b.clone());
+    let sub = |x: &ArrayViewD<'_, f32>| {
+        let mut v = x.view();
+        for (ax, &(lo, end)) in ranges.iter().enumerate() {
+            v.slice_axis_inplace(Axis(ax), ndarray::Slice::from(lo..end));
+        }
+        v.as_standard_layout().into_owned()
+    };
+    let (mut ca, mut cb) = (sub(&a), sub(&b));
     cell_min(&mut ca.view_mut(), periodic);
     cell_min(&mut cb.view_mut(), periodic);
     Zip::from(&ca).and(&cb).fold(false, |acc, &x, &y| acc || x.max(y) <= 0.0)
+}
+
+/// Per axis, the lowest and highest index of a node `≤ 0` (`None`: no such node), from one
+/// parallel scan of the values in memory order.
+fn live_box(a: &ArrayViewD<'_, f32>) -> Option<Vec<(usize, usize)>> {
+    let shape = a.shape().to_vec();
+    let d = shape.len();
+    let std = a.as_standard_layout();
+    let data = std.as_slice().expect("invariant: a standard-layout array is contiguous");
+    let mut strides = vec![1usize; d];
+    for ax in (0..d.saturating_sub(1)).rev() {
+        strides[ax] = strides[ax + 1] * shape[ax + 1];
+    }
+    let merge = |x: Option<Vec<(usize, usize)>>, y: Option<Vec<(usize, usize)>>| match (x, y) {
+        (Some(x), Some(y)) => Some(x.iter().zip(&y).map(|(p, q)| (p.0.min(q.0), p.1.max(q.1))).collect()),
+        (x, None) => x,
+        (None, y) => y,
+    };
+    const BLOCK: usize = 1 << 16;
+    data.par_chunks(BLOCK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let mut found: Option<Vec<(usize, usize)>> = None;
+            for (j, _) in chunk.iter().enumerate().filter(|(_, v)| **v <= 0.0) {
+                let flat = c * BLOCK + j;
+                let here = found.get_or_insert_with(|| vec![(usize::MAX, 0); d]);
+                for ax in 0..d {
+                    let i = flat / strides[ax] % shape[ax];
+                    here[ax] = (here[ax].0.min(i), here[ax].1.max(i));
+                }
+            }
+            found
+        })
+        .reduce(|| None, merge)
 }
 
 #[cfg(test)]
@@ -258,6 +317,48 @@ mod tests {
             let node: Vec<usize> = (0..d).map(|a| ix[a]).collect();
             nbh_min(f, &node).max(nbh_min(b, &node))
         })
+    }
+
+    proptest::proptest! {
+        /// The bounding-box test gives the answer of the whole grid's cell test (both sets'
+        /// cell minima everywhere, then any cell where both are `≤ 0`), on bounded and
+        /// periodic axes, for sparse and dense sets and for non-contiguous views.
+        #[test]
+        fn the_bounding_box_test_is_the_whole_grids(
+            shape in proptest::collection::vec(1usize..7, 1..5),
+            periodic_bits in 0u8..16,
+            seed in proptest::prelude::any::<u64>(),
+            density_a in 0.0f64..0.3,
+            density_b in 0.0f64..0.3,
+            transpose in proptest::bool::ANY,
+        ) {
+            let d = shape.len();
+            let periodic: Vec<bool> = (0..d).map(|a| periodic_bits >> a & 1 == 1).collect();
+            let mut state = seed | 1;
+            let mut rnd = move || {
+                state ^= state << 13; state ^= state >> 7; state ^= state << 17;
+                (state >> 11) as f64 / (1u64 << 53) as f64
+            };
+            let mut make = |density: f64| {
+                Array::from_shape_fn(IxDyn(&shape), |_| {
+                    let u = rnd();
+                    if u < density { -(u as f32) } else if u < density + 0.05 { 0.0 } else { u as f32 }
+                })
+            };
+            let (a, b) = (make(density_a), make(density_b));
+            let whole = {
+                let (mut ca, mut cb) = (a.clone(), b.clone());
+                cell_min(&mut ca.view_mut(), &periodic);
+                cell_min(&mut cb.view_mut(), &periodic);
+                Zip::from(&ca).and(&cb).fold(false, |acc, &x, &y| acc || x.max(y) <= 0.0)
+            };
+            proptest::prop_assert_eq!(cells_meet(a.view(), b.view(), &periodic), whole);
+            if transpose {
+                // The same grid held in reverse axis order, viewed back: not contiguous.
+                let (ta, tb) = (a.t().as_standard_layout().into_owned(), b.t().as_standard_layout().into_owned());
+                proptest::prop_assert_eq!(cells_meet(ta.t(), tb.t(), &periodic), whole);
+            }
+        }
     }
 
     #[test]
@@ -329,19 +430,11 @@ mod tests {
         let c = corridor_cells(&[&f, &b], &[false], 1e6);
         let marked: Vec<usize> = (0..10).filter(|&i| c[[0, i]] <= 0.0).collect();
         assert_eq!(marked, vec![4, 5], "both corners of the cell [4, 5]");
-        assert!(cells_meet(
-            &f.index_axis(Axis(0), 0).to_owned(),
-            &b.index_axis(Axis(0), 0).to_owned(),
-            &[false]
-        ));
+        assert!(cells_meet(f.index_axis(Axis(0), 0), b.index_axis(Axis(0), 0), &[false]));
         // Sets two cells apart do not meet.
         let b2 = x.mapv(|x| 6.5 - x);
         let f2 = x.mapv(|x| x - 4.0);
-        assert!(!cells_meet(
-            &f2.index_axis(Axis(0), 0).to_owned(),
-            &b2.index_axis(Axis(0), 0).to_owned(),
-            &[false]
-        ));
+        assert!(!cells_meet(f2.index_axis(Axis(0), 0), b2.index_axis(Axis(0), 0), &[false]));
         let c2 = corridor_cells(&[&f2, &b2], &[false], 1e6);
         assert!(c2.iter().all(|&v| v > 0.0));
     }

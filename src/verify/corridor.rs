@@ -218,8 +218,7 @@ impl Exec<'_> {
             seed = Some(sub.index_axis(Axis(0), 0).to_owned());
             if let Some(exit) = &exit {
                 for (k, flag) in arrive.iter_mut().enumerate().take(k1 + 1).skip(k0) {
-                    let here = sub.index_axis(Axis(0), k1 - k).to_owned();
-                    *flag = arrival_possible(&here, exit, k, &shape, &periodic);
+                    *flag = arrival_possible(sub.index_axis(Axis(0), k1 - k), exit, k, &shape, &periodic);
                 }
             }
             if let Some(r) = rule
@@ -248,13 +247,13 @@ impl Exec<'_> {
 /// `arrive` then: some grid cell may meet both (the cell test of the corridor, so a forward
 /// tube thinner than a cell still arrives).
 pub(super) fn arrival_possible(
-    fwd: &ArrayD<f32>,
+    fwd: ndarray::ArrayViewD<'_, f32>,
     arrive: &Field,
     k: usize,
     shape: &[usize],
     periodic: &[bool],
 ) -> bool {
-    super::cells::cells_meet(fwd, &arrive.sample(k, shape), periodic)
+    super::cells::cells_meet(fwd, arrive.sample(k, shape).view(), periodic)
 }
 
 /// Samples per forward-tube chunk (the forward tube stops once the arrival window is known).
