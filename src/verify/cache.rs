@@ -415,16 +415,17 @@ impl Cache {
         let write_err = |source| CacheError::Write { path: path.clone(), source };
 
         let mut tmp = tempfile::Builder::new().prefix(".tmp-").tempfile_in(&self.dir).map_err(write_err)?;
+        // Everything before the payload: magic, format version, header length, header.
+        let mut prefix = Vec::with_capacity(16 + header.len());
+        prefix.extend_from_slice(MAGIC);
+        prefix.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        prefix.extend_from_slice(&header_len.to_le_bytes());
+        prefix.extend_from_slice(&header);
         // Contiguous values on a little-endian Unix machine: their memory is the payload,
         // written on all threads; otherwise the values are streamed in order.
         #[cfg(all(unix, target_endian = "little"))]
         let written = match values.as_slice() {
             Some(v) => {
-                let mut prefix = Vec::with_capacity(16 + header.len());
-                prefix.extend_from_slice(MAGIC);
-                prefix.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-                prefix.extend_from_slice(&header_len.to_le_bytes());
-                prefix.extend_from_slice(&header);
                 write_entry_parallel(tmp.as_file(), &prefix, bytemuck::cast_slice(v)).map_err(write_err)?;
                 true
             }
@@ -437,10 +438,7 @@ impl Cache {
                 inner: BufWriter::with_capacity(CHUNK, tmp.as_file_mut()),
                 hash: Hasher::new(),
             };
-            w.write_all(MAGIC).map_err(write_err)?;
-            w.write_all(&FORMAT_VERSION.to_le_bytes()).map_err(write_err)?;
-            w.write_all(&header_len.to_le_bytes()).map_err(write_err)?;
-            w.write_all(&header).map_err(write_err)?;
+            w.write_all(&prefix).map_err(write_err)?;
             let mut buf = Vec::with_capacity(CHUNK);
             for &v in values.iter() {
                 buf.extend_from_slice(&v.to_le_bytes());
