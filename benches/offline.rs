@@ -3,7 +3,7 @@
 //! f32; target exit2, constraint = east arm westbound lane ∪ stem southbound lane ∪ crossing box.
 //!
 //! ```text
-//! cargo bench --bench offline -- [--grid 31|21|11] [--preset high] [--threads N] [--isa avx2] [--dump V.npy]
+//! cargo bench --bench offline -- [--grid 31|21|11 | --shape NXY,NTH,NDE,NV] [--preset high] [--threads N] [--isa avx2] [--dump V.npy]
 //! ```
 //! Prints wall time, steps, per-step time and node-updates per second (`nodes × stages / s`).
 //! `--dump` writes V(z, 0) for `bench/reference/side_by_side.py`.
@@ -43,8 +43,19 @@ fn main() {
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global().expect("thread pool");
     }
     let (nde, nv) = if n <= 11 { (5, 5) } else { (7, 11) };
+    // `--shape NXY,NTH,NDE,NV` instead of `--grid`: any grid of the same problem, e.g. to see
+    // how the node rate depends on the plane's length (NDE × NV).
+    let [nxy, nth, nde, nv] = match opt("--shape") {
+        Some(s) => s
+            .split(',')
+            .map(|x| x.parse::<usize>().ok())
+            .collect::<Option<Vec<_>>>()
+            .and_then(|v| <[usize; 4]>::try_from(v).ok())
+            .expect("--shape NXY,NTH,NDE,NV"),
+        None => [n, n, nde, nv],
+    };
     let setup = Instant::now();
-    let grid = Grid::new(&bicycle_grid(n, n, nde, nv)).expect("grid");
+    let grid = Grid::new(&bicycle_grid(nxy, nth, nde, nv)).expect("grid");
     let target = SetExpr::Box { axes: vec![0, 1], lo: vec![-0.4, -1.0], hi: vec![-0.1, -0.7] };
     let l: ArrayD<f32> = surface::evaluate(&target, &grid).expect("target");
     // g > 0 where the rules are violated: the implicit surface of the allowed set itself.
