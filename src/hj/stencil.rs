@@ -263,16 +263,13 @@ fn weno3_fused<T: Real, const FIRST: bool>(
     let (rm2, rm1, r0, rp1, rp2) =
         (&rows[0][..n], &rows[1][..n], &rows[2][..n], &rows[3][..n], &rows[4][..n]);
     let (alpha, diss) = (&alpha[..n], &mut diss[..n]);
-    let (half, two) = (T::from_f64(0.5), T::from_f64(2.0));
+    let half = T::from_f64(0.5);
     for j in 0..n {
         let [a0, a1, a2, q0, q1, q2] = weno3_candidates([rm2[j], rm1[j], r0[j], rp1[j], rp2[j]], s);
-        // l = nl/dl and r = nr/dr with one division: 1/(dl·dr). The weights' denominators
-        // are ≥ ε² = 1e-12 and, for values of grid-sized magnitude, far below f32's range.
-        let (nl, dl) = (q1 * a0 + two * q0 * a1, q1 + two * q0);
-        let (nr, dr) = (two * q2 * a1 + q1 * a2, two * q2 + q1);
-        let inv = T::ONE / (dl * dr);
-        let l = nl * dr * inv;
-        let r = nr * dl * inv;
+        // Two divisions, as every other WENO3 row: the same bits as [`Weno3::row`]. One
+        // division (`1/(dl·dr)` and five multiplications) was 3–8 % slower on a Zen 3 CPU,
+        // and its products (≈ |D|⁹) overflowed f32 for divided differences above ≈ 2e4.
+        let (l, r) = weno3_sides([a0, a1, a2], [q0, q1, q2]);
         pb[j] = (l + r) * half;
         let acc = if FIRST { T::ZERO } else { diss[j] };
         diss[j] = acc + alpha[j] * (r - l);
@@ -387,6 +384,47 @@ mod tests {
             Eno2::row(&rows, 3.0, &mut pb, &mut dp);
             assert_eq!(bits(&pb), bits(&pb3));
             assert_eq!(bits(&dp), bits(&dp3));
+        }
+    }
+
+    #[test]
+    fn weno3_with_the_dissipation_fused_gives_the_bits_of_the_unfused_row() {
+        // An outer axis whose α is tabulated takes the fused row, one whose α is not the plain
+        // row and a separate accumulation: both must give every node the same bits, first
+        // contribution (`0 + α·jump`) and later ones (`acc + α·jump`) alike; and steep values
+        // (divided differences near 1e5, where the products of smoothness terms that a
+        // single division needs, ~|D|⁹, overflow f32) stay finite.
+        for scale in [1.0f32, 3e4] {
+            fused_against_unfused(scale);
+        }
+    }
+
+    fn fused_against_unfused(scale: f32) {
+        let n = 45;
+        let vals: Vec<Vec<f32>> = (0..5)
+            .map(|m| {
+                (0..n)
+                    .map(|i| (((i + 7 * m) * (i + 3)) as f32 * 0.29).sin() * (1.0 + (m % 2) as f32) * scale)
+                    .collect()
+            })
+            .collect();
+        let mut rows: [&[f32]; MAX_ROWS] = [&vals[0][..]; MAX_ROWS];
+        for (m, r) in rows.iter_mut().enumerate().take(5) {
+            *r = &vals[m][..];
+        }
+        let alpha: Vec<f32> = (0..n).map(|i| 0.5 + (i as f32 * 0.13).cos().abs()).collect();
+        let acc0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.7).sin()).collect();
+        let (mut pb, mut dp) = (vec![0.0f32; n], vec![0.0f32; n]);
+        Weno3::row(&rows, 2.5, &mut pb, &mut dp);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for first in [true, false] {
+            let (mut pbf, mut scratch, mut diss) = (vec![0.0f32; n], vec![0.0f32; n], acc0.clone());
+            Weno3::row_fused(&rows, 2.5, &mut pbf, &mut scratch, &alpha, &mut diss, first);
+            let want: Vec<f32> =
+                (0..n).map(|j| if first { 0.0 } else { acc0[j] } + alpha[j] * dp[j]).collect();
+            assert!(pbf.iter().chain(&diss).all(|x| x.is_finite()), "scale {scale}: not finite");
+            assert_eq!(bits(&pbf), bits(&pb), "scale {scale}, first = {first}");
+            assert_eq!(bits(&diss), bits(&want), "scale {scale}, first = {first}");
         }
     }
 }
