@@ -389,7 +389,7 @@ mod tests {
 
     #[test]
     fn weno3_with_the_dissipation_fused_gives_the_bits_of_the_unfused_row() {
-        // An outer axis whose α is tabulated takes the fused row, one whose α is not the plain
+        // An axis whose α is tabulated takes the fused row, one whose α is not the plain
         // row and a separate accumulation: both must give every node the same bits, first
         // contribution (`0 + α·jump`) and later ones (`acc + α·jump`) alike; and steep values
         // (divided differences near 1e5, where the products of smoothness terms that a
