@@ -96,6 +96,15 @@ paths:
         The answer is written to the database before it is sent. A request repeated with the id
         of an answered one (same route and time) gets that answer again; another request under
         that id is `409 id-conflict`.
+
+        The reservation contract: an admitted vehicle may depart at any output sample of its
+        `departure` window, from an entry state inside its corridor, wait at its entry as its
+        model allows, obey its `always` rules, and reach its exit inside its `arrival` window;
+        anything its model and rules allow in between is reserved for it, and later requests
+        are decided against exactly that. Every reported departure sample has entry states in
+        the corridor from which the arrival window can still be met (the window is narrowed to
+        those samples, so it may be shorter than the route's departure rule gives). A vehicle
+        that departs later, or leaves its corridor, is outside what the manager protects.
       requestBody:
         required: true
         content:
@@ -522,7 +531,10 @@ components:
         admitted:
           type: boolean
         departure:
-          description: The departure window (admitted), absolute; null when refused.
+          description: |
+            The departure window (admitted), absolute; null when refused. Every output sample in
+            it has entry states in the corridor that can still meet the arrival window (see the
+            reservation contract under `POST /requests`).
           oneOf:
             - $ref: "#/components/schemas/Window"
             - type: "null"

@@ -14,7 +14,7 @@
 // (they may depart any time in the first 8 s). Every vehicle is a disc of radius 0.05 m around
 // its rear axle, and keeps a clearance of 0.1 m to the vehicles above it.
 //
-//     φ_j = ◇ exit_j  ∧  □ (lane_j ∨ crossing)  ∧  □ ¬ conflict(higher)
+//     φ_j = ◇ exit_j  ∧  □ (lane_j ∨ crossing)  ∧  □ limits  ∧  □ ¬ conflict(higher)
 
 use std::models::bicycle5d;
 
@@ -37,6 +37,10 @@ set horizontal = y in [-0.5, 0.5] m and v >= 0.4 m/s;
 set vertical = x in [-0.5, 0.5] m and v >= 0.4 m/s;
 set crossing = (x, y) in box([-0.5, 0.5] m, [-0.5, 0.5] m) and v >= 0.6 m/s;
 
+// The vehicles' limits: at most 1 m/s, steering at most pi / 5 either way. The model saturates
+// neither, so the rules say it (check refuses a state that only the grid bounds, E0227).
+set limits = v <= 1 m/s and delta in [-pi / 5, pi / 5];
+
 set northbound = vertical and x >= 0 m and heading(pi / 2);
 set southbound = vertical and x <= 0 m and heading(-pi / 2);
 set eastbound = horizontal and y <= 0 m and heading(0);
@@ -56,27 +60,39 @@ priority N > S > E > W;
 vehicle N: bicycle5d {
     entry entry_n depart within 2.2 s of earliest (min 5 samples);
     exit exit_n arrive within 2.2 s of earliest (min 5 samples);
-    spec eventually exit_n and always (northbound or crossing) and always not conflict(higher);
+    spec eventually exit_n
+        and always (northbound or crossing)
+        and always limits
+        and always not conflict(higher);
     footprint radius 0.05 m;
 }
 
 vehicle S: bicycle5d {
     entry entry_s depart within 2.2 s of earliest (min 5 samples);
     exit exit_s arrive within 2.2 s of earliest (min 5 samples);
-    spec eventually exit_s and always (southbound or crossing) and always not conflict(higher);
+    spec eventually exit_s
+        and always (southbound or crossing)
+        and always limits
+        and always not conflict(higher);
     footprint radius 0.05 m;
 }
 
 vehicle E: bicycle5d {
     entry entry_e depart in [0 s, 8 s];
     exit exit_e arrive within 2.2 s of earliest (min 5 samples);
-    spec eventually exit_e and always (eastbound or crossing) and always not conflict(higher);
+    spec eventually exit_e
+        and always (eastbound or crossing)
+        and always limits
+        and always not conflict(higher);
     footprint radius 0.05 m;
 }
 
 vehicle W: bicycle5d {
     entry entry_w depart in [0 s, 8 s];
     exit exit_w arrive within 2.2 s of earliest (min 5 samples);
-    spec eventually exit_w and always (westbound or crossing) and always not conflict(higher);
+    spec eventually exit_w
+        and always (westbound or crossing)
+        and always limits
+        and always not conflict(higher);
     footprint radius 0.05 m;
 }

@@ -321,3 +321,87 @@ fn margins_are_reported_per_vehicle() {
     assert!((m.sampling - 0.1 * 1.5 * 2f64.sqrt()).abs() < 1e-6, "{m:?}");
     assert!((m.total - (m.clearance + m.footprints + m.grid + m.sampling)).abs() < 1e-12);
 }
+
+/// Family (a) of the reservation contract: A's departure rule allows departures seconds after
+/// the last one from which it can still meet its arrival window. What A is told must be what
+/// its corridor covers: every reported departure sample leaves A an entry state that reaches
+/// its exit by the end of its reported arrival window (`t + τ_A ≤ arr₁`, τ_A the shortest
+/// crossing, from the entry box's near edge), and its corridor holds entry states at every
+/// reported sample (the entry fractions). B's verdict is then checked against A's reported
+/// windows as in the bridge family.
+#[test]
+fn departure_windows_longer_than_the_arrival_window_allows_are_narrowed() {
+    let mut r = Lcg(28);
+    let cases: Vec<Bridge> = (0..120)
+        .map(|_| {
+            let step = 0.2;
+            let horizon = r.pick(&[8.0, 10.0]);
+            let half_length = r.pick(&[1.0, 1.5]);
+            let lane = r.pick(&[0.06, 0.1, 0.15]);
+            let speed_a: f64 = r.pick(&[0.5, 1.0, 1.5]);
+            let box_len = 0.3;
+            let tau_a = (2.0 * half_length - 2.0 * box_len) / speed_a;
+            let a0 = round_to(r.pick(&[0.0, 0.4, 1.0]), step);
+            // Departures allowed until `a0 + slack`, the rule's window runs on for seconds.
+            let slack = r.pick(&[0.2, 0.6, 1.0]);
+            let a1 = (a0 + slack + r.pick(&[1.0, 2.0, 3.0])).min(horizon);
+            let arrive_a_by = round_to((a0 + tau_a + slack).min(horizon), step);
+            let b0: f64 = r.pick(&[0.0, 0.4, 2.0]);
+            Bridge {
+                half_length,
+                box_len,
+                lane,
+                clearance: 2.0 * lane + r.pick(&[0.02, 0.05]),
+                nx: r.pick(&[11, 21, 31, 41]),
+                ny: r.pick(&[3, 5, 7, 11]),
+                speed_a,
+                speed_b: r.pick(&[0.5, 1.0, 1.5]),
+                horizon,
+                step,
+                depart_a: [a0, a1],
+                arrive_a_by,
+                depart_b: [b0, (b0 + 6.0).min(horizon)],
+            }
+        })
+        .collect();
+    let (mut unsound, mut narrowed, mut a_feasible, mut a_true) = (Vec::new(), 0, 0, 0);
+    for (i, case) in cases.iter().enumerate() {
+        let src = case.source();
+        let rep = run(&src);
+        let (a, b) = (&rep.vehicles[0], &rep.vehicles[1]);
+        a_true += usize::from(case.a_truth());
+        if a.feasible {
+            a_feasible += 1;
+            let (dep, arr) = (a.departure.expect("window"), a.arrival.expect("window"));
+            let tau = case.crossing(case.speed_a);
+            if dep[1] + tau > arr[1] + 1e-9 {
+                unsound.push(format!(
+                    "case {i}: A told it may depart at {:.2} s, but it needs {tau:.2} s and must arrive by {:.2} s\n{src}",
+                    dep[1], arr[1]
+                ));
+            }
+            narrowed += usize::from(dep[1] < case.depart_a[1] - 1e-9);
+            let samples = case.samples_in(dep);
+            assert_eq!(a.entry_fractions.len(), samples.len(), "case {i}: one fraction per reported sample");
+            for p in &a.entry_fractions {
+                if p[1] <= 0.0 {
+                    unsound.push(format!("case {i}: no entry state in A's corridor at {:.2} s\n{src}", p[0]));
+                }
+            }
+        }
+        if a.feasible && !case.a_truth() {
+            unsound.push(format!("case {i}: A feasible, truly infeasible\n{src}"));
+        }
+        let a_windows = a.admitted.then(|| (a.departure.expect("window"), a.arrival.expect("window")));
+        if b.feasible && !case.b_truth(a_windows) {
+            unsound.push(format!("case {i}: B feasible, truly infeasible (A windows {a_windows:?})\n{src}"));
+        }
+    }
+    eprintln!(
+        "departure family: {} cases, A truly feasible in {a_true}, called feasible in {a_feasible}, its window narrowed in {narrowed}",
+        cases.len()
+    );
+    assert!(unsound.is_empty(), "{} unsound:\n{}", unsound.len(), unsound.join("\n"));
+    // The family must exercise the narrowing, or it proves nothing.
+    assert!(a_feasible >= 30 && narrowed >= 30, "feasible {a_feasible}, narrowed {narrowed}");
+}

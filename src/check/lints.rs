@@ -105,7 +105,7 @@ fn grid_box(g: &GridSpec) -> Bbox {
 
 /// The set of states a vehicle must always stay in (the positive `always` conjuncts of its
 /// spec, without the danger set), when the spec has one.
-fn road_constraint(hir: &Hir, f: &super::hir::Formula) -> Option<SetExpr> {
+pub(super) fn road_constraint(hir: &Hir, f: &super::hir::Formula) -> Option<SetExpr> {
     fn state_set(hir: &Hir, f: &super::hir::Formula) -> Option<SetExpr> {
         Some(match &f.kind {
             FormulaKind::True => SetExpr::Full,
@@ -604,7 +604,7 @@ fn nodes_for(a: &crate::model::GridAxis, h: f64) -> Option<usize> {
 }
 
 /// The higher-priority vehicles a specification's `conflict(..)` atoms name.
-fn conflicts(f: &super::hir::Formula) -> Vec<super::hir::VehicleId> {
+pub(super) fn conflicts(f: &super::hir::Formula) -> Vec<super::hir::VehicleId> {
     let mut out = Vec::new();
     let mut stack = vec![f];
     while let Some(f) = stack.pop() {

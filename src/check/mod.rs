@@ -19,6 +19,7 @@
 //! `IntoDiagnostic`, so the passes above decide what is wrong and never how to say it. The
 //! W01xx lints word their own warnings ([`lints`]).
 
+pub mod contract;
 pub mod error;
 pub mod expr;
 pub mod formula;
@@ -476,6 +477,8 @@ impl<'a> Cx<'a> {
         let hir = self.vehicles_and_priority();
         if let Some(h) = &hir {
             self.lints(h);
+            let errors = contract::contract_errors(h, &|s| self.head(s));
+            self.diags.extend(errors);
         }
         self.unused_sets();
         hir

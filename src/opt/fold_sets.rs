@@ -5,12 +5,15 @@
 //! a one-element union/intersection); no intersection or union node has a `true`/`false` leaf,
 //! a duplicate or a nested node of its own kind as a child; no complement sits on a constant;
 //! tubes over an empty target or constraint are the empty leaf, `R(true; C)` over the horizon
-//! is `C`, and `RCI(true)` is `true`. Every rewrite is an identity on sets.
+//! is `C`, and `RCI(true)` is `true`; no set leaf holds a bound that every node of its model's grid
+//! meets (`v <= 1 m/s` on a velocity axis that ends at 1 m/s is `true` there). Every rewrite is an
+//! identity on the sets' states inside the grid, the only states a tube is computed on (the
+//! checker's E0227 makes such bounds part of a spec, so they must cost nothing numerically).
 
 use super::Pass;
 use crate::check::hir::ModelId;
 use crate::diagnostic::Diagnostics;
-use crate::model::SetExpr;
+use crate::model::{GridAxis, GridSpec, SetExpr};
 use crate::tlt::ir::{NodeId, NodeKind, Origin, SetLeaf, Tlt};
 
 #[derive(Default)]
@@ -22,7 +25,59 @@ impl Pass for FoldSets {
         "fold constant sets and set operations (∅, full, double complement, flattening)";
 
     fn run(&mut self, tlt: &mut Tlt, _diags: &mut Diagnostics) {
-        *tlt = tlt.rebuild(|new, _, old, kind| make(new, kind, old.model, old.origin, Self::NAME));
+        let grids: Vec<GridSpec> = tlt.models.iter().map(|m| m.grid.clone()).collect();
+        *tlt = tlt.rebuild(|new, _, old, kind| {
+            let kind = match (kind, grids.get(old.model.0 as usize)) {
+                (NodeKind::Set(leaf), Some(grid)) => {
+                    NodeKind::Set(SetLeaf { expr: on_grid(&leaf.expr, &grid.axes), ..leaf })
+                }
+                (kind, _) => kind,
+            };
+            make(new, kind, old.model, old.origin, Self::NAME)
+        });
+    }
+}
+
+/// `e` with every bound that all of `axes`' nodes meet replaced by `full`: an interval, a box
+/// side or a half-space whose largest value over the grid's (non-periodic) ranges is inside it.
+/// Exact comparisons only: a bound a rounding error inside the grid's end is kept.
+pub fn on_grid(e: &SetExpr, axes: &[GridAxis]) -> SetExpr {
+    let covers = |axis: usize, lo: f64, hi: f64| {
+        axes.get(axis).is_some_and(|a| !a.periodic && lo <= a.lo && hi >= a.hi)
+    };
+    match e {
+        SetExpr::Interval { axis, lo, hi } if covers(*axis, *lo, *hi) => SetExpr::Full,
+        SetExpr::Box { axes: ax, lo, hi } => {
+            let keep: Vec<usize> = (0..ax.len()).filter(|&k| !covers(ax[k], lo[k], hi[k])).collect();
+            match keep.len() {
+                0 => SetExpr::Full,
+                n if n == ax.len() => e.clone(),
+                _ => SetExpr::Box {
+                    axes: keep.iter().map(|&k| ax[k]).collect(),
+                    lo: keep.iter().map(|&k| lo[k]).collect(),
+                    hi: keep.iter().map(|&k| hi[k]).collect(),
+                },
+            }
+        }
+        SetExpr::HalfSpace { coeffs, rhs } => {
+            // The largest value of Σ c·z over the grid's box, where every axis is bounded.
+            let mut top = 0.0;
+            for &(axis, c) in coeffs {
+                match axes.get(axis) {
+                    Some(a) if !a.periodic => top += (c * a.lo).max(c * a.hi),
+                    _ => return e.clone(),
+                }
+            }
+            if top <= *rhs { SetExpr::Full } else { e.clone() }
+        }
+        SetExpr::Union(xs) => simplify(&SetExpr::Union(xs.iter().map(|x| on_grid(x, axes)).collect())),
+        SetExpr::Intersection(xs) => {
+            simplify(&SetExpr::Intersection(xs.iter().map(|x| on_grid(x, axes)).collect()))
+        }
+        // A complement of a bound the grid meets is empty there, but an empty leaf from a
+        // complement is what W0101 warns about at check time; keep it (folding it would only
+        // change which warning a user sees, not the tube).
+        other => other.clone(),
     }
 }
 
@@ -231,5 +286,37 @@ mod tests {
             ])),
             SetExpr::Union(vec![a, b])
         );
+    }
+
+    #[test]
+    fn bounds_every_grid_node_meets_fold_to_full_and_others_stay() {
+        let axes = [
+            GridAxis { lo: 0.0, hi: 1.0, n: 11, periodic: false },
+            GridAxis { lo: -std::f64::consts::PI, hi: std::f64::consts::PI, n: 31, periodic: true },
+            GridAxis { lo: -0.5, hi: 0.5, n: 7, periodic: false },
+        ];
+        let v_le = |hi| SetExpr::Interval { axis: 0, lo: f64::NEG_INFINITY, hi };
+        // At the grid's end exactly, and past it: true on the grid.
+        assert_eq!(on_grid(&v_le(1.0), &axes), SetExpr::Full);
+        assert_eq!(on_grid(&v_le(2.0), &axes), SetExpr::Full);
+        // A hair inside: the node at 1.0 is outside the set, so the bound stays.
+        let inside = v_le(1.0 - 1e-12);
+        assert_eq!(on_grid(&inside, &axes), inside);
+        // A periodic axis is never folded (its range is a period, not a bound).
+        let theta = SetExpr::Interval { axis: 1, lo: -4.0, hi: 4.0 };
+        assert_eq!(on_grid(&theta, &axes), theta);
+        // Half-spaces: the largest value over the grid's box decides; a periodic axis keeps it.
+        let h = |coeffs: Vec<(usize, f64)>, rhs| SetExpr::HalfSpace { coeffs, rhs };
+        assert_eq!(on_grid(&h(vec![(0, 1.0), (2, -1.0)], 1.5), &axes), SetExpr::Full);
+        assert_eq!(on_grid(&h(vec![(0, 1.0), (2, -1.0)], 1.4), &axes), h(vec![(0, 1.0), (2, -1.0)], 1.4));
+        assert_eq!(on_grid(&h(vec![(1, 1.0)], 10.0), &axes), h(vec![(1, 1.0)], 10.0));
+        // A box loses the sides the grid meets; an intersection drops what became full.
+        let b = SetExpr::Box { axes: vec![0, 2], lo: vec![0.0, -0.2], hi: vec![1.0, 0.2] };
+        assert_eq!(on_grid(&b, &axes), SetExpr::Box { axes: vec![2], lo: vec![-0.2], hi: vec![0.2] });
+        let lane = SetExpr::Interval { axis: 2, lo: -0.2, hi: 0.2 };
+        assert_eq!(on_grid(&SetExpr::Intersection(vec![v_le(1.0), lane.clone()]), &axes), lane);
+        // The complement of a folded bound is not folded (W0101 is the checker's to give).
+        let c = SetExpr::Complement(Box::new(v_le(1.0)));
+        assert_eq!(on_grid(&c, &axes), c);
     }
 }

@@ -47,9 +47,23 @@ impl Exec<'_> {
         let entry = self.value(v, v.entry)?.sample(0, &shape);
         let entry = entry.as_slice().map(<[f32]>::to_vec).unwrap_or_else(|| entry.iter().copied().collect());
         let in_entry = entry.iter().filter(|&&e| e <= 0.0).count();
-        let counts = self.entry_counts(&sat, &entry, &shape);
-        let mask: Vec<bool> = counts.iter().map(|&c| c > 0).collect();
-        let dep = window::resolve(v.departure, &mask, self.step);
+        let sat_counts = self.entry_counts(&sat, &entry, &shape);
+        let mask: Vec<bool> = sat_counts.iter().map(|&c| c > 0).collect();
+        let needs_arrival = v.steps.iter().any(|s| matches!(s.op, Op::BackwardTube { .. }));
+        // The departure window by its rule over the satisfaction set, then narrowed to what the
+        // vehicle may be told (the reservation contract): every reported sample has entry
+        // states in its corridor (the corridor holds the states from which the arrival window
+        // can still be met), so a vehicle that departs late inside the window it was given is
+        // still inside what lower vehicles avoid. The entry states reported are the corridor's.
+        let by_rule = window::resolve(v.departure, &mask, self.step);
+        let (dep, counts) = match (by_rule, st.arrival) {
+            (Some(w), Some(_)) if needs_arrival => {
+                let corridor = self.value(v, v.corridor)?;
+                let counts = self.entry_counts(&corridor, &entry, &shape);
+                (window::narrow(v.departure, w, |k| counts[k] > 0), counts)
+            }
+            _ => (by_rule, sat_counts),
+        };
         let frac = |c: usize| if in_entry == 0 { 0.0 } else { c as f64 / in_entry as f64 };
         // The largest fraction over the window (at its first sample a late-departing vehicle
         // may hold only a sliver of its entry set), and every sample's.
@@ -65,7 +79,6 @@ impl Exec<'_> {
             let mut buf = vec![0f32; entry.len()];
             self.value(v, v.exit)?.nonempty_at(0, &shape, &mut buf)
         };
-        let needs_arrival = v.steps.iter().any(|s| matches!(s.op, Op::BackwardTube { .. }));
         let corridor_gap = match (dep, st.arrival, self.cells_xy.get(&v.corridor)) {
             (Some(_), Some(_), Some(c)) => {
                 let live: Vec<bool> =
@@ -87,8 +100,12 @@ impl Exec<'_> {
         if let Some(r) = &mut reason
             && r.kind != ReasonKind::Grid.as_str()
         {
-            // The basic reasons first: the rules, the goal, blocking, the windows.
-            if let Some(better) = self.explain(v, st, &facts, &entry, &shape, dep)? {
+            // The basic reasons first: the rules, the goal, blocking, the windows. A window that
+            // its rule gives but that narrowing to the corridor emptied is its own reason (the
+            // rules and the goal hold then, and the danger is already in the corridor).
+            if let (Some(w), None) = (by_rule, dep) {
+                *r = self.cut_by_arrival(&facts, w, st.arrival, &counts);
+            } else if let Some(better) = self.explain(v, st, &facts, &entry, &shape, dep)? {
                 *r = better;
             }
             r.grid = self.grid_suspects(v, st);
@@ -131,6 +148,45 @@ impl Exec<'_> {
             arrival: st.arrival.map(|w| w.seconds(self.step)),
             passes,
         })
+    }
+
+    /// `no-departure-window` for a vehicle whose rule gives the window `w` but whose corridor
+    /// holds entry states (those that can still meet the arrival window) at no sample of it, or
+    /// at too few in a row for the rule (`counts`: the corridor's entry nodes per sample).
+    fn cut_by_arrival(
+        &self,
+        facts: &VerdictFacts,
+        w: SampleRange,
+        arrival: Option<SampleRange>,
+        counts: &[usize],
+    ) -> Reason {
+        let [a, b] = w.seconds(self.step);
+        let held: Vec<usize> = (w.first..=w.last).filter(|&k| counts[k] > 0).collect();
+        let which = match (held.first(), held.last()) {
+            (Some(&f), Some(&l)) => format!(
+                "only at samples from {:.2} s to {:.2} s, fewer in a row than that rule needs",
+                f as f64 * self.step,
+                l as f64 * self.step
+            ),
+            _ => "at none of them".to_string(),
+        };
+        let arrival = match arrival {
+            Some(x) => {
+                let [c, d] = x.seconds(self.step);
+                format!("inside its arrival window [{c:.2} s, {d:.2} s]")
+            }
+            None => "inside its arrival window".to_string(),
+        };
+        let mut r = Reason::new(
+            ReasonKind::NoDepartureWindow,
+            format!(
+                "its departure rule gives [{a:.2} s, {b:.2} s], but its corridor (the states from which it can still \
+                 reach `{}` {arrival}) holds states of its entry `{}` {which}",
+                facts.exit, facts.entry,
+            ),
+        );
+        r.times = Some([a, b]);
+        r
     }
 
     /// Per sample: the number of entry nodes inside `field`.

@@ -59,6 +59,21 @@ pub fn resolve(rule: TubeWindow, feasible: &[bool], step: f64) -> Option<SampleR
     }
 }
 
+/// The part of the window `w` (resolved for `rule`) that a vehicle may be told: the first run
+/// of consecutive samples inside `w` at which `ok` holds (e.g. its corridor holds entry states
+/// there), so every sample of what is reported qualifies; `None` when no sample does, or when
+/// the run is shorter than a [`TubeWindow::WithinEarliest`] rule's `min_samples` requires (and
+/// than `w` itself: a window cut short by its width keeps that length as its floor).
+pub fn narrow(rule: TubeWindow, w: SampleRange, ok: impl Fn(usize) -> bool) -> Option<SampleRange> {
+    let first = (w.first..=w.last).find(|&k| ok(k))?;
+    let last = (first..=w.last).take_while(|&k| ok(k)).last().unwrap_or(first);
+    let need = match rule {
+        TubeWindow::WithinEarliest { min_samples, .. } => (min_samples as usize).max(1).min(w.last - w.first + 1),
+        _ => 1,
+    };
+    (last - first + 1 >= need).then_some(SampleRange { first, last })
+}
+
 /// How many samples a [`TubeWindow::WithinEarliest`] window of `width` seconds spans at most:
 /// the samples strictly less than `width` after its first. So once its first sample `f` is
 /// known, the window is decided by sample `f + earliest_span(width, step) − 1`.
@@ -188,6 +203,26 @@ mod tests {
         // A bound on a sample is inside: Within [0.4, 1.0] is decided by sample 5.
         assert_eq!(decided_by(TubeWindow::Within { lo: 0.4, hi: 1.0 }, &[], step), Some(5));
         assert!(!decided(TubeWindow::Horizon, &mask("1111"), step));
+    }
+
+    #[test]
+    fn a_window_narrows_to_its_first_run_of_qualifying_samples() {
+        let w = SampleRange { first: 2, last: 9 };
+        let ok = |s: &'static str| move |k: usize| s.as_bytes()[k] == b'1';
+        let within = TubeWindow::Within { lo: 0.0, hi: 10.0 };
+        // Holes are not reported: the first run only.
+        assert_eq!(narrow(within, w, ok("0011011110")), Some(SampleRange { first: 2, last: 3 }));
+        // Samples outside `w` never count.
+        assert_eq!(narrow(within, w, ok("1100000111")), Some(SampleRange { first: 7, last: 9 }));
+        assert_eq!(narrow(within, w, ok("1100000000")), None);
+        // A rule with `min 3 samples` refuses a shorter run; a window cut to 2 samples by its
+        // width needs only those 2.
+        let earliest = TubeWindow::WithinEarliest { width: 1.0, min_samples: 3 };
+        assert_eq!(narrow(earliest, w, ok("0011011110")), None);
+        assert_eq!(narrow(earliest, w, ok("0011101110")), Some(SampleRange { first: 2, last: 4 }));
+        let short = SampleRange { first: 2, last: 3 };
+        assert_eq!(narrow(earliest, short, ok("0011000000")), Some(short));
+        assert_eq!(narrow(earliest, short, ok("0010000000")), None);
     }
 
     #[test]

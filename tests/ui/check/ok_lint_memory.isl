@@ -8,4 +8,5 @@ grid bicycle5d {
 }
 horizon 10 s every 0.1 s;
 set goal = x >= 1 m;
-vehicle A: bicycle5d { entry goal; exit goal; spec eventually goal; }
+set limits = v in [0, 1] m/s and delta in [-pi / 5, pi / 5];
+vehicle A: bicycle5d { entry goal; exit goal; spec eventually goal and always limits; }
