@@ -349,10 +349,9 @@ fn the_openapi_file_describes_the_live_api() {
     let served: BTreeSet<(String, String)> =
         ENDPOINTS.iter().map(|e| (e.method.to_string(), e.path.to_string())).collect();
     assert_eq!(documented, served, "docs/openapi.yaml against src/serve/http.rs's ENDPOINTS");
-    // README's `curl` examples of the manager use these operations.
-    let readme =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).expect("README");
-    let section = readme.split("## Running the manager").nth(1).expect("the manager's section");
+    // The guide's `curl` examples of the manager use these operations.
+    let section = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/src/api.md"))
+        .expect("the guide's API chapter");
     let curl = regex::Regex::new(r"curl -s (?:-X ([A-Z]+) )?localhost:7878(/[^ ]*)(.*)").expect("regex");
     let mut shown = BTreeSet::new();
     for c in section.lines().filter_map(|l| curl.captures(l)) {
@@ -365,10 +364,10 @@ fn the_openapi_file_describes_the_live_api() {
                     None => e.path == path,
                 }
         });
-        let op = op.unwrap_or_else(|| panic!("README: `curl` {method} {path} is not an operation"));
+        let op = op.unwrap_or_else(|| panic!("docs/src/api.md: `curl` {method} {path} is not an operation"));
         shown.insert((op.method.to_string(), op.path.to_string()));
     }
-    assert_eq!(shown, served, "README's curl examples show every operation");
+    assert_eq!(shown, served, "docs/src/api.md's curl examples show every operation");
 
     // Every response (the operations' and the shared ones) with its status; every JSON example
     // validates against its schema.
@@ -483,7 +482,7 @@ fn the_openapi_file_describes_the_live_api() {
     assert_eq!(shape(&health), shape(&example("/health", "get", "200", "ready")));
     let (_, routes) = check("GET", "/routes", "/routes", None);
     assert_eq!(shape(&routes), shape(&example("/routes", "get", "200", "crossing_2d")));
-    // Admissions and a blocked refusal (the sequence of the README's example).
+    // Admissions and a blocked refusal (the sequence of the example in docs/src/api.md).
     let mut answers = Vec::new();
     for (route, t) in [("A", 0.0), ("B", 0.0), ("B", 0.1), ("A", 0.2)] {
         let body = format!(r#"{{"route":"{route}","earliest_departure":{t}}}"#);
