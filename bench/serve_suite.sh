@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The measured `islc serve` configurations (README, "Running the manager"; bench/RESULTS.md), one
+# The measured `islc serve` configurations (docs/src/commands/serve.md; bench/RESULTS.md), one
 # after the other in one session, through bench/serve.sh:
 #
 #   bench/serve_suite.sh [NAME...]        # default: crossing t-coarse t-reference

@@ -1,4 +1,4 @@
-//! The reference scenario's V1 offline tube (ISL.md §4): 5-D bicycle, 31×31×31×7×11,
+//! The reference scenario's V1 offline tube (`examples/t_intersection.isl`): 5-D bicycle, 31×31×31×7×11,
 //! 10 s horizon every 0.2 s (51 samples), `high` preset (WENO3 + TVD-RK3 + global LF, CFL 0.75),
 //! f32; target exit2, constraint = east arm westbound lane ∪ stem southbound lane ∪ crossing box.
 //!
@@ -22,7 +22,7 @@ fn iv(axis: usize, lo: f64, hi: f64) -> SetExpr {
     SetExpr::Interval { axis, lo, hi }
 }
 
-/// The V1 road rules of ISL.md §4 (x = 0, y = 1, θ = 2, v = 4).
+/// The V1 road rules of `examples/t_intersection.isl` (x = 0, y = 1, θ = 2, v = 4).
 fn v1_rules() -> SetExpr {
     let west = SetExpr::AngleInterval { axis: 2, lo: 4.0 * PI / 5.0, hi: -4.0 * PI / 5.0 };
     let south = SetExpr::AngleInterval { axis: 2, lo: -PI / 2.0 - PI / 5.0, hi: -PI / 2.0 + PI / 5.0 };

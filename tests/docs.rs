@@ -259,7 +259,7 @@ fn the_error_table_is_the_registry() {
         }
         panic!(
             "docs/src/errors.md's table differs from src/diagnostic/code.rs; rewrite it with \
-             `ISLC_BLESS=1 cargo test --release --locked --test docs`"
+             `ISLC_BLESS=1 cargo test --locked --test docs`"
         );
     }
 }

@@ -39,7 +39,7 @@ fn examples_and_stdlib_check_clean() {
     for p in files {
         let (map, hir, mut diags) = check_path(&p);
         // The crossing example samples every 0.2 s at 1.5 m/s per axis: its 0.21 m sweep is
-        // most of B's safety distance, and W0108 says so (README, "Lints").
+        // most of B's safety distance, and W0108 says so (docs/src/language/lints.md).
         if p.ends_with("crossing_2d.isl") {
             let sampling = |d: &islc::diagnostic::Diagnostic| d.code == islc::diagnostic::Code::W0108;
             assert_eq!(
@@ -252,15 +252,4 @@ fn pathological_inputs_do_not_hang_or_overflow() {
     let chain: String =
         (0..3000).map(|i| format!("set s{i} = s{};\nconst c{i} = c{} + 1 m;\n", i + 1, i + 1)).collect();
     robust(&format!("use std::models::single_integrator;\n{chain}set s3000 = x <= 0 m;\nconst c3000 = 0 m;"));
-}
-
-#[test]
-fn readme_lists_every_code() {
-    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
-    let missing: Vec<&str> = islc::diagnostic::Code::ALL
-        .iter()
-        .map(|c| c.as_str())
-        .filter(|c| !readme.contains(&format!("| {c} |")))
-        .collect();
-    assert!(missing.is_empty(), "codes missing from README's table: {missing:?}");
 }

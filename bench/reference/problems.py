@@ -87,7 +87,7 @@ def make_grid(lo, hi, n, periodic_dims):
 
 
 def scenario_v1(n_xy=31, n_th=31, n_de=7, n_v=11):
-    """The V1 offline problem of ISL.md section 4: target exit2, constraint
+    """The V1 offline problem of examples/t_intersection.isl: target exit2, constraint
     (east arm westbound lane) or (stem southbound lane) or (crossing box)."""
     lo = [-1.2, -1.2, -np.pi, -np.pi / 5, 0.0]
     hi = [1.2, 1.2, np.pi, np.pi / 5, 1.0]

@@ -2,7 +2,7 @@
 
     .venv-ref/bin/python bench/reference/side_by_side.py [--grid 31] [--preset high]
 
-The problem is the reference scenario's V1 offline tube (ISL.md section 4): 5-D bicycle,
+The problem is the reference scenario's V1 offline tube (examples/t_intersection.isl): 5-D bicycle,
 10 s horizon every 0.2 s (51 samples), target exit2, constraint = the V1 road rules,
 reach-avoid with the value post-processor max(min(V, l), g); both solvers in float32.
 Prints islc's wall time, JAX's compile and run times (compile measured separately through

@@ -46,8 +46,8 @@ pub enum Command {
     /// pairwise separation) under optimal controllers, checked against the specifications
     /// (exit 0 all satisfy, 3 some do not, 1 errors, 2 usage).
     Simulate(simulate::SimulateArgs),
-    /// Run the intersection manager: admit vehicles over HTTP as they arrive (README, "Running
-    /// the manager").
+    /// Run the intersection manager: admit vehicles over HTTP as they arrive (the guide:
+    /// docs/src/commands/serve.md).
     Serve(serve::ServeArgs),
     /// Poisson arrivals against a running manager, then the admitted vehicles replayed in the
     /// joint adversarial simulation (exit 0 no violation, 3 violations or mismatches).

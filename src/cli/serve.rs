@@ -2,7 +2,7 @@
 //! [--grid AXIS=N,... | --grid-scale F] [--accuracy ...] [--http-threads N] [--suggest-within S]
 //! [--max-memory SIZE]`
 //!
-//! The intersection manager (README, "Running the manager"): checks the file, listens, loads or
+//! The intersection manager (`docs/src/commands/serve.md`): checks the file, listens, loads or
 //! computes every route's offline tube (`/health` says `loading` with progress meanwhile),
 //! restores the database, says ready and admits requests until killed. Prints
 //! `islc serve: listening on http://ADDR` and `islc serve: ready` on stdout.

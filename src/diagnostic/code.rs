@@ -4,7 +4,8 @@
 //! engines. Ranges: `E01xx` syntax, `E02xx` names, types, units and models, `E03xx` lowering
 //! and TLT well-formedness, `E04xx` runtime (grid, CFL, non-finite values, memory), `E05xx`
 //! cache and results, `W0xxx` warnings (lints). Add a code in its own section, with a one-line
-//! title; the README's table of codes is checked against this list by a test.
+//! title; the guide's table of codes (`docs/src/errors.md`) is generated from this list by
+//! `tests/docs.rs` (`ISLC_BLESS=1` rewrites it, and the test fails while it differs).
 
 macro_rules! codes {
     ($($code:ident => $title:literal,)*) => {
@@ -23,7 +24,7 @@ macro_rules! codes {
                 match self { $(Code::$code => stringify!($code),)* }
             }
 
-            /// One-line title of the code (the README's table lists these).
+            /// One-line title of the code (the guide's table of codes lists these).
             pub fn title(self) -> &'static str {
                 match self { $(Code::$code => $title,)* }
             }

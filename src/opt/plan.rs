@@ -1,5 +1,5 @@
 //! The plan: the ordered runtime operations that compute every vehicle's satisfaction set and
-//! corridor, in priority order (ISL.md §3, "Runtime").
+//! corridor, in priority order (`docs/src/semantics.md`, "The runtime").
 //!
 //! Each step computes the value function of one TLT node (the step's `node`, which is also the
 //! name of its result); its operands are nodes computed by earlier steps, of this vehicle or of

@@ -1,7 +1,7 @@
 //! `islc serve`: the intersection manager. Offline tubes of every route are computed (or read
 //! from the cache) before the manager says ready; then each request is admitted or refused
 //! against the reservations still active, one at a time in arrival order, at the lowest
-//! priority (README, "Running the manager").
+//! priority (`docs/src/commands/serve.md`).
 //!
 //! - [`engine`]: routes, frames and time shifts, the [`engine::Manager`] state machine, the
 //!   situation cache and the search for a later departure, written against the

@@ -17,7 +17,8 @@
 //! - complement, intersection and union are the set operations;
 //! - `Reach { target: G, constraint: C }` is the HJ double-obstacle reach-avoid tube
 //!   `R(G; C) = {(z, t) | ∃ u, τ ∈ [t, T] ∩ window: ξ(τ) ∈ G(τ), ξ(s) ∈ C(s) ∀ s ∈ [t, τ]}`
-//!   (the constraint holds on the closed interval, as in the VI of ISL.md §1);
+//!   (the constraint holds on the closed interval, as in the double-obstacle variational
+//!   inequality of the guide's Semantics chapter, `docs/src/semantics.md`);
 //! - `Rci { constraint: C }` is the robust control invariant tube: stay in `C` on the window;
 //! - `Forward { source, constraint }` is the forward reachable tube from `source` (inside the
 //!   window) staying in `constraint`; it is used only for corridors;

@@ -158,7 +158,8 @@ impl F<'_> {
     }
 }
 
-/// The paper's T-intersection (ISL.md §4): three bicycles, priority V1 > V2 > V3, each
+/// The paper's T-intersection (`examples/t_intersection.isl`; `docs/src/semantics.md`, "The
+/// reference scenario"): three bicycles, priority V1 > V2 > V3, each
 /// `◇exit ∧ □(lane ∨ lane ∨ crossing) ∧ □¬conflict(higher)` (V1 without the conflict term).
 /// With `goal_is_exit = false`, every goal is a separate set `goalN`: the exit's box at a
 /// speed of at least 0.5 m/s, which is not the declared exit.

@@ -1,5 +1,5 @@
 //! Danger sets: what a lower-priority vehicle must keep away from, built so that a feasible
-//! verdict is a guarantee (README, "What a feasible verdict guarantees").
+//! verdict is a guarantee (`docs/src/guarantee.md`).
 //!
 //! The danger set that one admitted higher-priority vehicle `h` makes for a vehicle `l`, at output
 //! sample `k` (the sample whose constraint the solver applies on `[t_k, t_{k+1}]`):
@@ -24,7 +24,7 @@
 //!
 //! The danger value at a node is `dist(node, marked) − R` with
 //! `R = clearance + footprints + grid + sampling` ([`Margins`]); lower vehicles' constraints
-//! are `R − dist ≤ 0`. Under the assumptions the README states (each vehicle's own value
+//! are `R − dist ≤ 0`. Under the assumptions the guide states (each vehicle's own value
 //! function, interpolated, is its true one), a lower vehicle inside its satisfaction set is at
 //! least `clearance + footprints` away from every admitted higher vehicle at every time.
 

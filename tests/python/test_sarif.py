@@ -30,7 +30,7 @@ def test_clean_examples_give_a_valid_log_with_no_results():
     assert code == 0
     (run,) = log["runs"]
     # The one warning of the examples: crossing_2d's 0.21 m sampling sweep is most of B's
-    # safety distance (W0108, README "Lints").
+    # safety distance (W0108, docs/src/language/lints.md).
     (w,) = run["results"]
     assert w["ruleId"] == "W0108" and w["level"] == "warning", w
     assert w["locations"][0]["physicalLocation"]["artifactLocation"]["uri"].endswith("crossing_2d.isl"), w
