@@ -4,7 +4,7 @@ info:
   version: "1"
   summary: Admits vehicles on the routes of an ISL file, one request at a time, against the reservations already made.
   description: |
-    The HTTP + JSON API of `islc serve FILE` (README, "Running the manager"). Every `vehicle`
+    The HTTP + JSON API of `islc serve FILE` (the guide: `docs/src/commands/serve.md` and `docs/src/api.md`). Every `vehicle`
     declaration of `FILE` is a route. Times are seconds on the clients' clock: the manager keeps
     no clock of its own, and time goes forward only (a request earlier than the latest time
     already answered is refused with `time-backwards`).

@@ -183,7 +183,9 @@ fn one_and_many_threads_give_identical_bits() {
 
 #[test]
 fn cfl_time_steps_match_the_reference_measurements() {
-    // REFERENCE-SOLVER.md: 11x11x11x5x5: 0.0343211; 21x21x21x7x11: 0.0190523; 31x31x31x7x11: 0.0153456.
+    // hj_reachability 0.7.0's CFL steps on these grids (bench/RESULTS.md, "Agreement with
+    // hj_reachability 0.7.0"): 11x11x11x5x5: 0.0343211; 21x21x21x7x11: 0.0190523;
+    // 31x31x31x7x11: 0.0153456.
     for ((nxy, nde, nv), want) in
         [((11, 5, 5), 0.0343211), ((21, 7, 11), 0.0190523), ((31, 7, 11), 0.0153456)]
     {

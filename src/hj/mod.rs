@@ -6,7 +6,7 @@
 //! (`V ≤ 0` inside the set). The PDE is `∂V/∂t + min_u max_w ∇V·(f + G u + H w) = 0`, solved
 //! backward in time (Mitchell, Bayen & Tomlin 2005; Fisac et al. 2015 for the reach-avoid
 //! double-obstacle form) with the numerics of `hj_reachability` 0.7.0
-//! (`shared/design/REFERENCE-SOLVER.md`): upwind ENO/WENO derivatives (Osher & Shu 1991,
+//! (the guide's Numerics chapter, `docs/src/numerics.md`): upwind ENO/WENO derivatives (Osher & Shu 1991,
 //! Jiang & Shu 1996), Lax-Friedrichs dissipation (Crandall & Lions 1984; Osher & Fedkiw 2003,
 //! ch. 5), TVD Runge-Kutta (Shu & Osher 1988), CFL-limited sub-steps.
 //!

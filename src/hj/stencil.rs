@@ -3,7 +3,7 @@
 //! `rows[g + m]` holds the values at offset `m ∈ [-g, g]` along the axis (ghost rows already
 //! filled); every row has the same length `n` (the nodes of the row, along the contiguous last
 //! axis). With divided differences `D_k = (V_{k+1} - V_k)/Δ` the schemes are those of
-//! `hj_reachability.finite_differences.upwind_first` (see `REFERENCE-SOLVER.md`):
+//! `hj_reachability.finite_differences.upwind_first` (`docs/src/numerics.md`, "The scheme"):
 //! first order `p⁻ = D_{-1}`, `p⁺ = D_0`; ENO2 (Osher & Shu 1991); WENO3 (Jiang & Peng 2000);
 //! WENO5 (Jiang & Shu 1996), all with ε = 1e-6 unscaled. Each writes the central gradient
 //! `p̄ = (p⁻ + p⁺)/2` into `pb` and the jump `p⁺ − p⁻` into `dp`. The loops run over contiguous
