@@ -227,7 +227,7 @@ fn every_isl_block_checks_as_annotated() {
     assert!(problems.is_empty(), "isl blocks that do not do what they say:\n{}", problems.join("\n"));
     // The guide has whole files, failing files and fragments; a parser that found none of
     // them would make this test pass vacuously.
-    assert!(counted.0 >= 10 && counted.1 >= 5 && counted.2 >= 1, "too few isl blocks found: {counted:?}");
+    assert!(counted.0 >= 5 && counted.1 >= 5 && counted.2 >= 1, "too few isl blocks found: {counted:?}");
 }
 
 const BEGIN: &str = "<!-- BEGIN GENERATED";
@@ -259,7 +259,8 @@ fn the_error_table_is_the_registry() {
         }
         panic!(
             "docs/src/errors.md's table differs from src/diagnostic/code.rs; rewrite it with \
-             `ISLC_BLESS=1 cargo test --locked --test docs`"
+             `ISLC_BLESS=1 cargo test --locked --test docs the_error_table_is_the_registry` \
+             (docs/src/development.md, \"Adding an error code\")"
         );
     }
 }

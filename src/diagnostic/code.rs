@@ -5,7 +5,8 @@
 //! and TLT well-formedness, `E04xx` runtime (grid, CFL, non-finite values, memory), `E05xx`
 //! cache and results, `W0xxx` warnings (lints). Add a code in its own section, with a one-line
 //! title; the guide's table of codes (`docs/src/errors.md`) is generated from this list by
-//! `tests/docs.rs` (`ISLC_BLESS=1` rewrites it, and the test fails while it differs).
+//! `tests/docs.rs`, which fails while it differs; `ISLC_BLESS=1 cargo test --locked --test docs
+//! the_error_table_is_the_registry` rewrites it (`docs/src/development.md`).
 
 macro_rules! codes {
     ($($code:ident => $title:literal,)*) => {
