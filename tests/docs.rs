@@ -80,7 +80,11 @@ fn fenced_blocks(md: &str) -> Vec<Block> {
             Some((c, n, start, info, body)) => {
                 let m = fence(*c);
                 if indent <= 3 && m >= *n && trimmed[m..].trim().is_empty() {
-                    out.push(Block { line: *start, info: std::mem::take(info), text: body.join("\n") + "\n" });
+                    out.push(Block {
+                        line: *start,
+                        info: std::mem::take(info),
+                        text: body.join("\n") + "\n",
+                    });
                     open = None;
                 } else {
                     body.push(line);
@@ -189,7 +193,8 @@ fn judge(dir: &Path, expect: &Expect, text: &str) -> Option<String> {
         Expect::Fragment => unreachable!("handled above"),
     };
     // A failing block need not list its warnings; a block that lists some must list them all.
-    let warns_ok = got_warns == want_warns || (matches!(expect, Expect::Fails { .. }) && want_warns.is_empty());
+    let warns_ok =
+        got_warns == want_warns || (matches!(expect, Expect::Fails { .. }) && want_warns.is_empty());
     if got_errors != want_errors || !warns_ok || status != want_status {
         return Some(format!(
             "islc check exits {status} with errors {got_errors:?} and warnings {got_warns:?}; \
@@ -239,7 +244,11 @@ fn code_table() -> String {
     for c in Code::ALL {
         let s = c.as_str();
         let kind = if s.starts_with('E') { "error" } else { "warning" };
-        t.push_str(&format!("| <span id=\"{}\">{s}</span> | {kind} | {} |\n", s.to_lowercase(), c.title().replace('|', "\\|")));
+        t.push_str(&format!(
+            "| <span id=\"{}\">{s}</span> | {kind} | {} |\n",
+            s.to_lowercase(),
+            c.title().replace('|', "\\|")
+        ));
     }
     t
 }
@@ -254,7 +263,8 @@ fn the_error_table_is_the_registry() {
     let want = code_table();
     if text[body..end] != want {
         if std::env::var_os("ISLC_BLESS").is_some() {
-            std::fs::write(&path, format!("{}{want}{}", &text[..body], &text[end..])).expect("rewrite errors.md");
+            std::fs::write(&path, format!("{}{want}{}", &text[..body], &text[end..]))
+                .expect("rewrite errors.md");
             return;
         }
         panic!(
@@ -319,7 +329,10 @@ fn fences_and_annotations_are_read_as_documented() {
     let md = "text\n```isl fails=E0203\nset a = x <= 3 s;\n```\n````md\n```isl\nnot a block\n```\n````\n~~~isl fragment\nset b = true;\n~~~\n";
     let bs = fenced_blocks(md);
     assert_eq!(bs.len(), 3, "{bs:?}");
-    assert_eq!((bs[0].line, bs[0].info.as_str(), bs[0].text.as_str()), (2, "isl fails=E0203", "set a = x <= 3 s;\n"));
+    assert_eq!(
+        (bs[0].line, bs[0].info.as_str(), bs[0].text.as_str()),
+        (2, "isl fails=E0203", "set a = x <= 3 s;\n")
+    );
     assert_eq!(bs[1].info, "md");
     assert_eq!(bs[2].info, "isl fragment");
     assert_eq!(expectation("rust"), None);

@@ -1,6 +1,7 @@
 //! The executor of `islc verify`: runs an optimized [`Plan`] with the HJ runtime, vehicle by
-//! vehicle in priority order (`docs/src/semantics.md`, "The runtime"; the paper's §3 "Computational Approaches"
-//! and the passes of its public code), and produces the [`Report`] and the results directory.
+//! vehicle in priority order (`docs/src/semantics.md`, "The runtime"; the paper's §3
+//! "Computational Approaches" and the passes of its public code), and produces the [`Report`]
+//! and the results directory.
 //!
 //! Per vehicle, the plan's steps are interpreted in order; node values are [`Field`]s:
 //! 1. **sets**: implicit surfaces on the model's grid; fixed set operations fold at once.
