@@ -8,10 +8,10 @@
 //
 // Coordinates: x to the right, y up, metres. Three vehicles with the kinematic bicycle model
 // enter the scene; the manager lets them through in the order V1, V2, V3. Each vehicle must
-// reach its exit, always stay in its lanes or the crossing box and inside its limits, and never
-// enter the danger set of a vehicle of higher priority:
+// reach its exit, always stay in its lanes or the crossing box (within its speed and steering
+// limits), and never enter the danger set of a vehicle of higher priority:
 //
-//     φ_j = ◇ exit_j  ∧  □ (lanes_j ∨ crossing)  ∧  □ limits  ∧  □ ¬ conflict(higher)
+//     φ_j = ◇ exit_j  ∧  □ (lanes_j ∨ crossing)  ∧  □ ¬ conflict(higher)
 
 use std::models::bicycle5d;
 
@@ -42,18 +42,18 @@ set east = heading(0);
 // [4pi/5, 6pi/5] wraps through the seam at ±pi: theta >= 4pi/5 or theta <= -4pi/5.
 set west = heading(pi);
 
-// ---- roads: where a vehicle may drive, at least 0.4 m/s ---------------------------------------
-
-set west_arm = x <= 0 m and y in [0.2, 1.1] m and v >= 0.4 m/s;
-set south_arm = x in [-0.5, 0.5] m and y <= 0.5 m and v >= 0.4 m/s;
-set east_arm = x >= 0 m and y in [0.2, 1.1] m and v >= 0.4 m/s;
-
-// Inside the crossing box a vehicle keeps moving: at least 0.7 m/s, any heading.
-set crossing = x in [-0.5, 0.5] m and y in [0.2, 1.1] m and v >= 0.7 m/s;
+// ---- roads: where a vehicle may drive, at least 0.4 m/s and within its limits -----------------
 
 // The vehicles' limits: at most 1 m/s, steering at most pi / 5 either way. The model saturates
-// neither, so the rules say it (check refuses a state that only the grid bounds, E0227).
+// neither, so the rules must say it (check refuses a state that only the grid bounds, E0227).
 set limits = v <= 1 m/s and delta in [-pi / 5, pi / 5];
+
+set west_arm = x <= 0 m and y in [0.2, 1.1] m and v >= 0.4 m/s and limits;
+set south_arm = x in [-0.5, 0.5] m and y <= 0.5 m and v >= 0.4 m/s and limits;
+set east_arm = x >= 0 m and y in [0.2, 1.1] m and v >= 0.4 m/s and limits;
+
+// Inside the crossing box a vehicle keeps moving: at least 0.7 m/s, any heading.
+set crossing = x in [-0.5, 0.5] m and y in [0.2, 1.1] m and v >= 0.7 m/s and limits;
 
 // ---- lanes: the horizontal road is westbound above y = 0.6 m and eastbound below; the stem is
 // northbound right of x = 0 and southbound left of it ------------------------------------------
@@ -85,7 +85,6 @@ vehicle V1: bicycle5d(wheelbase = 0.32 m) {
     exit exit2 arrive within 2.2 s of earliest (min 5 samples);
     spec eventually exit2
         and always (east_arm_westbound or stem_southbound or crossing)
-        and always limits
         and always not conflict(higher);
 }
 
@@ -93,10 +92,7 @@ vehicle V1: bicycle5d(wheelbase = 0.32 m) {
 vehicle V2: bicycle5d(wheelbase = 0.32 m) {
     entry entry2 depart within 2.2 s of earliest (min 5 samples);
     exit exit1 arrive within 2.2 s of earliest (min 5 samples);
-    spec ◇ exit1
-        ∧ □ (stem_northbound ∨ west_arm_westbound ∨ crossing)
-        ∧ □ limits
-        ∧ □ ¬conflict(higher);
+    spec ◇ exit1 ∧ □ (stem_northbound ∨ west_arm_westbound ∨ crossing) ∧ □ ¬conflict(higher);
 }
 
 // West arm eastbound, straight through to the east arm.
@@ -105,6 +101,5 @@ vehicle V3: bicycle5d(wheelbase = 0.32 m) {
     exit exit3 arrive within 2.2 s of earliest (min 5 samples);
     spec eventually exit3
         and always (west_arm_eastbound or east_arm_eastbound or crossing)
-        and always limits
         and always not conflict(higher);
 }

@@ -63,9 +63,8 @@ fn reference_vehicles_priority_and_sets() {
     assert_eq!(veh.departure, hir::Window::WithinEarliest { width: 2.2, min_samples: 5 });
     // V1 has nobody above it: its conflict atom is `false`; V3's names V1 and V2.
     let FormulaKind::And(xs) = &hir.vehicle(v3).spec.kind else { panic!("spec is a conjunction") };
-    // goal, lanes, limits, conflict.
-    assert_eq!(xs.len(), 4);
-    let FormulaKind::Always(inner, None) = &xs[3].kind else { panic!("fourth conjunct is always") };
+    assert_eq!(xs.len(), 3);
+    let FormulaKind::Always(inner, None) = &xs[2].kind else { panic!("third conjunct is always") };
     let FormulaKind::Not(c) = &inner.kind else { panic!("always not") };
     let FormulaKind::Conflict(ids) = &c.kind else { panic!("conflict") };
     assert_eq!(ids, &vec![VehicleId(0), VehicleId(1)]);

@@ -112,9 +112,8 @@ fn specs_of_the_reference_scenario_are_in_the_checked_fragment() {
             .iter()
             .filter(|c| !matches!(c, SetExpr::Complement(b) if matches!(**b, SetExpr::Empty)))
             .collect();
-        // The lanes (a union of three) and the limits (speed and steering).
-        assert_eq!(real.len(), 2, "{}", v.name);
-        assert!(real.iter().any(|c| matches!(c, SetExpr::Union(xs) if xs.len() == 3)), "{}", v.name);
+        assert_eq!(real.len(), 1, "{}", v.name);
+        assert!(matches!(real[0], SetExpr::Union(xs) if xs.len() == 3), "{}", v.name);
         assert_eq!(s.avoid_danger, i > 0, "{}", v.name);
         assert!(s.initial.is_empty() && s.goal_window.is_none());
         assert_eq!(format!("{:?}", s.goal), format!("{:?}", hir.sets[v.exit.0 as usize].expr));
