@@ -357,8 +357,8 @@ components:
   schemas:
     Id:
       type: string
-      description: 1 to 64 characters of `A-Z a-z 0-9 . _ -` (ids appear in URLs).
-      pattern: "^[A-Za-z0-9._-]{1,64}$"
+      description: 1 to 64 characters of `A-Z a-z 0-9 . _ -`, not `.` or `..` (ids appear in URLs).
+      pattern: "^(?!\\.{1,2}$)[A-Za-z0-9._-]{1,64}$"
     Window:
       type: array
       description: "`[from, to]`, seconds."

@@ -203,6 +203,25 @@ fn check_mode_lists_files_and_write_mode_rewrites() {
     assert_eq!(out.status.code(), Some(0));
 }
 
+#[test]
+fn a_canonical_file_with_check_errors_exits_1_in_both_modes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = dir.path().join("canonical.isl");
+    // Canonical layout, but `q` is not declared (E0201).
+    let text = "use std::models::single_integrator;\nset b = x >= 0 m;\nset a = b and q;\n";
+    std::fs::write(&file, text).expect("write");
+    let f = file.to_string_lossy();
+    assert_eq!(fmt("canonical.isl", text, OpStyle::Keep).as_deref(), Ok(text), "the fixture is canonical");
+    for args in [vec!["fmt", "--check", &f], vec!["fmt", &f]] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_islc")).args(&args).output().expect("runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains("E0201") && stderr.contains("already formatted, but it has errors"), "{stderr}");
+        assert!(out.stdout.is_empty(), "{args:?}: nothing to reformat is listed");
+    }
+    assert_eq!(std::fs::read_to_string(&file).expect("read"), text, "nothing written");
+}
+
 // ---- random formulas -------------------------------------------------------------------------
 
 fn arb_expr() -> impl Strategy<Value = String> {

@@ -408,6 +408,11 @@ pub enum CheckError {
         name: String,
         span: Span,
     },
+    /// W0202.
+    UnusedConst {
+        name: String,
+        span: Span,
+    },
 
     // ---- specifications -----------------------------------------------------------------------
     NegatedTemporal {
@@ -1026,6 +1031,11 @@ impl IntoDiagnostic for CheckError {
             E::UnusedSet { name, span } => Diagnostic::warning(Code::W0201, format!("set `{name}` is never used"))
                 .with_primary(span, "declared here")
                 .with_help("use it in a vehicle's entry, exit or spec, or remove it"),
+            E::UnusedConst { name, span } => {
+                Diagnostic::warning(Code::W0202, format!("constant `{name}` is never used"))
+                    .with_primary(span, "declared here")
+                    .with_help("use it, or remove it")
+            }
 
             // ---- specifications ---------------------------------------------------------------
             E::NegatedTemporal { op, span } => {

@@ -149,7 +149,11 @@ impl Cx<'_> {
                 Term { kind: TermKind::Binary(BinaryOp::Mul, Box::new(t), Box::new(c)), dim, span }
             }
             ast::ExprKind::Name(id) => {
-                match scope.lookup(&id.name).cloned().or_else(|| self.const_binding(&id.name)) {
+                let local = scope.lookup(&id.name).cloned();
+                if local.is_none() && self.consts.contains_key(&id.name) {
+                    self.used_consts.insert(id.name.clone());
+                }
+                match local.or_else(|| self.const_binding(&id.name)) {
                     Some(Binding::Value(v, d)) => Term { kind: TermKind::Const(v), dim: d, span },
                     Some(Binding::Var(v, d)) => Term { kind: TermKind::Var(v), dim: d, span },
                     Some(Binding::Poison) => return None,

@@ -344,6 +344,9 @@ pub struct Cx<'a> {
     pub hir_set_index: std::collections::HashMap<(String, ModelId), u32>,
     /// Named sets used by a vehicle (directly or through other sets).
     pub used_sets: BTreeSet<String>,
+    /// Global constants read by any expression (a model argument, a grid, a set, a vehicle or
+    /// another constant).
+    pub used_consts: BTreeSet<String>,
     /// Elaborated parameter-free sets per (set, model, parameter bits), with the sets they use
     /// transitively; only successes are cached (errors are re-derived and reported once).
     pub set_cache: std::collections::HashMap<SetKey, (crate::model::SetExpr, Vec<String>)>,
@@ -386,6 +389,7 @@ impl<'a> Cx<'a> {
             hir_sets: Vec::new(),
             hir_set_index: std::collections::HashMap::new(),
             used_sets: BTreeSet::new(),
+            used_consts: BTreeSet::new(),
             set_cache: std::collections::HashMap::new(),
             visit_log: Vec::new(),
             home_cache: BTreeMap::new(),
@@ -478,6 +482,7 @@ impl<'a> Cx<'a> {
             self.lints(h);
         }
         self.unused_sets();
+        self.unused_consts();
         hir
     }
 

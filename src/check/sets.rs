@@ -765,6 +765,25 @@ impl Cx<'_> {
     }
 }
 
+impl Cx<'_> {
+    /// Warn about constants of the main file that no expression reads (only when it has
+    /// vehicles and no errors, as [`Cx::unused_sets`]).
+    pub fn unused_consts(&mut self) {
+        if self.vehicles.is_empty() || self.diags.has_errors() {
+            return;
+        }
+        let unused: Vec<(String, Span)> = self
+            .const_decls
+            .iter()
+            .filter(|(n, d)| d.name.span.source == self.root && !self.used_consts.contains(*n))
+            .map(|(n, d)| (n.clone(), d.name.span))
+            .collect();
+        for (name, span) in unused {
+            self.diags.push(CheckError::UnusedConst { name, span });
+        }
+    }
+}
+
 /// A number for a message: at most six decimals, trailing zeros dropped; a nonzero value that
 /// would print as `0` (below about 5e-7), or one of 1e15 and more, in scientific notation
 /// (`1e-300`).

@@ -3,7 +3,8 @@
 //! Directories are searched recursively for `*.isl` files (in sorted order). Without `--check`
 //! changed files are rewritten in place; with `--check` nothing is written, every file that
 //! would change is listed on stdout and the exit code is 1. A file with errors (syntax or check)
-//! is never rewritten: its diagnostics go to stderr and the exit code is 1. A file is written only
+//! is never rewritten: its diagnostics go to stderr and the exit code is 1, also when it is
+//! already in the canonical layout. A file is written only
 //! when its checked meaning ([`crate::fmt::meaning`]) is the same before and after, and then
 //! atomically: a temporary file in the same directory, fsync, rename over the original (a full
 //! disk or a kill mid-write leaves the original intact).
@@ -114,19 +115,27 @@ pub fn run(a: &FmtArgs) -> i32 {
                 continue;
             }
         };
-        if formatted == map.get(id).text {
-            continue;
-        }
-        // Only a file that checks is rewritten, and only if the rewrite keeps its meaning.
+        // Only a file that checks is rewritten, and only if the rewrite keeps its meaning; a file
+        // already in the canonical layout that has errors fails too (its diagnostics, exit 1).
+        let canonical = formatted == map.get(id).text;
         let keep_names = style == OpStyle::Keep;
         let before = match meaning(&mut map, id, &FsLoader, keep_names) {
             Ok(m) => m,
+            Err(diags) if canonical => {
+                eprint!("{}", render::human(&map, render::cap(&diags).0, color));
+                eprintln!("{}: already formatted, but it has errors", path.display());
+                code = code.max(EXIT_ERRORS);
+                continue;
+            }
             Err(diags) => {
                 refuse(&map, &diags, "it has errors; fix them first");
                 code = code.max(EXIT_ERRORS);
                 continue;
             }
         };
+        if canonical {
+            continue;
+        }
         let mut after_map = SourceMap::new();
         let after_id = after_map.add(name.clone(), formatted.clone(), false);
         if meaning(&mut after_map, after_id, &FsLoader, keep_names).ok().as_ref() != Some(&before) {

@@ -16,7 +16,7 @@ use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
 use crate::check::hir::Hir;
 use crate::check::{FsLoader, check_source};
 use crate::cli::grid::GridOverride;
-use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
+use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::serve::admit::Routes;
 use crate::serve::db::Db;
 use crate::serve::engine::Manager;
@@ -178,6 +178,27 @@ pub fn run(a: &ServeArgs) -> i32 {
         Ok(r) => r,
         Err(code) => return code,
     };
+    // The database first (its lock, its scenario, whether it can be written): a manager that
+    // cannot own it is refused before it listens or computes a tube.
+    let file = &a.scenario.file;
+    let db_path = a.db.clone().unwrap_or_else(|| {
+        let stem =
+            file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "islc".into());
+        PathBuf::from(format!("{stem}.serve.db"))
+    });
+    let db_error = |e: &dyn std::fmt::Display| {
+        eprintln!("islc: error[{}]: database `{}`: {e}", Code::E0802, db_path.display());
+        EXIT_ERRORS
+    };
+    let db = match Db::open(&db_path, &routes.scenario_key()) {
+        Ok(db) => db,
+        Err(e) => return db_error(&e),
+    };
+    let infos = routes.infos();
+    let restored = match db.restore(|n| infos.iter().position(|r| r.name == n)) {
+        Ok(r) => r,
+        Err(e) => return db_error(&e),
+    };
     let server = match Server::start(&a.listen, a.http_threads as usize) {
         Ok(s) => s,
         Err(msg) => {
@@ -199,27 +220,6 @@ pub fn run(a: &ServeArgs) -> i32 {
         eprintln!("islc: error: {}", e.into_diagnostic().message);
         return EXIT_ERRORS;
     }
-    let file = &a.scenario.file;
-    let db_path = a.db.clone().unwrap_or_else(|| {
-        let stem =
-            file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "islc".into());
-        PathBuf::from(format!("{stem}.serve.db"))
-    });
-    let db = match Db::open(&db_path, &routes.scenario_key()) {
-        Ok(db) => db,
-        Err(e) => {
-            eprintln!("islc: error: database `{}`: {e}", db_path.display());
-            return EXIT_ERRORS;
-        }
-    };
-    let infos = routes.infos();
-    let restored = match db.restore(|n| infos.iter().position(|r| r.name == n)) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("islc: error: database `{}`: {e}", db_path.display());
-            return EXIT_ERRORS;
-        }
-    };
     let frame = routes.frame();
     let suggest = match a.suggest_within {
         Some(s) => ((s / frame.step) + 1e-9).floor() as usize,

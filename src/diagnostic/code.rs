@@ -42,6 +42,7 @@ codes! {
     E0104 => "C-style operator (`&&`, `||`, `!`, `->`) instead of `and`, `or`, `not`, `implies`",
     E0105 => "unterminated block comment",
     E0106 => "input too deeply nested or too long",
+    E0107 => "LTL's `F` or `G` written for `eventually` or `always`",
 
     // ---- E02xx: names, types, units, models (owned by check/) -----------------------------
     E0201 => "unknown name",
@@ -112,6 +113,10 @@ codes! {
     // ---- E07xx: reading input files (owned by fsread and cli/) ---------------------------------
     E0701 => "source file cannot be read (missing, not a regular file, too large or not UTF-8)",
 
+    // ---- E08xx: the intersection manager (owned by serve/ and cli/serve.rs) ------------------
+    E0801 => "the file cannot be served (no vehicle, or vehicles on different grids)",
+    E0802 => "the manager's database cannot be used (held by another manager, read-only, damaged, or for another scenario)",
+
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
     W0101 => "set is empty",
     W0102 => "set narrower than one grid cell",
@@ -124,6 +129,7 @@ codes! {
     W0109 => "no state of an entry set obeys the vehicle's always rules",
     W0110 => "an angle beyond a full turn written without a unit (radians; degrees meant?)",
     W0201 => "set declared but never used",
+    W0202 => "constant declared but never used",
 
     // ---- W03xx: TLT lints (owned by tlt/ and opt/) ----------------------------------------
     W0301 => "satisfaction set is over-approximated: a feasible verdict would be unsound",

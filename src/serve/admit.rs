@@ -21,7 +21,7 @@
 
 use super::engine::{Admission, Blocker, Decision, Frame, RouteInfo, shift_cells};
 use crate::check::hir::{Formula, FormulaKind, Hir, Vehicle, VehicleId, Window};
-use crate::diagnostic::Diagnostic;
+use crate::diagnostic::{Code, Diagnostic};
 use crate::hj::{Accuracy, Dynamics, Grid};
 use crate::opt::plan::{Op, Plan};
 use crate::verify::VerifyError;
@@ -142,7 +142,10 @@ impl Routes {
     pub fn new(hir: &Hir, accuracy: Accuracy, cache: Option<Cache>) -> Result<Routes, Vec<Diagnostic>> {
         let internal = |m: String| vec![Diagnostic::internal(m)];
         if hir.vehicles.is_empty() {
-            return Err(internal("the file declares no vehicle: there is no route to serve".into()));
+            return Err(vec![
+                Diagnostic::error(Code::E0801, "the file declares no vehicle: there is no route to serve")
+                    .with_help("every `vehicle` of the file is a route of the manager: declare at least one"),
+            ]);
         }
         let mut plans = Vec::new();
         let mut infos = Vec::new();
@@ -197,8 +200,16 @@ impl Routes {
             plans.push(plan);
         }
         let first = &hir.model(hir.vehicles[0].model).grid;
-        if hir.vehicles.iter().any(|v| &hir.model(v.model).grid != first) {
-            return Err(internal("every route must use the same grid".into()));
+        if let Some(v) = hir.vehicles.iter().find(|v| &hir.model(v.model).grid != first) {
+            let name = &hir.vehicles[0].name;
+            return Err(vec![
+                Diagnostic::error(
+                    Code::E0801,
+                    format!("route `{}` is on another grid than route `{name}`", v.name),
+                )
+                .with_primary(v.model_span, "a model with another grid")
+                .with_help("the manager shifts corridors between routes cell by cell: give every vehicle's model the same grid"),
+            ]);
         }
         let frame = Frame { samples: hir.time.num_samples(), step: hir.time.step };
         key.update(

@@ -5,6 +5,13 @@
 //! included) reads back the active reservations with their corridor cells, every answer (a
 //! retried id gets its answer again) and the latest time answered ([`Db::restore`]).
 //!
+//! **One owner.** [`Db::open`] first takes an exclusive lock on `<db>.lock` (an advisory
+//! `flock`, released by the kernel when the holder exits, SIGKILL included) and writes its pid
+//! there: a second manager on the same database is refused at start, naming the holder, before
+//! it could interleave its answers with the first's. A database that cannot be written
+//! (a read-only file or directory) is refused at start too, not after it said ready, and the
+//! restored metadata is validated (`latest` a finite time, at least every answered one).
+//!
 //! Tables:
 //! - `meta(key, value)`: `scenario` (a hash of the served routes, grid and sampling: a database
 //!   written for another scenario is refused) and `latest` (the latest time answered);
@@ -16,8 +23,9 @@
 
 use super::engine::{Answer, Reservation, Restored, Store, cells_hash};
 use ndarray::Array3;
-use rusqlite::{Connection, OptionalExtension, params};
-use std::path::Path;
+use rusqlite::{Connection, OpenFlags, OptionalExtension, params};
+use std::io::{Read, Seek, Write};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Bumped when the schema changes.
@@ -25,6 +33,8 @@ pub const SCHEMA_VERSION: i64 = 1;
 
 pub struct Db {
     conn: Connection,
+    /// The lock file, locked for as long as this manager runs.
+    _lock: std::fs::File,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -39,12 +49,69 @@ pub enum DbError {
     Schema(i64),
     #[error("the database is damaged: {0}")]
     Damaged(String),
+    #[error(
+        "the database is in use by another manager ({}, lock file `{}`): stop it, or give this one another --db",
+        .holder.map_or("pid unknown".to_string(), |p| format!("pid {p}")),
+        .lock.display()
+    )]
+    InUse { holder: Option<u32>, lock: PathBuf },
+    #[error("its lock file `{}` cannot be created or locked: {source}", .lock.display())]
+    Lock { lock: PathBuf, source: std::io::Error },
+    #[error(
+        "the database cannot be written (a read-only file, directory or file system): the manager records every answer before it sends it"
+    )]
+    ReadOnly,
+}
+
+/// The lock file of the database at `path`: `<path>.lock`.
+pub fn lock_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".lock");
+    path.with_file_name(name)
+}
+
+/// Take the exclusive lock of the database at `path` and write this process's pid into it.
+fn lock(path: &Path) -> Result<std::fs::File, DbError> {
+    let lock = lock_path(path);
+    let err = |source| DbError::Lock { lock: lock.clone(), source };
+    let mut f = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&lock)
+        .map_err(err)?;
+    match f.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let mut text = String::new();
+            let _ = f.read_to_string(&mut text);
+            return Err(DbError::InUse { holder: text.trim().parse().ok(), lock });
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(err(e)),
+    }
+    f.set_len(0).map_err(err)?;
+    f.rewind().map_err(err)?;
+    writeln!(f, "{}", std::process::id()).map_err(err)?;
+    f.sync_all().map_err(err)?;
+    Ok(f)
 }
 
 impl Db {
     /// Open (or create) the database for the scenario named `scenario`.
     pub fn open(path: &Path, scenario: &str) -> Result<Db, DbError> {
-        let conn = Connection::open(path)?;
+        Db::open_with(path, scenario, OpenFlags::default())
+    }
+
+    /// [`Db::open`] with SQLite's open flags (a test opens read-only as SQLite does by itself
+    /// when the file cannot be written).
+    pub(super) fn open_with(path: &Path, scenario: &str, flags: OpenFlags) -> Result<Db, DbError> {
+        let lock = lock(path)?;
+        let conn = Connection::open_with_flags(path, flags)?;
+        // SQLite opens a file it cannot write read-only without a word: every answer would fail.
+        if conn.is_readonly(rusqlite::MAIN_DB).unwrap_or(true) {
+            return Err(DbError::ReadOnly);
+        }
         conn.busy_timeout(std::time::Duration::from_secs(5))?;
         let mode: String = conn.query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))?;
         if !mode.eq_ignore_ascii_case("wal") {
@@ -80,7 +147,14 @@ impl Db {
             Some(s) if s == scenario => {}
             Some(_) => return Err(DbError::OtherScenario),
         }
-        Ok(Db { conn })
+        // A write now, not at the first request: a database that cannot be written is refused
+        // before the manager says ready.
+        conn.execute("INSERT OR REPLACE INTO meta VALUES ('schema', ?1)", [SCHEMA_VERSION.to_string()])
+            .map_err(|e| match e.sqlite_error_code() {
+                Some(rusqlite::ErrorCode::ReadOnly) => DbError::ReadOnly,
+                _ => DbError::Sqlite(e),
+            })?;
+        Ok(Db { conn, _lock: lock })
     }
 
     /// What a restarted manager starts from; `route_index` maps a stored route name to the
@@ -90,17 +164,34 @@ impl Db {
             .conn
             .query_row("SELECT value FROM meta WHERE key = 'latest'", [], |r| r.get(0))
             .optional()?;
+        // A time that is not finite (`NaN` compares false with everything) would turn the
+        // time-goes-forward check off.
         let latest = match latest {
             None => None,
-            Some(s) => Some(s.parse::<f64>().map_err(|_| DbError::Damaged(format!("latest time `{s}`")))?),
+            Some(s) => Some(
+                s.parse::<f64>()
+                    .ok()
+                    .filter(|t| t.is_finite())
+                    .ok_or_else(|| DbError::Damaged(format!("latest time `{s}` is not a finite number")))?,
+            ),
         };
-        let mut answers = Vec::new();
+        let mut answers: Vec<Answer> = Vec::new();
         let mut st = self.conn.prepare("SELECT answer FROM answers ORDER BY seq")?;
         for row in st.query_map([], |r| r.get::<_, String>(0))? {
             let text = row?;
             let a: Answer =
                 serde_json::from_str(&text).map_err(|e| DbError::Damaged(format!("an answer: {e}")))?;
             answers.push(a);
+        }
+        if let Some(a) = answers.iter().max_by(|a, b| a.earliest_departure.total_cmp(&b.earliest_departure)) {
+            let t = a.earliest_departure;
+            if latest.is_none_or(|l| l < t) || !t.is_finite() {
+                return Err(DbError::Damaged(format!(
+                    "latest time {} is before answer `{}` at {t}",
+                    latest.map_or("(none)".to_string(), |l| l.to_string()),
+                    a.id
+                )));
+            }
         }
         let mut active = Vec::new();
         let mut st = self.conn.prepare(

@@ -545,14 +545,17 @@ fn internal(msg: String) -> ApiError {
     ApiError::new(500, "internal", format!("the admission failed: {msg}"))
 }
 
-/// Ids are 1 to 64 characters of `A-Z a-z 0-9 . _ -` (they appear in URLs).
+/// Ids are 1 to 64 characters of `A-Z a-z 0-9 . _ -`, other than `.` and `..` (they appear in
+/// URLs, where a client resolves those two as path segments before it sends the request).
 pub fn check_id(id: &str) -> Result<(), ApiError> {
     let ok = !id.is_empty()
         && id.len() <= 64
+        && id != "."
+        && id != ".."
         && id.bytes().all(|b| b.is_ascii_alphanumeric() || matches!(b, b'.' | b'_' | b'-'));
     if ok {
         Ok(())
     } else {
-        Err(ApiError::new(400, "bad-id", "an id is 1 to 64 characters of A-Z a-z 0-9 . _ -"))
+        Err(ApiError::new(400, "bad-id", "an id is 1 to 64 characters of A-Z a-z 0-9 . _ -, not `.` or `..`"))
     }
 }

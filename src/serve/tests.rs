@@ -359,3 +359,168 @@ fn the_http_api_answers_every_endpoint_and_every_bad_request_with_a_json_error()
     stopper.stop();
     worker.join().expect("the worker ends");
 }
+
+/// An answer's JSON without what a restart may change: the time spent deciding and whether the
+/// situation cache (memory only) decided it.
+fn decided(a: &Answer) -> String {
+    serde_json::to_string(&Answer { seconds: 0.0, cached: false, ..a.clone() }).expect("json")
+}
+
+/// One step of a client: a new request (route, seconds after the previous one, an arbitrary
+/// fraction), or the retry of an earlier id; `restart`: the manager restarts before it.
+#[derive(Clone, Debug)]
+enum Step {
+    New { route: usize, samples: u8, fraction: f64, restart: bool },
+    Retry { back: usize, restart: bool },
+}
+
+fn steps() -> impl proptest::strategy::Strategy<Value = Vec<Step>> {
+    use proptest::prelude::*;
+    let step = prop_oneof![
+        3 => (0usize..3, 0u8..8, 0.0f64..1.0, proptest::bool::weighted(0.3))
+            .prop_map(|(route, samples, fraction, restart)| Step::New { route, samples, fraction, restart }),
+        1 => (0usize..8, proptest::bool::weighted(0.5)).prop_map(|(back, restart)| Step::Retry { back, restart }),
+    ];
+    proptest::collection::vec(step, 1..14)
+}
+
+/// Run `steps` against a database in `dir`, restarting where a step says so when `restarts`;
+/// every answer, retries included.
+fn answers_of(steps: &[Step], dir: &std::path::Path, restarts: bool) -> Vec<Answer> {
+    let path = dir.join("m.db");
+    let open = || {
+        let db = Db::open(&path, "s").expect("open");
+        let restored = db.restore(|n| routes().iter().position(|r| r.name == n)).expect("restore");
+        manager(db, restored)
+    };
+    let mut m = open();
+    let mut t = 0.0f64;
+    let mut out: Vec<Answer> = Vec::new();
+    let mut asked: Vec<Request> = Vec::new();
+    for (i, s) in steps.iter().enumerate() {
+        let restart = match s {
+            Step::New { restart, .. } | Step::Retry { restart, .. } => *restart,
+        };
+        if restarts && restart {
+            drop(m);
+            m = open();
+        }
+        let r = match s {
+            Step::New { route, samples, fraction, .. } => {
+                // Sums of steps and arbitrary fractions: times with all 17 digits.
+                t += f64::from(*samples) * STEP + fraction;
+                let r = req(["A", "B", "C"][*route], t, Some(&format!("v{i}")));
+                asked.push(r.clone());
+                r
+            }
+            Step::Retry { back, .. } if !asked.is_empty() => asked[asked.len() - 1 - back % asked.len()].clone(),
+            Step::Retry { .. } => continue,
+        };
+        out.push(m.request(r).expect("answered"));
+    }
+    out
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+
+    /// A manager restarted between requests answers as one that never was: new requests get
+    /// the same decisions, and a retried id gets exactly (bit for bit) its first answer.
+    #[test]
+    fn answers_are_the_same_with_and_without_restarts(steps in steps()) {
+        let (a, b) = (tempfile::tempdir().expect("tempdir"), tempfile::tempdir().expect("tempdir"));
+        let straight = answers_of(&steps, a.path(), false);
+        let restarted = answers_of(&steps, b.path(), true);
+        proptest::prop_assert_eq!(straight.len(), restarted.len());
+        let mut first: std::collections::HashMap<String, String> = Default::default();
+        for (x, y) in straight.iter().zip(&restarted) {
+            proptest::prop_assert_eq!(decided(x), decided(y));
+            let text = serde_json::to_string(y).expect("json");
+            let was = first.entry(y.id.clone()).or_insert_with(|| text.clone());
+            proptest::prop_assert_eq!(&*was, &text, "retry of `{}`", y.id);
+        }
+    }
+}
+
+#[test]
+fn an_answer_read_back_from_the_database_is_bit_for_bit_the_one_recorded() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("m.db");
+    // 3.8000000000000003 (0.1 × 38 as f64) read back as 3.8 before serde_json's float_roundtrip.
+    let t = 3.8000000000000003f64;
+    assert_ne!(t, 3.8);
+    let first = {
+        let mut m = manager(Db::open(&path, "s").expect("open"), Restored::default());
+        m.request(req("A", t, Some("x"))).expect("answered")
+    };
+    let db = Db::open(&path, "s").expect("reopen");
+    let restored = db.restore(|n| routes().iter().position(|r| r.name == n)).expect("restore");
+    assert_eq!(restored.answers[0].earliest_departure.to_bits(), t.to_bits());
+    let mut m = manager(db, restored);
+    let again = m.request(req("A", t, Some("x"))).expect("the retry is answered, not a conflict");
+    assert_eq!(serde_json::to_string(&again).expect("json"), serde_json::to_string(&first).expect("json"));
+}
+
+#[test]
+fn the_ids_dot_and_dot_dot_are_refused_as_a_url_cannot_name_them() {
+    let mut m = manager(NoStore, Restored::default());
+    for id in [".", ".."] {
+        let e = m.request(req("A", 1.0, Some(id))).expect_err("refused");
+        assert_eq!((e.status, e.code), (400, "bad-id"), "{id}");
+    }
+    for id in ["...", ".a", "a.", "v1.2"] {
+        assert!(m.request(req("A", 1.0, Some(id))).is_ok(), "{id}");
+    }
+}
+
+#[test]
+fn a_second_manager_on_the_same_database_is_refused_while_the_first_holds_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("m.db");
+    let first = Db::open(&path, "s").expect("open");
+    let second = Db::open(&path, "s").err().expect("refused while the first is open");
+    let msg = second.to_string();
+    assert!(msg.contains("in use by another manager"), "{msg}");
+    assert!(msg.contains(&format!("pid {}", std::process::id())), "{msg}");
+    drop(first);
+    Db::open(&path, "s").expect("the lock goes with its holder");
+}
+
+#[test]
+fn restored_metadata_that_is_not_a_finite_time_is_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("m.db");
+    {
+        let mut m = manager(Db::open(&path, "s").expect("open"), Restored::default());
+        m.request(req("A", 2.0, None)).expect("answered");
+    }
+    for bad in ["NaN", "inf", "-inf", "1.0"] {
+        let conn = rusqlite::Connection::open(&path).expect("open");
+        conn.execute("UPDATE meta SET value = ?1 WHERE key = 'latest'", [bad]).expect("update");
+        drop(conn);
+        let db = Db::open(&path, "s").expect("open");
+        let err = db.restore(|n| routes().iter().position(|r| r.name == n)).err().expect("damaged");
+        assert!(err.to_string().contains("latest time"), "{bad}: {err}");
+    }
+}
+
+#[test]
+fn a_database_that_cannot_be_written_is_refused_at_open() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("m.db");
+    drop(Db::open(&path, "s").expect("create"));
+    // What SQLite does by itself with a file it may not write: it opens it read-only.
+    let ro = rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY | rusqlite::OpenFlags::SQLITE_OPEN_NO_MUTEX;
+    let err = Db::open_with(&path, "s", ro).err().expect("refused");
+    assert!(matches!(err, DbError::ReadOnly), "{err}");
+    assert!(err.to_string().contains("cannot be written"), "{err}");
+    // A mode-0444 file: refused too, unless this process may write anyway (root).
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o444)).expect("chmod");
+    let writable = std::fs::OpenOptions::new().write(true).open(&path).is_ok();
+    match Db::open(&path, "s") {
+        Err(DbError::ReadOnly) => assert!(!writable),
+        Ok(_) => assert!(writable, "a read-only database was opened"),
+        Err(e) => panic!("{e}"),
+    }
+}

@@ -222,6 +222,18 @@ pub fn c_operator(span: Span, found: &str, word: &str, symbol: &str) -> Diagnost
         .with_help(format!("replace `{found}` with `{word}`"))
 }
 
+/// LTL's one-letter `F`/`G` where the language spells `eventually`/`always` (the span is the
+/// letter; with a time bound, the whole operator).
+pub fn ltl_letter(span: Span, letter: &str, word: &str, symbol: &str) -> Diagnostic {
+    let letter_span = Span { end: span.start + 1, ..span };
+    Diagnostic::error(Code::E0107, format!("`{letter}` is not a temporal operator of this language"))
+        .with_primary(letter_span, format!("write `{word}` or `{symbol}`"))
+        .with_note(format!(
+            "LTL's `{letter}` is spelled `{word}` here; `{letter}` is an ordinary name (a set may be called `{letter}`)"
+        ))
+        .with_help(format!("replace `{letter}` with `{word}`"))
+}
+
 pub fn too_long(span: Span) -> Diagnostic {
     Diagnostic::error(Code::E0106, "expression too long")
         .with_primary(span, format!("more than {MAX_OPERATORS} operators"))

@@ -606,8 +606,18 @@ impl Builder {
                         }
                         LogicKind::Not(Box::new(rhs))
                     }
-                    Some(LogicOp::Eventually) => LogicKind::Eventually(Box::new(rhs), self.time_bound(op)),
-                    Some(LogicOp::Always) => LogicKind::Always(Box::new(rhs), self.time_bound(op)),
+                    Some(LogicOp::Eventually) => {
+                        if op.clone().into_inner().any(|c| c.as_rule() == Rule::bad_eventually) {
+                            self.push(error::ltl_letter(op_span, "F", "eventually", "◇"));
+                        }
+                        LogicKind::Eventually(Box::new(rhs), self.time_bound(op))
+                    }
+                    Some(LogicOp::Always) => {
+                        if op.clone().into_inner().any(|c| c.as_rule() == Rule::bad_always) {
+                            self.push(error::ltl_letter(op_span, "G", "always", "□"));
+                        }
+                        LogicKind::Always(Box::new(rhs), self.time_bound(op))
+                    }
                     other => unreachable!("invariant: the Pratt table has no prefix operator {other:?}"),
                 };
                 Logic { kind, span, op_span }
