@@ -216,7 +216,10 @@ fn a_canonical_file_with_check_errors_exits_1_in_both_modes() {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_islc")).args(&args).output().expect("runs");
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
-        assert!(stderr.contains("E0201") && stderr.contains("already formatted, but it has errors"), "{stderr}");
+        assert!(
+            stderr.contains("E0201") && stderr.contains("already formatted, but it has errors"),
+            "{stderr}"
+        );
         assert!(out.stdout.is_empty(), "{args:?}: nothing to reformat is listed");
     }
     assert_eq!(std::fs::read_to_string(&file).expect("read"), text, "nothing written");

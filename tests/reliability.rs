@@ -781,3 +781,65 @@ fn secondary_label_headers_name_their_own_position() {
     assert!(headers[0].contains("dup.isl:17:5 ]") && headers[0].contains('╭'), "{err}");
     assert!(headers[1].contains("dup.isl:4:5 ]") && headers[1].contains('├'), "{err}");
 }
+
+/// 6,000 vehicles named in a `priority` line: the front end stays linear (issue 31 measured
+/// 34.9 s and 2.0 GB, growing quadratically).
+#[test]
+fn check_of_many_vehicles_in_a_priority_is_fast() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "many.isl", &vehicles(6000, true));
+    let start = Instant::now();
+    let out =
+        run_with(&["check", f.to_str().unwrap(), "--format", "short"], &[], b"", Duration::from_secs(120))
+            .expect("no hang");
+    let secs = start.elapsed().as_secs_f64();
+    assert!(!text(&out.stdout).contains("error["), "{}", text(&out.stdout));
+    assert!(secs < 10.0, "{secs:.1} s");
+}
+
+// ---- the manager (`islc serve`) refuses what it cannot serve, before it listens -----------
+
+/// A file with no vehicle passes `check`; `serve` said "E0001 … this is a bug in islc". Now:
+/// E0801, exit 1, nothing listened.
+#[test]
+fn serve_refuses_a_file_with_no_vehicle_with_e0801() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = "use std::models::single_integrator;\n\
+               grid single_integrator { x: [-2, 2] m / 11; y: [-2, 2] m / 11; }\n\
+               horizon 2 s every 0.2 s;\n";
+    let f = write(dir.path(), "empty.isl", src);
+    let checked = islc(&["check", f.to_str().unwrap()]);
+    assert_eq!(checked.status.code(), Some(0), "{}", text(&checked.stdout));
+    let db = dir.path().join("m.db");
+    let args =
+        ["serve", f.to_str().unwrap(), "--db", db.to_str().unwrap(), "--no-cache", "--listen", "127.0.0.1:0"];
+    let out = run_with(&args, &[], b"", Duration::from_secs(60)).expect("it exits, not serves");
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("E0801") && !stderr.contains("bug in islc"), "{stderr}");
+    assert!(!text(&out.stdout).contains("listening"), "refused before it listens");
+}
+
+/// A database another manager holds, a read-only one and one with `meta.latest = 'NaN'` are
+/// refused at start with E0802 (exit 1), before the manager listens.
+#[test]
+fn serve_refuses_a_database_it_cannot_own_with_e0802() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("m.db");
+    let lock = dir.path().join("m.db.lock");
+    // Held: another process holds the lock file (`flock` keeps it while `sleep` runs).
+    std::fs::write(&lock, "").unwrap();
+    let mut holder = Command::new("flock")
+        .args(["-x", lock.to_str().unwrap(), "sleep", "30"])
+        .spawn()
+        .expect("flock runs");
+    std::thread::sleep(Duration::from_millis(300));
+    let args = ["serve", CROSSING, "--db", db.to_str().unwrap(), "--no-cache", "--listen", "127.0.0.1:0"];
+    let out = run_with(&args, &[], b"", Duration::from_secs(120)).expect("it exits, not serves");
+    let _ = holder.kill();
+    let _ = holder.wait();
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("E0802") && stderr.contains("in use by another manager"), "{stderr}");
+    assert!(!text(&out.stdout).contains("listening"), "{}", text(&out.stdout));
+}

@@ -986,10 +986,20 @@ impl IntoDiagnostic for CheckError {
             E::NotASet { name, span } => {
                 Diagnostic::error(Code::E0204, format!("`{name}` is not a set")).with_primary(span, "expected a set")
             }
-            E::UnknownSet { name, span, suggestion } => with_suggestion(
-                Diagnostic::error(Code::E0201, format!("unknown set `{name}`")).with_primary(span, "no set of this name"),
-                &suggestion,
-            ),
+            E::UnknownSet { name, span, suggestion } => {
+                let d = with_suggestion(
+                    Diagnostic::error(Code::E0201, format!("unknown set `{name}`"))
+                        .with_primary(span, "no set of this name"),
+                    &suggestion,
+                );
+                // LTL's `F(goal)` / `G(lane)` parse as a set called with an argument (E0107 is
+                // the parser's, where the letter stands before a formula or a time bound).
+                match name.as_str() {
+                    "F" => d.with_help("LTL's `F` is spelled `eventually` (or `◇`) here: `eventually goal`"),
+                    "G" => d.with_help("LTL's `G` is spelled `always` (or `□`) here: `always lane`"),
+                    _ => d,
+                }
+            }
             E::SetsTooDeep { span, depth } => {
                 Diagnostic::error(Code::E0223, format!("sets refer to sets more than {depth} levels deep"))
                     .with_primary(span, "too deep here")

@@ -344,9 +344,11 @@ pub struct Cx<'a> {
     pub hir_set_index: std::collections::HashMap<(String, ModelId), u32>,
     /// Named sets used by a vehicle (directly or through other sets).
     pub used_sets: BTreeSet<String>,
-    /// Global constants read by any expression (a model argument, a grid, a set, a vehicle or
-    /// another constant).
+    /// Global constants read by an expression other than a constant's definition (a model
+    /// argument, a grid, a set, a vehicle); see [`Cx::const_deps`].
     pub used_consts: BTreeSet<String>,
+    /// Per constant: the constants its definition reads (used when it is, for W0202).
+    pub const_deps: BTreeMap<String, Vec<String>>,
     /// Elaborated parameter-free sets per (set, model, parameter bits), with the sets they use
     /// transitively; only successes are cached (errors are re-derived and reported once).
     pub set_cache: std::collections::HashMap<SetKey, (crate::model::SetExpr, Vec<String>)>,
@@ -390,6 +392,7 @@ impl<'a> Cx<'a> {
             hir_set_index: std::collections::HashMap::new(),
             used_sets: BTreeSet::new(),
             used_consts: BTreeSet::new(),
+            const_deps: BTreeMap::new(),
             set_cache: std::collections::HashMap::new(),
             visit_log: Vec::new(),
             home_cache: BTreeMap::new(),
@@ -605,17 +608,23 @@ impl<'a> Cx<'a> {
         stack.push(name.to_string());
         let mut refs = Vec::new();
         names_in_expr(&decl.value, &mut refs);
+        let mut deps = Vec::new();
         for r in refs {
             if self.const_decls.contains_key(&r.name) {
+                deps.push(r.name.clone());
                 self.eval_const(&r.name, stack);
             }
         }
         stack.pop();
+        self.const_deps.insert(name.to_string(), deps);
+        // A constant read by another constant's definition is used only when that one is.
+        let used = std::mem::take(&mut self.used_consts);
         let scope = self.const_scope("a constant");
         let v = self.term(&decl.value, &scope).and_then(|t| {
             let c = t.constant();
             c.map(|c| (c, t.dim))
         });
+        self.used_consts = used;
         self.consts.insert(name.to_string(), v);
         v
     }

@@ -766,16 +766,25 @@ impl Cx<'_> {
 }
 
 impl Cx<'_> {
-    /// Warn about constants of the main file that no expression reads (only when it has
-    /// vehicles and no errors, as [`Cx::unused_sets`]).
+    /// Warn about constants of the main file that no expression reads, directly or through
+    /// used constants (only when it has vehicles and no errors, as [`Cx::unused_sets`]).
     pub fn unused_consts(&mut self) {
         if self.vehicles.is_empty() || self.diags.has_errors() {
             return;
         }
+        let mut used = self.used_consts.clone();
+        let mut todo: Vec<String> = used.iter().cloned().collect();
+        while let Some(n) = todo.pop() {
+            for d in self.const_deps.get(&n).into_iter().flatten() {
+                if used.insert(d.clone()) {
+                    todo.push(d.clone());
+                }
+            }
+        }
         let unused: Vec<(String, Span)> = self
             .const_decls
             .iter()
-            .filter(|(n, d)| d.name.span.source == self.root && !self.used_consts.contains(*n))
+            .filter(|(n, d)| d.name.span.source == self.root && !used.contains(*n))
             .map(|(n, d)| (n.clone(), d.name.span))
             .collect();
         for (name, span) in unused {

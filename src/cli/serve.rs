@@ -217,7 +217,8 @@ pub fn run(a: &ServeArgs) -> i32 {
         }
     });
     if let Err(e) = loaded {
-        eprintln!("islc: error: {}", e.into_diagnostic().message);
+        let d = e.into_diagnostic();
+        eprintln!("islc: error[{}]: {}", d.code, d.message);
         return EXIT_ERRORS;
     }
     let frame = routes.frame();

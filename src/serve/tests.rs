@@ -413,7 +413,9 @@ fn answers_of(steps: &[Step], dir: &std::path::Path, restarts: bool) -> Vec<Answ
                 asked.push(r.clone());
                 r
             }
-            Step::Retry { back, .. } if !asked.is_empty() => asked[asked.len() - 1 - back % asked.len()].clone(),
+            Step::Retry { back, .. } if !asked.is_empty() => {
+                asked[asked.len() - 1 - back % asked.len()].clone()
+            }
             Step::Retry { .. } => continue,
         };
         out.push(m.request(r).expect("answered"));

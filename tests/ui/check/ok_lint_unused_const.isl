@@ -1,5 +1,6 @@
 // A constant that no expression reads gets W0202 (as an unused set gets W0201); a constant
-// read only by another constant is used when that one is.
+// read only by another constant is used when that one is: `half` and `lane` are used,
+// `forgotten`, `twice` and `step` (read only by `twice`) are not.
 // expect: W0202
 use std::models::single_integrator;
 grid single_integrator { x: [-2, 2] m / 21; y: [-2, 2] m / 21; }
