@@ -582,6 +582,7 @@ mod tests {
                 goal: SetExpr::Interval { axis: 0, lo: 2.0, hi: 4.0 },
                 goal_window: None,
                 constraints: vec![],
+                constraint_rules: vec![],
                 initial: vec![],
                 avoid_danger: false,
             },

@@ -21,7 +21,9 @@
 //!   enters the goal inside the goal's window; constraints and danger are checked up to then. A
 //!   trajectory fails if it leaves the grid, leaves a constraint, enters the danger set (the
 //!   vehicle's saved `danger` x–y tube: higher-priority corridors, inflated by the clearance)
-//!   or does not reach the goal by the window's end (or the horizon).
+//!   or does not reach the goal by the window's end (or the horizon). A broken rule is named
+//!   as written (``breaks `always lane` at t = 1.240 s: 0.052 outside its set``, with the
+//!   state there), and by how much: the set's implicit-surface value, which is the margin.
 //! - **Margin** of a trajectory: on success, the minimum over the steps until the goal of
 //!   `−c(z)` for every constraint implicit surface `c` and of the danger value `d(x, y, t)`
 //!   (positive = clear); on failure, the negative of how badly it failed (the violated value,
@@ -45,6 +47,9 @@ pub struct Spec {
     /// Absolute time window of the goal (`None`: up to the horizon).
     pub goal_window: Option<[f64; 2]>,
     pub constraints: Vec<SetExpr>,
+    /// Per constraint: the rule as written (`always lane and speed_ok`, `lane until exit`),
+    /// which a failure names.
+    pub constraint_rules: Vec<String>,
     /// Sets that must hold at the start.
     pub initial: Vec<SetExpr>,
     /// Whether `always not conflict(..)` is part of the spec.
@@ -69,6 +74,7 @@ impl Spec {
             goal: SetExpr::Empty,
             goal_window: None,
             constraints: vec![],
+            constraint_rules: vec![],
             initial: vec![],
             avoid_danger: false,
         };
@@ -84,13 +90,21 @@ impl Spec {
                     FormulaKind::Not(c) if matches!(c.kind, FormulaKind::Conflict(_)) => {
                         spec.avoid_danger = true
                     }
-                    _ => spec.constraints.push(state_set(hir, a).ok_or_else(|| unsupported(f))?),
+                    _ => {
+                        spec.constraints.push(state_set(hir, a).ok_or_else(|| unsupported(f))?);
+                        spec.constraint_rules.push(format!("always {}", rule_text(hir, a, false)));
+                    }
                 },
                 FormulaKind::Eventually(g, b) if goal.is_none() => {
                     goal = Some((state_set(hir, g).ok_or_else(|| unsupported(f))?, window(b)));
                 }
                 FormulaKind::Until(c, g, b) if goal.is_none() => {
                     spec.constraints.push(state_set(hir, c).ok_or_else(|| unsupported(f))?);
+                    spec.constraint_rules.push(format!(
+                        "{} until {}",
+                        rule_text(hir, c, true),
+                        rule_text(hir, g, true)
+                    ));
                     goal = Some((state_set(hir, g).ok_or_else(|| unsupported(f))?, window(b)));
                 }
                 _ => return Err(unsupported(f)),
@@ -103,6 +117,29 @@ impl Spec {
         spec.goal_window = w;
         Ok(spec)
     }
+}
+
+/// A state formula as the user wrote it, with the sets' names (`lane and not crossing`);
+/// `nested`: in parentheses when it has an operator.
+fn rule_text(hir: &Hir, f: &Formula, nested: bool) -> String {
+    let join =
+        |xs: &[Formula], op: &str| xs.iter().map(|x| rule_text(hir, x, true)).collect::<Vec<_>>().join(op);
+    let text = match &f.kind {
+        FormulaKind::True => return "true".into(),
+        FormulaKind::False => return "false".into(),
+        FormulaKind::Atom(s) => return hir.sets[s.0 as usize].name.clone(),
+        FormulaKind::Not(a) => format!("not {}", rule_text(hir, a, true)),
+        FormulaKind::And(xs) => join(xs, " and "),
+        FormulaKind::Or(xs) => join(xs, " or "),
+        FormulaKind::Implies(a, b) => {
+            format!("{} implies {}", rule_text(hir, a, true), rule_text(hir, b, true))
+        }
+        FormulaKind::Conflict(_) => return "conflict(..)".into(),
+        FormulaKind::Until(..) | FormulaKind::Eventually(..) | FormulaKind::Always(..) => {
+            "a temporal formula".into()
+        }
+    };
+    if nested { format!("({text})") } else { text }
 }
 
 /// A state formula (atoms under `and`, `or`, `not`, `implies`) as one set; `None` for
@@ -375,19 +412,33 @@ pub fn simulate(
             break;
         }
         let mut violated = None;
-        for c in &spec.constraints {
+        for (i, c) in spec.constraints.iter().enumerate() {
             let cv = surface::value_at(c, &z, grid, big);
             tr.margin = tr.margin.min(-cv);
-            if cv > 0.0 {
-                violated = Some((format!("leaves a constraint at t = {t:.3} s"), cv));
+            if cv > 0.0 && violated.is_none() {
+                let rule = spec.constraint_rules.get(i).map_or("a constraint".into(), |r| format!("`{r}`"));
+                violated = Some((
+                    format!(
+                        "breaks {rule} at t = {t:.3} s: {cv:.3} outside its set (the set's implicit-surface value there; {})",
+                        state_text(model, &z)
+                    ),
+                    cv,
+                ));
             }
         }
         if let (true, Some(d)) = (spec.avoid_danger, danger) {
             let dv = d.value(&z, t);
             if dv.is_finite() {
                 tr.margin = tr.margin.min(dv);
-                if dv <= 0.0 {
-                    violated = Some((format!("enters a higher-priority corridor at t = {t:.3} s"), dv));
+                if dv <= 0.0 && violated.is_none() {
+                    violated = Some((
+                        format!(
+                            "breaks `always not conflict(..)` at t = {t:.3} s: {:.3} inside a higher-priority corridor's danger set ({})",
+                            -dv,
+                            state_text(model, &z)
+                        ),
+                        dv,
+                    ));
                 }
             }
         }
@@ -418,6 +469,11 @@ pub fn simulate(
         tr.margin = 0.0;
     }
     tr
+}
+
+/// `x = 1.200, y = -0.300` (the state where a rule broke).
+fn state_text(model: &Model, z: &[f64]) -> String {
+    model.states.iter().zip(z).map(|(s, v)| format!("{} = {v:.3}", s.name)).collect::<Vec<_>>().join(", ")
 }
 
 /// The summary of a batch.

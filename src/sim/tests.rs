@@ -48,6 +48,7 @@ fn spec() -> Spec {
         goal: SetExpr::Interval { axis: 0, lo: -1.0, hi: 1.0 },
         goal_window: None,
         constraints: vec![SetExpr::Interval { axis: 0, lo: -3.8, hi: 3.8 }],
+        constraint_rules: vec!["always road".into()],
         initial: vec![],
         avoid_danger: false,
     }
@@ -71,8 +72,17 @@ fn feasible_starts_reach_the_goal_and_infeasible_ones_are_flagged() {
     // A constraint it cannot keep: x ≥ 2.6 while heading for the goal.
     let mut tight = spec();
     tight.constraints.push(SetExpr::Interval { axis: 0, lo: 2.6, hi: 4.0 });
+    tight.constraint_rules.push("always east and not west".into());
     let cut = simulate(&m, &tb, &tight, None, 0.0, &[2.9], SimSettings::default());
-    assert!(!cut.satisfied && cut.failure.as_deref().is_some_and(|f| f.starts_with("leaves a constraint")));
+    assert!(!cut.satisfied);
+    // The failure names the rule broken, where, and by how much (the margin is that amount).
+    let why = cut.failure.as_deref().expect("a failure");
+    let rest = why.strip_prefix("breaks `always east and not west` at t = ").expect(why);
+    let by: f64 =
+        rest.split(": ").nth(1).and_then(|r| r.split(' ').next()).and_then(|v| v.parse().ok()).expect(why);
+    assert!(by > 0.0 && (cut.margin + by).abs() < 1e-3, "{why}; margin {}", cut.margin);
+    let x = cut.z.last().expect("end")[0];
+    assert!(why.contains(&format!("x = {x:.3}")) && x < 2.6, "{why}");
 }
 
 #[test]
