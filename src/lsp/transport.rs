@@ -45,14 +45,22 @@ fn header_start(line: &str) -> Option<usize> {
 
 /// Read one frame. Never allocates more than the limits, whatever the input claims.
 pub fn read_frame(inp: &mut impl BufRead) -> io::Result<Frame> {
+    read_frame_after_junk(inp).map(|(_, f)| f)
+}
+
+/// [`read_frame`], and what was wrong with data skipped before the frame's header: a header
+/// that starts in the middle of a line ends what came before it (most often the body of a frame
+/// whose header was bad, so that its length was unknown), and starts a frame of its own.
+fn read_frame_after_junk(inp: &mut impl BufRead) -> io::Result<(Option<String>, Frame)> {
     let mut length: Option<usize> = None;
     let mut problem: Option<String> = None;
+    let mut skipped: Option<String> = None;
     let mut any = false;
     loop {
         let mut raw = Vec::new();
         let n = inp.by_ref().take(MAX_HEADER_LINE).read_until(b'\n', &mut raw)?;
         if n == 0 {
-            return Ok(Frame::Eof);
+            return Ok((skipped, Frame::Eof));
         }
         if !raw.ends_with(b"\n") && n as u64 == MAX_HEADER_LINE {
             // Discard the rest of the overlong line, in bounded pieces.
@@ -76,10 +84,12 @@ pub fn read_frame(inp: &mut impl BufRead) -> io::Result<Frame> {
             continue; // blank lines between frames
         }
         any = true;
-        // After a garbage body the next frame's header may follow on the same line.
+        // After a garbage body the next frame's header may follow on the same line: what came
+        // before it is skipped (reported by the caller), and the header starts a new frame.
         let line = match header_start(line) {
             Some(i) if i > 0 => {
-                problem.get_or_insert_with(|| "unexpected data before a header".to_string());
+                skipped =
+                    Some(problem.take().unwrap_or_else(|| "unexpected data before a header".to_string()));
                 length = None;
                 &line[i..]
             }
@@ -107,24 +117,25 @@ pub fn read_frame(inp: &mut impl BufRead) -> io::Result<Frame> {
             }
         }
     }
-    match (problem, length) {
+    let frame = match (problem, length) {
         // A frame with a valid length is consumed even if another header was bad: the stream
         // stays in sync.
         (Some(p), Some(n)) => {
             io::copy(&mut inp.by_ref().take(n as u64), &mut io::sink())?;
-            Ok(Frame::Bad(p))
+            Frame::Bad(p)
         }
-        (Some(p), None) => Ok(Frame::Bad(p)),
-        (None, None) => Ok(Frame::Bad("no Content-Length header".to_string())),
+        (Some(p), None) => Frame::Bad(p),
+        (None, None) => Frame::Bad("no Content-Length header".to_string()),
         (None, Some(n)) => {
             let mut body = Vec::with_capacity(n);
             inp.by_ref().take(n as u64).read_to_end(&mut body)?;
             if body.len() < n {
-                return Ok(Frame::Eof);
+                return Ok((skipped, Frame::Eof));
             }
-            Ok(Frame::Body(body))
+            Frame::Body(body)
         }
-    }
+    };
+    Ok((skipped, frame))
 }
 
 /// A JSON-RPC error response.
@@ -181,8 +192,18 @@ pub fn read_loop(
     send: &mut dyn FnMut(Message) -> bool,
     reply: &mut dyn FnMut(&Value) -> io::Result<()>,
 ) -> io::Result<()> {
+    // Whether the last frame's header was bad: data up to the next header is then its body
+    // (already answered), not a mistake of its own.
+    let mut after_bad_header = false;
     loop {
-        let msg = match read_frame(inp)? {
+        let (skipped, frame) = read_frame_after_junk(inp)?;
+        if let Some(why) = skipped
+            && !after_bad_header
+        {
+            reply(&error_response(Value::Null, PARSE_ERROR, &format!("parse error: {why}")))?;
+        }
+        after_bad_header = matches!(frame, Frame::Bad(_));
+        let msg = match frame {
             Frame::Eof => return Ok(()),
             Frame::Bad(why) => {
                 reply(&error_response(Value::Null, PARSE_ERROR, &format!("parse error: {why}")))?;
@@ -298,6 +319,47 @@ mod tests {
             assert_eq!(errors[0]["error"]["code"], code, "{b:?}: {errors:?}");
             assert_eq!(got.len(), 1, "{b:?}: the good frame after the bad one must arrive");
             assert!(matches!(&got[0], Message::Request(r) if r.method == "textDocument/hover"));
+        }
+    }
+
+    /// A bad header followed by a body (its length unknown, so the body runs into the next
+    /// header, on the same line): one error, and the next valid request is read (it was lost,
+    /// with the one after it when the body spanned lines). Junk before a header with no bad
+    /// frame before it is answered on its own, and the frame after it read too.
+    #[test]
+    fn the_body_of_a_frame_with_a_bad_header_does_not_swallow_the_next_frame() {
+        let good = r#"{"jsonrpc":"2.0","id":7,"method":"textDocument/hover","params":{}}"#;
+        let next = r#"{"jsonrpc":"2.0","id":8,"method":"textDocument/hover","params":{}}"#;
+        for b in [
+            "Content-Length: abc\r\n\r\n{\"jsonrpc\":\"2.0\",\"id\":2,\"method\":\"m\"}".to_string(),
+            "Content-Length: 99999999999999\r\n\r\n{\"id\":2}".to_string(),
+            "Content-Type: x\r\n\r\n{\n  \"jsonrpc\": \"2.0\",\n  \"id\": 2\n}".to_string(),
+            "junk without a header".to_string(),
+        ] {
+            let input = format!("{b}{}{}", frame(good), frame(next));
+            let (mut got, mut errors) = (Vec::new(), Vec::new());
+            read_loop(
+                &mut io::Cursor::new(input.into_bytes()),
+                &mut |m| {
+                    got.push(m);
+                    true
+                },
+                &mut |v| {
+                    errors.push(v.clone());
+                    Ok(())
+                },
+            )
+            .unwrap();
+            assert_eq!(errors.len(), 1, "{b:?}: {errors:?}");
+            assert_eq!(errors[0]["error"]["code"], PARSE_ERROR, "{b:?}");
+            let ids: Vec<String> = got
+                .iter()
+                .map(|m| match m {
+                    Message::Request(r) => r.id.to_string(),
+                    other => format!("{other:?}"),
+                })
+                .collect();
+            assert_eq!(ids, ["7", "8"], "{b:?}");
         }
     }
 
