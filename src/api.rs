@@ -202,7 +202,23 @@ pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
 /// order: `[{"name", "unit", "periodic", "values": [node coordinates]}]`; the coordinates are
 /// the runtime's own ([`crate::verify::output::AxisInfo::coord`]).
 pub fn result_axes(dir: &Path) -> Result<Value, ApiError> {
-    let m = crate::verify::output::read_manifest(dir).map_err(|e| ApiError::Io(e.to_string()))?;
+    let m = crate::results_guard::read_manifest(dir).map_err(|e| ApiError::Io(e.to_string()))?;
+    Ok(axes_of(&m))
+}
+
+/// A results directory read as untrusted input ([`crate::results_guard::read_manifest`]: plain
+/// vehicle names, plain `.npy` file names of regular files inside it, shapes checked; no FIFO,
+/// device or link is opened): `{"manifest": ..., "axes": ...}` (the axes as [`result_axes`]).
+/// What the Python package's `open_results` reads, so that no path of a manifest is joined
+/// unchecked.
+pub fn results(dir: &Path) -> Result<Value, ApiError> {
+    let m = crate::results_guard::read_manifest(dir).map_err(|e| ApiError::Io(e.to_string()))?;
+    let manifest =
+        serde_json::to_value(&m).map_err(|e| ApiError::Io(format!("the manifest is not JSON: {e}")))?;
+    Ok(json!({"manifest": manifest, "axes": axes_of(&m)}))
+}
+
+fn axes_of(m: &crate::verify::output::Manifest) -> Value {
     let axes: Vec<Value> = m
         .axes
         .iter()
@@ -211,7 +227,7 @@ pub fn result_axes(dir: &Path) -> Result<Value, ApiError> {
             json!({"name": a.name, "unit": a.unit, "periodic": a.periodic, "bounds": a.bounds, "values": values})
         })
         .collect();
-    Ok(Value::Array(axes))
+    Value::Array(axes)
 }
 
 #[cfg(test)]

@@ -843,3 +843,60 @@ fn serve_refuses_a_database_it_cannot_own_with_e0802() {
     assert!(stderr.contains("E0802") && stderr.contains("in use by another manager"), "{stderr}");
     assert!(!text(&out.stdout).contains("listening"), "{}", text(&out.stdout));
 }
+
+// ---- the Python package's results reader -------------------------------------------------
+
+use islc::api;
+
+/// The Python package's `open_results` reads through `islc::api::results`: a manifest naming a file
+/// outside the directory, a vehicle that is a path, or a FIFO in place of a `.npy` is
+/// refused (before, it read `../base/x.npy` and `/etc/passwd`, and hung on the FIFO).
+#[cfg(unix)]
+#[test]
+fn results_reads_a_directory_as_untrusted_input() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out");
+    let mut r = api::VerifyRequest::new("examples/crossing_2d.isl");
+    r.grid = Some("x=11,y=11".into());
+    r.accuracy = islc::hj::Accuracy::Low;
+    r.cache = api::CacheChoice::Off;
+    r.out = Some(out.clone());
+    api::verify_path(&r).expect("verified");
+    let good = api::results(&out).expect("a clean directory reads");
+    assert!(good["manifest"]["tubes"].as_array().is_some_and(|t| !t.is_empty()), "{good}");
+    assert_eq!(good["axes"], api::result_axes(&out).expect("axes"));
+    let manifest = out.join("manifest.json");
+    let text = std::fs::read_to_string(&manifest).expect("manifest");
+    let tampered = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut m: serde_json::Value = serde_json::from_str(&text).expect("json");
+        f(&mut m);
+        std::fs::write(&manifest, m.to_string()).expect("write");
+    };
+    let refused = |what: &str, needle: &str| {
+        for e in [api::results(&out).err(), api::result_axes(&out).err()] {
+            assert!(matches!(&e, Some(api::ApiError::Io(m)) if m.contains(needle)), "{what}: {e:?}");
+        }
+    };
+    for file in ["../base/x.npy", "/etc/passwd"] {
+        tampered(&|m| m["tubes"][0]["file"] = serde_json::json!(file));
+        refused(file, "not a plain .npy file name");
+    }
+    tampered(&|m| {
+        let old = m["vehicles"][0].clone();
+        m["vehicles"][0] = serde_json::json!("../../x");
+        for list in ["tubes", "regions"] {
+            for e in m[list].as_array_mut().into_iter().flatten() {
+                if e["vehicle"] == old {
+                    e["vehicle"] = serde_json::json!("../../x");
+                }
+            }
+        }
+    });
+    refused("vehicle", "not a plain identifier");
+    std::fs::write(&manifest, &text).expect("restore");
+    let npy: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let npy = out.join(npy["tubes"][0]["file"].as_str().expect("a file"));
+    std::fs::remove_file(&npy).expect("rm");
+    assert!(std::process::Command::new("mkfifo").arg(&npy).status().expect("mkfifo").success());
+    refused("fifo", "not a regular file");
+}

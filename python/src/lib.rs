@@ -76,11 +76,19 @@ fn axes_json(py: Python<'_>, dir: PathBuf) -> PyResult<String> {
     py.detach(|| api::result_axes(&dir)).map(|v| v.to_string()).map_err(to_py)
 }
 
+/// A results directory read as untrusted input (names, files and shapes checked, no FIFO,
+/// device or link opened): JSON text `{"manifest": ..., "axes": [...]}`.
+#[pyfunction]
+fn results_json(py: Python<'_>, dir: PathBuf) -> PyResult<String> {
+    py.detach(|| api::results(&dir)).map(|v| v.to_string()).map_err(to_py)
+}
+
 #[pymodule]
 fn _islc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_json, m)?)?;
     m.add_function(wrap_pyfunction!(verify_json, m)?)?;
     m.add_function(wrap_pyfunction!(axes_json, m)?)?;
+    m.add_function(wrap_pyfunction!(results_json, m)?)?;
     m.add("DiagnosticsError", m.py().get_type::<DiagnosticsError>())?;
     m.add("__islc_version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -179,3 +179,37 @@ def test_to_zarr_round_trips_through_open_zarr(merge, tmp_path):
         assert z.attrs["vehicles"] == ["M", "R", "S"]
     with pytest.raises(Exception):
         islc.to_zarr(out, store)  # an existing store is not overwritten
+
+
+def test_open_results_refuses_what_the_cli_refuses(crossing, tmp_path):
+    # The manifest is untrusted: no file outside the directory, no vehicle that is a path, and
+    # a FIFO in place of a `.npy` raises at once (it used to block for ever).
+    _, out = crossing
+    bad = tmp_path / "bad"
+    shutil.copytree(out, bad)
+    text = (bad / "manifest.json").read_text()
+    edits = [
+        lambda m: m["tubes"][0].update(file="../base/x.npy"),
+        lambda m: m["tubes"][0].update(file="/etc/passwd"),
+        lambda m: m["vehicles"].__setitem__(0, "../../x"),
+    ]
+    for edit in edits:
+        m = json.loads(text)
+        edit(m)
+        (bad / "manifest.json").write_text(json.dumps(m))
+        with pytest.raises(OSError, match="plain"):
+            islc.open_results(bad)
+    (bad / "manifest.json").write_text(text)
+    npy = bad / json.loads(text)["tubes"][0]["file"]
+    npy.unlink()
+    os.mkfifo(npy)
+    with pytest.raises(OSError, match="regular file"):
+        islc.open_results(bad)
+
+
+def test_grid_keys_must_be_axis_names(tmp_path):
+    # `{"x=5,y": 7}` was read as `x=5,y=7`.
+    with pytest.raises(ValueError, match="axis name"):
+        islc.verify(CROSSING, grid={"x=5,y": 7}, cache=False, out=tmp_path / "o")
+    with pytest.raises(ValueError, match="whole number"):
+        islc.verify(CROSSING, grid={"x": 5.5, "y": 5}, cache=False, out=tmp_path / "o")

@@ -10,7 +10,9 @@
 from __future__ import annotations
 
 import json
+import numbers
 import os
+import re
 from typing import Any, Optional, Union
 
 from . import _islc
@@ -36,6 +38,22 @@ def _call(f, *args, **kwargs):
     except _islc.DiagnosticsError as e:
         message, diagnostics = e.args
         raise IslcError(message, json.loads(diagnostics)) from None
+
+
+_AXIS = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _grid_text(grid: dict) -> str:
+    """`{"x": 21, "y": 21}` as `"x=21,y=21"`; every key must be an axis name and every value a
+    whole number, so that no key can smuggle in another axis (`{"x=5,y": 7}`)."""
+    parts = []
+    for k, v in grid.items():
+        if not isinstance(k, str) or not _AXIS.fullmatch(k):
+            raise ValueError(f"grid: {k!r} is not an axis name (write {{'x': 21, 'y': 21}})")
+        if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+            raise ValueError(f"grid: the node count of axis {k!r} is {v!r}, not a whole number")
+        parts.append(f"{k}={int(v)}")
+    return ",".join(parts)
 
 
 def check(path: PathLike) -> list[dict[str, Any]]:
@@ -70,7 +88,7 @@ def verify(
     run has errors, `ValueError` for bad arguments and `OSError` for unreadable files.
     """
     if isinstance(grid, dict):
-        grid = ",".join(f"{k}={int(v)}" for k, v in grid.items())
+        grid = _grid_text(grid)
     no_cache = cache is False
     cache_dir = None if cache is None or cache is False or cache is True else os.fspath(cache)
     doc = _call(

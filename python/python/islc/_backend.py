@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 
 import numpy as np
 import xarray as xr
@@ -46,6 +47,10 @@ class NpyArray(BackendArray):
         )
 
     def _raw_indexing_method(self, key):
+        # Checked again when read (the directory may have changed since it was opened): a FIFO
+        # or device would block or never end.
+        if not stat.S_ISREG(os.lstat(self.path).st_mode):
+            raise OSError(f"{self.path}: not a regular file (a link, FIFO, device or directory is never read)")
         a = np.load(self.path, mmap_mode="r")
         if a.shape != self.shape or a.dtype != self.dtype:
             raise ValueError(
@@ -59,11 +64,17 @@ def _lazy(path: str, shape, dtype: str):
 
 
 def open_results(directory) -> xr.Dataset:
-    """Open an `islc verify` results directory as a lazily loaded `xarray.Dataset`."""
+    """Open an `islc verify` results directory as a lazily loaded `xarray.Dataset`.
+
+    The directory is untrusted input, read through islc's guarded reader as the CLI reads it:
+    vehicle names must be plain identifiers and every file a plain `.npy` name of a regular file
+    inside the directory with the manifest's shape (`OSError` otherwise; no FIFO, device or link
+    is opened).
+    """
     directory = os.fspath(directory)
-    with open(os.path.join(directory, "manifest.json"), encoding="utf-8") as f:
-        m = json.load(f)
-    axes = json.loads(_islc.axes_json(directory))  # validated by islc; coordinates as it computes them
+    # Validated by islc (no path of the manifest is joined unchecked); coordinates as it computes them.
+    doc = json.loads(_islc.results_json(directory))
+    m, axes = doc["manifest"], doc["axes"]
     names = [a["name"] for a in axes]
     coords = {
         "t": xr.Variable(("t",), np.asarray(m["times"], dtype=np.float64), {"units": "s", "long_name": "time"}),
