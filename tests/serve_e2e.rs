@@ -548,3 +548,47 @@ fn the_openapi_file_describes_the_live_api() {
         }
     }
 }
+
+/// `dubins_merge.isl --grid-scale 0.3`: on that grid a route's tube is one the placeholder's
+/// plan computes (`share` merges identical nodes), and serve failed with "node-4 is read before
+/// it is computed" (an internal error) where `verify` answers. Every route now loads and is
+/// decided, and no answer names an internal node.
+#[test]
+fn a_coarse_grid_whose_routes_share_the_placeholders_nodes_is_served() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/dubins_merge.isl");
+    let mut hir = check(&file);
+    islc::cli::grid::GridOverride::Scale(0.3).apply(&mut hir).expect("scaled");
+    let mut r = Routes::new(&hir, islc::hj::Accuracy::High, None).unwrap_or_else(|d| panic!("{d:?}"));
+    r.load(|_, _, _| {}).expect("every route's tube, no internal error");
+    let (infos, frame) = (r.infos(), r.frame());
+    let mut m = Manager::new(r, NoStore, infos.clone(), frame, Restored::default(), 0);
+    let mut answers = Vec::new();
+    for info in &infos {
+        let req = Request { route: info.name.clone(), earliest_departure: 0.0, id: None };
+        let a = m.request(req).expect("decided");
+        let text = serde_json::to_string(&a).expect("json");
+        assert!(!text.contains("node-"), "{text}");
+        answers.push(a);
+    }
+    // The first route decided (no reservation yet) gets the verdict `verify` gives the vehicle
+    // of highest priority when it is that one (it avoids no one either).
+    let opts = RunOptions {
+        accuracy: islc::hj::Accuracy::High,
+        cache: None,
+        out: None,
+        input: "dubins_merge".into(),
+        grid_overridden: true,
+    };
+    let batch = verify(&hir, &opts, &Progress::new(ProgressMode::Quiet)).expect("verified").report;
+    let top = &hir.vehicle(hir.priority[0]).name;
+    if let Some(a) = answers.first().filter(|a| &a.route == top) {
+        let b = batch.vehicles.iter().find(|x| &x.name == top).expect("in the report");
+        assert_eq!(
+            (a.admitted, a.departure, a.arrival),
+            (b.admitted, b.departure, b.arrival),
+            "{top}: serve {:?}, verify {:?}",
+            a.reason,
+            b.reason
+        );
+    }
+}

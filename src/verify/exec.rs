@@ -104,6 +104,9 @@ pub(super) struct Exec<'a> {
     pub(super) hooks: Option<&'a super::serve::ServeHooks>,
     /// Cache keys of the online segments, by online node (empty without a cache or in serve).
     pub(super) online_keys: BTreeMap<NodeId, String>,
+    /// Every step of the plan by node: a vehicle reads nodes that an earlier vehicle's steps
+    /// compute (`share`), and messages name them by those steps.
+    pub(super) steps_by_node: BTreeMap<NodeId, &'a Step>,
 }
 
 pub(super) fn operands(op: &Op) -> Vec<NodeId> {
@@ -129,7 +132,9 @@ pub(super) fn end_reads(v: &VehiclePlan) -> Vec<NodeId> {
         r.push(o.node);
     }
     for s in &v.steps {
-        if let Op::OfflineTube { constraint, .. } = &s.op {
+        // The rules' node (an explanation of an infeasible verdict reads it): the constraint
+        // of the offline tube, or of the whole tube when there is no online segment.
+        if let Op::OfflineTube { constraint, .. } | Op::Tube { constraint, .. } = &s.op {
             r.push(*constraint);
         }
         if matches!(s.op, Op::Danger { .. }) {
@@ -148,15 +153,41 @@ impl Exec<'_> {
         &self.models[&m]
     }
 
+    /// The step computing node `n`: `v`'s own, or an earlier vehicle's that `v` shares.
+    pub(super) fn step_of<'s>(&'s self, v: &'s VehiclePlan, n: NodeId) -> Option<&'s Step> {
+        v.steps.iter().find(|s| s.node == n).or_else(|| self.steps_by_node.get(&n).copied())
+    }
+
     /// The name of a set leaf's `eval-set` step (for messages).
     pub(super) fn set_name(&self, v: &VehiclePlan, n: NodeId) -> String {
-        v.steps
-            .iter()
-            .find_map(|s| match &s.op {
-                Op::EvalSet { name, .. } if s.node == n => Some(name.clone()),
-                _ => None,
-            })
-            .unwrap_or_else(|| n.to_string())
+        match self.step_of(v, n).map(|s| &s.op) {
+            Some(Op::EvalSet { name, .. }) => name.clone(),
+            _ => n.to_string(),
+        }
+    }
+
+    /// The `eval-set` steps of the sets `v` reads: its own and those of earlier vehicles it
+    /// shares (through any of its steps).
+    pub(super) fn eval_sets_read<'s>(&'s self, v: &'s VehiclePlan) -> Vec<&'s Step> {
+        let mut seen: std::collections::BTreeSet<NodeId> = v.steps.iter().map(|s| s.node).collect();
+        let mut todo: Vec<NodeId> = v.steps.iter().flat_map(|s| operands(&s.op)).collect();
+        todo.extend(end_reads(v));
+        let mut out: Vec<&Step> = v.steps.iter().filter(|s| matches!(s.op, Op::EvalSet { .. })).collect();
+        while let Some(n) = todo.pop() {
+            if !seen.insert(n) {
+                continue;
+            }
+            // Not through another vehicle's danger: the sets of its corridor are its own.
+            if let Some(s) = self.steps_by_node.get(&n).copied()
+                && !matches!(s.op, Op::Danger { .. } | Op::Corridor { .. })
+            {
+                if matches!(s.op, Op::EvalSet { .. }) {
+                    out.push(s);
+                }
+                todo.extend(operands(&s.op));
+            }
+        }
+        out
     }
 
     pub(super) fn periodic(&self, m: ModelId) -> Vec<bool> {

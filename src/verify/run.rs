@@ -151,6 +151,7 @@ fn run_plan(
         cells_xy: BTreeMap::new(),
         hooks,
         online_keys: BTreeMap::new(),
+        steps_by_node: plan.vehicles.iter().flat_map(|v| &v.steps).map(|s| (s.node, s)).collect(),
     };
     // Liveness: global indices of steps, with one extra index per vehicle end.
     let mut g = 0usize;
@@ -271,9 +272,12 @@ fn run_plan(
     for (vi, v) in plan.vehicles.iter().enumerate() {
         let mut st = VehicleState::default();
         if hooks.is_some_and(|h| h.placeholder == v.vehicle) {
-            // The reservations: their sets only (the route may share them), admitted, no report.
+            // The reservations: their sets (the route may share them) and any other step the
+            // route reads (`share` merges a route's offline tube with the placeholder's
+            // backward tube when its rules fold away), never their corridor; admitted, no report.
+            let needed = super::serve::placeholder_steps_read(plan, v);
             for s in &v.steps {
-                if s.phase == Phase::Sets {
+                if s.phase == Phase::Sets || needed.contains(&s.node) {
                     ex.step(v, s, g, &mut st).map_err(|e| e.at_step(plan, v, s))?;
                 }
                 ex.release(g, false);

@@ -8,12 +8,13 @@
 //! tubes) are handed back.
 
 use super::error::VerifyError;
-use super::exec::{Exec, VehicleState};
+use super::exec::{Exec, VehicleState, end_reads, operands};
 use super::output::PassKind;
 use crate::check::hir::VehicleId;
-use crate::opt::plan::VehiclePlan;
+use crate::opt::plan::{Op, Plan, VehiclePlan};
+use crate::tlt::ir::NodeId;
 use ndarray::{Array3, ArrayD, Zip};
-use std::collections::HashMap;
+use std::collections::{BTreeSet, HashMap};
 use std::sync::{Arc, Mutex};
 
 /// How a route's plan is run for `islc serve`.
@@ -49,6 +50,28 @@ pub struct ServeResult {
     pub cells: Option<Arc<Array3<f32>>>,
     pub satisfaction: Option<Arc<ArrayD<f32>>>,
     pub corridor: Option<Arc<ArrayD<f32>>>,
+}
+
+/// The nodes of the placeholder `p`'s steps that the other vehicles of `plan` read, directly
+/// or through other steps of `p`, other than through a danger step (which reads the
+/// reservations in place of `p`'s corridor).
+pub(super) fn placeholder_steps_read(plan: &Plan, p: &VehiclePlan) -> BTreeSet<NodeId> {
+    let mut needed = BTreeSet::new();
+    for v in plan.vehicles.iter().filter(|v| v.vehicle != p.vehicle) {
+        for s in v.steps.iter().filter(|s| !matches!(s.op, Op::Danger { .. })) {
+            needed.extend(operands(&s.op));
+        }
+        needed.extend(end_reads(v));
+    }
+    // Steps come after their operands: one pass from the end closes the set.
+    for s in p.steps.iter().rev() {
+        if needed.contains(&s.node) {
+            needed.extend(operands(&s.op));
+        }
+    }
+    let own: BTreeSet<NodeId> = p.steps.iter().map(|s| s.node).collect();
+    needed.retain(|n| own.contains(n));
+    needed
 }
 
 impl Exec<'_> {

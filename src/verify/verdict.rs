@@ -402,7 +402,7 @@ impl Exec<'_> {
     /// The operands of an intersection node (the conjuncts of an `always` rule); the node itself
     /// otherwise.
     fn conjuncts(&self, v: &VehiclePlan, n: NodeId) -> Vec<NodeId> {
-        match v.steps.iter().find(|s| s.node == n).map(|s| &s.op) {
+        match self.step_of(v, n).map(|s| &s.op) {
             Some(Op::Intersection { of }) => of.iter().flat_map(|&m| self.conjuncts(v, m)).collect(),
             _ => vec![n],
         }
@@ -420,7 +420,7 @@ impl Exec<'_> {
                 .collect();
             parts.join(op)
         };
-        match v.steps.iter().find(|s| s.node == n).map(|s| &s.op) {
+        match self.step_of(v, n).map(|s| &s.op) {
             Some(Op::EvalSet { name, .. }) => name.clone(),
             Some(Op::Union { of }) => join(of, " or "),
             Some(Op::Intersection { of }) => join(of, " and "),
@@ -435,7 +435,7 @@ impl Exec<'_> {
     fn grid_suspects(&self, v: &VehiclePlan, st: &VehicleState) -> Vec<String> {
         let ctx = self.ctx(v.model);
         let mut narrow: Vec<(f64, String)> = Vec::new();
-        for s in &v.steps {
+        for s in self.eval_sets_read(v) {
             if let Op::EvalSet { name, expr, .. } = &s.op
                 && let Some((axis, _, cells)) = crate::check::lints::narrowest_axis(expr, &ctx.spec)
                 && cells < 2.0 - 1e-9
