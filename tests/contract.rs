@@ -38,7 +38,8 @@ fn a_velocity_bounded_only_by_the_grid_is_an_error() {
         // Per velocity axis and side: no rule, a rule inside the grid, on its end, or beyond.
         // Half the cases draw every side inside the grid or on its end, so both answers occur.
         let inside = r.pick(&[true, false]);
-        let choices: &[Option<f64>] = if inside { &[Some(0.5), Some(1.0)] } else { &[None, Some(0.5), Some(1.0), Some(1.5)] };
+        let choices: &[Option<f64>] =
+            if inside { &[Some(0.5), Some(1.0)] } else { &[None, Some(0.5), Some(1.0), Some(1.5)] };
         let sides: Vec<Option<f64>> = (0..4).map(|_| r.pick(choices)).collect();
         let mut rules = Vec::new();
         let mut unbounded = false;
@@ -49,17 +50,25 @@ fn a_velocity_bounded_only_by_the_grid_is_an_error() {
                     Some(f) => {
                         let b = sign * f * g;
                         unbounded |= f > 1.0;
-                        rules.push(if *sign < 0.0 { format!("{axis} >= {b} m/s") } else { format!("{axis} <= {b} m/s") });
+                        rules.push(if *sign < 0.0 {
+                            format!("{axis} >= {b} m/s")
+                        } else {
+                            format!("{axis} <= {b} m/s")
+                        });
                     }
                 }
             }
         }
-        let limits = if rules.is_empty() { String::new() } else { format!(" and always ({})", rules.join(" and ")) };
+        let limits =
+            if rules.is_empty() { String::new() } else { format!(" and always ({})", rules.join(" and ")) };
         // A rule under `eventually` or inside a disjunction with an unbounded side is no bound.
         let loose = r.pick(&[false, false, true]);
         let spec = if loose && !rules.is_empty() {
             unbounded = true;
-            format!("eventually exit and always (lane or vx >= 0 m/s){}", limits.replace("always", "eventually"))
+            format!(
+                "eventually exit and always (lane or vx >= 0 m/s){}",
+                limits.replace("always", "eventually")
+            )
         } else {
             format!("eventually exit and always lane{limits}")
         };
@@ -95,7 +104,8 @@ fn a_goal_before_the_exit_on_an_avoided_vehicle_is_an_error() {
     let mut r = Lcg(228);
     let (mut with_error, mut without) = (0, 0);
     for i in 0..150 {
-        let goals = [("exit_a", true), ("gate", false), ("(exit_a and lane)", true), ("(exit_a or gate)", false)];
+        let goals =
+            [("exit_a", true), ("gate", false), ("(exit_a and lane)", true), ("(exit_a or gate)", false)];
         let (g1, ok1) = r.pick(&goals);
         let (g2, ok2) = r.pick(&goals);
         let shape = r.pick(&[0, 1, 2, 3]);

@@ -106,7 +106,15 @@ fn grid_only_bounds(hir: &Hir, v: &super::hir::Vehicle, head: &dyn Fn(Span) -> S
             (true, false) => format!("below {} {unit}", fmt(a.lo)),
             _ => format!("above {} {unit}", fmt(a.hi)),
         };
-        let allowed = |x: f64| if x.is_finite() { format!("{} {unit}", fmt(x)) } else if x > 0.0 { "∞".into() } else { "-∞".into() };
+        let allowed = |x: f64| {
+            if x.is_finite() {
+                format!("{} {unit}", fmt(x))
+            } else if x > 0.0 {
+                "∞".into()
+            } else {
+                "-∞".into()
+            }
+        };
         out.push(
             Diagnostic::error(
                 Code::E0227,

@@ -68,7 +68,9 @@ pub fn narrow(rule: TubeWindow, w: SampleRange, ok: impl Fn(usize) -> bool) -> O
     let first = (w.first..=w.last).find(|&k| ok(k))?;
     let last = (first..=w.last).take_while(|&k| ok(k)).last().unwrap_or(first);
     let need = match rule {
-        TubeWindow::WithinEarliest { min_samples, .. } => (min_samples as usize).max(1).min(w.last - w.first + 1),
+        TubeWindow::WithinEarliest { min_samples, .. } => {
+            (min_samples as usize).max(1).min(w.last - w.first + 1)
+        }
         _ => 1,
     };
     (last - first + 1 >= need).then_some(SampleRange { first, last })
