@@ -188,10 +188,19 @@ def test_open_results_refuses_what_the_cli_refuses(crossing, tmp_path):
     bad = tmp_path / "bad"
     shutil.copytree(out, bad)
     text = (bad / "manifest.json").read_text()
+
+    def rename_vehicle(m):
+        # Everywhere, so that the manifest stays consistent and only the name is wrong.
+        old = m["vehicles"][0]
+        m["vehicles"][0] = "../../x"
+        for entry in m["tubes"] + m.get("regions", []):
+            if entry.get("vehicle") == old:
+                entry["vehicle"] = "../../x"
+
     edits = [
         lambda m: m["tubes"][0].update(file="../base/x.npy"),
         lambda m: m["tubes"][0].update(file="/etc/passwd"),
-        lambda m: m["vehicles"].__setitem__(0, "../../x"),
+        rename_vehicle,
     ]
     for edit in edits:
         m = json.loads(text)
