@@ -11,7 +11,7 @@ info:
 
     Requests (`POST /requests`) and cancellations (`DELETE /reservations/{id}`) are decided one at
     a time by a single admission worker, in the order they reach it. The read-only endpoints are
-    answered by the HTTP handler threads from the state published after each decision.
+    answered by the HTTP worker threads from the state published after each decision.
 
     Every error is a JSON `Error` body with a 4xx or 5xx status; the codes an operation can give
     are listed under each of its error responses (`x-error-codes`). A path that is not one of
@@ -349,8 +349,43 @@ components:
                 error:
                   code: not-found
                   message: no endpoint /nope
+    BadHttp:
+      description: |
+        A request head that is not HTTP/1.x (a bad request line, a version other than 1.0 or
+        1.1, a header without `:`), when it is the first on its connection; the connection is
+        closed. (After a good request on a kept-alive connection, such a head gets an empty 400
+        from the HTTP layer, and so does a head that is well formed but breaks HTTP's framing
+        rules, such as two different `Content-Length` values.)
+      x-status: 400
+      x-error-codes: [bad-http]
+      content:
+        application/json:
+          schema:
+            $ref: "#/components/schemas/Error"
+          examples:
+            bad_version:
+              value:
+                error:
+                  code: bad-http
+                  message: "the request is not HTTP/1.x: invalid HTTP version"
+    Busy:
+      description: |
+        The manager already serves `--max-connections` connections (by default 8192, or what the
+        process's open-files limit allows); the connection is answered and closed.
+      x-status: 503
+      x-error-codes: [busy]
+      content:
+        application/json:
+          schema:
+            $ref: "#/components/schemas/Error"
+          examples:
+            busy:
+              value:
+                error:
+                  code: busy
+                  message: "the manager serves at most 8192 connections at once: retry shortly"
     MethodNotAllowed:
-      description: A method not listed for a path (HEAD and OPTIONS included).
+      description: A method not listed for a path (OPTIONS included; HEAD is answered as GET is, without the body).
       x-status: 405
       x-error-codes: [method-not-allowed]
       content:
@@ -609,6 +644,7 @@ components:
                 - bad-time
                 - bad-id
                 - bad-body
+                - bad-http
                 - unknown-route
                 - unknown-reservation
                 - not-found
@@ -618,6 +654,7 @@ components:
                 - body-too-large
                 - loading
                 - stopping
+                - busy
                 - database
                 - internal
             message:

@@ -1,5 +1,5 @@
 //! `islc serve FILE [--listen ADDR] [--db PATH] [--cache DIR | --no-cache]
-//! [--grid AXIS=N,... | --grid-scale F] [--accuracy ...] [--http-threads N] [--suggest-within S]
+//! [--grid AXIS=N,... | --grid-scale F] [--accuracy ...] [--http-threads N] [--max-connections N] [--idle-timeout S] [--suggest-within S]
 //! [--max-memory SIZE]`
 //!
 //! The intersection manager (`docs/src/commands/serve.md`): checks the file, listens, loads or
@@ -20,7 +20,7 @@ use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::serve::admit::Routes;
 use crate::serve::db::Db;
 use crate::serve::engine::Manager;
-use crate::serve::http::Server;
+use crate::serve::http::{Limits, Server};
 use crate::source::SourceMap;
 use crate::verify::cache::{Cache, cache_unavailable_warning};
 use std::io::Write;
@@ -158,9 +158,16 @@ pub struct ServeArgs {
     /// The reservations database (SQLite) [default: `<file stem>.serve.db` in the current directory]
     #[arg(long)]
     pub db: Option<PathBuf>,
-    /// HTTP handler threads (admissions are decided by one worker whatever this is)
-    #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u16).range(1..=256))]
+    /// HTTP worker threads (admissions are decided by one worker whatever this is)
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u16).range(1..=256))]
     pub http_threads: u16,
+    /// Connections served at once; one more is answered 503 `busy` [default: 8192, or what the
+    /// open-files limit allows]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub max_connections: Option<u32>,
+    /// Seconds a connection may stay without sending a whole request head before it is closed
+    #[arg(long, default_value_t = 30.0)]
+    pub idle_timeout: f64,
     /// How far after a refused departure to search for one that would be admitted (seconds,
     /// whole samples; 0 turns the search off) [default: the horizon]
     #[arg(long)]
@@ -199,7 +206,17 @@ pub fn run(a: &ServeArgs) -> i32 {
         Ok(r) => r,
         Err(e) => return db_error(&e),
     };
-    let server = match Server::start(&a.listen, a.http_threads as usize) {
+    if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0 && a.idle_timeout <= 86_400.0) {
+        eprintln!("islc: error: invalid --idle-timeout {}: give seconds in (0, 86400]", a.idle_timeout);
+        return EXIT_USAGE;
+    }
+    let mut limits =
+        Limits { idle_timeout: std::time::Duration::from_secs_f64(a.idle_timeout), ..Limits::default() };
+    if let Some(n) = a.max_connections {
+        limits.max_connections = n as usize;
+        limits.explicit = true;
+    }
+    let server = match Server::start_with(&a.listen, a.http_threads as usize, limits) {
         Ok(s) => s,
         Err(msg) => {
             eprintln!("islc: error: {msg}");
@@ -207,6 +224,20 @@ pub fn run(a: &ServeArgs) -> i32 {
         }
     };
     println!("islc serve: listening on http://{}", server.addr());
+    if !limits.explicit && server.limits().max_connections < limits.max_connections {
+        eprintln!(
+            "islc serve: note: at most {} connections at once (the open-files limit allows no more)",
+            server.limits().max_connections
+        );
+    }
+    if !server.addr().ip().is_loopback() {
+        eprintln!(
+            "islc serve: warning: listening on {}, beyond this machine: the API has no authentication \
+             (any client that reaches it can request and cancel reservations)",
+            server.addr()
+        );
+    }
+    server.stop_on_signals();
     let _ = std::io::stdout().flush();
     let shared = server.shared();
     shared.set_routes(routes.infos(), routes.frame(), routes.scenario_key());
@@ -237,6 +268,7 @@ pub fn run(a: &ServeArgs) -> i32 {
     println!("islc serve: ready");
     let _ = std::io::stdout().flush();
     server.serve(manager);
+    eprintln!("islc serve: stopped");
     super::EXIT_OK
 }
 

@@ -1,7 +1,8 @@
-//! The HTTP + JSON API (tiny_http). A small pool of handler threads parses requests and answers
-//! the read-only endpoints from a view the admission worker publishes; `POST /requests` and
-//! `DELETE /reservations/{id}` go through one FIFO queue to the single admission worker, so
-//! requests are decided one at a time in the order they arrived in the queue.
+//! The HTTP + JSON API: HTTP/1.1 by hyper, routed by axum, on a tokio runtime of a few worker
+//! threads. Handlers answer the read-only endpoints from a view the admission worker publishes;
+//! `POST /requests` and `DELETE /reservations/{id}` go through one FIFO queue to the single
+//! admission worker (the thread that calls [`Server::serve`]), so requests are decided one at a
+//! time in the order they arrived in the queue.
 //!
 //! | endpoint | answer |
 //! |---|---|
@@ -12,26 +13,87 @@
 //! | `DELETE /reservations/{id}` | the cancelled reservation |
 //! | `GET /metrics` | Prometheus text format |
 //!
-//! Errors are `{"error": {"code", "message"}}` with a 4xx or 5xx status. A handler or admission
-//! that panics answers 500 `internal`; the server goes on.
+//! Errors are `{"error": {"code", "message"}}` with a 4xx or 5xx status; a handler or an admission
+//! that panics answers 500 `internal` and the server goes on.
+//!
+//! What the connection layer guarantees ([`Limits`]):
+//! - at most `max_connections` connections are served at once (never more than the process's
+//!   file-descriptor limit allows, which is raised to its hard limit at start); one more is
+//!   answered 503 `busy` and closed, so a flood of idle connections cannot starve `/health`;
+//! - a connection that sends no complete request head for `idle_timeout` (a slow client, or an
+//!   idle kept-alive one) is closed;
+//! - an `accept` that fails (EMFILE, ENFILE, ENOBUFS, ...) is retried with a back-off of 5 ms
+//!   doubling to 1 s, never given up (`islc_http_accept_errors_total` counts them);
+//! - a request whose head is not HTTP/1.x (bad request line, `HTTP/9.9`, a header without `:`)
+//!   is answered 400 `bad-http` with the JSON body, when it opens its connection; on a kept-alive
+//!   connection after a good request, hyper answers such a head with an empty 400 and closes;
+//! - [`Stopper::stop`] (and SIGTERM or SIGINT, with [`Server::stop_on_signals`]) stops accepting,
+//!   answers the requests already queued, lets open connections finish for `grace`, and ends.
 
 use super::engine::{
     Admission, Answer, ApiError, Frame, Manager, Request, ReservationView, RouteInfo, Store,
 };
 use super::metrics::Metrics;
+use axum::Router;
+use axum::body::Body;
+use axum::extract::State;
+use axum::http::{HeaderValue, Request as HttpRequest, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{MethodFilter, MethodRouter, on};
+use http_body_util::BodyExt;
+use hyper_util::rt::{TokioIo, TokioTimer};
+use hyper_util::server::graceful::{GracefulShutdown, Watcher};
+use hyper_util::service::TowerToHyperService;
 use serde_json::{Value, json};
-use std::io::Read;
+use std::io;
 use std::net::SocketAddr;
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::pin::Pin;
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex, RwLock};
-use std::thread::JoinHandle;
+use std::task::{Context, Poll};
+use std::time::Duration;
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, ReadBuf};
+use tokio::sync::{Semaphore, oneshot, watch};
 
 /// Largest request body accepted (bytes).
 pub const BODY_LIMIT: usize = 64 * 1024;
 
-/// Most bytes of an oversized body read before answering 413.
+/// Most bytes of an oversized body read before answering 413 (so that the client sees the
+/// answer rather than a reset connection).
 const DRAIN_LIMIT: u64 = 1 << 20;
+
+/// Largest request head (request line and headers) read before hyper takes over.
+const HEAD_LIMIT: usize = 16 * 1024;
+
+/// File descriptors kept free for what is not a connection (the database and its journal, the
+/// cache's files, the runtime's own), when `max_connections` is derived from the process limit.
+const FD_RESERVE: u64 = 64;
+
+/// The connection layer's limits (see the module's documentation).
+#[derive(Clone, Copy, Debug)]
+pub struct Limits {
+    /// Connections served at once.
+    pub max_connections: usize,
+    /// Whether `max_connections` was asked for (kept even above the descriptor limit) or is the
+    /// default (lowered to what the descriptor limit allows).
+    pub explicit: bool,
+    /// A connection without a complete request head for this long is closed.
+    pub idle_timeout: Duration,
+    /// How long open connections get to finish once the server stops.
+    pub grace: Duration,
+}
+
+impl Default for Limits {
+    fn default() -> Limits {
+        Limits {
+            max_connections: 8192,
+            explicit: false,
+            idle_timeout: Duration::from_secs(30),
+            grace: Duration::from_secs(10),
+        }
+    }
+}
 
 /// What `/health` says.
 #[derive(Clone, Debug)]
@@ -41,8 +103,8 @@ pub enum Phase {
 }
 
 enum Job {
-    Request(Request, mpsc::Sender<Result<Answer, ApiError>>),
-    Cancel(String, mpsc::Sender<Result<ReservationView, ApiError>>),
+    Request(Request, oneshot::Sender<Result<Answer, ApiError>>),
+    Cancel(String, oneshot::Sender<Result<ReservationView, ApiError>>),
 }
 
 #[derive(Default)]
@@ -55,7 +117,7 @@ struct View {
     scenario: String,
 }
 
-/// State shared by the handler threads and the worker.
+/// State shared by the handlers and the worker.
 pub struct Shared {
     phase: RwLock<Phase>,
     queue: Mutex<Option<mpsc::Sender<Job>>>,
@@ -64,6 +126,15 @@ pub struct Shared {
 }
 
 impl Shared {
+    pub(crate) fn new() -> Shared {
+        Shared {
+            phase: RwLock::new(Phase::Loading { done: 0, total: 0, current: String::new() }),
+            queue: Mutex::new(None),
+            view: RwLock::new(View::default()),
+            metrics: Metrics::new(),
+        }
+    }
+
     pub fn set_progress(&self, done: usize, total: usize, current: &str) {
         if let Ok(mut p) = self.phase.write() {
             *p = Phase::Loading { done, total, current: current.to_string() };
@@ -82,41 +153,71 @@ impl Shared {
 
 /// A listening server.
 pub struct Server {
-    http: Arc<tiny_http::Server>,
     shared: Arc<Shared>,
-    handlers: Vec<JoinHandle<()>>,
     addr: SocketAddr,
+    limits: Limits,
+    runtime: Option<tokio::runtime::Runtime>,
+    stop: Arc<watch::Sender<bool>>,
+    /// Says when the accept loop has ended and its connections have finished (or `grace` ran out).
+    drained: Option<mpsc::Receiver<()>>,
 }
 
 impl Server {
-    /// Listen on `addr` with `threads` handler threads; `/health` says loading until
-    /// [`Server::serve`] is called.
+    /// Listen on `addr` with `threads` HTTP worker threads and the default [`Limits`];
+    /// `/health` says loading until [`Server::serve`] is called.
     pub fn start(addr: &str, threads: usize) -> Result<Server, String> {
-        let http = tiny_http::Server::http(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
-        let addr = http
-            .server_addr()
-            .to_ip()
-            .ok_or_else(|| format!("cannot listen on {addr}: not an IP address"))?;
-        let http = Arc::new(http);
-        let shared = Arc::new(Shared {
-            phase: RwLock::new(Phase::Loading { done: 0, total: 0, current: String::new() }),
-            queue: Mutex::new(None),
-            view: RwLock::new(View::default()),
-            metrics: Metrics::new(),
-        });
-        let handlers = (0..threads.max(1))
-            .map(|_| {
-                let (http, shared) = (http.clone(), shared.clone());
-                std::thread::spawn(move || {
-                    while let Ok(req) = http.recv() {
-                        let shared = &shared;
-                        // A panic here (none is known) costs one answer, not the server.
-                        let _ = catch_unwind(AssertUnwindSafe(|| handle(shared, req)));
-                    }
-                })
-            })
-            .collect();
-        Ok(Server { http, shared, handlers, addr })
+        Server::start_with(addr, threads, Limits::default())
+    }
+
+    /// [`Server::start`] with the given limits.
+    pub fn start_with(addr: &str, threads: usize, limits: Limits) -> Result<Server, String> {
+        let nofile = raise_fd_limit();
+        let mut limits = limits;
+        if !limits.explicit
+            && let Some(n) = nofile
+        {
+            let allowed = n.saturating_sub(FD_RESERVE).max(16);
+            limits.max_connections =
+                limits.max_connections.min(usize::try_from(allowed).unwrap_or(usize::MAX));
+        }
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(threads.max(1))
+            .thread_name("islc-http")
+            .enable_all()
+            .build()
+            .map_err(|e| format!("cannot start the HTTP runtime: {e}"))?;
+        let std_listener =
+            std::net::TcpListener::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+        let local = std_listener.local_addr().map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+        std_listener.set_nonblocking(true).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+        let listener = {
+            let _entered = runtime.enter();
+            tokio::net::TcpListener::from_std(std_listener)
+                .map_err(|e| format!("cannot listen on {addr}: {e}"))?
+        };
+        Ok(Server::launch(runtime, TcpAccept(listener), local, limits))
+    }
+
+    /// Serve the connections `listener` gives on `runtime`.
+    pub(crate) fn launch<L: Accept>(
+        runtime: tokio::runtime::Runtime,
+        listener: L,
+        local: SocketAddr,
+        limits: Limits,
+    ) -> Server {
+        let shared = Arc::new(Shared::new());
+        let (stop, stopped) = watch::channel(false);
+        let (done_tx, drained) = mpsc::channel();
+        let app = router(shared.clone());
+        runtime.spawn(accept_loop(listener, app, shared.clone(), limits, stopped, done_tx));
+        Server {
+            shared,
+            addr: local,
+            limits,
+            runtime: Some(runtime),
+            stop: Arc::new(stop),
+            drained: Some(drained),
+        }
     }
 
     pub fn addr(&self) -> SocketAddr {
@@ -127,11 +228,32 @@ impl Server {
         self.shared.clone()
     }
 
+    /// The limits in force (`max_connections` as lowered to the descriptor limit).
+    pub fn limits(&self) -> Limits {
+        self.limits
+    }
+
+    /// Stop as [`Stopper::stop`] does on SIGTERM or SIGINT (Unix; elsewhere, Ctrl-C).
+    pub fn stop_on_signals(&self) {
+        let stopper = self.stopper();
+        if let Some(rt) = &self.runtime {
+            rt.spawn(async move {
+                if wait_for_signal().await {
+                    eprintln!("islc serve: stopping: answering the requests already queued");
+                    stopper.stop();
+                }
+            });
+        }
+    }
+
     /// Say ready and decide requests until the server is stopped (by [`Stopper::stop`]).
     pub fn serve<A: Admission, S: Store>(self, manager: Manager<A, S>) {
         let (tx, rx) = mpsc::channel::<Job>();
         if let Ok(mut q) = self.shared.queue.lock() {
-            *q = Some(tx);
+            // A stop before this point leaves the queue closed.
+            if !*self.stop.borrow() {
+                *q = Some(tx);
+            }
         }
         let mut manager = manager;
         publish(&self.shared, &manager, 0);
@@ -165,13 +287,15 @@ impl Server {
 
     /// A handle that stops the server from another thread.
     pub fn stopper(&self) -> Stopper {
-        Stopper { http: self.http.clone(), shared: self.shared.clone() }
+        Stopper { stop: self.stop.clone(), shared: self.shared.clone() }
     }
 }
 
-/// Stops a [`Server`]: handler threads end, and the worker ends after the queued jobs.
+/// Stops a [`Server`]: no new connection or request is taken, the worker ends after the queued
+/// jobs, and open connections get the server's `grace` to finish.
+#[derive(Clone)]
 pub struct Stopper {
-    http: Arc<tiny_http::Server>,
+    stop: Arc<watch::Sender<bool>>,
     shared: Arc<Shared>,
 }
 
@@ -180,53 +304,273 @@ impl Stopper {
         if let Ok(mut q) = self.shared.queue.lock() {
             q.take();
         }
-        for _ in 0..64 {
-            self.http.unblock();
-        }
+        self.stop.send_replace(true);
     }
 }
 
 impl Drop for Server {
     fn drop(&mut self) {
-        for _ in &self.handlers {
-            self.http.unblock();
+        self.stop.send_replace(true);
+        if let Some(drained) = self.drained.take() {
+            let _ = drained.recv_timeout(self.limits.grace + Duration::from_secs(1));
         }
-        for h in self.handlers.drain(..) {
-            let _ = h.join();
+        if let Some(rt) = self.runtime.take() {
+            rt.shutdown_timeout(Duration::from_secs(1));
         }
     }
 }
 
-fn publish<A: Admission, S: Store>(shared: &Shared, m: &Manager<A, S>, answered: u64) {
-    if let Ok(mut v) = shared.view.write() {
-        v.reservations = m.reservations();
-        v.latest = m.latest();
-        v.answered = answered;
-        shared.metrics.active.set(v.reservations.len() as i64);
+#[cfg(unix)]
+async fn wait_for_signal() -> bool {
+    use tokio::signal::unix::{SignalKind, signal};
+    let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt()))
+    else {
+        return false;
+    };
+    tokio::select! {
+        _ = term.recv() => true,
+        _ = int.recv() => true,
     }
-    shared.metrics.cache_hits.set(m.hits as i64);
-    shared.metrics.cache_misses.set(m.misses as i64);
 }
 
-fn json_response(status: u16, body: &Value) -> tiny_http::Response<std::io::Cursor<Vec<u8>>> {
-    let mut text = serde_json::to_string_pretty(body).unwrap_or_else(|_| "{}".into());
-    text.push('\n');
-    tiny_http::Response::from_data(text.into_bytes())
-        .with_status_code(status)
-        .with_header(header("Content-Type", "application/json"))
+#[cfg(not(unix))]
+async fn wait_for_signal() -> bool {
+    tokio::signal::ctrl_c().await.is_ok()
 }
 
-fn header(k: &str, v: &str) -> tiny_http::Header {
-    tiny_http::Header::from_bytes(k.as_bytes(), v.as_bytes()).expect("invariant: a valid ASCII header")
+/// Raise the soft limit on open files to the hard limit (as Go's runtime does) and return the
+/// limit in force; `None` where it cannot be read.
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+pub fn raise_fd_limit() -> Option<u64> {
+    let mut lim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit writes only the struct it is given, which lives on this stack.
+    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
+        return None;
+    }
+    if lim.rlim_cur < lim.rlim_max {
+        let raised = libc::rlimit { rlim_cur: lim.rlim_max, rlim_max: lim.rlim_max };
+        // SAFETY: setrlimit only reads the struct it is given.
+        if unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &raised) } == 0 {
+            lim.rlim_cur = lim.rlim_max;
+        }
+    }
+    Some(if lim.rlim_cur == libc::RLIM_INFINITY { u64::MAX } else { lim.rlim_cur })
 }
 
-fn error_body(e: &ApiError) -> Value {
-    json!({ "error": { "code": e.code, "message": e.message } })
+#[cfg(not(target_os = "linux"))]
+pub fn raise_fd_limit() -> Option<u64> {
+    None
 }
+
+// ---- connections ------------------------------------------------------------------------------
+
+/// Where connections come from: a TCP listener, or (in tests) one that fails as a kernel can.
+pub(crate) trait Accept: Send + 'static {
+    type Conn: AsyncRead + AsyncWrite + Unpin + Send + 'static;
+    fn accept(&mut self) -> impl Future<Output = io::Result<Self::Conn>> + Send;
+}
+
+pub(crate) struct TcpAccept(pub tokio::net::TcpListener);
+
+impl Accept for TcpAccept {
+    type Conn = tokio::net::TcpStream;
+    async fn accept(&mut self) -> io::Result<tokio::net::TcpStream> {
+        let (s, _) = self.0.accept().await?;
+        let _ = s.set_nodelay(true);
+        Ok(s)
+    }
+}
+
+/// Errors of one connection that `accept` reports but that say nothing about the listener.
+fn is_connection_error(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionAborted | io::ErrorKind::ConnectionReset
+    )
+}
+
+/// Accept connections until stopped; an accept error is retried with back-off, never the end.
+pub(crate) async fn accept_loop<L: Accept>(
+    mut listener: L,
+    app: Router,
+    shared: Arc<Shared>,
+    limits: Limits,
+    mut stopped: watch::Receiver<bool>,
+    drained: mpsc::Sender<()>,
+) {
+    let graceful = GracefulShutdown::new();
+    let permits = Arc::new(Semaphore::new(limits.max_connections.max(1)));
+    let mut backoff = Duration::from_millis(5);
+    let mut warned = false;
+    loop {
+        if *stopped.borrow() {
+            break;
+        }
+        let accepted = tokio::select! {
+            r = listener.accept() => r,
+            _ = stopped.changed() => break,
+        };
+        match accepted {
+            Ok(conn) => {
+                backoff = Duration::from_millis(5);
+                match permits.clone().try_acquire_owned() {
+                    Ok(permit) => {
+                        shared.metrics.connections.inc();
+                        let (app, shared, watcher) = (app.clone(), shared.clone(), graceful.watcher());
+                        tokio::spawn(async move {
+                            serve_connection(conn, app, limits.idle_timeout, watcher).await;
+                            shared.metrics.connections.dec();
+                            drop(permit);
+                        });
+                    }
+                    Err(_) => {
+                        shared.metrics.errors.with_label_values(&["busy"]).inc();
+                        let msg = format!(
+                            "the manager serves at most {} connections at once: retry shortly",
+                            limits.max_connections
+                        );
+                        tokio::spawn(refuse(conn, ApiError::new(503, "busy", msg)));
+                    }
+                }
+            }
+            Err(e) if is_connection_error(&e) => {}
+            Err(e) => {
+                shared.metrics.accept_errors.inc();
+                if !warned {
+                    eprintln!("islc serve: warning: accept failed ({e}); retrying with back-off");
+                    warned = true;
+                }
+                tokio::select! {
+                    _ = tokio::time::sleep(backoff) => {}
+                    _ = stopped.changed() => break,
+                }
+                backoff = (backoff * 2).min(Duration::from_secs(1));
+            }
+        }
+    }
+    drop(listener);
+    tokio::select! {
+        _ = graceful.shutdown() => {}
+        _ = tokio::time::sleep(limits.grace) => {}
+    }
+    let _ = drained.send(());
+}
+
+/// Serve one connection: its first request head is checked here (so that what is not HTTP gets
+/// the JSON error body), then hyper reads it again and serves the connection.
+pub(crate) async fn serve_connection<C>(mut conn: C, app: Router, idle: Duration, watcher: Watcher)
+where
+    C: AsyncRead + AsyncWrite + Unpin + Send + 'static,
+{
+    let head = match tokio::time::timeout(idle, first_head(&mut conn)).await {
+        Ok(Ok(Head::Http(bytes))) => bytes,
+        Ok(Ok(Head::NotHttp(why))) => {
+            let body =
+                error_text(&ApiError::new(400, "bad-http", format!("the request is not HTTP/1.x: {why}")));
+            let _ = conn.write_all(&raw_response(400, &body)).await;
+            let _ = conn.shutdown().await;
+            return;
+        }
+        Ok(Ok(Head::Closed)) | Ok(Err(_)) | Err(_) => return,
+    };
+    let io = TokioIo::new(Replay { prefix: head, at: 0, inner: conn });
+    let mut b = hyper::server::conn::http1::Builder::new();
+    b.timer(TokioTimer::new()).header_read_timeout(idle);
+    let served = b.serve_connection(io, TowerToHyperService::new(app));
+    let _ = watcher.watch(served).await;
+}
+
+enum Head {
+    /// The bytes read so far: a whole head (or more than `HEAD_LIMIT`, for hyper to refuse).
+    Http(Vec<u8>),
+    NotHttp(httparse::Error),
+    Closed,
+}
+
+async fn first_head<C: AsyncRead + Unpin>(conn: &mut C) -> io::Result<Head> {
+    let mut buf = Vec::with_capacity(1024);
+    loop {
+        let mut headers = [httparse::EMPTY_HEADER; 128];
+        match httparse::Request::new(&mut headers).parse(&buf) {
+            Ok(httparse::Status::Complete(_)) | Err(httparse::Error::TooManyHeaders) => {
+                return Ok(Head::Http(buf));
+            }
+            Ok(httparse::Status::Partial) if buf.len() >= HEAD_LIMIT => return Ok(Head::Http(buf)),
+            Ok(httparse::Status::Partial) => {}
+            Err(e) => return Ok(Head::NotHttp(e)),
+        }
+        if conn.read_buf(&mut buf).await? == 0 {
+            return Ok(if buf.is_empty() { Head::Closed } else { Head::Http(buf) });
+        }
+    }
+}
+
+/// A connection whose first bytes, already read, are read again.
+struct Replay<C> {
+    prefix: Vec<u8>,
+    at: usize,
+    inner: C,
+}
+
+impl<C: AsyncRead + Unpin> AsyncRead for Replay<C> {
+    fn poll_read(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        buf: &mut ReadBuf<'_>,
+    ) -> Poll<io::Result<()>> {
+        if self.at < self.prefix.len() {
+            let n = buf.remaining().min(self.prefix.len() - self.at);
+            let at = self.at;
+            buf.put_slice(&self.prefix[at..at + n]);
+            self.at += n;
+            if self.at == self.prefix.len() {
+                self.prefix = Vec::new();
+                self.at = 0;
+            }
+            return Poll::Ready(Ok(()));
+        }
+        Pin::new(&mut self.inner).poll_read(cx, buf)
+    }
+}
+
+impl<C: AsyncWrite + Unpin> AsyncWrite for Replay<C> {
+    fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<io::Result<usize>> {
+        Pin::new(&mut self.inner).poll_write(cx, buf)
+    }
+    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        Pin::new(&mut self.inner).poll_flush(cx)
+    }
+    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        Pin::new(&mut self.inner).poll_shutdown(cx)
+    }
+}
+
+/// Answer a connection that will not be served, and close it.
+async fn refuse<C: AsyncWrite + Unpin>(mut conn: C, e: ApiError) {
+    let body = error_text(&e);
+    let _ = tokio::time::timeout(Duration::from_secs(1), async {
+        let _ = conn.write_all(&raw_response(e.status, &body)).await;
+        let _ = conn.shutdown().await;
+    })
+    .await;
+}
+
+/// A whole HTTP/1.1 response with a JSON body, for the answers given before hyper takes over.
+fn raw_response(status: u16, body: &str) -> Vec<u8> {
+    let reason = StatusCode::from_u16(status).ok().and_then(|s| s.canonical_reason()).unwrap_or("Error");
+    format!(
+        "HTTP/1.1 {status} {reason}\r\ncontent-type: application/json\r\ncontent-length: {}\r\nconnection: close\r\n\r\n{body}",
+        body.len()
+    )
+    .into_bytes()
+}
+
+// ---- routing and handlers ---------------------------------------------------------------------
 
 /// One operation of the API: its method, its path (`{id}` stands for one path segment's worth of
 /// id, checked by [`super::engine::check_id`]) and its name in the metrics' `endpoint` label.
-/// [`handle`] dispatches through this table, and `docs/openapi.yaml` must describe exactly these
+/// [`router`] routes exactly these, and `docs/openapi.yaml` must describe exactly these
 /// operations (`tests/serve_e2e.rs` checks both ways).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Endpoint {
@@ -245,48 +589,116 @@ pub const ENDPOINTS: &[Endpoint] = &[
     Endpoint { method: "GET", path: "/metrics", label: "metrics" },
 ];
 
-/// Whether `path` (without its query) is an instance of the template `tmpl`, and the id it holds.
-fn matches<'a>(tmpl: &str, path: &'a str) -> Option<Option<&'a str>> {
+/// Whether `path` (without its query) is an instance of the template `tmpl`.
+fn matches(tmpl: &str, path: &str) -> bool {
     match tmpl.strip_suffix("{id}") {
-        Some(prefix) => path.strip_prefix(prefix).map(Some),
-        None => (tmpl == path).then_some(None),
+        Some(prefix) => path.strip_prefix(prefix).is_some_and(|id| !id.is_empty() && !id.contains('/')),
+        None => tmpl == path,
     }
 }
 
-fn handle(shared: &Shared, mut req: tiny_http::Request) {
-    let path = req.url().split('?').next().unwrap_or("").to_string();
-    let method = req.method().as_str().to_string();
-    let on_path: Vec<(&Endpoint, Option<&str>)> =
-        ENDPOINTS.iter().filter_map(|e| matches(e.path, &path).map(|id| (e, id))).collect();
-    let label = on_path.first().map_or("other", |(e, _)| e.label);
-    shared.metrics.requests.with_label_values(&[label]).inc();
-    let result: Result<(u16, Value), ApiError> = match on_path.iter().find(|(e, _)| e.method == method) {
-        None if on_path.is_empty() => Err(ApiError::new(404, "not-found", format!("no endpoint {path}"))),
-        None => Err(ApiError::new(405, "method-not-allowed", format!("{method} is not allowed on {path}"))),
-        Some((e, id)) => match (e.path, id) {
-            ("/health", _) => Ok((200, health(shared))),
-            ("/routes", _) => Ok((200, routes(shared))),
-            ("/reservations", _) => Ok((200, reservations(shared))),
-            ("/metrics", _) => {
-                let text = shared.metrics.render();
-                let resp = tiny_http::Response::from_data(text.into_bytes())
-                    .with_header(header("Content-Type", "text/plain; version=0.0.4; charset=utf-8"));
-                let _ = req.respond(resp);
-                return;
-            }
-            ("/requests", _) => post_request(shared, &mut req),
-            ("/reservations/{id}", Some(id)) => cancel(shared, id),
-            _ => Err(ApiError::new(500, "internal", format!("no handler for {method} {}", e.path))),
-        },
-    };
-    let resp = match result {
-        Ok((status, body)) => json_response(status, &body),
-        Err(e) => {
-            shared.metrics.errors.with_label_values(&[e.code]).inc();
-            json_response(e.status, &error_body(&e))
+/// The axum router of [`ENDPOINTS`], with JSON 404 and 405 answers.
+pub(crate) fn router(shared: Arc<Shared>) -> Router {
+    let mut by_path: Vec<(&'static str, MethodRouter<Arc<Shared>>)> = Vec::new();
+    for &e in ENDPOINTS {
+        let filter = match e.method {
+            "GET" => MethodFilter::GET,
+            "POST" => MethodFilter::POST,
+            _ => MethodFilter::DELETE,
+        };
+        let handler = move |State(s): State<Arc<Shared>>, req: HttpRequest<Body>| async move {
+            answer(&s, e, req).await
+        };
+        match by_path.iter_mut().find(|(p, _)| *p == e.path) {
+            Some((_, m)) => *m = std::mem::take(m).on(filter, handler),
+            None => by_path.push((e.path, on(filter, handler))),
         }
+    }
+    let mut r = Router::new();
+    for (path, m) in by_path {
+        r = r.route(path, m);
+    }
+    r.method_not_allowed_fallback(|State(s): State<Arc<Shared>>, req: HttpRequest<Body>| async move {
+        let path = req.uri().path().to_string();
+        let label = ENDPOINTS.iter().find(|e| matches(e.path, &path)).map_or("other", |e| e.label);
+        s.metrics.requests.with_label_values(&[label]).inc();
+        let e =
+            ApiError::new(405, "method-not-allowed", format!("{} is not allowed on {path}", req.method()));
+        error_response(&s, &e)
+    })
+    .fallback(|State(s): State<Arc<Shared>>, req: HttpRequest<Body>| async move {
+        s.metrics.requests.with_label_values(&["other"]).inc();
+        let e = ApiError::new(404, "not-found", format!("no endpoint {}", req.uri().path()));
+        error_response(&s, &e)
+    })
+    .with_state(shared)
+}
+
+async fn answer(shared: &Shared, e: Endpoint, req: HttpRequest<Body>) -> Response {
+    shared.metrics.requests.with_label_values(&[e.label]).inc();
+    let result: Result<(u16, Value), ApiError> = match e.path {
+        "/health" => guarded(|| Ok((200, health(shared)))),
+        "/routes" => guarded(|| Ok((200, routes(shared)))),
+        "/reservations" => guarded(|| Ok((200, reservations(shared)))),
+        "/metrics" => {
+            let text = shared.metrics.render();
+            let mut r = text.into_response();
+            r.headers_mut().insert(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
+            );
+            return r;
+        }
+        "/requests" => post_request(shared, req).await,
+        "/reservations/{id}" => {
+            let id = req.uri().path().strip_prefix("/reservations/").unwrap_or("").to_string();
+            cancel(shared, &id).await
+        }
+        _ => Err(ApiError::new(500, "internal", format!("no handler for {} {}", e.method, e.path))),
     };
-    let _ = req.respond(resp);
+    match result {
+        Ok((status, body)) => json_response(status, &body),
+        Err(err) => error_response(shared, &err),
+    }
+}
+
+/// A handler's synchronous part, with a panic answered 500 (none is known).
+fn guarded(f: impl FnOnce() -> Result<(u16, Value), ApiError>) -> Result<(u16, Value), ApiError> {
+    catch_unwind(AssertUnwindSafe(f))
+        .unwrap_or_else(|_| Err(ApiError::new(500, "internal", "the handler panicked")))
+}
+
+fn json_response(status: u16, body: &Value) -> Response {
+    let mut text = serde_json::to_string_pretty(body).unwrap_or_else(|_| "{}".into());
+    text.push('\n');
+    let status = StatusCode::from_u16(status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+    (status, [(header::CONTENT_TYPE, HeaderValue::from_static("application/json"))], text).into_response()
+}
+
+fn error_body(e: &ApiError) -> Value {
+    json!({ "error": { "code": e.code, "message": e.message } })
+}
+
+fn error_text(e: &ApiError) -> String {
+    let mut text = serde_json::to_string_pretty(&error_body(e)).unwrap_or_else(|_| "{}".into());
+    text.push('\n');
+    text
+}
+
+fn error_response(shared: &Shared, e: &ApiError) -> Response {
+    shared.metrics.errors.with_label_values(&[e.code]).inc();
+    json_response(e.status, &error_body(e))
+}
+
+fn publish<A: Admission, S: Store>(shared: &Shared, m: &Manager<A, S>, answered: u64) {
+    if let Ok(mut v) = shared.view.write() {
+        v.reservations = m.reservations();
+        v.latest = m.latest();
+        v.answered = answered;
+        shared.metrics.active.set(v.reservations.len() as i64);
+    }
+    shared.metrics.cache_hits.set(m.hits as i64);
+    shared.metrics.cache_misses.set(m.misses as i64);
 }
 
 fn health(shared: &Shared) -> Value {
@@ -333,36 +745,49 @@ fn reservations(shared: &Shared) -> Value {
 
 fn queue(shared: &Shared) -> Result<mpsc::Sender<Job>, ApiError> {
     let q = shared.queue.lock().map_err(|_| ApiError::new(500, "internal", "the queue is poisoned"))?;
-    q.clone().ok_or_else(|| {
-        ApiError::new(
+    q.clone().ok_or_else(|| match shared.phase.read().map(|p| p.clone()) {
+        Ok(Phase::Ready) => ApiError::new(503, "stopping", "the manager is stopping"),
+        _ => ApiError::new(
             503,
             "loading",
             "the manager is still loading its routes' tubes: retry when /health says ready",
-        )
+        ),
     })
 }
 
-fn post_request(shared: &Shared, req: &mut tiny_http::Request) -> Result<(u16, Value), ApiError> {
+/// The body, at most [`BODY_LIMIT`] bytes; a larger one is read up to [`DRAIN_LIMIT`] and
+/// answered 413.
+async fn read_body(req: HttpRequest<Body>) -> Result<Vec<u8>, ApiError> {
     let too_large =
         || ApiError::new(413, "body-too-large", format!("a request body is at most {BODY_LIMIT} bytes"));
-    // An oversized body is read (up to DRAIN_LIMIT, so that the client sees the answer rather
-    // than a reset connection) and dropped.
-    let drain = |req: &mut tiny_http::Request| {
-        let _ = std::io::copy(&mut req.as_reader().take(DRAIN_LIMIT), &mut std::io::sink());
-    };
-    if req.body_length().is_some_and(|n| n > BODY_LIMIT) {
-        drain(req);
+    let declared = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > DRAIN_LIMIT) {
         return Err(too_large());
     }
-    let mut body = Vec::new();
-    req.as_reader()
-        .take(BODY_LIMIT as u64 + 1)
-        .read_to_end(&mut body)
-        .map_err(|e| ApiError::new(400, "bad-body", format!("the body could not be read: {e}")))?;
-    if body.len() > BODY_LIMIT {
-        drain(req);
-        return Err(too_large());
+    let mut body = req.into_body();
+    let (mut buf, mut seen) = (Vec::new(), 0u64);
+    while let Some(frame) = body.frame().await {
+        let frame =
+            frame.map_err(|e| ApiError::new(400, "bad-body", format!("the body could not be read: {e}")))?;
+        if let Ok(data) = frame.into_data() {
+            seen += data.len() as u64;
+            if buf.len() <= BODY_LIMIT {
+                buf.extend_from_slice(&data);
+            }
+            if seen > DRAIN_LIMIT {
+                break;
+            }
+        }
     }
+    if seen > BODY_LIMIT as u64 { Err(too_large()) } else { Ok(buf) }
+}
+
+async fn post_request(shared: &Shared, req: HttpRequest<Body>) -> Result<(u16, Value), ApiError> {
+    let body = read_body(req).await?;
     let value: Value = serde_json::from_slice(&body)
         .map_err(|e| ApiError::new(400, "malformed-json", format!("the body is not JSON: {e}")))?;
     let request: Request = serde_json::from_value(value).map_err(|e| {
@@ -372,20 +797,24 @@ fn post_request(shared: &Shared, req: &mut tiny_http::Request) -> Result<(u16, V
             format!("expected {{\"route\": NAME, \"earliest_departure\": SECONDS, \"id\": optional}}: {e}"),
         )
     })?;
-    let q = queue(shared)?;
-    let (tx, rx) = mpsc::channel();
-    q.send(Job::Request(request, tx))
+    let (tx, rx) = oneshot::channel();
+    queue(shared)?
+        .send(Job::Request(request, tx))
         .map_err(|_| ApiError::new(503, "stopping", "the manager is stopping"))?;
-    let answer = rx.recv().map_err(|_| ApiError::new(500, "internal", "the admission worker stopped"))??;
+    let answer = rx.await.map_err(|_| ApiError::new(500, "internal", "the admission worker stopped"))??;
     Ok((200, serde_json::to_value(&answer).unwrap_or(Value::Null)))
 }
 
-fn cancel(shared: &Shared, id: &str) -> Result<(u16, Value), ApiError> {
+async fn cancel(shared: &Shared, id: &str) -> Result<(u16, Value), ApiError> {
     super::engine::check_id(id)?;
-    let q = queue(shared)?;
-    let (tx, rx) = mpsc::channel();
-    q.send(Job::Cancel(id.to_string(), tx))
+    let (tx, rx) = oneshot::channel();
+    queue(shared)?
+        .send(Job::Cancel(id.to_string(), tx))
         .map_err(|_| ApiError::new(503, "stopping", "the manager is stopping"))?;
-    let r = rx.recv().map_err(|_| ApiError::new(500, "internal", "the admission worker stopped"))??;
+    let r = rx.await.map_err(|_| ApiError::new(500, "internal", "the admission worker stopped"))??;
     Ok((200, json!({ "cancelled": r })))
 }
+
+#[cfg(test)]
+#[path = "http_tests.rs"]
+mod tests;

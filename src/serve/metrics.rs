@@ -18,6 +18,10 @@ pub struct Metrics {
     pub active: IntGauge,
     pub cache_hits: IntGauge,
     pub cache_misses: IntGauge,
+    /// Connections open now (served, not counting those refused `busy`).
+    pub connections: IntGauge,
+    /// `accept` calls that failed (EMFILE and the like), each retried after a back-off.
+    pub accept_errors: IntCounter,
 }
 
 impl Metrics {
@@ -53,6 +57,13 @@ impl Metrics {
         let cache_misses =
             IntGauge::new("islc_situation_cache_misses", "Decisions computed (situation cache misses)")
                 .expect("invariant: valid metric");
+        let connections = IntGauge::new("islc_http_connections", "HTTP connections open now")
+            .expect("invariant: valid metric");
+        let accept_errors = IntCounter::new(
+            "islc_http_accept_errors_total",
+            "Failed accepts of a connection (e.g. too many open files), each retried after a back-off",
+        )
+        .expect("invariant: valid metric");
         for c in [
             Box::new(requests.clone()) as Box<dyn prometheus::core::Collector>,
             Box::new(errors.clone()),
@@ -62,6 +73,8 @@ impl Metrics {
             Box::new(active.clone()),
             Box::new(cache_hits.clone()),
             Box::new(cache_misses.clone()),
+            Box::new(connections.clone()),
+            Box::new(accept_errors.clone()),
         ] {
             registry.register(c).expect("invariant: distinct metric names");
         }
@@ -75,6 +88,8 @@ impl Metrics {
             active,
             cache_hits,
             cache_misses,
+            connections,
+            accept_errors,
         }
     }
 

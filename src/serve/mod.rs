@@ -7,7 +7,7 @@
 //!   situation cache and the search for a later departure, written against the
 //!   [`engine::Admission`] (decide one newcomer) and [`engine::Store`] (record an answer) traits;
 //! - [`db`]: the SQLite store (WAL, every answer committed before it is sent, restored on start);
-//! - [`http`]: the HTTP + JSON API on tiny_http, one admission worker behind a FIFO queue;
+//! - [`http`]: the HTTP + JSON API (hyper and axum on tokio), one admission worker behind a FIFO queue;
 //! - [`metrics`]: Prometheus counters and the latency histogram.
 
 pub mod admit;
