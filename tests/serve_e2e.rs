@@ -567,6 +567,8 @@ fn a_coarse_grid_whose_routes_share_the_placeholders_nodes_is_served() {
         let a = m.request(req).expect("decided");
         let text = serde_json::to_string(&a).expect("json");
         assert!(!text.contains("node-"), "{text}");
+        // A refusal promises no window (a `grid` refusal used to carry a departure window).
+        assert!(a.admitted || (a.departure.is_none() && a.arrival.is_none()), "{text}");
         answers.push(a);
     }
     // The first route decided (no reservation yet) gets the verdict `verify` gives the vehicle
@@ -582,12 +584,38 @@ fn a_coarse_grid_whose_routes_share_the_placeholders_nodes_is_served() {
     let top = &hir.vehicle(hir.priority[0]).name;
     if let Some(a) = answers.first().filter(|a| &a.route == top) {
         let b = batch.vehicles.iter().find(|x| &x.name == top).expect("in the report");
+        let promised = |w: Option<[f64; 2]>| w.filter(|_| b.admitted);
         assert_eq!(
             (a.admitted, a.departure, a.arrival),
-            (b.admitted, b.departure, b.arrival),
+            (b.admitted, promised(b.departure), promised(b.arrival)),
             "{top}: serve {:?}, verify {:?}",
             a.reason,
             b.reason
         );
     }
+}
+
+/// `islc simulate-traffic` against a live manager: it says how far it is while it sends, its
+/// throughput keeps its digits, and the replay finds no mismatch and no violation.
+#[test]
+fn simulate_traffic_reports_progress_and_a_replay_without_violation() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let s = Served::start(&dir.path().join("m.db"), &cache);
+    let out = Command::new(env!("CARGO_BIN_EXE_islc"))
+        .args(["simulate-traffic", example().to_str().expect("utf-8"), "--rate", "2", "--duration", "4"])
+        .args(["--server", &s.base, "--scenarios", "20", "--format", "json", "--cache"])
+        .arg(&cache)
+        .output()
+        .expect("simulate-traffic runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let report: Value = serde_json::from_slice(&out.stdout).expect("a JSON report");
+    let n = report["requests"].as_u64().expect("requests");
+    assert!(n >= 2, "{report}");
+    assert!(stderr.contains(&format!("{n}/{n} answered")), "the last progress line:\n{stderr}");
+    assert!(report["throughput"].as_f64().is_some_and(|t| t > 0.0), "{report}");
+    assert_eq!(report["mismatches"], serde_json::json!([]), "{report}");
+    let adv = &report["adversarial"];
+    assert!(adv.is_null() || adv["violations"] == serde_json::json!([]), "{adv}");
 }

@@ -1,5 +1,5 @@
 //! `islc simulate-traffic FILE --rate R --duration S [--server URL] [--seed N] [--scenarios K]
-//! [--format human|json]` and the scenario flags of `islc serve` (the same file, grid and
+//! [--format human|json] [--quiet]` and the scenario flags of `islc serve` (the same file, grid and
 //! accuracy as the manager's: the client checks the scenario key).
 //!
 //! Sends Poisson arrivals to a running manager, then replays the admitted vehicles in the joint
@@ -9,7 +9,7 @@
 
 use super::serve::ScenarioArgs;
 use super::{EXIT_OK, EXIT_USAGE};
-use crate::serve::traffic::{TrafficReport, TrafficSettings, run as run_traffic};
+use crate::serve::traffic::{TrafficReport, TrafficSettings, run as run_traffic, significant};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum TrafficFormat {
@@ -42,6 +42,9 @@ pub struct TrafficArgs {
     /// Output format
     #[arg(long, value_enum, default_value = "human")]
     pub format: TrafficFormat,
+    /// No progress lines on stderr
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Exit code when a violation or a mismatch was found.
@@ -67,6 +70,7 @@ pub fn run(a: &TrafficArgs) -> i32 {
         seed: a.seed,
         scenarios: a.scenarios,
         substeps: a.substeps,
+        progress: !a.quiet,
     };
     let report = match run_traffic(&hir, &mut routes, &settings) {
         Ok(r) => r,
@@ -116,10 +120,10 @@ fn print_human(r: &TrafficReport) {
         ms(r.decision_refused.p95)
     );
     println!(
-        "  round trip: median {:.2} ms, p95 {:.2} ms; throughput {:.1} requests/s ({:.2} s wall)",
+        "  round trip: median {:.2} ms, p95 {:.2} ms; throughput {} requests/s ({:.2} s wall)",
         ms(r.round_trip.median),
         ms(r.round_trip.p95),
-        r.throughput,
+        significant(r.throughput),
         r.wall_seconds
     );
     match &r.adversarial {

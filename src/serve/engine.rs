@@ -412,7 +412,9 @@ impl<A: Admission, S: Store> Manager<A, S> {
                 format!("r{n}")
             }
         };
-        let abs = |w: Option<[f64; 2]>| w.map(|[a, b]| [t0 + a, t0 + b]);
+        // A refusal reserves nothing and promises no window, whatever windows the verdict
+        // computed on the way (a `grid` refusal can come with a departure window).
+        let abs = |w: Option<[f64; 2]>| w.filter(|_| decision.admitted).map(|[a, b]| [t0 + a, t0 + b]);
         let answer = Answer {
             id: id.clone(),
             seq,

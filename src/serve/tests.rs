@@ -526,3 +526,28 @@ fn a_database_that_cannot_be_written_is_refused_at_open() {
         Err(e) => panic!("{e}"),
     }
 }
+
+/// Refuses every request for a `grid` reason, with the departure window its verdict computed
+/// on the way (as `verify`'s report of such a vehicle can carry).
+struct GridRefusal;
+
+impl Admission for GridRefusal {
+    fn decide(&mut self, _route: usize, _higher: &[Blocker<'_>], _explain: bool) -> Result<Decision, String> {
+        Ok(Decision {
+            admitted: false,
+            departure: Some([0.0, 0.4]),
+            arrival: Some([0.6, 1.0]),
+            reason: Some(Reason::new(ReasonKind::Grid, "the grid is too coarse")),
+            cells: None,
+        })
+    }
+}
+
+#[test]
+fn a_refusal_promises_no_window() {
+    let mut m = Manager::new(GridRefusal, NoStore, routes(), frame(), Restored::default(), 0);
+    let a = m.request(req("A", 1.0, None)).expect("decided");
+    assert!(!a.admitted);
+    assert_eq!((a.departure, a.arrival), (None, None), "{a:?}");
+    assert!(m.reservations().is_empty());
+}

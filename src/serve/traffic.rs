@@ -40,6 +40,18 @@ pub struct TrafficSettings {
     /// Adversarial scenarios of the replay (0: no replay).
     pub scenarios: usize,
     pub substeps: usize,
+    /// Progress lines on stderr while the requests are answered and the replay runs.
+    pub progress: bool,
+}
+
+/// `x` with three significant digits (`0.0112`, `3.40`, `1250`): a rate of one request a
+/// minute is not "0.0".
+pub fn significant(x: f64) -> String {
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x}");
+    }
+    let decimals = (2 - x.abs().log10().floor() as i64).clamp(0, 12) as usize;
+    format!("{x:.decimals$}")
 }
 
 /// Median, 95th percentile and maximum (seconds).
@@ -143,7 +155,12 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
     let mut errors = Vec::new();
     let mut round_trips = Vec::new();
     let sending = Instant::now();
-    for (route, t) in &arrivals {
+    let mut said = Instant::now();
+    let total = arrivals.len();
+    if s.progress {
+        eprintln!("simulate-traffic: {total} requests to send, one after another");
+    }
+    for (i, (route, t)) in arrivals.iter().enumerate() {
         let body = serde_json::json!({ "route": route, "earliest_departure": t }).to_string();
         let sent = Instant::now();
         let mut r = agent
@@ -158,6 +175,17 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
             answers.push(serde_json::from_value(v).map_err(|e| format!("an answer: {e}"))?);
         } else {
             errors.push(format!("{status} {}", v["error"]["code"].as_str().unwrap_or("?")));
+        }
+        // A line every 5 s (and after the last answer), with the rate so far and what is left.
+        let done = i + 1;
+        if s.progress && (said.elapsed() >= Duration::from_secs(5) || done == total) {
+            let elapsed = sending.elapsed().as_secs_f64();
+            let eta = elapsed / done as f64 * (total - done) as f64;
+            eprintln!(
+                "simulate-traffic: {done}/{total} answered ({} admitted), {elapsed:.1} s, ETA {eta:.1} s",
+                answers.iter().filter(|a| a.admitted).count()
+            );
+            said = Instant::now();
         }
     }
     let wall = sending.elapsed().as_secs_f64();
@@ -184,6 +212,13 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
         adversarial: None,
     };
     if s.scenarios > 0 && admitted.len() >= 2 {
+        if s.progress {
+            eprintln!(
+                "simulate-traffic: replaying the {} admitted vehicles in process, then {} adversarial scenarios",
+                admitted.len(),
+                s.scenarios
+            );
+        }
         let (vehicles, origins, mismatches) = replay(hir, routes, &admitted, &listed)?;
         report.mismatches = mismatches;
         report.adversarial = Some(adversarial(&vehicles, &origins, hir.clearance, s));
@@ -339,4 +374,18 @@ fn adversarial(
         })
         .collect();
     summarize(vehicles, &scenarios, clearance, s.seed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::significant;
+
+    #[test]
+    fn rates_keep_three_significant_digits() {
+        // `{:.1}` printed a manager deciding one request in 90 s as "0.0 requests/s".
+        assert_eq!(significant(1.0 / 90.0), "0.0111");
+        assert_eq!(significant(3.4), "3.40");
+        assert_eq!(significant(1250.0), "1250");
+        assert_eq!(significant(0.0), "0");
+    }
 }
