@@ -414,15 +414,16 @@ impl<A: Admission, S: Store> Manager<A, S> {
         };
         // A refusal reserves nothing and promises no window, whatever windows the verdict
         // computed on the way (a `grid` refusal can come with a departure window).
-        let abs = |w: Option<[f64; 2]>| w.filter(|_| decision.admitted).map(|[a, b]| [t0 + a, t0 + b]);
+        let abs = |w: Option<[f64; 2]>| w.map(|[a, b]| [t0 + a, t0 + b]);
+        let promised = |w: Option<[f64; 2]>| abs(w.filter(|_| decision.admitted));
         let answer = Answer {
             id: id.clone(),
             seq,
             route: req.route,
             earliest_departure: t0,
             admitted: decision.admitted,
-            departure: abs(decision.departure),
-            arrival: abs(decision.arrival),
+            departure: promised(decision.departure),
+            arrival: promised(decision.arrival),
             reason: decision.reason.clone().map(|mut r| {
                 r.times = abs(r.times);
                 r
