@@ -16,6 +16,8 @@ use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::{RunOptions, VerifyError, verify};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 /// Why a call did not produce its result.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,12 +28,15 @@ pub enum ApiError {
     Usage(String),
     /// The file or the run has errors: the diagnostics (as in `islc check --format json`).
     Diagnostics(Vec<Value>),
+    /// The run stopped because [`VerifyRequest::interrupt`] was set.
+    Interrupted,
 }
 
 impl std::fmt::Display for ApiError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             ApiError::Io(m) | ApiError::Usage(m) => f.write_str(m),
+            ApiError::Interrupted => f.write_str("the run was interrupted"),
             ApiError::Diagnostics(ds) => {
                 let first = ds.first().map_or(String::new(), |d| {
                     let at = d["labels"][0]["file"].as_str().map_or(String::new(), |file| {
@@ -87,6 +92,9 @@ pub struct VerifyRequest {
     pub cache: CacheChoice,
     /// Worker threads [default: all cores].
     pub threads: Option<usize>,
+    /// Set it (from another thread, e.g. on Ctrl-C) to stop the run before its next pass:
+    /// [`verify_path`] then returns [`ApiError::Interrupted`].
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 impl VerifyRequest {
@@ -99,6 +107,7 @@ impl VerifyRequest {
             out: None,
             cache: CacheChoice::Default,
             threads: None,
+            interrupt: None,
         }
     }
 }
@@ -176,7 +185,10 @@ pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
         input: req.path.display().to_string(),
         grid_overridden: overridden,
     };
-    let progress = Progress::new(ProgressMode::Quiet);
+    let mut progress = Progress::new(ProgressMode::Quiet);
+    if let Some(flag) = &req.interrupt {
+        progress = progress.with_interrupt(flag.clone());
+    }
     let result = match req.threads {
         Some(0) => return Err(ApiError::Usage("threads must be at least 1".into())),
         Some(n) => rayon::ThreadPoolBuilder::new()
@@ -189,6 +201,7 @@ pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
     let outcome = match result {
         Ok(o) => o,
         Err(VerifyError::Analysis(ds)) => return Err(ApiError::Diagnostics(as_json(&map, &ds))),
+        Err(VerifyError::Interrupted) => return Err(ApiError::Interrupted),
         Err(e) => return Err(ApiError::Diagnostics(as_json(&map, &[e.into_diagnostic()]))),
     };
     warnings.extend(as_json(&map, &outcome.warnings));

@@ -4,9 +4,12 @@
 
 use islc::api::{self, ApiError, CacheChoice, VerifyRequest};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyOSError, PyValueError};
+use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 create_exception!(
     _islc,
@@ -19,6 +22,7 @@ fn to_py(e: ApiError) -> PyErr {
     match e {
         ApiError::Io(m) => PyOSError::new_err(m),
         ApiError::Usage(m) => PyValueError::new_err(m),
+        ApiError::Interrupted => PyKeyboardInterrupt::new_err("the run was interrupted"),
         ApiError::Diagnostics(ds) => {
             let msg = ApiError::Diagnostics(ds.clone()).to_string();
             DiagnosticsError::new_err((msg, serde_json::Value::Array(ds).to_string()))
@@ -59,7 +63,33 @@ fn verify_json(
         (false, None) => CacheChoice::Default,
     };
     req.threads = threads;
-    let v = py.detach(|| api::verify_path(&req)).map_err(to_py)?;
+    // The run goes on another thread while this one, the caller's (Python's main thread, where
+    // signal handlers run), checks for Ctrl-C every 50 ms without holding the GIL in between.
+    // On KeyboardInterrupt (or any exception a handler raises) the run is asked to stop before
+    // its next pass, and that exception is raised once it has.
+    let stop = Arc::new(AtomicBool::new(false));
+    req.interrupt = Some(stop.clone());
+    let (result, raised) = py.detach(|| {
+        std::thread::scope(|scope| {
+            let run = scope.spawn(|| api::verify_path(&req));
+            let mut raised: Option<PyErr> = None;
+            while !run.is_finished() {
+                std::thread::sleep(Duration::from_millis(50));
+                if raised.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    stop.store(true, Ordering::Relaxed);
+                    raised = Some(e);
+                }
+            }
+            let result = run.join().unwrap_or_else(|_| Err(ApiError::Io("the run panicked".into())));
+            (result, raised)
+        })
+    });
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    let v = result.map_err(to_py)?;
     // The report's own text (exact floats), not a re-serialization of the parsed value.
     let out = serde_json::Value::String(v.out.display().to_string());
     Ok(format!(

@@ -4,6 +4,10 @@ import json
 import os
 import pathlib
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -15,6 +19,7 @@ import islc
 REPO = pathlib.Path(__file__).resolve().parents[2]
 CROSSING = REPO / "examples" / "crossing_2d.isl"
 MERGE = REPO / "examples" / "dubins_merge.isl"
+T_INTERSECTION = REPO / "examples" / "t_intersection.isl"
 
 
 @pytest.fixture(scope="session")
@@ -222,3 +227,26 @@ def test_grid_keys_must_be_axis_names(tmp_path):
         islc.verify(CROSSING, grid={"x=5,y": 7}, cache=False, out=tmp_path / "o")
     with pytest.raises(ValueError, match="whole number"):
         islc.verify(CROSSING, grid={"x": 5.5, "y": 5}, cache=False, out=tmp_path / "o")
+
+
+def test_ctrl_c_stops_a_run_before_its_next_pass(tmp_path):
+    # Ctrl-C was ignored until the whole run ended (85 s in the report). t_intersection at
+    # --grid-scale 0.6 runs nine passes of one to a few seconds each: SIGINT after the first
+    # has started must raise KeyboardInterrupt before the run ends, so no report is written.
+    out = tmp_path / "out"
+    code = (
+        "import islc, sys\n"
+        f"islc.verify({str(T_INTERSECTION)!r}, grid_scale=0.6, cache=False, out={str(out)!r})\n"
+        "print('finished')\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0)
+    assert p.poll() is None, p.communicate()
+    sent = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=120)
+    stopped_after = time.monotonic() - sent
+    assert p.returncode != 0 and "KeyboardInterrupt" in stderr, (p.returncode, stdout, stderr)
+    assert "finished" not in stdout
+    assert not (out / "report.json").exists(), "the run went on to its end"
+    assert stopped_after < 30, stopped_after

@@ -91,6 +91,7 @@ codes! {
     E0406 => "tube would exceed the memory limit",
     E0407 => "invalid time samples",
     E0408 => "invalid projection or inflation",
+    E0409 => "the run was interrupted (Ctrl-C in an embedding such as Python)",
 
     // ---- E05xx: cache and results (owned by verify/) --------------------------------------
     E0501 => "the tube cache cannot be opened, read or written",

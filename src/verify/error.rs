@@ -28,6 +28,9 @@ pub enum VerifyError {
     Cache(#[from] CacheError),
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// Stopped from outside before a pass ([`super::progress::Progress::with_interrupt`]).
+    #[error("the run was interrupted")]
+    Interrupted,
     #[error("{vehicle}: {what}")]
     Unsupported {
         vehicle: String,
@@ -73,6 +76,8 @@ impl IntoDiagnostic for VerifyError {
             VerifyError::Dynamics(f) => f.into_diagnostic(),
             VerifyError::Cache(e) => e.into_diagnostic(),
             VerifyError::Output(e) => e.into_diagnostic(),
+            VerifyError::Interrupted => Diagnostic::error(Code::E0409, "the run was interrupted")
+                .with_note("it was asked to stop (Ctrl-C) and stopped before its next pass"),
             VerifyError::Unsupported { vehicle, what, span } => {
                 let d = Diagnostic::error(Code::E0505, format!("`{vehicle}` cannot be executed: {what}"));
                 match span {

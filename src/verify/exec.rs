@@ -252,6 +252,9 @@ impl Exec<'_> {
                 Problem::ReachAvoid { target: tf(target), constraint: tf(s.constraint), terminal }
             }
         };
+        if self.progress.interrupted() {
+            return Err(VerifyError::Interrupted);
+        }
         let mut pp = self.progress.pass(s.vehicle, s.kind, s.samples);
         let started = Instant::now();
         let tube = {

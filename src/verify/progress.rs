@@ -15,6 +15,7 @@
 //! - [`ProgressMode::Quiet`] (`--quiet`): nothing.
 
 use std::io::{self, IsTerminal, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -62,6 +63,8 @@ type Sink = Arc<Mutex<Box<dyn Write + Send>>>;
 pub struct Progress {
     mode: ProgressMode,
     sink: Sink,
+    /// Set from outside (an embedder's Ctrl-C) to stop the run at the next pass.
+    interrupt: Option<Arc<AtomicBool>>,
 }
 
 impl std::fmt::Debug for Progress {
@@ -73,13 +76,25 @@ impl std::fmt::Debug for Progress {
 impl Progress {
     /// Progress on stderr.
     pub fn new(mode: ProgressMode) -> Progress {
-        Progress { mode, sink: Arc::new(Mutex::new(Box::new(io::stderr()))) }
+        Progress { mode, sink: Arc::new(Mutex::new(Box::new(io::stderr()))), interrupt: None }
+    }
+
+    /// The run stops with [`crate::verify::VerifyError::Interrupted`] before the next pass once
+    /// `flag` is set (a pass under way runs to its end).
+    pub fn with_interrupt(mut self, flag: Arc<AtomicBool>) -> Progress {
+        self.interrupt = Some(flag);
+        self
+    }
+
+    /// Whether the run was asked to stop.
+    pub fn interrupted(&self) -> bool {
+        self.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed))
     }
 
     /// Plain lines (`Lines` mode) or nothing (`Quiet`) written to `sink` instead of stderr; in
     /// `Bars` mode the bars still draw on stderr, and `sink` receives nothing.
     pub fn with_sink(mode: ProgressMode, sink: Box<dyn Write + Send>) -> Progress {
-        Progress { mode, sink: Arc::new(Mutex::new(sink)) }
+        Progress { mode, sink: Arc::new(Mutex::new(sink)), interrupt: None }
     }
 
     pub fn mode(&self) -> ProgressMode {
