@@ -92,6 +92,9 @@ pub struct VerifyRequest {
     pub cache: CacheChoice,
     /// Worker threads [default: all cores].
     pub threads: Option<usize>,
+    /// Refuse a run whose memory estimate exceeds this many bytes, as `--max-memory` does
+    /// [default: the physical memory].
+    pub max_memory: Option<u64>,
     /// Set it (from another thread, e.g. on Ctrl-C) to stop the run before its next pass:
     /// [`verify_path`] then returns [`ApiError::Interrupted`].
     pub interrupt: Option<Arc<AtomicBool>>,
@@ -107,6 +110,7 @@ impl VerifyRequest {
             out: None,
             cache: CacheChoice::Default,
             threads: None,
+            max_memory: None,
             interrupt: None,
         }
     }
@@ -160,6 +164,11 @@ pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
     let mut overridden = false;
     if let Some(o) = &over {
         overridden = o.apply(&mut hir).map_err(|m| ApiError::Usage(format!("invalid grid: {m}")))?;
+    }
+    // As `islc verify`: before the cache is opened or anything is allocated, a run that cannot
+    // fit is refused (E0406).
+    if let Err(e) = crate::hj::memory::check_run(&hir, req.max_memory) {
+        return Err(ApiError::Diagnostics(as_json(&map, &[e.into_diagnostic()])));
     }
     let cache = match &req.cache {
         CacheChoice::Off => None,

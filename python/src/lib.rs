@@ -39,7 +39,7 @@ fn check_json(py: Python<'_>, path: PathBuf) -> PyResult<String> {
 /// Verify a scenario; JSON text `{"report": ..., "out": DIR, "warnings": [...]}`.
 /// `cache`: `None` the default directory, `False` no cache, a path that directory.
 #[pyfunction]
-#[pyo3(signature = (path, grid=None, grid_scale=None, accuracy="high", out=None, cache=None, no_cache=false, threads=None))]
+#[pyo3(signature = (path, grid=None, grid_scale=None, accuracy="high", out=None, cache=None, no_cache=false, threads=None, max_memory=None))]
 #[allow(clippy::too_many_arguments)]
 fn verify_json(
     py: Python<'_>,
@@ -51,6 +51,7 @@ fn verify_json(
     cache: Option<PathBuf>,
     no_cache: bool,
     threads: Option<usize>,
+    max_memory: Option<String>,
 ) -> PyResult<String> {
     let mut req = VerifyRequest::new(path);
     req.grid = grid;
@@ -63,6 +64,13 @@ fn verify_json(
         (false, None) => CacheChoice::Default,
     };
     req.threads = threads;
+    req.max_memory = match max_memory {
+        Some(m) => Some(
+            islc::hj::memory::parse_bytes(&m)
+                .map_err(|e| PyValueError::new_err(format!("invalid max_memory {m:?}: {e}")))?,
+        ),
+        None => None,
+    };
     // The run goes on another thread while this one, the caller's (Python's main thread, where
     // signal handlers run), checks for Ctrl-C every 50 ms without holding the GIL in between.
     // On KeyboardInterrupt (or any exception a handler raises) the run is asked to stop before

@@ -229,6 +229,19 @@ def test_grid_keys_must_be_axis_names(tmp_path):
         islc.verify(CROSSING, grid={"x": 5.5, "y": 5}, cache=False, out=tmp_path / "o")
 
 
+def test_verify_refuses_a_run_past_its_memory_budget_as_the_cli_does(tmp_path):
+    # islc.verify skipped the memory budget `islc verify` enforces (E0406): a grid too large
+    # for memory was allocated until the machine ran out.
+    with pytest.raises(islc.IslcError) as e:
+        islc.verify(CROSSING, grid="x=21,y=21", max_memory="1K", cache=False, out=tmp_path / "o")
+    assert [d["code"] for d in e.value.diagnostics] == ["E0406"], e.value.diagnostics
+    with pytest.raises(islc.IslcError) as e:
+        islc.verify(CROSSING, grid="x=20001,y=20001", cache=False, out=tmp_path / "o")
+    assert [d["code"] for d in e.value.diagnostics] == ["E0406"], e.value.diagnostics
+    with pytest.raises(ValueError, match="max_memory"):
+        islc.verify(CROSSING, max_memory="lots", cache=False, out=tmp_path / "o")
+
+
 def test_ctrl_c_stops_a_run_before_its_next_pass(tmp_path):
     # Ctrl-C was ignored until the whole run ended (85 s in the report). t_intersection at
     # --grid-scale 0.6 runs nine passes of one to a few seconds each: SIGINT after the first

@@ -76,13 +76,16 @@ def verify(
     grid_scale: Optional[float] = None,
     cache: Union[None, bool, PathLike] = None,
     threads: Optional[int] = None,
+    max_memory: Union[None, int, str] = None,
 ) -> dict[str, Any]:
     """Verify a scenario as `islc verify` does and return its report (`report.json`, a dict).
 
     `grid`: node counts per axis, `"x=21,y=21"` or `{"x": 21, "y": 21}`; `accuracy`: `low`,
     `medium`, `high` or `very_high`; `out`: the results directory (default
     `islc-out/<file stem>`), which `open_results` reads; `cache`: `None` for the default tube
-    cache, `False` for none, a path for that directory. The report's `results_dir` key is added
+    cache, `False` for none, a path for that directory; `max_memory`: refuse a run whose
+    memory estimate exceeds it (bytes, or `"4G"`, `"512M"`, as `--max-memory`; default: the
+    physical memory). The report's `results_dir` key is added
     here and names the directory written. Warnings of the run are under `report["warnings"]`
     and `report["diagnostics"]`. Raises `IslcError` (with `.diagnostics`) when the file or the
     run has errors, `ValueError` for bad arguments and `OSError` for unreadable files.
@@ -101,6 +104,7 @@ def verify(
         cache=cache_dir,
         no_cache=no_cache,
         threads=threads,
+        max_memory=None if max_memory is None else str(max_memory),
     )
     report = doc["report"]
     report["results_dir"] = doc["out"]
