@@ -782,23 +782,84 @@ fn secondary_label_headers_name_their_own_position() {
     assert!(headers[1].contains("dup.isl:4:5 ]") && headers[1].contains('├'), "{err}");
 }
 
-/// 6,000 vehicles named in a `priority` line (issue 31 measured 34.9 s and 2.0 GB, growing
-/// quadratically). NOT FIXED YET, so ignored: here 1,500 / 3,000 / 6,000 vehicles take 0.8 /
-/// 2.3 / 6.5 s and 0.15 / 0.53 / 2.0 GB. The quadratic part is `check`'s optimizer run
-/// (`opt::plan::Plan::build`): vehicles with the same model and rules share one offline tube,
-/// and each vehicle's `OfflineRef::shared_with` lists every other one (n - 1 names each).
-#[test]
-#[ignore = "known quadratic: Plan::build's shared_with lists (issue 31)"]
-fn check_of_many_vehicles_in_a_priority_is_fast() {
-    let dir = tempfile::tempdir().unwrap();
-    let f = write(dir.path(), "many.isl", &vehicles(6000, true));
+/// Run `islc check --format short FILE` to its end (at most 120 s): its wall time and the peak
+/// resident memory (`VmHWM`, KiB) last read from `/proc` while it ran (`None` off Linux).
+fn timed_check(file: &Path) -> (Output, f64, Option<u64>) {
+    let mut child = Command::new(BIN)
+        .args(["check", file.to_str().unwrap(), "--format", "short"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("NO_COLOR", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("islc starts");
     let start = Instant::now();
-    let out =
-        run_with(&["check", f.to_str().unwrap(), "--format", "short"], &[], b"", Duration::from_secs(120))
-            .expect("no hang");
+    let mut out = child.stdout.take().expect("stdout");
+    let reader = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = out.read_to_end(&mut v);
+        v
+    });
+    let status_file = format!("/proc/{}/status", child.id());
+    let mut peak = None;
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait") {
+            break s;
+        }
+        if let Some(kb) = std::fs::read_to_string(&status_file).ok().and_then(|t| {
+            t.lines().find_map(|l| l.strip_prefix("VmHWM:")?.trim().strip_suffix("kB")?.trim().parse().ok())
+        }) {
+            peak = Some(kb);
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "islc check {} hung", file.display());
+        std::thread::sleep(Duration::from_millis(5));
+    };
     let secs = start.elapsed().as_secs_f64();
-    assert!(!text(&out.stdout).contains("error["), "{}", text(&out.stdout));
-    assert!(secs < 10.0, "{secs:.1} s");
+    let mut stderr = Vec::new();
+    let _ = child.stderr.take().expect("stderr").read_to_end(&mut stderr);
+    (Output { status, stdout: reader.join().expect("stdout"), stderr }, secs, peak)
+}
+
+/// Vehicles named in a `priority` line (issue 31 measured 34.9 s and 2.0 GB for 6,000, growing
+/// quadratically: each vehicle's plan listed every other user of their shared offline tube).
+/// Now `check` is linear: 4 times the vehicles take about 4 times as long (here 0.11 s for
+/// 1,500 and 0.45 s for 6,000, 30 and 91 MB), where the quadratic build took 20 times (0.30 s
+/// and 6.2 s, 0.15 and 2.0 GB). The bound, 8, is twice the linear ratio, for a loaded machine;
+/// each size is timed three times and the fastest kept.
+#[test]
+fn check_of_many_vehicles_in_a_priority_is_linear() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut best = Vec::new();
+    for n in [1500, 6000] {
+        let f = write(dir.path(), &format!("many{n}.isl"), &vehicles(n, true));
+        let mut runs = Vec::new();
+        for _ in 0..3 {
+            let (out, secs, peak) = timed_check(&f);
+            assert_eq!(out.status.code(), Some(0), "{}", text(&out.stdout));
+            assert!(!text(&out.stdout).contains("error["), "{}", text(&out.stdout));
+            runs.push((secs, peak));
+        }
+        let secs = runs.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
+        let peak = runs.iter().filter_map(|r| r.1).min();
+        best.push((n, secs, peak));
+    }
+    let [(_, t_small, m_small), (_, t_large, m_large)] = best[..] else { unreachable!() };
+    let ratio = t_large / t_small;
+    assert!(
+        ratio < 8.0,
+        "6,000 vehicles took {ratio:.1} times as long as 1,500 ({t_large:.2} s, {t_small:.2} s)"
+    );
+    assert!(t_large < 10.0, "{t_large:.1} s");
+    if let (Some(small), Some(large)) = (m_small, m_large) {
+        // Linear: about 15 KiB a vehicle above a 10 MiB base. Quadratic was 2 GB.
+        assert!(
+            large < 400 * 1024,
+            "6,000 vehicles peaked at {} MiB (1,500: {} MiB)",
+            large / 1024,
+            small / 1024
+        );
+    }
 }
 
 // ---- the manager (`islc serve`) refuses what it cannot serve, before it listens -----------

@@ -147,8 +147,9 @@ pub(super) fn road_constraint(hir: &Hir, f: &super::hir::Formula) -> Option<SetE
     (!parts.is_empty()).then_some(SetExpr::Intersection(parts))
 }
 
-/// Visit every grid node inside `b` (at most `MAX_SAMPLES`); `None` when there are more.
-fn nodes_in(g: &GridSpec, b: &Bbox, mut f: impl FnMut(&[f64]) -> bool) -> Option<()> {
+/// The coordinates of the grid nodes inside `b`, per axis (at most `MAX_SAMPLES` nodes in
+/// all); `None` when there are more.
+fn lattice(g: &GridSpec, b: &Bbox) -> Option<Vec<Vec<f64>>> {
     let mut ranges = Vec::new();
     let mut total = 1usize;
     for (a, (lo, hi)) in g.axes.iter().zip(b) {
@@ -164,36 +165,116 @@ fn nodes_in(g: &GridSpec, b: &Bbox, mut f: impl FnMut(&[f64]) -> bool) -> Option
             return None;
         }
         if total == 0 {
-            return Some(());
+            return Some(vec![Vec::new()]);
         }
         let ks: Vec<f64> =
             (first..first + count).map(|k| a.coord(k)).filter(|c| *c >= lo - tol && *c <= hi + tol).collect();
         ranges.push(ks);
     }
-    if ranges.iter().any(Vec::is_empty) {
-        return Some(());
+    Some(ranges)
+}
+
+/// Call `f` on every point of the product of `axes` (the first axis varies fastest) until it
+/// returns true; whether it did.
+fn visit(axes: &[Vec<f64>], mut f: impl FnMut(&[f64]) -> bool) -> bool {
+    if axes.iter().any(Vec::is_empty) {
+        return false;
     }
-    let mut idx = vec![0usize; ranges.len()];
-    let mut z: Vec<f64> = ranges.iter().map(|r| r[0]).collect();
+    let mut idx = vec![0usize; axes.len()];
+    let mut z: Vec<f64> = axes.iter().map(|r| r[0]).collect();
     loop {
         if f(&z) {
-            return Some(());
+            return true;
         }
         let mut d = 0;
         loop {
-            if d == ranges.len() {
-                return Some(());
+            if d == axes.len() {
+                return false;
             }
             idx[d] += 1;
-            if idx[d] < ranges[d].len() {
-                z[d] = ranges[d][idx[d]];
+            if idx[d] < axes[d].len() {
+                z[d] = axes[d][idx[d]];
                 break;
             }
             idx[d] = 0;
-            z[d] = ranges[d][0];
+            z[d] = axes[d][0];
             d += 1;
         }
     }
+}
+
+/// For every axis, which of its coordinates in `axes` a point of `s` may have: each entry is
+/// false only where no point with that coordinate satisfies [`SetExpr::contains`] (the same
+/// comparisons on one axis: intervals, angle intervals and boxes bound their axes, unions and
+/// intersections combine their parts, the shapes that couple axes bound none). A sampling
+/// lint that skips the coordinates marked false skips only points outside `s`, so it finds
+/// exactly what visiting every point finds, without evaluating the rest.
+fn axis_masks(s: &SetExpr, axes: &[Vec<f64>], period: &dyn Fn(usize) -> Option<f64>) -> Vec<Vec<bool>> {
+    let all = |v: bool| axes.iter().map(|a| vec![v; a.len()]).collect::<Vec<_>>();
+    let bound = |m: &mut Vec<Vec<bool>>, axis: usize, keep: &dyn Fn(f64) -> bool| {
+        if let (Some(m), Some(cs)) = (m.get_mut(axis), axes.get(axis)) {
+            for (k, c) in m.iter_mut().zip(cs) {
+                *k &= keep(*c);
+            }
+        }
+    };
+    match s {
+        SetExpr::Empty => all(false),
+        SetExpr::Full
+        | SetExpr::Complement(_)
+        | SetExpr::HalfSpace { .. }
+        | SetExpr::Ball { .. }
+        | SetExpr::Polygon { .. } => all(true),
+        SetExpr::Interval { axis, lo, hi } => {
+            let mut m = all(true);
+            bound(&mut m, *axis, &|c| *lo <= c && c <= *hi);
+            m
+        }
+        SetExpr::AngleInterval { axis, lo, hi } => {
+            let mut m = all(true);
+            let p = period(*axis).unwrap_or(std::f64::consts::TAU);
+            let wrap = |a: f64| a.rem_euclid(p);
+            bound(&mut m, *axis, &|c| wrap(c - lo) <= wrap(hi - lo) + 1e-12);
+            m
+        }
+        SetExpr::Box { axes: bx, lo, hi } => {
+            let mut m = all(true);
+            for (&i, (&l, &h)) in bx.iter().zip(lo.iter().zip(hi)) {
+                bound(&mut m, i, &|c| l <= c && c <= h);
+            }
+            m
+        }
+        SetExpr::Intersection(xs) => {
+            let mut m = all(true);
+            for x in xs {
+                combine(&mut m, &axis_masks(x, axes, period), |a, b| a && b);
+            }
+            m
+        }
+        SetExpr::Union(xs) => {
+            let mut m = all(false);
+            for x in xs {
+                combine(&mut m, &axis_masks(x, axes, period), |a, b| a || b);
+            }
+            m
+        }
+    }
+}
+
+fn combine(m: &mut [Vec<bool>], other: &[Vec<bool>], f: impl Fn(bool, bool) -> bool) {
+    for (a, b) in m.iter_mut().zip(other) {
+        for (x, y) in a.iter_mut().zip(b) {
+            *x = f(*x, *y);
+        }
+    }
+}
+
+/// The coordinates of `axes` that `mask` keeps.
+fn masked(axes: &[Vec<f64>], mask: &[Vec<bool>]) -> Vec<Vec<f64>> {
+    axes.iter()
+        .zip(mask)
+        .map(|(cs, m)| cs.iter().zip(m).filter(|(_, k)| **k).map(|(c, _)| *c).collect())
+        .collect()
 }
 
 impl Cx<'_> {
@@ -327,7 +408,7 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
         let road = road_constraint(hir, &v.spec);
         let exit = hir.set(v.exit);
         match on_road(hir, v.model, &exit.expr, road.as_ref()) {
-            Some((0, _)) => out.push(
+            Some(OnRoad::Empty) => out.push(
                 Diagnostic::warning(
                     Code::W0104,
                     format!("the goal `{}` of `{}` contains no grid node", exit.name, v.name),
@@ -336,7 +417,7 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
                 .with_secondary(head(md.grid_span), "the grid")
                 .with_help("move the goal inside the grid or refine the grid"),
             ),
-            Some((_, false)) => out.push(
+            Some(OnRoad::Off(_)) => out.push(
                 Diagnostic::warning(
                     Code::W0103,
                     format!("the goal `{}` of `{}` is not reachable by any road region", exit.name, v.name),
@@ -351,9 +432,7 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
             _ => {}
         }
         let entry = hir.set(v.entry);
-        if let Some((n, false)) = on_road(hir, v.model, &entry.expr, road.as_ref())
-            && n > 0
-        {
+        if let Some(OnRoad::Off(n)) = on_road(hir, v.model, &entry.expr, road.as_ref()) {
             out.push(
                 Diagnostic::warning(
                     Code::W0109,
@@ -392,30 +471,45 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
     out
 }
 
-/// The grid nodes of `set` (within its bounding box, at most [`MAX_SAMPLES`]): how many there
-/// are, and whether one of them satisfies `road`. `None` when there are too many to sample.
-fn on_road(
-    hir: &Hir,
-    model: super::hir::ModelId,
-    set: &SetExpr,
-    road: Option<&SetExpr>,
-) -> Option<(usize, bool)> {
+/// What the grid nodes of a set (within its bounding box) show against a vehicle's road.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum OnRoad {
+    /// The set holds no grid node.
+    Empty,
+    /// The set holds this many grid nodes, none of which satisfies the road.
+    Off(usize),
+    /// A grid node of the set satisfies the road (counting stops there).
+    On,
+}
+
+/// The grid nodes of `set` (within its bounding box, at most [`MAX_SAMPLES`]) against `road`;
+/// `None` when there are too many to sample. Only nodes whose every coordinate the set and
+/// the road may have ([`axis_masks`]) are evaluated; the search stops at the first node on the
+/// road, and the set's nodes are counted only when there is none.
+fn on_road(hir: &Hir, model: super::hir::ModelId, set: &SetExpr, road: Option<&SetExpr>) -> Option<OnRoad> {
     let md = hir.model(model);
     let b = bbox(set, &grid_box(&md.grid));
     if is_empty(&b) {
-        return Some((0, false));
+        return Some(OnRoad::Empty);
     }
     let m: &Model = &md.model;
     let period = |i: usize| m.states.get(i).and_then(|s| s.period);
-    let (mut inside, mut reached) = (0usize, false);
-    nodes_in(&md.grid, &b, |z| {
-        if set.contains(z, &period) {
-            inside += 1;
-            reached |= road.is_none_or(|r| r.contains(z, &period));
-        }
+    let axes = lattice(&md.grid, &b)?;
+    let in_set = axis_masks(set, &axes, &period);
+    let mut both = in_set.clone();
+    if let Some(r) = road {
+        combine(&mut both, &axis_masks(r, &axes, &period), |a, b| a && b);
+    }
+    let on = |z: &[f64]| set.contains(z, &period) && road.is_none_or(|r| r.contains(z, &period));
+    if visit(&masked(&axes, &both), on) {
+        return Some(OnRoad::On);
+    }
+    let mut inside = 0usize;
+    visit(&masked(&axes, &in_set), |z| {
+        inside += usize::from(set.contains(z, &period));
         false
-    })?;
-    Some((inside, reached))
+    });
+    Some(if inside == 0 { OnRoad::Empty } else { OnRoad::Off(inside) })
 }
 
 /// W0108: a vehicle that lower-priority vehicles avoid, whose speed (inside its `always` rules)
@@ -503,32 +597,24 @@ fn planar_speed(model: &Model, grid: &GridSpec, road: Option<&SetExpr>) -> Optio
             + dy.g[i].iter().zip(&model.inputs).map(|(g, u)| g.eval(z).abs() * bound(u)).sum::<f64>()
             + dy.h[i].iter().zip(&model.disturbances).map(|(h, w)| h.eval(z).abs() * bound(w)).sum::<f64>()
     };
+    // Coordinates the road rules out on their own axis are not sampled ([`axis_masks`]):
+    // no node with one of them passes the road test below.
+    let picks = match road {
+        Some(r) => masked(&picks, &axis_masks(r, &picks, &period)),
+        None => picks,
+    };
     let mut best: Option<[f64; 3]> = None;
-    let mut idx = vec![0usize; d];
-    let mut z: Vec<f64> = picks.iter().map(|p| p[0]).collect();
-    loop {
-        if road.is_none_or(|r| r.contains(&z, &period)) {
-            let (a, b) = (rate(px, &z), rate(py, &z));
+    visit(&picks, |z| {
+        if road.is_none_or(|r| r.contains(z, &period)) {
+            let (a, b) = (rate(px, z), rate(py, z));
             if a.is_finite() && b.is_finite() {
                 let cur = best.unwrap_or([0.0, 0.0, 0.0]);
                 best = Some([cur[0].max(a), cur[1].max(b), cur[2].max(a.hypot(b))]);
             }
         }
-        let mut k = 0;
-        loop {
-            if k == d {
-                return best;
-            }
-            idx[k] += 1;
-            if idx[k] < picks[k].len() {
-                z[k] = picks[k][idx[k]];
-                break;
-            }
-            idx[k] = 0;
-            z[k] = picks[k][0];
-            k += 1;
-        }
-    }
+        false
+    });
+    best
 }
 
 /// Lints that depend on the grid's resolution and must be given again for the grid actually

@@ -77,18 +77,26 @@ impl Loader for NoLoader {
 /// A file without vehicles (a library of models and sets) needs no horizon; its HIR has no
 /// vehicles, no models and the placeholder time `horizon 0 s every 1 s`.
 pub fn check_source(map: &mut SourceMap, root: SourceId, loader: &dyn Loader) -> (Option<Hir>, Diagnostics) {
+    let (hir, diags, _) = check_source_parsed(map, root, loader);
+    (hir, diags)
+}
+
+/// [`check_source`], and the syntax tree of every source that parsed (in source order), so a
+/// caller that also walks the trees (the language server's index) parses nothing again.
+pub fn check_source_parsed(
+    map: &mut SourceMap,
+    root: SourceId,
+    loader: &dyn Loader,
+) -> (Option<Hir>, Diagnostics, Vec<(SourceId, ast::File)>) {
     let mut diags = Diagnostics::new();
     let files = load_modules(map, root, loader, &mut diags);
     let map: &SourceMap = map;
     let mut cx = Cx::new(map, root, diags);
     let hir = cx.run(&files);
     let ok = !cx.diags.has_errors();
-    let diags = if cx.missing_std_models.is_empty() {
-        cx.diags
-    } else {
-        without_missing_model_cascade(cx.diags, &cx.missing_std_models)
-    };
-    (hir.filter(|_| ok), diags)
+    let missing = std::mem::take(&mut cx.missing_std_models);
+    let diags = if missing.is_empty() { cx.diags } else { without_missing_model_cascade(cx.diags, &missing) };
+    (hir.filter(|_| ok), diags, files)
 }
 
 /// After a forgotten `use std::models::M;`, every set over M's states and every vehicle of M

@@ -4,10 +4,10 @@
 //! gives diagnostics and whatever index the parts that parse allow, never a panic.
 
 use crate::check::hir::Hir;
-use crate::check::{Loader, check_source};
+use crate::check::{Loader, check_source_parsed};
 use crate::diagnostic::Diagnostic;
 use crate::source::{SourceId, SourceMap, Span};
-use crate::syntax::{self, ast::*};
+use crate::syntax::ast::*;
 
 /// What a declared name is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -92,13 +92,18 @@ pub struct Analysis {
     pub defs: Vec<Def>,
     /// Uses in the root document.
     pub uses: Vec<Use>,
+    /// For every other source, the `use` in the root document that loads it
+    /// ([`super::loads::load_sites`]).
+    pub sites: std::collections::BTreeMap<SourceId, Span>,
 }
 
 impl Analysis {
     pub fn new(name: &str, text: &str, loader: &dyn Loader) -> Analysis {
         let mut map = SourceMap::new();
         let root = map.add(name, text, false);
-        let (hir, diags) = check_source(&mut map, root, loader);
+        // One parse of each source, shared by the checker, the index and the load sites (each
+        // parsed every source again: three parses where `islc check` makes one).
+        let (hir, diags, files) = check_source_parsed(&mut map, root, loader);
         let diagnostics = diags.sorted();
         let mut defs = Vec::new();
         let mut uses = Vec::new();
@@ -117,17 +122,16 @@ impl Analysis {
                 });
             }
         }
-        for id in ids {
-            let (file, _) = syntax::parse(&map, id);
-            if let Some(file) = file {
-                let mut ix = Indexer { defs: &mut defs, uses: Vec::new() };
-                ix.file(&file);
-                if id == root {
-                    uses = ix.uses;
-                }
+        // `files` holds every source that parses, in source order.
+        for (id, file) in &files {
+            let mut ix = Indexer { defs: &mut defs, uses: Vec::new() };
+            ix.file(file);
+            if *id == root {
+                uses = ix.uses;
             }
         }
-        Analysis { map, root, diagnostics, hir, defs, uses }
+        let sites = super::loads::load_sites(&map, root, &files);
+        Analysis { map, root, diagnostics, hir, defs, uses, sites }
     }
 
     pub fn text(&self) -> &str {

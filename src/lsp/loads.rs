@@ -6,7 +6,7 @@
 
 use crate::check::stdlib;
 use crate::source::{SourceId, SourceMap, Span};
-use crate::syntax::{self, ast};
+use crate::syntax::ast;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -33,13 +33,20 @@ fn target_name(map: &SourceMap, from: SourceId, u: &ast::UseDecl) -> Option<Stri
 
 /// For every source other than `root`, the span (in `root`) of the `use` through which the root
 /// loads it: its own `use`, or the root's `use` of the file that loads it.
-pub fn load_sites(map: &SourceMap, root: SourceId) -> BTreeMap<SourceId, Span> {
+/// `files` are the sources' syntax trees, sorted by source (a source without one, which did
+/// not parse, loads nothing).
+pub fn load_sites(
+    map: &SourceMap,
+    root: SourceId,
+    files: &[(SourceId, ast::File)],
+) -> BTreeMap<SourceId, Span> {
     // Who loads whom: the first `use` in breadth-first order from the root wins.
     let mut site: BTreeMap<SourceId, Span> = BTreeMap::new();
     let mut queue = std::collections::VecDeque::from([(root, None::<Span>)]);
     let mut seen = std::collections::BTreeSet::from([root]);
     while let Some((id, via)) = queue.pop_front() {
-        let (Some(file), _) = syntax::parse(map, id) else { continue };
+        let Ok(k) = files.binary_search_by_key(&id, |(i, _)| *i) else { continue };
+        let file = &files[k].1;
         for item in &file.items {
             let ast::Item::Use(u) = item else { continue };
             let Some(target) = target_name(map, id, u).and_then(|n| map.find(&n)) else { continue };
@@ -103,7 +110,9 @@ mod tests {
         let lanes = map.add("d/lanes.isl", "use \"more/x.isl\";\n", false);
         let x = map.add("d/more/x.isl", "const k = 1;\n", false);
         let dubins = map.add("<stdlib/models/dubins3d.isl>", "", true);
-        let sites = load_sites(&map, root);
+        let files: Vec<_> =
+            map.iter().filter_map(|(id, _)| crate::syntax::parse(&map, id).0.map(|f| (id, f))).collect();
+        let sites = load_sites(&map, root, &files);
         let text = &map.get(root).text;
         let at = |s: &Span| &text[s.start as usize..s.end as usize];
         assert_eq!(at(&sites[&lanes]), "\"lanes.isl\"");

@@ -25,7 +25,7 @@ pub mod transport;
 pub mod uri;
 
 use crate::check::FsLoader;
-use crate::diagnostic::{Diagnostic, Severity};
+use crate::diagnostic::{Diagnostic, Severity, render};
 use crate::source::{SourceMap, Span};
 use analysis::{Analysis, DefKind, KEYWORDS, offset_of};
 use lsp_server::{Connection, Message, Notification, Request, Response};
@@ -162,24 +162,52 @@ impl Server<'_> {
         };
         let name = uri::to_path(&uri).map_or_else(|| uri.clone(), |p| p.display().to_string());
         let a = Analysis::new(&name, &text, &FsLoader);
-        let sites = loads::load_sites(&a.map, a.root);
-        // The same per-file cap as the command line: an editor gains nothing from thousands.
-        let shown = crate::diagnostic::render::MAX_PER_FILE;
-        let diags = a.diagnostics.iter().take(shown).map(|d| lsp_diagnostic(&a, &uri, &sites, d)).collect();
-        // Diagnostics of loaded files (not stdlib modules), at their real ranges, to those files.
-        let mut others: BTreeMap<String, Vec<Value>> = BTreeMap::new();
+        // The same per-file cap as the command line (an editor gains nothing from thousands),
+        // and the same closing note on how many were left out.
+        let (shown, omitted) = render::cap(&a.diagnostics);
+        let mut diags: Vec<Value> = shown.iter().map(|d| lsp_diagnostic(&a, &uri, &a.sites, d)).collect();
+        if omitted > 0 {
+            let first_left_out = lsp_diagnostic(&a, &uri, &a.sites, &a.diagnostics[shown.len()]);
+            diags.push(omitted_note(&name, omitted, &first_left_out["range"]));
+        }
+        // Diagnostics of loaded files (not stdlib modules), at their real ranges, to those
+        // files: each file's diagnostics in order, capped as the document's are. The URI is
+        // worked out once per source, not once per diagnostic.
+        let mut others: BTreeMap<String, OtherFile> = BTreeMap::new();
+        let mut uris: BTreeMap<crate::source::SourceId, Option<String>> = BTreeMap::new();
         for d in &a.diagnostics {
             let Some(p) = &d.primary else { continue };
             if p.span.source == a.root || a.map.get(p.span.source).is_stdlib {
                 continue;
             }
-            if let Some(u) = location_uri(&a.map, p.span, &uri)
-                && u != uri
-                && !self.docs.contains_key(&u)
-            {
-                others.entry(u).or_default().push(lsp_diagnostic_in(&a, &uri, d));
+            let u = uris.entry(p.span.source).or_insert_with(|| {
+                location_uri(&a.map, p.span, &uri).filter(|u| *u != uri && !self.docs.contains_key(u))
+            });
+            let Some(u) = u else { continue };
+            let f = others.entry(u.clone()).or_insert_with(|| OtherFile {
+                name: a.map.get(p.span.source).name.clone(),
+                shown: Vec::new(),
+                omitted: 0,
+                first_omitted: Value::Null,
+            });
+            if f.shown.len() < render::MAX_PER_FILE {
+                f.shown.push(lsp_diagnostic_in(&a, &uri, d));
+            } else {
+                if f.omitted == 0 {
+                    f.first_omitted = json!(range(&a.map, p.span));
+                }
+                f.omitted += 1;
             }
         }
+        let others: BTreeMap<String, Vec<Value>> = others
+            .into_iter()
+            .map(|(u, mut f)| {
+                if f.omitted > 0 {
+                    f.shown.push(omitted_note(&f.name, f.omitted, &f.first_omitted));
+                }
+                (u, f.shown)
+            })
+            .collect();
         self.docs.insert(uri.clone(), a);
         self.publish(&uri, diags)?;
         let before = self.published.remove(&uri).unwrap_or_default();
@@ -264,6 +292,29 @@ impl Server<'_> {
         };
         Response::new_ok(req.id.clone(), result.unwrap_or(Value::Null))
     }
+}
+
+/// What a document publishes to one file it loads.
+struct OtherFile {
+    /// The file's name in diagnostics.
+    name: String,
+    /// The first [`render::MAX_PER_FILE`] diagnostics.
+    shown: Vec<Value>,
+    omitted: usize,
+    /// The range of the first diagnostic left out.
+    first_omitted: Value,
+}
+
+/// The diagnostic published after the first [`render::MAX_PER_FILE`] of a file: the command
+/// line's closing note ([`render::omitted_note`]), as information at `range` (where the first
+/// one left out is).
+fn omitted_note(file: &str, omitted: usize, range: &Value) -> Value {
+    json!({
+        "range": range,
+        "severity": 3,
+        "source": "islc",
+        "message": render::omitted_note(file, omitted),
+    })
 }
 
 /// The URI of a source: the document itself, a file it loads, or a materialized stdlib copy.

@@ -116,7 +116,54 @@ pub struct OfflineRef {
     pub node: NodeId,
     pub hash: String,
     /// Other vehicles whose plans use this same offline tube.
-    pub shared_with: Vec<String>,
+    pub shared_with: SharedWith,
+}
+
+/// The other vehicles whose plans use one offline tube: every user of the tube (one list per
+/// tube, shared by all its users' plans) less this vehicle. A tube shared by `n` vehicles
+/// costs one list of `n` names, not `n` lists of `n - 1` (issue 31: 6,000 vehicles of one
+/// kind took 2 GB). It reads and serializes as the list of the others' names, in vehicle order.
+#[derive(Clone, Default)]
+pub struct SharedWith {
+    all: std::sync::Arc<[String]>,
+    /// The index in `all` of the vehicle whose plan this is (absent when it is not a user).
+    skip: Option<usize>,
+}
+
+impl SharedWith {
+    /// The names, in vehicle order.
+    pub fn iter(&self) -> impl Iterator<Item = &str> + '_ {
+        self.all.iter().enumerate().filter(|(k, _)| Some(*k) != self.skip).map(|(_, n)| n.as_str())
+    }
+
+    pub fn len(&self) -> usize {
+        self.all.len() - usize::from(self.skip.is_some())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn to_vec(&self) -> Vec<String> {
+        self.iter().map(str::to_string).collect()
+    }
+
+    pub fn join(&self, sep: &str) -> String {
+        self.iter().collect::<Vec<_>>().join(sep)
+    }
+}
+
+impl std::fmt::Debug for SharedWith {
+    /// As the list of names (what a `Vec<String>` printed before).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.iter()).finish()
+    }
+}
+
+impl Serialize for SharedWith {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.iter())
+    }
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -264,6 +311,7 @@ impl Plan {
             }
         }
         let mut emitted = vec![false; n];
+        let mut tube_facts: Vec<Option<(std::sync::Arc<[String]>, String)>> = vec![None; n];
         let mut vehicles = Vec::new();
         for (rank, &v) in order.iter().enumerate() {
             let tree = tlt.vehicle(v);
@@ -354,14 +402,23 @@ impl Plan {
                 steps.push(Step { node: id, phase: ph, op, origin: node.origin });
             }
             let sat = tlt.node(tree.satisfaction);
-            let offline_ref = |off: NodeId| OfflineRef {
-                node: off,
-                hash: content_hash(tlt, off, SCHEME_PLACEHOLDER),
-                shared_with: owners[off.index()]
-                    .iter()
-                    .filter(|&&o| o != v)
-                    .map(|o| tlt.vehicle(*o).name.clone())
-                    .collect(),
+            // The users' names and the hash of an offline tube, made once per tube (the
+            // users of one tube share them; building them per vehicle was quadratic).
+            let mut offline_ref = |off: NodeId| {
+                let users = &owners[off.index()];
+                let (all, hash) = tube_facts[off.index()]
+                    .get_or_insert_with(|| {
+                        let all: std::sync::Arc<[String]> =
+                            users.iter().map(|o| tlt.vehicle(*o).name.clone()).collect();
+                        (all, content_hash(tlt, off, SCHEME_PLACEHOLDER))
+                    })
+                    .clone();
+                // `owners` lists each user once, sorted.
+                OfflineRef {
+                    node: off,
+                    hash,
+                    shared_with: SharedWith { all, skip: users.binary_search(&v).ok() },
+                }
             };
             let tube = match &sat.kind {
                 NodeKind::Online { offline, danger, .. } => TubeSummary {

@@ -159,7 +159,9 @@ fn identical_vehicles_share_one_offline_tube() {
     let o2 = plan.vehicle("V2").unwrap().tube.offline.clone().unwrap();
     let o3 = plan.vehicle("V3").unwrap().tube.offline.clone().unwrap();
     assert_eq!(o2.node, o3.node);
-    assert_eq!(o2.shared_with, ["V3"]);
+    assert_eq!(o2.shared_with.to_vec(), ["V3"]);
+    assert_eq!((o3.shared_with.len(), o3.shared_with.join(", ")), (1, "V2".to_string()));
+    assert_eq!(serde_json::to_value(&o3.shared_with).unwrap(), serde_json::json!(["V2"]));
     assert!(plan.vehicle("V3").unwrap().reuses.contains(&o2.node));
     // ...but their online segments differ (different danger).
     assert_ne!(plan.vehicle("V2").unwrap().satisfaction, plan.vehicle("V3").unwrap().satisfaction);
