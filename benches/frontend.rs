@@ -2,13 +2,16 @@
 //! language server's diagnostics latency after a `didChange`.
 //!
 //! ```text
-//! cargo bench --bench frontend -- [--vehicles 1000,2000,4000] [--edits 200]
+//! cargo bench --bench frontend -- [--vehicles 1000,2000,4000] [--edits 200] [--runs 30]
 //! ```
 //! Prints, per vehicle count, the time of check + analysis (what `islc check` runs) with and
 //! without `always not conflict(higher)` (one danger set per vehicle naming every higher one),
-//! and the median / 90th percentile / largest time from sending a `didChange` of
-//! `examples/crossing_2d.isl` to receiving its `publishDiagnostics`, through the server's real
-//! message loop on an in-memory connection.
+//! and for identical vehicles that share one offline tube (issue 31); the fastest and median
+//! of `--runs` checks of `examples/t_intersection.isl` (its grid lints sample the dynamics) and
+//! of `examples/crossing_2d.isl`; the median / 90th percentile / largest time from sending a
+//! `didChange` of `examples/crossing_2d.isl` to receiving its `publishDiagnostics`, through the
+//! server's real message loop on an in-memory connection; and the time from opening a document
+//! with 20,000 errors to its (capped) `publishDiagnostics`.
 
 #[path = "../tests/frontend_common/mod.rs"]
 mod frontend_common;
@@ -34,6 +37,85 @@ fn check_time(n: usize, conflict: bool) -> Duration {
     let a = islc::opt::analyze(&hir.expect("checks"), "default").expect("default pipeline");
     assert_eq!(a.plan.vehicles.len(), n);
     start.elapsed()
+}
+
+/// `n` identical vehicles in one priority chain: one offline tube, shared by all of them.
+fn shared_vehicles(n: usize) -> String {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(root.join("examples/crossing_2d.isl")).expect("example");
+    let mut out = src[..src.find("priority A > B;").expect("priority line")].to_string();
+    let names: Vec<String> = (0..n).map(|i| format!("V{i}")).collect();
+    out.push_str(&format!("priority {};\n", names.join(" > ")));
+    for name in &names {
+        out.push_str(&format!(
+            "vehicle {name}: single_integrator {{ entry entry_b depart in [0 s, 2 s]; \
+             exit exit_b arrive within 1 s of earliest; spec ◇ exit_b ∧ □ vertical; }}\n"
+        ));
+    }
+    out
+}
+
+fn check_shared_time(n: usize) -> Duration {
+    let src = shared_vehicles(n);
+    let start = Instant::now();
+    let mut map = SourceMap::new();
+    let id = map.add("shared.isl", src, false);
+    let (hir, diags) = check_source(&mut map, id, &NoLoader);
+    assert!(!diags.has_errors());
+    let a = islc::opt::analyze(&hir.expect("checks"), "default").expect("default pipeline");
+    assert_eq!(a.plan.vehicles.len(), n);
+    start.elapsed()
+}
+
+/// One `islc check` of an example as the command line runs it (the file read, the standard
+/// library, the grid lints, lowering, optimization and the plan), `runs` times: (fastest, median).
+fn check_example(name: &str, runs: usize) -> (Duration, Duration) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name);
+    let mut times: Vec<Duration> = (0..runs.max(1))
+        .map(|_| {
+            let start = Instant::now();
+            let (_, diags) = islc::cli::check::check_file(&path).expect("reads");
+            assert!(!diags.iter().any(|d| d.is_error()), "{name} checks");
+            start.elapsed()
+        })
+        .collect();
+    times.sort();
+    (times[0], times[times.len() / 2])
+}
+
+/// From `didOpen` of a document with 20,000 errors to its `publishDiagnostics`.
+fn lsp_many_errors() -> (Duration, usize) {
+    let text: String = std::iter::once("use std::models::bicycle5d;\n".to_string())
+        .chain((0..20_000).map(|k| format!("set s{k} = v <= {k} s;\n")))
+        .collect();
+    let (server, client) = Connection::memory();
+    let handle = std::thread::spawn(move || islc::lsp::serve(&server).map_err(|e| e.to_string()));
+    let send = |m: Message| client.sender.send(m).expect("server alive");
+    send(Message::Request(Request::new(
+        RequestId::from(1),
+        "initialize".into(),
+        json!({"capabilities": {}}),
+    )));
+    while !matches!(client.receiver.recv(), Ok(Message::Response(_))) {}
+    send(Message::Notification(Notification::new("initialized".into(), json!({}))));
+    let start = Instant::now();
+    send(Message::Notification(Notification::new(
+        "textDocument/didOpen".into(),
+        json!({"textDocument": {"uri": "file:///many.isl", "languageId": "isl", "version": 1, "text": text}}),
+    )));
+    let shown = loop {
+        if let Ok(Message::Notification(n)) = client.receiver.recv()
+            && n.method == "textDocument/publishDiagnostics"
+        {
+            break n.params["diagnostics"].as_array().map_or(0, Vec::len);
+        }
+    };
+    let took = start.elapsed();
+    send(Message::Request(Request::new(RequestId::from(2), "shutdown".into(), json!(null))));
+    while !matches!(client.receiver.recv(), Ok(Message::Response(_))) {}
+    send(Message::Notification(Notification::new("exit".into(), json!(null))));
+    handle.join().expect("server thread").expect("clean exit");
+    (took, shown)
 }
 
 fn lsp_latency(edits: usize) -> Vec<Duration> {
@@ -101,6 +183,24 @@ fn main() {
         let conflict = check_time(n, true);
         println!("check {n:>6} vehicles, each avoiding all higher: {:>8.3} s", conflict.as_secs_f64());
     }
+    for n in [1500, 6000] {
+        let t = check_shared_time(n);
+        println!("check {n:>6} identical vehicles (one shared offline tube): {:>8.3} s", t.as_secs_f64());
+    }
+    let runs: usize = arg("--runs").and_then(|s| s.parse().ok()).unwrap_or(30);
+    for example in ["t_intersection.isl", "crossing_2d.isl"] {
+        let (fastest, median) = check_example(example, runs);
+        println!(
+            "check examples/{example} ({runs} runs): fastest {:.2} ms, median {:.2} ms",
+            fastest.as_secs_f64() * 1e3,
+            median.as_secs_f64() * 1e3
+        );
+    }
+    let (took, shown) = lsp_many_errors();
+    println!(
+        "lsp didOpen -> publishDiagnostics (20,000 errors): {:.3} s, {shown} published",
+        took.as_secs_f64()
+    );
     let edits: usize = arg("--edits").and_then(|s| s.parse().ok()).unwrap_or(200);
     let mut lat = lsp_latency(edits);
     lat.sort();

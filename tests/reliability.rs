@@ -155,7 +155,8 @@ fn headers_name_the_true_position_on_long_lines() {
     assert_eq!(headers, cols[..200]);
 }
 
-/// The language server publishes at most 200 diagnostics, fast, for a 340 KB one-line document.
+/// The language server publishes at most 200 diagnostics, fast, for a 340 KB one-line document,
+/// then the command line's note on how many it left out.
 #[test]
 fn lsp_long_line_document_is_fast_and_capped() {
     let doc = one_line_errors(14_000);
@@ -176,7 +177,13 @@ fn lsp_long_line_document_is_fast_and_capped() {
     assert_eq!(out.status.code(), Some(0));
     let msgs = frames(&out.stdout);
     let publish = msgs.iter().find(|m| m["method"] == "textDocument/publishDiagnostics").expect("published");
-    assert_eq!(publish["params"]["diagnostics"].as_array().unwrap().len(), 200);
+    let ds = publish["params"]["diagnostics"].as_array().unwrap();
+    assert_eq!(ds.len(), 201);
+    assert!(ds[..200].iter().all(|d| d["code"] == "E0203"), "{:?}", &ds[..3]);
+    assert_eq!(ds[200]["severity"], 3);
+    assert!(
+        ds[200]["message"].as_str().unwrap().starts_with("and 13800 more diagnostics in `/tmp/long.isl`")
+    );
 }
 
 // ---- sources: only regular files, bounded -------------------------------------------------

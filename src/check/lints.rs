@@ -709,8 +709,73 @@ pub(super) fn conflicts(f: &super::hir::Formula) -> Vec<super::hir::VehicleId> {
 
 #[cfg(test)]
 mod tests {
-    use super::{MAX_SUGGESTED_NODES, nodes_for};
-    use crate::model::GridAxis;
+    use super::{MAX_SUGGESTED_NODES, axis_masks, masked, nodes_for, visit};
+    use crate::model::{GridAxis, SetExpr};
+    use proptest::prelude::*;
+
+    /// Sets over three axes (the third an angle of period 2π), of every kind.
+    fn set_expr() -> impl Strategy<Value = SetExpr> {
+        let v = || -2.5f64..2.5;
+        let leaf = prop_oneof![
+            Just(SetExpr::Empty),
+            Just(SetExpr::Full),
+            (0usize..3, v(), v()).prop_map(|(axis, lo, hi)| SetExpr::Interval { axis, lo, hi }),
+            (-4.0f64..4.0, -4.0f64..4.0).prop_map(|(lo, hi)| SetExpr::AngleInterval { axis: 2, lo, hi }),
+            (v(), v(), v()).prop_map(|(a, b, rhs)| SetExpr::HalfSpace { coeffs: vec![(0, a), (1, b)], rhs }),
+            (v(), v(), 0.0f64..2.0, 0.0f64..2.0).prop_map(|(x, y, w, h)| SetExpr::Box {
+                axes: vec![0, 1],
+                lo: vec![x, y],
+                hi: vec![x + w, y + h]
+            }),
+            (v(), v(), 0.0f64..2.0).prop_map(|(x, y, radius)| SetExpr::Ball {
+                axes: vec![0, 1],
+                center: vec![x, y],
+                radius
+            }),
+            (v(), v()).prop_map(|(x, y)| SetExpr::Polygon {
+                axes: [0, 1],
+                vertices: vec![[x, y], [x + 1.0, y], [x, y + 1.0]]
+            }),
+        ];
+        leaf.prop_recursive(4, 24, 4, |inner| {
+            prop_oneof![
+                proptest::collection::vec(inner.clone(), 0..4).prop_map(SetExpr::Union),
+                proptest::collection::vec(inner.clone(), 0..4).prop_map(SetExpr::Intersection),
+                inner.prop_map(|s| SetExpr::Complement(Box::new(s))),
+            ]
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(512))]
+        /// Every node a set holds keeps all its coordinates in the set's masks, so the sampling
+        /// lints, which visit only those, find every node that visiting all of them finds.
+        #[test]
+        fn axis_masks_keep_every_node_of_the_set(s in set_expr()) {
+            let axes: Vec<Vec<f64>> = vec![
+                (0..9).map(|k| -2.0 + 0.5 * k as f64).collect(),
+                (0..7).map(|k| -1.5 + 0.5 * k as f64).collect(),
+                (0..8).map(|k| -std::f64::consts::PI + k as f64 * std::f64::consts::TAU / 8.0).collect(),
+            ];
+            let period = |i: usize| (i == 2).then_some(std::f64::consts::TAU);
+            let masks = axis_masks(&s, &axes, &period);
+            let mut all = Vec::new();
+            visit(&axes, |z| {
+                if s.contains(z, &period) {
+                    all.push(z.to_vec());
+                }
+                false
+            });
+            let mut kept = Vec::new();
+            visit(&masked(&axes, &masks), |z| {
+                if s.contains(z, &period) {
+                    kept.push(z.to_vec());
+                }
+                false
+            });
+            prop_assert_eq!(kept, all);
+        }
+    }
 
     #[test]
     fn suggested_node_counts_are_exact_and_bounded() {
