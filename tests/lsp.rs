@@ -359,8 +359,9 @@ fn check_format_github_for_ci() {
 /// server publishes the first 200 of each file and the command line's note on the rest, as fast
 /// as `islc check` checks the same file. Before, it parsed every source three times (the check,
 /// its index, the `use` sites) and converted and published all 20,000 diagnostics of a loaded
-/// file: 0.69 s and 1.47 s against `check`'s 0.22 s and 0.44 s on the 2-core VM, where the
-/// bound below is about 0.53 s and 0.86 s; now 0.32 s and 0.54 s.
+/// file: 0.47 s and 1.50 s from `didOpen` to the last `publishDiagnostics` against 0.22 s for
+/// `islc check` (of either: it shows 200 of each) on the loaded 2-core VM, where the bound below
+/// is about 0.38 s; now 0.25 s and 0.26 s (each the fastest of three).
 #[test]
 fn twenty_thousand_errors_publish_at_the_command_lines_speed_and_capped() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -416,7 +417,7 @@ fn twenty_thousand_errors_publish_at_the_command_lines_speed_and_capped() {
             }
             start.elapsed()
         });
-        let bound = check.mul_f64(1.5) + Duration::from_millis(200);
+        let bound = check.mul_f64(1.5) + Duration::from_millis(50);
         assert!(lsp < bound, "{}: published in {lsp:?}, `islc check` took {check:?}", doc.display());
         for p in published {
             let ds = last[&format!("file://{}", p.display())].as_array().cloned().unwrap_or_default();

@@ -831,9 +831,10 @@ fn timed_check(file: &Path) -> (Output, f64, Option<u64>) {
 /// Vehicles named in a `priority` line (issue 31 measured 34.9 s and 2.0 GB for 6,000, growing
 /// quadratically: each vehicle's plan listed every other user of their shared offline tube).
 /// Now `check` is linear: 4 times the vehicles take about 4 times as long (here 0.11 s for
-/// 1,500 and 0.45 s for 6,000, 30 and 91 MB), where the quadratic build took 20 times (0.30 s
-/// and 6.2 s, 0.15 and 2.0 GB). The bound, 8, is twice the linear ratio, for a loaded machine;
-/// each size is timed three times and the fastest kept.
+/// 1,500 and 0.45 s for 6,000, 30 and 91 MB), where the quadratic build took 9 to 20 times
+/// (0.29 s and 2.75 s, 0.30 s and 6.2 s on a busier machine; 0.15 and 2.0 GB). The bound, 6,
+/// leaves half the linear ratio again for a loaded machine (each size is timed three times and
+/// the fastest kept); the memory bound, 400 MiB, is four times the linear peak.
 #[test]
 fn check_of_many_vehicles_in_a_priority_is_linear() {
     let dir = tempfile::tempdir().unwrap();
@@ -854,7 +855,7 @@ fn check_of_many_vehicles_in_a_priority_is_linear() {
     let [(_, t_small, m_small), (_, t_large, m_large)] = best[..] else { unreachable!() };
     let ratio = t_large / t_small;
     assert!(
-        ratio < 8.0,
+        ratio < 6.0,
         "6,000 vehicles took {ratio:.1} times as long as 1,500 ({t_large:.2} s, {t_small:.2} s)"
     );
     assert!(t_large < 10.0, "{t_large:.1} s");
