@@ -342,7 +342,11 @@ pub fn decl_head(map: &crate::source::SourceMap, span: Span) -> Span {
 /// (W0108). `head` shortens a declaration's span to its first line.
 pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
     let mut out = Vec::new();
-    for set in &hir.sets {
+    // An entry or exit that lies wholly outside the grid is an error (E0229, below: no grid
+    // resolution puts a node in it), not the warning W0101 other sets get.
+    let ends: std::collections::HashSet<u32> =
+        hir.vehicles.iter().flat_map(|v| [v.entry.0, v.exit.0]).collect();
+    for (set_index, set) in hir.sets.iter().enumerate() {
         let md = hir.model(set.model);
         let world: Bbox = md.grid.axes.iter().map(|_| (f64::NEG_INFINITY, f64::INFINITY)).collect();
         let gb = grid_box(&md.grid);
@@ -350,6 +354,9 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
             continue;
         }
         let b = bbox(&set.expr, &gb);
+        if is_empty(&b) && ends.contains(&(set_index as u32)) {
+            continue;
+        }
         if is_empty(&b) {
             out.push(
                 Diagnostic::warning(Code::W0101, format!("set `{}` is empty on the grid", set.name))
@@ -364,19 +371,31 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
         let a = &md.grid.axes[axis];
         let st = &md.model.states[axis];
         let unit = st.dimension.si_unit();
+        // A set that the grid's bounds cut: its width on the grid is not the one written.
+        let (wlo, whi) = bbox(&set.expr, &world)[axis];
+        let clipped = (whi - wlo) > width * (1.0 + 1e-9) + 1e-12;
         if cells < 1.0 - 1e-9 {
-            out.push(
-                Diagnostic::warning(
-                    Code::W0102,
-                    format!("set `{}` is narrower than one grid cell", set.name),
-                )
-                .with_primary(set.span, format!("spans {} {unit} of `{}`", fmt(width), st.name))
-                .with_secondary(
-                    head(md.grid_span),
-                    format!("cells of `{}` are {} {unit}", st.name, fmt(a.spacing())),
-                )
-                .with_help("widen the set or refine the grid; it may contain no grid node"),
+            let d = Diagnostic::warning(
+                Code::W0102,
+                format!("set `{}` is narrower than one grid cell", set.name),
+            )
+            .with_primary(set.span, format!("spans {} {unit} of `{}`", fmt(width), st.name))
+            .with_secondary(
+                head(md.grid_span),
+                format!("cells of `{}` are {} {unit}", st.name, fmt(a.spacing())),
             );
+            out.push(if clipped {
+                d.with_note(format!(
+                    "it reaches beyond the grid, which spans `{}` from {} to {} {unit}: only {} {unit} of it is inside",
+                    st.name,
+                    fmt(a.lo),
+                    fmt(a.hi),
+                    fmt(width)
+                ))
+                .with_help("move the set inside the grid, or widen the grid's bounds; it may contain no grid node")
+            } else {
+                d.with_help("widen the set or refine the grid; it may contain no grid node")
+            });
         } else if cells < 2.0 - 1e-9 {
             // A set one to two cells wide holds one row of nodes, and the scheme's dissipation
             // erodes a tube that must stay in it within a few steps.
@@ -405,6 +424,43 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
     }
     for v in &hir.vehicles {
         let md = hir.model(v.model);
+        let gb = grid_box(&md.grid);
+        let world: Bbox = md.grid.axes.iter().map(|_| (f64::NEG_INFINITY, f64::INFINITY)).collect();
+        let mut outside = false;
+        for (role, id) in [("entry", v.entry), ("exit", v.exit)] {
+            let set = hir.set(id);
+            let whole = bbox(&set.expr, &world);
+            if is_empty(&whole) || set.expr == SetExpr::Empty || !is_empty(&bbox(&set.expr, &gb)) {
+                continue;
+            }
+            outside = true;
+            // The first axis on which the set and the grid do not meet, for the label.
+            let apart = md.grid.axes.iter().enumerate().find(|(i, a)| {
+                let (lo, hi) = whole[*i];
+                !a.periodic && (hi < a.lo || lo > a.hi)
+            });
+            let label = match apart {
+                Some((i, a)) => {
+                    let st = &md.model.states[i];
+                    let unit = st.dimension.si_unit();
+                    format!("the grid spans `{}` from {} to {} {unit}", st.name, fmt(a.lo), fmt(a.hi))
+                }
+                None => "the grid".to_string(),
+            };
+            let never = if role == "exit" { "can never leave through it" } else { "can never enter" };
+            out.push(
+                Diagnostic::error(
+                    Code::E0229,
+                    format!("the {role} `{}` of `{}` lies outside the grid", set.name, v.name),
+                )
+                .with_primary(set.span, format!("no state of the grid is in it: `{}` {never}", v.name))
+                .with_secondary(head(md.grid_span), label)
+                .with_help(format!("move `{}` inside the grid, or widen the grid's bounds", set.name)),
+            );
+        }
+        if outside {
+            continue;
+        }
         let road = road_constraint(hir, &v.spec);
         let exit = hir.set(v.exit);
         match on_road(hir, v.model, &exit.expr, road.as_ref()) {

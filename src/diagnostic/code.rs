@@ -75,6 +75,7 @@ codes! {
     E0226 => "model dynamics not finite with these parameters (a division by zero)",
     E0227 => "a state bounded only by the grid (no model limit or `always` rule keeps it inside)",
     E0228 => "a vehicle that lower vehicles avoid has a goal that is not its exit",
+    E0229 => "a vehicle's entry or exit lies outside its model's grid",
 
     // ---- E03xx: lowering and TLT (owned by tlt/ and opt/) ---------------------------------
     // E0301–E0303 are retired (never reused): the checker owns the LTL fragment (E0217 for
