@@ -2,6 +2,7 @@
 //! (`tests/fixtures/explain/*.isl`), each infeasible for a reason known by construction (its
 //! comment says why). Each test asserts the reason's kind, the vehicles and the times, and
 //! snapshots the human summary (with the run's timings set to zero, so it is deterministic).
+//! One more (`window_gap`) is feasible once its departure window is narrowed to one run.
 
 use islc::check::{FsLoader, check_source};
 use islc::hj::Accuracy;
@@ -154,4 +155,35 @@ fn plot_draws_the_blocking_region_on_the_blocked_vehicles_figure_only() {
         (pixels_of(&figure("A.png"), islc::plot::REASON), pixels_of(&figure("B.png"), islc::plot::REASON));
     assert_eq!(a, 0, "A is feasible: no reason is drawn");
     assert!(b > 100, "B's blocking region is outlined ({b} pixels)");
+}
+
+/// B can depart before A passes its entry or after A has gone; `depart within 5 s of earliest`
+/// holds both runs. B is feasible, told the first run only (a window is one interval its
+/// corridor holds), on the file's grid and on a coarser one, and never refused for `grid`.
+#[test]
+fn a_window_over_two_runs_of_departures_is_narrowed_to_the_first_not_refused_for_the_grid() {
+    for grid in [None, Some("x=31,y=21")] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/explain/window_gap.isl");
+        let mut map = SourceMap::new();
+        let id = map.add("window_gap.isl", std::fs::read_to_string(&path).expect("fixture"), false);
+        let (hir, diags) = check_source(&mut map, id, &FsLoader);
+        let mut hir = hir.unwrap_or_else(|| panic!("checks: {diags:?}"));
+        if let Some(g) = grid {
+            islc::cli::grid::GridOverride::parse_counts(g).expect("counts").apply(&mut hir).expect("applies");
+        }
+        let opts = RunOptions {
+            accuracy: Accuracy::High,
+            cache: None,
+            out: None,
+            input: "window_gap.isl".into(),
+            grid_overridden: grid.is_some(),
+        };
+        let report = verify(&hir, &opts, &Progress::new(ProgressMode::Quiet)).expect("runs").report;
+        let b = report.vehicles.iter().find(|v| v.name == "B").expect("B");
+        assert!(b.feasible, "{grid:?}: {:?}", b.reason);
+        let [first, last] = b.departure.expect("a departure window");
+        // Before A reaches B's entry (A needs more than 2 s to get there at 1 m/s), and not the
+        // later run (after A's arrival, from 5.2 s).
+        assert!(first == 0.0 && last < 3.0, "{grid:?}: departure {:?}", b.departure);
+    }
 }
