@@ -525,3 +525,29 @@ fn chunked_reach_avoid_solves_equal_the_one_piece_solve() {
         assert_eq!(part, whole.values.index_axis(Axis(0), k), "sample {k}");
     }
 }
+
+/// Without a terminal, progress is plain lines: each pass's with its ETA, and after each
+/// vehicle but the last the run's as a whole, with what is left at its pace.
+#[test]
+fn progress_lines_give_an_overall_eta_after_each_vehicle_but_the_last() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let file = example("crossing_2d.isl");
+    let out = tmp.path().join("out");
+    let (code, _, stderr) = islc(&[
+        "verify",
+        file.to_str().expect("utf-8"),
+        "--no-cache",
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--grid",
+        "x=21,y=21",
+    ]);
+    assert!(code == 0 || code == 3, "a verdict, feasible or not: {stderr}");
+    let overall: Vec<&str> = stderr.lines().filter(|l| l.starts_with("overall: ")).collect();
+    assert_eq!(overall.len(), 1, "one line for A, none after B (the summary follows):\n{stderr}");
+    assert!(
+        overall[0].starts_with("overall: A done (1/2 vehicles), ") && overall[0].ends_with(" s left"),
+        "{}",
+        overall[0]
+    );
+}

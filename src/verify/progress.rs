@@ -122,6 +122,21 @@ impl Progress {
         PassProgress { label, total, done: 0, started: Instant::now(), inner, finished: false }
     }
 
+    /// The run as a whole after one more vehicle: `done` of `total` planned passes (weighted),
+    /// `elapsed` since the run began, and what is left at this run's pace so far. One line, in
+    /// both `Lines` and `Bars` mode.
+    pub fn overall(&self, vehicle: &str, vehicles: [usize; 2], done: usize, total: usize, elapsed: Duration) {
+        let Some(line) = overall_line(vehicle, vehicles, done, total, elapsed) else { return };
+        match self.mode {
+            ProgressMode::Quiet => {}
+            ProgressMode::Lines => write_line(&self.sink, &line),
+            ProgressMode::Bars => {
+                let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+                bar.println(line);
+            }
+        }
+    }
+
     /// Reports a pass that was not run because its result came from the offline cache.
     pub fn cached(&self, vehicle: &str, kind: PassKind, load_time: Duration) {
         let line = format!("{vehicle} {kind}: from cache in {:.2} s", load_time.as_secs_f64());
@@ -134,6 +149,26 @@ impl Progress {
             }
         }
     }
+}
+
+/// `overall: V1 done (1/3 vehicles), 12.3 s, about 25 s left`; `None` after the last vehicle
+/// (the summary follows) or when nothing is planned.
+fn overall_line(
+    vehicle: &str,
+    [k, n]: [usize; 2],
+    done: usize,
+    total: usize,
+    elapsed: Duration,
+) -> Option<String> {
+    if k >= n || total == 0 {
+        return None;
+    }
+    let secs = elapsed.as_secs_f64();
+    let left = if done == 0 { None } else { Some(secs / done as f64 * total.saturating_sub(done) as f64) };
+    Some(match left {
+        Some(l) => format!("overall: {vehicle} done ({k}/{n} vehicles), {secs:.1} s, about {l:.0} s left"),
+        None => format!("overall: {vehicle} done ({k}/{n} vehicles), {secs:.1} s"),
+    })
 }
 
 fn write_line(sink: &Sink, line: &str) {
@@ -242,6 +277,17 @@ impl Drop for PassProgress {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_overall_line_extrapolates_the_weighted_pace_and_ends_before_the_summary() {
+        let line = overall_line("V1", [1, 3], 2, 6, Duration::from_secs(10)).expect("a line");
+        assert_eq!(line, "overall: V1 done (1/3 vehicles), 10.0 s, about 20 s left");
+        assert_eq!(overall_line("V3", [3, 3], 6, 6, Duration::from_secs(30)), None);
+        assert_eq!(
+            overall_line("V1", [1, 2], 0, 4, Duration::from_secs(1)).as_deref(),
+            Some("overall: V1 done (1/2 vehicles), 1.0 s")
+        );
+    }
 
     /// A `Write` whose contents the test can read afterwards.
     #[derive(Clone, Default)]

@@ -269,6 +269,35 @@ fn run_plan(
         }
     }
     let replaceable = corridor_replaceable(plan);
+    // The overall ETA's weights: each vehicle's planned tube passes, one per sample each (a
+    // corridor counts as one pass), so a vehicle with online and corridor passes weighs more
+    // than one whose tube is only offline.
+    let weight = |v: &crate::opt::plan::VehiclePlan| -> usize {
+        let tubes = v
+            .steps
+            .iter()
+            .filter(|s| {
+                matches!(
+                    s.op,
+                    Op::OfflineTube { .. }
+                        | Op::Tube { .. }
+                        | Op::OnlineTube { .. }
+                        | Op::ForwardTube { .. }
+                        | Op::BackwardTube { .. }
+                        | Op::Corridor { .. }
+                )
+            })
+            .count();
+        tubes.max(1)
+    };
+    let weights: Vec<usize> = plan
+        .vehicles
+        .iter()
+        .map(|v| if hooks.is_some_and(|h| h.placeholder == v.vehicle) { 0 } else { weight(v) })
+        .collect();
+    let (total_weight, mut done_weight) = (weights.iter().sum::<usize>(), 0usize);
+    let counted = weights.iter().filter(|&&w| w > 0).count();
+    let mut finished = 0usize;
     let mut g = 0usize;
     for (vi, v) in plan.vehicles.iter().enumerate() {
         let mut st = VehicleState::default();
@@ -321,6 +350,9 @@ fn run_plan(
         ex.hand_back(v);
         ex.admitted.insert(v.vehicle, report.admitted);
         reports.push(report);
+        finished += 1;
+        done_weight += weights[vi];
+        progress.overall(&v.name, [finished, counted], done_weight, total_weight, started.elapsed());
         ex.release(g, true);
         g += 1;
     }
