@@ -123,11 +123,11 @@ fn no_arrival_window_gives_the_earliest_arrival() {
 }
 
 #[test]
-fn grid_reason_for_an_exit_outside_the_grid() {
+fn grid_reason_for_an_exit_between_grid_nodes() {
     let r = run("grid");
     let why = reason(&r, "A");
     assert_eq!(why.kind, "grid");
-    assert!(why.message.contains("`far_east`") && why.message.contains("no grid node"), "{}", why.message);
+    assert!(why.message.contains("`thin_east`") && why.message.contains("no grid node"), "{}", why.message);
     insta::assert_snapshot!("explain_grid", human_summary(&r));
 }
 
