@@ -279,10 +279,12 @@ fn an_impossible_arrival_window_is_infeasible_and_not_admitted() {
     assert!(r.warnings.iter().any(|w| w.starts_with("W0503")), "{:?}", r.warnings);
 }
 
-/// An exit beyond the grid holds no node: the goal is unreachable on this grid, whatever the
-/// boundary rule's extrapolation makes of the values at the edge.
+/// An exit beyond the grid holds no node: the goal is unreachable on any grid of those bounds,
+/// whatever the boundary rule's extrapolation would make of the values at the edge. Such a file
+/// does not get to a verdict at all: it is the check error E0229 (it used to be a `grid`
+/// verdict of `islc verify`, which stays for an exit between nodes: tests/explain.rs).
 #[test]
-fn an_exit_outside_the_grid_is_infeasible() {
+fn an_exit_outside_the_grid_is_refused_before_any_verdict() {
     let src = crossing_edited(|t| {
         t.replace(
             "set exit_a = (x, y) in box([1.5, 1.9] m, [-0.3, 0.3] m);",
@@ -290,14 +292,13 @@ fn an_exit_outside_the_grid_is_infeasible() {
         )
     });
     assert!(src.contains("2.05"));
-    let r = run(&src);
-    let a = &r.vehicles[0];
-    assert!(!a.feasible && !a.admitted, "{a:?}");
-    let reason = a.reason.as_ref().expect("a reason");
-    assert_eq!(reason.kind, "grid");
-    assert!(reason.message.contains("exit_a") && reason.message.contains("no grid node"), "{reason:?}");
-    assert_eq!(r.vehicles[1].verified_without, ["A"]);
-    assert_ne!(r.exit_code, 0);
+    let mut map = SourceMap::new();
+    let id = map.add("outside.isl", src.clone(), false);
+    let (hir, diags) = check_source(&mut map, id, &FsLoader);
+    assert!(hir.is_none(), "an exit outside the grid must not reach the solver");
+    let diags = diags.sorted();
+    let codes: Vec<&str> = diags.iter().filter(|d| d.is_error()).map(|d| d.code.as_str()).collect();
+    assert_eq!(codes, ["E0229"], "{src}");
 }
 
 /// The margins in the report add up, the grid term is half the x–y cell diagonal, and

@@ -373,7 +373,8 @@ pub fn grid_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
         let unit = st.dimension.si_unit();
         // A set that the grid's bounds cut: its width on the grid is not the one written.
         let (wlo, whi) = bbox(&set.expr, &world)[axis];
-        let clipped = (whi - wlo) > width * (1.0 + 1e-9) + 1e-12;
+        // (A half-space such as `y >= 0.95 m` at the grid's edge is meant to reach beyond it.)
+        let clipped = wlo.is_finite() && whi.is_finite() && (whi - wlo) > width * (1.0 + 1e-9) + 1e-12;
         if cells < 1.0 - 1e-9 {
             let d = Diagnostic::warning(
                 Code::W0102,
