@@ -201,9 +201,11 @@ mod tests {
 
     #[test]
     fn sizes_and_ages_read_naturally() {
-        assert_eq!(size(512), "512 B");
-        assert_eq!(size(468_000_000), "468 MB");
-        assert_eq!(size(2_810_000_000), "2.8 GB");
+        // One formatter for every size islc prints (binary units, as `--max` reads them).
+        assert_eq!(size(512), "512 bytes");
+        assert_eq!(size(468_000_000), "446.3 MiB");
+        assert_eq!(size(2_810_000_000), "2.6 GiB");
+        assert_eq!(size(crate::hj::memory::parse_bytes("2G").expect("2G")), "2.0 GiB");
         assert_eq!(age(Some(100), 112), "12 s ago");
         assert_eq!(age(Some(0), 7200), "2 h ago");
         assert_eq!(age(None, 5), "-");
@@ -229,6 +231,6 @@ mod tests {
             1000 + 300,
         );
         insta::assert_snapshot!(text);
-        assert_eq!(human_list("/c", &[], 0), "cache /c: 0 entries, 0 B\n");
+        assert_eq!(human_list("/c", &[], 0), "cache /c: 0 entries, 0 bytes\n");
     }
 }

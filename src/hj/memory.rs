@@ -75,7 +75,8 @@ pub struct OverBudget {
     pub samples: u64,
 }
 
-/// A byte count for people: `1.5 GiB`, `512.0 MiB`, `17 bytes`.
+/// A byte count for people: `1.5 GiB`, `512.0 MiB`, `17 bytes` (binary units, as
+/// [`parse_bytes`] reads them). The only byte formatter of islc: every size it prints is this.
 pub fn human_bytes(b: u64) -> String {
     const UNITS: [&str; 5] = ["KiB", "MiB", "GiB", "TiB", "PiB"];
     if b < 1024 {

@@ -23,19 +23,9 @@ pub enum OutputError {
     NoSpace { dir: PathBuf, need: u64, free: u64 },
 }
 
-/// `4.2 GB`, `468 MB`, `12 kB`, `512 B` (decimal units).
-pub fn human_bytes(bytes: u64) -> String {
-    let b = bytes as f64;
-    if b >= 1e9 {
-        format!("{:.1} GB", b / 1e9)
-    } else if b >= 1e6 {
-        format!("{:.0} MB", b / 1e6)
-    } else if b >= 1e3 {
-        format!("{:.0} kB", b / 1e3)
-    } else {
-        format!("{bytes} B")
-    }
-}
+/// Byte counts for people: one formatter for the whole tool (binary units, as the size flags
+/// such as `--max-memory` read them).
+pub use crate::hj::memory::human_bytes;
 
 /// The bytes a results directory still needs for `planned` files (name, size), given the sizes
 /// of files already there that they replace: the new sizes, less what the replaced files free,

@@ -220,7 +220,7 @@ fn space_is_checked_before_writing() {
         }
         other => panic!("expected NoSpace, got {other:?}"),
     }
-    assert_eq!(human_bytes(4_200_000_000), "4.2 GB");
+    assert_eq!(human_bytes(4_200_000_000), "3.9 GiB");
 }
 
 #[test]
