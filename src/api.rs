@@ -118,15 +118,9 @@ impl VerifyRequest {
 
 /// An accuracy preset by its CLI name: `low`, `medium`, `high`, `very_high` (or `very-high`).
 pub fn parse_accuracy(s: &str) -> Result<Accuracy, ApiError> {
-    match s.to_ascii_lowercase().replace('-', "_").as_str() {
-        "low" => Ok(Accuracy::Low),
-        "medium" => Ok(Accuracy::Medium),
-        "high" => Ok(Accuracy::High),
-        "very_high" => Ok(Accuracy::VeryHigh),
-        _ => {
-            Err(ApiError::Usage(format!("unknown accuracy `{s}` (expected low, medium, high or very_high)")))
-        }
-    }
+    Accuracy::from_name(s).ok_or_else(|| {
+        ApiError::Usage(format!("unknown accuracy `{s}` (expected low, medium, high or very_high)"))
+    })
 }
 
 /// The outcome of [`verify_path`]: the report (as `report.json` holds it), the results

@@ -138,7 +138,7 @@ impl ScenarioArgs {
                 }
             }
         };
-        match Routes::new(&hir, accuracy(self.accuracy), cache) {
+        match Routes::new(&hir, self.accuracy.into(), cache) {
             Ok(r) => Ok((hir, r)),
             Err(ds) => {
                 print(&ds);
@@ -270,14 +270,4 @@ pub fn run(a: &ServeArgs) -> i32 {
     server.serve(manager);
     eprintln!("islc serve: stopped");
     super::EXIT_OK
-}
-
-fn accuracy(a: AccuracyArg) -> crate::hj::Accuracy {
-    use crate::hj::Accuracy;
-    match a {
-        AccuracyArg::Low => Accuracy::Low,
-        AccuracyArg::Medium => Accuracy::Medium,
-        AccuracyArg::High => Accuracy::High,
-        AccuracyArg::VeryHigh => Accuracy::VeryHigh,
-    }
 }

@@ -43,14 +43,12 @@ pub fn max_threads() -> usize {
 /// Largest `--grid-scale` factor (a scale of 100 already multiplies a 3-D grid by a million).
 pub const MAX_GRID_SCALE: f64 = 100.0;
 
-impl AccuracyArg {
-    fn get(self) -> Accuracy {
-        match self {
-            AccuracyArg::Low => Accuracy::Low,
-            AccuracyArg::Medium => Accuracy::Medium,
-            AccuracyArg::High => Accuracy::High,
-            AccuracyArg::VeryHigh => Accuracy::VeryHigh,
-        }
+/// clap's value (for help and completions) to the accuracy, through its one reader.
+impl From<AccuracyArg> for Accuracy {
+    fn from(a: AccuracyArg) -> Accuracy {
+        use clap::ValueEnum;
+        let name = a.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default();
+        Accuracy::from_name(&name).expect("invariant: every --accuracy value is an accuracy name")
     }
 }
 
@@ -267,7 +265,7 @@ pub fn run(a: &VerifyArgs) -> i32 {
         }
     };
     let opts = RunOptions {
-        accuracy: a.accuracy.get(),
+        accuracy: a.accuracy.into(),
         cache,
         out: Some(out_dir.clone()),
         input: a.file.display().to_string(),
@@ -431,3 +429,16 @@ fn refine(
 
 /// Node-count factor of `--refine`.
 const REFINE_FACTOR: f64 = 1.5;
+
+#[cfg(test)]
+mod tests {
+    use super::AccuracyArg;
+    use crate::hj::Accuracy;
+    use clap::ValueEnum;
+
+    #[test]
+    fn every_accuracy_flag_value_is_an_accuracy() {
+        let read: Vec<Accuracy> = AccuracyArg::value_variants().iter().map(|&a| a.into()).collect();
+        assert_eq!(read, Accuracy::ALL);
+    }
+}

@@ -30,7 +30,11 @@ impl Accuracy {
         }
     }
 
+    /// The one reader of accuracy names (the CLI, the Python package and the API all come
+    /// here): a [`name`](Self::name), in any case, with `-` for `_` (`very-high`, as the CLI
+    /// spells it).
     pub fn from_name(s: &str) -> Option<Accuracy> {
+        let s = s.trim().to_ascii_lowercase().replace('-', "_");
         Accuracy::ALL.into_iter().find(|a| a.name() == s)
     }
 }
@@ -162,5 +166,20 @@ impl SolverSettings {
             return Err(SolveError::CflOutOfRange { cfl: self.cfl });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Accuracy;
+
+    #[test]
+    fn accuracy_names_are_read_in_one_place_whatever_their_spelling() {
+        for a in Accuracy::ALL {
+            assert_eq!(Accuracy::from_name(a.name()), Some(a));
+        }
+        assert_eq!(Accuracy::from_name("very-high"), Some(Accuracy::VeryHigh));
+        assert_eq!(Accuracy::from_name(" High "), Some(Accuracy::High));
+        assert_eq!(Accuracy::from_name("ultra"), None);
     }
 }
