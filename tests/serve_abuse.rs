@@ -169,7 +169,8 @@ fn sigterm_stops_the_manager_cleanly_and_loses_no_reservation() {
     assert_eq!(code, 200, "{a}");
     let admitted = a["admitted"] == Value::Bool(true);
     let pid = s.child.id().to_string();
-    let kill = Command::new("kill").args(["-TERM", &pid]).status().expect("kill runs");
+    // The shell's own `kill` (a fresh machine may have no /bin/kill).
+    let kill = Command::new("sh").arg("-c").arg(format!("kill -TERM {pid}")).status().expect("sh runs");
     assert!(kill.success());
     let t = Instant::now();
     let status = loop {
