@@ -28,7 +28,11 @@ fn arg(name: &str) -> Option<String> {
 }
 
 fn check_time(n: usize, conflict: bool) -> Duration {
-    let src = frontend_common::many_vehicles(n, conflict);
+    time_check_and_plan(frontend_common::many_vehicles(n, conflict), n)
+}
+
+/// Check and plan `src`, a file of `n` vehicles: the seconds it took.
+fn time_check_and_plan(src: String, n: usize) -> Duration {
     let start = Instant::now();
     let mut map = SourceMap::new();
     let id = map.add("many.isl", src, false);
@@ -56,15 +60,7 @@ fn shared_vehicles(n: usize) -> String {
 }
 
 fn check_shared_time(n: usize) -> Duration {
-    let src = shared_vehicles(n);
-    let start = Instant::now();
-    let mut map = SourceMap::new();
-    let id = map.add("shared.isl", src, false);
-    let (hir, diags) = check_source(&mut map, id, &NoLoader);
-    assert!(!diags.has_errors());
-    let a = islc::opt::analyze(&hir.expect("checks"), "default").expect("default pipeline");
-    assert_eq!(a.plan.vehicles.len(), n);
-    start.elapsed()
+    time_check_and_plan(shared_vehicles(n), n)
 }
 
 /// One `islc check` of an example as the command line runs it (the file read, the standard

@@ -81,6 +81,18 @@ fn get(addr: SocketAddr, path: &str) -> (u16, Value) {
     exchange(addr, "GET", path, "")
 }
 
+/// `/health` asked every 50 ms until it answers `status` or `within` passes: the last answer.
+fn health_until(addr: SocketAddr, status: u16, within: Duration) -> (u16, Value) {
+    let t = Instant::now();
+    loop {
+        let answer = get(addr, "/health");
+        if answer.0 == status || t.elapsed() >= within {
+            return answer;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 fn metric(addr: SocketAddr, name: &str) -> f64 {
     let Ok(mut s) = TcpStream::connect(addr) else { return f64::NAN };
     let _ = s.set_read_timeout(Some(Duration::from_secs(10)));
@@ -110,15 +122,7 @@ fn a_flood_past_the_descriptor_limit_is_survived_and_health_answers_after_it() {
     );
     std::thread::sleep(Duration::from_millis(500));
     drop(flood);
-    let t = Instant::now();
-    let mut last = (0, Value::Null);
-    while t.elapsed() < Duration::from_secs(30) {
-        last = get(s.addr, "/health");
-        if last.0 == 200 {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    let last = health_until(s.addr, 200, Duration::from_secs(30));
     assert_eq!(last.0, 200, "`/health` after the flood: {last:?}");
     let errors = metric(s.addr, "islc_http_accept_errors_total");
     assert!(errors >= 1.0, "accepts failed and were retried: islc_http_accept_errors_total = {errors}");
@@ -140,22 +144,11 @@ fn past_the_default_connection_limit_a_client_is_told_busy() {
     assert!(stderr.contains("at most 32 connections at once"), "{stderr}");
     let held: Vec<TcpStream> = (0..32).filter_map(|_| TcpStream::connect(s.addr).ok()).collect();
     assert_eq!(held.len(), 32);
-    let t = Instant::now();
-    let mut answer = (0, Value::Null);
-    while t.elapsed() < Duration::from_secs(10) {
-        answer = get(s.addr, "/health");
-        if answer.0 == 503 {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let answer = health_until(s.addr, 503, Duration::from_secs(10));
     assert_eq!((answer.0, &answer.1["error"]["code"]), (503, &Value::from("busy")), "{answer:?}");
     drop(held);
-    let t = Instant::now();
-    while get(s.addr, "/health").0 != 200 {
-        assert!(t.elapsed() < Duration::from_secs(10), "`/health` once the held connections close");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let after = health_until(s.addr, 200, Duration::from_secs(10));
+    assert_eq!(after.0, 200, "`/health` once the held connections close: {after:?}");
 }
 
 /// SIGTERM: the queue is answered, the process ends with 0 and says so, and its reservations

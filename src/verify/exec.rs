@@ -231,6 +231,10 @@ impl Exec<'_> {
     }
 
     pub(super) fn solve(&mut self, s: SolveSpec<'_>) -> Result<(ArrayD<f32>, f64), VerifyError> {
+        // Every pass comes here: an embedder's stop is honoured before any of its work.
+        if self.progress.interrupted() {
+            return Err(VerifyError::Interrupted);
+        }
         let err = |source| VerifyError::Solve {
             vehicle: s.vehicle.to_string(),
             pass: s.kind,
@@ -252,9 +256,6 @@ impl Exec<'_> {
                 Problem::ReachAvoid { target: tf(target), constraint: tf(s.constraint), terminal }
             }
         };
-        if self.progress.interrupted() {
-            return Err(VerifyError::Interrupted);
-        }
         let mut pp = self.progress.pass(s.vehicle, s.kind, s.samples);
         let started = Instant::now();
         let tube = {

@@ -126,20 +126,18 @@ impl Progress {
     /// `elapsed` since the run began, and what is left at this run's pace so far. One line, in
     /// both `Lines` and `Bars` mode.
     pub fn overall(&self, vehicle: &str, vehicles: [usize; 2], done: usize, total: usize, elapsed: Duration) {
-        let Some(line) = overall_line(vehicle, vehicles, done, total, elapsed) else { return };
-        match self.mode {
-            ProgressMode::Quiet => {}
-            ProgressMode::Lines => write_line(&self.sink, &line),
-            ProgressMode::Bars => {
-                let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
-                bar.println(line);
-            }
+        if let Some(line) = overall_line(vehicle, vehicles, done, total, elapsed) {
+            self.say(line);
         }
     }
 
     /// Reports a pass that was not run because its result came from the offline cache.
     pub fn cached(&self, vehicle: &str, kind: PassKind, load_time: Duration) {
-        let line = format!("{vehicle} {kind}: from cache in {:.2} s", load_time.as_secs_f64());
+        self.say(format!("{vehicle} {kind}: from cache in {:.2} s", load_time.as_secs_f64()));
+    }
+
+    /// One line outside the bars: to the sink in `Lines` mode, above the bars in `Bars` mode.
+    fn say(&self, line: String) {
         match self.mode {
             ProgressMode::Quiet => {}
             ProgressMode::Lines => write_line(&self.sink, &line),
