@@ -26,9 +26,11 @@ use crate::sim::joint::{
     Controller, JointSettings, JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario,
     summarize,
 };
+use crate::sim::lookahead::Lookahead;
 use crate::sim::{Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate};
 use crate::source::SourceMap;
 use crate::verify::output::TubeKind;
+use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// Some trajectory fails (as `islc verify`'s "infeasible").
@@ -59,6 +61,13 @@ pub enum SimFormat {
 /// Most initial states `--samples` accepts (each is a closed-loop simulation; the sampler tries
 /// 20,000 candidates per state).
 pub const MAX_SAMPLES: usize = 100_000;
+
+fn parse_lookahead(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if n <= 200 => Ok(n),
+        _ => Err("give a whole number from 0 to 200".to_string()),
+    }
+}
 
 fn parse_samples(s: &str) -> Result<usize, String> {
     match s.trim().parse::<usize>() {
@@ -95,9 +104,17 @@ pub struct SimulateArgs {
     /// footprints (joint only)
     #[arg(long, requires = "joint")]
     pub adversarial: bool,
-    /// RK4 steps per output sample
+    /// RK4 steps per output sample; one RK4 step is one control period (the input is held
+    /// over it)
     #[arg(long, default_value_t = 20)]
     pub substeps: usize,
+    /// Control periods the controller looks ahead before it picks the input to hold (0: the
+    /// tube's bang-bang input, without lookahead)
+    #[arg(long, default_value_t = Lookahead::default().steps, value_parser = parse_lookahead)]
+    pub lookahead: usize,
+    /// Control periods over which each candidate input, held, must keep the vehicle's rules
+    #[arg(long, default_value_t = Lookahead::default().safety, value_parser = parse_lookahead)]
+    pub safety_horizon: usize,
     /// Trajectory file [default: DIR/<vehicle>.trajectories.json, DIR/joint.trajectories.json]
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -178,6 +195,14 @@ fn print_pretty(value: &impl serde::Serialize) -> Result<(), Box<Diagnostic>> {
     Ok(())
 }
 
+fn sim_settings(a: &SimulateArgs) -> SimSettings {
+    SimSettings {
+        substeps: a.substeps.max(1),
+        lookahead: Lookahead { steps: a.lookahead, safety: a.safety_horizon, ..Lookahead::default() },
+        ..SimSettings::default()
+    }
+}
+
 fn run_vehicle(a: &SimulateArgs, vehicle: &str) -> Result<i32, Box<Diagnostic>> {
     let res = load_vehicle(&a.dir, vehicle, TubeKind::Satisfaction)?;
     let spec = Spec::of(&res.hir, res.vehicle)?;
@@ -192,9 +217,9 @@ fn run_vehicle(a: &SimulateArgs, vehicle: &str) -> Result<i32, Box<Diagnostic>> 
     let mut rng = Rng::new(a.seed);
     let starts =
         sample_initial(&res.tube, &entry, departure, origin, a.samples, &mut rng, a.samples.max(1) * 20_000);
-    let settings = SimSettings { substeps: a.substeps.max(1), ..SimSettings::default() };
+    let settings = sim_settings(a);
     let trajectories: Vec<Trajectory> = starts
-        .iter()
+        .par_iter()
         .map(|(t0, z0)| simulate(&res.model, &res.tube, &spec, danger.as_ref(), *t0, z0, settings))
         .collect();
     let satisfied = trajectories.iter().filter(|t| t.satisfied).count();
@@ -325,9 +350,24 @@ fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
                 ),
                 None => None,
             },
+            slack: None,
         });
     }
+    // The slack of each vehicle: the least grid + sampling margins of the vehicles below it.
+    let report = read_report_margins(dir, &manifest.vehicles);
+    for i in 0..out.len() {
+        out[i].slack = crate::sim::joint::slack_below(&report[i + 1..]);
+    }
     Ok((out, clearance))
+}
+
+/// Per vehicle (in `names`' order): the margins its report gives.
+fn read_report_margins(dir: &Path, names: &[String]) -> Vec<Option<crate::verify::output::Margins>> {
+    let report = crate::results_guard::read_report(dir).ok();
+    names
+        .iter()
+        .map(|n| report.as_ref().and_then(|r| r.vehicles.iter().find(|v| &v.name == n)).and_then(|v| v.margins))
+        .collect()
 }
 
 /// Seconds without float noise (`8.200000000000001` → `8.2`).
@@ -348,13 +388,14 @@ fn run_joint(a: &SimulateArgs) -> Result<i32, Box<Diagnostic>> {
     let mut rng = Rng::new(a.seed);
     let starts = draw_starts(&vehicles, a.samples, &mut rng, a.samples.max(1) * 20_000);
     let n = starts.iter().map(|s| s.1.len()).min().unwrap_or(0);
-    let settings = SimSettings { substeps: a.substeps.max(1), ..SimSettings::default() };
+    let settings = sim_settings(a);
     let sets: Vec<StartSet> = starts.iter().map(|s| s.0).collect();
     if a.adversarial {
         return run_adversarial(a, &vehicles, clearance, &starts, n, settings);
     }
     let js = JointSettings { clearance, controller, sim: settings };
     let scenarios: Vec<Scenario> = (0..n)
+        .into_par_iter()
         .map(|k| {
             let s: Vec<(f64, Vec<f64>)> = starts.iter().map(|v| v.1[k].clone()).collect();
             run_scenario(&vehicles, &sets, &s, k, js)
@@ -514,6 +555,26 @@ fn print_joint(vehicles: &[JointVehicle], s: &JointSummary, out: &Path) {
             vs.in_corridor,
             fmt_opt(vs.worst_corridor_margin, 4),
         );
+        if let Some(kept) = vs.kept_reservation {
+            let worst = match (vs.worst_excursion, vs.worst_excursion_scenario) {
+                (Some(e), Some(k)) => format!("{e:.4} m (scenario {k})"),
+                _ => "none".into(),
+            };
+            let late = if vs.after_reservation > 0 {
+                format!(", {} still on the road when its cells end", vs.after_reservation)
+            } else {
+                String::new()
+            };
+            match vs.slack {
+                Some(slack) => println!(
+                    "    reservation: {kept}/{} keep it (within its slack of {slack:.4} m of its corridor cells), worst excursion {worst}{late}",
+                    s.sampled
+                ),
+                None => println!(
+                    "    reservation: worst excursion from its corridor cells {worst}{late} (no vehicle below it relies on them)"
+                ),
+            }
+        }
         for f in vs.failures.iter().take(5) {
             println!("    scenario {}: {}", f.scenario, f.reason);
         }

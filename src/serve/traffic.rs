@@ -306,6 +306,7 @@ fn replay(
             position,
             footprint: v.footprint,
             cells_xy: Some((*cells).clone()),
+            slack: None,
         });
         origins.push(t0);
         active.push(Reservation {

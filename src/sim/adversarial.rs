@@ -35,9 +35,51 @@ use serde::Serialize;
 #[derive(Clone, Debug)]
 pub struct Marks {
     marked: Array3<bool>,
+    /// The position axes of the state.
+    pub position: [usize; 2],
     lo: [f64; 2],
     h: [f64; 2],
     step: f64,
+}
+
+#[cfg(test)]
+mod marks_tests {
+    use super::*;
+    use crate::hj::Grid;
+    use crate::model::{GridAxis, GridSpec};
+    use ndarray::{ArrayD, IxDyn};
+
+    #[test]
+    fn the_excursion_is_the_distance_to_the_marked_cells_of_the_interval() {
+        // A 1 m spaced 6 × 4 plane, 3 samples 1 s apart; sample 0 marks the cell [1, 2] × [1, 2]
+        // (its four corners), sample 1 the cell [3, 4] × [1, 2], sample 2 nothing.
+        let grid = Grid::new(&GridSpec {
+            axes: vec![
+                GridAxis { lo: 0.0, hi: 5.0, n: 6, periodic: false },
+                GridAxis { lo: 0.0, hi: 3.0, n: 4, periodic: false },
+            ],
+        })
+        .expect("valid");
+        let tube = ValueTube::new(grid, ArrayD::zeros(IxDyn(&[3, 6, 4])), vec![0.0, 1.0, 2.0]).expect("shape");
+        let mut cells = Array3::from_elem((3, 6, 4), 1.0f32);
+        for (i, j) in [(1, 1), (2, 1), (1, 2), (2, 2)] {
+            cells[[0, i, j]] = -1.0;
+            cells[[1, i + 2, j]] = -1.0;
+        }
+        let m = Marks::from_xy(&cells, &tube, [0, 1]);
+        assert_eq!(m.distance(0, [1.5, 1.5]), 0.0);
+        assert!((m.distance(0, [0.0, 1.5]) - 1.0).abs() < 1e-12);
+        assert!((m.distance(0, [3.0, 3.0]) - 2f64.sqrt()).abs() < 1e-12, "to the corner (2, 2)");
+        // A marked node alone is no cell: (3, 1)–(4, 2) is marked at sample 1 only.
+        assert!((m.distance(0, [3.5, 1.5]) - 1.5).abs() < 1e-12);
+        // Between samples 0 and 1 both cells count; at sample 0 only its own.
+        assert_eq!(m.excursion(0.5, [3.5, 1.5]), 0.0);
+        assert!((m.excursion(0.0, [3.5, 1.5]) - 1.5).abs() < 1e-12);
+        // After the last marked sample the reservation has ended.
+        assert_eq!(m.excursion(1.5, [3.5, 1.5]), 0.0);
+        assert_eq!(m.excursion(2.0, [3.5, 1.5]), f64::INFINITY);
+        assert_eq!(m.excursion(7.0, [3.5, 1.5]), f64::INFINITY);
+    }
 }
 
 impl Marks {
@@ -69,6 +111,7 @@ impl Marks {
         let step = if n > 1 { (corridor.times[n - 1] - corridor.times[0]) / (n - 1) as f64 } else { 1.0 };
         Marks {
             marked,
+            position,
             lo: [axes[position[0]].lo, axes[position[1]].lo],
             h: [corridor.grid.spacing[position[0]], corridor.grid.spacing[position[1]]],
             step,
@@ -101,6 +144,47 @@ impl Marks {
         cells(qx, nx)
             .iter()
             .any(|&i| cells(qy, ny).iter().any(|&j| m(i, j) && m(i + 1, j) && m(i, j + 1) && m(i + 1, j + 1)))
+    }
+
+    /// The distance from position `p` to the x–y cells all of whose corners are marked at
+    /// output sample `k` (0 inside one; `+∞` when none is).
+    pub fn distance(&self, k: usize, p: [f64; 2]) -> f64 {
+        if self.covers(k, p) {
+            return 0.0;
+        }
+        let (samples, nx, ny) = self.marked.dim();
+        if k >= samples {
+            return f64::INFINITY;
+        }
+        let m = |i: usize, j: usize| self.marked[[k, i, j]];
+        let gap = |q: f64, lo: f64, hi: f64| if q < lo { lo - q } else if q > hi { q - hi } else { 0.0 };
+        let mut best = f64::INFINITY;
+        for i in 0..nx.saturating_sub(1) {
+            let x0 = self.lo[0] + i as f64 * self.h[0];
+            let dx = gap(p[0], x0, x0 + self.h[0]);
+            if dx >= best {
+                continue;
+            }
+            for j in 0..ny.saturating_sub(1) {
+                if m(i, j) && m(i + 1, j) && m(i, j + 1) && m(i + 1, j + 1) {
+                    let y0 = self.lo[1] + j as f64 * self.h[1];
+                    best = best.min(dx.hypot(gap(p[1], y0, y0 + self.h[1])));
+                }
+            }
+        }
+        best
+    }
+
+    /// How far position `p` at time `t` is outside what the lower vehicles' danger sets cover
+    /// for the sample interval `[t_k, t_{k+1}]` containing `t`: its distance to the marked cells
+    /// of samples `k` and `k + 1` together (`+∞` when neither has one: the reservation has
+    /// ended).
+    pub fn excursion(&self, t: f64, p: [f64; 2]) -> f64 {
+        let q = (t / self.step).max(0.0);
+        let k = (q + 1e-9).floor() as usize;
+        let at_sample = (q - q.round()).abs() < 1e-9;
+        let d = self.distance(k, p);
+        if at_sample || d == 0.0 { d } else { d.min(self.distance(k + 1, p)) }
     }
 
     /// The output sample at time `t`, when `t` is one.

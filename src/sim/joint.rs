@@ -36,7 +36,7 @@
 //! - **Verdict**: a scenario passes iff every vehicle satisfies its own specification (as
 //!   `islc simulate --vehicle` checks it) and every pair stays separated.
 
-use super::{Danger, Rng, SimSettings, Spec, Trajectory, simulate};
+use super::{Danger, Drive, Rng, SimSettings, Spec, Trajectory, simulate_with};
 use crate::control::ValueTube;
 use crate::model::{Model, SetExpr};
 use serde::Serialize;
@@ -60,6 +60,16 @@ pub struct JointVehicle {
     pub footprint: f64,
     /// Its corridor's x–y cells `[n_times, n_x, n_y]` (`V.corridor_cells_xy.npy`), when saved.
     pub cells_xy: Option<ndarray::Array3<f32>>,
+    /// How far (metres) it may leave its corridor cells before a lower vehicle's margins no
+    /// longer cover it: the grid and sampling terms of the lower vehicles' margins (the least of
+    /// them); `None` when no vehicle is below it.
+    pub slack: Option<f64>,
+}
+
+/// The slack a vehicle's lower vehicles keep for it: the least `grid + sampling` of their
+/// margins (`None` when none has margins).
+pub fn slack_below(lower: &[Option<crate::verify::output::Margins>]) -> Option<f64> {
+    lower.iter().flatten().map(|m| m.grid + m.sampling).reduce(f64::min)
 }
 
 /// A vehicle's part of a scenario.
@@ -78,6 +88,15 @@ pub struct JointTrajectory {
     /// Whether the exit was reached inside the arrival window (`None`: not reached, or no
     /// arrival window in the report).
     pub in_arrival_window: Option<bool>,
+    /// The largest distance (metres) from its position to its corridor's x–y cells of the
+    /// sample interval it is in ([`crate::sim::adversarial::Marks::excursion`]), over its scene
+    /// interval; `None` without saved cells or when it was still in the scene after its
+    /// reservation ended (then `after_reservation`).
+    pub excursion: Option<f64>,
+    /// When that largest distance was attained.
+    pub excursion_at: Option<f64>,
+    /// Whether it was still in the scene when its corridor cells had ended.
+    pub after_reservation: bool,
     pub trajectory: Trajectory,
 }
 
@@ -272,11 +291,23 @@ pub fn simulate_vehicle(
     settings: SimSettings,
 ) -> JointTrajectory {
     let settings = SimSettings { record_every: 1, ..settings };
-    let tube = match (controller, set) {
-        (Controller::Corridor, StartSet::Corridor) => &v.corridor,
-        _ => &v.satisfaction,
+    // The corridor controller drives by the satisfaction tube (smooth where the corridor tube
+    // is a few nodes thin) and keeps the reservation, the corridor's x–y cells, as a rule;
+    // without saved cells it drives by the corridor tube itself, and by the satisfaction tube
+    // once the corridor has ended.
+    let reservation = v.cells_xy.as_ref().map(|c| super::adversarial::Marks::from_xy(c, &v.corridor, v.position));
+    let drive = match (controller, set, &reservation) {
+        (Controller::Corridor, StartSet::Corridor, Some(r)) => {
+            Drive { tube: &v.satisfaction, then: None, reservation: Some(r) }
+        }
+        (Controller::Corridor, StartSet::Corridor, None) => Drive {
+            tube: &v.corridor,
+            then: v.arrival.map(|[_, hi]| (&v.satisfaction, hi)),
+            reservation: None,
+        },
+        _ => Drive { tube: &v.satisfaction, then: None, reservation: None },
     };
-    let mut tr = simulate(&v.model, tube, &v.spec, v.danger.as_ref(), t0, z0, settings);
+    let mut tr = simulate_with(&v.model, drive, &v.spec, v.danger.as_ref(), t0, z0, settings);
     tr.value0 = v.satisfaction.value(z0, t0);
     let mut margin = f64::INFINITY;
     let mut left = None;
@@ -293,6 +324,23 @@ pub fn simulate_vehicle(
         (Some(t), Some([lo, hi])) => Some(t >= lo - 1e-9 && t <= hi + 1e-9),
         _ => None,
     };
+    let (mut excursion, mut excursion_at, mut after_reservation) = (None, None, false);
+    if let Some(marks) = &reservation {
+        let mut worst = (0.0f64, tr.t.first().copied().unwrap_or(t0));
+        for (t, z) in tr.t.iter().zip(&tr.z) {
+            let e = marks.excursion(*t, [z[v.position[0]], z[v.position[1]]]);
+            if e == f64::INFINITY {
+                after_reservation = true;
+                break;
+            }
+            if e > worst.0 {
+                worst = (e, *t);
+            }
+        }
+        if !after_reservation {
+            (excursion, excursion_at) = (Some(worst.0), Some(worst.1));
+        }
+    }
     JointTrajectory {
         vehicle: v.name.clone(),
         corridor0: v.corridor.value(z0, t0),
@@ -300,6 +348,9 @@ pub fn simulate_vehicle(
         corridor_margin: margin,
         left_corridor_at: left,
         in_arrival_window,
+        excursion,
+        excursion_at,
+        after_reservation,
         trajectory: tr,
     }
 }
@@ -375,6 +426,17 @@ pub struct VehicleSummary {
     pub worst_corridor_margin: Option<f64>,
     /// Scenarios in which it reached its exit inside its arrival window (`None`: no window).
     pub in_arrival_window: Option<usize>,
+    /// Its largest excursion from its corridor cells over the scenarios where it left the
+    /// scene before its cells ended (metres; `None` without saved cells), and the scenario.
+    pub worst_excursion: Option<f64>,
+    pub worst_excursion_scenario: Option<usize>,
+    /// Scenarios in which it was still in the scene when its corridor cells had ended.
+    pub after_reservation: usize,
+    /// The slack its lower vehicles keep for it (`None`: no vehicle below it).
+    pub slack: Option<f64>,
+    /// Scenarios in which it kept its reservation: never farther from its cells than the slack
+    /// (0 without lower vehicles) and out of the scene before its cells ended.
+    pub kept_reservation: Option<usize>,
     /// Its specification failures (every one, in scenario order).
     pub failures: Vec<VehicleFailure>,
 }
@@ -442,6 +504,10 @@ pub fn summarize(
         .map(|(i, v)| {
             let runs: Vec<(usize, &JointTrajectory)> =
                 scenarios.iter().map(|s| (s.index, &s.vehicles[i])).collect();
+            let worst_excursion = runs
+                .iter()
+                .filter_map(|r| r.1.excursion.map(|e| (e, r.0)))
+                .max_by(|a, b| a.0.total_cmp(&b.0));
             VehicleSummary {
                 vehicle: v.name.clone(),
                 start_set: starts.get(i).map_or(StartSet::Corridor, |s| s.0),
@@ -453,6 +519,16 @@ pub fn summarize(
                 in_arrival_window: v
                     .arrival
                     .map(|_| runs.iter().filter(|r| r.1.in_arrival_window == Some(true)).count()),
+                worst_excursion: worst_excursion.map(|w| w.0),
+                worst_excursion_scenario: worst_excursion.map(|w| w.1),
+                after_reservation: runs.iter().filter(|r| r.1.after_reservation).count(),
+                slack: v.slack,
+                kept_reservation: v.cells_xy.as_ref().map(|_| {
+                    let slack = v.slack.unwrap_or(0.0);
+                    runs.iter()
+                        .filter(|r| !r.1.after_reservation && r.1.excursion.is_some_and(|e| e <= slack + 1e-9))
+                        .count()
+                }),
                 failures: runs
                     .iter()
                     .filter(|r| !r.1.trajectory.satisfied)
@@ -593,6 +669,7 @@ mod tests {
             position: [0, 1],
             footprint: 0.0,
             cells_xy: None,
+            slack: None,
         }
     }
 

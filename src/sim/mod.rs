@@ -10,9 +10,10 @@
 //!   ([`Origin::Infeasible`], to show that such starts are flagged). Rejection sampling with a
 //!   deterministic generator (SplitMix64, `--seed`).
 //! - **Dynamics**: the model's `ż = f(z) + G(z)u + H(z)w`, classic RK4 with `dt = step / 20`, the
-//!   input held over each RK4 step (zero-order hold) and re-evaluated from the tube at the start
-//!   of every step ([`crate::control::optimal_input`]); disturbances at the midpoint of their
-//!   box. Periodic states wrap; when the model declares its position axes, every other bounded
+//!   input held over each RK4 step (zero-order hold: one step is one control period) and chosen
+//!   at the start of every step by looking ahead on the tube and the rules ([`lookahead`]; with
+//!   [`lookahead::Lookahead::BANG_BANG`], the tube's bang-bang input
+//!   [`crate::control::optimal_input`]); disturbances at the midpoint of their box. Periodic states wrap; when the model declares its position axes, every other bounded
 //!   state (steering angle, speed) saturates at the grid's bounds, as a physical limit would
 //!   (the grid is the only bound the model gives them); leaving the grid in position fails.
 //! - **Check** ([`Spec`]): the spec must be a conjunction of `always A` (constraint), `always not
@@ -31,9 +32,10 @@
 
 pub mod adversarial;
 pub mod joint;
+pub mod lookahead;
 
 use crate::check::hir::{Formula, FormulaKind, Hir, Interval};
-use crate::control::{ValueTube, eval_dynamics, optimal_input};
+use crate::control::{ValueTube, eval_dynamics};
 use crate::diagnostic::{Code, Diagnostic};
 use crate::hj::{Grid, interpolate, surface};
 use crate::model::{Model, SetExpr};
@@ -292,7 +294,8 @@ pub struct Trajectory {
     pub u: Vec<Vec<f64>>,
 }
 
-/// The danger x–y tube of the vehicle: `[n_times, n_x, n_y]` over the position axes.
+/// An x–y tube over the position axes, `[n_times, n_x, n_y]`: the danger of the vehicle (the
+/// higher corridors, inflated), or its own reservation (its corridor's x–y cells).
 #[derive(Clone, Debug)]
 pub struct Danger {
     pub grid: Grid,
@@ -319,14 +322,17 @@ impl Danger {
 /// Settings of [`simulate`].
 #[derive(Clone, Copy, Debug)]
 pub struct SimSettings {
-    /// RK4 steps per output sample.
+    /// RK4 steps per output sample (one RK4 step is one control period: the input is held
+    /// over it).
     pub substeps: usize,
     pub record_every: usize,
+    /// How the held input is chosen ([`lookahead`]).
+    pub lookahead: lookahead::Lookahead,
 }
 
 impl Default for SimSettings {
     fn default() -> Self {
-        SimSettings { substeps: 20, record_every: 5 }
+        SimSettings { substeps: 20, record_every: 5, lookahead: lookahead::Lookahead::default() }
     }
 }
 
@@ -352,7 +358,7 @@ pub(crate) fn wrap_state(model: &Model, grid: &Grid, z: &mut [f64]) {
     }
 }
 
-/// Simulate from `(t0, z0)` under the tube's optimal controller and check `spec`.
+/// Simulate from `(t0, z0)` under the tube's controller and check `spec`.
 pub fn simulate(
     model: &Model,
     tube: &ValueTube,
@@ -362,6 +368,30 @@ pub fn simulate(
     z0: &[f64],
     settings: SimSettings,
 ) -> Trajectory {
+    simulate_with(model, Drive { tube, then: None, reservation: None }, spec, danger, t0, z0, settings)
+}
+
+/// What drives a simulated vehicle.
+#[derive(Clone, Copy, Debug)]
+pub struct Drive<'a> {
+    pub tube: &'a ValueTube,
+    /// The tube that drives it after the given time.
+    pub then: Option<(&'a ValueTube, f64)>,
+    /// The reservation it keeps (see [`lookahead::Guard`]).
+    pub reservation: Option<&'a adversarial::Marks>,
+}
+
+/// [`simulate`] driven as `drive` says.
+pub fn simulate_with(
+    model: &Model,
+    drive: Drive<'_>,
+    spec: &Spec,
+    danger: Option<&Danger>,
+    t0: f64,
+    z0: &[f64],
+    settings: SimSettings,
+) -> Trajectory {
+    let Drive { tube, then, reservation } = drive;
     let grid = &tube.grid;
     let big = grid.big();
     let n = tube.times.len();
@@ -372,6 +402,16 @@ pub fn simulate(
     let g_hi = g_hi.min(horizon);
     let w: Vec<f64> = model.disturbances.iter().map(|w| 0.5 * (w.lo + w.hi)).collect();
     let wrap = |z: &mut Vec<f64>| wrap_state(model, grid, z);
+    let guard = lookahead::Guard {
+        model,
+        tube,
+        then,
+        constraints: &spec.constraints,
+        danger: danger.filter(|_| spec.avoid_danger),
+        reservation,
+        goal: Some((&spec.goal, [g_lo, g_hi])),
+        disturbance: &w,
+    };
     let mut tr = Trajectory {
         t0,
         z0: z0.to_vec(),
@@ -450,13 +490,13 @@ pub fn simulate(
             fail(&mut tr, "does not reach the goal in time".into(), best_goal);
             break;
         }
-        let u = optimal_input(model, tube, &z, t);
+        let h = dt.min(g_hi - t);
+        let u = guard.input(&z, t, h, settings.lookahead);
         if k.is_multiple_of(settings.record_every.max(1)) {
             tr.t.push(t);
             tr.z.push(z.clone());
             tr.u.push(u.clone());
         }
-        let h = dt.min(g_hi - t);
         z = rk4(model, &z, &u, &w, h);
         wrap(&mut z);
         t += h;
