@@ -351,12 +351,14 @@ fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
                 None => None,
             },
             slack: None,
+            margins: None,
         });
     }
     // The slack of each vehicle: the least grid + sampling margins of the vehicles below it.
     let report = read_report_margins(dir, &manifest.vehicles);
     for i in 0..out.len() {
         out[i].slack = crate::sim::joint::slack_below(&report[i + 1..]);
+        out[i].margins = report[i];
     }
     Ok((out, clearance))
 }
@@ -366,7 +368,9 @@ fn read_report_margins(dir: &Path, names: &[String]) -> Vec<Option<crate::verify
     let report = crate::results_guard::read_report(dir).ok();
     names
         .iter()
-        .map(|n| report.as_ref().and_then(|r| r.vehicles.iter().find(|v| &v.name == n)).and_then(|v| v.margins))
+        .map(|n| {
+            report.as_ref().and_then(|r| r.vehicles.iter().find(|v| &v.name == n)).and_then(|v| v.margins)
+        })
         .collect()
 }
 

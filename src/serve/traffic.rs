@@ -307,6 +307,7 @@ fn replay(
             footprint: v.footprint,
             cells_xy: Some((*cells).clone()),
             slack: None,
+            margins: None,
         });
         origins.push(t0);
         active.push(Reservation {
@@ -358,7 +359,7 @@ fn adversarial(
                     }
                     tr
                 } else {
-                    simulate_vehicle(v, (set, *t0, z0), Controller::Satisfaction, settings).trajectory
+                    simulate_vehicle(v, (set, *t0, z0), Controller::Satisfaction, settings, None).trajectory
                 };
                 let mut track = Track::of(&tr, v.position);
                 track.t.iter_mut().for_each(|t| *t += origins[i]);

@@ -60,7 +60,8 @@ mod marks_tests {
             ],
         })
         .expect("valid");
-        let tube = ValueTube::new(grid, ArrayD::zeros(IxDyn(&[3, 6, 4])), vec![0.0, 1.0, 2.0]).expect("shape");
+        let tube =
+            ValueTube::new(grid, ArrayD::zeros(IxDyn(&[3, 6, 4])), vec![0.0, 1.0, 2.0]).expect("shape");
         let mut cells = Array3::from_elem((3, 6, 4), 1.0f32);
         for (i, j) in [(1, 1), (2, 1), (1, 2), (2, 2)] {
             cells[[0, i, j]] = -1.0;
@@ -157,7 +158,15 @@ impl Marks {
             return f64::INFINITY;
         }
         let m = |i: usize, j: usize| self.marked[[k, i, j]];
-        let gap = |q: f64, lo: f64, hi: f64| if q < lo { lo - q } else if q > hi { q - hi } else { 0.0 };
+        let gap = |q: f64, lo: f64, hi: f64| {
+            if q < lo {
+                lo - q
+            } else if q > hi {
+                q - hi
+            } else {
+                0.0
+            }
+        };
         let mut best = f64::INFINITY;
         for i in 0..nx.saturating_sub(1) {
             let x0 = self.lo[0] + i as f64 * self.h[0];
@@ -351,7 +360,7 @@ pub fn run_adversarial(
             tr
         } else {
             let settings = SimSettings { record_every: 1, ..settings };
-            simulate_vehicle(v, (sets[i], *t0, z0), super::joint::Controller::Satisfaction, settings)
+            simulate_vehicle(v, (sets[i], *t0, z0), super::joint::Controller::Satisfaction, settings, None)
                 .trajectory
         };
         tracks.push((v.name.as_str(), Track::of(&tr, v.position), v.footprint));

@@ -64,12 +64,30 @@ pub struct JointVehicle {
     /// longer cover it: the grid and sampling terms of the lower vehicles' margins (the least of
     /// them); `None` when no vehicle is below it.
     pub slack: Option<f64>,
+    /// Its margins to the vehicles above it (`report.json`), when it has any.
+    pub margins: Option<crate::verify::output::Margins>,
 }
 
 /// The slack a vehicle's lower vehicles keep for it: the least `grid + sampling` of their
 /// margins (`None` when none has margins).
 pub fn slack_below(lower: &[Option<crate::verify::output::Margins>]) -> Option<f64> {
     lower.iter().flatten().map(|m| m.grid + m.sampling).reduce(f64::min)
+}
+
+impl JointVehicle {
+    /// Its corridor's x–y cells as an x–y tube (`≤ 0` at the marked nodes), when saved.
+    pub fn reserved_xy(&self) -> Option<Danger> {
+        let cells = self.cells_xy.as_ref()?;
+        let g = &self.corridor.grid;
+        let axes = vec![g.axes[self.position[0]].clone(), g.axes[self.position[1]].clone()];
+        let grid = crate::hj::Grid::new(&crate::model::GridSpec { axes }).ok()?;
+        (cells.dim() == (self.corridor.times.len(), grid.shape()[0], grid.shape()[1])).then(|| Danger {
+            grid,
+            values: cells.clone().into_dyn(),
+            times: self.corridor.times.clone(),
+            position: self.position,
+        })
+    }
 }
 
 /// A vehicle's part of a scenario.
@@ -283,30 +301,65 @@ pub enum Controller {
     Corridor,
 }
 
-/// Simulate one vehicle from `(t0, z0)` and check its corridor and arrival window.
+/// The higher vehicles' reservations, against which a vehicle's `always not conflict(..)` is
+/// judged in a joint simulation: their corridor cells and footprints.
+pub type Higher<'a> = [(&'a super::adversarial::Marks, f64)];
+
+/// How far (metres) vehicle `v` at `(z, t)` is clear of what the reservations `higher` allow:
+/// the least, over them, of its distance to their marked cells of the sample interval less
+/// `clearance + footprints + sampling` (its margins without the grid term, which is its own
+/// solver's allowance). Where its interpolated danger value is at least half the longer x–y
+/// spacing, that value is returned instead (it is a lower bound: the interpolation of a
+/// 1-Lipschitz distance errs by at most the grid term, and a cell edge is at most half a spacing
+/// from a marked corner).
+pub fn conflict_clearance(v: &JointVehicle, higher: &Higher<'_>, clearance: f64, z: &[f64], t: f64) -> f64 {
+    let p = [z[v.position[0]], z[v.position[1]]];
+    let g = &v.corridor.grid;
+    let half = 0.5 * g.spacing[v.position[0]].max(g.spacing[v.position[1]]);
+    if let Some(d) = &v.danger {
+        let dv = d.value(z, t);
+        if dv.is_finite() && dv >= half {
+            return dv;
+        }
+    }
+    let sampling = v.margins.map_or(0.0, |m| m.sampling);
+    higher
+        .iter()
+        .map(|(m, r)| m.excursion(t, p) - (clearance + v.footprint + r + sampling))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Simulate one vehicle from `(t0, z0)` and check its corridor and arrival window; with
+/// `higher`, its `always not conflict(..)` is judged against their reservations
+/// ([`conflict_clearance`]), otherwise against its danger set.
 pub fn simulate_vehicle(
     v: &JointVehicle,
     (set, t0, z0): (StartSet, f64, &[f64]),
     controller: Controller,
     settings: SimSettings,
+    higher: Option<(&Higher<'_>, f64)>,
 ) -> JointTrajectory {
     let settings = SimSettings { record_every: 1, ..settings };
-    // The corridor controller drives by the satisfaction tube (smooth where the corridor tube
-    // is a few nodes thin) and keeps the reservation, the corridor's x–y cells, as a rule;
-    // without saved cells it drives by the corridor tube itself, and by the satisfaction tube
-    // once the corridor has ended.
-    let reservation = v.cells_xy.as_ref().map(|c| super::adversarial::Marks::from_xy(c, &v.corridor, v.position));
+    // The corridor controller looks ahead on the satisfaction tube (smooth where the corridor
+    // tube is a few nodes thin) and keeps the reservation, the corridor's x–y cells, as a rule;
+    // without saved cells, or without lookahead (the bang-bang controller), it drives by the
+    // corridor tube itself, and by the satisfaction tube once the corridor has ended.
+    let reservation = v.reserved_xy();
     let drive = match (controller, set, &reservation) {
-        (Controller::Corridor, StartSet::Corridor, Some(r)) => {
-            Drive { tube: &v.satisfaction, then: None, reservation: Some(r) }
+        (Controller::Corridor, StartSet::Corridor, Some(r)) if settings.lookahead.steps > 0 => {
+            Drive { tube: &v.satisfaction, then: None, reservation: Some(r), conflict: None }
         }
-        (Controller::Corridor, StartSet::Corridor, None) => Drive {
+        (Controller::Corridor, StartSet::Corridor, _) => Drive {
             tube: &v.corridor,
             then: v.arrival.map(|[_, hi]| (&v.satisfaction, hi)),
             reservation: None,
+            conflict: None,
         },
-        _ => Drive { tube: &v.satisfaction, then: None, reservation: None },
+        _ => Drive { tube: &v.satisfaction, then: None, reservation: None, conflict: None },
     };
+    let judge =
+        higher.map(|(h, clearance)| move |z: &[f64], t: f64| conflict_clearance(v, h, clearance, z, t));
+    let drive = Drive { conflict: judge.as_ref().map(|f| f as &super::Conflict<'_>), ..drive };
     let mut tr = simulate_with(&v.model, drive, &v.spec, v.danger.as_ref(), t0, z0, settings);
     tr.value0 = v.satisfaction.value(z0, t0);
     let mut margin = f64::INFINITY;
@@ -325,7 +378,8 @@ pub fn simulate_vehicle(
         _ => None,
     };
     let (mut excursion, mut excursion_at, mut after_reservation) = (None, None, false);
-    if let Some(marks) = &reservation {
+    if let Some(cells) = &v.cells_xy {
+        let marks = super::adversarial::Marks::from_xy(cells, &v.corridor, v.position);
         let mut worst = (0.0f64, tr.t.first().copied().unwrap_or(t0));
         for (t, z) in tr.t.iter().zip(&tr.z) {
             let e = marks.excursion(*t, [z[v.position[0]], z[v.position[1]]]);
@@ -372,11 +426,29 @@ pub fn run_scenario(
     js: JointSettings,
 ) -> Scenario {
     let JointSettings { clearance, controller, sim: settings } = js;
+    // Each vehicle's `always not conflict(..)` is judged against the reservations of the
+    // vehicles above it, when every one of them saved its cells.
+    let marks: Vec<Option<super::adversarial::Marks>> = vehicles
+        .iter()
+        .map(|v| v.cells_xy.as_ref().map(|c| super::adversarial::Marks::from_xy(c, &v.corridor, v.position)))
+        .collect();
     let runs: Vec<JointTrajectory> = vehicles
         .iter()
         .zip(starts)
         .zip(sets)
-        .map(|((v, (t0, z0)), &set)| simulate_vehicle(v, (set, *t0, z0), controller, settings))
+        .enumerate()
+        .map(|(i, ((v, (t0, z0)), &set))| {
+            let higher: Option<Vec<(&super::adversarial::Marks, f64)>> =
+                (0..i).map(|h| marks[h].as_ref().map(|m| (m, vehicles[h].footprint))).collect();
+            let higher = higher.filter(|_| v.margins.is_some());
+            simulate_vehicle(
+                v,
+                (set, *t0, z0),
+                controller,
+                settings,
+                higher.as_deref().map(|h| (h, clearance)),
+            )
+        })
         .collect();
     let tracks: Vec<(&str, Track, f64)> = vehicles
         .iter()
@@ -526,7 +598,9 @@ pub fn summarize(
                 kept_reservation: v.cells_xy.as_ref().map(|_| {
                     let slack = v.slack.unwrap_or(0.0);
                     runs.iter()
-                        .filter(|r| !r.1.after_reservation && r.1.excursion.is_some_and(|e| e <= slack + 1e-9))
+                        .filter(|r| {
+                            !r.1.after_reservation && r.1.excursion.is_some_and(|e| e <= slack + 1e-9)
+                        })
                         .count()
                 }),
                 failures: runs
@@ -670,6 +744,7 @@ mod tests {
             footprint: 0.0,
             cells_xy: None,
             slack: None,
+            margins: None,
         }
     }
 

@@ -41,7 +41,6 @@
 //! measures: `islc simulate --joint` reports how far each vehicle leaves its corridor cells
 //! (the excursion) against the slack the lower vehicles keep.
 
-use super::adversarial::Marks;
 use super::{Danger, rk4, wrap_state};
 use crate::control::{ValueTube, optimal_input};
 use crate::hj::surface;
@@ -60,7 +59,7 @@ pub struct Lookahead {
 
 impl Default for Lookahead {
     fn default() -> Self {
-        Lookahead { steps: 10, safety: 30, levels: 3 }
+        Lookahead { steps: 10, safety: 60, levels: 3 }
     }
 }
 
@@ -82,9 +81,10 @@ pub struct Guard<'a> {
     pub constraints: &'a [SetExpr],
     /// The danger value of the higher corridors, when the vehicle avoids them.
     pub danger: Option<&'a Danger>,
-    /// Its own reservation: its corridor's x–y cells, which it must not leave (a rule of the
-    /// safety horizon, not part of the merit).
-    pub reservation: Option<&'a Marks>,
+    /// Its own reservation, when it drives by its corridor: the corridor's x–y cells as an x–y
+    /// tube (`≤ 0` at the marked nodes, growing smoothly towards their edge, `+big` once the
+    /// arrival window has ended), a rule like the others.
+    pub reservation: Option<&'a Danger>,
     /// Its goal and the goal's window: a look ahead ends where the trajectory would.
     pub goal: Option<(&'a SetExpr, [f64; 2])>,
     /// The disturbance the vehicle is simulated under.
@@ -134,17 +134,17 @@ impl Guard<'_> {
                 m = m.max(-dv);
             }
         }
-        m
-    }
-
-    /// The rules and the reservation: how far the position is outside the corridor cells of
-    /// its sample interval (0 inside).
-    fn rules_kept(&self, z: &[f64], t: f64) -> f64 {
-        let r = self.rules(z, t);
-        match self.reservation {
-            Some(m) => r.max(m.excursion(t, [z[m.position[0]], z[m.position[1]]])),
-            None => r,
+        if let Some(r) = self.reservation {
+            // Once the cells have ended (`+big` everywhere) the vehicle is past its
+            // reservation: it drives on by its tube and rules alone.
+            let rv = r.value(z, t);
+            if rv.is_nan() {
+                m = f64::INFINITY;
+            } else if rv < 0.5 * big {
+                m = m.max(rv);
+            }
         }
+        m
     }
 
     /// The input to hold over the next control period `dt` from `(z, t)`.
@@ -167,19 +167,25 @@ impl Guard<'_> {
         if la.safety <= la.steps {
             return all.swap_remove(0).1;
         }
+        // The first candidate (best merit first) that keeps the rules over the whole safety
+        // horizon; failing that, over its first half; failing that, the one that breaks them
+        // least over that half.
         let t_end = t + dt * la.steps as f64;
-        let mut fallback: Option<(f64, usize)> = None;
+        let half = la.steps.max(la.safety / 2);
+        let mut firsts: Vec<(f64, usize)> = Vec::with_capacity(all.len());
         for (i, (s, u, zend)) in all.iter().enumerate() {
-            let rules = s.rules.max(self.rules_ahead(u, zend, t_end, dt, la.safety - la.steps));
-            if rules <= 0.0 {
+            let [near, far] = self.rules_ahead(u, zend, t_end, dt, [half - la.steps, la.safety - la.steps]);
+            let (near, far) = (s.rules.max(near), s.rules.max(near).max(far));
+            if far <= 0.0 {
                 return u.clone();
             }
-            if fallback.is_none_or(|(r, _)| rules < r - TIE) {
-                fallback = Some((rules, i));
-            }
+            firsts.push((near, i));
         }
-        let i = fallback.map_or(0, |f| f.1);
-        all.swap_remove(i).1
+        let pick = match firsts.iter().find(|f| f.0 <= 0.0) {
+            Some(f) => f.1,
+            None => firsts.iter().fold((f64::INFINITY, 0), |b, f| if f.0 < b.0 - TIE { *f } else { b }).1,
+        };
+        all.swap_remove(pick).1
     }
 
     /// With `u` held for `steps` periods from `(z, t)`: its score, and the state at the end.
@@ -196,7 +202,7 @@ impl Guard<'_> {
             if r == f64::INFINITY || v.is_nan() {
                 return (Score { rules: f64::INFINITY, merit: f64::INFINITY, end: f64::INFINITY }, z);
             }
-            s.rules = s.rules.max(self.rules_kept(&z, t));
+            s.rules = s.rules.max(self.rules(&z, t));
             s.merit = s.merit.max(v.max(r));
             s.end = v;
             if self.done(&z, t) {
@@ -207,17 +213,21 @@ impl Guard<'_> {
         (s, z)
     }
 
-    /// The largest rule value over `steps` more periods with `u` held from `(z, t)`.
-    fn rules_ahead(&self, u: &[f64], z: &[f64], t: f64, dt: f64, steps: usize) -> f64 {
+    /// The largest rule value with `u` held from `(z, t)` over the next `checks[0]` periods and
+    /// over those from there to `checks[1]` (integrated [`SAFETY_STRIDE`] periods at a time).
+    fn rules_ahead(&self, u: &[f64], z: &[f64], t: f64, dt: f64, checks: [usize; 2]) -> [f64; 2] {
         let grid = &self.tube.grid;
         let (mut z, mut t) = (z.to_vec(), t);
-        let mut worst = f64::NEG_INFINITY;
-        for _ in 0..steps {
-            z = rk4(self.model, &z, u, self.disturbance, dt);
+        let mut worst = [f64::NEG_INFINITY; 2];
+        let h = dt * SAFETY_STRIDE as f64;
+        for k in 0..checks[1].div_ceil(SAFETY_STRIDE) {
+            z = rk4(self.model, &z, u, self.disturbance, h);
             wrap_state(self.model, grid, &mut z);
-            t += dt;
-            worst = worst.max(self.rules_kept(&z, t));
-            if worst == f64::INFINITY || self.done(&z, t) {
+            t += h;
+            let slot = usize::from(k * SAFETY_STRIDE >= checks[0]);
+            let r = self.rules(&z, t);
+            worst[slot] = worst[slot].max(r);
+            if r == f64::INFINITY || self.done(&z, t) {
                 break;
             }
         }
@@ -227,7 +237,9 @@ impl Guard<'_> {
     /// Whether a trajectory at `(z, t)` has reached its goal inside the goal's window.
     fn done(&self, z: &[f64], t: f64) -> bool {
         self.goal.is_some_and(|(g, [lo, hi])| {
-            t >= lo - 1e-9 && t <= hi + 1e-9 && surface::value_at(g, z, &self.tube.grid, self.tube.grid.big()) <= 0.0
+            t >= lo - 1e-9
+                && t <= hi + 1e-9
+                && surface::value_at(g, z, &self.tube.grid, self.tube.grid.big()) <= 0.0
         })
     }
 }
@@ -239,6 +251,11 @@ struct Score {
     merit: f64,
     end: f64,
 }
+
+/// Periods per RK4 step beyond the short horizon: the safety horizon costs a fifth of its
+/// periods in steps (the rules are sets of positions, headings and speeds, which a step of five
+/// control periods still resolves).
+const SAFETY_STRIDE: usize = 5;
 
 /// Scores closer than this are equal.
 const TIE: f64 = 1e-9;
@@ -288,7 +305,12 @@ mod tests {
 
     /// `ẋ = u₁`, `ẏ = u₂`, `|uᵢ| ≤ 1`.
     fn plane() -> Model {
-        let state = |n: &str| StateVar { name: n.into(), dimension: Dimension::LENGTH, unit: "m".into(), period: None };
+        let state = |n: &str| StateVar {
+            name: n.into(),
+            dimension: Dimension::LENGTH,
+            unit: "m".into(),
+            period: None,
+        };
         Model {
             name: "plane".into(),
             params: vec![],

@@ -368,18 +368,33 @@ pub fn simulate(
     z0: &[f64],
     settings: SimSettings,
 ) -> Trajectory {
-    simulate_with(model, Drive { tube, then: None, reservation: None }, spec, danger, t0, z0, settings)
+    simulate_with(
+        model,
+        Drive { tube, then: None, reservation: None, conflict: None },
+        spec,
+        danger,
+        t0,
+        z0,
+        settings,
+    )
 }
 
 /// What drives a simulated vehicle.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub struct Drive<'a> {
     pub tube: &'a ValueTube,
     /// The tube that drives it after the given time.
     pub then: Option<(&'a ValueTube, f64)>,
     /// The reservation it keeps (see [`lookahead::Guard`]).
-    pub reservation: Option<&'a adversarial::Marks>,
+    pub reservation: Option<&'a Danger>,
+    /// How `always not conflict(..)` is judged, when not by the danger set: the distance
+    /// (metres) by which the vehicle at `(z, t)` is clear of what the higher vehicles' reservations
+    /// allow (negative: a breach).
+    pub conflict: Option<&'a Conflict<'a>>,
 }
+
+/// See [`Drive::conflict`].
+pub type Conflict<'a> = dyn Fn(&[f64], f64) -> f64 + Sync + 'a;
 
 /// [`simulate`] driven as `drive` says.
 pub fn simulate_with(
@@ -391,7 +406,7 @@ pub fn simulate_with(
     z0: &[f64],
     settings: SimSettings,
 ) -> Trajectory {
-    let Drive { tube, then, reservation } = drive;
+    let Drive { tube, then, reservation, conflict } = drive;
     let grid = &tube.grid;
     let big = grid.big();
     let n = tube.times.len();
@@ -466,7 +481,20 @@ pub fn simulate_with(
                 ));
             }
         }
-        if let (true, Some(d)) = (spec.avoid_danger, danger) {
+        if let (true, Some(c)) = (spec.avoid_danger, conflict) {
+            let cv = c(&z, t);
+            tr.margin = tr.margin.min(cv);
+            if cv < 0.0 && violated.is_none() {
+                violated = Some((
+                    format!(
+                        "breaks `always not conflict(..)` at t = {t:.3} s: {:.3} m closer to a higher vehicle's reservation than clearance, footprints and its sampling sweep allow ({})",
+                        -cv,
+                        state_text(model, &z)
+                    ),
+                    cv,
+                ));
+            }
+        } else if let (true, Some(d)) = (spec.avoid_danger, danger) {
             let dv = d.value(&z, t);
             if dv.is_finite() {
                 tr.margin = tr.margin.min(dv);
