@@ -45,6 +45,7 @@ pub mod exit;
 pub mod fmt;
 pub mod fsread;
 pub mod hj;
+pub mod import;
 pub mod lsp;
 #[cfg(all(target_os = "linux", target_endian = "little"))]
 pub mod mapped;

@@ -8,6 +8,7 @@ pub mod check;
 pub mod completions;
 pub mod fmt;
 pub mod grid;
+pub mod import;
 pub mod plot;
 pub mod query;
 pub mod serve;
@@ -54,6 +55,9 @@ pub enum Command {
     SimulateTraffic(traffic::TrafficArgs),
     /// List or clear the tube cache of `islc verify` (offline tubes and corridors).
     Cache(cache::CacheArgs),
+    /// Import another format as `.isl` files (`islc import commonroad FILE.xml`: one formatted,
+    /// checked file per intersection; exit 0 written, 1 errors in the input, 2 usage or I/O).
+    Import(import::ImportArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions(completions::CompletionsArgs),
     /// Print the manual page `islc.1` (roff), or write one page per subcommand with `--dir`.
@@ -118,6 +122,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Serve(a) => serve::run(&a),
         Command::SimulateTraffic(a) => traffic::run(&a),
         Command::Cache(a) => cache::run(&a),
+        Command::Import(a) => import::run(&a),
         Command::Completions(a) => completions::run_completions(&a),
         Command::Man(a) => completions::run_man(&a),
     }

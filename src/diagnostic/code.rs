@@ -123,6 +123,17 @@ codes! {
     E0801 => "the file cannot be served (no vehicle, or vehicles on different grids)",
     E0802 => "the manager's database cannot be used (held by another manager, read-only, damaged, or for another scenario)",
 
+    // ---- E09xx/W09xx: importers (owned by import/ and cli/import.rs) ------------------------
+    E0901 => "the file to import is not well-formed XML or not a CommonRoad scenario",
+    E0902 => "unsupported CommonRoad format version",
+    E0903 => "a CommonRoad element is missing, malformed or has a duplicate id",
+    E0904 => "a CommonRoad reference names an id the file does not define",
+    E0905 => "the requested intersection does not exist or has no route",
+    E0906 => "the imported file does not check (a bug in the importer)",
+    W0901 => "a CommonRoad element is not mapped into the imported file",
+    W0902 => "right-before-left is cyclic: the priority order breaks the cycle",
+    W0903 => "lanelet pieces with no area were dropped",
+
     // ---- W01xx/W02xx: front-end lints (owned by check/) ------------------------------------
     W0101 => "set is empty",
     W0102 => "set narrower than one grid cell",
