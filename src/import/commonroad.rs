@@ -107,7 +107,10 @@ pub struct Incoming {
     pub lanelets: Vec<u64>,
     /// `(turn, lanelet)` in file order.
     pub successors: Vec<(Turn, u64)>,
-    /// The incoming located to the left of this one (commonroad-io's `left_of`).
+    /// `<isLeftOf ref>`: this incoming lies to the left of the referenced one (seen by a driver
+    /// on the referenced incoming, approaching the junction), so the referenced one comes from
+    /// this one's right. (The vendored test junction's geometry reads so; commonroad-io keeps
+    /// the reference as `left_of`.)
     pub is_left_of: Option<u64>,
     pub span: Span,
 }
@@ -836,16 +839,15 @@ pub fn sign_rank(sc: &Scenario, inc: &Incoming) -> (u8, Vec<u64>) {
     (rank, signs)
 }
 
-/// The order of the incomings by right-before-left within one sign class: an incoming goes
-/// before the one located to its left (`isLeftOf`: the referenced incoming is to the left, so
-/// this one is on its right and has the right of way). A cycle (four arms, all
-/// right-before-left) is broken at the incoming with the smallest id; the broken edges are
-/// returned.
+/// The order of the incomings by right-before-left within one sign class: `A isLeftOf B` puts
+/// `B` (which comes from `A`'s right) before `A`. A cycle (four arms, all right-before-left)
+/// is broken at the incoming with the smallest id, which goes first; the edges not kept are
+/// returned as `(before, after)` pairs of the cycle.
 pub fn right_before_left(incomings: &[&Incoming]) -> (Vec<u64>, Vec<(u64, u64)>) {
     let ids: BTreeSet<u64> = incomings.iter().map(|i| i.id).collect();
     // edge a -> b: a before b.
     let mut edges: BTreeSet<(u64, u64)> =
-        incomings.iter().filter_map(|i| i.is_left_of.filter(|o| ids.contains(o)).map(|o| (i.id, o))).collect();
+        incomings.iter().filter_map(|i| i.is_left_of.filter(|o| ids.contains(o)).map(|o| (o, i.id))).collect();
     let mut order = Vec::new();
     let mut broken = Vec::new();
     let mut left: BTreeSet<u64> = ids;
@@ -1063,8 +1065,13 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     let vmax = vmax.min(vt.max_speed);
     for s in &other_signs {
         let sign = &sc.traffic_signs[s];
-        let ids: Vec<&str> = sign.elements.iter().map(|(i, _)| i.as_str()).collect();
-        warn(&mut warnings, &mut unmapped, sign.span, format!("traffic sign {s} ({}) is not mapped", ids.join(", ")));
+        let ids: Vec<&str> = sign
+            .elements
+            .iter()
+            .map(|(i, _)| i.as_str())
+            .filter(|i| !["274", "205", "206", "301", "306", "R1-1", "R1-2"].contains(i))
+            .collect();
+        warn(&mut warnings, &mut unmapped, sign.span, format!("traffic sign {s}: element {} is not mapped", ids.join(", ")));
     }
     // Traffic lights, stop lines, crossings, obstacles, planning problems.
     let mut lights: BTreeSet<u64> = BTreeSet::new();
@@ -1121,8 +1128,8 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     for (a, b) in &broken_all {
         let span = inter.incomings.iter().find(|i| i.id == *a).map_or(inter.span, |i| i.span);
         warnings.push(
-            Diagnostic::warning(Code::W0902, format!("right-before-left is cyclic: incoming {a} is put after incoming {b}"))
-                .with_primary(span, "this `isLeftOf` is not kept")
+            Diagnostic::warning(Code::W0902, format!("right-before-left is cyclic: incoming {b} is put before incoming {a}, which has the right of way"))
+                .with_primary(span, "this incoming's right of way over the next is not kept")
                 .with_note("a priority order is total; at a junction where every arm yields to its right, one arm must go first"),
         );
     }
@@ -1190,45 +1197,37 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     let _ = writeln!(o, "// Imported from CommonRoad scenario {} (format {}), intersection {id},", sc.benchmark_id, sc.version.as_str());
     let _ = writeln!(o, "// by `islc import commonroad`. Edit freely; re-importing overwrites the file.");
     let _ = writeln!(o, "//");
+    let (x0, y0) = (frame.origin[0], frame.origin[1]);
+    let shift = |v: f64, name: &str| if v < 0.0 { format!("{name} + {}", fmt_num(-v)) } else { format!("{name} - {}", fmt_num(v)) };
+    let _ = writeln!(o, "// Local frame (metres), with (X, Y) the scenario's coordinates and a = {}:", fmt_deg(frame.angle));
+    let _ = writeln!(o, "//     x = cos(a) ({}) + sin(a) ({}),", shift(x0, "X"), shift(y0, "Y"));
+    let _ = writeln!(o, "//     y = -sin(a) ({}) + cos(a) ({}).", shift(x0, "X"), shift(y0, "Y"));
+    let _ = writeln!(o, "// Lanelets are unions of convex pieces (one per pair of bound vertices, rounded to 1 cm);");
     let _ = writeln!(
         o,
-        "// Local frame (metres): x = cos(a) (X - {x0}) + sin(a) (Y - {y0}), y = -sin(a) (X - {x0}) + cos(a) (Y - {y0}),",
-        x0 = fmt_num(frame.origin[0]),
-        y0 = fmt_num(frame.origin[1]),
+        "// incoming lanelets keep their last {} m, outgoing ones their first {} m.",
+        fmt_num(opts.approach),
+        fmt_num(opts.approach)
     );
-    let _ = writeln!(o, "// with a = {} and (X, Y) the scenario's coordinates.", fmt_deg(frame.angle));
-    let _ = writeln!(
-        o,
-        "// Lanelets are unions of convex pieces (one per pair of bound vertices, rounded to 1 cm);"
-    );
-    let _ = writeln!(o, "// incoming lanelets keep their last {} m, outgoing ones their first {} m.", fmt_num(opts.approach), fmt_num(opts.approach));
     let _ = writeln!(o, "//");
+    let _ = writeln!(o, "// Vehicles: CommonRoad vehicle type {} ({}); the kinematic single-track model", vt.id, vt.name);
+    let _ = writeln!(o, "// is the bicycle (reference point: the rear axle), wheelbase {} m, steering", vt.wheelbase());
     let _ = writeln!(
         o,
-        "// Vehicles: CommonRoad vehicle type {} ({}), the kinematic single-track model as the bicycle",
-        vt.id, vt.name
+        "// within {} rad at {} rad/s, acceleration {} m/s^2, speeds up to {} m/s",
+        vt.max_steer, vt.max_steer_rate, vt.max_accel, fmt_num(vmax)
     );
     let _ = writeln!(
         o,
-        "// (reference point: rear axle): wheelbase {} m, steering within {} rad at {} rad/s, acceleration",
-        vt.wheelbase(),
-        vt.max_steer,
-        vt.max_steer_rate
+        "// ({}).",
+        if speed_signs.is_empty() {
+            "no speed-limit sign: the default, 50 km/h".to_string()
+        } else {
+            format!("the least speed-limit sign of {speed_signs:?}")
+        }
     );
-    let _ = writeln!(
-        o,
-        "// {} m/s^2; speeds up to {} m/s ({}). Footprint: the disc around the rear axle that covers",
-        vt.max_accel,
-        fmt_num(vmax),
-        if speed_signs.is_empty() { "no speed-limit sign: the default".to_string() } else { format!("speed-limit signs {speed_signs:?}") }
-    );
-    let _ = writeln!(
-        o,
-        "// the {} m x {} m body at every heading, radius {} m.",
-        vt.length,
-        vt.width,
-        fmt_num(vt.footprint_radius())
-    );
+    let _ = writeln!(o, "// Footprint: the disc around the rear axle that covers the {} m x {} m body", vt.length, vt.width);
+    let _ = writeln!(o, "// at every heading, radius {} m.", fmt_num(vt.footprint_radius()));
     let _ = writeln!(o, "//");
     let _ = writeln!(o, "// Not mapped:");
     if unmapped.is_empty() && broken_all.is_empty() {
@@ -1238,7 +1237,7 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         let _ = writeln!(o, "// - {u}");
     }
     for (a, b) in &broken_all {
-        let _ = writeln!(o, "// - right-before-left between incoming {b} and incoming {a} (a cycle; {a} goes after {b})");
+        let _ = writeln!(o, "// - right-before-left of incoming {a} over incoming {b} (a cycle: {b} goes first)");
     }
     o.push('\n');
     let _ = writeln!(o, "use std::models::bicycle5d;\n");
@@ -1274,7 +1273,7 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     };
     for (l, role) in &roles {
         let ps = &pieces_of[l];
-        let _ = writeln!(o, "// Lanelet {l} ({role}), {} convex pieces.", ps.len());
+        let _ = writeln!(o, "// Lanelet {l} ({role}), {} convex piece{}.", ps.len(), if ps.len() == 1 { "" } else { "s" });
         if ps.is_empty() {
             let _ = writeln!(o, "set lanelet_{l} = false;");
             continue;
@@ -1283,7 +1282,8 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         let _ = writeln!(o, "set lanelet_{l} = {};", body.join(" or "));
     }
     o.push('\n');
-    // Entries and exits: the first piece of the incoming lanelet, the last piece of the exit.
+    // Entries and exits: the first `GATE` metres of the incoming lanelet, the last of the exit.
+    const GATE: f64 = 5.0;
     let bare = |p: &Piece| -> String {
         let vs: Vec<String> = p.vertices.iter().map(|v| format!("({}, {})", fmt_num(v[0]), fmt_num(v[1]))).collect();
         format!("(x, y) in polygon({} m)", vs.join(" m, "))
@@ -1294,25 +1294,19 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         entries.insert(r.entry_lanelet);
         exits.insert(r.exit_lanelet);
     }
-    for l in &entries {
-        match pieces_of[l].first() {
-            Some(p) => {
-                let _ = writeln!(o, "set entry_{l} = {};", bare(p));
-            }
-            None => {
-                let _ = writeln!(o, "set entry_{l} = false;");
-            }
-        }
+    let gate = |l: u64, at_start: bool| -> String {
+        let (a, b) = &local[&l];
+        let len = length(a, b);
+        let (ca, cb) = if at_start { clip(a, b, 0.0, GATE.min(len)) } else { clip(a, b, (len - GATE).max(0.0), len) };
+        let mut dropped = 0;
+        let ps: Vec<String> = pieces(&ca, &cb, &mut dropped).iter().map(bare).collect();
+        if ps.is_empty() { "false".to_string() } else { ps.join(" or ") }
+    };
+    for &l in &entries {
+        let _ = writeln!(o, "set entry_{l} = {}; // the first {} m of lanelet {l}", gate(l, true), fmt_num(GATE));
     }
-    for l in &exits {
-        match pieces_of[l].last() {
-            Some(p) => {
-                let _ = writeln!(o, "set exit_{l} = {};", bare(p));
-            }
-            None => {
-                let _ = writeln!(o, "set exit_{l} = false;");
-            }
-        }
+    for &l in &exits {
+        let _ = writeln!(o, "set exit_{l} = {}; // the last {} m of lanelet {l}", gate(l, false), fmt_num(GATE));
     }
     o.push('\n');
     let _ = writeln!(o, "// Right of way: signs first (priority road, none, yield or stop), then straight and right");
@@ -1424,12 +1418,13 @@ mod tests {
         let a = [inc(1, 2), inc(2, 3), inc(3, 4), inc(4, 1)];
         let refs: Vec<&Incoming> = a.iter().collect();
         let (order, broken) = right_before_left(&refs);
-        assert_eq!(order, vec![1, 2, 3, 4]);
-        assert_eq!(broken, vec![(4, 1)]);
-        // A T junction: 1 is left of nothing, 2 has 1 on its left, 3 has 2.
+        // 1 is left of 2, so 2 goes before 1; 2 before 1 is the edge the cycle loses.
+        assert_eq!(order, vec![1, 4, 3, 2]);
+        assert_eq!(broken, vec![(2, 1)]);
+        // A T junction: 3 is left of 2, 2 of 1: 1 comes from everybody's right.
         let b = [inc(3, 2), inc(2, 1), Incoming { is_left_of: None, ..inc(1, 0) }];
         let refs: Vec<&Incoming> = b.iter().collect();
-        assert_eq!(right_before_left(&refs), (vec![3, 2, 1], vec![]));
+        assert_eq!(right_before_left(&refs), (vec![1, 2, 3], vec![]));
     }
 
     fn parse_err(text: &str) -> Vec<Code> {
