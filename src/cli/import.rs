@@ -48,6 +48,10 @@ pub struct CommonroadArgs {
     /// Horizon in seconds (default: from the routes' lengths and the speed bound)
     #[arg(long)]
     pub horizon: Option<f64>,
+    /// Print the scenario as read (lanelets, signs, lights, intersections, planning problems,
+    /// obstacles) as JSON on stdout and write no `.isl` file
+    #[arg(long, conflicts_with_all = ["out", "out_dir"])]
+    pub dump_json: bool,
     /// Colour of diagnostics
     #[arg(long, value_enum, default_value = "auto")]
     pub color: ColorChoice,
@@ -130,6 +134,18 @@ fn run_commonroad(a: &CommonroadArgs) -> i32 {
             return EXIT_ERRORS;
         }
     };
+    if a.dump_json {
+        return match serde_json::to_string(&sc) {
+            Ok(j) => {
+                println!("{j}");
+                EXIT_OK
+            }
+            Err(e) => {
+                eprintln!("islc: error: {e}");
+                EXIT_ERRORS
+            }
+        };
+    }
     let ids: Vec<u64> =
         if a.intersections.is_empty() { sc.intersections.iter().map(|i| i.id).collect() } else { a.intersections.clone() };
     if ids.is_empty() {

@@ -30,15 +30,18 @@
 
 use crate::diagnostic::{Code, Diagnostic};
 use crate::source::{SourceId, Span};
+use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 
 // ---- the data model -------------------------------------------------------------------------
 
 /// The CommonRoad format versions this reader knows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum Version {
+    #[serde(rename = "2018b")]
     V2018b,
+    #[serde(rename = "2020a")]
     V2020a,
 }
 
@@ -53,7 +56,7 @@ impl Version {
 
 pub type Point = [f64; 2];
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Lanelet {
     pub id: u64,
     pub left: Vec<Point>,
@@ -66,25 +69,29 @@ pub struct Lanelet {
     pub traffic_signs: Vec<u64>,
     pub traffic_lights: Vec<u64>,
     pub has_stop_line: bool,
+    #[serde(skip)]
     pub span: Span,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TrafficSign {
     pub id: u64,
     /// `(sign id, additional values)`, e.g. `("274", ["13.89"])`.
     pub elements: Vec<(String, Vec<String>)>,
+    #[serde(skip)]
     pub span: Span,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TrafficLight {
     pub id: u64,
+    #[serde(skip)]
     pub span: Span,
 }
 
 /// Which way a successor of an incoming turns.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Turn {
     Right,
     Straight,
@@ -101,7 +108,7 @@ impl Turn {
     }
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Incoming {
     pub id: u64,
     pub lanelets: Vec<u64>,
@@ -112,18 +119,20 @@ pub struct Incoming {
     /// this one's right. (The vendored test junction's geometry reads so; commonroad-io keeps
     /// the reference as `left_of`.)
     pub is_left_of: Option<u64>,
+    #[serde(skip)]
     pub span: Span,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Intersection {
     pub id: u64,
     pub incomings: Vec<Incoming>,
     pub crossings: Vec<u64>,
+    #[serde(skip)]
     pub span: Span,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PlanningProblem {
     pub id: u64,
     pub position: Option<Point>,
@@ -131,18 +140,20 @@ pub struct PlanningProblem {
     pub velocity: Option<f64>,
     /// Goal time intervals in time steps.
     pub goal_times: Vec<(f64, f64)>,
+    #[serde(skip)]
     pub span: Span,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Obstacle {
     pub id: u64,
     pub kind: String,
     pub dynamic: bool,
+    #[serde(skip)]
     pub span: Span,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Scenario {
     pub benchmark_id: String,
     pub version: Version,
@@ -721,7 +732,7 @@ pub fn is_convex(vs: &[Point]) -> bool {
 
 /// One convex piece of a lanelet: its vertices (rounded to centimetres) and the heading of
 /// the centre line along it (radians).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Piece {
     pub vertices: Vec<Point>,
     pub heading: f64,
@@ -901,7 +912,7 @@ impl Default for Options {
 }
 
 /// One route of the output: a vehicle.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Route {
     pub name: String,
     pub incoming: u64,
