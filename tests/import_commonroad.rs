@@ -87,12 +87,13 @@ fn signs_lights_crossings_and_right_before_left_are_reported() {
         assert!(text.contains(what), "`{what}` not listed as unmapped");
         assert!(err.contains(what), "`{what}` not warned about");
     }
-    // Four arms, each yielding to its right: a cycle, broken at the smallest incoming id (302,
-    // lanelet 13), then 303 (14), 305 (18) and 304 (17), straight and right turns first.
-    assert!(err.contains("W0902"), "{err}");
+    // The signs sit on the lanelets in the junction: priority (306) on those from 303 and 304,
+    // yield (205) on those from 302 and 305. So the priority road's straight and right turns go
+    // first, then its left turns, then the yielding road's; no right-before-left is needed.
+    assert!(!err.contains("W0902"), "{err}");
     assert!(text.contains(
-        "priority right_13_26 > straight_13_22 > right_14_30 > straight_14_24 > right_18_29 > straight_18_21 > right_17_27 > straight_17_23 > left_13_20 > left_14_28 > left_18_25 > left_17_31;"
-    ));
+        "priority right_14_30 > straight_14_24 > right_17_27 > straight_17_23 > left_14_28 > left_17_31 > right_13_26 > straight_13_22 > right_18_29 > straight_18_21 > left_13_20 > left_18_25;"
+    ), "{text}");
     insta::assert_snapshot!("zam_test_301", text);
 }
 

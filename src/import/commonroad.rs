@@ -190,24 +190,27 @@ impl VehicleType {
     }
 
     /// The radius of the disc around the rear axle that covers the body at every heading,
-    /// taking the body's centre at the centre of gravity: `sqrt((b + L/2)² + (W/2)²)`.
+    /// taking the body's centre at the centre of gravity: `sqrt((b + L/2)² + (W/2)²)`, rounded
+    /// up to the centimetre (what the output prints).
     pub fn footprint_radius(&self) -> f64 {
-        ((self.b + self.length / 2.0).powi(2) + (self.width / 2.0).powi(2)).sqrt()
+        let r = ((self.b + self.length / 2.0).powi(2) + (self.width / 2.0).powi(2)).sqrt();
+        (r * 100.0).ceil() / 100.0
     }
 }
 
 /// CommonRoad vehicle types 1–3, from the parameter sets of "CommonRoad: Vehicle Models"
-/// (Althoff, Würsching, TUM, version 2020a; `parameters_vehicle1/2/3` of the
-/// `commonroad-vehicle-models` package): length and width `l`, `w`; axle distances `a`, `b`;
-/// steering limits `steering.max` and `steering.v_max`; `longitudinal.v_max` and `a_max`.
+/// (Althoff, Würsching, TUM, version 2020a), as `parameters_vehicle1/2/3` of the PyPI package
+/// `commonroad-vehicle-models` (3.0, which commonroad-io 2026.1 installs) give them: length and
+/// width `l`, `w`; axle distances `a`, `b`; steering limits `steering.max` and
+/// `steering.v_max`; `longitudinal.v_max` and `a_max`.
 pub const VEHICLE_TYPES: [VehicleType; 3] = [
     VehicleType {
         id: 1,
         name: "Ford Escort",
         length: 4.298,
         width: 1.674,
-        a: 0.8828,
-        b: 1.5088,
+        a: 0.88392,
+        b: 1.50876,
         max_steer: 0.910,
         max_steer_rate: 0.4,
         max_speed: 45.8,
@@ -218,8 +221,8 @@ pub const VEHICLE_TYPES: [VehicleType; 3] = [
         name: "BMW 320i",
         length: 4.508,
         width: 1.610,
-        a: 1.156,
-        b: 1.422,
+        a: 1.1561957064,
+        b: 1.4227170936,
         max_steer: 1.066,
         max_steer_rate: 0.4,
         max_speed: 50.8,
@@ -230,8 +233,8 @@ pub const VEHICLE_TYPES: [VehicleType; 3] = [
         name: "VW Vanagon",
         length: 4.569,
         width: 1.844,
-        a: 1.6889,
-        b: 1.1454,
+        a: 1.1507916024,
+        b: 1.3211363976,
         max_steer: 1.023,
         max_steer_rate: 0.4,
         max_speed: 41.7,
@@ -241,13 +244,12 @@ pub const VEHICLE_TYPES: [VehicleType; 3] = [
 
 // ---- parsing --------------------------------------------------------------------------------
 
-struct Reader<'a> {
+struct Reader {
     src: SourceId,
     errors: Vec<Diagnostic>,
-    _text: &'a str,
 }
 
-impl Reader<'_> {
+impl Reader {
     fn span(&self, n: roxmltree::Node) -> Span {
         let r = n.range();
         // Label the opening tag only: an element's whole range can be thousands of lines.
@@ -375,7 +377,7 @@ pub fn parse(text: &str, src: SourceId) -> Result<Scenario, Vec<Diagnostic>> {
         }
     };
     let root = doc.root_element();
-    let mut r = Reader { src, errors: Vec::new(), _text: text };
+    let mut r = Reader { src, errors: Vec::new() };
     if !root.has_tag_name("commonRoad") {
         r.err(
             Code::E0901,
@@ -818,9 +820,9 @@ fn bbox(points: impl Iterator<Item = Point>) -> (Point, Point) {
 
 // ---- right of way -----------------------------------------------------------------------------
 
-/// The right-of-way class of an incoming from the signs on its lanelets and their
-/// predecessors: 0 priority (German 301, 306), 1 none, 2 yield or stop (205, 206, US R1-1,
-/// R1-2).
+/// The right-of-way class of an incoming from the signs on its lanelets, their predecessors
+/// and its successors in the junction (where many scenarios put them): 0 priority (German 301,
+/// 306), 1 none, 2 yield or stop (205, 206, US R1-1, R1-2; these win over a priority sign).
 pub fn sign_rank(sc: &Scenario, inc: &Incoming) -> (u8, Vec<u64>) {
     let mut rank = 1;
     let mut signs = Vec::new();
@@ -830,6 +832,7 @@ pub fn sign_rank(sc: &Scenario, inc: &Incoming) -> (u8, Vec<u64>) {
             lanelets.extend(&ll.predecessors);
         }
     }
+    lanelets.extend(inc.successors.iter().map(|(_, l)| *l));
     for l in lanelets {
         let Some(ll) = sc.lanelets.get(&l) else { continue };
         for s in &ll.traffic_signs {
@@ -841,7 +844,7 @@ pub fn sign_rank(sc: &Scenario, inc: &Incoming) -> (u8, Vec<u64>) {
                     _ => continue,
                 };
                 signs.push(*s);
-                rank = if r == 2 { 2 } else if rank == 2 { 2 } else { r };
+                rank = if r == 2 || rank == 2 { 2 } else { r };
             }
         }
     }
@@ -1032,9 +1035,7 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         let ll = &sc.lanelets[&l];
         let len = length(&ll.left, &ll.right);
         let is_out = routes.iter().any(|r| r.exit_lanelet == l && r.exit_lanelet != r.via);
-        let (from, to) = if via_set.contains(&l) {
-            (0.0, len)
-        } else if incoming_set.contains(&l) && is_out {
+        let (from, to) = if via_set.contains(&l) || (incoming_set.contains(&l) && is_out) {
             (0.0, len)
         } else if role == "incoming" {
             ((len - opts.approach).max(0.0), len)
@@ -1074,6 +1075,8 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         }
     }
     let vmax = vmax.min(vt.max_speed);
+    speed_signs.sort_unstable();
+    speed_signs.dedup();
     for s in &other_signs {
         let sign = &sc.traffic_signs[s];
         let ids: Vec<&str> = sign
@@ -1222,7 +1225,7 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     );
     let _ = writeln!(o, "//");
     let _ = writeln!(o, "// Vehicles: CommonRoad vehicle type {} ({}); the kinematic single-track model", vt.id, vt.name);
-    let _ = writeln!(o, "// is the bicycle (reference point: the rear axle), wheelbase {} m, steering", vt.wheelbase());
+    let _ = writeln!(o, "// is the bicycle (reference point: the rear axle), wheelbase {:.3} m, steering", vt.wheelbase());
     let _ = writeln!(
         o,
         "// within {} rad at {} rad/s, acceleration {} m/s^2, speeds up to {} m/s",
@@ -1273,10 +1276,10 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     let _ = writeln!(o, "set heading(dir: angle) = theta in [dir - 45 deg, dir + 45 deg];");
     let _ = writeln!(
         o,
-        "set limits = v in [0, {}] m/s and delta in [{}, {}];\n",
+        "set limits = v in [0, {}] m/s and delta in [-{}, {}];\n",
         fmt_num(vmax),
-        fmt_num(-vt.max_steer),
-        fmt_num(vt.max_steer)
+        vt.max_steer,
+        vt.max_steer
     );
     let poly = |p: &Piece| -> String {
         let vs: Vec<String> = p.vertices.iter().map(|v| format!("({}, {})", fmt_num(v[0]), fmt_num(v[1]))).collect();
@@ -1333,10 +1336,14 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         let rank = ["priority road", "no sign", "yield or stop sign"][r.rank as usize];
         let _ = writeln!(
             o,
-            "// Incoming {} ({rank}): lanelet {} turns {} through lanelet {} to lanelet {}.",
+            "// Incoming {} ({rank}): lanelet {} {} through lanelet {} to lanelet {}.",
             r.incoming,
             r.entry_lanelet,
-            r.turn.as_str(),
+            match r.turn {
+                Turn::Straight => "goes straight",
+                Turn::Left => "turns left",
+                Turn::Right => "turns right",
+            },
             r.via,
             r.exit_lanelet
         );
@@ -1344,7 +1351,7 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
             [r.entry_lanelet, r.via, r.exit_lanelet].iter().collect::<BTreeSet<_>>().iter().map(|l| format!("lanelet_{l}")).collect();
         let _ = writeln!(
             o,
-            "vehicle {}: bicycle5d(wheelbase = {} m, max_steer_rate = {} rad/s, max_accel = {} m/s^2) {{",
+            "vehicle {}: bicycle5d(wheelbase = {:.3} m, max_steer_rate = {} rad/s, max_accel = {} m/s^2) {{",
             r.name,
             vt.wheelbase(),
             vt.max_steer_rate,
@@ -1476,10 +1483,11 @@ mod tests {
     #[test]
     fn the_footprint_covers_the_body() {
         let bmw = VEHICLE_TYPES[1];
-        assert!((bmw.wheelbase() - 2.578).abs() < 1e-9);
+        assert!((bmw.wheelbase() - 2.5789128).abs() < 1e-9);
         let r = bmw.footprint_radius();
-        // Front corners: b + L/2 ahead of the rear axle, W/2 to the side.
-        assert!((r - ((1.422f64 + 2.254).powi(2) + 0.805f64.powi(2)).sqrt()).abs() < 1e-9);
+        // Front corners: b + L/2 ahead of the rear axle, W/2 to the side; rounded up.
+        let exact = ((1.4227170936f64 + 2.254).powi(2) + 0.805f64.powi(2)).sqrt();
+        assert!(r >= exact && r - exact < 0.01, "{r} {exact}");
         assert!(r > bmw.length / 2.0);
     }
 }

@@ -95,3 +95,25 @@ def test_planning_problems_and_obstacles_agree(islc_bin, repo, name):
         assert [tuple(t) for t in p["goal_times"]] == want
     dynamic = sorted(o["id"] for o in ours["obstacles"] if o["dynamic"])
     assert dynamic == sorted(o.obstacle_id for o in scenario.dynamic_obstacles)
+
+
+@pytest.mark.parametrize("vehicle_type", [1, 2, 3])
+def test_vehicle_parameters_are_commonroads(islc_bin, repo, vehicle_type):
+    """The bounds written for each vehicle type are those of commonroad-vehicle-models."""
+    import importlib
+    import math
+
+    p = getattr(importlib.import_module(f"vehiclemodels.parameters_vehicle{vehicle_type}"), f"parameters_vehicle{vehicle_type}")()
+    path = repo / "tests" / "fixtures" / "commonroad" / "FRA_Anglet-1_1_T-1.xml"
+    out = subprocess.run(
+        [islc_bin, "import", "commonroad", str(path), "--vehicle-type", str(vehicle_type)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    assert f"bicycle5d(wheelbase = {p.a + p.b:.3f} m, max_steer_rate = {p.steering.v_max:g} rad/s, max_accel = {p.longitudinal.a_max:g} m/s^2)" in text
+    assert f"delta in [-{p.steering.max:g}, {p.steering.max:g}]" in text
+    radius = math.ceil(math.hypot(p.b + p.l / 2, p.w / 2) * 100) / 100
+    assert f"footprint radius {radius:g} m;" in text
