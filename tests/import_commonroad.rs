@@ -118,10 +118,20 @@ fn one_intersection_goes_to_stdout_or_out() {
     let p = path.to_str().expect("utf-8");
     let (code, out, err) = islc(&["import", "commonroad", p, "--intersection", "8998"]);
     assert_eq!(code, 0, "{err}");
-    assert!(out.starts_with("// Imported from CommonRoad scenario ARG_Carcarana-4_5_T-1 (format 2020a), intersection 8998"));
+    assert!(out.starts_with(
+        "// Imported from CommonRoad scenario ARG_Carcarana-4_5_T-1 (format 2020a), intersection 8998"
+    ));
     let tmp = tempfile::tempdir().expect("tmp");
     let target = tmp.path().join("one.isl");
-    let (code, _, err) = islc(&["import", "commonroad", p, "--intersection", "8998", "--out", target.to_str().expect("utf-8")]);
+    let (code, _, err) = islc(&[
+        "import",
+        "commonroad",
+        p,
+        "--intersection",
+        "8998",
+        "--out",
+        target.to_str().expect("utf-8"),
+    ]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(std::fs::read_to_string(&target).expect("written"), out);
     // Several intersections and no --out-dir: a usage error.
@@ -163,7 +173,8 @@ fn bad_input_is_a_diagnostic_never_a_panic() {
     }
     // An intersection the file does not have.
     let path = fixture("FRA_Anglet-1_1_T-1.xml");
-    let (status, _, err) = islc(&["import", "commonroad", path.to_str().expect("utf-8"), "--intersection", "7"]);
+    let (status, _, err) =
+        islc(&["import", "commonroad", path.to_str().expect("utf-8"), "--intersection", "7"]);
     assert_eq!(status, 1, "{err}");
     assert!(err.contains("E0905") && err.contains("88248"), "{err}");
     // A file that does not exist: I/O, exit 2.

@@ -71,7 +71,11 @@ pub struct Imported {
 }
 
 /// Emit, format and check intersection `id`. `Err` holds E0905/E0906 diagnostics.
-pub fn import_one(sc: &commonroad::Scenario, id: u64, opts: &Options) -> Result<Imported, Vec<(SourceMap, Diagnostic)>> {
+pub fn import_one(
+    sc: &commonroad::Scenario,
+    id: u64,
+    opts: &Options,
+) -> Result<Imported, Vec<(SourceMap, Diagnostic)>> {
     let emitted = commonroad::emit(sc, id, opts).map_err(|d| vec![(SourceMap::new(), d)])?;
     let name = format!("<import {}:{id}>", sc.benchmark_id);
     let text = match crate::fmt::format_text(&name, &emitted.text, &crate::fmt::Options::default()) {
@@ -80,7 +84,14 @@ pub fn import_one(sc: &commonroad::Scenario, id: u64, opts: &Options) -> Result<
             return Err(ds
                 .into_iter()
                 .map(|d| {
-                    (map.clone(), Diagnostic { code: Code::E0906, message: format!("imported file: {}", d.message), ..d })
+                    (
+                        map.clone(),
+                        Diagnostic {
+                            code: Code::E0906,
+                            message: format!("imported file: {}", d.message),
+                            ..d
+                        },
+                    )
                 })
                 .collect());
         }
@@ -146,11 +157,17 @@ fn run_commonroad(a: &CommonroadArgs) -> i32 {
             }
         };
     }
-    let ids: Vec<u64> =
-        if a.intersections.is_empty() { sc.intersections.iter().map(|i| i.id).collect() } else { a.intersections.clone() };
+    let ids: Vec<u64> = if a.intersections.is_empty() {
+        sc.intersections.iter().map(|i| i.id).collect()
+    } else {
+        a.intersections.clone()
+    };
     if ids.is_empty() {
-        let d = Diagnostic::error(Code::E0905, "the scenario has no intersection to import")
-            .with_note(format!("format {}: `<intersection>` elements exist from CommonRoad 2020a on", sc.version.as_str()));
+        let d =
+            Diagnostic::error(Code::E0905, "the scenario has no intersection to import").with_note(format!(
+                "format {}: `<intersection>` elements exist from CommonRoad 2020a on",
+                sc.version.as_str()
+            ));
         eprint!("{}", render::human(&xml_map, &[d], color));
         return EXIT_ERRORS;
     }
@@ -162,7 +179,12 @@ fn run_commonroad(a: &CommonroadArgs) -> i32 {
         );
         return EXIT_USAGE;
     }
-    let opts = Options { vehicle_type: a.vehicle_type, approach: a.approach, horizon: a.horizon, ..Options::default() };
+    let opts = Options {
+        vehicle_type: a.vehicle_type,
+        approach: a.approach,
+        horizon: a.horizon,
+        ..Options::default()
+    };
     if let Some(dir) = &a.out_dir
         && let Err(e) = std::fs::create_dir_all(dir)
     {
@@ -175,7 +197,11 @@ fn run_commonroad(a: &CommonroadArgs) -> i32 {
             Ok(i) => i,
             Err(ds) => {
                 for (map, d) in ds {
-                    let map = if d.primary.as_ref().is_some_and(|l| l.span.source == src) && map.is_empty() { &xml_map } else { &map };
+                    let map = if d.primary.as_ref().is_some_and(|l| l.span.source == src) && map.is_empty() {
+                        &xml_map
+                    } else {
+                        &map
+                    };
                     eprint!("{}", render::human(map, std::slice::from_ref(&d), color));
                 }
                 code = EXIT_ERRORS;
@@ -216,6 +242,7 @@ fn run_commonroad(a: &CommonroadArgs) -> i32 {
 
 /// A benchmark id as a file name: letters, digits, `-`, `_` and `.` kept, the rest `_`.
 fn sanitize(s: &str) -> String {
-    let t: String = s.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' }).collect();
+    let t: String =
+        s.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' }).collect();
     if t.is_empty() || t.starts_with('.') { format!("scenario{t}") } else { t }
 }

@@ -265,13 +265,23 @@ impl Reader {
     fn id(&mut self, n: roxmltree::Node) -> Option<u64> {
         match n.attribute("id") {
             None => {
-                self.err(Code::E0903, n, format!("`<{}>` without an `id`", n.tag_name().name()), "no `id` attribute");
+                self.err(
+                    Code::E0903,
+                    n,
+                    format!("`<{}>` without an `id`", n.tag_name().name()),
+                    "no `id` attribute",
+                );
                 None
             }
             Some(s) => match s.trim().parse::<u64>() {
                 Ok(v) => Some(v),
                 Err(_) => {
-                    self.err(Code::E0903, n, format!("`id=\"{s}\"` is not a non-negative integer"), "bad `id`");
+                    self.err(
+                        Code::E0903,
+                        n,
+                        format!("`id=\"{s}\"` is not a non-negative integer"),
+                        "bad `id`",
+                    );
                     None
                 }
             },
@@ -313,7 +323,12 @@ impl Reader {
         match child(n, tag) {
             Some(c) => self.number(c),
             None => {
-                self.err(Code::E0903, n, format!("`<{}>` without `<{tag}>`", n.tag_name().name()), format!("no `<{tag}>`"));
+                self.err(
+                    Code::E0903,
+                    n,
+                    format!("`<{}>` without `<{tag}>`", n.tag_name().name()),
+                    format!("no `<{tag}>`"),
+                );
                 None
             }
         }
@@ -332,7 +347,12 @@ impl Reader {
         };
         let pts: Vec<Point> = children(b, "point").filter_map(|p| self.point(p)).collect();
         if pts.len() < 2 {
-            self.err(Code::E0903, b, format!("`<{tag}>` with fewer than 2 points"), "a bound needs at least 2 points");
+            self.err(
+                Code::E0903,
+                b,
+                format!("`<{tag}>` with fewer than 2 points"),
+                "a bound needs at least 2 points",
+            );
         }
         pts
     }
@@ -355,7 +375,10 @@ fn child<'a, 'i>(n: roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::Nod
     n.children().find(|c| c.has_tag_name(tag))
 }
 
-fn children<'a, 'i: 'a>(n: roxmltree::Node<'a, 'i>, tag: &'a str) -> impl Iterator<Item = roxmltree::Node<'a, 'i>> + 'a {
+fn children<'a, 'i: 'a>(
+    n: roxmltree::Node<'a, 'i>,
+    tag: &'a str,
+) -> impl Iterator<Item = roxmltree::Node<'a, 'i>> + 'a {
     n.children().filter(move |c| c.has_tag_name(tag))
 }
 
@@ -486,7 +509,8 @@ pub fn parse(text: &str, src: SourceId) -> Result<Scenario, Vec<Diagnostic>> {
                 let Some(id) = r.id(n) else { continue };
                 let elements = children(n, "trafficSignElement")
                     .map(|e| {
-                        let sign = child(e, "trafficSignID").and_then(|t| t.text()).unwrap_or("").trim().to_string();
+                        let sign =
+                            child(e, "trafficSignID").and_then(|t| t.text()).unwrap_or("").trim().to_string();
                         let values = children(e, "additionalValue")
                             .map(|v| v.text().unwrap_or("").trim().to_string())
                             .collect();
@@ -510,9 +534,15 @@ pub fn parse(text: &str, src: SourceId) -> Result<Scenario, Vec<Diagnostic>> {
                 let mut incomings = Vec::new();
                 for inc in children(n, "incoming") {
                     let Some(iid) = r.id(inc) else { continue };
-                    let lanelets: Vec<u64> = children(inc, "incomingLanelet").filter_map(|c| r.reference(c)).collect();
+                    let lanelets: Vec<u64> =
+                        children(inc, "incomingLanelet").filter_map(|c| r.reference(c)).collect();
                     if lanelets.is_empty() {
-                        r.err(Code::E0903, inc, "an incoming without `<incomingLanelet>`", "no incoming lanelet");
+                        r.err(
+                            Code::E0903,
+                            inc,
+                            "an incoming without `<incomingLanelet>`",
+                            "no incoming lanelet",
+                        );
                     }
                     let mut successors = Vec::new();
                     for c in inc.children().filter(|c| c.is_element()) {
@@ -533,7 +563,9 @@ pub fn parse(text: &str, src: SourceId) -> Result<Scenario, Vec<Diagnostic>> {
                     }
                 }
                 let crossings = children(n, "crossing")
-                    .flat_map(|c| c.children().filter(|l| l.has_tag_name("crossingLanelet")).collect::<Vec<_>>())
+                    .flat_map(|c| {
+                        c.children().filter(|l| l.has_tag_name("crossingLanelet")).collect::<Vec<_>>()
+                    })
                     .filter_map(|c| r.reference(c))
                     .collect();
                 if claim(&mut r, n, id) {
@@ -544,16 +576,32 @@ pub fn parse(text: &str, src: SourceId) -> Result<Scenario, Vec<Diagnostic>> {
             "planningProblem" => {
                 let Some(id) = r.id(n) else { continue };
                 let init = child(n, "initialState");
-                let position = init.and_then(|s| child(s, "position")).and_then(|p| child(p, "point")).and_then(|p| r.point(p));
-                let orientation = init.and_then(|s| child(s, "orientation")).and_then(|o| r.value(o)).map(|v| (v.0 + v.1) / 2.0);
-                let velocity = init.and_then(|s| child(s, "velocity")).and_then(|o| r.value(o)).map(|v| (v.0 + v.1) / 2.0);
+                let position = init
+                    .and_then(|s| child(s, "position"))
+                    .and_then(|p| child(p, "point"))
+                    .and_then(|p| r.point(p));
+                let orientation = init
+                    .and_then(|s| child(s, "orientation"))
+                    .and_then(|o| r.value(o))
+                    .map(|v| (v.0 + v.1) / 2.0);
+                let velocity = init
+                    .and_then(|s| child(s, "velocity"))
+                    .and_then(|o| r.value(o))
+                    .map(|v| (v.0 + v.1) / 2.0);
                 let goal_times = children(n, "goalState")
                     .filter_map(|g| child(g, "time"))
                     .filter_map(|t| r.value(t))
                     .collect();
                 if claim(&mut r, n, id) {
                     let span = r.span(n);
-                    sc.planning_problems.push(PlanningProblem { id, position, orientation, velocity, goal_times, span });
+                    sc.planning_problems.push(PlanningProblem {
+                        id,
+                        position,
+                        orientation,
+                        velocity,
+                        goal_times,
+                        span,
+                    });
                 }
             }
             tag @ ("dynamicObstacle" | "staticObstacle" | "obstacle") => {
@@ -579,8 +627,11 @@ pub fn parse(text: &str, src: SourceId) -> Result<Scenario, Vec<Diagnostic>> {
     let dangling = |r: &mut Reader, span: Span, what: &str, id: u64, ok: bool| {
         if !ok {
             r.errors.push(
-                Diagnostic::error(Code::E0904, format!("reference to {what} {id}, which the file does not define"))
-                    .with_primary(span, format!("refers to {what} {id}")),
+                Diagnostic::error(
+                    Code::E0904,
+                    format!("reference to {what} {id}, which the file does not define"),
+                )
+                .with_primary(span, format!("refers to {what} {id}")),
             );
         }
     };
@@ -748,7 +799,8 @@ pub fn pieces(left: &[Point], right: &[Point], dropped: &mut usize) -> Vec<Piece
     let n = left.len().min(right.len());
     let mut out = Vec::new();
     for k in 1..n {
-        let (l0, l1, r0, r1) = (round_cm(left[k - 1]), round_cm(left[k]), round_cm(right[k - 1]), round_cm(right[k]));
+        let (l0, l1, r0, r1) =
+            (round_cm(left[k - 1]), round_cm(left[k]), round_cm(right[k - 1]), round_cm(right[k]));
         let c0 = lerp(left[k - 1], right[k - 1], 0.5);
         let c1 = lerp(left[k], right[k], 0.5);
         let heading = (c1[1] - c0[1]).atan2(c1[0] - c0[0]);
@@ -860,8 +912,10 @@ pub fn sign_rank(sc: &Scenario, inc: &Incoming) -> (u8, Vec<u64>) {
 pub fn right_before_left(incomings: &[&Incoming]) -> (Vec<u64>, Vec<(u64, u64)>) {
     let ids: BTreeSet<u64> = incomings.iter().map(|i| i.id).collect();
     // edge a -> b: a before b.
-    let mut edges: BTreeSet<(u64, u64)> =
-        incomings.iter().filter_map(|i| i.is_left_of.filter(|o| ids.contains(o)).map(|o| (o, i.id))).collect();
+    let mut edges: BTreeSet<(u64, u64)> = incomings
+        .iter()
+        .filter_map(|i| i.is_left_of.filter(|o| ids.contains(o)).map(|o| (o, i.id)))
+        .collect();
     let mut order = Vec::new();
     let mut broken = Vec::new();
     let mut left: BTreeSet<u64> = ids;
@@ -965,13 +1019,12 @@ pub fn route_order(routes: &mut [Route], rbl: &[u64]) {
 pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnostic> {
     let Some(inter) = sc.intersections.iter().find(|i| i.id == id) else {
         let known: Vec<String> = sc.intersections.iter().map(|i| i.id.to_string()).collect();
-        return Err(Diagnostic::error(Code::E0905, format!("the scenario has no intersection {id}")).with_note(
-            if known.is_empty() {
+        return Err(Diagnostic::error(Code::E0905, format!("the scenario has no intersection {id}"))
+            .with_note(if known.is_empty() {
                 "the file has no `<intersection>` element".to_string()
             } else {
                 format!("its intersections: {}", known.join(", "))
-            },
-        ));
+            }));
     };
     let vt = VEHICLE_TYPES.iter().find(|v| v.id == opts.vehicle_type).copied().unwrap_or(VEHICLE_TYPES[1]);
     let mut warnings = Vec::new();
@@ -1001,7 +1054,10 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
                     &mut warnings,
                     &mut unmapped,
                     vl.span,
-                    format!("lanelet {via} has {} successors; the route leaves by the first, {exit}", vl.successors.len()),
+                    format!(
+                        "lanelet {via} has {} successors; the route leaves by the first, {exit}",
+                        vl.successors.len()
+                    ),
                 );
             }
             roles.insert(entry, "incoming");
@@ -1048,7 +1104,9 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     let frame = Frame::tight(&all);
     let local: BTreeMap<u64, (Vec<Point>, Vec<Point>)> = shapes
         .iter()
-        .map(|(&k, (l, r))| (k, (l.iter().map(|&p| frame.apply(p)).collect(), r.iter().map(|&p| frame.apply(p)).collect())))
+        .map(|(&k, (l, r))| {
+            (k, (l.iter().map(|&p| frame.apply(p)).collect(), r.iter().map(|&p| frame.apply(p)).collect()))
+        })
         .collect();
 
     // Speed bound: the smallest speed limit (274) on the routes' lanelets, else the default.
@@ -1061,7 +1119,8 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
             for (sid, vals) in &sign.elements {
                 match sid.as_str() {
                     "274" => {
-                        if let Some(v) = vals.first().and_then(|v| v.parse::<f64>().ok()).filter(|v| *v > 0.0) {
+                        if let Some(v) = vals.first().and_then(|v| v.parse::<f64>().ok()).filter(|v| *v > 0.0)
+                        {
                             vmax = if speed_signs.is_empty() { v } else { vmax.min(v) };
                             speed_signs.push(*s);
                         }
@@ -1085,7 +1144,12 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
             .map(|(i, _)| i.as_str())
             .filter(|i| !["274", "205", "206", "301", "306", "R1-1", "R1-2"].contains(i))
             .collect();
-        warn(&mut warnings, &mut unmapped, sign.span, format!("traffic sign {s}: element {} is not mapped", ids.join(", ")));
+        warn(
+            &mut warnings,
+            &mut unmapped,
+            sign.span,
+            format!("traffic sign {s}: element {} is not mapped", ids.join(", ")),
+        );
     }
     // Traffic lights, stop lines, crossings, obstacles, planning problems.
     let mut lights: BTreeSet<u64> = BTreeSet::new();
@@ -1093,7 +1157,12 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         let ll = &sc.lanelets[l];
         lights.extend(&ll.traffic_lights);
         if ll.has_stop_line {
-            warn(&mut warnings, &mut unmapped, ll.span, format!("the stop line of lanelet {l} is not mapped"));
+            warn(
+                &mut warnings,
+                &mut unmapped,
+                ll.span,
+                format!("the stop line of lanelet {l} is not mapped"),
+            );
         }
     }
     for t in &lights {
@@ -1118,7 +1187,10 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
             &mut warnings,
             &mut unmapped,
             o.span,
-            format!("{what} obstacle {} ({}) is not mapped (no time-varying occupants in the language)", o.id, o.kind),
+            format!(
+                "{what} obstacle {} ({}) is not mapped (no time-varying occupants in the language)",
+                o.id, o.kind
+            ),
         );
     }
     for p in &sc.planning_problems {
@@ -1155,8 +1227,11 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         let m = local.iter().map(|(&k, (l, r))| (k, pieces(l, r, &mut dropped))).collect();
         if dropped > 0 {
             warnings.push(
-                Diagnostic::warning(Code::W0903, format!("{dropped} lanelet pieces with no area after rounding were dropped"))
-                    .with_primary(inter.span, "in this intersection's lanelets"),
+                Diagnostic::warning(
+                    Code::W0903,
+                    format!("{dropped} lanelet pieces with no area after rounding were dropped"),
+                )
+                .with_primary(inter.span, "in this intersection's lanelets"),
             );
         }
         m
@@ -1197,7 +1272,8 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         let ny = (((hi[1] - lo[1]) / cell).ceil() as usize + 1).clamp(11, 201);
         (nx, ny)
     };
-    let memory_of = |nx: usize, ny: usize| (samples * nx * ny * nt * nd * nv) as f64 * 4.0 * 3.0 * routes.len() as f64;
+    let memory_of =
+        |nx: usize, ny: usize| (samples * nx * ny * nt * nd * nv) as f64 * 4.0 * 3.0 * routes.len() as f64;
     let (mut nx, mut ny) = nodes_for(cell);
     while memory_of(nx, ny) > opts.memory_budget && (nx > 11 || ny > 11) {
         cell *= 1.1;
@@ -1208,15 +1284,29 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     // ---- the text ----
     let mut o = String::new();
     let gib = memory / 1024f64.powi(3);
-    let _ = writeln!(o, "// Imported from CommonRoad scenario {} (format {}), intersection {id},", sc.benchmark_id, sc.version.as_str());
+    let _ = writeln!(
+        o,
+        "// Imported from CommonRoad scenario {} (format {}), intersection {id},",
+        sc.benchmark_id,
+        sc.version.as_str()
+    );
     let _ = writeln!(o, "// by `islc import commonroad`. Edit freely; re-importing overwrites the file.");
     let _ = writeln!(o, "//");
     let (x0, y0) = (frame.origin[0], frame.origin[1]);
-    let shift = |v: f64, name: &str| if v < 0.0 { format!("{name} + {}", fmt_num(-v)) } else { format!("{name} - {}", fmt_num(v)) };
-    let _ = writeln!(o, "// Local frame (metres), with (X, Y) the scenario's coordinates and a = {}:", fmt_deg(frame.angle));
+    let shift = |v: f64, name: &str| {
+        if v < 0.0 { format!("{name} + {}", fmt_num(-v)) } else { format!("{name} - {}", fmt_num(v)) }
+    };
+    let _ = writeln!(
+        o,
+        "// Local frame (metres), with (X, Y) the scenario's coordinates and a = {}:",
+        fmt_deg(frame.angle)
+    );
     let _ = writeln!(o, "//     x = cos(a) ({}) + sin(a) ({}),", shift(x0, "X"), shift(y0, "Y"));
     let _ = writeln!(o, "//     y = -sin(a) ({}) + cos(a) ({}).", shift(x0, "X"), shift(y0, "Y"));
-    let _ = writeln!(o, "// Lanelets are unions of convex pieces (one per pair of bound vertices, rounded to 1 cm);");
+    let _ = writeln!(
+        o,
+        "// Lanelets are unions of convex pieces (one per pair of bound vertices, rounded to 1 cm);"
+    );
     let _ = writeln!(
         o,
         "// incoming lanelets keep their last {} m, outgoing ones their first {} m.",
@@ -1224,12 +1314,23 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         fmt_num(opts.approach)
     );
     let _ = writeln!(o, "//");
-    let _ = writeln!(o, "// Vehicles: CommonRoad vehicle type {} ({}); the kinematic single-track model", vt.id, vt.name);
-    let _ = writeln!(o, "// is the bicycle (reference point: the rear axle), wheelbase {:.3} m, steering", vt.wheelbase());
+    let _ = writeln!(
+        o,
+        "// Vehicles: CommonRoad vehicle type {} ({}); the kinematic single-track model",
+        vt.id, vt.name
+    );
+    let _ = writeln!(
+        o,
+        "// is the bicycle (reference point: the rear axle), wheelbase {:.3} m, steering",
+        vt.wheelbase()
+    );
     let _ = writeln!(
         o,
         "// within {} rad at {} rad/s, acceleration {} m/s^2, speeds up to {} m/s",
-        vt.max_steer, vt.max_steer_rate, vt.max_accel, fmt_num(vmax)
+        vt.max_steer,
+        vt.max_steer_rate,
+        vt.max_accel,
+        fmt_num(vmax)
     );
     let _ = writeln!(
         o,
@@ -1240,7 +1341,11 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
             format!("the least speed-limit sign of {speed_signs:?}")
         }
     );
-    let _ = writeln!(o, "// Footprint: the disc around the rear axle that covers the {} m x {} m body", vt.length, vt.width);
+    let _ = writeln!(
+        o,
+        "// Footprint: the disc around the rear axle that covers the {} m x {} m body",
+        vt.length, vt.width
+    );
     let _ = writeln!(o, "// at every heading, radius {} m.", fmt_num(vt.footprint_radius()));
     let _ = writeln!(o, "//");
     let _ = writeln!(o, "// Not mapped:");
@@ -1251,7 +1356,8 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         let _ = writeln!(o, "// - {u}");
     }
     for (a, b) in &broken_all {
-        let _ = writeln!(o, "// - right-before-left of incoming {a} over incoming {b} (a cycle: {b} goes first)");
+        let _ =
+            writeln!(o, "// - right-before-left of incoming {a} over incoming {b} (a cycle: {b} goes first)");
     }
     o.push('\n');
     let _ = writeln!(o, "use std::models::bicycle5d;\n");
@@ -1268,7 +1374,12 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     let _ = writeln!(o, "    x: [{}, {}] m / {nx};", fmt_num(lo[0]), fmt_num(hi[0]));
     let _ = writeln!(o, "    y: [{}, {}] m / {ny};", fmt_num(lo[1]), fmt_num(hi[1]));
     let _ = writeln!(o, "    theta: [-pi, pi) / {nt};");
-    let _ = writeln!(o, "    delta: [{}, {}] / {nd};", fmt_num(-vt.max_steer - 0.01), fmt_num(vt.max_steer + 0.01));
+    let _ = writeln!(
+        o,
+        "    delta: [{}, {}] / {nd};",
+        fmt_num(-vt.max_steer - 0.01),
+        fmt_num(vt.max_steer + 0.01)
+    );
     let _ = writeln!(o, "    v: [0, {}] m/s / {nv};", fmt_num(vmax + 0.5));
     let _ = writeln!(o, "}}\n");
     let _ = writeln!(o, "horizon {} s every {} s;", fmt_num(horizon), fmt_num(dt));
@@ -1282,12 +1393,18 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         vt.max_steer
     );
     let poly = |p: &Piece| -> String {
-        let vs: Vec<String> = p.vertices.iter().map(|v| format!("({}, {})", fmt_num(v[0]), fmt_num(v[1]))).collect();
+        let vs: Vec<String> =
+            p.vertices.iter().map(|v| format!("({}, {})", fmt_num(v[0]), fmt_num(v[1]))).collect();
         format!("((x, y) in polygon({} m) and heading({}))", vs.join(" m, "), fmt_deg(p.heading))
     };
     for (l, role) in &roles {
         let ps = &pieces_of[l];
-        let _ = writeln!(o, "// Lanelet {l} ({role}), {} convex piece{}.", ps.len(), if ps.len() == 1 { "" } else { "s" });
+        let _ = writeln!(
+            o,
+            "// Lanelet {l} ({role}), {} convex piece{}.",
+            ps.len(),
+            if ps.len() == 1 { "" } else { "s" }
+        );
         if ps.is_empty() {
             let _ = writeln!(o, "set lanelet_{l} = false;");
             continue;
@@ -1299,7 +1416,8 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     // Entries and exits: the first `GATE` metres of the incoming lanelet, the last of the exit.
     const GATE: f64 = 5.0;
     let bare = |p: &Piece| -> String {
-        let vs: Vec<String> = p.vertices.iter().map(|v| format!("({}, {})", fmt_num(v[0]), fmt_num(v[1]))).collect();
+        let vs: Vec<String> =
+            p.vertices.iter().map(|v| format!("({}, {})", fmt_num(v[0]), fmt_num(v[1]))).collect();
         format!("(x, y) in polygon({} m)", vs.join(" m, "))
     };
     let mut entries = BTreeSet::new();
@@ -1311,20 +1429,27 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     let gate = |l: u64, at_start: bool| -> String {
         let (a, b) = &local[&l];
         let len = length(a, b);
-        let (ca, cb) = if at_start { clip(a, b, 0.0, GATE.min(len)) } else { clip(a, b, (len - GATE).max(0.0), len) };
+        let (ca, cb) =
+            if at_start { clip(a, b, 0.0, GATE.min(len)) } else { clip(a, b, (len - GATE).max(0.0), len) };
         let mut dropped = 0;
         let ps: Vec<String> = pieces(&ca, &cb, &mut dropped).iter().map(bare).collect();
         if ps.is_empty() { "false".to_string() } else { ps.join(" or ") }
     };
     for &l in &entries {
-        let _ = writeln!(o, "set entry_{l} = {}; // the first {} m of lanelet {l}", gate(l, true), fmt_num(GATE));
+        let _ =
+            writeln!(o, "set entry_{l} = {}; // the first {} m of lanelet {l}", gate(l, true), fmt_num(GATE));
     }
     for &l in &exits {
-        let _ = writeln!(o, "set exit_{l} = {}; // the last {} m of lanelet {l}", gate(l, false), fmt_num(GATE));
+        let _ =
+            writeln!(o, "set exit_{l} = {}; // the last {} m of lanelet {l}", gate(l, false), fmt_num(GATE));
     }
     o.push('\n');
-    let _ = writeln!(o, "// Right of way: signs first (priority road, none, yield or stop), then straight and right");
-    let _ = writeln!(o, "// turns before left turns, then right-before-left (`isLeftOf`) between the incomings.");
+    let _ = writeln!(
+        o,
+        "// Right of way: signs first (priority road, none, yield or stop), then straight and right"
+    );
+    let _ =
+        writeln!(o, "// turns before left turns, then right-before-left (`isLeftOf`) between the incomings.");
     let names: Vec<&str> = routes.iter().map(|r| r.name.as_str()).collect();
     if names.len() == 1 {
         let _ = writeln!(o, "priority {};\n", names[0]);
@@ -1347,8 +1472,12 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
             r.via,
             r.exit_lanelet
         );
-        let lanes: Vec<String> =
-            [r.entry_lanelet, r.via, r.exit_lanelet].iter().collect::<BTreeSet<_>>().iter().map(|l| format!("lanelet_{l}")).collect();
+        let lanes: Vec<String> = [r.entry_lanelet, r.via, r.exit_lanelet]
+            .iter()
+            .collect::<BTreeSet<_>>()
+            .iter()
+            .map(|l| format!("lanelet_{l}"))
+            .collect();
         let _ = writeln!(
             o,
             "vehicle {}: bicycle5d(wheelbase = {:.3} m, max_steer_rate = {} rad/s, max_accel = {} m/s^2) {{",
@@ -1357,8 +1486,10 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
             vt.max_steer_rate,
             vt.max_accel
         );
-        let _ = writeln!(o, "    entry entry_{} depart in [0 s, {} s];", r.entry_lanelet, fmt_num(window_end));
-        let _ = writeln!(o, "    exit exit_{} arrive within 2 s of earliest (min 3 samples);", r.exit_lanelet);
+        let _ =
+            writeln!(o, "    entry entry_{} depart in [0 s, {} s];", r.entry_lanelet, fmt_num(window_end));
+        let _ =
+            writeln!(o, "    exit exit_{} arrive within 2 s of earliest (min 3 samples);", r.exit_lanelet);
         let _ = writeln!(o, "    footprint radius {} m;", fmt_num(vt.footprint_radius()));
         let conflict = if k == 0 { "" } else { " and always not conflict(higher)" };
         let _ = writeln!(
@@ -1384,7 +1515,9 @@ mod tests {
     fn resample_keeps_the_ends_and_spacing() {
         let p = resample(&[[0.0, 0.0], [1.0, 0.0], [3.0, 0.0]], 4);
         assert_eq!(p.len(), 4);
-        assert!((p[1][0] - 1.0).abs() < 1e-12 && (p[2][0] - 2.0).abs() < 1e-12 && (p[3][0] - 3.0).abs() < 1e-12);
+        assert!(
+            (p[1][0] - 1.0).abs() < 1e-12 && (p[2][0] - 2.0).abs() < 1e-12 && (p[3][0] - 3.0).abs() < 1e-12
+        );
     }
 
     #[test]
@@ -1422,7 +1555,8 @@ mod tests {
 
     #[test]
     fn the_tight_frame_aligns_a_diagonal_road() {
-        let pts: Vec<Point> = (0..20).flat_map(|k| [[k as f64, k as f64], [k as f64 + 1.0, k as f64 - 1.0]]).collect();
+        let pts: Vec<Point> =
+            (0..20).flat_map(|k| [[k as f64, k as f64], [k as f64 + 1.0, k as f64 - 1.0]]).collect();
         let f = Frame::tight(&pts);
         let (lo, hi) = bbox(pts.iter().map(|&p| f.apply(p)));
         // 45 degrees: the road runs along one axis; the box is centred.
@@ -1432,7 +1566,13 @@ mod tests {
 
     #[test]
     fn right_before_left_breaks_a_four_arm_cycle() {
-        let inc = |id, left| Incoming { id, lanelets: vec![], successors: vec![], is_left_of: Some(left), span: Span::new(sid(), 0, 0) };
+        let inc = |id, left| Incoming {
+            id,
+            lanelets: vec![],
+            successors: vec![],
+            is_left_of: Some(left),
+            span: Span::new(sid(), 0, 0),
+        };
         let a = [inc(1, 2), inc(2, 3), inc(3, 4), inc(4, 1)];
         let refs: Vec<&Incoming> = a.iter().collect();
         let (order, broken) = right_before_left(&refs);
@@ -1456,7 +1596,10 @@ mod tests {
     fn bad_input_is_a_diagnostic() {
         assert_eq!(parse_err("not xml at all <"), vec![Code::E0901]);
         assert_eq!(parse_err("<osm/>"), vec![Code::E0901]);
-        assert_eq!(parse_err(r#"<commonRoad commonRoadVersion="2099z" timeStepSize="0.1"/>"#), vec![Code::E0902]);
+        assert_eq!(
+            parse_err(r#"<commonRoad commonRoadVersion="2099z" timeStepSize="0.1"/>"#),
+            vec![Code::E0902]
+        );
         assert_eq!(parse_err(r#"<commonRoad timeStepSize="0.1"/>"#), vec![Code::E0902]);
         let lanelet = |id: &str, extra: &str| {
             format!(
@@ -1464,13 +1607,18 @@ mod tests {
                 <rightBound><point><x>0</x><y>-1</y></point><point><x>5</x><y>-1</y></point></rightBound>{extra}</lanelet>"#
             )
         };
-        let doc = |body: String| format!(r#"<commonRoad commonRoadVersion="2020a" timeStepSize="0.1">{body}</commonRoad>"#);
+        let doc = |body: String| {
+            format!(r#"<commonRoad commonRoadVersion="2020a" timeStepSize="0.1">{body}</commonRoad>"#)
+        };
         assert_eq!(parse_err(&doc(lanelet("", ""))), vec![Code::E0903]);
         assert_eq!(parse_err(&doc(lanelet(r#"id="x""#, ""))), vec![Code::E0903]);
         assert_eq!(parse_err(&doc(lanelet(r#"id="1""#, r#"<successor ref="7"/>"#))), vec![Code::E0904]);
         assert_eq!(parse_err(&doc(lanelet(r#"id="1""#, "") + &lanelet(r#"id="1""#, ""))), vec![Code::E0903]);
         assert_eq!(
-            parse_err(&doc(r#"<lanelet id="1"><leftBound><point><x>nan</x><y>0</y></point></leftBound></lanelet>"#.into())),
+            parse_err(&doc(
+                r#"<lanelet id="1"><leftBound><point><x>nan</x><y>0</y></point></leftBound></lanelet>"#
+                    .into()
+            )),
             vec![Code::E0903, Code::E0903, Code::E0903]
         );
         let ok = parse(&doc(lanelet(r#"id="1""#, r#"<successor ref="1"/>"#)), sid()).expect("parses");
