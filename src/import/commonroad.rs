@@ -1238,6 +1238,13 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     };
     let pts: Vec<Point> = pieces_of.values().flatten().flat_map(|p| p.vertices.iter().copied()).collect();
     let (lo, hi) = bbox(pts.iter().copied());
+    // Lanelets with no area, or coordinates so far apart that no grid can hold them.
+    let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    if !(extent.is_finite() && extent > 0.0 && extent <= 10_000.0) {
+        return Err(Diagnostic::error(Code::E0905, format!("intersection {id} has no usable geometry"))
+            .with_primary(inter.span, "its lanelets span no area, or more than 10 km")
+            .with_note("the grid covers the lanelets of the intersection's routes in a local frame"));
+    }
     let margin = 1.0;
     let lo = [((lo[0] - margin) * 2.0).floor() / 2.0, ((lo[1] - margin) * 2.0).floor() / 2.0];
     let hi = [((hi[0] + margin) * 2.0).ceil() / 2.0, ((hi[1] + margin) * 2.0).ceil() / 2.0];
@@ -1275,7 +1282,10 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     let memory_of =
         |nx: usize, ny: usize| (samples * nx * ny * nt * nd * nv) as f64 * 4.0 * 3.0 * routes.len() as f64;
     let (mut nx, mut ny) = nodes_for(cell);
-    while memory_of(nx, ny) > opts.memory_budget && (nx > 11 || ny > 11) {
+    for _ in 0..200 {
+        if memory_of(nx, ny) <= opts.memory_budget || (nx <= 11 && ny <= 11) {
+            break;
+        }
         cell *= 1.1;
         (nx, ny) = nodes_for(cell);
     }
@@ -1626,6 +1636,68 @@ mod tests {
         assert_eq!(ok.version, Version::V2020a);
         // A DTD (an entity expansion bomb's carrier) is refused.
         assert_eq!(parse_err(r#"<!DOCTYPE x [<!ENTITY a "aaaa">]><commonRoad/>"#), vec![Code::E0901]);
+    }
+
+    fn junction(coords: &[(&str, [f64; 4])]) -> String {
+        // Lanelets 1 (incoming) -> 2 (in the junction) -> 3 (outgoing), each a straight strip
+        // `[x0, x1]` wide `w` at height `y`, given as (id, [x0, x1, y, w]).
+        let mut body = String::new();
+        for (id, [x0, x1, y, w]) in coords {
+            let succ = match *id {
+                "1" => r#"<successor ref="2"/>"#,
+                "2" => r#"<successor ref="3"/>"#,
+                _ => "",
+            };
+            let pt = |x: f64, y: f64| format!("<point><x>{x}</x><y>{y}</y></point>");
+            body += &format!(
+                "<lanelet id=\"{id}\"><leftBound>{}{}</leftBound><rightBound>{}{}</rightBound>{succ}</lanelet>",
+                pt(*x0, y + w / 2.0),
+                pt(*x1, y + w / 2.0),
+                pt(*x0, y - w / 2.0),
+                pt(*x1, y - w / 2.0)
+            );
+        }
+        body += r#"<intersection id="9"><incoming id="8"><incomingLanelet ref="1"/><successorsStraight ref="2"/></incoming></intersection>"#;
+        format!(
+            r#"<commonRoad commonRoadVersion="2020a" timeStepSize="0.1" benchmarkID="ZAM_Unit-1">{body}</commonRoad>"#
+        )
+    }
+
+    #[test]
+    fn a_straight_road_is_one_vehicle_and_degenerate_geometry_an_error() {
+        let text = junction(&[
+            ("1", [0.0, 20.0, 0.0, 3.5]),
+            ("2", [20.0, 30.0, 0.0, 3.5]),
+            ("3", [30.0, 50.0, 0.0, 3.5]),
+        ]);
+        let sc = parse(&text, sid()).expect("parses");
+        let e = emit(&sc, 9, &Options::default()).expect("emits");
+        assert_eq!(e.routes.len(), 1);
+        assert_eq!(e.routes[0].name, "straight_1_2");
+        assert!(e.text.contains("priority straight_1_2;"), "{}", e.text);
+        assert!(e.text.contains("// - nothing"), "{}", e.text);
+        // The road runs along x in the local frame (the tight frame of a strip is unrotated).
+        assert!(e.grid[0] > e.grid[1], "{:?}", e.grid);
+        assert_eq!(emit(&sc, 10, &Options::default()).map_err(|d| d.code).err(), Some(Code::E0905));
+        // Every lanelet a point: no area, an error and no endless coarsening.
+        let text = junction(&[
+            ("1", [5.0, 5.0, 0.0, 0.0]),
+            ("2", [5.0, 5.0, 0.0, 0.0]),
+            ("3", [5.0, 5.0, 0.0, 0.0]),
+        ]);
+        let sc = parse(&text, sid()).expect("parses");
+        assert_eq!(emit(&sc, 9, &Options::default()).map_err(|d| d.code).err(), Some(Code::E0905));
+        // Far apart: more than 10 km.
+        let text = junction(&[
+            ("1", [0.0, 20.0, 0.0, 3.5]),
+            ("2", [20.0, 30.0, 0.0, 3.5]),
+            ("3", [30.0, 1e7, 0.0, 3.5]),
+        ]);
+        let sc = parse(&text, sid()).expect("parses");
+        assert_eq!(
+            emit(&sc, 9, &Options { approach: 1e8, ..Options::default() }).map_err(|d| d.code).err(),
+            Some(Code::E0905)
+        );
     }
 
     #[test]
