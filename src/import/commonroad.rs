@@ -1379,18 +1379,19 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         fmt_num((hi[1] - lo[1]) / (ny - 1) as f64),
         gib
     );
-    let _ = writeln!(o, "// ({samples} samples x nodes x 4 bytes x 3 tubes x {} vehicles).", routes.len());
+    let _ = writeln!(
+        o,
+        "// ({samples} samples x nodes x 4 bytes x 3 tubes x {} vehicles). The steering",
+        routes.len()
+    );
+    let _ =
+        writeln!(o, "// and speed axes end at the limits, so their end nodes obey them at any --grid-scale.");
     let _ = writeln!(o, "grid bicycle5d {{");
     let _ = writeln!(o, "    x: [{}, {}] m / {nx};", fmt_num(lo[0]), fmt_num(hi[0]));
     let _ = writeln!(o, "    y: [{}, {}] m / {ny};", fmt_num(lo[1]), fmt_num(hi[1]));
     let _ = writeln!(o, "    theta: [-pi, pi) / {nt};");
-    let _ = writeln!(
-        o,
-        "    delta: [{}, {}] / {nd};",
-        fmt_num(-vt.max_steer - 0.01),
-        fmt_num(vt.max_steer + 0.01)
-    );
-    let _ = writeln!(o, "    v: [0, {}] m/s / {nv};", fmt_num(vmax + 0.5));
+    let _ = writeln!(o, "    delta: [-{}, {}] / {nd};", vt.max_steer, vt.max_steer);
+    let _ = writeln!(o, "    v: [0, {}] m/s / {nv};", fmt_num(vmax));
     let _ = writeln!(o, "}}\n");
     let _ = writeln!(o, "horizon {} s every {} s;", fmt_num(horizon), fmt_num(dt));
     let _ = writeln!(o, "clearance 0.25 m;\n");
