@@ -76,7 +76,7 @@ pub fn import_one(
     id: u64,
     opts: &Options,
 ) -> Result<Imported, Vec<(SourceMap, Diagnostic)>> {
-    let emitted = commonroad::emit(sc, id, opts).map_err(|d| vec![(SourceMap::new(), d)])?;
+    let emitted = commonroad::emit(sc, id, opts).map_err(|d| vec![(SourceMap::new(), *d)])?;
     let name = format!("<import {}:{id}>", sc.benchmark_id);
     let text = match crate::fmt::format_text(&name, &emitted.text, &crate::fmt::Options::default()) {
         Ok(t) => t,

@@ -1016,15 +1016,18 @@ pub fn route_order(routes: &mut [Route], rbl: &[u64]) {
 
 /// Write intersection `id` of `sc` as `.isl` text. `Err` is an E0905 diagnostic (no such
 /// intersection, or one without a route).
-pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnostic> {
+pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Box<Diagnostic>> {
     let Some(inter) = sc.intersections.iter().find(|i| i.id == id) else {
         let known: Vec<String> = sc.intersections.iter().map(|i| i.id.to_string()).collect();
-        return Err(Diagnostic::error(Code::E0905, format!("the scenario has no intersection {id}"))
-            .with_note(if known.is_empty() {
-                "the file has no `<intersection>` element".to_string()
-            } else {
-                format!("its intersections: {}", known.join(", "))
-            }));
+        return Err(Box::new(
+            Diagnostic::error(Code::E0905, format!("the scenario has no intersection {id}")).with_note(
+                if known.is_empty() {
+                    "the file has no `<intersection>` element".to_string()
+                } else {
+                    format!("its intersections: {}", known.join(", "))
+                },
+            ),
+        ));
     };
     let vt = VEHICLE_TYPES.iter().find(|v| v.id == opts.vehicle_type).copied().unwrap_or(VEHICLE_TYPES[1]);
     let mut warnings = Vec::new();
@@ -1077,9 +1080,9 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
         }
     }
     if routes.is_empty() {
-        return Err(Diagnostic::error(Code::E0905, format!("intersection {id} has no route"))
+        return Err(Box::new(Diagnostic::error(Code::E0905, format!("intersection {id} has no route"))
             .with_primary(inter.span, "no incoming with a successor")
-            .with_note("a route is an incoming lanelet and one of its successorsLeft, successorsStraight or successorsRight"));
+            .with_note("a route is an incoming lanelet and one of its successorsLeft, successorsStraight or successorsRight")));
     }
     // A lanelet that is incoming of one route and outgoing of another stays whole.
     let incoming_set: BTreeSet<u64> = routes.iter().map(|r| r.entry_lanelet).collect();
@@ -1241,9 +1244,11 @@ pub fn emit(sc: &Scenario, id: u64, opts: &Options) -> Result<Emitted, Diagnosti
     // Lanelets with no area, or coordinates so far apart that no grid can hold them.
     let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
     if !(extent.is_finite() && extent > 0.0 && extent <= 10_000.0) {
-        return Err(Diagnostic::error(Code::E0905, format!("intersection {id} has no usable geometry"))
-            .with_primary(inter.span, "its lanelets span no area, or more than 10 km")
-            .with_note("the grid covers the lanelets of the intersection's routes in a local frame"));
+        return Err(Box::new(
+            Diagnostic::error(Code::E0905, format!("intersection {id} has no usable geometry"))
+                .with_primary(inter.span, "its lanelets span no area, or more than 10 km")
+                .with_note("the grid covers the lanelets of the intersection's routes in a local frame"),
+        ));
     }
     let margin = 1.0;
     let lo = [((lo[0] - margin) * 2.0).floor() / 2.0, ((lo[1] - margin) * 2.0).floor() / 2.0];
