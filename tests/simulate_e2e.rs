@@ -155,6 +155,7 @@ fn check_joint(file: &serde_json::Value, report: &serde_json::Value, names: &[&s
     let mut passed = 0;
     let mut overall = f64::INFINITY;
     let mut worst = f64::INFINITY;
+    let mut excursions = vec![f64::NEG_INFINITY; names.len()];
     for (k, sc) in scenarios.iter().enumerate() {
         assert_eq!(sc["index"].as_u64(), Some(k as u64));
         let vs = sc["vehicles"].as_array().expect("vehicles");
@@ -186,6 +187,14 @@ fn check_joint(file: &serde_json::Value, report: &serde_json::Value, names: &[&s
             if let Some(m) = v["corridor_margin"].as_f64() {
                 assert_eq!(in_corridor, m >= 0.0);
             }
+            // The excursion from its corridor cells: measured (≥ 0) unless it was still in the
+            // scene when its cells ended; the summary's worst is the largest measured.
+            let after = v["after_reservation"].as_bool().expect("bool");
+            match v["excursion"].as_f64() {
+                Some(e) => assert!(e >= 0.0 && !after, "{name}: {e}"),
+                None => assert!(after || s["vehicles"][i]["kept_reservation"].is_null(), "{name}"),
+            }
+            excursions[i] = excursions[i].max(v["excursion"].as_f64().unwrap_or(f64::NEG_INFINITY));
             worst = worst.min(tr["margin"].as_f64().expect("margin"));
             tracks.push((ts, zs, tr["satisfied"].as_bool().expect("bool")));
         }
@@ -235,6 +244,13 @@ fn check_joint(file: &serde_json::Value, report: &serde_json::Value, names: &[&s
         assert_eq!(s["min_distance"].as_f64(), Some(overall));
     }
     assert_eq!(s["worst_margin"].as_f64(), Some(worst));
+    for (i, e) in excursions.iter().enumerate() {
+        let reported = &s["vehicles"][i]["worst_excursion"];
+        assert_eq!(reported.as_f64(), e.is_finite().then_some(*e), "{}", names[i]);
+        if let Some(kept) = s["vehicles"][i]["kept_reservation"].as_u64() {
+            assert!(kept <= s["sampled"].as_u64().expect("n"));
+        }
+    }
     s.clone()
 }
 
@@ -283,6 +299,17 @@ fn joint_simulation_keeps_the_crossing_vehicles_apart() {
     let c = check_joint(&by_corridor, &report, &["A", "B"]);
     assert_eq!((code, &c["controller"]), (0, &serde_json::json!("corridor")));
     assert_eq!(c["vehicles"][0]["in_arrival_window"].as_u64(), Some(20));
+    // Every scenario passes, and A (which B avoids) keeps its reservation: never farther from its
+    // corridor cells than the slack B keeps for it. B has no vehicle below it.
+    assert_eq!(c["passed"].as_u64(), Some(20), "{c}");
+    let a = &c["vehicles"][0];
+    let slack = a["slack"].as_f64().expect("B keeps a slack for A");
+    let b = report["vehicles"].as_array().expect("vehicles").iter().find(|r| r["name"] == "B").expect("B");
+    let m = &b["margins"];
+    assert_eq!(Some(slack), Some(m["grid"].as_f64().expect("grid") + m["sampling"].as_f64().expect("sampling")));
+    assert!(a["worst_excursion"].as_f64().expect("A's cells are saved") <= slack);
+    assert_eq!(a["kept_reservation"].as_u64(), Some(20));
+    assert!(c["vehicles"][1]["slack"].is_null());
     for (x, y) in
         file["scenarios"].as_array().expect("s").iter().zip(by_corridor["scenarios"].as_array().expect("s"))
     {

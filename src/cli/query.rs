@@ -115,6 +115,9 @@ struct Answer<'a> {
     time: f64,
     state: Vec<(&'a str, f64)>,
     inputs: Vec<&'a str>,
+    /// The input `islc simulate`'s lookahead controller holds over the next control period
+    /// (`null` when the specification is outside the fragment it checks).
+    held: Option<Vec<f64>>,
     #[serde(flatten)]
     query: &'a ControlQuery,
 }
@@ -184,14 +187,26 @@ pub fn run(a: &QueryArgs) -> i32 {
         Ok(q) => q,
         Err(e) => return fail(Box::new(e.into_diagnostic())),
     };
+    let held = match held_input(a, &res, &z, t) {
+        Ok(h) => h,
+        Err(d) => return fail(d),
+    };
     match a.format {
-        QueryFormat::Human => print!("{}", human(&a.vehicle, t, &z, &res.model, &q)),
+        QueryFormat::Human => {
+            print!("{}", human(&a.vehicle, t, &z, &res.model, &q));
+            if let Some(h) = &held {
+                let u: Vec<String> =
+                    res.model.inputs.iter().zip(h).map(|(u, x)| format!("{}={x} {}", u.name, u.unit)).collect();
+                println!("held       {} (the lookahead controller of `islc simulate`)", u.join(", "));
+            }
+        }
         QueryFormat::Json => {
             let ans = Answer {
                 vehicle: &a.vehicle,
                 time: t,
                 state: res.model.states.iter().map(|s| s.name.as_str()).zip(z.iter().copied()).collect(),
                 inputs: res.model.inputs.iter().map(|u| u.name.as_str()).collect(),
+                held,
                 query: &q,
             };
             match serde_json::to_string_pretty(&ans) {
@@ -203,6 +218,36 @@ pub fn run(a: &QueryArgs) -> i32 {
         }
     }
     EXIT_OK
+}
+
+/// The input the lookahead controller of `islc simulate --vehicle` holds from `(z, t)`: on the
+/// satisfaction tube, with the vehicle's rules and danger set (`None` for a specification outside
+/// the fragment `simulate` checks).
+fn held_input(
+    a: &QueryArgs,
+    res: &crate::control::results::VehicleResults,
+    z: &[f64],
+    t: f64,
+) -> Result<Option<Vec<f64>>, Box<Diagnostic>> {
+    use crate::sim::lookahead::{Guard, Lookahead};
+    let Ok(spec) = crate::sim::Spec::of(&res.hir, res.vehicle) else { return Ok(None) };
+    let danger = super::simulate::load_danger(res, &a.dir, &a.vehicle)?;
+    let n = res.tube.times.len();
+    let step = if n > 1 { (res.tube.times[n - 1] - res.tube.times[0]) / (n - 1) as f64 } else { 1.0 };
+    let w: Vec<f64> = res.model.disturbances.iter().map(|w| 0.5 * (w.lo + w.hi)).collect();
+    let horizon = res.tube.times[n - 1];
+    let guard = Guard {
+        model: &res.model,
+        tube: &res.tube,
+        then: None,
+        constraints: &spec.constraints,
+        danger: danger.as_ref().filter(|_| spec.avoid_danger),
+        reservation: None,
+        goal: Some((&spec.goal, spec.goal_window.unwrap_or([res.tube.times[0], horizon]))),
+        disturbance: &w,
+    };
+    let dt = step / crate::sim::SimSettings::default().substeps as f64;
+    Ok(Some(guard.input(z, t, dt, Lookahead::default())))
 }
 
 #[cfg(test)]

@@ -27,7 +27,9 @@ use crate::sim::joint::{
     summarize,
 };
 use crate::sim::lookahead::Lookahead;
-use crate::sim::{Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate};
+use crate::sim::{
+    Between, Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate,
+};
 use crate::source::SourceMap;
 use crate::verify::output::TubeKind;
 use rayon::prelude::*;
@@ -146,7 +148,7 @@ pub fn run(a: &SimulateArgs) -> i32 {
 }
 
 /// The danger x–y tube of `vehicle`, when the results hold one.
-fn load_danger(res: &VehicleResults, dir: &Path, vehicle: &str) -> Result<Option<Danger>, Box<Diagnostic>> {
+pub(crate) fn load_danger(res: &VehicleResults, dir: &Path, vehicle: &str) -> Result<Option<Danger>, Box<Diagnostic>> {
     let Some(e) = res.manifest.tube(vehicle, TubeKind::Danger) else { return Ok(None) };
     let values = res.manifest.load_tube(dir, e).map_err(|e| Box::new(e.into_diagnostic()))?;
     let pos = res.manifest.position_axes;
@@ -157,7 +159,13 @@ fn load_danger(res: &VehicleResults, dir: &Path, vehicle: &str) -> Result<Option
                 .with_note(format!("the position grid is invalid: {e}")),
         )
     })?;
-    Ok(Some(Danger { grid, values, times: res.manifest.times.clone(), position: pos }))
+    Ok(Some(Danger {
+        grid,
+        values,
+        times: res.manifest.times.clone(),
+        position: pos,
+        between: Between::Held,
+    }))
 }
 
 /// The departure window of `vehicle` in the report (the whole horizon when it has none).

@@ -86,6 +86,7 @@ impl JointVehicle {
             values: cells.clone().into_dyn(),
             times: self.corridor.times.clone(),
             position: self.position,
+            between: super::Between::Union,
         })
     }
 }
@@ -773,13 +774,15 @@ mod tests {
         assert!(!p.separated && (p.min_distance.expect("together") - 0.05).abs() < 1e-9);
         assert!(!s.passed && s.index == 7);
 
-        // Driven by its corridor tube, A tracks the disc's centre, stays inside and arrives at
-        // about t = 3.2 s, inside the window.
+        // Driven by its corridor tube (no cells saved), A tracks the disc's centre, stays inside
+        // and arrives at about t = 3.2 s, inside the window.
         let js = JointSettings { controller: Controller::Corridor, ..js };
         let c = run_scenario(&[a.clone(), b], &sets, &starts, 0, js);
         let r = &c.vehicles[0];
         assert!(r.trajectory.satisfied && r.in_corridor && r.corridor_margin > 0.0, "{r:?}");
-        assert!((r.trajectory.reached_at.expect("reached") - 3.2).abs() < 0.05);
+        // (The look ahead ends at the exit, so it takes the exit a little before the centre.)
+        let reached = r.trajectory.reached_at.expect("reached");
+        assert!((3.1..=3.2).contains(&reached), "reached at {reached}");
         assert_eq!(r.in_arrival_window, Some(true));
         // value0 stays the satisfaction tube's.
         assert!((r.trajectory.value0 + 2.0).abs() < 1e-6);
@@ -801,6 +804,39 @@ mod tests {
         let drawn = draw_starts(&[empty], 3, &mut Rng::new(1), 10_000);
         assert_eq!(drawn[0].0, StartSet::Satisfaction);
         assert_eq!(drawn[0].1.len(), 3);
+    }
+
+    #[test]
+    fn conflict_is_judged_against_the_higher_cells_and_the_excursion_against_the_own() {
+        // H reserves the x–y cell [1.0, 1.1] × [-0.1, 0.0] at every sample; L, at y = 0.5, is
+        // 0.5 m from it. With clearance 0.1, footprints 0.05 each and sampling 0.1, L must keep
+        // 0.3 m: it is 0.2 m clear. Its danger tube is absent, so the exact distance is used.
+        let mut h = vehicle("H");
+        let mut cells = ndarray::Array3::from_elem((21, 51, 21), 1.0f32);
+        for (i, j) in [(20, 9), (21, 9), (20, 10), (21, 10)] {
+            cells.index_axis_mut(ndarray::Axis(1), i).index_axis_mut(ndarray::Axis(1), j).fill(-1.0);
+        }
+        h.cells_xy = Some(cells.clone());
+        h.footprint = 0.05;
+        let marks = crate::sim::adversarial::Marks::from_xy(&cells, &h.corridor, h.position);
+        let mut l = vehicle("L");
+        l.footprint = 0.05;
+        l.margins = Some(crate::verify::output::Margins {
+            clearance: 0.1,
+            footprints: 0.1,
+            grid: 0.07,
+            sampling: 0.1,
+            total: 0.37,
+        });
+        let higher = [(&marks, h.footprint)];
+        let c = conflict_clearance(&l, &higher, 0.1, &[1.05, 0.5], 1.0);
+        assert!((c - 0.2).abs() < 1e-9, "{c}");
+        let c = conflict_clearance(&l, &higher, 0.1, &[1.05, 0.2], 1.0);
+        assert!((c + 0.1).abs() < 1e-9, "0.1 m too close: {c}");
+        // H itself, 0.3 m east of its cell at t = 1 s: an excursion of 0.3 m; past the last
+        // sample its cells have ended.
+        assert!((marks.excursion(1.0, [1.4, -0.05]) - 0.3).abs() < 1e-9);
+        assert_eq!(marks.excursion(4.2, [1.05, -0.05]), f64::INFINITY);
     }
 
     #[test]

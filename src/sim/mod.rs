@@ -302,20 +302,42 @@ pub struct Danger {
     pub values: ArrayD<f32>,
     pub times: Vec<f64>,
     pub position: [usize; 2],
+    /// What it holds between output samples.
+    pub between: Between,
+}
+
+/// What an x–y tube holds between output samples `t_k < t < t_{k+1}`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Between {
+    /// Sample `k`'s values: a danger tube, whose sample `k` is the constraint the solver
+    /// applies on `[t_k, t_{k+1}]` (it already covers both ends of the interval).
+    Held,
+    /// The least of samples `k` and `k + 1`: a reservation, which covers the cells of both
+    /// ends of the interval.
+    Union,
 }
 
 impl Danger {
-    /// Linear in time, bilinear in `(x, y)`; NaN off the grid.
+    /// Bilinear in `(x, y)`, in time as [`Between`] says; NaN off the grid.
     pub fn value(&self, z: &[f64], t: f64) -> f64 {
         let p = [z[self.position[0]], z[self.position[1]]];
+        let at = |k: usize| interpolate(&self.grid, self.values.index_axis(Axis(0), k), &p);
         let n = self.times.len();
         if n == 1 {
-            return interpolate(&self.grid, self.values.index_axis(Axis(0), 0), &p);
+            return at(0);
         }
         let (k, w) = crate::hj::sample_interval(&self.times, t);
-        let a = interpolate(&self.grid, self.values.index_axis(Axis(0), k), &p);
-        let b = interpolate(&self.grid, self.values.index_axis(Axis(0), k + 1), &p);
-        (1.0 - w) * a + w * b
+        // At a sample (to rounding) only its own values count.
+        if w < 1e-9 {
+            return at(k);
+        }
+        if w > 1.0 - 1e-9 {
+            return at(k + 1);
+        }
+        match self.between {
+            Between::Held => at(k),
+            Between::Union => at(k).min(at(k + 1)),
+        }
     }
 }
 

@@ -73,7 +73,13 @@ fn feasible_starts_reach_the_goal_and_infeasible_ones_are_flagged() {
     let mut tight = spec();
     tight.constraints.push(SetExpr::Interval { axis: 0, lo: 2.6, hi: 4.0 });
     tight.constraint_rules.push("always east and not west".into());
-    let cut = simulate(&m, &tb, &tight, None, 0.0, &[2.9], SimSettings::default());
+    // The lookahead controller keeps the rule and so misses the goal; the bang-bang controller
+    // heads for the goal and breaks the rule.
+    let kept = simulate(&m, &tb, &tight, None, 0.0, &[2.9], SimSettings::default());
+    assert_eq!(kept.failure.as_deref(), Some("does not reach the goal in time"));
+    assert!(kept.z.iter().all(|z| z[0] >= 2.6 - 1e-9), "it never left x ≥ 2.6");
+    let bang_bang = SimSettings { lookahead: lookahead::Lookahead::BANG_BANG, ..SimSettings::default() };
+    let cut = simulate(&m, &tb, &tight, None, 0.0, &[2.9], bang_bang);
     assert!(!cut.satisfied);
     // The failure names the rule broken, where, and by how much (the margin is that amount).
     let why = cut.failure.as_deref().expect("a failure");
