@@ -306,7 +306,10 @@ fn joint_simulation_keeps_the_crossing_vehicles_apart() {
     let slack = a["slack"].as_f64().expect("B keeps a slack for A");
     let b = report["vehicles"].as_array().expect("vehicles").iter().find(|r| r["name"] == "B").expect("B");
     let m = &b["margins"];
-    assert_eq!(Some(slack), Some(m["grid"].as_f64().expect("grid") + m["sampling"].as_f64().expect("sampling")));
+    assert_eq!(
+        Some(slack),
+        Some(m["grid"].as_f64().expect("grid") + m["sampling"].as_f64().expect("sampling"))
+    );
     assert!(a["worst_excursion"].as_f64().expect("A's cells are saved") <= slack);
     assert_eq!(a["kept_reservation"].as_u64(), Some(20));
     assert!(c["vehicles"][1]["slack"].is_null());

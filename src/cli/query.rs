@@ -195,8 +195,13 @@ pub fn run(a: &QueryArgs) -> i32 {
         QueryFormat::Human => {
             print!("{}", human(&a.vehicle, t, &z, &res.model, &q));
             if let Some(h) = &held {
-                let u: Vec<String> =
-                    res.model.inputs.iter().zip(h).map(|(u, x)| format!("{}={x} {}", u.name, u.unit)).collect();
+                let u: Vec<String> = res
+                    .model
+                    .inputs
+                    .iter()
+                    .zip(h)
+                    .map(|(u, x)| format!("{}={x} {}", u.name, u.unit))
+                    .collect();
                 println!("held       {} (the lookahead controller of `islc simulate`)", u.join(", "));
             }
         }

@@ -148,7 +148,11 @@ pub fn run(a: &SimulateArgs) -> i32 {
 }
 
 /// The danger x–y tube of `vehicle`, when the results hold one.
-pub(crate) fn load_danger(res: &VehicleResults, dir: &Path, vehicle: &str) -> Result<Option<Danger>, Box<Diagnostic>> {
+pub(crate) fn load_danger(
+    res: &VehicleResults,
+    dir: &Path,
+    vehicle: &str,
+) -> Result<Option<Danger>, Box<Diagnostic>> {
     let Some(e) = res.manifest.tube(vehicle, TubeKind::Danger) else { return Ok(None) };
     let values = res.manifest.load_tube(dir, e).map_err(|e| Box::new(e.into_diagnostic()))?;
     let pos = res.manifest.position_axes;
