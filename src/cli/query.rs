@@ -234,25 +234,10 @@ fn held_input(
     z: &[f64],
     t: f64,
 ) -> Result<Option<Vec<f64>>, Box<Diagnostic>> {
-    use crate::sim::lookahead::{Guard, Lookahead};
     let Ok(spec) = crate::sim::Spec::of(&res.hir, res.vehicle) else { return Ok(None) };
     let danger = super::simulate::load_danger(res, &a.dir, &a.vehicle)?;
-    let n = res.tube.times.len();
-    let step = if n > 1 { (res.tube.times[n - 1] - res.tube.times[0]) / (n - 1) as f64 } else { 1.0 };
-    let w: Vec<f64> = res.model.disturbances.iter().map(|w| 0.5 * (w.lo + w.hi)).collect();
-    let horizon = res.tube.times[n - 1];
-    let guard = Guard {
-        model: &res.model,
-        tube: &res.tube,
-        then: None,
-        constraints: &spec.constraints,
-        danger: danger.as_ref().filter(|_| spec.avoid_danger),
-        reservation: None,
-        goal: Some((&spec.goal, spec.goal_window.unwrap_or([res.tube.times[0], horizon]))),
-        disturbance: &w,
-    };
-    let dt = step / crate::sim::SimSettings::default().substeps as f64;
-    Ok(Some(guard.input(z, t, dt, Lookahead::default())))
+    let settings = crate::sim::SimSettings::default();
+    Ok(Some(crate::sim::held_input(&res.model, &res.tube, &spec, danger.as_ref(), (z, t), settings)))
 }
 
 #[cfg(test)]

@@ -418,6 +418,58 @@ pub struct Drive<'a> {
 /// See [`Drive::conflict`].
 pub type Conflict<'a> = dyn Fn(&[f64], f64) -> f64 + Sync + 'a;
 
+/// The closed loop's control period (one RK4 step), the goal's window (up to the horizon) and the
+/// disturbance it is simulated under (the midpoint of its box).
+fn loop_settings(
+    model: &Model,
+    tube: &ValueTube,
+    spec: &Spec,
+    settings: SimSettings,
+) -> (f64, [f64; 2], Vec<f64>) {
+    let n = tube.times.len();
+    let horizon = tube.times[n - 1];
+    let step = if n > 1 { (horizon - tube.times[0]) / (n - 1) as f64 } else { horizon.max(1.0) };
+    let [g_lo, g_hi] = spec.goal_window.unwrap_or([tube.times[0], horizon]);
+    let w = model.disturbances.iter().map(|w| 0.5 * (w.lo + w.hi)).collect();
+    (step / settings.substeps.max(1) as f64, [g_lo, g_hi.min(horizon)], w)
+}
+
+/// The lookahead controller of a closed loop driven as `drive` says.
+fn guard<'a>(
+    model: &'a Model,
+    drive: Drive<'a>,
+    spec: &'a Spec,
+    danger: Option<&'a Danger>,
+    w: &'a [f64],
+) -> lookahead::Guard<'a> {
+    let (_, goal_window, _) = loop_settings(model, drive.tube, spec, SimSettings::default());
+    lookahead::Guard {
+        model,
+        tube: drive.tube,
+        then: drive.then,
+        constraints: &spec.constraints,
+        danger: danger.filter(|_| spec.avoid_danger),
+        reservation: drive.reservation,
+        goal: Some((&spec.goal, goal_window)),
+        disturbance: w,
+    }
+}
+
+/// The input [`simulate`] holds over its first control period from `(z, t)`: what `islc query`
+/// reports as the held input.
+pub fn held_input(
+    model: &Model,
+    tube: &ValueTube,
+    spec: &Spec,
+    danger: Option<&Danger>,
+    (z, t): (&[f64], f64),
+    settings: SimSettings,
+) -> Vec<f64> {
+    let drive = Drive { tube, then: None, reservation: None, conflict: None };
+    let (dt, _, w) = loop_settings(model, tube, spec, settings);
+    guard(model, drive, spec, danger, &w).input(z, t, dt, settings.lookahead)
+}
+
 /// [`simulate`] driven as `drive` says.
 pub fn simulate_with(
     model: &Model,
@@ -428,27 +480,13 @@ pub fn simulate_with(
     z0: &[f64],
     settings: SimSettings,
 ) -> Trajectory {
-    let Drive { tube, then, reservation, conflict } = drive;
+    let Drive { tube, conflict, .. } = drive;
     let grid = &tube.grid;
     let big = grid.big();
-    let n = tube.times.len();
-    let horizon = tube.times[n - 1];
-    let step = if n > 1 { (horizon - tube.times[0]) / (n - 1) as f64 } else { horizon.max(1.0) };
-    let dt = step / settings.substeps.max(1) as f64;
-    let [g_lo, g_hi] = spec.goal_window.unwrap_or([tube.times[0], horizon]);
-    let g_hi = g_hi.min(horizon);
-    let w: Vec<f64> = model.disturbances.iter().map(|w| 0.5 * (w.lo + w.hi)).collect();
+    let horizon = tube.times[tube.times.len() - 1];
+    let (dt, [g_lo, g_hi], w) = loop_settings(model, tube, spec, settings);
     let wrap = |z: &mut Vec<f64>| wrap_state(model, grid, z);
-    let guard = lookahead::Guard {
-        model,
-        tube,
-        then,
-        constraints: &spec.constraints,
-        danger: danger.filter(|_| spec.avoid_danger),
-        reservation,
-        goal: Some((&spec.goal, [g_lo, g_hi])),
-        disturbance: &w,
-    };
+    let guard = guard(model, drive, spec, danger, &w);
     let mut tr = Trajectory {
         t0,
         z0: z0.to_vec(),
