@@ -79,11 +79,27 @@ fn check_example(name: &str, runs: usize) -> (Duration, Duration) {
     (times[0], times[times.len() / 2])
 }
 
+/// A document with 20,000 errors (each an undefined name).
+fn many_errors_text() -> String {
+    std::iter::once("use std::models::bicycle5d;\n".to_string())
+        .chain((0..20_000).map(|k| format!("set s{k} = v <= {k} s;\n")))
+        .collect()
+}
+
+/// `islc check` of the 20,000-error document, as the command line reads it from disk.
+fn check_many_errors() -> Duration {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("many.isl");
+    std::fs::write(&path, many_errors_text()).expect("write");
+    let start = Instant::now();
+    let (_, diags) = islc::cli::check::check_file(&path).expect("reads");
+    assert!(diags.iter().any(|d| d.is_error()), "the document has errors");
+    start.elapsed()
+}
+
 /// From `didOpen` of a document with 20,000 errors to its `publishDiagnostics`.
 fn lsp_many_errors() -> (Duration, usize) {
-    let text: String = std::iter::once("use std::models::bicycle5d;\n".to_string())
-        .chain((0..20_000).map(|k| format!("set s{k} = v <= {k} s;\n")))
-        .collect();
+    let text = many_errors_text();
     let (server, client) = Connection::memory();
     let handle = std::thread::spawn(move || islc::lsp::serve(&server).map_err(|e| e.to_string()));
     let send = |m: Message| client.sender.send(m).expect("server alive");
@@ -192,10 +208,16 @@ fn main() {
             median.as_secs_f64() * 1e3
         );
     }
-    let (took, shown) = lsp_many_errors();
+    // Side by side, the fastest of three each: the editor should publish as fast as the
+    // command line checks the same document.
+    let check = (0..3).map(|_| check_many_errors()).min().expect("three runs");
+    let (took, shown) = (0..3).map(|_| lsp_many_errors()).min().expect("three runs");
     println!(
-        "lsp didOpen -> publishDiagnostics (20,000 errors): {:.3} s, {shown} published",
-        took.as_secs_f64()
+        "lsp didOpen -> publishDiagnostics (20,000 errors): {:.3} s, {shown} published; \
+         check of the same document {:.3} s (ratio {:.2})",
+        took.as_secs_f64(),
+        check.as_secs_f64(),
+        took.as_secs_f64() / check.as_secs_f64()
     );
     let edits: usize = arg("--edits").and_then(|s| s.parse().ok()).unwrap_or(200);
     let mut lat = lsp_latency(edits);
