@@ -484,14 +484,17 @@ fn the_openapi_file_describes_the_live_api() {
     assert_eq!(shape(&routes), shape(&example("/routes", "get", "200", "crossing_2d")));
     // Admissions and a blocked refusal (the sequence of the example in docs/src/api.md).
     let mut answers = Vec::new();
-    for (route, t) in [("A", 0.0), ("B", 0.0), ("B", 0.1), ("A", 0.2)] {
+    for (route, t) in [("A", 0.0), ("B", 0.0), ("B", 0.3), ("A", 0.5)] {
         let body = format!(r#"{{"route":"{route}","earliest_departure":{t}}}"#);
         let (status, a) = check("POST", "/requests", "/requests", Some(&body));
         assert_eq!(status, 200, "{a}");
         answers.push(a);
     }
     let admitted = answers.iter().find(|a| a["admitted"] == true).expect("an admission");
-    let refused = answers.iter().find(|a| a["reason"]["kind"] == "blocked").expect("a blocked refusal");
+    let refused = answers
+        .iter()
+        .find(|a| a["reason"]["kind"] == "blocked")
+        .unwrap_or_else(|| panic!("a blocked refusal among {answers:?}"));
     assert_eq!(shape(admitted), shape(&example("/requests", "post", "200", "admitted")));
     assert_eq!(shape(refused), shape(&example("/requests", "post", "200", "refused")));
     let (_, list) = check("GET", "/reservations", "/reservations", None);

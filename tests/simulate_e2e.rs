@@ -308,7 +308,11 @@ fn joint_simulation_keeps_the_crossing_vehicles_apart() {
     let m = &b["margins"];
     assert_eq!(
         Some(slack),
-        Some(m["grid"].as_f64().expect("grid") + m["sampling"].as_f64().expect("sampling"))
+        Some(
+            m["grid"].as_f64().expect("grid")
+                + m["sampling"].as_f64().expect("sampling")
+                + m["numerics"].as_f64().expect("numerics")
+        )
     );
     assert!(a["worst_excursion"].as_f64().expect("A's cells are saved") <= slack);
     assert_eq!(a["kept_reservation"].as_u64(), Some(20));
@@ -346,10 +350,15 @@ fn joint_simulation_of_the_reference_scenario_on_a_coarse_grid() {
     let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("t_intersection.isl");
     let out = tmp.path().join("out");
     // On 11 × 11 × 11 × 5 × 5, V2's corridor is too thin to represent (it is refused, reason
-    // `grid`); 15 × 15 × 15 × 5 × 7 admits all three.
-    assert_eq!(verify_on(&example, &out, "x=15,y=15,theta=15,delta=5,v=7"), 0);
+    // `grid`); 15 × 15 × 15 × 5 × 7 admits V1 and V2, and V3 is blocked by them (with the
+    // margins' front-error term; it was admitted with 0.257 m of safety distance).
+    assert_eq!(verify_on(&example, &out, "x=15,y=15,theta=15,delta=5,v=7"), 3);
+    // A vehicle that is not admitted never enters the scene: the joint simulation leaves V3
+    // out and says so.
+    let (_, _, stderr) = islc(&["simulate", out.to_str().expect("utf-8"), "--joint", "--samples", "1"]);
+    assert!(stderr.contains("`V3` not admitted (infeasible): left out of the joint simulation"), "{stderr}");
     let (code, file, report) = joint(&out, &["--samples", "12", "--seed", "2"]);
-    let s = check_joint(&file, &report, &["V1", "V2", "V3"]);
+    let s = check_joint(&file, &report, &["V1", "V2"]);
     assert_eq!(s["sampled"].as_u64(), Some(12));
     // The exit code is the verdict: 0 iff every scenario passes.
     assert_eq!(code == 0, s["passed"] == s["sampled"], "{s}");

@@ -320,7 +320,9 @@ fn margins_are_reported_per_vehicle() {
     assert!((m.grid - 0.5 * 0.1f64.hypot(0.1)).abs() < 1e-9, "{m:?}");
     // A's planar speed: |vx|, |vy| ≤ 1.5 m/s, so up to 1.5·√2; half a 0.2 s step.
     assert!((m.sampling - 0.1 * 1.5 * 2f64.sqrt()).abs() < 1e-6, "{m:?}");
-    assert!((m.total - (m.clearance + m.footprints + m.grid + m.sampling)).abs() < 1e-12);
+    // The front error: FRONT_CELLS cells of the larger x–y spacing (0.1 m).
+    assert!((m.numerics - islc::verify::danger::FRONT_CELLS * 0.1).abs() < 1e-9, "{m:?}");
+    assert!((m.total - (m.clearance + m.footprints + m.grid + m.sampling + m.numerics)).abs() < 1e-12);
 }
 
 /// Family (a) of the reservation contract: A's departure rule allows departures seconds after

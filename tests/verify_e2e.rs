@@ -303,11 +303,17 @@ fn t_intersection_on_a_coarse_grid_and_priority_changes_reuse_the_cache() {
     }
     // V2 now goes first: no online pass; V1 must avoid V2.
     assert_eq!(passes(&s.report, "V2", PassKind::Online), Vec::<bool>::new());
-    // Corridors depend on the order: none is reused, and neither is an online segment (their
-    // danger sets come from other corridors now).
-    for v in ["V1", "V2", "V3"] {
-        assert_eq!(passes(&s.report, v, PassKind::Corridor), [false], "{v}");
-        assert!(!passes(&s.report, v, PassKind::Online).contains(&true), "{v}");
+    // Corridors depend on the order: none is reused (a feasible vehicle's is solved; an
+    // infeasible one may have none), and neither is an online segment (their danger sets come
+    // from other corridors now).
+    for v in &s.report.vehicles {
+        let corridor = passes(&s.report, &v.name, PassKind::Corridor);
+        if v.feasible {
+            assert_eq!(corridor, [false], "{}", v.name);
+        } else {
+            assert!(!corridor.contains(&true), "{}", v.name);
+        }
+        assert!(!passes(&s.report, &v.name, PassKind::Online).contains(&true), "{}", v.name);
     }
 
     // A change to the lowest vehicle alone: V1's and V2's corridors come from the cache (the
@@ -323,7 +329,12 @@ fn t_intersection_on_a_coarse_grid_and_priority_changes_reuse_the_cache() {
     }
     assert_eq!(passes(&l.report, "V1", PassKind::Corridor), [true]);
     assert_eq!(passes(&l.report, "V2", PassKind::Corridor), [true]);
-    assert_eq!(passes(&l.report, "V3", PassKind::Corridor), [false]);
+    // V3's corridor is solved again when it has one (on this grid V3 may be blocked).
+    assert!(!passes(&l.report, "V3", PassKind::Corridor).contains(&true));
+    assert_eq!(
+        passes(&l.report, "V3", PassKind::Corridor).is_empty(),
+        passes(&r, "V3", PassKind::Corridor).is_empty() && !l.report.vehicles[2].feasible
+    );
     // V3's online segment reads V1's and V2's corridors and its own offline tube, not its
     // departure window: it is read from the cache, as V2's is.
     for (v, first) in [("V2", &r.vehicles[1]), ("V3", &r.vehicles[2])] {

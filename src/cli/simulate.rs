@@ -299,13 +299,30 @@ struct JointFile<'a> {
     scenarios: &'a [Scenario],
 }
 
-/// Every vehicle of the results directory, in priority order, with what the joint simulation
+/// Every admitted vehicle of the results directory, in priority order, with what the joint simulation
 /// needs; and the clearance.
 fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
     let manifest = read_manifest(dir).map_err(|e| Box::new(e.into_diagnostic()))?;
+    // A vehicle that is not admitted never enters the scene (the manager refuses it, lower
+    // vehicles are verified without it): the joint simulation leaves it out. Results without a
+    // report keep every vehicle.
+    let admitted: Vec<String> = match crate::results_guard::read_report(dir).ok() {
+        Some(r) => manifest
+            .vehicles
+            .iter()
+            .filter(|n| r.vehicles.iter().find(|v| &v.name == *n).is_none_or(|v| v.admitted))
+            .cloned()
+            .collect(),
+        None => manifest.vehicles.clone(),
+    };
+    let left_out: Vec<&String> = manifest.vehicles.iter().filter(|n| !admitted.contains(n)).collect();
+    if !left_out.is_empty() {
+        let names: Vec<String> = left_out.iter().map(|n| format!("`{n}`")).collect();
+        eprintln!("note: {} not admitted (infeasible): left out of the joint simulation", names.join(", "));
+    }
     let mut out = Vec::new();
     let mut clearance = 0.0;
-    for name in &manifest.vehicles {
+    for name in &admitted {
         let res = load_vehicle(dir, name, TubeKind::Satisfaction)?;
         clearance = res.hir.clearance;
         let spec = Spec::of(&res.hir, res.vehicle)?;
@@ -367,7 +384,7 @@ fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
         });
     }
     // The slack of each vehicle: the least grid + sampling margins of the vehicles below it.
-    let report = read_report_margins(dir, &manifest.vehicles);
+    let report = read_report_margins(dir, &admitted);
     for i in 0..out.len() {
         out[i].slack = crate::sim::joint::slack_below(&report[i + 1..]);
         out[i].margins = report[i];

@@ -68,10 +68,10 @@ pub struct JointVehicle {
     pub margins: Option<crate::verify::output::Margins>,
 }
 
-/// The slack a vehicle's lower vehicles keep for it: the least `grid + sampling` of their
-/// margins (`None` when none has margins).
+/// The slack a vehicle's lower vehicles keep for it: the least `grid + sampling + numerics`
+/// of their margins (`None` when none has margins).
 pub fn slack_below(lower: &[Option<crate::verify::output::Margins>]) -> Option<f64> {
-    lower.iter().flatten().map(|m| m.grid + m.sampling).reduce(f64::min)
+    lower.iter().flatten().map(|m| m.grid + m.sampling + m.numerics).reduce(f64::min)
 }
 
 impl JointVehicle {
@@ -308,7 +308,7 @@ pub type Higher<'a> = [(&'a super::adversarial::Marks, f64)];
 
 /// How far (metres) vehicle `v` at `(z, t)` is clear of what the reservations `higher` allow:
 /// the least, over them, of its distance to their marked cells of the sample interval less
-/// `clearance + footprints + sampling` (its margins without the grid term, which is its own
+/// `clearance + footprints + sampling + numerics` (its margins without the grid term, which is its own
 /// solver's allowance). Where its interpolated danger value is at least half the longer x–y
 /// spacing, that value is returned instead (it is a lower bound: the interpolation of a
 /// 1-Lipschitz distance errs by at most the grid term, and a cell edge is at most half a spacing
@@ -323,7 +323,7 @@ pub fn conflict_clearance(v: &JointVehicle, higher: &Higher<'_>, clearance: f64,
             return dv;
         }
     }
-    let sampling = v.margins.map_or(0.0, |m| m.sampling);
+    let sampling = v.margins.map_or(0.0, |m| m.sampling + m.numerics);
     higher
         .iter()
         .map(|(m, r)| m.excursion(t, p) - (clearance + v.footprint + r + sampling))
@@ -826,6 +826,7 @@ mod tests {
             footprints: 0.1,
             grid: 0.07,
             sampling: 0.1,
+            numerics: 0.0,
             total: 0.37,
         });
         let higher = [(&marks, h.footprint)];

@@ -17,13 +17,15 @@
 //!    `[t_k, t_{k+1}]`, `h` is within `v_h Δt / 2` of where it was at `t_k` or will be at
 //!    `t_{k+1}`;
 //! 3. **clearance and bodies**: the scenario's clearance and both footprint radii;
-//! 4. **grid**: `l` is solved on its grid and moves between the nodes, where its value function
+//! 4. **numerics**: the solver's front error: `h` may truly be up to [`FRONT_CELLS`] x–y cells
+//!    outside its corridor cells (measured, see there);
+//! 5. **grid**: `l` is solved on its grid and moves between the nodes, where its value function
 //!    is the multilinear interpolation of node values. The danger value is `dist − R`, a
 //!    1-Lipschitz function of position, and an interpolation of a 1-Lipschitz function is below
 //!    its true value by at most half the x–y cell diagonal, so that much more is kept.
 //!
 //! The danger value at a node is `dist(node, marked) − R` with
-//! `R = clearance + footprints + grid + sampling` ([`Margins`]); lower vehicles' constraints
+//! `R = clearance + footprints + grid + sampling + numerics` ([`Margins`]); lower vehicles' constraints
 //! are `R − dist ≤ 0`. Under the assumptions the guide states (each vehicle's own value
 //! function, interpolated, is its true one), a lower vehicle inside its satisfaction set is at
 //! least `clearance + footprints` away from every admitted higher vehicle at every time.
@@ -32,11 +34,34 @@ use super::output::Margins;
 use crate::hj::{self, SolveError};
 use ndarray::{Array3, Axis, Zip};
 
+/// The front error kept for a higher vehicle's corridor, in x–y cells (of the larger x–y
+/// spacing): how far outside its corridor cells a position it can truly take may lie.
+///
+/// The level-set solver's numerical dissipation rounds the kinks of a value function, and a
+/// kink near the zero level (a narrow lane's interior is only half a lane deep) moves the zero
+/// level: a forward tube's front lags the true reachable set. Measured against the exact
+/// reachable sets of family (d) (`tests/front_error.rs`: single integrators in lanes 2 to 8
+/// cells wide, 10 to 80 cells along, output steps 0.05 to 0.2 s), the true positions lie up to
+/// 2.0 cells outside the corridor cells (1.0–1.4 in lanes 4 cells wide or more, 2.0 in lanes 2
+/// cells wide); the worst excursion of the bicycle controllers of `examples/four_way.isl` in
+/// 2,000 joint simulations is 2.35 of its cells. 2.5 keeps a quarter above the worst measured
+/// lag. It is a measured bound of this scheme on these families, not a proof (the guide's
+/// guarantee chapter says so).
+pub const FRONT_CELLS: f64 = 2.5;
+
 /// The margins between a lower vehicle and one admitted higher one.
 pub fn margins(clearance: f64, footprints: f64, spacing: [f64; 2], speed: f64, step: f64) -> Margins {
     let grid = 0.5 * spacing[0].hypot(spacing[1]);
     let sampling = 0.5 * speed * step;
-    Margins { clearance, footprints, grid, sampling, total: clearance + footprints + grid + sampling }
+    let numerics = FRONT_CELLS * spacing[0].max(spacing[1]);
+    Margins {
+        clearance,
+        footprints,
+        grid,
+        sampling,
+        numerics,
+        total: clearance + footprints + grid + sampling + numerics,
+    }
 }
 
 /// The larger of two margin sets (by total), for the report: a vehicle's margins are the
@@ -88,7 +113,8 @@ mod tests {
         let m = margins(0.1, 0.3, [0.3, 0.4], 2.0, 0.2);
         assert!((m.grid - 0.25).abs() < 1e-12);
         assert!((m.sampling - 0.2).abs() < 1e-12);
-        assert!((m.total - (0.1 + 0.3 + 0.25 + 0.2)).abs() < 1e-12);
+        assert!((m.numerics - FRONT_CELLS * 0.4).abs() < 1e-12, "cells of the larger spacing");
+        assert!((m.total - (0.1 + 0.3 + 0.25 + 0.2 + FRONT_CELLS * 0.4)).abs() < 1e-12);
         assert_eq!(widest(Some(m), margins(0.0, 0.0, [0.1, 0.1], 0.0, 0.2)), m);
     }
 

@@ -10,8 +10,9 @@ pub const EXECUTOR_VERSION: u32 = 1;
 
 /// Bumped when the meaning of a cached corridor changes (part of corridor keys only):
 /// 2 = cell-wise corridors, backward tube inside the satisfaction set, swept and inflated
-/// danger sets, only admitted vehicles' corridors.
-pub const CORRIDOR_RULE_VERSION: u32 = 2;
+/// danger sets, only admitted vehicles' corridors; 3 = the danger sets' margins keep the
+/// solver's front error (`numerics`).
+pub const CORRIDOR_RULE_VERSION: u32 = 3;
 
 /// The scheme id used in cache keys and reports, e.g. `weno3-tvdrk3-global-lf-cfl0.75-f32`.
 pub fn scheme_id(s: &SolverSettings) -> String {
@@ -77,6 +78,9 @@ fn node_key(kind: &str, node_hash: &str, scheme: &str, grid: &GridSpec, time: &T
         "cache_format": super::cache::FORMAT_VERSION,
         "executor": EXECUTOR_VERSION,
         "corridor_rule": CORRIDOR_RULE_VERSION,
+        // The danger sets' front-error term (a measured constant: a new measurement changes
+        // every danger set, so it is part of the key, not only of the rule's version).
+        "front_cells": super::danger::FRONT_CELLS,
     });
     sha256_hex(canon.to_string().as_bytes())
 }

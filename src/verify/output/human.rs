@@ -147,8 +147,8 @@ pub fn human_summary(report: &Report) -> String {
         if let Some(m) = &v.margins {
             let _ = writeln!(
                 s,
-                "{}: safety distance {:.3} m = clearance {:.3} + footprints {:.3} + grid {:.3} + sampling {:.3}",
-                v.name, m.total, m.clearance, m.footprints, m.grid, m.sampling
+                "{}: safety distance {:.3} m = clearance {:.3} + footprints {:.3} + grid {:.3} + sampling {:.3} + numerics {:.3}",
+                v.name, m.total, m.clearance, m.footprints, m.grid, m.sampling, m.numerics
             );
         }
     }

@@ -164,6 +164,11 @@ pub struct Margins {
     /// The higher vehicle's largest planar speed × half the sampling step: its motion between
     /// two output samples.
     pub sampling: f64,
+    /// The level-set solver's front error: how far the higher vehicle may truly be outside its
+    /// corridor cells ([`crate::verify::danger::FRONT_CELLS`] x–y cells; absent in reports
+    /// written before it was kept, where it was 0).
+    #[serde(default)]
+    pub numerics: f64,
     pub total: f64,
 }
 
