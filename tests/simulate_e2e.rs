@@ -385,3 +385,41 @@ fn joint_simulation_of_the_reference_scenario_on_a_coarse_grid() {
     assert!(frames >= 5, "{frames} frames");
     assert_eq!(stdout.lines().count(), 4 + 1 + frames, "{stdout}");
 }
+
+/// The falsifier on the crossing: A, the adversary, departs at any sample of its reported
+/// window, holds random inputs that keep its spec satisfiable and keep it where B's danger sets
+/// cover it, and leaves at a time drawn in its arrival window; B drives its satisfaction tube.
+/// No pair comes closer than the clearance, and adversaries are not trapped at their
+/// corridor's edge (it used to be 39 of 200 on this example; a trapped adversary's track ends
+/// early and explores less).
+#[test]
+fn the_falsifier_finds_no_violation_on_the_crossing_and_is_rarely_trapped() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("crossing_2d.isl");
+    let out = tmp.path().join("out");
+    assert_eq!(verify(&example, &out), 0);
+    let dir = out.to_str().expect("utf-8");
+    let (code, stdout, stderr) = islc(&[
+        "simulate",
+        dir,
+        "--joint",
+        "--adversarial",
+        "--samples",
+        "100",
+        "--seed",
+        "1",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).expect("json");
+    assert_eq!(s["scenarios"].as_u64(), Some(100));
+    assert_eq!(s["violations"].as_array().map(Vec::len), Some(0), "{s}");
+    assert!(s["trapped"].as_u64().expect("n") <= 5, "trapped in more than 5 %: {s}");
+    // The adversary and B meet: the falsifier tests something.
+    assert!(s["min_distance"].as_f64().expect("together at least once") >= 0.1, "{s}");
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("joint.adversarial.json")).expect("written"))
+            .expect("json");
+    assert_eq!(file["summary"], s);
+}

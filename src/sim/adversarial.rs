@@ -203,6 +203,13 @@ impl Marks {
     }
 }
 
+/// How deep inside its corridor tube (in cells of the finer position spacing) a random hold
+/// must leave the vehicle to be kept: without room to spare, random holds drift to the
+/// corridor's edge, where no input keeps it inside. Measured on 200 adversarial scenarios
+/// (seed 1): trapped in 36 → 1 (crossing_2d) and 113 → 78 (four_way) with 0.25; 0.5 and 1.0
+/// gave 1 and 85.
+const HOLD_DEPTH: f64 = 0.25;
+
 /// Drive `v` adversarially from `(t0, z0)` inside its corridor's marked cells. Returns its
 /// trajectory (every RK4 step recorded) and whether it was trapped.
 pub fn drive(
@@ -235,13 +242,20 @@ pub fn drive(
         z: vec![z0.to_vec()],
         u: vec![],
     };
-    // At an output sample the vehicle must be where its lower vehicles' danger sets cover it:
-    // inside its corridor (the interpolated corridor tube is `≤ 0`: both of its tubes are, so
-    // its cell is among the corridor cells) or in an x–y cell whose corners are all marked.
-    // A random hold is kept only while the vehicle stays inside its corridor tube (so that it
-    // can still arrive inside its window), checked at every step.
+    // What the reservation contract allows, checked at every step: the vehicle keeps its spec
+    // satisfiable (its satisfaction tube is `≤ 0`: its goal is still ahead under its rules) and
+    // stays where its lower vehicles' danger sets cover it: inside its corridor tube (both of
+    // the corridor's tubes are `≤ 0`, so it can still arrive inside its window) or, at an
+    // output sample, in an x–y cell whose corners are all marked. (Allowing the cells of
+    // either neighbouring sample between samples, as the danger set of the interval does, was
+    // measured: it lets random holds wander where the next sample's cells cannot be reached,
+    // and 184 of 200 crossing_2d adversaries were trapped, against 36.)
+    let sat = &v.satisfaction;
+    let depth = HOLD_DEPTH * grid.spacing[v.position[0]].min(grid.spacing[v.position[1]]);
     let inside = |z: &[f64], t: f64| {
-        tube.check(z, t.min(horizon)).is_ok()
+        let t = t.min(horizon);
+        tube.check(z, t).is_ok()
+            && sat.value(z, t) <= 0.0
             && match marks.sample_at(t) {
                 Some(k) => tube.at_sample(z, k) <= 0.0 || marks.covers(k, pos(z)),
                 None => tube.value(z, t) <= 0.0,
@@ -254,8 +268,13 @@ pub fn drive(
     }
     let (mut z, mut t) = (z0.to_vec(), t0);
     let mut trapped = false;
+    // It may arrive (and leave the scene) at any time of its arrival window, the latest too:
+    // it leaves once in its goal at a time drawn in the window (or when it can no longer stay).
+    let leave_at = a_lo.max(t0) + rng.unit() * (end - a_lo.max(t0)).max(0.0);
+    let in_goal =
+        |z: &[f64], t: f64| surface::value_at(&v.spec.goal, z, grid, big) <= 0.0 && t >= a_lo - 1e-9;
     while t < end - 1e-9 {
-        if surface::value_at(&v.spec.goal, &z, grid, big) <= 0.0 && t >= a_lo - 1e-9 {
+        if in_goal(&z, t) && t >= leave_at - 1e-9 {
             tr.satisfied = true;
             tr.reached_at = Some(t);
             break;
@@ -265,7 +284,9 @@ pub fn drive(
         // inside: random holds alone drift to the corridor's edge and get trapped there.
         let tries = if rng.next_u64().is_multiple_of(2) { 12 } else { 0 };
         let mut accepted = None;
-        for attempt in 0..=tries {
+        // After the random holds: the corridor tube's optimal input, then the satisfaction
+        // tube's (which keeps the spec satisfiable where the corridor's no longer can).
+        for attempt in 0..=tries + 1 {
             let fixed: Option<Vec<f64>> = (attempt < tries).then(|| {
                 v.model
                     .inputs
@@ -284,7 +305,9 @@ pub fn drive(
                 if tt >= end - 1e-9 {
                     break;
                 }
-                let u = fixed.clone().unwrap_or_else(|| optimal_input(&v.model, tube, &zz, tt));
+                let u = fixed.clone().unwrap_or_else(|| {
+                    optimal_input(&v.model, if attempt == tries { tube } else { sat }, &zz, tt)
+                });
                 let h = dt.min(end - tt);
                 zz = rk4(&v.model, &zz, &u, &w, h);
                 wrap_state(&v.model, grid, &mut zz);
@@ -295,12 +318,21 @@ pub fn drive(
                 }
                 seg.push((tt, zz.clone(), u));
             }
-            if ok && !seg.is_empty() {
+            // A random hold must end inside with room to spare, or random holds drift to the
+            // corridor's edge, where no input keeps the vehicle in and it is trapped.
+            let deep = |z: &[f64], t: f64| tube.value(z, t.min(horizon)) <= -depth;
+            if ok && !seg.is_empty() && (fixed.is_none() || seg.last().is_some_and(|(t, z, _)| deep(z, *t))) {
                 accepted = Some(seg);
                 break;
             }
         }
         let Some(seg) = accepted else {
+            if in_goal(&z, t) {
+                // In its goal inside its window: it leaves now rather than later.
+                tr.satisfied = true;
+                tr.reached_at = Some(t);
+                break;
+            }
             trapped = true;
             tr.failure = Some(format!("cannot stay in its corridor's cells after t = {t:.3} s"));
             break;
