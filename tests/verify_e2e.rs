@@ -333,7 +333,7 @@ fn t_intersection_on_a_coarse_grid_and_priority_changes_reuse_the_cache() {
     assert!(!passes(&l.report, "V3", PassKind::Corridor).contains(&true));
     assert_eq!(
         passes(&l.report, "V3", PassKind::Corridor).is_empty(),
-        passes(&r, "V3", PassKind::Corridor).is_empty() && !l.report.vehicles[2].feasible
+        passes(r, "V3", PassKind::Corridor).is_empty() && !l.report.vehicles[2].feasible
     );
     // V3's online segment reads V1's and V2's corridors and its own offline tube, not its
     // departure window: it is read from the cache, as V2's is.
