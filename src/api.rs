@@ -3,12 +3,12 @@
 //! `islc verify --format json` print, without a process or a terminal.
 //!
 //! Each is a thin sequence of the library's own stages, the same ones the CLI runs
-//! ([`crate::cli::check::check_file`], [`crate::check::check_source`],
+//! ([`crate::driver::check_file`], [`crate::check::check_source`],
 //! [`crate::verify::run::verify`]); errors come back as [`ApiError`] values, never as exits.
 
 use crate::check::{FsLoader, check_source};
-use crate::cli::grid::GridOverride;
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
+use crate::driver::grid::GridOverride;
 use crate::hj::Accuracy;
 use crate::source::SourceMap;
 use crate::verify::cache::Cache;
@@ -59,7 +59,7 @@ impl std::error::Error for ApiError {}
 
 /// `islc check --format json` of one file: `{"diagnostics": [...], "errors": n, "warnings": n}`.
 pub fn check_path(path: &Path) -> Result<Value, ApiError> {
-    let (map, diags) = crate::cli::check::check_file(path).map_err(ApiError::Io)?;
+    let (map, diags) = crate::driver::check_file(path).map_err(ApiError::Io)?;
     let errors = diags.iter().filter(|d| d.is_error()).count();
     let ds: Vec<Value> = diags.iter().map(|d| render::json_value(&map, d)).collect();
     Ok(json!({"diagnostics": ds, "errors": errors, "warnings": diags.len() - errors}))
@@ -161,7 +161,7 @@ pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
     }
     // As `islc verify`: before the cache is opened or anything is allocated, a run that cannot
     // fit is refused (E0406).
-    if let Err(e) = crate::hj::memory::check_run(&hir, req.max_memory) {
+    if let Err(e) = crate::verify::check_memory(&hir, req.max_memory) {
         return Err(ApiError::Diagnostics(as_json(&map, &[e.into_diagnostic()])));
     }
     let cache = match &req.cache {

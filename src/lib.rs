@@ -41,6 +41,7 @@ pub mod check;
 pub mod cli;
 pub mod control;
 pub mod diagnostic;
+pub mod driver;
 pub mod exit;
 pub mod fmt;
 pub mod fsread;

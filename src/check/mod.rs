@@ -416,7 +416,7 @@ impl<'a> Cx<'a> {
         let t = self.map.get(span.source).text.get(span.range()).unwrap_or("");
         let mut kept = String::with_capacity(t.len());
         let mut at = 0;
-        for c in crate::fmt::comments::scan(t) {
+        for c in crate::syntax::comments::scan(t) {
             kept.push_str(&t[at..c.start]);
             kept.push(' ');
             at = c.end;

@@ -1,9 +1,7 @@
 //! `islc check FILE... [--format human|json|short|github|sarif] [--deny-warnings] [--color auto|always|never]`
 
 use super::{ColorChoice, EXIT_ERRORS, EXIT_OK, EXIT_USAGE, Format};
-use crate::check::{FsLoader, check_source};
-use crate::diagnostic::{Diagnostic, render, sarif};
-use crate::source::SourceMap;
+use crate::diagnostic::{render, sarif};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -27,18 +25,7 @@ pub struct CheckArgs {
 /// [`crate::source`].
 pub use crate::source::read_source;
 
-/// Check one file: its source map and sorted diagnostics.
-pub fn check_file(path: &std::path::Path) -> Result<(SourceMap, Vec<Diagnostic>), String> {
-    let text = read_source(path)?;
-    let mut map = SourceMap::new();
-    let id = map.add(path.display().to_string(), text, false);
-    let (hir, mut diags) = check_source(&mut map, id, &FsLoader);
-    // Lower, optimize and lint (E03xx, W03xx); the pipeline name is a constant that exists.
-    if let Some(Ok(a)) = hir.as_ref().map(|h| crate::opt::analyze(h, "default")) {
-        diags.extend(a.diagnostics.sorted());
-    }
-    Ok((map, diags.sorted()))
-}
+pub use crate::driver::check_file;
 
 pub fn run(a: &CheckArgs) -> i32 {
     let mut code = EXIT_OK;

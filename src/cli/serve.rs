@@ -118,7 +118,7 @@ impl ScenarioArgs {
                 }
             }
         }
-        if let Err(e) = crate::hj::memory::check_run(&hir, self.max_memory) {
+        if let Err(e) = crate::verify::check_memory(&hir, self.max_memory) {
             print(&[e.into_diagnostic()]);
             return Err(EXIT_ERRORS);
         }

@@ -240,7 +240,7 @@ pub fn run(a: &VerifyArgs) -> i32 {
         print(&diags);
     }
     // Before the cache is opened or anything is allocated: a run that cannot fit is refused.
-    if let Err(e) = crate::hj::memory::check_run(&hir, a.max_memory) {
+    if let Err(e) = crate::verify::check_memory(&hir, a.max_memory) {
         print(&[e.into_diagnostic()]);
         return stale(EXIT_ERRORS);
     }
@@ -370,7 +370,7 @@ fn refine(
     let skipped =
         |why: String| Box::new(Diagnostic::warning(Code::W0505, "`--refine` was skipped").with_note(why));
     GridOverride::Scale(REFINE_FACTOR).apply(&mut fine).map_err(skipped)?;
-    crate::hj::memory::check_run(&fine, max_memory).map_err(|e| skipped(e.into_diagnostic().message))?;
+    crate::verify::check_memory(&fine, max_memory).map_err(|e| skipped(e.into_diagnostic().message))?;
     let grid: String = fine
         .models
         .first()

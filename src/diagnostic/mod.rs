@@ -7,6 +7,7 @@
 pub mod code;
 pub mod render;
 pub mod sarif;
+pub mod uri;
 
 pub use code::Code;
 

@@ -52,7 +52,7 @@ fn artifact_location(name: &str, is_stdlib: bool) -> Value {
     }
     let p = std::path::Path::new(name);
     if p.is_absolute() {
-        json!({"uri": crate::lsp::uri::from_path(p)})
+        json!({"uri": super::uri::from_path(p)})
     } else {
         json!({"uri": encode_path(name.trim_start_matches("./")), "uriBaseId": SRCROOT})
     }
@@ -160,7 +160,7 @@ pub fn log(results: Vec<Value>, srcroot: Option<&str>) -> Value {
 /// The `file:` URI of the working directory, ending in `/` (the `%SRCROOT%` of a log).
 pub fn cwd_uri() -> Option<String> {
     let cwd = std::env::current_dir().ok()?;
-    let mut u = crate::lsp::uri::from_path(&cwd);
+    let mut u = super::uri::from_path(&cwd);
     if !u.ends_with('/') {
         u.push('/');
     }

@@ -21,7 +21,8 @@
 //! (`and`, `always`, `<=`, `in`, `pi`, `*`) or all as Unicode symbols (`∧`, `□`, `≤`, `∈`,
 //! `π`, `·`; `until` prints as `U`).
 
-pub mod comments;
+/// The comment scanner lives with the grammar (`check` needs it too); re-exported here.
+pub use crate::syntax::comments;
 mod printer;
 
 use crate::diagnostic::{Diagnostic, Severity};

@@ -9,7 +9,6 @@
 //! (f32, see `verify::run`), the solver's work arrays (state, stages, derivatives, ...) and the
 //! tabulated dynamics.
 
-use crate::check::hir::Hir;
 use crate::model::GridSpec;
 
 /// Tubes alive at once during a verify run (the executor's documented peak).
@@ -111,26 +110,37 @@ impl OverBudget {
     }
 }
 
+/// One solve of a run, as the memory estimate sees it: the model's name (for the message), its
+/// grid, and its inputs and disturbances together.
+#[derive(Clone, Copy, Debug)]
+pub struct Solve<'a> {
+    pub model: &'a str,
+    pub grid: &'a GridSpec,
+    pub inputs: usize,
+}
+
 /// Refuse a run whose largest solve would not fit: checked before any grid is allocated.
-/// `max_memory` is `--max-memory`; without it the limit is the physical memory (no check when
-/// that is unknown, except for overflow).
-pub fn check_run(hir: &Hir, max_memory: Option<u64>) -> Result<(), OverBudget> {
+/// `samples` is the horizon's output samples; `max_memory` is `--max-memory`; without it the
+/// limit is the physical memory (no check when that is unknown, except for overflow). (The
+/// language's side, which solves a file has, is `crate::verify::check_memory`.)
+pub fn check_run<'a>(
+    solves: impl IntoIterator<Item = Solve<'a>>,
+    samples: u64,
+    max_memory: Option<u64>,
+) -> Result<(), OverBudget> {
     let (limit, source) = match max_memory {
         Some(m) => (m, LimitSource::Flag),
         None => (physical_memory().unwrap_or(u64::MAX), LimitSource::Physical),
     };
-    let samples = hir.time.num_samples() as u64;
-    for v in &hir.vehicles {
-        let md = hir.model(v.model);
-        let inputs = (md.model.inputs.len() + md.model.disturbances.len()) as u64;
-        let needed = solve_bytes(&md.grid, samples, inputs);
+    for s in solves {
+        let needed = solve_bytes(s.grid, samples, s.inputs as u64);
         if needed.is_none_or(|b| b > limit) {
             return Err(OverBudget {
                 needed,
                 limit,
                 source,
-                model: md.model.name.clone(),
-                nodes: grid_nodes(&md.grid),
+                model: s.model.to_string(),
+                nodes: grid_nodes(s.grid),
                 samples,
             });
         }

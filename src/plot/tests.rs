@@ -278,7 +278,8 @@ fn trajectory_overlays_and_joint_frames_are_drawn() {
 
 #[test]
 fn frame_samples_span_the_scenario() {
-    let tr = |a: f64, b: f64| crate::sim::joint::Track { t: vec![a, b], xy: vec![[0.0, 0.0], [1.0, 1.0]] };
+    let tr =
+        |a: f64, b: f64| crate::verify::output::Track { t: vec![a, b], xy: vec![[0.0, 0.0], [1.0, 1.0]] };
     let scene = traj::JointScene {
         index: 0,
         passed: true,

@@ -30,7 +30,7 @@ use super::{
     Area, BACKGROUND, Chart, FONT, Layer, PlotError, ROAD_FILL, ROAD_LINE, Scene, Swatch, draw_legend,
     draw_panel, draw_title, render_err, rgb,
 };
-use crate::sim::joint::Track;
+use crate::verify::output::Track;
 use crate::verify::output::{Manifest, OutputError};
 
 /// Satisfied trajectories drawn per vehicle figure, at most.

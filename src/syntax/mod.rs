@@ -8,6 +8,7 @@
 //! broken declaration gets its own error (`parser::recover`).
 
 pub mod ast;
+pub mod comments;
 pub mod error;
 pub mod parser;
 pub mod precedence;

@@ -37,4 +37,4 @@ mod verdict;
 pub mod window;
 
 pub use error::VerifyError;
-pub use run::{Outcome, RunOptions, execute, verify};
+pub use run::{Outcome, RunOptions, check_memory, execute, verify};

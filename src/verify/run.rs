@@ -398,3 +398,17 @@ fn run_plan(
     };
     Ok(Outcome { report, warnings, manifest })
 }
+
+/// Refuse a run of `hir` whose largest solve would not fit in memory (`--max-memory`, else the
+/// physical memory), before any grid is allocated: one solve per vehicle, on its model's grid.
+pub fn check_memory(hir: &Hir, max_memory: Option<u64>) -> Result<(), crate::hj::memory::OverBudget> {
+    let solves = hir.vehicles.iter().map(|v| {
+        let md = hir.model(v.model);
+        crate::hj::memory::Solve {
+            model: &md.model.name,
+            grid: &md.grid,
+            inputs: md.model.inputs.len() + md.model.disturbances.len(),
+        }
+    });
+    crate::hj::memory::check_run(solves, hir.time.num_samples() as u64, max_memory)
+}

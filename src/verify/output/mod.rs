@@ -40,6 +40,7 @@ mod project;
 mod report;
 #[cfg(test)]
 pub(crate) mod tests;
+mod track;
 mod writer;
 
 pub use error::*;
@@ -47,4 +48,5 @@ pub use human::*;
 pub use manifest::*;
 pub use project::*;
 pub use report::*;
+pub use track::Track;
 pub use writer::*;

@@ -1,5 +1,6 @@
-//! Comments are silent in the grammar, so the formatter finds them with a small scan of the
-//! source text (outside string literals) and re-attaches each one by byte position.
+//! Comments are silent in the grammar, so the formatter (and `check`, for comments that
+//! carry meaning) find them with a small scan of the source text (outside string literals); the
+//! formatter re-attaches each one by byte position.
 
 /// One `// line` or `/* block */` comment.
 #[derive(Clone, Debug, PartialEq, Eq)]
