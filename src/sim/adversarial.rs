@@ -280,9 +280,11 @@ pub fn drive(
             break;
         }
         let hold = 1 + (rng.next_u64() % settings.substeps.max(1) as u64) as usize;
-        // Every other hold follows the corridor's optimal input, which steers back towards its
-        // inside: random holds alone drift to the corridor's edge and get trapped there.
-        let tries = if rng.next_u64().is_multiple_of(2) { 12 } else { 0 };
+        // Random holds first, every time: since a random hold must end with room to spare
+        // ([`HOLD_DEPTH`]), they no longer drift to the corridor's edge. (Following the corridor's
+        // optimal input on every other hold, as before, trapped more: four_way 85 and 114
+        // scenarios of 200 and 300 against 67 and 99.)
+        let tries = 12;
         let mut accepted = None;
         // After the random holds: the corridor tube's optimal input, then the satisfaction
         // tube's (which keeps the spec satisfiable where the corridor's no longer can).
