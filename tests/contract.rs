@@ -2,6 +2,9 @@
 //! each case was generated (no solver): E0227 for a state that only the grid bounds, E0228 for
 //! a goal that is not the exit on a vehicle that lower vehicles avoid.
 
+mod bridge_common;
+
+use bridge_common::Lcg;
 use islc::check::{FsLoader, check_source};
 use islc::source::SourceMap;
 
@@ -14,16 +17,6 @@ fn errors(src: &str) -> Vec<String> {
         diags.sorted().iter().filter(|d| d.is_error()).map(|d| d.code.as_str().to_string()).collect();
     assert_eq!(hir.is_some(), codes.is_empty(), "a HIR iff no error: {codes:?}\n{src}");
     codes
-}
-
-/// A small deterministic generator (reproducible across platforms).
-struct Lcg(u64);
-
-impl Lcg {
-    fn pick<T: Copy>(&mut self, xs: &[T]) -> T {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        xs[((self.0 >> 33) as usize) % xs.len()]
-    }
 }
 
 /// Family (c): a double integrator whose velocity axes end at `±g` on the grid, with rules that

@@ -10,79 +10,10 @@
 //! reachable from the entry by `t` and able to reach the exit by `r₁`. The front of that set
 //! is where a forward level-set solve lags.
 
-use islc::check::{FsLoader, check_source};
-use islc::hj::Accuracy;
-use islc::source::SourceMap;
-use islc::verify::output::Report;
-use islc::verify::progress::{Progress, ProgressMode};
-use islc::verify::{RunOptions, verify};
+mod bridge_common;
+
+use bridge_common::Bridge;
 use ndarray::Array3;
-
-struct Case {
-    half_length: f64,
-    box_len: f64,
-    lane: f64,
-    nx: usize,
-    ny: usize,
-    speed: f64,
-    horizon: f64,
-    step: f64,
-    depart: [f64; 2],
-}
-
-impl Case {
-    fn source(&self) -> String {
-        let (l, e, w) = (self.half_length, self.box_len, self.lane);
-        let ylo = -0.3;
-        format!(
-            "use std::models::single_integrator;\n\
-             grid single_integrator {{ x: [{lo}, {l}] m / {nx}; y: [{ylo}, {yhi}] m / {ny}; }}\n\
-             horizon {t} s every {dt} s;\n\
-             clearance {c} m;\n\
-             set lane = y in [-{w}, {w}] m;\n\
-             set west = x in [{lo}, {we}] m and y in [-{w}, {w}] m;\n\
-             set east = x in [{ee}, {l}] m and y in [-{w}, {w}] m;\n\
-             priority A > B;\n\
-             vehicle A: single_integrator(max_speed = {v} m/s) {{\n\
-               entry west depart in [{a0} s, {a1} s];\n\
-               exit east arrive in [0 s, {t} s];\n\
-               spec eventually east and always lane;\n\
-             }}\n\
-             vehicle B: single_integrator(max_speed = {v} m/s) {{\n\
-               entry east depart in [0 s, {t} s];\n\
-               exit west arrive in [0 s, {t} s];\n\
-               spec eventually west and always lane and always not conflict(higher);\n\
-             }}\n",
-            lo = -l,
-            we = -l + e,
-            ee = l - e,
-            yhi = -ylo,
-            nx = self.nx,
-            ny = self.ny,
-            t = self.horizon,
-            dt = self.step,
-            c = 2.0 * w + 0.02,
-            v = self.speed,
-            a0 = self.depart[0],
-            a1 = self.depart[1],
-        )
-    }
-}
-
-fn run(src: &str, out: &std::path::Path) -> Report {
-    let mut map = SourceMap::new();
-    let id = map.add("bridge.isl", src.to_string(), false);
-    let (hir, diags) = check_source(&mut map, id, &FsLoader);
-    let hir = hir.unwrap_or_else(|| panic!("checks: {:?}\n{src}", diags.sorted()));
-    let opts = RunOptions {
-        accuracy: Accuracy::High,
-        cache: None,
-        out: Some(out.to_path_buf()),
-        input: "bridge.isl".into(),
-        grid_overridden: false,
-    };
-    verify(&hir, &opts, &Progress::new(ProgressMode::Quiet)).expect("verify runs").report
-}
 
 /// The distance from `p` to what the marked nodes of one sample represent: the x–y rectangles
 /// all of whose corners are marked, and the marked nodes themselves.
@@ -108,23 +39,29 @@ fn distance(marked: &ndarray::ArrayView2<f32>, lo: [f64; 2], h: [f64; 2], p: [f6
 
 /// The family: lanes 2, 4 and 8 cells wide, 10 to 80 cells along, output steps 0.05 and
 /// 0.2 s, speeds 0.5 and 1 m/s (112 cases).
-fn family() -> Vec<Case> {
+fn family() -> Vec<Bridge> {
     let mut cases = Vec::new();
     for &(ny, nodes) in &[(7usize, 3usize), (7, 5), (13, 3), (13, 5), (13, 9), (25, 5), (25, 9)] {
         for &nx in &[11usize, 21, 41, 81] {
             for &step in &[0.05, 0.2] {
                 for &speed in &[0.5, 1.0] {
                     let hy = 0.6 / (ny - 1) as f64;
-                    cases.push(Case {
+                    let lane = (nodes - 1) as f64 / 2.0 * hy;
+                    cases.push(Bridge {
                         half_length: 1.0,
                         box_len: 0.3,
-                        lane: (nodes - 1) as f64 / 2.0 * hy,
+                        lane,
+                        // B (below A) cannot pass A in the lane; it is there for its margins.
+                        clearance: 2.0 * lane + 0.02,
                         nx,
                         ny,
-                        speed,
+                        speed_a: speed,
+                        speed_b: speed,
                         horizon: 6.0,
                         step,
-                        depart: [0.0, 1.0],
+                        depart_a: [0.0, 1.0],
+                        arrive_a_by: 6.0,
+                        depart_b: [0.0, 6.0],
                     });
                 }
             }
@@ -144,14 +81,14 @@ fn true_positions_lie_within_the_numerics_term_of_the_corridor_cells() {
     for (i, c) in cases.iter().enumerate() {
         let dir = tempfile::tempdir().expect("tempdir");
         let src = c.source();
-        let r = run(&src, dir.path());
+        let r = bridge_common::run(&src, Some(dir.path()));
         let a = &r.vehicles[0];
         assert!(a.feasible, "case {i}: A alone crosses in well under the horizon\n{src}");
         let (dep, arr) = (a.departure.expect("window"), a.arrival.expect("window"));
         let numerics = r.vehicles[1].margins.expect("B keeps margins to A").numerics;
         let cells: Array3<f32> =
             ndarray_npy::read_npy(dir.path().join("A.corridor_cells_xy.npy")).expect("cells");
-        let (l, e, w, v) = (c.half_length, c.box_len, c.lane, c.speed);
+        let (l, e, w, v) = (c.half_length, c.box_len, c.lane, c.speed_a);
         let h = [2.0 * l / (c.nx - 1) as f64, 0.6 / (c.ny - 1) as f64];
         assert!((numerics - islc::verify::danger::FRONT_CELLS * h[0].max(h[1])).abs() < 1e-12);
         let lo = [-l, -0.3];

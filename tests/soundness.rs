@@ -17,70 +17,13 @@
 //! A verdict "feasible" where the truth is "infeasible" is a soundness failure, on any grid:
 //! grids coarser than the lane and than the clearance are part of the family.
 
-use islc::check::{FsLoader, check_source};
-use islc::hj::Accuracy;
-use islc::source::SourceMap;
-use islc::verify::output::Report;
-use islc::verify::progress::{Progress, ProgressMode};
-use islc::verify::{RunOptions, verify};
+mod bridge_common;
 
-#[derive(Clone, Debug)]
-struct Bridge {
-    half_length: f64,
-    box_len: f64,
-    lane: f64,
-    clearance: f64,
-    nx: usize,
-    ny: usize,
-    speed_a: f64,
-    speed_b: f64,
-    horizon: f64,
-    step: f64,
-    depart_a: [f64; 2],
-    arrive_a_by: f64,
-    depart_b: [f64; 2],
-}
+use bridge_common::{Bridge, Lcg};
+use islc::check::{FsLoader, check_source};
+use islc::source::SourceMap;
 
 impl Bridge {
-    fn source(&self) -> String {
-        let (l, e, w) = (self.half_length, self.box_len, self.lane);
-        format!(
-            "use std::models::single_integrator;\n\
-             grid single_integrator {{ x: [{lo}, {l}] m / {nx}; y: [-0.3, 0.3] m / {ny}; }}\n\
-             horizon {t} s every {dt} s;\n\
-             clearance {c} m;\n\
-             set lane = y in [-{w}, {w}] m;\n\
-             set west = x in [{lo}, {we}] m and y in [-{w}, {w}] m;\n\
-             set east = x in [{ee}, {l}] m and y in [-{w}, {w}] m;\n\
-             priority A > B;\n\
-             vehicle A: single_integrator(max_speed = {sa} m/s) {{\n\
-               entry west depart in [{a0} s, {a1} s];\n\
-               exit east arrive in [0 s, {ha} s];\n\
-               spec eventually east and always lane;\n\
-             }}\n\
-             vehicle B: single_integrator(max_speed = {sb} m/s) {{\n\
-               entry east depart in [{b0} s, {b1} s];\n\
-               exit west arrive in [0 s, {t} s];\n\
-               spec eventually west and always lane and always not conflict(higher);\n\
-             }}\n",
-            lo = -l,
-            we = -l + e,
-            ee = l - e,
-            nx = self.nx,
-            ny = self.ny,
-            t = self.horizon,
-            dt = self.step,
-            c = self.clearance,
-            sa = self.speed_a,
-            sb = self.speed_b,
-            a0 = self.depart_a[0],
-            a1 = self.depart_a[1],
-            ha = self.arrive_a_by,
-            b0 = self.depart_b[0],
-            b1 = self.depart_b[1],
-        )
-    }
-
     fn crossing(&self, speed: f64) -> f64 {
         (2.0 * self.half_length - 2.0 * self.box_len) / speed
     }
@@ -107,31 +50,6 @@ impl Bridge {
                 Some((dep, arr)) => t + tau < dep[0] - 1e-9 || (t > arr[1] + 1e-9 && alone),
             }
         })
-    }
-}
-
-fn run(src: &str) -> Report {
-    let mut map = SourceMap::new();
-    let id = map.add("bridge.isl", src.to_string(), false);
-    let (hir, diags) = check_source(&mut map, id, &FsLoader);
-    let hir = hir.unwrap_or_else(|| panic!("bridge checks: {:?}\n{src}", diags.sorted()));
-    let opts = RunOptions {
-        accuracy: Accuracy::High,
-        cache: None,
-        out: None,
-        input: "bridge.isl".into(),
-        grid_overridden: false,
-    };
-    verify(&hir, &opts, &Progress::new(ProgressMode::Quiet)).expect("verify runs").report
-}
-
-/// A small deterministic generator (no dependency, reproducible across platforms).
-struct Lcg(u64);
-
-impl Lcg {
-    fn pick<T: Copy>(&mut self, xs: &[T]) -> T {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        xs[((self.0 >> 33) as usize) % xs.len()]
     }
 }
 
@@ -183,7 +101,7 @@ fn one_lane_bridge_family_has_no_unsound_feasible_verdict() {
     let (mut truly_feasible, mut called_infeasible, mut b_blocked) = (0, 0, 0);
     for (i, case) in cases.iter().enumerate() {
         let src = case.source();
-        let r = run(&src);
+        let r = bridge_common::run(&src, None);
         let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
         if a.feasible && !case.a_truth() {
             unsound.push(format!("case {i}: A feasible, truly infeasible\n{src}"));
@@ -232,7 +150,7 @@ fn slow_higher_vehicle_on_a_one_lane_bridge_blocks_the_other_on_every_grid() {
             arrive_a_by: 10.0,
             depart_b: [0.0, 4.0],
         };
-        let r = run(&case.source());
+        let r = bridge_common::run(&case.source(), None);
         let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
         eprintln!("{nx}x{ny}: A {} ({:?}), B {}", a.admitted, a.reason, b.feasible);
         if a.admitted {
@@ -267,7 +185,7 @@ fn an_impossible_arrival_window_is_infeasible_and_not_admitted() {
         )
     });
     assert!(src.contains("arrive in [0 s, 0.4 s]"));
-    let r = run(&src);
+    let r = bridge_common::run(&src, None);
     let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
     assert!(!a.feasible && !a.admitted, "{a:?}");
     let reason = a.reason.as_ref().expect("a reason");
@@ -311,7 +229,7 @@ fn margins_are_reported_per_vehicle() {
             "vehicle A: single_integrator(max_speed = 1.5 m/s) {\n    footprint radius 0.05 m;",
         )
     });
-    let r = run(&src);
+    let r = bridge_common::run(&src, None);
     let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
     assert_eq!(a.margins, None, "A has no vehicle above it");
     let m = b.margins.expect("B keeps away from A");
@@ -370,7 +288,7 @@ fn departure_windows_longer_than_the_arrival_window_allows_are_narrowed() {
     let (mut unsound, mut narrowed, mut a_feasible, mut a_true) = (Vec::new(), 0, 0, 0);
     for (i, case) in cases.iter().enumerate() {
         let src = case.source();
-        let rep = run(&src);
+        let rep = bridge_common::run(&src, None);
         let (a, b) = (&rep.vehicles[0], &rep.vehicles[1]);
         a_true += usize::from(case.a_truth());
         if a.feasible {

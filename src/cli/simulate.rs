@@ -383,7 +383,8 @@ fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
             margins: None,
         });
     }
-    // The slack of each vehicle: the least grid + sampling margins of the vehicles below it.
+    // The slack of each vehicle: the least grid + sampling + numerics margins of the vehicles
+    // below it.
     let report = read_report_margins(dir, &admitted);
     for i in 0..out.len() {
         out[i].slack = crate::sim::joint::slack_below(&report[i + 1..]);

@@ -14,7 +14,7 @@
 //! reads `P`'s corridor is built from the reservations instead: each reservation's x–y corridor
 //! cells, shifted into the newcomer's frame ([`super::engine::shift_cells`]), through the same
 //! `verify::danger` functions and margins (clearance, both footprints, the grid term, the
-//! reservation's speed × Δt / 2) as a batch run, the pointwise minimum over reservations. The
+//! reservation's speed × Δt / 2, the front error) as a batch run, the pointwise minimum over reservations. The
 //! online pass, corridor and verdict are the executor's own. Offline tubes are read from (or
 //! written to) the tube cache once and then kept in memory; corridors are not cached on disk
 //! (their plan hash cannot name the reservations), the manager's situation cache does that.
@@ -216,6 +216,10 @@ impl Routes {
             serde_json::json!({
                 "grid": first, "time": hir.time, "accuracy": format!("{accuracy:?}"),
                 "clearance": hir.clearance, "serve": 1,
+                // The rule that built the reservations' danger sets: a database whose
+                // reservations were admitted under other margins is another scenario.
+                "corridor_rule": crate::verify::keys::CORRIDOR_RULE_VERSION,
+                "front_cells": crate::verify::danger::FRONT_CELLS,
             })
             .to_string(),
         );

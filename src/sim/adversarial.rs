@@ -206,8 +206,8 @@ impl Marks {
 /// How deep inside its corridor tube (in cells of the finer position spacing) a random hold
 /// must leave the vehicle to be kept: without room to spare, random holds drift to the
 /// corridor's edge, where no input keeps it inside. Measured on 200 adversarial scenarios
-/// (seed 1): trapped in 36 → 1 (crossing_2d) and 113 → 78 (four_way) with 0.25; 0.5 and 1.0
-/// gave 1 and 85.
+/// (seed 1, every other hold then following the corridor's optimal input): trapped in 36 → 1
+/// (crossing_2d) and 113 → 78 (four_way) with 0.25; 0.5 and 1.0 gave 1 and 85.
 const HOLD_DEPTH: f64 = 0.25;
 
 /// Drive `v` adversarially from `(t0, z0)` inside its corridor's marked cells. Returns its
@@ -252,6 +252,9 @@ pub fn drive(
     // and 184 of 200 crossing_2d adversaries were trapped, against 36.)
     let sat = &v.satisfaction;
     let depth = HOLD_DEPTH * grid.spacing[v.position[0]].min(grid.spacing[v.position[1]]);
+    // A random hold must end inside with room to spare, or random holds drift to the
+    // corridor's edge, where no input keeps the vehicle in and it is trapped.
+    let deep = |z: &[f64], t: f64| tube.value(z, t.min(horizon)) <= -depth;
     let inside = |z: &[f64], t: f64| {
         let t = t.min(horizon);
         tube.check(z, t).is_ok()
@@ -320,9 +323,6 @@ pub fn drive(
                 }
                 seg.push((tt, zz.clone(), u));
             }
-            // A random hold must end inside with room to spare, or random holds drift to the
-            // corridor's edge, where no input keeps the vehicle in and it is trapped.
-            let deep = |z: &[f64], t: f64| tube.value(z, t.min(horizon)) <= -depth;
             if ok && !seg.is_empty() && (fixed.is_none() || seg.last().is_some_and(|(t, z, _)| deep(z, *t))) {
                 accepted = Some(seg);
                 break;

@@ -61,7 +61,7 @@ pub struct JointVehicle {
     /// Its corridor's x–y cells `[n_times, n_x, n_y]` (`V.corridor_cells_xy.npy`), when saved.
     pub cells_xy: Option<ndarray::Array3<f32>>,
     /// How far (metres) it may leave its corridor cells before a lower vehicle's margins no
-    /// longer cover it: the grid and sampling terms of the lower vehicles' margins (the least of
+    /// longer cover it: the grid, sampling and numerics terms of the lower vehicles' margins (the least of
     /// them); `None` when no vehicle is below it.
     pub slack: Option<f64>,
     /// Its margins to the vehicles above it (`report.json`), when it has any.
@@ -296,10 +296,11 @@ pub fn conflict_clearance(v: &JointVehicle, higher: &Higher<'_>, clearance: f64,
             return dv;
         }
     }
-    let sampling = v.margins.map_or(0.0, |m| m.sampling + m.numerics);
+    // What the margins keep beyond the clearance and the bodies, the grid term aside.
+    let kept = v.margins.map_or(0.0, |m| m.sampling + m.numerics);
     higher
         .iter()
-        .map(|(m, r)| m.excursion(t, p) - (clearance + v.footprint + r + sampling))
+        .map(|(m, r)| m.excursion(t, p) - (clearance + v.footprint + r + kept))
         .fold(f64::INFINITY, f64::min)
 }
 
