@@ -9,7 +9,8 @@
 # stops the server. Flags are given to both commands, so only flags both take belong here:
 # `--grid`, `--grid-scale`, `--accuracy`, `--cache`, `--no-cache`. Environment: SCENARIOS
 # (adversarial replay scenarios, default 100; 0 skips the replay), SUGGEST (the server's
-# `--suggest-within`, seconds; default the horizon), SEED (default 1). The machine's load
+# `--suggest-within`, seconds; default the horizon), SEED (default 1), FAST (0: the server runs
+# with `--no-fast-path`, every request decided by the solve; default 1). The machine's load
 # (`uptime`) is printed before the server starts, when it is ready and after the client ends: the
 # times mean little without it. `bench/serve_suite.sh` runs the measured configurations.
 set -euo pipefail
@@ -21,6 +22,7 @@ dir=$(mktemp -d)
 echo "bench: load at start: $(uptime)"
 suggest=()
 if [[ -n "${SUGGEST:-}" ]]; then suggest=(--suggest-within "$SUGGEST"); fi
+if [[ "${FAST:-1}" == 0 ]]; then suggest+=(--no-fast-path); fi
 "$bin" serve "$file" --listen 127.0.0.1:0 --db "$dir/bench.db" --color never "${suggest[@]}" "$@" \
     >"$dir/serve.out" 2>"$dir/serve.err" &
 pid=$!
@@ -45,8 +47,10 @@ d, t = r["decision"], r["round_trip"]
 print(f"decision: median {ms(d['median'])}, p95 {ms(d['p95'])}, max {ms(d['max'])}")
 da, dr = r["decision_admitted"], r["decision_refused"]
 print(f"  admissions: median {ms(da['median'])}, p95 {ms(da['p95'])}; refusals (with the search): median {ms(dr['median'])}, p95 {ms(dr['p95'])}")
+df, dsl = r["decision_fast"], r["decision_slow"]
+print(f"  fast path: {r['fast']} answers, median {ms(df['median'])}, p95 {ms(df['p95'])}, max {ms(df['max'])}; slow path: median {ms(dsl['median'])}, p95 {ms(dsl['p95'])}, max {ms(dsl['max'])}")
 print(f"round trip: median {ms(t['median'])}, p95 {ms(t['p95'])}; throughput {r['throughput']:.2f} requests/s")
 a = r.get("adversarial")
 if a:
-    print(f"replay: {len(r['mismatches'])} mismatches; {a['scenarios']} adversarial scenarios, min distance {a['min_distance']}, violations {len(a['violations'])}, trapped {a['trapped']}")
+    print(f"replay: {len(r['mismatches'])} mismatches, {len(r['fast_only'])} fast-path admissions the solve would refuse; {a['scenarios']} adversarial scenarios, min distance {a['min_distance']}, violations {len(a['violations'])}, trapped {a['trapped']}")
 PY

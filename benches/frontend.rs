@@ -195,10 +195,16 @@ fn main() {
         let conflict = check_time(n, true);
         println!("check {n:>6} vehicles, each avoiding all higher: {:>8.3} s", conflict.as_secs_f64());
     }
-    for n in [1500, 6000] {
-        let t = check_shared_time(n);
+    // Side by side, the fastest of three each: 4 times the vehicles should take about 4 times
+    // as long (the quadratic build this guards against took 9 to 20 times).
+    let shared: Vec<Duration> = [1500, 6000]
+        .iter()
+        .map(|&n| (0..3).map(|_| check_shared_time(n)).min().expect("three runs"))
+        .collect();
+    for (n, t) in [1500, 6000].iter().zip(&shared) {
         println!("check {n:>6} identical vehicles (one shared offline tube): {:>8.3} s", t.as_secs_f64());
     }
+    println!("  ratio 6,000 / 1,500: {:.2} (linear: 4)", shared[1].as_secs_f64() / shared[0].as_secs_f64());
     let runs: usize = arg("--runs").and_then(|s| s.parse().ok()).unwrap_or(30);
     for example in ["t_intersection.isl", "crossing_2d.isl"] {
         let (fastest, median) = check_example(example, runs);

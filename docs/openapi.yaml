@@ -105,6 +105,16 @@ paths:
         the corridor from which the arrival window can still be met (the window is narrowed to
         those samples, so it may be shorter than the route's departure rule gives). A vehicle
         that departs later, or leaves its corridor, is outside what the manager protects.
+
+        Two paths decide a request (the answer's `path`). The fast path needs no solve: the
+        route's corridor without reservations, computed at start-up, is tested against the
+        danger set of every reservation in the scene (the danger sets a solve would build, with
+        the same margins); when every position the newcomer can take in that corridor, during
+        every sample interval, keeps out of them, it is admitted with that corridor as its
+        reservation and its windows. Otherwise (and for every refusal) the slow path runs the
+        online pass and corridor against the reservations. Both keep the contract above; a
+        fast-path reservation is larger than the solve's would be, so later requests may be
+        refused where the solve's smaller one would have let them in.
       requestBody:
         required: true
         content:
@@ -142,6 +152,7 @@ paths:
                     suggested_departure: null
                     seconds: 0.010549559
                     cached: false
+                    path: slow
                 refused:
                   value:
                     id: r6
@@ -163,6 +174,7 @@ paths:
                     suggested_departure: 1.9000000000000001
                     seconds: 0.064990835
                     cached: false
+                    path: slow
         "400":
           description: The body is not JSON, not a request, or holds a bad time or id.
           x-error-codes: [malformed-json, bad-request, bad-time, bad-id, bad-body]
@@ -551,7 +563,7 @@ components:
     Answer:
       type: object
       additionalProperties: false
-      required: [id, seq, route, earliest_departure, admitted, departure, arrival, reason, suggested_departure, seconds, cached]
+      required: [id, seq, route, earliest_departure, admitted, departure, arrival, reason, suggested_departure, seconds, cached, path]
       properties:
         id:
           $ref: "#/components/schemas/Id"
@@ -593,6 +605,17 @@ components:
         cached:
           type: boolean
           description: Whether the decision came from the situation cache.
+        path:
+          type: string
+          enum: [fast, slow]
+          description: |
+            Which path decided the request. `fast`: the route's corridor computed without
+            reservations at start-up was clear of every reservation in the scene (a set test on
+            the position cells, no solve); the answer's windows and the reservation are that
+            corridor's, which holds every behaviour the solve's corridor would. `slow`: the
+            online pass and corridor against the reservations (every refusal, and every request
+            under `--no-fast-path`). A cached decision keeps the path that computed it; answers
+            recorded before the fast path existed read `slow`.
     Reservation:
       type: object
       additionalProperties: false

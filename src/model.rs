@@ -319,6 +319,27 @@ impl GridSpec {
     }
 }
 
+/// The front error kept for a higher vehicle's corridor, in x–y cells (of the larger x–y
+/// spacing): how far outside its corridor cells a position it can truly take may lie.
+///
+/// The level-set solver's numerical dissipation rounds the kinks of a value function, and a
+/// kink near the zero level (a narrow lane's interior is only half a lane deep) moves the zero
+/// level: a forward tube's front lags the true reachable set. Measured against the exact
+/// reachable sets of family (d) (`tests/front_error.rs`: single integrators in lanes 2 to 8
+/// cells wide, 10 to 80 cells along, output steps 0.05 to 0.2 s), the true positions lie up to
+/// 2.0 cells outside the corridor cells (1.0–1.4 in lanes 4 cells wide or more, 2.0 in lanes 2
+/// cells wide); the worst excursion of the bicycle controllers of `examples/four_way.isl` in
+/// 2,000 joint simulations is 2.35 of its cells. 2.5 keeps a quarter above the worst measured
+/// lag. It is a measured bound of this scheme on these families, not a proof (the guide's
+/// guarantee chapter says so).
+pub const FRONT_CELLS: f64 = 2.5;
+
+/// The front error, in metres, of a vehicle solved on x–y spacings `spacing`: [`FRONT_CELLS`]
+/// cells of the larger spacing (the `numerics` term of the margins).
+pub fn front_error(spacing: [f64; 2]) -> f64 {
+    FRONT_CELLS * spacing[0].max(spacing[1])
+}
+
 /// Horizon `[0, horizon]` sampled every `step`: `horizon / step + 1` output samples.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TimeSpec {

@@ -38,18 +38,6 @@ fn examples_and_stdlib_check_clean() {
     assert!(files.len() >= 7, "{files:?}");
     for p in files {
         let (map, hir, mut diags) = check_path(&p);
-        // The crossing example samples every 0.2 s at 1.5 m/s per axis: its 0.21 m sweep is
-        // most of B's safety distance, and W0108 says so (docs/src/language/lints.md).
-        if p.ends_with("crossing_2d.isl") {
-            let sampling = |d: &islc::diagnostic::Diagnostic| d.code == islc::diagnostic::Code::W0108;
-            assert_eq!(
-                diags.iter().filter(|d| sampling(d)).count(),
-                1,
-                "{}",
-                render::human(&map, &diags, false)
-            );
-            diags.retain(|d| !sampling(d));
-        }
         assert!(diags.is_empty(), "{}:\n{}", p.display(), render::human(&map, &diags, false));
         assert!(hir.is_some(), "{}", p.display());
     }

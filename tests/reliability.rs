@@ -830,11 +830,11 @@ fn timed_check(file: &Path) -> (Output, f64, Option<u64>) {
 
 /// Vehicles named in a `priority` line (issue 31 measured 34.9 s and 2.0 GB for 6,000, growing
 /// quadratically: each vehicle's plan listed every other user of their shared offline tube).
-/// Now `check` is linear: 4 times the vehicles take about 4 times as long (here 0.11 s for
-/// 1,500 and 0.45 s for 6,000, 30 and 91 MB), where the quadratic build took 9 to 20 times
-/// (0.29 s and 2.75 s, 0.30 s and 6.2 s on a busier machine; 0.15 and 2.0 GB). The bound, 6,
-/// leaves half the linear ratio again for a loaded machine (each size is timed three times and
-/// the fastest kept); the memory bound, 400 MiB, is four times the linear peak.
+/// Now `check` is linear. The test asserts what does not depend on the machine's load: the
+/// answer, and the peak memory (linear: 30 MB for 1,500 and 91 MB for 6,000; the quadratic build
+/// peaked at 0.15 and 2.0 GB), bounded at 400 MiB, four times the linear peak. The time ratio
+/// (linear 4, quadratic 9 to 20) is measured by `cargo bench --bench frontend`, which prints it:
+/// a wall-clock ratio asserted here failed on a loaded CI runner (6.4 for a linear build).
 #[test]
 fn check_of_many_vehicles_in_a_priority_is_linear() {
     let dir = tempfile::tempdir().unwrap();
@@ -852,13 +852,10 @@ fn check_of_many_vehicles_in_a_priority_is_linear() {
         let peak = runs.iter().filter_map(|r| r.1).min();
         best.push((n, secs, peak));
     }
-    let [(_, t_small, m_small), (_, t_large, m_large)] = best[..] else { unreachable!() };
-    let ratio = t_large / t_small;
-    assert!(
-        ratio < 6.0,
-        "6,000 vehicles took {ratio:.1} times as long as 1,500 ({t_large:.2} s, {t_small:.2} s)"
-    );
-    assert!(t_large < 10.0, "{t_large:.1} s");
+    let [(_, _, m_small), (_, t_large, m_large)] = best[..] else { unreachable!() };
+    // A hang guard only (normal: under 1 s); the complexity is asserted through the memory.
+    assert!(t_large < 60.0, "{t_large:.1} s");
+    assert!(m_large.is_some() || !cfg!(target_os = "linux"), "VmHWM was never read");
     if let (Some(small), Some(large)) = (m_small, m_large) {
         // Linear: about 15 KiB a vehicle above a 10 MiB base. Quadratic was 2 GB.
         assert!(

@@ -622,3 +622,85 @@ fn simulate_traffic_reports_progress_and_a_replay_without_violation() {
     let adv = &report["adversarial"];
     assert!(adv.is_null() || adv["violations"] == serde_json::json!([]), "{adv}");
 }
+
+/// The fast path (#29) against the solve, on generated arrival sequences over `crossing_2d`:
+/// whenever a route's corridor without danger is clear of the reservations, the solve against
+/// them admits too, with windows inside the fast path's (its reservation is the larger one);
+/// and both paths are taken (the test is not vacuous). Each request is decided both ways
+/// against the same reservations; the one the manager would make (fast if clear, else the
+/// solve's) is reserved.
+#[test]
+fn the_fast_path_admits_only_what_the_solve_admits_on_generated_arrivals() {
+    use islc::serve::engine::{Blocker, Path as Decided, Reservation, cells_hash, in_scene};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let ((mut r, infos), frame) = routes(&dir.path().join("cache"));
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move |n: u64| {
+        state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (state >> 33) % n
+    };
+    let (mut fast, mut slow_only, mut refused) = (0, 0, 0);
+    for sequence in 0..4 {
+        let mut active: Vec<Reservation> = Vec::new();
+        let mut t0 = 0.0;
+        for i in 0..7 {
+            let route = next(infos.len() as u64) as usize;
+            // Gaps of 0 to 3 s in whole samples, and now and then a fractional one.
+            t0 += next(16) as f64 * frame.step + if next(4) == 0 { 0.07 } else { 0.0 };
+            active.retain(|x| x.arrival[1] >= t0);
+            let scene = in_scene(&active, t0, frame).expect("in scene");
+            let blockers: Vec<Blocker<'_>> = scene
+                .iter()
+                .map(|(x, s)| Blocker { id: &x.id, route: x.route, cells: &x.cells, shift: *s })
+                .collect();
+            let f = r.fast(route, &blockers).expect("fast path");
+            let s = r.run(route, &blockers, false, false).expect("solve").decision;
+            let what = format!("sequence {sequence}, request {i}: {} at {t0:.2} s", infos[route].name);
+            let chosen = match f {
+                Some(f) => {
+                    fast += 1;
+                    assert!(f.admitted && f.path == Decided::Fast, "{what}");
+                    assert!(s.admitted, "{what}: the fast path admits, the solve refuses: {:?}", s.reason);
+                    let within = |a: Option<[f64; 2]>, b: Option<[f64; 2]>| {
+                        let (a, b) = (a.expect("window"), b.expect("window"));
+                        a[0] >= b[0] - 1e-9 && a[1] <= b[1] + 1e-9
+                    };
+                    assert!(
+                        within(s.departure, f.departure),
+                        "{what}: {:?} ⊄ {:?}",
+                        s.departure,
+                        f.departure
+                    );
+                    assert!(within(s.arrival, f.arrival), "{what}: {:?} ⊄ {:?}", s.arrival, f.arrival);
+                    // Every cell the solve's corridor marks, the fast path's marks too.
+                    let (sc, fc) = (s.cells.as_ref().expect("cells"), f.cells.as_ref().expect("cells"));
+                    assert!(sc.iter().zip(fc.iter()).all(|(a, b)| *a > 0.0 || *b <= 0.0), "{what}");
+                    f
+                }
+                None if s.admitted => {
+                    slow_only += 1;
+                    s
+                }
+                None => {
+                    refused += 1;
+                    continue;
+                }
+            };
+            let cells = chosen.cells.clone().expect("cells");
+            let abs = |w: Option<[f64; 2]>| w.map(|[a, b]| [t0 + a, t0 + b]).expect("window");
+            active.push(Reservation {
+                id: format!("s{sequence}r{i}"),
+                seq: i,
+                route,
+                origin: t0,
+                departure: abs(chosen.departure),
+                arrival: abs(chosen.arrival),
+                hash: cells_hash(&cells),
+                cells,
+            });
+        }
+    }
+    eprintln!("fast {fast}, solve only {slow_only}, refused {refused}");
+    assert!(fast >= 3, "the fast path was taken {fast} times");
+    assert!(slow_only + refused >= 3, "the solve decided {slow_only} admissions and {refused} refusals");
+}

@@ -9,7 +9,7 @@ use super::Cx;
 use super::hir::{FormulaKind, Hir};
 use super::sets::fmt;
 use crate::diagnostic::{Code, Diagnostic};
-use crate::model::{GridSpec, Model, SetExpr};
+use crate::model::{FRONT_CELLS, GridSpec, Model, SetExpr, front_error};
 use crate::source::Span;
 
 /// Bytes of tube storage above which W0105 warns (8 GiB).
@@ -572,7 +572,7 @@ fn on_road(hir: &Hir, model: super::hir::ModelId, set: &SetExpr, road: Option<&S
 /// W0108: a vehicle that lower-priority vehicles avoid, whose speed (inside its `always` rules)
 /// carries it further than a cell of the position plane between two samples, so far that half
 /// a step's travel (the sweep added to the danger set around it) exceeds the rest of the safety
-/// distance (clearance, footprints, half the cell diagonal): the sampling then sets most of the
+/// distance (clearance, footprints, half the cell diagonal, the front error): the sampling then sets most of the
 /// safety distance, not the rules (as W0106 for the grid). Verdicts stay sound.
 fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
     let dt = hir.time.step;
@@ -594,8 +594,9 @@ fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
         let road = road_constraint(hir, &v.spec);
         let Some(speed) = planar_speed(&md.model, &md.grid, road.as_ref()) else { continue };
         let (hx, hy) = (md.grid.axes[px].spacing(), md.grid.axes[py].spacing());
-        // The rest of the safety distance: clearance, footprints, half the cell diagonal.
-        let rest = hir.clearance + v.footprint + lower_footprint + 0.5 * hx.hypot(hy);
+        // The rest of the safety distance: clearance, footprints, half the cell diagonal and
+        // the solver's front error.
+        let rest = hir.clearance + v.footprint + lower_footprint + 0.5 * hx.hypot(hy) + front_error([hx, hy]);
         let sweep = 0.5 * speed[2] * dt;
         if (speed[0] * dt > hx * (1.0 + 1e-9) || speed[1] * dt > hy * (1.0 + 1e-9))
             && sweep > rest * (1.0 + 1e-9)
@@ -624,7 +625,7 @@ fn sampling_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
                     fmt(dt)
                 ))
                 .with_note(
-                    "verdicts stay sound (danger sets are swept over each step), but lower-priority vehicles keep half a step's travel more away, more than the clearance, footprints and grid margin together: the sampling sets most of the safety distance",
+                    "verdicts stay sound (danger sets are swept over each step), but lower-priority vehicles keep half a step's travel more away, more than the clearance, footprints, grid and numerics terms together: the sampling sets most of the safety distance",
                 )
                 .with_help(format!("sample every {every:.3} s or less (`every`)")),
         );
@@ -676,10 +677,11 @@ fn planar_speed(model: &Model, grid: &GridSpec, road: Option<&SetExpr>) -> Optio
 
 /// Lints that depend on the grid's resolution and must be given again for the grid actually
 /// solved (`islc verify --grid`): W0106 when a cell on the position plane is wider than the
-/// clearance plus the footprints a lower vehicle keeps to a higher one. The verdict stays sound
-/// (half the cell diagonal is added to the safety distance), but it is then decided by the
-/// grid rather than by the rules: a lower vehicle may be called infeasible only because the
-/// grid is coarse.
+/// clearance plus the footprints a lower vehicle keeps to a higher one. The cells then add more
+/// to the safety distance than the rules do (the grid term, half a cell diagonal, and the
+/// numerics term, the solver's front error of [`FRONT_CELLS`] cells, which the label names). The
+/// verdict stays sound, but it is decided by the grid rather than by the rules: a lower vehicle
+/// may be called infeasible only because the grid is coarse.
 pub fn resolution_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnostic> {
     let mut out = Vec::new();
     let mut seen = Vec::new();
@@ -690,14 +692,15 @@ pub fn resolution_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnosti
         }
         let md = hir.model(v.model);
         let Some([px, py]) = md.model.position else { continue };
-        let h = md.grid.axes[px].spacing().max(md.grid.axes[py].spacing());
+        let (hx, hy) = (md.grid.axes[px].spacing(), md.grid.axes[py].spacing());
+        let h = hx.max(hy);
         let footprints =
             higher.iter().map(|&o| hir.vehicle(o).footprint).fold(f64::INFINITY, f64::min) + v.footprint;
         let physical = hir.clearance + footprints;
+        let (diag, front) = (0.5 * hx.hypot(hy), front_error([hx, hy]));
         // Without a clearance or footprints there is no physical distance to compare with.
         if physical > 0.0 && h > physical * (1.0 + 1e-9) {
             seen.push(v.model);
-            let diag = 0.5 * md.grid.axes[px].spacing().hypot(md.grid.axes[py].spacing());
             out.push(
                 Diagnostic::warning(
                     Code::W0106,
@@ -707,7 +710,17 @@ pub fn resolution_lints(hir: &Hir, head: &dyn Fn(Span) -> Span) -> Vec<Diagnosti
                         fmt(physical)
                     ),
                 )
-                .with_primary(head(md.grid_span), format!("`{}` is kept {} m more away (half a cell diagonal)", v.name, fmt(diag)))
+                .with_primary(
+                    head(md.grid_span),
+                    format!(
+                        "`{}` is kept {} m more away (half a cell diagonal, {} m, and the solver's front error, {} cells, {} m)",
+                        v.name,
+                        fmt(diag + front),
+                        fmt(diag),
+                        fmt(FRONT_CELLS),
+                        fmt(front)
+                    ),
+                )
                 .with_note("verdicts stay sound, but a lower-priority vehicle may be infeasible only because the grid is coarse")
                 .with_help(match (nodes_for(&md.grid.axes[px], physical), nodes_for(&md.grid.axes[py], physical)) {
                     (Some(nx), Some(ny)) => format!(

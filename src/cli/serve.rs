@@ -172,6 +172,11 @@ pub struct ServeArgs {
     /// whole samples; 0 turns the search off) [default: the horizon]
     #[arg(long)]
     pub suggest_within: Option<f64>,
+    /// Decide every request by the solve (the online pass and corridor against the
+    /// reservations), never by the fast path (a route's corridor without danger, admitted when
+    /// it is clear of every reservation)
+    #[arg(long)]
+    pub no_fast_path: bool,
 }
 
 pub fn run(a: &ServeArgs) -> i32 {
@@ -185,6 +190,7 @@ pub fn run(a: &ServeArgs) -> i32 {
         Ok(r) => r,
         Err(code) => return code,
     };
+    routes.fast_path = !a.no_fast_path;
     // The database first (its lock, its scenario, whether it can be written): a manager that
     // cannot own it is refused before it listens or computes a tube.
     let file = &a.scenario.file;

@@ -509,6 +509,19 @@ fn run_adversarial(
                 _ => println!("  no adversary and lower vehicle were ever in the scene together"),
             }
             println!("  scenarios with a trapped adversary (track ends early): {}", summary.trapped);
+            println!(
+                "  scenarios the rescue kept going (no input stayed inside; out of the cells by ≤ {:.4} m, the front-error term allows): {}",
+                summary.rescue_excursion, summary.rescued
+            );
+            println!(
+                "  of which needed the grace (every input ends a little above the zero level of its satisfaction tube or a rule): {}",
+                summary.graced
+            );
+            println!(
+                "  of which went on beyond its satisfaction tube (inside its rules and its reservation): {}",
+                summary.beyond
+            );
+            println!("  of which drove off the grid at the end (left the scene): {}", summary.off_grid);
             println!("  violations: {}", summary.violations.len());
             for v in summary.violations.iter().take(20) {
                 println!(

@@ -120,6 +120,17 @@ fn print_human(r: &TrafficReport) {
         ms(r.decision_refused.p95)
     );
     println!(
+        "    fast path (no solve): {} of {} answers, median {:.2} ms, p95 {:.2} ms, max {:.2} ms; slow path: median {:.2} ms, p95 {:.2} ms, max {:.2} ms",
+        r.fast,
+        r.admitted + r.refused,
+        ms(r.decision_fast.median),
+        ms(r.decision_fast.p95),
+        ms(r.decision_fast.max),
+        ms(r.decision_slow.median),
+        ms(r.decision_slow.p95),
+        ms(r.decision_slow.max)
+    );
+    println!(
         "  round trip: median {:.2} ms, p95 {:.2} ms; throughput {} requests/s ({:.2} s wall)",
         ms(r.round_trip.median),
         ms(r.round_trip.p95),
@@ -130,6 +141,10 @@ fn print_human(r: &TrafficReport) {
         None => println!("  no replay (fewer than two admissions, or --scenarios 0)"),
         Some(s) => {
             println!("  replay: {} mismatches with the manager's decisions", r.mismatches.len());
+            println!("    fast-path admissions the solve would have refused: {}", r.fast_only.len());
+            for f in r.fast_only.iter().take(10) {
+                println!("      {f}");
+            }
             println!("  adversarial: {} scenarios, seed {}", s.scenarios, s.seed);
             match (&s.min_distance, &s.min_pair) {
                 (Some(d), Some((h, l, k))) => {
@@ -138,6 +153,10 @@ fn print_human(r: &TrafficReport) {
                 _ => println!("    no adversary and later vehicle were ever in the scene together"),
             }
             println!("    scenarios with a trapped adversary: {}", s.trapped);
+            println!(
+                "    scenarios the rescue kept going: {} (≤ {:.4} m out of the cells; {} with the grace, {} beyond the satisfaction tube, {} off the grid at the end)",
+                s.rescued, s.rescue_excursion, s.graced, s.beyond, s.off_grid
+            );
             println!("    violations: {}", s.violations.len());
             for v in s.violations.iter().take(20) {
                 println!(

@@ -19,16 +19,16 @@
 //! written to) the tube cache once and then kept in memory; corridors are not cached on disk
 //! (their plan hash cannot name the reservations), the manager's situation cache does that.
 
-use super::engine::{Admission, Blocker, Decision, Frame, RouteInfo, shift_cells};
+use super::engine::{Admission, Blocker, Decision, Frame, Path, RouteInfo, shift_cells};
 use crate::check::hir::{Formula, FormulaKind, Hir, Vehicle, VehicleId, Window};
 use crate::diagnostic::{Code, Diagnostic};
 use crate::hj::{Accuracy, Dynamics, Grid};
 use crate::opt::plan::{Op, Plan};
-use crate::verify::VerifyError;
 use crate::verify::cache::Cache;
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::run::{RunOptions, execute_serve};
 use crate::verify::serve::{ExternalCorridor, ServeHooks, ServeResult};
+use crate::verify::{VerifyError, danger};
 use ndarray::{Array3, ArrayD};
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
@@ -53,6 +53,14 @@ pub struct Routes {
     cache: Option<Cache>,
     offline: Offline,
     key: String,
+    /// Per route: its decision against no reservation (computed by [`Routes::load`], or on
+    /// first use), whose corridor the fast path tries first.
+    base: Vec<Option<Decision>>,
+    /// The x–y spacing every route shares, and the scenario's clearance.
+    spacing: [f64; 2],
+    clearance: f64,
+    /// Whether requests try the fast path before the solve (`--no-fast-path` turns it off).
+    pub fast_path: bool,
 }
 
 /// What one admission computed, with the tubes when asked for (the traffic replay).
@@ -212,6 +220,12 @@ impl Routes {
             ]);
         }
         let frame = Frame { samples: hir.time.num_samples(), step: hir.time.step };
+        let spacing = {
+            let md = hir.model(hir.vehicles[0].model);
+            let grid = Grid::new(&md.grid).map_err(|e| internal(e.to_string()))?;
+            let [px, py] = md.model.position.unwrap_or([0, 1]);
+            [grid.spacing[px], grid.spacing[py]]
+        };
         key.update(
             serde_json::json!({
                 "grid": first, "time": hir.time, "accuracy": format!("{accuracy:?}"),
@@ -235,6 +249,10 @@ impl Routes {
             cache,
             offline: Arc::new(Mutex::new(HashMap::new())),
             key,
+            base: vec![None; hir.vehicles.len()],
+            spacing,
+            clearance: hir.clearance,
+            fast_path: true,
         })
     }
 
@@ -263,7 +281,8 @@ impl Routes {
         for r in 0..n {
             let name = self.infos[r].name.clone();
             progress(r, n, &name);
-            self.run(r, &[], false, false)?;
+            let alone = self.run(r, &[], false, false)?;
+            self.base[r] = Some(alone.decision);
         }
         progress(n, n, "");
         Ok(())
@@ -319,14 +338,99 @@ impl Routes {
             arrival: report.arrival,
             reason: report.reason.clone(),
             cells: if report.admitted { cells } else { None },
+            path: Path::Slow,
         };
         Ok(Admitted { decision, tubes: if keep_tubes { result } else { None } })
     }
+
+    /// The fast path: route `r`'s decision against no reservation, when its corridor is clear
+    /// of every reservation in `higher` (see [`clear_of`]); `None` sends the request to the
+    /// solve. Its reservation is that corridor, a superset of the one the solve would give.
+    pub fn fast(&mut self, r: usize, higher: &[Blocker<'_>]) -> Result<Option<Decision>, VerifyError> {
+        if self.base[r].is_none() {
+            let alone = self.run(r, &[], false, false)?;
+            self.base[r] = Some(alone.decision);
+        }
+        let Some(base) = self.base[r].as_ref() else { return Ok(None) };
+        let (true, Some(cells)) = (base.admitted, &base.cells) else { return Ok(None) };
+        let step = self.frame.step;
+        let spacing = self.spacing;
+        // How far the newcomer may truly be from a marked node of its corridor cells during a
+        // sample interval: half a cell diagonal (a point of a marked rectangle to its nearest
+        // corner), half a step's travel (a time of the interval to its nearer sample) and the
+        // front error of its own corridor.
+        let reach = 0.5 * spacing[0].hypot(spacing[1])
+            + 0.5 * self.speeds[r] * step
+            + crate::model::front_error(spacing);
+        for b in higher {
+            let shifted = shift_cells(b.cells, b.shift, self.big);
+            let m = danger::margins(
+                self.clearance,
+                self.footprints[r] + self.footprints[b.route],
+                spacing,
+                self.speeds[b.route],
+                step,
+            );
+            let d = danger::danger_xy(&shifted, spacing, m.total, self.big).map_err(|source| {
+                VerifyError::Solve {
+                    vehicle: self.infos[r].name.clone(),
+                    pass: crate::verify::output::PassKind::Online,
+                    source,
+                    labels: vec![],
+                }
+            })?;
+            if !clear_of(cells, &d, reach) {
+                return Ok(None);
+            }
+        }
+        Ok(Some(Decision { path: Path::Fast, ..base.clone() }))
+    }
+
+    /// Decide route `r` against `higher` as the manager does: the fast path, then the solve.
+    /// With `keep_tubes`, a fast admission hands back the tubes of its run against no
+    /// reservation (computed again: the manager keeps only the decision).
+    pub fn admit(
+        &mut self,
+        r: usize,
+        higher: &[Blocker<'_>],
+        keep_tubes: bool,
+        explain: bool,
+    ) -> Result<Admitted, VerifyError> {
+        if self.fast_path
+            && let Some(decision) = self.fast(r, higher)?
+        {
+            let tubes = if keep_tubes { self.run(r, &[], true, false)?.tubes } else { None };
+            return Ok(Admitted { decision, tubes });
+        }
+        self.run(r, higher, keep_tubes, explain)
+    }
+}
+
+/// Whether a newcomer whose corridor cells are `cells` keeps out of the danger set `danger`
+/// (both `[n_times, n_x, n_y]` on one x–y lattice, the danger as `verify::danger::danger_xy`
+/// builds it) when it may be `reach` metres from a marked node: at every sample interval `k`,
+/// every node its cells mark at sample `k` or `k + 1` has a danger value of at least `reach`.
+///
+/// Why that keeps the batch guarantee: the danger value of interval `k` is
+/// `dist(p, marked rectangles of the reservation) − R` at the nodes, a 1-Lipschitz function of
+/// position, with `R` the margins a solve would keep (clearance, footprints, grid, the
+/// reservation's sampling and front error). A newcomer at any time of `[t_k, t_{k+1}]` is
+/// within `reach` of a node marked at `k` or `k + 1`, so its distance to the reservation's
+/// rectangles is at least `R`, and the reservation itself is within its sampling and front
+/// terms of them: they stay `clearance + footprints` (and the grid term) apart.
+pub fn clear_of(cells: &Array3<f32>, danger: &Array3<f32>, reach: f64) -> bool {
+    let n = cells.len_of(ndarray::Axis(0));
+    (0..n).all(|k| {
+        let next = (k + 1).min(n - 1);
+        let d = danger.index_axis(ndarray::Axis(0), k);
+        let (a, b) = (cells.index_axis(ndarray::Axis(0), k), cells.index_axis(ndarray::Axis(0), next));
+        ndarray::Zip::from(&a).and(&b).and(&d).all(|&a, &b, &d| (a > 0.0 && b > 0.0) || f64::from(d) >= reach)
+    })
 }
 
 impl Admission for Routes {
     fn decide(&mut self, route: usize, higher: &[Blocker<'_>], explain: bool) -> Result<Decision, String> {
-        self.run(route, higher, false, explain).map(|a| a.decision).map_err(|e| e.to_string())
+        self.admit(route, higher, false, explain).map(|a| a.decision).map_err(|e| e.to_string())
     }
 }
 

@@ -126,6 +126,20 @@ pub struct Decision {
     pub reason: Option<Reason>,
     /// The newcomer's corridor cells (its frame), when admitted.
     pub cells: Option<Arc<Array3<f32>>>,
+    /// Which path decided it.
+    pub path: Path,
+}
+
+/// Which path decided a request ([`super::admit`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Path {
+    /// The route's corridor without danger, clear of every reservation: no solve.
+    Fast,
+    /// The online pass and corridor against the reservations (answers recorded before the fast
+    /// path existed read as this).
+    #[default]
+    Slow,
 }
 
 /// Decides one newcomer of `route` at the lowest priority, below `higher`. With `explain`, a
@@ -165,6 +179,9 @@ pub struct Answer {
     pub seconds: f64,
     /// Whether the decision came from the situation cache.
     pub cached: bool,
+    /// Which path decided the admission (a cached decision keeps the path that computed it).
+    #[serde(default)]
+    pub path: Path,
 }
 
 /// An active reservation.
@@ -431,6 +448,7 @@ impl<A: Admission, S: Store> Manager<A, S> {
             suggested_departure: suggested,
             seconds: started.elapsed().as_secs_f64(),
             cached,
+            path: decision.path,
         };
         let reservation = match (&answer.departure, &answer.arrival, &decision.cells) {
             (Some(dep), Some(arr), Some(cells)) if decision.admitted => Some(Reservation {

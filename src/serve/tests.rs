@@ -38,6 +38,7 @@ impl Admission for Fake {
                         ..Reason::new(ReasonKind::Blocked, format!("blocked by `{}`", b.id))
                     }),
                     cells: None,
+                    path: Path::Slow,
                 });
             }
         }
@@ -47,6 +48,7 @@ impl Admission for Fake {
             arrival: Some([0.6, 1.0]),
             reason: None,
             cells: Some(Arc::new(cells)),
+            path: Path::Slow,
         })
     }
 }
@@ -539,6 +541,7 @@ impl Admission for GridRefusal {
             arrival: Some([0.6, 1.0]),
             reason: Some(Reason::new(ReasonKind::Grid, "the grid is too coarse")),
             cells: None,
+            path: Path::Slow,
         })
     }
 }

@@ -16,8 +16,8 @@
 //!    satisfaction-driven vehicle must keep `clearance + both footprints` while both are in the
 //!    scene, measured on their tracks in absolute time.
 
-use super::admit::Routes;
-use super::engine::{Answer, Reservation, cells_hash, in_scene};
+use super::admit::{Admitted, Routes};
+use super::engine::{Answer, Path, Reservation, cells_hash, in_scene};
 use crate::check::hir::Hir;
 use crate::control::ValueTube;
 use crate::hj::Grid;
@@ -100,6 +100,14 @@ pub struct TrafficReport {
     pub decision_refused: Latency,
     /// Admissions the in-process replay decided differently (ids).
     pub mismatches: Vec<String>,
+    /// Answers decided by the fast path (no solve), and the decision times of each path.
+    pub fast: usize,
+    pub decision_fast: Latency,
+    pub decision_slow: Latency,
+    /// Fast-path admissions that the solve, run besides in the replay, would have refused
+    /// (`id: reason`): the price of the larger reservation is elsewhere (later vehicles), and
+    /// each of these is sound by the fast path's own argument; listed to be seen.
+    pub fast_only: Vec<String>,
     /// The adversarial replay (`None` without one).
     pub adversarial: Option<AdversarialSummary>,
 }
@@ -209,6 +217,14 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
             &answers.iter().filter(|a| !a.admitted).map(|a| a.seconds).collect::<Vec<_>>(),
         ),
         mismatches: Vec::new(),
+        fast: answers.iter().filter(|a| a.path == Path::Fast).count(),
+        decision_fast: Latency::of(
+            &answers.iter().filter(|a| a.path == Path::Fast).map(|a| a.seconds).collect::<Vec<_>>(),
+        ),
+        decision_slow: Latency::of(
+            &answers.iter().filter(|a| a.path == Path::Slow).map(|a| a.seconds).collect::<Vec<_>>(),
+        ),
+        fast_only: Vec::new(),
         adversarial: None,
     };
     if s.scenarios > 0 && admitted.len() >= 2 {
@@ -219,16 +235,24 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
                 s.scenarios
             );
         }
-        let (vehicles, origins, mismatches) = replay(hir, routes, &admitted, &listed)?;
-        report.mismatches = mismatches;
-        report.adversarial = Some(adversarial(&vehicles, &origins, hir.clearance, s));
+        let replayed = replay(hir, routes, &admitted, &listed)?;
+        report.mismatches = replayed.mismatches;
+        report.fast_only = replayed.fast_only;
+        report.adversarial = Some(adversarial(&replayed.vehicles, &replayed.origins, hir.clearance, s));
     }
     Ok(report)
 }
 
-/// The replayed vehicles, their origins (absolute departure-window time 0), and the ids whose
-/// decision differs from the manager's.
-type Replayed = (Vec<JointVehicle>, Vec<f64>, Vec<String>);
+/// What the replay found.
+struct Replayed {
+    /// The replayed vehicles and their origins (absolute departure-window time 0).
+    vehicles: Vec<JointVehicle>,
+    origins: Vec<f64>,
+    /// The ids whose decision differs from the manager's.
+    mismatches: Vec<String>,
+    /// Fast-path admissions that the solve would have refused, with its reason.
+    fast_only: Vec<String>,
+}
 
 /// The admitted vehicles decided again in process, with their tubes; the ids whose decision
 /// differs from the manager's.
@@ -255,6 +279,7 @@ fn replay(
     let mut vehicles = Vec::new();
     let mut origins = Vec::new();
     let mut mismatches = Vec::new();
+    let mut fast_only = Vec::new();
     for a in admitted {
         let r = infos.iter().position(|i| i.name == a.route).ok_or_else(|| format!("route {}", a.route))?;
         let t0 = a.earliest_departure;
@@ -269,7 +294,23 @@ fn replay(
                 shift: *shift,
             })
             .collect();
-        let out = routes.run(r, &blockers, true, false).map_err(|e| e.to_string())?;
+        // The path the manager took: the fast one must find the same corridor clear (and the
+        // solve, run besides, shows what the fast path admitted that it would not have).
+        let out = if a.path == Path::Fast {
+            let Some(decision) = routes.fast(r, &blockers).map_err(|e| e.to_string())? else {
+                mismatches.push(a.id.clone());
+                continue;
+            };
+            let slow = routes.run(r, &blockers, false, false).map_err(|e| e.to_string())?;
+            if !slow.decision.admitted {
+                let why = slow.decision.reason.map_or("refused".to_string(), |x| x.message);
+                fast_only.push(format!("{}: {why}", a.id));
+            }
+            let tubes = routes.run(r, &[], true, false).map_err(|e| e.to_string())?.tubes;
+            Admitted { decision, tubes }
+        } else {
+            routes.run(r, &blockers, true, false).map_err(|e| e.to_string())?
+        };
         let d = out.decision;
         let abs = |w: Option<[f64; 2]>| w.map(|[p, q]| [t0 + p, t0 + q]);
         let same = |x: Option<[f64; 2]>, y: Option<[f64; 2]>| match (x, y) {
@@ -321,7 +362,7 @@ fn replay(
             cells,
         });
     }
-    Ok((vehicles, origins, mismatches))
+    Ok(Replayed { vehicles, origins, mismatches, fast_only })
 }
 
 /// The adversarial scenarios over the replayed vehicles (tracks in absolute time).
@@ -347,17 +388,14 @@ fn adversarial(
             let mut rng = Rng::new(s.seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
             let adversary: Vec<bool> = vehicles.iter().map(|_| rng.next_u64().is_multiple_of(2)).collect();
             let mut tracks = Vec::new();
-            let (mut trapped, mut trapped_why) = (Vec::new(), Vec::new());
+            let (mut trapped, mut trapped_why, mut rescued) = (Vec::new(), Vec::new(), Vec::new());
             for (i, v) in vehicles.iter().enumerate() {
                 let (set, ref list) = starts[i];
                 let (t0, z0) = &list[k];
                 let tr = if adversary[i] {
-                    let (tr, stuck) = drive(v, &marks[i], *t0, z0, &mut rng, settings);
-                    if stuck {
-                        trapped.push(v.name.clone());
-                        trapped_why.push(format!("{}: {}", v.name, tr.failure.clone().unwrap_or_default()));
-                    }
-                    tr
+                    let d = drive(v, &marks[i], *t0, z0, &mut rng, settings);
+                    d.record(&v.name, &mut trapped, &mut trapped_why, &mut rescued);
+                    d.trajectory
                 } else {
                     simulate_vehicle(v, (set, *t0, z0), Controller::Satisfaction, settings, None).trajectory
                 };
@@ -371,6 +409,7 @@ fn adversarial(
                 adversaries: adversary.iter().filter(|&&a| a).count(),
                 trapped,
                 trapped_why,
+                rescued,
                 pairs,
             }
         })

@@ -24,6 +24,7 @@
 //!   its scenario and the seed, which replay it.
 
 use super::joint::{JointSettings, JointVehicle, PairResult, StartSet, Track, pairs_where, simulate_vehicle};
+use super::lookahead::{Guard, Lookahead, candidates};
 use super::{Rng, SimSettings, Trajectory, rk4, wrap_state};
 use crate::control::{ValueTube, optimal_input};
 use crate::hj::surface;
@@ -210,8 +211,42 @@ impl Marks {
 /// (crossing_2d) and 113 → 78 (four_way) with 0.25; 0.5 and 1.0 gave 1 and 85.
 const HOLD_DEPTH: f64 = 0.25;
 
-/// Drive `v` adversarially from `(t0, z0)` inside its corridor's marked cells. Returns its
-/// trajectory (every RK4 step recorded) and whether it was trapped.
+/// Values per input component the rescue tries (bounds included) after the lookahead's input.
+const RESCUE_LEVELS: usize = 5;
+
+/// How many times the rescue halves the period over which an input is held.
+const RESCUE_HALVINGS: u32 = 2;
+
+/// How far (in cells of the finer position spacing, in the value's units) the rescue lets a
+/// step end above the zero level of the satisfaction tube or of a rule, where no input keeps
+/// it at or below: the solver's value near its zero level is not more accurate than that, and
+/// the rescued step must still stay within the front error of the corridor's cells, which is
+/// what the lower vehicles' danger sets answer for. Measured on 1,000 adversarial scenarios of
+/// `examples/four_way.isl` (seed 1): every input of 190 trapped adversaries left the
+/// satisfaction tube by 1e-4 to 5e-3 (0.002 to 0.09 cell), with the held period halved up to
+/// four times, which rescued 1 of them.
+const GRACE_CELLS: f64 = 0.1;
+
+/// What [`drive`] did with an adversary.
+#[derive(Clone, Debug)]
+pub struct Drove {
+    /// Its trajectory (every RK4 step recorded).
+    pub trajectory: Trajectory,
+    /// Whether it was trapped (no input kept it where the contract allows).
+    pub trapped: bool,
+    /// When the rescue kept it going: the farthest (metres) it then was from its corridor's
+    /// cells (`0` when every rescued step stayed inside).
+    pub rescue: Option<f64>,
+    /// Whether a rescued step needed the grace ([`GRACE_CELLS`]).
+    pub graced: bool,
+    /// Whether a rescued step went beyond its satisfaction tube's grace (keeping its rules and
+    /// its reservation).
+    pub beyond: bool,
+    /// Whether it left the scene off the grid (every input drove it off).
+    pub off_grid: bool,
+}
+
+/// Drive `v` adversarially from `(t0, z0)` inside its corridor's marked cells.
 pub fn drive(
     v: &JointVehicle,
     marks: &Marks,
@@ -219,7 +254,7 @@ pub fn drive(
     z0: &[f64],
     rng: &mut Rng,
     settings: SimSettings,
-) -> (Trajectory, bool) {
+) -> Drove {
     let tube = &v.corridor;
     let grid = &tube.grid;
     let big = grid.big();
@@ -267,10 +302,25 @@ pub fn drive(
     if !inside(z0, t0) {
         tr.failure = Some("starts outside its corridor's cells".into());
         tr.u.push(vec![]);
-        return (tr, true);
+        return Drove {
+            trajectory: tr,
+            trapped: true,
+            rescue: None,
+            graced: false,
+            beyond: false,
+            off_grid: false,
+        };
     }
     let (mut z, mut t) = (z0.to_vec(), t0);
     let mut trapped = false;
+    // The rescue's reservation (built on first use), how far the vehicle may leave its cells
+    // there, whether it was used and the farthest it went.
+    let mut reserved: Option<Option<super::Danger>> = None;
+    let spacing = [grid.spacing[v.position[0]], grid.spacing[v.position[1]]];
+    let front = crate::model::front_error(spacing);
+    let grace = GRACE_CELLS * spacing[0].min(spacing[1]);
+    let (mut graced, mut beyond, mut off_grid) = (false, false, false);
+    let (mut rescued, mut rescue) = (false, 0.0f64);
     // It may arrive (and leave the scene) at any time of its arrival window, the latest too:
     // it leaves once in its goal at a time drawn in the window (or when it can no longer stay).
     let leave_at = a_lo.max(t0) + rng.unit() * (end - a_lo.max(t0)).max(0.0);
@@ -328,6 +378,95 @@ pub fn drive(
                 break;
             }
         }
+        let mut refused: Option<(f64, String)> = None;
+        // Whether some input of the rescue keeps it on the grid (the random holds and the
+        // optimal inputs that failed may have too: then it is trapped, not gone).
+        let mut on_grid_somewhere = accepted.is_some();
+        if accepted.is_none() {
+            // The rescue: the corridor controller's held input (a lookahead on the satisfaction
+            // tube with the corridor's cells as a rule), one control period, kept if it stays
+            // inside as above or, where no input does, if it keeps the spec satisfiable and the
+            // rules and leaves the corridor's cells by at most the front-error term: the corridor
+            // is the solver's front, and the behaviours the vehicle truly has reach up to that far
+            // beyond it (the numerics term every lower vehicle's danger set keeps).
+            let reservation = reserved.get_or_insert_with(|| v.reserved_xy());
+            let guard = Guard {
+                model: &v.model,
+                tube: sat,
+                then: None,
+                constraints: &v.spec.constraints,
+                danger: v.danger.as_ref(),
+                reservation: reservation.as_ref(),
+                goal: Some((&v.spec.goal, [a_lo, end])),
+                disturbance: &w,
+            };
+            // The lookahead's input first, then every input of a finer lattice, one period
+            // each: the one that stays nearest to the cells. Where none does over a whole
+            // period, the same over a half, a quarter, ... of it (a vehicle may change its input
+            // more often: the contract allows any input its model does).
+            let plain = Guard { reservation: None, ..guard };
+            let lookahead = guard.input(&z, t, dt, Lookahead::default());
+            let inputs: Vec<Vec<f64>> =
+                std::iter::once(lookahead).chain(candidates(&v.model, RESCUE_LEVELS)).collect();
+            'refine: for halvings in 0..=RESCUE_HALVINGS {
+                let h = (dt / f64::from(1u32 << halvings)).min(end - t);
+                let tt = t + h;
+                let mut best: Option<((u8, f64), Vec<f64>, Vec<f64>)> = None;
+                for u in &inputs {
+                    let mut zz = rk4(&v.model, &z, u, &w, h);
+                    wrap_state(&v.model, grid, &mut zz);
+                    if inside(&zz, tt) {
+                        best = Some(((0, 0.0), zz, u.clone()));
+                        break;
+                    }
+                    let out_by = marks.excursion(tt, pos(&zz));
+                    let on_grid = tube.check(&zz, tt.min(horizon)).is_ok();
+                    on_grid_somewhere |= on_grid;
+                    let merit = if on_grid { plain.merit(&zz, tt.min(horizon)) } else { f64::INFINITY };
+                    // Kept in the spec first (the nearest to the cells), then within the grace
+                    // (the least over), then, where its satisfaction tube cannot be kept even so,
+                    // inside its reservation and its rules (the lowest satisfaction value).
+                    let rules = if on_grid { plain.rules(&zz, tt.min(horizon)) } else { f64::INFINITY };
+                    let sv = if on_grid { sat.value(&zz, tt.min(horizon)) } else { f64::INFINITY };
+                    let tier = if merit <= 0.0 {
+                        Some((1, out_by))
+                    } else if merit <= grace {
+                        Some((2, merit))
+                    } else if rules <= grace && sv.is_finite() {
+                        Some((3, sv))
+                    } else {
+                        None
+                    };
+                    match tier {
+                        Some(key) if out_by <= front => {
+                            if best.as_ref().is_none_or(|b| key < b.0) {
+                                best = Some((key, zz, u.clone()));
+                            }
+                        }
+                        _ if best.is_none() && refused.as_ref().is_none_or(|r| out_by < r.0) => {
+                            // The refused input nearest to the cells, for the trap's message.
+                            let why = if !on_grid {
+                                "it leaves the grid".to_string()
+                            } else if rules > grace {
+                                format!("it breaks a rule by {rules:.2e}")
+                            } else {
+                                format!("it is {out_by:.4} m out of its cells (at most {front:.4})")
+                            };
+                            refused = Some((out_by, why));
+                        }
+                        _ => {}
+                    }
+                }
+                if let Some((key, zz, u)) = best {
+                    rescue = rescue.max(marks.excursion(tt, pos(&zz)));
+                    rescued = true;
+                    graced |= key.0 == 2;
+                    beyond |= key.0 == 3;
+                    accepted = Some(vec![(tt, zz, u)]);
+                    break 'refine;
+                }
+            }
+        }
         let Some(seg) = accepted else {
             if in_goal(&z, t) {
                 // In its goal inside its window: it leaves now rather than later.
@@ -335,8 +474,16 @@ pub fn drive(
                 tr.reached_at = Some(t);
                 break;
             }
+            if !on_grid_somewhere {
+                // Every input drives it off the grid (at the end of its road, past its exit, once
+                // beyond its satisfaction tube): it leaves the scene, where no lower vehicle is.
+                off_grid = true;
+                tr.failure = Some(format!("drove off the grid at t = {t:.3} s (left the scene)"));
+                break;
+            }
             trapped = true;
-            tr.failure = Some(format!("cannot stay in its corridor's cells after t = {t:.3} s"));
+            let why = refused.take().map_or(String::new(), |r| format!(" (the nearest input: {})", r.1));
+            tr.failure = Some(format!("cannot stay in its corridor's cells after t = {t:.3} s{why}"));
             break;
         };
         for (tt, zz, u) in seg {
@@ -350,7 +497,46 @@ pub fn drive(
     if !tr.satisfied && tr.failure.is_none() {
         tr.failure = Some("its arrival window ended before it reached its exit".into());
     }
-    (tr, trapped)
+    Drove { trajectory: tr, trapped, rescue: rescued.then_some(rescue), graced, beyond, off_grid }
+}
+
+impl Drove {
+    /// Add this adversary to a scenario's lists of trapped and rescued vehicles.
+    pub fn record(
+        &self,
+        name: &str,
+        trapped: &mut Vec<String>,
+        why: &mut Vec<String>,
+        rescued: &mut Vec<Rescued>,
+    ) {
+        if self.trapped {
+            trapped.push(name.to_string());
+            why.push(format!("{name}: {}", self.trajectory.failure.clone().unwrap_or_default()));
+        }
+        if let Some(e) = self.rescue.or(self.off_grid.then_some(0.0)) {
+            rescued.push(Rescued {
+                vehicle: name.to_string(),
+                excursion: e,
+                graced: self.graced,
+                beyond: self.beyond,
+                off_grid: self.off_grid,
+            });
+        }
+    }
+}
+
+/// An adversary the rescue kept going.
+#[derive(Clone, Debug, Serialize)]
+pub struct Rescued {
+    pub vehicle: String,
+    /// The farthest (metres) it then was from its corridor's cells.
+    pub excursion: f64,
+    /// Whether it needed the grace ([`GRACE_CELLS`]).
+    pub graced: bool,
+    /// Whether it went on beyond its satisfaction tube (inside its rules and reservation).
+    pub beyond: bool,
+    /// Whether it then left the scene off the grid.
+    pub off_grid: bool,
 }
 
 /// One adversarial scenario.
@@ -363,6 +549,9 @@ pub struct AdversarialScenario {
     pub trapped: Vec<String>,
     /// Why each trapped adversary's track ends.
     pub trapped_why: Vec<String>,
+    /// Adversaries the rescue kept going.
+    #[serde(default)]
+    pub rescued: Vec<Rescued>,
     /// Pairs of an adversary and a lower vehicle.
     pub pairs: Vec<PairResult>,
 }
@@ -383,15 +572,13 @@ pub fn run_adversarial(
     let mut tracks = Vec::new();
     let mut trapped = Vec::new();
     let mut trapped_why = Vec::new();
+    let mut rescued = Vec::new();
     for (i, v) in vehicles.iter().enumerate() {
         let (t0, z0) = &starts[i];
         let tr = if i < split {
-            let (tr, stuck) = drive(v, &marks[i], *t0, z0, rng, settings);
-            if stuck {
-                trapped.push(v.name.clone());
-                trapped_why.push(format!("{}: {}", v.name, tr.failure.clone().unwrap_or_default()));
-            }
-            tr
+            let d = drive(v, &marks[i], *t0, z0, rng, settings);
+            d.record(&v.name, &mut trapped, &mut trapped_why, &mut rescued);
+            d.trajectory
         } else {
             let settings = SimSettings { record_every: 1, ..settings };
             simulate_vehicle(v, (sets[i], *t0, z0), super::joint::Controller::Satisfaction, settings, None)
@@ -400,7 +587,7 @@ pub fn run_adversarial(
         tracks.push((v.name.as_str(), Track::of(&tr, v.position), v.footprint));
     }
     let pairs = pairs_where(&tracks, clearance, |i, j| i < split && j >= split);
-    AdversarialScenario { index, adversaries: split, trapped, trapped_why, pairs }
+    AdversarialScenario { index, adversaries: split, trapped, trapped_why, rescued, pairs }
 }
 
 /// A violation: an adversary and a lower vehicle closer than they must be.
@@ -422,6 +609,22 @@ pub struct AdversarialSummary {
     pub scenarios: usize,
     /// Scenarios with a trapped adversary (its track, admissible up to the trap, still counts).
     pub trapped: usize,
+    /// Scenarios in which the rescue kept an adversary going.
+    #[serde(default)]
+    pub rescued: usize,
+    /// The farthest a rescued adversary was from its corridor's cells (metres; at most the
+    /// front-error term).
+    #[serde(default)]
+    pub rescue_excursion: f64,
+    /// Scenarios in which a rescued adversary needed the grace ([`GRACE_CELLS`]).
+    #[serde(default)]
+    pub graced: usize,
+    /// Scenarios in which a rescued adversary went on beyond its satisfaction tube.
+    #[serde(default)]
+    pub beyond: usize,
+    /// Scenarios in which a rescued adversary left the scene off the grid.
+    #[serde(default)]
+    pub off_grid: usize,
     /// Minimum distance of an adversary–lower pair over the scenarios.
     pub min_distance: Option<f64>,
     pub min_pair: Option<(String, String, usize)>,
@@ -439,6 +642,14 @@ pub fn summarize(
         seed,
         scenarios: scenarios.len(),
         trapped: scenarios.iter().filter(|s| !s.trapped.is_empty()).count(),
+        rescued: scenarios.iter().filter(|s| !s.rescued.is_empty()).count(),
+        rescue_excursion: scenarios
+            .iter()
+            .flat_map(|s| s.rescued.iter().map(|r| r.excursion))
+            .fold(0.0, f64::max),
+        graced: scenarios.iter().filter(|s| s.rescued.iter().any(|r| r.graced)).count(),
+        beyond: scenarios.iter().filter(|s| s.rescued.iter().any(|r| r.beyond)).count(),
+        off_grid: scenarios.iter().filter(|s| s.rescued.iter().any(|r| r.off_grid)).count(),
         min_distance: None,
         min_pair: None,
         violations: Vec::new(),

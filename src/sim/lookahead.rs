@@ -118,7 +118,7 @@ impl Guard<'_> {
 
     /// The largest of the rules' exact implicit surfaces and the danger term at `(z, t)`
     /// (`+∞` off the grid).
-    fn rules(&self, z: &[f64], t: f64) -> f64 {
+    pub fn rules(&self, z: &[f64], t: f64) -> f64 {
         let grid = &self.tube.grid;
         if self.tube.check(z, self.tube.times[0]).is_err() {
             return f64::INFINITY;

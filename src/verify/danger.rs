@@ -34,26 +34,13 @@ use super::output::Margins;
 use crate::hj::{self, SolveError};
 use ndarray::{Array3, Axis, Zip};
 
-/// The front error kept for a higher vehicle's corridor, in x–y cells (of the larger x–y
-/// spacing): how far outside its corridor cells a position it can truly take may lie.
-///
-/// The level-set solver's numerical dissipation rounds the kinks of a value function, and a
-/// kink near the zero level (a narrow lane's interior is only half a lane deep) moves the zero
-/// level: a forward tube's front lags the true reachable set. Measured against the exact
-/// reachable sets of family (d) (`tests/front_error.rs`: single integrators in lanes 2 to 8
-/// cells wide, 10 to 80 cells along, output steps 0.05 to 0.2 s), the true positions lie up to
-/// 2.0 cells outside the corridor cells (1.0–1.4 in lanes 4 cells wide or more, 2.0 in lanes 2
-/// cells wide); the worst excursion of the bicycle controllers of `examples/four_way.isl` in
-/// 2,000 joint simulations is 2.35 of its cells. 2.5 keeps a quarter above the worst measured
-/// lag. It is a measured bound of this scheme on these families, not a proof (the guide's
-/// guarantee chapter says so).
-pub const FRONT_CELLS: f64 = 2.5;
+pub use crate::model::FRONT_CELLS;
 
 /// The margins between a lower vehicle and one admitted higher one.
 pub fn margins(clearance: f64, footprints: f64, spacing: [f64; 2], speed: f64, step: f64) -> Margins {
     let grid = 0.5 * spacing[0].hypot(spacing[1]);
     let sampling = 0.5 * speed * step;
-    let numerics = FRONT_CELLS * spacing[0].max(spacing[1]);
+    let numerics = crate::model::front_error(spacing);
     Margins {
         clearance,
         footprints,

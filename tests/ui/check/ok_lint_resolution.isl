@@ -1,7 +1,8 @@
-// Resolution lints (W0107–W0109), given by `islc check` for the file's grid and by `islc verify`
+// Resolution lints (W0107, W0109), given by `islc check` for the file's grid and by `islc verify`
 // again for the grid it solves. Cells are 0.2 m: the lane is 1.5 cells wide (W0107); at 1.5 m/s a
-// vehicle moves 0.3 m between samples 0.2 s apart, and B keeps half of that, more than
-// the clearance (none), more away from A (W0108); B's entry lies beside its lane (W0109).
+// vehicle moves 0.3 m between samples 0.2 s apart, but half of that is less than what the grid
+// adds to B's safety distance (half a cell diagonal and the front error, 0.64 m), so there is no
+// W0108 (`ok_lint_sampling.isl` has one); B's entry lies beside its lane (W0109).
 use std::models::single_integrator;
 grid single_integrator { x: [-2, 2] m / 21; y: [-2, 2] m / 21; }
 horizon 4 s every 0.2 s;
