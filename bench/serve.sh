@@ -48,7 +48,8 @@ print(f"decision: median {ms(d['median'])}, p95 {ms(d['p95'])}, max {ms(d['max']
 da, dr = r["decision_admitted"], r["decision_refused"]
 print(f"  admissions: median {ms(da['median'])}, p95 {ms(da['p95'])}; refusals (with the search): median {ms(dr['median'])}, p95 {ms(dr['p95'])}")
 df, dsl = r["decision_fast"], r["decision_slow"]
-print(f"  fast path: {r['fast']} answers, median {ms(df['median'])}, p95 {ms(df['p95'])}, max {ms(df['max'])}; slow path: median {ms(dsl['median'])}, p95 {ms(dsl['p95'])}, max {ms(dsl['max'])}")
+us = lambda x: f"{1e6 * x:.0f} µs"
+print(f"  fast path: {r['fast']} answers, median {us(df['median'])}, p95 {us(df['p95'])}, max {us(df['max'])}; slow path: median {ms(dsl['median'])}, p95 {ms(dsl['p95'])}, max {ms(dsl['max'])}")
 print(f"round trip: median {ms(t['median'])}, p95 {ms(t['p95'])}; throughput {r['throughput']:.2f} requests/s")
 a = r.get("adversarial")
 if a:

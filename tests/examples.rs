@@ -37,7 +37,7 @@ fn examples_and_stdlib_check_clean() {
     let files: Vec<PathBuf> = isl_files("examples").into_iter().chain(isl_files("stdlib")).collect();
     assert!(files.len() >= 7, "{files:?}");
     for p in files {
-        let (map, hir, mut diags) = check_path(&p);
+        let (map, hir, diags) = check_path(&p);
         assert!(diags.is_empty(), "{}:\n{}", p.display(), render::human(&map, &diags, false));
         assert!(hir.is_some(), "{}", p.display());
     }

@@ -214,6 +214,10 @@ const HOLD_DEPTH: f64 = 0.25;
 /// Values per input component the rescue tries (bounds included) after the lookahead's input.
 const RESCUE_LEVELS: usize = 5;
 
+/// A step the rescue may take: its rank (tier, then the key within it), the state it ends in and
+/// the input held.
+type Candidate = ((u8, f64), Vec<f64>, Vec<f64>);
+
 /// How many times the rescue halves the period over which an input is held.
 const RESCUE_HALVINGS: u32 = 2;
 
@@ -411,7 +415,7 @@ pub fn drive(
             'refine: for halvings in 0..=RESCUE_HALVINGS {
                 let h = (dt / f64::from(1u32 << halvings)).min(end - t);
                 let tt = t + h;
-                let mut best: Option<((u8, f64), Vec<f64>, Vec<f64>)> = None;
+                let mut best: Option<Candidate> = None;
                 for u in &inputs {
                     let mut zz = rk4(&v.model, &z, u, &w, h);
                     wrap_state(&v.model, grid, &mut zz);
@@ -438,10 +442,8 @@ pub fn drive(
                         None
                     };
                     match tier {
-                        Some(key) if out_by <= front => {
-                            if best.as_ref().is_none_or(|b| key < b.0) {
-                                best = Some((key, zz, u.clone()));
-                            }
+                        Some(key) if out_by <= front && best.as_ref().is_none_or(|b| key < b.0) => {
+                            best = Some((key, zz, u.clone()));
                         }
                         _ if best.is_none() && refused.as_ref().is_none_or(|r| out_by < r.0) => {
                             // The refused input nearest to the cells, for the trap's message.
