@@ -37,10 +37,11 @@ def merge(tmp_path_factory):
 
 
 def test_check_returns_diagnostics_as_dicts(tmp_path):
-    # The merge example checks clean; the crossing example has one warning (W0108: its 0.21 m
-    # sampling sweep is most of B's safety distance), given as a dict like every diagnostic.
+    # The examples check clean; the sampling fixture has one warning (W0108: its 0.42 m sampling
+    # sweep is most of B's safety distance), given as a dict like every diagnostic.
     assert islc.check(MERGE) == []
-    (w,) = islc.check(CROSSING)
+    assert islc.check(CROSSING) == []
+    (w,) = islc.check(REPO / "tests" / "ui" / "check" / "ok_lint_sampling.isl")
     assert w["code"] == "W0108" and w["severity"] == "warning", w
     bad = tmp_path / "bad.isl"
     bad.write_text("// x\nset s = x in [0, 1] m ∧ y ≤ 2 s;\n", encoding="utf-8")

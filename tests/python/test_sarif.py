@@ -29,11 +29,15 @@ def test_clean_examples_give_a_valid_log_with_no_results():
     code, log = sarif(*sorted((REPO / "examples").glob("*.isl")))
     assert code == 0
     (run,) = log["runs"]
-    # The one warning of the examples: crossing_2d's 0.21 m sampling sweep is most of B's
-    # safety distance (W0108, docs/src/language/lints.md).
+    assert run["results"] == []
+    # A warning: the sampling fixture's 0.42 m sweep is most of B's safety distance (W0108,
+    # docs/src/language/lints.md).
+    code, log = sarif(REPO / "tests" / "ui" / "check" / "ok_lint_sampling.isl")
+    assert code == 0
+    (run,) = log["runs"]
     (w,) = run["results"]
     assert w["ruleId"] == "W0108" and w["level"] == "warning", w
-    assert w["locations"][0]["physicalLocation"]["artifactLocation"]["uri"].endswith("crossing_2d.isl"), w
+    assert w["locations"][0]["physicalLocation"]["artifactLocation"]["uri"].endswith("ok_lint_sampling.isl"), w
     driver = run["tool"]["driver"]
     assert driver["name"] == "islc"
     ids = [r["id"] for r in driver["rules"]]
