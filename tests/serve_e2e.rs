@@ -704,3 +704,25 @@ fn the_fast_path_admits_only_what_the_solve_admits_on_generated_arrivals() {
     assert!(fast >= 3, "the fast path was taken {fast} times");
     assert!(slow_only + refused >= 3, "the solve decided {slow_only} admissions and {refused} refusals");
 }
+
+/// A restarted manager reads every route's decision against no reservation (the fast path's
+/// corridor) from the tube cache: it solves nothing while loading, and the decisions are the
+/// first manager's, bit for bit.
+#[test]
+fn a_restarted_manager_reads_the_routes_corridors_from_the_cache() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let ((mut first, infos), _) = routes(&cache);
+    assert!(first.solves() >= infos.len(), "the first load solves every route");
+    let ((mut again, _), _) = routes(&cache);
+    assert_eq!(again.solves(), 0, "the second load solves nothing");
+    for (r, info) in infos.iter().enumerate() {
+        let (a, b) = (first.fast(r, &[]).expect("fast"), again.fast(r, &[]).expect("fast"));
+        let key = |d: &Option<islc::serve::engine::Decision>| {
+            d.as_ref()
+                .map(|d| (d.admitted, d.departure, d.arrival, d.cells.as_ref().map(|c| c.as_ref().clone())))
+        };
+        assert_eq!(key(&a), key(&b), "route {}", info.name);
+    }
+    assert_eq!(again.solves(), 0, "nor does the fast path against no reservation");
+}

@@ -16,15 +16,18 @@
 //! `verify::danger` functions and margins (clearance, both footprints, the grid term, the
 //! reservation's speed × Δt / 2, the front error) as a batch run, the pointwise minimum over reservations. The
 //! online pass, corridor and verdict are the executor's own. Offline tubes are read from (or
-//! written to) the tube cache once and then kept in memory; corridors are not cached on disk
-//! (their plan hash cannot name the reservations), the manager's situation cache does that.
+//! written to) the tube cache once and then kept in memory; corridors against reservations are
+//! not cached on disk (their plan hash cannot name the reservations), the manager's situation
+//! cache does that. Each route's decision against no reservation (the fast path's corridor) is:
+//! a restarted manager reads it instead of solving it.
 
 use super::engine::{Admission, Blocker, Decision, Frame, Path, RouteInfo, shift_cells};
 use crate::check::hir::{Formula, FormulaKind, Hir, Vehicle, VehicleId, Window};
 use crate::diagnostic::{Code, Diagnostic};
 use crate::hj::{Accuracy, Dynamics, Grid};
 use crate::opt::plan::{Op, Plan};
-use crate::verify::cache::Cache;
+use crate::verify::cache::{Cache, CacheLookup};
+use crate::verify::output::Reason;
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::run::{RunOptions, execute_serve};
 use crate::verify::serve::{ExternalCorridor, ServeHooks, ServeResult};
@@ -61,6 +64,7 @@ pub struct Routes {
     clearance: f64,
     /// Whether requests try the fast path before the solve (`--no-fast-path` turns it off).
     pub fast_path: bool,
+    solves: usize,
 }
 
 /// What one admission computed, with the tubes when asked for (the traffic replay).
@@ -253,6 +257,7 @@ impl Routes {
             spacing,
             clearance: hir.clearance,
             fast_path: true,
+            solves: 0,
         })
     }
 
@@ -281,7 +286,12 @@ impl Routes {
         for r in 0..n {
             let name = self.infos[r].name.clone();
             progress(r, n, &name);
+            if let Some(d) = self.cached_base(r) {
+                self.base[r] = Some(d);
+                continue;
+            }
             let alone = self.run(r, &[], false, false)?;
+            self.store_base(r, &alone.decision);
             self.base[r] = Some(alone.decision);
         }
         progress(n, n, "");
@@ -321,6 +331,7 @@ impl Routes {
             input: self.infos[r].name.clone(),
             grid_overridden: false,
         };
+        self.solves += 1;
         let outcome = execute_serve(&self.plans[r], &opts, &Progress::new(ProgressMode::Quiet), &hooks)?;
         let report =
             outcome.report.vehicles.iter().find(|v| v.name == self.infos[r].name).ok_or_else(|| {
@@ -341,6 +352,66 @@ impl Routes {
             path: Path::Slow,
         };
         Ok(Admitted { decision, tubes: if keep_tubes { result } else { None } })
+    }
+
+    /// Solves run so far (online passes and corridors, each against some reservations).
+    pub fn solves(&self) -> usize {
+        self.solves
+    }
+
+    /// The tube cache's key of route `r`'s decision against no reservation: the scenario key
+    /// (every route's corridor hash, the grid, sampling, accuracy, clearance, corridor rule and
+    /// front error) and the route.
+    fn base_key(&self, r: usize) -> String {
+        let mut h = Sha256::new();
+        h.update(format!("serve-base-v1\n{}\n{}\n", self.key, self.infos[r].name));
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    /// Route `r`'s decision against no reservation, from the tube cache when it holds a sound
+    /// entry for it (a missing, damaged or mismatched entry is recomputed, and rewritten).
+    fn cached_base(&self, r: usize) -> Option<Decision> {
+        let cache = self.cache.as_ref()?;
+        let CacheLookup::Hit(hit) = cache.get(&self.base_key(r)).ok()? else { return None };
+        let m = &hit.meta;
+        let admitted = m.get("admitted")?.as_bool()?;
+        let window = |k: &str| serde_json::from_value::<Option<[f64; 2]>>(m.get(k)?.clone()).ok();
+        let (departure, arrival) = (window("departure")?, window("arrival")?);
+        let reason = serde_json::from_value::<Option<Reason>>(m.get("reason")?.clone()).ok()?;
+        let cells = match admitted {
+            true => {
+                let c = hit.values.into_dimensionality::<ndarray::Ix3>().ok()?;
+                if c.len_of(ndarray::Axis(0)) != self.frame.samples
+                    || departure.is_none()
+                    || arrival.is_none()
+                {
+                    return None;
+                }
+                Some(Arc::new(c))
+            }
+            false => None,
+        };
+        Some(Decision { admitted, departure, arrival, reason, cells, path: Path::Slow })
+    }
+
+    /// Keep route `r`'s decision against no reservation in the tube cache (a restarted manager
+    /// is ready without solving it again). A cache that cannot be written costs only that.
+    fn store_base(&self, r: usize, d: &Decision) {
+        let Some(cache) = &self.cache else { return };
+        let meta = serde_json::json!({
+            "what": "islc serve: a route's decision against no reservation",
+            "route": self.infos[r].name,
+            "admitted": d.admitted,
+            "departure": d.departure,
+            "arrival": d.arrival,
+            "reason": d.reason,
+        });
+        let none = ArrayD::<f32>::zeros(ndarray::IxDyn(&[1]));
+        let values = match &d.cells {
+            Some(c) => c.view().into_dyn(),
+            None => none.view(),
+        };
+        let _ = cache.put(&self.base_key(r), &values, &meta);
     }
 
     /// The fast path: route `r`'s decision against no reservation, when its corridor is clear
