@@ -286,13 +286,7 @@ impl Routes {
         for r in 0..n {
             let name = self.infos[r].name.clone();
             progress(r, n, &name);
-            if let Some(d) = self.cached_base(r) {
-                self.base[r] = Some(d);
-                continue;
-            }
-            let alone = self.run(r, &[], false, false)?;
-            self.store_base(r, &alone.decision);
-            self.base[r] = Some(alone.decision);
+            self.base(r)?;
         }
         progress(n, n, "");
         Ok(())
@@ -368,6 +362,24 @@ impl Routes {
         h.finalize().iter().map(|b| format!("{b:02x}")).collect()
     }
 
+    /// Route `r`'s decision against no reservation: kept, else from the tube cache, else solved
+    /// (and put in the cache).
+    fn base(&mut self, r: usize) -> Result<Decision, VerifyError> {
+        if let Some(d) = &self.base[r] {
+            return Ok(d.clone());
+        }
+        let d = match self.cached_base(r) {
+            Some(d) => d,
+            None => {
+                let d = self.run(r, &[], false, false)?.decision;
+                self.store_base(r, &d);
+                d
+            }
+        };
+        self.base[r] = Some(d.clone());
+        Ok(d)
+    }
+
     /// Route `r`'s decision against no reservation, from the tube cache when it holds a sound
     /// entry for it (a missing, damaged or mismatched entry is recomputed, and rewritten).
     fn cached_base(&self, r: usize) -> Option<Decision> {
@@ -418,11 +430,7 @@ impl Routes {
     /// of every reservation in `higher` (see [`clear_of`]); `None` sends the request to the
     /// solve. Its reservation is that corridor, a superset of the one the solve would give.
     pub fn fast(&mut self, r: usize, higher: &[Blocker<'_>]) -> Result<Option<Decision>, VerifyError> {
-        if self.base[r].is_none() {
-            let alone = self.run(r, &[], false, false)?;
-            self.base[r] = Some(alone.decision);
-        }
-        let Some(base) = self.base[r].as_ref() else { return Ok(None) };
+        let base = self.base(r)?;
         let (true, Some(cells)) = (base.admitted, &base.cells) else { return Ok(None) };
         let step = self.frame.step;
         let spacing = self.spacing;
@@ -454,7 +462,7 @@ impl Routes {
                 return Ok(None);
             }
         }
-        Ok(Some(Decision { path: Path::Fast, ..base.clone() }))
+        Ok(Some(Decision { path: Path::Fast, ..base }))
     }
 
     /// Decide route `r` against `higher` as the manager does: the fast path, then the solve.

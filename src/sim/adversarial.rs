@@ -15,9 +15,11 @@
 //!   a hold is accepted when the vehicle stays on the grid and inside its corridor tube at
 //!   every step (at an output sample, inside the tube or in an x–y cell whose corners its
 //!   corridor cells all mark); after 12 rejected holds it takes its corridor's optimal input,
-//!   and if even that leaves it is *trapped*: its track ends there, admissible up to that
-//!   point, and the scenario is counted. It leaves the scene on reaching its exit inside its arrival window, or when
-//!   the window ends (its reservation ends with it).
+//!   then its satisfaction tube's, then the *rescue* ([`drive`]: more inputs, shorter holds, up
+//!   to the front-error term out of its cells). If even that fails it is *trapped*: its track
+//!   ends there, admissible up to that point, and the scenario is counted. It leaves the scene
+//!   on reaching its exit inside its arrival window, off the grid when every input drives it
+//!   there, or when the window ends (its reservation ends with it).
 //! - **Verdict**: every pair of an adversary and a lower vehicle must keep
 //!   `clearance + both footprint radii` while both are in the scene (exact closest approach of
 //!   the recorded tracks, [`super::joint::closest_approach`]). Every violation is reported with
@@ -228,7 +230,8 @@ const RESCUE_HALVINGS: u32 = 2;
 /// what the lower vehicles' danger sets answer for. Measured on 1,000 adversarial scenarios of
 /// `examples/four_way.isl` (seed 1): every input of 190 trapped adversaries left the
 /// satisfaction tube by 1e-4 to 5e-3 (0.002 to 0.09 cell), with the held period halved up to
-/// four times, which rescued 1 of them.
+/// four times, which rescued 1 of them (two halvings are kept, [`RESCUE_HALVINGS`]); with the
+/// grace 102 were trapped.
 const GRACE_CELLS: f64 = 0.1;
 
 /// What [`drive`] did with an adversary.
@@ -387,12 +390,10 @@ pub fn drive(
         // optimal inputs that failed may have too: then it is trapped, not gone).
         let mut on_grid_somewhere = accepted.is_some();
         if accepted.is_none() {
-            // The rescue: the corridor controller's held input (a lookahead on the satisfaction
-            // tube with the corridor's cells as a rule), one control period, kept if it stays
-            // inside as above or, where no input does, if it keeps the spec satisfiable and the
-            // rules and leaves the corridor's cells by at most the front-error term: the corridor
-            // is the solver's front, and the behaviours the vehicle truly has reach up to that far
-            // beyond it (the numerics term every lower vehicle's danger set keeps).
+            // The rescue. A rescued step may leave the corridor's cells by at most the
+            // front-error term: the corridor is the solver's front, and the behaviours the
+            // vehicle truly has reach up to that far beyond it (the numerics term every lower
+            // vehicle's danger set keeps).
             let reservation = reserved.get_or_insert_with(|| v.reserved_xy());
             let guard = Guard {
                 model: &v.model,
@@ -426,12 +427,15 @@ pub fn drive(
                     let out_by = marks.excursion(tt, pos(&zz));
                     let on_grid = tube.check(&zz, tt.min(horizon)).is_ok();
                     on_grid_somewhere |= on_grid;
-                    let merit = if on_grid { plain.merit(&zz, tt.min(horizon)) } else { f64::INFINITY };
-                    // Kept in the spec first (the nearest to the cells), then within the grace
-                    // (the least over), then, where its satisfaction tube cannot be kept even so,
-                    // inside its reservation and its rules (the lowest satisfaction value).
-                    let rules = if on_grid { plain.rules(&zz, tt.min(horizon)) } else { f64::INFINITY };
-                    let sv = if on_grid { sat.value(&zz, tt.min(horizon)) } else { f64::INFINITY };
+                    // Its satisfaction value and rules (`+∞` off the grid): kept in the spec
+                    // first (the nearest to the cells), then within the grace (the least over),
+                    // then, where its satisfaction tube cannot be kept even so, inside its
+                    // reservation and its rules (the lowest satisfaction value).
+                    let (sv, rules) = match on_grid {
+                        true => (sat.value(&zz, tt.min(horizon)), plain.rules(&zz, tt.min(horizon))),
+                        false => (f64::INFINITY, f64::INFINITY),
+                    };
+                    let merit = if sv.is_nan() { f64::INFINITY } else { sv.max(rules) };
                     let tier = if merit <= 0.0 {
                         Some((1, out_by))
                     } else if merit <= grace {
