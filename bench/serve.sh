@@ -10,7 +10,8 @@
 # `--grid`, `--grid-scale`, `--accuracy`, `--cache`, `--no-cache`. Environment: SCENARIOS
 # (adversarial replay scenarios, default 100; 0 skips the replay), SUGGEST (the server's
 # `--suggest-within`, seconds; default the horizon), SEED (default 1), FAST (0: the server runs
-# with `--no-fast-path`, every request decided by the solve; default 1). The machine's load
+# with `--no-fast-path`, every request decided by the solve; default 1), SUBS (0: the server runs
+# with `--no-sub-windows`, the fast path tries only each route's whole window). The machine's load
 # (`uptime`) is printed before the server starts, when it is ready and after the client ends: the
 # times mean little without it. `bench/serve_suite.sh` runs the measured configurations.
 set -euo pipefail
@@ -23,6 +24,7 @@ echo "bench: load at start: $(uptime)"
 suggest=()
 if [[ -n "${SUGGEST:-}" ]]; then suggest=(--suggest-within "$SUGGEST"); fi
 if [[ "${FAST:-1}" == 0 ]]; then suggest+=(--no-fast-path); fi
+if [[ "${SUBS:-1}" == 0 ]]; then suggest+=(--no-sub-windows); fi
 "$bin" serve "$file" --listen 127.0.0.1:0 --db "$dir/bench.db" --color never "${suggest[@]}" "$@" \
     >"$dir/serve.out" 2>"$dir/serve.err" &
 pid=$!

@@ -13,6 +13,11 @@
 //! server's real message loop on an in-memory connection; and the time from opening a document
 //! with 20,000 errors to its (capped) `publishDiagnostics`.
 
+/// As the `islc` binary: cache entries are mapped from the page cache (`islc::mapped`).
+#[cfg(all(target_os = "linux", target_endian = "little"))]
+#[global_allocator]
+static ALLOCATOR: islc::mapped::Allocator = islc::mapped::Allocator;
+
 #[path = "../tests/frontend_common/mod.rs"]
 mod frontend_common;
 

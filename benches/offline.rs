@@ -8,6 +8,11 @@
 //! Prints wall time, steps, per-step time and node-updates per second (`nodes × stages / s`).
 //! `--dump` writes V(z, 0) for `bench/reference/side_by_side.py`.
 
+/// As the `islc` binary: cache entries are mapped from the page cache (`islc::mapped`).
+#[cfg(all(target_os = "linux", target_endian = "little"))]
+#[global_allocator]
+static ALLOCATOR: islc::mapped::Allocator = islc::mapped::Allocator;
+
 #[path = "../tests/hj_common/mod.rs"]
 mod hj_common;
 

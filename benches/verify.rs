@@ -9,6 +9,11 @@
 //! results go to a temporary directory (`--keep DIR` uses DIR and leaves it). Peak RSS comes
 //! from `/usr/bin/time -f %M` when that exists.
 
+/// As the `islc` binary: cache entries are mapped from the page cache (`islc::mapped`).
+#[cfg(all(target_os = "linux", target_endian = "little"))]
+#[global_allocator]
+static ALLOCATOR: islc::mapped::Allocator = islc::mapped::Allocator;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -5,13 +5,24 @@ info:
   summary: Admits vehicles on the routes of an ISL file, one request at a time, against the reservations already made.
   description: |
     The HTTP + JSON API of `islc serve FILE` (the guide: `docs/src/commands/serve.md` and `docs/src/api.md`). Every `vehicle`
-    declaration of `FILE` is a route. Times are seconds on the clients' clock: the manager keeps
+    declaration of `FILE` is a route. One manager serves one intersection; several are served by
+    one manager each, behind a reverse proxy that maps a path prefix to each (the guide's "Several
+    intersections"). Times are seconds on the clients' clock: the manager keeps
     no clock of its own, and time goes forward only (a request earlier than the latest time
     already answered is refused with `time-backwards`).
 
     Requests (`POST /requests`) and cancellations (`DELETE /reservations/{id}`) are decided one at
     a time by a single admission worker, in the order they reach it. The read-only endpoints are
     answered by the HTTP worker threads from the state published after each decision.
+
+    Authentication: started with a token (`--token-file FILE` or `ISLC_TOKEN`), the manager
+    requires `Authorization: Bearer <token>` on the two operations that change reservations,
+    `POST /requests` and `DELETE /reservations/{id}`; without it, or with another token, they
+    are answered `401 unauthorized` (with a `WWW-Authenticate: Bearer` header) before their body
+    is read. The read-only operations never need it. Without a token the manager listens on
+    loopback only (it refuses a `--listen` address beyond this machine), and any local process
+    may request and cancel. There is no TLS: beyond one machine, put the manager behind a
+    TLS-terminating proxy, or the token crosses the network in clear text.
 
     Every error is a JSON `Error` body with a 4xx or 5xx status; the codes an operation can give
     are listed under each of its error responses (`x-error-codes`). A path that is not one of
@@ -87,6 +98,9 @@ paths:
   /requests:
     post:
       operationId: request
+      security:
+        - bearer: []
+        - {}
       summary: Ask for a route at an earliest departure time; admitted (a reservation) or refused.
       description: |
         Decided at the lowest priority, below every active reservation. An admission becomes a
@@ -112,9 +126,13 @@ paths:
         the same margins); when every position the newcomer can take in that corridor, during
         every sample interval, keeps out of them, it is admitted with that corridor as its
         reservation and its windows. Otherwise (and for every refusal) the slow path runs the
-        online pass and corridor against the reservations. Both keep the contract above; a
-        fast-path reservation is larger than the solve's would be, so later requests may be
-        refused where the solve's smaller one would have let them in.
+        online pass and corridor against the reservations. When the route's whole corridor is
+        not clear, the fast path tries its departure sub-windows first (the corridor without
+        reservations for a departure window cut to a run of the rule's `min` samples, earliest
+        first): the first clear one is admitted with that narrower `departure` window. Both
+        paths keep the contract above; a fast-path reservation is larger than the solve's would
+        be, so later requests may be refused where the solve's smaller one would have let them
+        in, and a sub-window may start later than the solve's window would.
       requestBody:
         required: true
         content:
@@ -188,6 +206,24 @@ paths:
                     error:
                       code: bad-request
                       message: "expected {\"route\": NAME, \"earliest_departure\": SECONDS, \"id\": optional}: missing field `earliest_departure`"
+        "401":
+          description: "The manager has a token, and the request does not carry it (`Authorization: Bearer <token>`)."
+          x-error-codes: [unauthorized]
+          headers:
+            WWW-Authenticate:
+              description: '`Bearer realm="islc"`, with `error="invalid_token"` when another token was given.'
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+              examples:
+                no_token:
+                  value:
+                    error:
+                      code: unauthorized
+                      message: "POST /requests needs the manager's token: send `Authorization: Bearer <token>`"
         "404":
           description: No such route.
           x-error-codes: [unknown-route]
@@ -264,6 +300,9 @@ paths:
   /reservations/{id}:
     delete:
       operationId: cancel
+      security:
+        - bearer: []
+        - {}
       summary: Cancel an active reservation (its vehicle left, or will not come).
       parameters:
         - name: id
@@ -294,6 +333,24 @@ paths:
             application/json:
               schema:
                 $ref: "#/components/schemas/Error"
+        "401":
+          description: "The manager has a token, and the request does not carry it (`Authorization: Bearer <token>`)."
+          x-error-codes: [unauthorized]
+          headers:
+            WWW-Authenticate:
+              description: '`Bearer realm="islc"`, with `error="invalid_token"` when another token was given.'
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+              examples:
+                no_token_delete:
+                  value:
+                    error:
+                      code: unauthorized
+                      message: "DELETE /reservations/{id} needs the manager's token: send `Authorization: Bearer <token>`"
         "404":
           description: No active reservation has this id (never admitted, expired, or cancelled before).
           x-error-codes: [unknown-reservation]
@@ -346,6 +403,15 @@ paths:
                 # TYPE islc_admissions_total counter
                 islc_admissions_total 3
 components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+      description: |
+        The token given to `islc serve` with `--token-file FILE` or `ISLC_TOKEN` (at least 16
+        characters of letters, digits and `-._~+/`, e.g. `openssl rand -base64 32`); compared
+        in constant time. Needed only when the manager was started with one (hence the empty
+        alternative in each operation's `security`).
   responses:
     NotFound:
       description: Any path that is not one of the above.
@@ -364,10 +430,10 @@ components:
     BadHttp:
       description: |
         A request head that is not HTTP/1.x (a bad request line, a version other than 1.0 or
-        1.1, a header without `:`), when it is the first on its connection; the connection is
-        closed. (After a good request on a kept-alive connection, such a head gets an empty 400
-        from the HTTP layer, and so does a head that is well formed but breaks HTTP's framing
-        rules, such as two different `Content-Length` values.)
+        1.1, a header without `:`, `Content-Length` values that are not one whole number), first
+        on its connection or after good requests on a kept-alive one (their answers come first);
+        the connection is closed. (A head that breaks HTTP's framing rules in other ways, such as
+        a `Transfer-Encoding` the HTTP layer does not accept, gets an empty 400 from that layer.)
       x-status: 400
       x-error-codes: [bad-http]
       content:
@@ -534,7 +600,7 @@ components:
           description: Times inside the text are the route's own, relative to `earliest_departure`.
         vehicles:
           type: array
-          description: For `blocked`, the ids of the reservations that block (all of them when no single one is enough).
+          description: For `blocked`, the ids of the reservations that block (all of them when no single one is enough); for `no-arrival-window`, the reservations in the scene when alone the route would arrive earlier than it can with their danger sets (their delay is then the cause).
           items:
             type: string
         times:
@@ -668,6 +734,7 @@ components:
                 - bad-id
                 - bad-body
                 - bad-http
+                - unauthorized
                 - unknown-route
                 - unknown-reservation
                 - not-found

@@ -38,6 +38,7 @@
 
 pub mod api;
 pub mod check;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod control;
 pub mod diagnostic;
@@ -46,14 +47,18 @@ pub mod exit;
 pub mod fmt;
 pub mod fsread;
 pub mod hj;
+#[cfg(feature = "import")]
 pub mod import;
+#[cfg(feature = "lsp")]
 pub mod lsp;
 #[cfg(all(target_os = "linux", target_endian = "little"))]
 pub mod mapped;
 pub mod model;
 pub mod opt;
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod results_guard;
+#[cfg(feature = "serve")]
 pub mod serve;
 pub mod sim;
 pub mod source;
@@ -61,7 +66,9 @@ pub mod syntax;
 pub mod tlt;
 pub mod verify;
 
-/// The system allocator, which also frees the cache's file-backed tubes ([`mapped`]).
-#[cfg(all(target_os = "linux", target_endian = "little"))]
+/// The library's own unit tests run with the allocator that frees the cache's file-backed tubes
+/// ([`mapped`]), as the `islc` binary does; the library itself installs none (an embedder keeps
+/// its own, and then cache entries are read rather than mapped).
+#[cfg(all(test, target_os = "linux", target_endian = "little"))]
 #[global_allocator]
 static ALLOCATOR: mapped::Allocator = mapped::Allocator;

@@ -18,7 +18,10 @@
 //! the mapping in a small table. islc's global allocator ([`Allocator`], the system allocator
 //! otherwise) looks every deallocation or reallocation of [`MIN_BYTES`] or more up in that
 //! table: a mapped block is unmapped (or, to grow or shrink it, copied into a block of the
-//! system allocator first), any other goes to the system allocator. So the `Vec` may be dropped,
+//! system allocator first), any other goes to the system allocator. The library does not install
+//! that allocator (an embedder keeps its own): a program opts in with
+//! `#[global_allocator] static A: islc::mapped::Allocator = islc::mapped::Allocator;`, and where
+//! it has not ([`installed`]), nothing is mapped. So the `Vec` may be dropped,
 //! grown, shrunk or turned into an `ndarray` array like any other; only where it lives differs.
 //!
 //! [`stitch`] puts a cached online segment over a cached offline tube the same way: the
@@ -83,15 +86,40 @@ fn regions() -> std::sync::MutexGuard<'static, [Region; SLOTS]> {
 /// created (see the module documentation).
 pub struct Allocator;
 
+/// Large allocations (of [`MIN_BYTES`] or more) that [`Allocator`] has served: it counts them
+/// only when it is the program's global allocator.
+static SERVED: AtomicUsize = AtomicUsize::new(0);
+
+/// Whether [`Allocator`] is the program's global allocator, so that a mapped block handed out
+/// as a `Vec` will be unmapped rather than given to the system allocator. The library does not
+/// install it: a program does (`islc`'s binary and its Python extension do), and in any other
+/// program [`Mapping::map`] refuses, so cache entries are read into memory instead. Found once,
+/// by one large allocation that only this allocator would count.
+pub fn installed() -> bool {
+    static INSTALLED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *INSTALLED.get_or_init(|| {
+        let before = SERVED.load(Ordering::Acquire);
+        let probe: Vec<u8> = std::hint::black_box(Vec::with_capacity(MIN_BYTES));
+        drop(probe);
+        SERVED.load(Ordering::Acquire) > before
+    })
+}
+
 // SAFETY: every block not in the table is passed to `System` with the layout it was allocated
 // with; a block in the table is a mapping of at least its layout's size (see `into_vec`).
 unsafe impl GlobalAlloc for Allocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if layout.size() >= MIN_BYTES {
+            SERVED.fetch_add(1, Ordering::Relaxed);
+        }
         // SAFETY: the caller's contract is `System`'s.
         unsafe { System.alloc(layout) }
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if layout.size() >= MIN_BYTES {
+            SERVED.fetch_add(1, Ordering::Relaxed);
+        }
         // SAFETY: as above.
         unsafe { System.alloc_zeroed(layout) }
     }
@@ -198,6 +226,9 @@ impl Mapping {
     /// every page is mapped before this returns (`MAP_POPULATE`), read-only, and the mapping
     /// is then made writable (copy-on-write, so the file never changes).
     pub fn map(file: &File, len: usize) -> io::Result<Mapping> {
+        if !installed() {
+            return Err(io::Error::other("islc's allocator is not the program's global allocator"));
+        }
         if len == 0 {
             return Err(io::Error::new(io::ErrorKind::InvalidInput, "an empty file is not mapped"));
         }

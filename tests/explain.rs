@@ -123,6 +123,25 @@ fn no_arrival_window_gives_the_earliest_arrival() {
 }
 
 #[test]
+fn no_arrival_window_names_the_higher_vehicle_that_delays_it() {
+    let r = run("delayed_arrival");
+    assert!(r.vehicles[0].feasible, "A is feasible: {:?}", r.vehicles[0]);
+    let why = reason(&r, "B");
+    assert_eq!(why.kind, "no-arrival-window");
+    // Alone B crosses 3 m at 1.5 m/s (about 2 s), inside its window (by 2.8 s): A's danger set
+    // is the cause, so the reason names A and says both.
+    assert_eq!(why.vehicles, vec!["A".to_string()], "{why:?}");
+    assert!(why.message.contains("alone it could reach its exit `north` at 2.20 s"), "{}", why.message);
+    assert!(why.message.contains("danger set of `A`"), "{}", why.message);
+    let [t0, _] = why.times.expect("the earliest arrival, a lower bound");
+    assert!(t0 <= 2.8, "{t0}");
+    insta::assert_snapshot!("explain_delayed_arrival", human_summary(&r));
+    // Without a higher vehicle in the way (its own too-early window) no vehicle is named.
+    let alone = run("no_arrival_window");
+    assert!(reason(&alone, "A").vehicles.is_empty());
+}
+
+#[test]
 fn grid_reason_for_an_exit_between_grid_nodes() {
     let r = run("grid");
     let why = reason(&r, "A");

@@ -3,6 +3,11 @@
 //! because it takes every slot of the process's table for a moment.
 #![cfg(all(target_os = "linux", target_endian = "little"))]
 
+/// As the `islc` binary: cache entries are mapped from the page cache (`islc::mapped`).
+#[cfg(all(target_os = "linux", target_endian = "little"))]
+#[global_allocator]
+static ALLOCATOR: islc::mapped::Allocator = islc::mapped::Allocator;
+
 use islc::mapped::{MIN_BYTES, Mapping, is_mapped};
 use islc::verify::cache::{Cache, CacheLookup};
 use ndarray::{Array, IxDyn};
@@ -12,6 +17,7 @@ const KEY: &str = "00aa";
 
 #[test]
 fn a_full_table_of_mapped_blocks_makes_reads_copy_and_loses_nothing() {
+    assert!(islc::mapped::installed(), "this binary installs islc's allocator");
     let dir = tempfile::tempdir().unwrap();
     // A file of exactly the smallest mapped payload, mapped again and again.
     let n = MIN_BYTES / 4;

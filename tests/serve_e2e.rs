@@ -25,12 +25,30 @@ struct Served {
     child: Child,
     base: String,
     agent: ureq::Agent,
+    /// The manager's token (`ISLC_TOKEN`), sent with the mutating requests.
+    token: Option<String>,
 }
+
+/// A token for the tests (a random one in use).
+const TOKEN: &str = "dGVzdC10b2tlbi1vZi1pc2xjLXNlcnZl";
 
 impl Served {
     fn start(db: &Path, cache: &Path) -> Served {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_islc"))
-            .args(["serve", example().to_str().expect("utf-8"), "--listen", "127.0.0.1:0"])
+        Served::start_as(db, cache, None)
+    }
+
+    fn start_as(db: &Path, cache: &Path, token: Option<&str>) -> Served {
+        Served::start_file(&example(), db, cache, token)
+    }
+
+    fn start_file(file: &Path, db: &Path, cache: &Path, token: Option<&str>) -> Served {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_islc"));
+        cmd.env_remove("ISLC_TOKEN");
+        if let Some(t) = token {
+            cmd.env("ISLC_TOKEN", t);
+        }
+        let mut child = cmd
+            .args(["serve", file.to_str().expect("utf-8"), "--listen", "127.0.0.1:0"])
             .arg("--db")
             .arg(db)
             .arg("--cache")
@@ -50,7 +68,7 @@ impl Served {
             .timeout_global(Some(Duration::from_secs(300)))
             .build()
             .into();
-        let s = Served { child, base: addr, agent };
+        let s = Served { child, base: addr, agent, token: token.map(str::to_string) };
         let started = Instant::now();
         loop {
             let (code, h) = s.get("/health");
@@ -71,12 +89,12 @@ impl Served {
     }
 
     fn post(&self, body: &str) -> (u16, Value) {
-        let mut r = self
-            .agent
-            .post(format!("{}/requests", self.base))
-            .header("Content-Type", "application/json")
-            .send(body)
-            .expect("an answer");
+        let mut post =
+            self.agent.post(format!("{}/requests", self.base)).header("Content-Type", "application/json");
+        if let Some(t) = &self.token {
+            post = post.header("Authorization", format!("Bearer {t}"));
+        }
+        let mut r = post.send(body).expect("an answer");
         (r.status().as_u16(), r.body_mut().read_json().expect("JSON"))
     }
 
@@ -318,8 +336,22 @@ const METHODS: [&str; 7] = ["get", "put", "post", "delete", "patch", "head", "op
 
 /// Any method on any path, with an optional body: the status, the `Content-Type` and the text.
 fn call(s: &Served, method: &str, path: &str, body: Option<&str>) -> (u16, String, String) {
+    call_as(s, s.token.as_deref(), method, path, body)
+}
+
+/// [`call`] with `token` as the bearer credential (none: no `Authorization` header).
+fn call_as(
+    s: &Served,
+    token: Option<&str>,
+    method: &str,
+    path: &str,
+    body: Option<&str>,
+) -> (u16, String, String) {
     let uri = format!("{}{path}", s.base);
-    let b = ureq::http::Request::builder().method(method).uri(&uri);
+    let mut b = ureq::http::Request::builder().method(method).uri(&uri);
+    if let Some(t) = token {
+        b = b.header("Authorization", format!("Bearer {t}"));
+    }
     let r = match body {
         Some(text) => s.agent.run(b.body(text.to_string()).expect("a request")),
         None => s.agent.run(b.body(()).expect("a request")),
@@ -443,34 +475,42 @@ fn the_openapi_file_describes_the_live_api() {
 
     // A live server's answers validate against the schema of their operation and status, error
     // codes are among those listed there, and each example has the shape of a live answer.
+    // The server has a token: the mutating operations need it, the reads do not.
     let dir = tempfile::tempdir().expect("tempdir");
-    let s = Served::start(&dir.path().join("m.db"), &dir.path().join("cache"));
-    let check = |method: &str, tmpl: &str, path: &str, body: Option<&str>| -> (u16, Value) {
-        let (status, ct, text) = call(&s, method, path, body);
-        let op = &doc["paths"][tmpl][method.to_lowercase()];
-        let r = &op["responses"][status.to_string()];
-        assert!(
-            r.is_object(),
-            "{method} {path} answered {status}, which docs/openapi.yaml does not list: {text}"
-        );
-        let content = r["content"].as_object().expect("content");
-        assert!(
-            content.contains_key(&ct),
-            "{method} {path}: Content-Type {ct} is not among {:?}",
-            content.keys()
-        );
-        if ct != "application/json" {
-            return (status, Value::String(text));
-        }
-        let v: Value = serde_json::from_str(&text).expect("JSON");
-        if let Err(e) = validator(&doc, &content[&ct]["schema"]).validate(&v) {
-            panic!("{method} {path} → {status} does not validate: {e}\n{v:#}");
-        }
-        if let Some(code) = v["error"]["code"].as_str() {
-            let listed = r["x-error-codes"].as_array().expect("x-error-codes");
-            assert!(listed.iter().any(|c| c == code), "{method} {path}: code {code} not listed for {status}");
-        }
-        (status, v)
+    let s = Served::start_as(&dir.path().join("m.db"), &dir.path().join("cache"), Some(TOKEN));
+    let check_as =
+        |token: Option<&str>, method: &str, tmpl: &str, path: &str, body: Option<&str>| -> (u16, Value) {
+            let (status, ct, text) = call_as(&s, token, method, path, body);
+            let op = &doc["paths"][tmpl][method.to_lowercase()];
+            let r = &op["responses"][status.to_string()];
+            assert!(
+                r.is_object(),
+                "{method} {path} answered {status}, which docs/openapi.yaml does not list: {text}"
+            );
+            let content = r["content"].as_object().expect("content");
+            assert!(
+                content.contains_key(&ct),
+                "{method} {path}: Content-Type {ct} is not among {:?}",
+                content.keys()
+            );
+            if ct != "application/json" {
+                return (status, Value::String(text));
+            }
+            let v: Value = serde_json::from_str(&text).expect("JSON");
+            if let Err(e) = validator(&doc, &content[&ct]["schema"]).validate(&v) {
+                panic!("{method} {path} → {status} does not validate: {e}\n{v:#}");
+            }
+            if let Some(code) = v["error"]["code"].as_str() {
+                let listed = r["x-error-codes"].as_array().expect("x-error-codes");
+                assert!(
+                    listed.iter().any(|c| c == code),
+                    "{method} {path}: code {code} not listed for {status}"
+                );
+            }
+            (status, v)
+        };
+    let check = |method: &str, tmpl: &str, path: &str, body: Option<&str>| {
+        check_as(Some(TOKEN), method, tmpl, path, body)
     };
     let example = |tmpl: &str, method: &str, status: &str, name: &str| -> Value {
         let v = &doc["paths"][tmpl][method]["responses"][status]["content"]["application/json"]["examples"]
@@ -478,6 +518,18 @@ fn the_openapi_file_describes_the_live_api() {
         assert!(!v.is_null(), "no example {name} under {method} {tmpl} {status}");
         v.clone()
     };
+    let request = r#"{"route":"A","earliest_departure":0}"#;
+    for token in [None, Some("not-the-token-of-this-manager")] {
+        let (status, e) = check_as(token, "POST", "/requests", "/requests", Some(request));
+        assert_eq!((status, e["error"]["code"].as_str()), (401, Some("unauthorized")), "{e}");
+        let (status, e) = check_as(token, "DELETE", "/reservations/{id}", "/reservations/r1", None);
+        assert_eq!((status, e["error"]["code"].as_str()), (401, Some("unauthorized")), "{e}");
+    }
+    let (_, unauthorized) = check_as(None, "POST", "/requests", "/requests", Some(request));
+    assert_eq!(shape(&unauthorized), shape(&example("/requests", "post", "401", "no_token")));
+    for (tmpl, path) in [("/health", "/health"), ("/routes", "/routes"), ("/reservations", "/reservations")] {
+        assert_eq!(check_as(None, "GET", tmpl, path, None).0, 200, "{path} is open");
+    }
     let (_, health) = check("GET", "/health", "/health", None);
     assert_eq!(shape(&health), shape(&example("/health", "get", "200", "ready")));
     let (_, routes) = check("GET", "/routes", "/routes", None);
@@ -551,6 +603,108 @@ fn the_openapi_file_describes_the_live_api() {
     }
 }
 
+/// Who may change reservations (#29): beyond loopback the manager starts only with a token; a
+/// weak or unreadable token is refused at start; with one, a request without it is answered 401
+/// with the `WWW-Authenticate` challenge, and `simulate-traffic` sends it from `ISLC_TOKEN`.
+#[test]
+fn a_manager_beyond_loopback_needs_a_token_and_requests_carry_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let serve = |listen: &str, token: Option<&str>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_islc"));
+        cmd.env_remove("ISLC_TOKEN");
+        if let Some(t) = token {
+            cmd.env("ISLC_TOKEN", t);
+        }
+        cmd.args(["serve", example().to_str().expect("utf-8"), "--listen", listen, "--color", "never"])
+            .arg("--db")
+            .arg(dir.path().join("refused.db"))
+            .arg("--no-cache")
+            .output()
+            .expect("islc serve runs")
+    };
+    for (listen, token, says) in [
+        ("0.0.0.0:0", None, "has no token"),
+        ("[::]:0", None, "has no token"),
+        ("127.0.0.1:0", Some("too-short"), "fewer than 16"),
+        ("127.0.0.1:0", Some("has spaces in the token"), "use letters, digits"),
+    ] {
+        let out = serve(listen, token);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{listen} {token:?}: {stderr}");
+        assert!(stderr.contains("error[E0803]") && stderr.contains(says), "{stderr}");
+        assert!(out.stdout.is_empty(), "refused before it listens: {}", String::from_utf8_lossy(&out.stdout));
+    }
+    assert!(!dir.path().join("refused.db").exists(), "refused before the database is opened");
+    // With a token: reads are open, a request needs it, and the challenge says how.
+    let s = Served::start_as(&dir.path().join("m.db"), &dir.path().join("cache"), Some(TOKEN));
+    let r = s
+        .agent
+        .post(format!("{}/requests", s.base))
+        .header("Content-Type", "application/json")
+        .send(r#"{"route":"A","earliest_departure":0}"#)
+        .expect("an answer");
+    assert_eq!(r.status().as_u16(), 401);
+    let challenge = r.headers().get("www-authenticate").and_then(|v| v.to_str().ok()).unwrap_or("");
+    assert_eq!(challenge, r#"Bearer realm="islc""#);
+    let (status, _, text) = call_as(&s, Some(&TOKEN[1..]), "POST", "/requests", Some("{}"));
+    assert_eq!(status, 401, "{text}");
+    assert_eq!(s.request("A", 0.0, "with-token").route, "A");
+    let traffic = |token: Option<&str>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_islc"));
+        cmd.env_remove("ISLC_TOKEN");
+        if let Some(t) = token {
+            cmd.env("ISLC_TOKEN", t);
+        }
+        cmd.args(["simulate-traffic", example().to_str().expect("utf-8"), "--rate", "1", "--duration", "2"])
+            .args(["--server", &s.base, "--scenarios", "0", "--quiet", "--cache"])
+            .arg(dir.path().join("cache"))
+            .output()
+            .expect("simulate-traffic runs")
+    };
+    let without = traffic(None);
+    assert_eq!(without.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&without.stderr).contains("needs a token"));
+    let with = traffic(Some(TOKEN));
+    assert_eq!(with.status.code(), Some(0), "{}", String::from_utf8_lossy(&with.stderr));
+}
+
+/// Several intersections (#29): one manager per file, each with its own database and token,
+/// started at the same time on one tube cache, each ready and serving its own routes only.
+#[test]
+fn managers_of_two_intersections_share_one_cache() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let other = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/explain/blocked.isl");
+    let (a, b) = std::thread::scope(|s| {
+        let a = s.spawn(|| Served::start_file(&example(), &dir.path().join("a.db"), &cache, Some(TOKEN)));
+        let b = s.spawn(|| Served::start_file(&other, &dir.path().join("b.db"), &cache, Some(&TOKEN[2..])));
+        (a.join().expect("the first manager"), b.join().expect("the second manager"))
+    });
+    let ((_, ra), (_, rb)) = (a.get("/routes"), b.get("/routes"));
+    assert!(ra["scenario"].is_string() && ra["scenario"] != rb["scenario"], "{ra} {rb}");
+    let (x, y) = (a.request("A", 0.0, "at-crossing"), b.request("A", 0.0, "at-blocked"));
+    assert!(x.admitted && y.admitted, "{x:?} {y:?}");
+    // Each token opens its own manager only.
+    let (status, _, _) =
+        call_as(&b, Some(TOKEN), "POST", "/requests", Some(r#"{"route":"B","earliest_departure":1}"#));
+    assert_eq!(status, 401);
+    let ids = |s: &Served| -> Vec<String> {
+        s.get("/reservations").1["reservations"]
+            .as_array()
+            .expect("a list")
+            .iter()
+            .map(|r| r["id"].as_str().expect("an id").to_string())
+            .collect()
+    };
+    assert_eq!((ids(&a), ids(&b)), (vec!["at-crossing".to_string()], vec!["at-blocked".to_string()]));
+    // The same tubes from the shared cache: a third manager of the first file is ready without
+    // solving its routes' base corridors again, and decides the same way.
+    drop(a);
+    let again = Served::start_file(&example(), &dir.path().join("c.db"), &cache, Some(TOKEN));
+    let z = again.request("A", 0.0, "again");
+    assert_eq!((z.departure, z.arrival, z.path), (x.departure, x.arrival, x.path));
+}
+
 /// `dubins_merge.isl --grid-scale 0.3`: on that grid a route's tube is one the placeholder's
 /// plan computes (`share` merges identical nodes), and serve failed with "node-4 is read before
 /// it is computed" (an internal error) where `verify` answers. Every route now loads and is
@@ -599,7 +753,8 @@ fn a_coarse_grid_whose_routes_share_the_placeholders_nodes_is_served() {
 }
 
 /// `islc simulate-traffic` against a live manager: it says how far it is while it sends, its
-/// throughput keeps its digits, and the replay finds no mismatch and no violation.
+/// throughput keeps its digits, the replay finds no mismatch and no violation, and the
+/// manager's metrics count each request once (the replay is the client's own work).
 #[test]
 fn simulate_traffic_reports_progress_and_a_replay_without_violation() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -621,6 +776,22 @@ fn simulate_traffic_reports_progress_and_a_replay_without_violation() {
     assert_eq!(report["mismatches"], serde_json::json!([]), "{report}");
     let adv = &report["adversarial"];
     assert!(adv.is_null() || adv["violations"] == serde_json::json!([]), "{adv}");
+    // The replay runs in the client's process: the manager's metrics count each request once.
+    let text = s
+        .agent
+        .get(format!("{}/metrics", s.base))
+        .call()
+        .expect("metrics")
+        .body_mut()
+        .read_to_string()
+        .expect("text");
+    let metric = |name: &str| -> u64 {
+        let line = text.lines().find(|l| l.starts_with(name)).unwrap_or_else(|| panic!("{name} in\n{text}"));
+        line.rsplit(' ').next().and_then(|v| v.parse().ok()).expect("a count")
+    };
+    assert_eq!(metric("islc_http_requests_total{endpoint=\"requests\"}"), n, "{text}");
+    assert_eq!(metric("islc_admissions_total") + metric("islc_refusals_total"), n, "{text}");
+    assert_eq!(metric("islc_admissions_total"), report["admitted"].as_u64().expect("admitted"), "{text}");
 }
 
 /// The fast path (#29) against the solve, on generated arrival sequences over `crossing_2d`:
@@ -639,7 +810,7 @@ fn the_fast_path_admits_only_what_the_solve_admits_on_generated_arrivals() {
         state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
         (state >> 33) % n
     };
-    let (mut fast, mut slow_only, mut refused) = (0, 0, 0);
+    let (mut fast, mut slow_only, mut refused, mut sub, mut delay) = (0, 0, 0, 0, 0.0);
     for sequence in 0..4 {
         let mut active: Vec<Reservation> = Vec::new();
         let mut t0 = 0.0;
@@ -665,16 +836,31 @@ fn the_fast_path_admits_only_what_the_solve_admits_on_generated_arrivals() {
                         let (a, b) = (a.expect("window"), b.expect("window"));
                         a[0] >= b[0] - 1e-9 && a[1] <= b[1] + 1e-9
                     };
-                    assert!(
-                        within(s.departure, f.departure),
-                        "{what}: {:?} ⊄ {:?}",
-                        s.departure,
-                        f.departure
-                    );
-                    assert!(within(s.arrival, f.arrival), "{what}: {:?} ⊄ {:?}", s.arrival, f.arrival);
-                    // Every cell the solve's corridor marks, the fast path's marks too.
-                    let (sc, fc) = (s.cells.as_ref().expect("cells"), f.cells.as_ref().expect("cells"));
-                    assert!(sc.iter().zip(fc.iter()).all(|(a, b)| *a > 0.0 || *b <= 0.0), "{what}");
+                    let base = r.fast(route, &[]).expect("base").expect("admitted alone");
+                    assert!(within(f.departure, base.departure), "{what}: a window inside the route's");
+                    if f.departure == base.departure {
+                        // The whole corridor: the solve's reservation lies inside it.
+                        assert!(
+                            within(s.departure, f.departure),
+                            "{what}: {:?} ⊄ {:?}",
+                            s.departure,
+                            f.departure
+                        );
+                        assert!(within(s.arrival, f.arrival), "{what}: {:?} ⊄ {:?}", s.arrival, f.arrival);
+                        // Every cell the solve's corridor marks, the fast path's marks too.
+                        let (sc, fc) = (s.cells.as_ref().expect("cells"), f.cells.as_ref().expect("cells"));
+                        assert!(sc.iter().zip(fc.iter()).all(|(a, b)| *a > 0.0 || *b <= 0.0), "{what}");
+                    } else {
+                        // A sub-window: the solve lets it depart no later (the cost of the fast
+                        // path is this delay, measured here).
+                        sub += 1;
+                        let (sd, fd) = (s.departure.expect("window"), f.departure.expect("window"));
+                        assert!(
+                            sd[0] <= fd[0] + 1e-9,
+                            "{what}: the solve departs from {sd:?}, the fast path {fd:?}"
+                        );
+                        delay += fd[0] - sd[0];
+                    }
                     f
                 }
                 None if s.admitted => {
@@ -700,9 +886,73 @@ fn the_fast_path_admits_only_what_the_solve_admits_on_generated_arrivals() {
             });
         }
     }
-    eprintln!("fast {fast}, solve only {slow_only}, refused {refused}");
+    eprintln!(
+        "fast {fast} ({sub} on a sub-window, departing {delay:.2} s later in all than the solve would), solve only {slow_only}, refused {refused}"
+    );
     assert!(fast >= 3, "the fast path was taken {fast} times");
     assert!(slow_only + refused >= 3, "the solve decided {slow_only} admissions and {refused} refusals");
+}
+
+/// The fast path's departure sub-windows: runs of the route's `min` samples (1 for an explicit
+/// window) inside its window, earliest first, the whole window left out, at most
+/// `MAX_SUB_WINDOWS` spread from the first start to the last.
+#[test]
+fn the_departure_sub_windows_tile_the_window_in_runs_of_min_samples() {
+    use islc::serve::admit::MAX_SUB_WINDOWS;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let ((r, infos), frame) = routes(&dir.path().join("cache"));
+    let dt = frame.step;
+    let a = infos.iter().position(|i| i.name == "A").expect("A");
+    let b = infos.iter().position(|i| i.name == "B").expect("B");
+    // A departs `within 1 s of earliest (min 3 samples)`: runs of 3 samples.
+    let subs = r.sub_windows(a, [0.0, 1.0]);
+    let want: Vec<[f64; 2]> =
+        (0..=((1.0 / dt).round() as usize - 2)).map(|k| [k as f64 * dt, (k + 2) as f64 * dt]).collect();
+    assert_eq!(subs.len(), want.len(), "{subs:?}");
+    for (s, w) in subs.iter().zip(&want) {
+        assert!((s[0] - w[0]).abs() < 1e-9 && (s[1] - w[1]).abs() < 1e-9, "{subs:?}");
+    }
+    assert!(r.sub_windows(a, [0.0, 2.0 * dt]).is_empty(), "a window of 3 samples is its only run");
+    assert!(r.sub_windows(a, [0.0, dt]).is_empty(), "shorter than its min");
+    // B departs `in [0 s, 3 s]`: single samples, spread when there are more than the cap.
+    let subs = r.sub_windows(b, [0.0, 3.0]);
+    assert_eq!(subs.len(), MAX_SUB_WINDOWS, "{subs:?}");
+    assert!(subs.iter().all(|s| s[0] == s[1]), "{subs:?}");
+    assert!(subs[0][0].abs() < 1e-9 && (subs[MAX_SUB_WINDOWS - 1][0] - 3.0).abs() < 1e-9, "{subs:?}");
+    assert!(subs.windows(2).all(|p| p[0][0] < p[1][0]), "{subs:?}");
+    let few = r.sub_windows(b, [dt, 3.0 * dt]);
+    assert_eq!(few.len(), 3, "{few:?}");
+}
+
+/// `islc serve` is ready before the sub-window corridors exist: a manager that defers them
+/// solves only each route's base decision while loading, and picks each route's sub-windows up
+/// from the tube cache once a twin (the background thread) has computed them.
+#[test]
+fn deferred_sub_windows_are_picked_up_from_the_cache_once_computed() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let hir = check(&example());
+    let mut main = Routes::new(&hir, islc::hj::Accuracy::High, Some(Cache::open(&cache).expect("cache")))
+        .unwrap_or_else(|d| panic!("{d:?}"));
+    main.defer_sub_windows();
+    main.load(|_, _, _| {}).expect("tubes");
+    let n = main.infos().len();
+    assert_eq!(main.solves(), n, "one solve per route: its base decision");
+    assert!((0..n).all(|r| main.ready_sub_windows(r).is_empty()), "none ready yet");
+    let mut twin = main.twin();
+    let mut counts = Vec::new();
+    twin.compute_sub_windows(|_, k| counts.push(k)).expect("computed");
+    assert!(twin.solves() > 0 && counts.iter().sum::<usize>() > 0, "{counts:?}");
+    for (r, &k) in counts.iter().enumerate() {
+        let ready = main.ready_sub_windows(r);
+        assert_eq!(ready.len(), k, "route {r}");
+        let theirs = twin.ready_sub_windows(r);
+        for ((ra, a), (rb, b)) in ready.iter().zip(&theirs) {
+            assert_eq!((ra, a.departure, a.arrival), (rb, b.departure, b.arrival));
+            assert_eq!(a.cells.as_deref(), b.cells.as_deref());
+        }
+    }
+    assert_eq!(main.solves(), n, "the manager itself solved nothing more");
 }
 
 /// A restarted manager reads every route's decision against no reservation (the fast path's

@@ -2,6 +2,12 @@
 //! Every function calls islc's library entry points ([`islc::api`]) and returns JSON text that
 //! the Python side decodes; long calls release the GIL.
 
+/// As the `islc` binary: cache entries are mapped from the page cache (`islc::mapped`); the
+/// library leaves the choice of allocator to the program, and the extension makes it here.
+#[cfg(all(target_os = "linux", target_endian = "little"))]
+#[global_allocator]
+static ALLOCATOR: islc::mapped::Allocator = islc::mapped::Allocator;
+
 use islc::api::{self, ApiError, CacheChoice, VerifyRequest};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyOSError, PyValueError};

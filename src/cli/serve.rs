@@ -1,6 +1,6 @@
 //! `islc serve FILE [--listen ADDR] [--db PATH] [--cache DIR | --no-cache]
 //! [--grid AXIS=N,... | --grid-scale F] [--accuracy ...] [--http-threads N] [--max-connections N] [--idle-timeout S] [--suggest-within S]
-//! [--max-memory SIZE]`
+//! [--max-memory SIZE] [--no-fast-path] [--no-sub-windows] [--token-file FILE]`
 //!
 //! The intersection manager (`docs/src/commands/serve.md`): checks the file, listens, loads or
 //! computes every route's offline tube (`/health` says `loading` with progress meanwhile),
@@ -177,6 +177,15 @@ pub struct ServeArgs {
     /// it is clear of every reservation)
     #[arg(long)]
     pub no_fast_path: bool,
+    /// The fast path tries only each route's whole departure window, not its sub-windows (a
+    /// corridor per run of `min` samples, computed at start-up and cached)
+    #[arg(long)]
+    pub no_sub_windows: bool,
+    /// File holding the token that `POST /requests` and `DELETE /reservations/{id}` need
+    /// (`Authorization: Bearer <token>`; at least 16 characters); required to listen beyond
+    /// loopback [default: the `ISLC_TOKEN` environment variable, else no token]
+    #[arg(long)]
+    pub token_file: Option<PathBuf>,
 }
 
 pub fn run(a: &ServeArgs) -> i32 {
@@ -186,11 +195,29 @@ pub fn run(a: &ServeArgs) -> i32 {
         eprintln!("islc: error: invalid --suggest-within {s}: give a number of seconds ≥ 0");
         return EXIT_USAGE;
     }
+    let token = match crate::serve::auth::configured(a.token_file.as_deref()) {
+        Ok(t) => t,
+        Err(msg) => {
+            eprintln!("islc: error[{}]: {msg}", Code::E0803);
+            return EXIT_USAGE;
+        }
+    };
+    // Refused before any work when the address is known to be beyond loopback (a host name is
+    // checked again once bound).
+    if token.is_none()
+        && let Ok(addrs) = std::net::ToSocketAddrs::to_socket_addrs(a.listen.as_str())
+        && addrs.into_iter().any(|x| !x.ip().is_loopback())
+    {
+        return refuse_open(&a.listen);
+    }
     let (_, mut routes) = match a.scenario.routes() {
         Ok(r) => r,
         Err(code) => return code,
     };
     routes.fast_path = !a.no_fast_path;
+    routes.sub_windows = !a.no_sub_windows;
+    // Ready without them: they are computed in the background once loaded (below).
+    routes.defer_sub_windows();
     // The database first (its lock, its scenario, whether it can be written): a manager that
     // cannot own it is refused before it listens or computes a tube.
     let file = &a.scenario.file;
@@ -222,13 +249,17 @@ pub fn run(a: &ServeArgs) -> i32 {
         limits.max_connections = n as usize;
         limits.explicit = true;
     }
-    let server = match Server::start_with(&a.listen, a.http_threads as usize, limits) {
+    let secured = token.is_some();
+    let server = match Server::start_secured(&a.listen, a.http_threads as usize, limits, token) {
         Ok(s) => s,
         Err(msg) => {
             eprintln!("islc: error: {msg}");
             return EXIT_USAGE;
         }
     };
+    if !secured && !server.addr().ip().is_loopback() {
+        return refuse_open(&server.addr().to_string());
+    }
     println!("islc serve: listening on http://{}", server.addr());
     if !limits.explicit && server.limits().max_connections < limits.max_connections {
         eprintln!(
@@ -236,11 +267,9 @@ pub fn run(a: &ServeArgs) -> i32 {
             server.limits().max_connections
         );
     }
-    if !server.addr().ip().is_loopback() {
+    if secured {
         eprintln!(
-            "islc serve: warning: listening on {}, beyond this machine: the API has no authentication \
-             (any client that reaches it can request and cancel reservations)",
-            server.addr()
+            "islc serve: requests and cancellations need the token (`Authorization: Bearer`); reads are open"
         );
     }
     server.stop_on_signals();
@@ -257,6 +286,22 @@ pub fn run(a: &ServeArgs) -> i32 {
         let d = e.into_diagnostic();
         eprintln!("islc: error[{}]: {}", d.code, d.message);
         return EXIT_ERRORS;
+    }
+    // The departure sub-windows' corridors (one corridor pass each) are computed on another
+    // thread after the manager is ready; the fast path uses each route's once it is in the cache.
+    if routes.fast_path && routes.sub_windows {
+        let mut twin = routes.twin();
+        let spawned = std::thread::Builder::new().name("islc-sub-windows".into()).spawn(move || {
+            let done = twin.compute_sub_windows(|route, n| {
+                eprintln!("islc serve: route {route}: {n} departure sub-window(s) for the fast path");
+            });
+            if let Err(e) = done {
+                eprintln!("islc serve: warning: the departure sub-windows were not computed: {e}");
+            }
+        });
+        if let Err(e) = spawned {
+            eprintln!("islc serve: warning: the departure sub-windows were not computed: {e}");
+        }
     }
     let frame = routes.frame();
     let suggest = match a.suggest_within {
@@ -276,4 +321,17 @@ pub fn run(a: &ServeArgs) -> i32 {
     server.serve(manager);
     eprintln!("islc serve: stopped");
     super::EXIT_OK
+}
+
+/// Without a token any client that reaches the port could request and cancel reservations, so
+/// the manager listens beyond loopback only with one.
+fn refuse_open(listen: &str) -> i32 {
+    eprintln!(
+        "islc: error[{}]: --listen {listen} is beyond this machine, and the manager has no token: any client \
+         that reaches it could request and cancel reservations\n  = help: give one with --token-file FILE \
+         or {} (e.g. `openssl rand -base64 32 > token`), or listen on 127.0.0.1",
+        Code::E0803,
+        crate::serve::auth::ENV
+    );
+    EXIT_USAGE
 }

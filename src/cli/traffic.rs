@@ -1,4 +1,4 @@
-//! `islc simulate-traffic FILE --rate R --duration S [--server URL] [--seed N] [--scenarios K]
+//! `islc simulate-traffic FILE --rate R --duration S [--server URL] [--token-file F] [--seed N] [--scenarios K]
 //! [--format human|json] [--quiet]` and the scenario flags of `islc serve` (the same file, grid and
 //! accuracy as the manager's: the client checks the scenario key).
 //!
@@ -30,6 +30,10 @@ pub struct TrafficArgs {
     /// The manager's URL
     #[arg(long, default_value = "http://127.0.0.1:7878")]
     pub server: String,
+    /// File holding the manager's token, sent with each request [default: the `ISLC_TOKEN`
+    /// environment variable, else none]
+    #[arg(long)]
+    pub token_file: Option<std::path::PathBuf>,
     /// Seed of the arrivals and of the adversarial scenarios
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -59,12 +63,20 @@ pub fn run(a: &TrafficArgs) -> i32 {
         eprintln!("islc: error: --rate × --duration asks for more than 100,000 requests");
         return EXIT_USAGE;
     }
+    let token = match crate::serve::auth::configured_text(a.token_file.as_deref()) {
+        Ok(t) => t,
+        Err(msg) => {
+            eprintln!("islc: error[{}]: {msg}", crate::diagnostic::Code::E0803);
+            return EXIT_USAGE;
+        }
+    };
     let (hir, mut routes) = match a.scenario.routes() {
         Ok(r) => r,
         Err(code) => return code,
     };
     let settings = TrafficSettings {
         server: a.server.clone(),
+        token,
         rate: a.rate,
         duration: a.duration,
         seed: a.seed,

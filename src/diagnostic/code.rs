@@ -122,6 +122,7 @@ codes! {
     // ---- E08xx: the intersection manager (owned by serve/ and cli/serve.rs) ------------------
     E0801 => "the file cannot be served (no vehicle, or vehicles on different grids)",
     E0802 => "the manager's database cannot be used (held by another manager, read-only, damaged, or for another scenario)",
+    E0803 => "the manager's token is missing where it is required (a `--listen` beyond loopback), cannot be read, or is too weak",
 
     // ---- E09xx/W09xx: importers (owned by import/ and cli/import.rs) ------------------------
     E0901 => "the file to import is not well-formed XML or not a CommonRoad scenario",

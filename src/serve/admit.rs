@@ -40,13 +40,16 @@ use std::sync::{Arc, Mutex};
 /// The placeholder vehicle's id in every route's scenario (the route itself is 0).
 const PLACEHOLDER: VehicleId = VehicleId(1);
 
+/// The most departure sub-windows per route that the fast path keeps a corridor of.
+pub const MAX_SUB_WINDOWS: usize = 8;
+
 /// Offline tubes kept in memory, by cache key.
 pub type Offline = Arc<Mutex<HashMap<String, Arc<ArrayD<f32>>>>>;
 
 /// Every route of a file, ready to be admitted.
 pub struct Routes {
     infos: Vec<RouteInfo>,
-    plans: Vec<Plan>,
+    plans: Vec<Arc<Plan>>,
     frame: Frame,
     big: f32,
     /// Per route: the planar speed bound of its model, its footprint radius.
@@ -59,13 +62,37 @@ pub struct Routes {
     /// Per route: its decision against no reservation (computed by [`Routes::load`], or on
     /// first use), whose corridor the fast path tries first.
     base: Vec<Option<Decision>>,
+    /// Per route: its decisions against no reservation with the departure window narrowed to
+    /// each sub-window of the base one (earliest first; see [`Routes::sub_windows`]), which the
+    /// fast path tries when the whole corridor is not clear.
+    subs: Vec<Option<Vec<Sub>>>,
+    /// The checked file (sub-window plans are built from it).
+    hir: Hir,
     /// The x–y spacing every route shares, and the scenario's clearance.
     spacing: [f64; 2],
     clearance: f64,
     /// Whether requests try the fast path before the solve (`--no-fast-path` turns it off).
     pub fast_path: bool,
+    /// Whether the fast path also tries the departure sub-windows (`--no-sub-windows` turns it
+    /// off: then only each route's whole window is tried).
+    pub sub_windows: bool,
+    /// Whether the sub-window corridors are computed when first needed (at load); else they are
+    /// only read from the tube cache once another [`Routes`] (a [`Routes::twin`] in the
+    /// background) has put them there.
+    subs_inline: bool,
     solves: usize,
 }
+
+/// A route's decision against no reservation with its departure rule narrowed to `rule` (an
+/// explicit window, seconds relative to the request).
+#[derive(Clone)]
+struct Sub {
+    rule: [f64; 2],
+    decision: Decision,
+}
+
+/// A fast-path admission and the sub-window rule that gave it (`None`: the whole window).
+type FastChoice = (Decision, Option<[f64; 2]>);
 
 /// What one admission computed, with the tubes when asked for (the traffic replay).
 pub struct Admitted {
@@ -209,7 +236,7 @@ impl Routes {
                 departure: describe(&v.departure),
                 arrival: describe(&v.arrival),
             });
-            plans.push(plan);
+            plans.push(Arc::new(plan));
         }
         let first = &hir.model(hir.vehicles[0].model).grid;
         if let Some(v) = hir.vehicles.iter().find(|v| &hir.model(v.model).grid != first) {
@@ -254,9 +281,13 @@ impl Routes {
             offline: Arc::new(Mutex::new(HashMap::new())),
             key,
             base: vec![None; hir.vehicles.len()],
+            subs: vec![None; hir.vehicles.len()],
+            hir: hir.clone(),
             spacing,
             clearance: hir.clearance,
             fast_path: true,
+            sub_windows: true,
+            subs_inline: true,
             solves: 0,
         })
     }
@@ -287,6 +318,9 @@ impl Routes {
             let name = self.infos[r].name.clone();
             progress(r, n, &name);
             self.base(r)?;
+            if self.fast_path && self.sub_windows && self.subs_inline {
+                self.subs(r)?;
+            }
         }
         progress(n, n, "");
         Ok(())
@@ -296,6 +330,19 @@ impl Routes {
     /// reservations that block (one more online pass each) rather than all of them.
     pub fn run(
         &mut self,
+        r: usize,
+        higher: &[Blocker<'_>],
+        keep_tubes: bool,
+        explain: bool,
+    ) -> Result<Admitted, VerifyError> {
+        let plan = self.plans[r].clone();
+        self.execute(&plan, r, higher, keep_tubes, explain)
+    }
+
+    /// [`Routes::run`] with the plan given (route `r`'s, or one of its sub-window plans).
+    fn execute(
+        &mut self,
+        plan: &Plan,
         r: usize,
         higher: &[Blocker<'_>],
         keep_tubes: bool,
@@ -326,7 +373,7 @@ impl Routes {
             grid_overridden: false,
         };
         self.solves += 1;
-        let outcome = execute_serve(&self.plans[r], &opts, &Progress::new(ProgressMode::Quiet), &hooks)?;
+        let outcome = execute_serve(plan, &opts, &Progress::new(ProgressMode::Quiet), &hooks)?;
         let report =
             outcome.report.vehicles.iter().find(|v| v.name == self.infos[r].name).ok_or_else(|| {
                 VerifyError::Unsupported {
@@ -360,6 +407,206 @@ impl Routes {
         let mut h = Sha256::new();
         h.update(format!("serve-base-v1\n{}\n{}\n", self.key, self.infos[r].name));
         h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    /// The tube cache's key of route `r`'s sub-window decisions (the list of them).
+    fn subs_key(&self, r: usize) -> String {
+        let mut h = Sha256::new();
+        h.update(format!("serve-subs-v1\n{}\n{}\n{MAX_SUB_WINDOWS}\n", self.key, self.infos[r].name));
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    /// The sub-windows of route `r`'s departure window `[a, b]` (its decision against no
+    /// reservation; seconds relative to the request): runs of `w` consecutive output samples
+    /// inside it, earliest first, where `w` is the route's `min` samples (1 for an explicit
+    /// window), starting at every sample, or at [`MAX_SUB_WINDOWS`] starts spread evenly from the
+    /// first to the last when there are more (each costs a corridor pass at start-up). The whole
+    /// window itself is left out (it is the base decision).
+    pub fn sub_windows(&self, r: usize, window: [f64; 2]) -> Vec<[f64; 2]> {
+        let step = self.frame.step;
+        let w = match self.hir.vehicles[r].departure {
+            Window::WithinEarliest { min_samples, .. } => (min_samples as usize).max(1),
+            Window::Explicit(_) => 1,
+        };
+        let (ka, kb) = ((window[0] / step).round() as usize, (window[1] / step).round() as usize);
+        if kb + 1 < ka + w {
+            return Vec::new();
+        }
+        let starts = kb + 2 - w - ka;
+        let mut ks: Vec<usize> = if starts <= MAX_SUB_WINDOWS {
+            (ka..ka + starts).collect()
+        } else {
+            (0..MAX_SUB_WINDOWS)
+                .map(|i| ka + (i * (starts - 1) + (MAX_SUB_WINDOWS - 1) / 2) / (MAX_SUB_WINDOWS - 1))
+                .collect()
+        };
+        ks.dedup();
+        ks.into_iter()
+            .map(|k| [k as f64 * step, (k + w - 1) as f64 * step])
+            .filter(|sub| !(sub[0] <= window[0] + 1e-9 && sub[1] >= window[1] - 1e-9))
+            .collect()
+    }
+
+    /// Route `r`'s decisions against no reservation with its departure narrowed to each of its
+    /// [`Routes::sub_windows`] (only the admitted ones): kept, else from the tube cache, else
+    /// solved (one corridor pass each; the offline tube is the route's own) and cached.
+    fn subs(&mut self, r: usize) -> Result<Vec<Sub>, VerifyError> {
+        if let Some(d) = &self.subs[r] {
+            return Ok(d.clone());
+        }
+        if let Some(d) = self.cached_subs(r) {
+            self.subs[r] = Some(d.clone());
+            return Ok(d);
+        }
+        let base = self.base(r)?;
+        let mut out = Vec::new();
+        if let (true, Some(window)) = (base.admitted, base.departure) {
+            for rule in self.sub_windows(r, window) {
+                let d = self.run_sub(r, rule, false)?.decision;
+                if d.admitted && d.cells.is_some() {
+                    out.push(Sub { rule, decision: d });
+                }
+            }
+        }
+        self.store_subs(r, &out);
+        self.subs[r] = Some(out.clone());
+        Ok(out)
+    }
+
+    /// Route `r`'s sub-window decisions if they are kept or in the tube cache; none otherwise
+    /// (nothing is solved).
+    fn subs_if_ready(&mut self, r: usize) -> Vec<Sub> {
+        if let Some(d) = &self.subs[r] {
+            return d.clone();
+        }
+        match self.cached_subs(r) {
+            Some(d) => {
+                self.subs[r] = Some(d.clone());
+                d
+            }
+            None => Vec::new(),
+        }
+    }
+
+    /// Route `r`'s sub-window decisions that are ready (kept, or in the tube cache), without
+    /// solving anything; with their rules (`in [lo s, hi s]`).
+    pub fn ready_sub_windows(&mut self, r: usize) -> Vec<([f64; 2], Decision)> {
+        self.subs_if_ready(r).into_iter().map(|s| (s.rule, s.decision)).collect()
+    }
+
+    /// Compute the sub-window corridors elsewhere: from now on this one only reads them from
+    /// the tube cache (see [`Routes::twin`]). Without a cache it keeps computing them itself.
+    pub fn defer_sub_windows(&mut self) {
+        self.subs_inline = self.cache.is_none();
+    }
+
+    /// A copy that shares this one's offline tubes in memory and its cache, to compute the
+    /// sub-window corridors on another thread ([`Routes::compute_sub_windows`]) while this one
+    /// serves.
+    pub fn twin(&self) -> Routes {
+        Routes {
+            infos: self.infos.clone(),
+            plans: self.plans.clone(),
+            frame: self.frame,
+            big: self.big,
+            speeds: self.speeds.clone(),
+            footprints: self.footprints.clone(),
+            accuracy: self.accuracy,
+            cache: self.cache.clone(),
+            offline: self.offline.clone(),
+            key: self.key.clone(),
+            base: self.base.clone(),
+            subs: self.subs.clone(),
+            hir: self.hir.clone(),
+            spacing: self.spacing,
+            clearance: self.clearance,
+            fast_path: self.fast_path,
+            sub_windows: self.sub_windows,
+            subs_inline: true,
+            solves: 0,
+        }
+    }
+
+    /// Compute (or read) every route's sub-window corridors and put them in the cache,
+    /// reporting each route's name and how many it has.
+    pub fn compute_sub_windows(&mut self, mut done: impl FnMut(&str, usize)) -> Result<(), VerifyError> {
+        for r in 0..self.infos.len() {
+            let n = self.subs(r)?.len();
+            done(&self.infos[r].name, n);
+        }
+        Ok(())
+    }
+
+    /// Route `r` against no reservation with its departure rule `in [lo s, hi s]`.
+    fn run_sub(&mut self, r: usize, [lo, hi]: [f64; 2], keep_tubes: bool) -> Result<Admitted, VerifyError> {
+        let mut hir = self.hir.clone();
+        hir.vehicles[r].departure = Window::Explicit(crate::check::hir::Interval { lo, hi });
+        let scenario = route_scenario(&hir, r);
+        let analysis = crate::opt::analyze(&scenario, "default").map_err(|e| VerifyError::Unsupported {
+            vehicle: self.infos[r].name.clone(),
+            what: format!("the plan of a departure sub-window: {e}"),
+            span: None,
+        })?;
+        self.execute(&analysis.plan, r, &[], keep_tubes, false)
+    }
+
+    /// Route `r`'s sub-window decisions from the tube cache (one entry: the cells of all of
+    /// them stacked, their windows in the metadata); `None` when missing or unsound.
+    fn cached_subs(&self, r: usize) -> Option<Vec<Sub>> {
+        let cache = self.cache.as_ref()?;
+        let CacheLookup::Hit(hit) = cache.get(&self.subs_key(r)).ok()? else { return None };
+        let windows: Vec<([f64; 2], [f64; 2], [f64; 2])> =
+            serde_json::from_value(hit.meta.get("windows")?.clone()).ok()?;
+        if windows.is_empty() {
+            return Some(Vec::new());
+        }
+        let cells = hit.values.into_dimensionality::<ndarray::Ix4>().ok()?;
+        if cells.len_of(ndarray::Axis(0)) != windows.len()
+            || cells.len_of(ndarray::Axis(1)) != self.frame.samples
+        {
+            return None;
+        }
+        Some(
+            windows
+                .iter()
+                .enumerate()
+                .map(|(i, (rule, dep, arr))| Sub {
+                    rule: *rule,
+                    decision: Decision {
+                        admitted: true,
+                        departure: Some(*dep),
+                        arrival: Some(*arr),
+                        reason: None,
+                        cells: Some(Arc::new(cells.index_axis(ndarray::Axis(0), i).to_owned())),
+                        path: Path::Slow,
+                    },
+                })
+                .collect(),
+        )
+    }
+
+    fn store_subs(&self, r: usize, subs: &[Sub]) {
+        let Some(cache) = &self.cache else { return };
+        let windows: Vec<([f64; 2], [f64; 2], [f64; 2])> =
+            subs.iter().filter_map(|s| Some((s.rule, s.decision.departure?, s.decision.arrival?))).collect();
+        if windows.len() != subs.len() {
+            return;
+        }
+        let meta = serde_json::json!({
+            "what": "islc serve: a route's decisions against no reservation on its departure sub-windows",
+            "route": self.infos[r].name,
+            "windows": windows,
+        });
+        let views: Vec<ndarray::ArrayView3<f32>> =
+            subs.iter().filter_map(|s| s.decision.cells.as_deref().map(|c| c.view())).collect();
+        let values = match views.is_empty() {
+            true => ArrayD::<f32>::zeros(ndarray::IxDyn(&[1])),
+            false => match ndarray::stack(ndarray::Axis(0), &views) {
+                Ok(v) => v.into_dyn(),
+                Err(_) => return,
+            },
+        };
+        let _ = cache.put(&self.subs_key(r), &values.view(), &meta);
     }
 
     /// Route `r`'s decision against no reservation: kept, else from the tube cache, else solved
@@ -430,6 +677,28 @@ impl Routes {
     /// of every reservation in `higher` (see [`clear_of`]); `None` sends the request to the
     /// solve. Its reservation is that corridor, a superset of the one the solve would give.
     pub fn fast(&mut self, r: usize, higher: &[Blocker<'_>]) -> Result<Option<Decision>, VerifyError> {
+        Ok(self.fast_rule(r, higher)?.map(|(d, _)| d))
+    }
+
+    /// [`Routes::fast`] and the admission's tubes when `keep_tubes` (its run against no
+    /// reservation, computed again: the manager keeps only the decision).
+    pub fn fast_admit(
+        &mut self,
+        r: usize,
+        higher: &[Blocker<'_>],
+        keep_tubes: bool,
+    ) -> Result<Option<Admitted>, VerifyError> {
+        let Some((decision, rule)) = self.fast_rule(r, higher)? else { return Ok(None) };
+        let tubes = match (keep_tubes, rule) {
+            (false, _) => None,
+            (true, None) => self.run(r, &[], true, false)?.tubes,
+            (true, Some(rule)) => self.run_sub(r, rule, true)?.tubes,
+        };
+        Ok(Some(Admitted { decision, tubes }))
+    }
+
+    /// [`Routes::fast`] with the sub-window rule that gave it (`None`: the whole window).
+    fn fast_rule(&mut self, r: usize, higher: &[Blocker<'_>]) -> Result<Option<FastChoice>, VerifyError> {
         let base = self.base(r)?;
         let (true, Some(cells)) = (base.admitted, &base.cells) else { return Ok(None) };
         let step = self.frame.step;
@@ -441,6 +710,7 @@ impl Routes {
         let reach = 0.5 * spacing[0].hypot(spacing[1])
             + 0.5 * self.speeds[r] * step
             + crate::model::front_error(spacing);
+        let mut dangers = Vec::with_capacity(higher.len());
         for b in higher {
             let shifted = shift_cells(b.cells, b.shift, self.big);
             let m = danger::margins(
@@ -458,11 +728,23 @@ impl Routes {
                     labels: vec![],
                 }
             })?;
-            if !clear_of(cells, &d, reach) {
-                return Ok(None);
-            }
+            dangers.push(d);
         }
-        Ok(Some(Decision { path: Path::Fast, ..base }))
+        let clear = |cells: &Array3<f32>| dangers.iter().all(|d| clear_of(cells, d, reach));
+        if clear(cells) {
+            return Ok(Some((Decision { path: Path::Fast, ..base }, None)));
+        }
+        // The whole window is not clear: the earliest sub-window whose corridor is. Its
+        // departure window is narrower (later), its reservation smaller.
+        let subs = match (self.sub_windows, self.subs_inline) {
+            (false, _) => Vec::new(),
+            (true, true) => self.subs(r)?,
+            (true, false) => self.subs_if_ready(r),
+        };
+        Ok(subs
+            .into_iter()
+            .find(|s| s.decision.cells.as_deref().is_some_and(clear))
+            .map(|s| (Decision { path: Path::Fast, ..s.decision }, Some(s.rule))))
     }
 
     /// Decide route `r` against `higher` as the manager does: the fast path, then the solve.
@@ -476,10 +758,9 @@ impl Routes {
         explain: bool,
     ) -> Result<Admitted, VerifyError> {
         if self.fast_path
-            && let Some(decision) = self.fast(r, higher)?
+            && let Some(a) = self.fast_admit(r, higher, keep_tubes)?
         {
-            let tubes = if keep_tubes { self.run(r, &[], true, false)?.tubes } else { None };
-            return Ok(Admitted { decision, tubes });
+            return Ok(a);
         }
         self.run(r, higher, keep_tubes, explain)
     }

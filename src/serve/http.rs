@@ -25,8 +25,8 @@
 //! - an `accept` that fails (EMFILE, ENFILE, ENOBUFS, ...) is retried with a back-off of 5 ms
 //!   doubling to 1 s, never given up (`islc_http_accept_errors_total` counts them);
 //! - a request whose head is not HTTP/1.x (bad request line, `HTTP/9.9`, a header without `:`)
-//!   is answered 400 `bad-http` with the JSON body, when it opens its connection; on a kept-alive
-//!   connection after a good request, hyper answers such a head with an empty 400 and closes;
+//!   is answered 400 `bad-http` with the JSON body, whether it opens its connection or follows
+//!   good requests on a kept-alive one (their answers are sent first; [`Guard`]);
 //! - [`Stopper::stop`] (and SIGTERM or SIGINT, with [`Server::stop_on_signals`]) stops accepting,
 //!   answers the requests already queued, lets open connections finish for `grace`, and ends.
 
@@ -119,6 +119,8 @@ struct View {
 
 /// State shared by the handlers and the worker.
 pub struct Shared {
+    /// With a token, the mutating endpoints need it ([`super::auth`]).
+    token: Option<super::auth::Token>,
     phase: RwLock<Phase>,
     queue: Mutex<Option<mpsc::Sender<Job>>>,
     view: RwLock<View>,
@@ -126,8 +128,14 @@ pub struct Shared {
 }
 
 impl Shared {
+    #[cfg(test)]
     pub(crate) fn new() -> Shared {
+        Shared::with_token(None)
+    }
+
+    pub(crate) fn with_token(token: Option<super::auth::Token>) -> Shared {
         Shared {
+            token,
             phase: RwLock::new(Phase::Loading { done: 0, total: 0, current: String::new() }),
             queue: Mutex::new(None),
             view: RwLock::new(View::default()),
@@ -171,6 +179,16 @@ impl Server {
 
     /// [`Server::start`] with the given limits.
     pub fn start_with(addr: &str, threads: usize, limits: Limits) -> Result<Server, String> {
+        Server::start_secured(addr, threads, limits, None)
+    }
+
+    /// [`Server::start_with`], with the token the mutating endpoints need (none: open).
+    pub fn start_secured(
+        addr: &str,
+        threads: usize,
+        limits: Limits,
+        token: Option<super::auth::Token>,
+    ) -> Result<Server, String> {
         let nofile = raise_fd_limit();
         let mut limits = limits;
         if !limits.explicit
@@ -195,17 +213,29 @@ impl Server {
             tokio::net::TcpListener::from_std(std_listener)
                 .map_err(|e| format!("cannot listen on {addr}: {e}"))?
         };
-        Ok(Server::launch(runtime, TcpAccept(listener), local, limits))
+        Ok(Server::launch_secured(runtime, TcpAccept(listener), local, limits, token))
     }
 
     /// Serve the connections `listener` gives on `runtime`.
+    #[cfg(test)]
     pub(crate) fn launch<L: Accept>(
         runtime: tokio::runtime::Runtime,
         listener: L,
         local: SocketAddr,
         limits: Limits,
     ) -> Server {
-        let shared = Arc::new(Shared::new());
+        Server::launch_secured(runtime, listener, local, limits, None)
+    }
+
+    /// Serve the connections `listener` gives on `runtime`, with a token.
+    pub(crate) fn launch_secured<L: Accept>(
+        runtime: tokio::runtime::Runtime,
+        listener: L,
+        local: SocketAddr,
+        limits: Limits,
+        token: Option<super::auth::Token>,
+    ) -> Server {
+        let shared = Arc::new(Shared::with_token(token));
         let (stop, stopped) = watch::channel(false);
         let (done_tx, drained) = mpsc::channel();
         let app = router(shared.clone());
@@ -465,20 +495,29 @@ where
 {
     let head = match tokio::time::timeout(idle, first_head(&mut conn)).await {
         Ok(Ok(Head::Http(bytes))) => bytes,
-        Ok(Ok(Head::NotHttp(why))) => {
-            let body =
-                error_text(&ApiError::new(400, "bad-http", format!("the request is not HTTP/1.x: {why}")));
-            let _ = conn.write_all(&raw_response(400, &body)).await;
-            let _ = conn.shutdown().await;
-            return;
-        }
+        Ok(Ok(Head::NotHttp(why))) => return refuse(conn, bad_http(&why)).await,
         Ok(Ok(Head::Closed)) | Ok(Err(_)) | Err(_) => return,
     };
-    let io = TokioIo::new(Replay { prefix: head, at: 0, inner: conn });
+    let refusal = Arc::new(Mutex::new(Refusal { why: None, conn: None }));
+    let io = TokioIo::new(Guard::new(conn, head, refusal.clone()));
     let mut b = hyper::server::conn::http1::Builder::new();
-    b.timer(TokioTimer::new()).header_read_timeout(idle);
+    // Half-close: a client that ends its side after its request still gets the answer, and the
+    // end of the stream that a [`Guard`] reports for a bad head does not cut the answer in flight.
+    b.timer(TokioTimer::new()).header_read_timeout(idle).half_close(true);
     let served = b.serve_connection(io, TowerToHyperService::new(app));
     let _ = watcher.watch(served).await;
+    let (why, conn) = match refusal.lock() {
+        Ok(mut r) => (r.why.take(), r.conn.take()),
+        Err(_) => (None, None),
+    };
+    if let (Some(why), Some(conn)) = (why, conn) {
+        refuse(conn, bad_http(&why)).await;
+    }
+}
+
+/// The answer to a request head that is not HTTP/1.x.
+fn bad_http(why: &dyn std::fmt::Display) -> ApiError {
+    ApiError::new(400, "bad-http", format!("the request is not HTTP/1.x: {why}"))
 }
 
 enum Head {
@@ -506,43 +545,202 @@ async fn first_head<C: AsyncRead + Unpin>(conn: &mut C) -> io::Result<Head> {
     }
 }
 
-/// A connection whose first bytes, already read, are read again.
-struct Replay<C> {
-    prefix: Vec<u8>,
-    at: usize,
-    inner: C,
+/// What a [`Guard`] found that hyper must not see: a request head that is not HTTP/1.x after
+/// the first, and the connection, handed back when hyper is done with it so that the JSON 400
+/// can be written.
+struct Refusal<C> {
+    why: Option<String>,
+    conn: Option<C>,
 }
 
-impl<C: AsyncRead + Unpin> AsyncRead for Replay<C> {
+/// A connection as hyper reads it: the bytes already read (the first head) are read again, and
+/// every later request head is held back until it is whole and checked with `httparse`, so that a
+/// head that is not HTTP is answered with the JSON error body on a kept-alive connection too
+/// (hyper would answer it with an empty 400). The body of each request is passed through by its
+/// `Content-Length`; a `Transfer-Encoding` (or a head past `HEAD_LIMIT`) ends the checking for
+/// the connection, and hyper reads the rest itself. A head that is not HTTP reads as the end of
+/// the stream: hyper finishes the answer in flight (it is served with half-close) and closes;
+/// its shutdown is held back, and [`serve_connection`] writes the 400 and closes.
+struct Guard<C> {
+    inner: Option<C>,
+    /// Bytes read from `inner` that hyper has not read, from `at`.
+    pending: Vec<u8>,
+    at: usize,
+    /// Leading bytes of `pending[at..]` that hyper may read (a checked head, a body's bytes).
+    ready: usize,
+    /// Bytes of the current request's body still to pass through.
+    body_left: u64,
+    /// No more checking: everything passes through.
+    opaque: bool,
+    /// The client ended its side.
+    eof: bool,
+    refusal: Arc<Mutex<Refusal<C>>>,
+}
+
+impl<C> Guard<C> {
+    fn new(conn: C, read: Vec<u8>, refusal: Arc<Mutex<Refusal<C>>>) -> Guard<C> {
+        Guard {
+            inner: Some(conn),
+            pending: read,
+            at: 0,
+            ready: 0,
+            body_left: 0,
+            opaque: false,
+            eof: false,
+            refusal,
+        }
+    }
+
+    fn refused(&self) -> bool {
+        self.refusal.lock().is_ok_and(|r| r.why.is_some())
+    }
+
+    /// Check the head at `pending[at..]`: `Some(Ok(()))` when its bytes (and what follows) may
+    /// be read, `Some(Err(why))` when it is not HTTP, `None` when more bytes are needed.
+    fn check_head(&mut self) -> Option<Result<(), String>> {
+        let avail = &self.pending[self.at..];
+        let mut headers = [httparse::EMPTY_HEADER; 128];
+        let mut req = httparse::Request::new(&mut headers);
+        match req.parse(avail) {
+            Ok(httparse::Status::Complete(n)) => {
+                let mut lengths = Vec::new();
+                for h in req.headers.iter() {
+                    if h.name.eq_ignore_ascii_case("transfer-encoding") {
+                        self.opaque = true;
+                    } else if h.name.eq_ignore_ascii_case("content-length") {
+                        lengths.push(
+                            std::str::from_utf8(h.value).ok().and_then(|v| v.trim().parse::<u64>().ok()),
+                        );
+                    }
+                }
+                if !self.opaque {
+                    match lengths.split_first() {
+                        None => self.body_left = 0,
+                        Some((Some(first), rest)) if rest.iter().all(|l| *l == Some(*first)) => {
+                            self.body_left = *first
+                        }
+                        Some(_) => return Some(Err("its Content-Length is not one whole number".into())),
+                    }
+                }
+                self.ready = n;
+                Some(Ok(()))
+            }
+            Err(httparse::Error::TooManyHeaders) => {
+                self.opaque = true;
+                Some(Ok(()))
+            }
+            Ok(httparse::Status::Partial) if avail.len() >= HEAD_LIMIT || self.eof => {
+                self.opaque = true;
+                Some(Ok(()))
+            }
+            Ok(httparse::Status::Partial) => None,
+            Err(e) => Some(Err(e.to_string())),
+        }
+    }
+}
+
+impl<C: AsyncRead + Unpin> AsyncRead for Guard<C> {
     fn poll_read(
         mut self: Pin<&mut Self>,
         cx: &mut Context<'_>,
         buf: &mut ReadBuf<'_>,
     ) -> Poll<io::Result<()>> {
-        if self.at < self.prefix.len() {
-            let n = buf.remaining().min(self.prefix.len() - self.at);
-            let at = self.at;
-            buf.put_slice(&self.prefix[at..at + n]);
-            self.at += n;
-            if self.at == self.prefix.len() {
-                self.prefix = Vec::new();
-                self.at = 0;
+        let me = &mut *self;
+        loop {
+            if me.refused() {
+                return Poll::Ready(Ok(()));
             }
-            return Poll::Ready(Ok(()));
+            if me.ready > 0 {
+                let n = me.ready.min(buf.remaining());
+                buf.put_slice(&me.pending[me.at..me.at + n]);
+                me.at += n;
+                me.ready -= n;
+                if me.at == me.pending.len() {
+                    me.pending.clear();
+                    me.at = 0;
+                }
+                return Poll::Ready(Ok(()));
+            }
+            let avail = me.pending.len() - me.at;
+            if me.opaque || me.body_left > 0 {
+                if avail > 0 {
+                    let n = if me.opaque {
+                        avail
+                    } else {
+                        avail.min(usize::try_from(me.body_left).unwrap_or(usize::MAX))
+                    };
+                    if !me.opaque {
+                        me.body_left -= n as u64;
+                    }
+                    me.ready = n;
+                    continue;
+                }
+                if me.opaque || me.eof {
+                    // Nothing held back: read straight into hyper's buffer.
+                    let Some(inner) = me.inner.as_mut() else { return Poll::Ready(Ok(())) };
+                    return Pin::new(inner).poll_read(cx, buf);
+                }
+            } else if avail > 0 || me.eof {
+                if avail == 0 {
+                    return Poll::Ready(Ok(()));
+                }
+                match me.check_head() {
+                    Some(Ok(())) => continue,
+                    Some(Err(why)) => {
+                        if let Ok(mut r) = me.refusal.lock() {
+                            r.why = Some(why);
+                        }
+                        return Poll::Ready(Ok(()));
+                    }
+                    None => {}
+                }
+            }
+            // More bytes from the client.
+            let Some(inner) = me.inner.as_mut() else { return Poll::Ready(Ok(())) };
+            let mut chunk = [0u8; 8192];
+            let mut rb = ReadBuf::new(&mut chunk);
+            match Pin::new(inner).poll_read(cx, &mut rb) {
+                Poll::Pending => return Poll::Pending,
+                Poll::Ready(Err(e)) => return Poll::Ready(Err(e)),
+                Poll::Ready(Ok(())) if rb.filled().is_empty() => me.eof = true,
+                Poll::Ready(Ok(())) => me.pending.extend_from_slice(rb.filled()),
+            }
         }
-        Pin::new(&mut self.inner).poll_read(cx, buf)
     }
 }
 
-impl<C: AsyncWrite + Unpin> AsyncWrite for Replay<C> {
+impl<C: AsyncWrite + Unpin> AsyncWrite for Guard<C> {
     fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<io::Result<usize>> {
-        Pin::new(&mut self.inner).poll_write(cx, buf)
+        match self.inner.as_mut() {
+            Some(c) => Pin::new(c).poll_write(cx, buf),
+            None => Poll::Ready(Err(io::ErrorKind::NotConnected.into())),
+        }
     }
     fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        Pin::new(&mut self.inner).poll_flush(cx)
+        match self.inner.as_mut() {
+            Some(c) => Pin::new(c).poll_flush(cx),
+            None => Poll::Ready(Ok(())),
+        }
     }
     fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        Pin::new(&mut self.inner).poll_shutdown(cx)
+        // The 400 is still to be written after hyper's last answer.
+        if self.refused() {
+            return Poll::Ready(Ok(()));
+        }
+        match self.inner.as_mut() {
+            Some(c) => Pin::new(c).poll_shutdown(cx),
+            None => Poll::Ready(Ok(())),
+        }
+    }
+}
+
+impl<C> Drop for Guard<C> {
+    fn drop(&mut self) {
+        if let Ok(mut r) = self.refusal.lock()
+            && r.why.is_some()
+        {
+            r.conn = self.inner.take();
+        }
     }
 }
 
@@ -636,6 +834,29 @@ pub(crate) fn router(shared: Arc<Shared>) -> Router {
 
 async fn answer(shared: &Shared, e: Endpoint, req: HttpRequest<Body>) -> Response {
     shared.metrics.requests.with_label_values(&[e.label]).inc();
+    if e.method != "GET"
+        && let Some(token) = &shared.token
+        && !token.accepts(req.headers().get(header::AUTHORIZATION).map(|v| v.as_bytes()))
+    {
+        let present = req.headers().contains_key(header::AUTHORIZATION);
+        let e = ApiError::new(
+            401,
+            "unauthorized",
+            if present {
+                format!("{} {} needs the manager's token: the one given is not it", e.method, e.path)
+            } else {
+                format!(
+                    "{} {} needs the manager's token: send `Authorization: Bearer <token>`",
+                    e.method, e.path
+                )
+            },
+        );
+        let mut r = error_response(shared, &e);
+        let challenge =
+            if present { "Bearer realm=\"islc\", error=\"invalid_token\"" } else { "Bearer realm=\"islc\"" };
+        r.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static(challenge));
+        return r;
+    }
     let result: Result<(u16, Value), ApiError> = match e.path {
         "/health" => guarded(|| Ok((200, health(shared)))),
         "/routes" => guarded(|| Ok((200, routes(shared)))),

@@ -133,6 +133,79 @@ fn what_is_not_http_gets_the_json_error_body() {
     }
 }
 
+/// Every response of `out`, in order: status and body (read by `Content-Length`).
+fn responses(out: &[u8]) -> Vec<(u16, String)> {
+    let mut all = Vec::new();
+    let mut rest = out;
+    while !rest.is_empty() {
+        let mut headers = [httparse::EMPTY_HEADER; 32];
+        let mut resp = httparse::Response::new(&mut headers);
+        let Ok(httparse::Status::Complete(n)) = resp.parse(rest) else {
+            panic!("not a whole response: {}", rest.escape_ascii())
+        };
+        let len: usize = resp
+            .headers
+            .iter()
+            .find(|h| h.name.eq_ignore_ascii_case("content-length"))
+            .and_then(|h| std::str::from_utf8(h.value).ok()?.parse().ok())
+            .unwrap_or(0);
+        all.push((resp.code.unwrap_or(0), String::from_utf8_lossy(&rest[n..n + len]).to_string()));
+        rest = &rest[n + len..];
+    }
+    all
+}
+
+#[test]
+fn what_is_not_http_after_good_requests_gets_their_answers_then_the_json_error_body() {
+    let server = server_on(0, Limits::default());
+    let post =
+        "POST /requests HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 2\r\n\r\n{}";
+    for bad in [
+        "GET /health HTTP/9.9\r\n\r\n",
+        "GET /health HTTP/1.1\r\nNoColonHere\r\n\r\n",
+        "G\u{0}T /health HTTP/1.1\r\n\r\n",
+        "GET /health HTTP/1.1\r\nContent-Length: 1\r\nContent-Length: 2\r\n\r\nab",
+    ] {
+        // Pipelined: a GET, a POST with a body (whose bytes must not be read as a head), then
+        // the bad head.
+        let bytes = format!("GET /health HTTP/1.1\r\nHost: x\r\n\r\n{post}{bad}");
+        let got = responses(&exchange(server.addr(), bytes.as_bytes(), Duration::from_secs(5)));
+        assert_eq!(got.len(), 3, "{bad:?}: {got:?}");
+        assert_eq!(got[0].0, 200, "{got:?}");
+        // The POST's answer is the router's (no manager here), a JSON error, not a 400 of the guard.
+        assert!(
+            got[1].0 >= 400 && code_of(&got[1].1) != "bad-http" && !code_of(&got[1].1).is_empty(),
+            "{got:?}"
+        );
+        assert_eq!((got[2].0, code_of(&got[2].1).as_str()), (400, "bad-http"), "{bad:?}: {got:?}");
+    }
+    // One request at a time on one kept-alive connection: the same.
+    let mut s = TcpStream::connect(server.addr()).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(5))).expect("timeout");
+    s.write_all(b"GET /health HTTP/1.1\r\nHost: x\r\n\r\n").expect("write");
+    let mut first = [0u8; 4096];
+    let n = s.read(&mut first).expect("the first answer");
+    assert_eq!(responses(&first[..n])[0].0, 200);
+    s.write_all(b"GET /health HTTP/9.9\r\n\r\n").expect("write");
+    let mut out = Vec::new();
+    let _ = s.read_to_end(&mut out);
+    let got = responses(&out);
+    assert_eq!(got.len(), 1, "{got:?}");
+    assert_eq!((got[0].0, code_of(&got[0].1).as_str()), (400, "bad-http"), "{got:?}");
+}
+
+#[test]
+fn a_client_that_ends_its_side_after_its_request_gets_the_answer() {
+    let server = server_on(0, Limits::default());
+    let mut s = TcpStream::connect(server.addr()).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(5))).expect("timeout");
+    s.write_all(b"GET /health HTTP/1.1\r\nHost: x\r\n\r\n").expect("write");
+    s.shutdown(std::net::Shutdown::Write).expect("half-close");
+    let mut out = Vec::new();
+    let _ = s.read_to_end(&mut out);
+    assert_eq!(responses(&out).first().map(|r| r.0), Some(200), "{}", out.escape_ascii());
+}
+
 #[test]
 fn a_stopped_server_refuses_new_requests_and_ends() {
     let server = server_on(0, Limits { grace: Duration::from_millis(200), ..Limits::default() });

@@ -8,9 +8,11 @@
 //!   [`engine::Admission`] (decide one newcomer) and [`engine::Store`] (record an answer) traits;
 //! - [`db`]: the SQLite store (WAL, every answer committed before it is sent, restored on start);
 //! - [`http`]: the HTTP + JSON API (hyper and axum on tokio), one admission worker behind a FIFO queue;
-//! - [`metrics`]: Prometheus counters and the latency histogram.
+//! - [`metrics`]: Prometheus counters and the latency histogram;
+//! - [`auth`]: the bearer token of the mutating endpoints.
 
 pub mod admit;
+pub mod auth;
 pub mod db;
 pub mod engine;
 pub mod http;

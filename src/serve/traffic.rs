@@ -16,7 +16,7 @@
 //!    satisfaction-driven vehicle must keep `clearance + both footprints` while both are in the
 //!    scene, measured on their tracks in absolute time.
 
-use super::admit::{Admitted, Routes};
+use super::admit::Routes;
 use super::engine::{Answer, Path, Reservation, cells_hash, in_scene};
 use crate::check::hir::Hir;
 use crate::control::ValueTube;
@@ -32,6 +32,8 @@ use std::time::{Duration, Instant};
 #[derive(Clone, Debug)]
 pub struct TrafficSettings {
     pub server: String,
+    /// The manager's token, sent as `Authorization: Bearer` with each request.
+    pub token: Option<String>,
     /// Arrivals per second of the clients' clock.
     pub rate: f64,
     /// Seconds of the clients' clock.
@@ -171,14 +173,20 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
     for (i, (route, t)) in arrivals.iter().enumerate() {
         let body = serde_json::json!({ "route": route, "earliest_departure": t }).to_string();
         let sent = Instant::now();
-        let mut r = agent
-            .post(format!("{base}/requests"))
-            .header("Content-Type", "application/json")
-            .send(&body)
-            .map_err(|e| format!("POST {base}/requests: {e}"))?;
+        let mut post = agent.post(format!("{base}/requests")).header("Content-Type", "application/json");
+        if let Some(t) = &s.token {
+            post = post.header("Authorization", format!("Bearer {t}"));
+        }
+        let mut r = post.send(&body).map_err(|e| format!("POST {base}/requests: {e}"))?;
         round_trips.push(sent.elapsed().as_secs_f64());
         let status = r.status().as_u16();
         let v: serde_json::Value = r.body_mut().read_json().map_err(|e| format!("an answer: {e}"))?;
+        if status == 401 {
+            return Err(match s.token {
+                None => format!("the manager at {base} needs a token: give --token-file FILE or ISLC_TOKEN"),
+                Some(_) => format!("the manager at {base} refused the token given"),
+            });
+        }
         if status == 200 {
             answers.push(serde_json::from_value(v).map_err(|e| format!("an answer: {e}"))?);
         } else {
@@ -297,7 +305,7 @@ fn replay(
         // The path the manager took: the fast one must find the same corridor clear (and the
         // solve, run besides, shows what the fast path admitted that it would not have).
         let out = if a.path == Path::Fast {
-            let Some(decision) = routes.fast(r, &blockers).map_err(|e| e.to_string())? else {
+            let Some(fast) = routes.fast_admit(r, &blockers, true).map_err(|e| e.to_string())? else {
                 mismatches.push(a.id.clone());
                 continue;
             };
@@ -306,8 +314,7 @@ fn replay(
                 let why = slow.decision.reason.map_or("refused".to_string(), |x| x.message);
                 fast_only.push(format!("{}: {why}", a.id));
             }
-            let tubes = routes.run(r, &[], true, false).map_err(|e| e.to_string())?.tubes;
-            Admitted { decision, tubes }
+            fast
         } else {
             routes.run(r, &blockers, true, false).map_err(|e| e.to_string())?
         };

@@ -14,7 +14,8 @@
 //!    this costs one online pass per higher vehicle); the times and the x–y region are where the
 //!    blockers' danger sets meet the vehicle's offline tube;
 //! 5. `no-departure-window` / `no-arrival-window`: it can depart (arrive), but not inside its
-//!    window: the reason gives the earliest feasible time;
+//!    window: the reason gives the earliest feasible time; where alone it would arrive earlier
+//!    than it can with the higher vehicles' danger sets, the arrival reason names them;
 //! 6. `grid`: its corridor has a hole in time (a set a few cells wide eroded).
 //!
 //! Every reason other than `grid` also lists the resolution facts that may cause it (sets
@@ -288,25 +289,67 @@ impl Exec<'_> {
                 .as_ref()
                 .and_then(|m| m.iter().rposition(|&x| x))
                 .map(|k| horizon - k as f64 * self.step);
+            // With danger, the earliest sample at which the corridor may meet the exit.
+            let corridor_earliest = st.arrive.iter().position(|&x| x).map(|k| k as f64 * self.step);
             let earliest = match (dep, need) {
                 (Some(d), Some(n)) => Some(d.first as f64 * self.step + n),
-                _ => st.arrive.iter().position(|&x| x).map(|k| k as f64 * self.step),
+                _ => corridor_earliest,
             };
-            let mut r = Reason::new(
-                ReasonKind::NoArrivalWindow,
-                match earliest {
-                    Some(t) => format!(
+            // Alone (the offline tube and the departure rule, no danger), the earliest arrival,
+            // when it is inside the window and earlier than the corridor with danger allows: the
+            // higher vehicles delay it, and the reason names them, so the user does not widen a
+            // window that the reservations, not the rules, close.
+            let window_end = match v.arrival {
+                TubeWindow::Within { hi, .. } => hi,
+                _ => horizon,
+            };
+            let delayed_alone = alone_mask
+                .as_ref()
+                .and_then(|m| {
+                    Some(window::resolve(v.departure, m, self.step)?.first as f64 * self.step + need?)
+                })
+                .filter(|&a| {
+                    !st.danger_parts.is_empty()
+                        && a <= window_end + 1e-9
+                        && corridor_earliest.is_none_or(|c| a < c - 1e-9)
+                });
+            let (message, vehicles) = match (delayed_alone, earliest) {
+                (Some(alone_t), _) => {
+                    let names: Vec<String> = st.danger_parts.iter().map(|p| p.0.clone()).collect();
+                    let who = names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ");
+                    // The forward tube stops at the sample that decides the arrival window, so
+                    // without a sample there it says only that the window is missed.
+                    let with = match corridor_earliest {
+                        Some(c) => format!("its corridor meets the exit first at {c:.2} s"),
+                        None => "its corridor does not meet the exit inside its arrival window".into(),
+                    };
+                    let message = format!(
+                        "alone it could reach its exit `{}` at {alone_t:.2} s, but with the danger set{} of {who} {with}, {}",
+                        facts.exit,
+                        if names.len() == 1 { "" } else { "s" },
+                        window_text(v.arrival)
+                    );
+                    (message, names)
+                }
+                (None, Some(t)) => (
+                    format!(
                         "it can reach its exit `{}` at {t:.2} s at the earliest, {}",
                         facts.exit,
                         window_text(v.arrival)
                     ),
-                    None => format!(
+                    Vec::new(),
+                ),
+                (None, None) => (
+                    format!(
                         "its corridor never reaches its exit `{}` within the horizon, {}",
                         facts.exit,
                         window_text(v.arrival)
                     ),
-                },
-            );
+                    Vec::new(),
+                ),
+            };
+            let mut r = Reason::new(ReasonKind::NoArrivalWindow, message);
+            r.vehicles = vehicles;
             r.times = earliest.map(|t| [t, horizon]);
             return Ok(Some(r));
         }

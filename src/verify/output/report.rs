@@ -178,7 +178,8 @@ pub struct Reason {
     /// One of [`ReasonKind::ALL`], as its `kebab-case` name.
     pub kind: String,
     pub message: String,
-    /// The higher-priority vehicles that block it (`blocked`); empty otherwise.
+    /// The higher-priority vehicles (the manager: reservations) that block it (`blocked`) or
+    /// delay its arrival past its window (`no-arrival-window`); empty otherwise.
     #[serde(default)]
     pub vehicles: Vec<String>,
     /// The times concerned, `[from, to]` seconds: when the blockers' danger sets cover the
