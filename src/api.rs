@@ -3,15 +3,12 @@
 //! `islc verify --format json` print, without a process or a terminal.
 //!
 //! Each is a thin sequence of the library's own stages, the same ones the CLI runs
-//! ([`crate::driver::check_file`], [`crate::check::check_source`],
-//! [`crate::verify::run::verify`]); errors come back as [`ApiError`] values, never as exits.
+//! ([`crate::driver::check_file`], [`crate::driver::load`], [`crate::verify::run::verify`]);
+//! errors come back as [`ApiError`] values, never as exits.
 
-use crate::check::{FsLoader, check_source};
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
-use crate::driver::grid::GridOverride;
 use crate::hj::Accuracy;
 use crate::source::SourceMap;
-use crate::verify::cache::Cache;
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::{RunOptions, VerifyError, verify};
 use serde_json::{Value, json};
@@ -65,18 +62,7 @@ pub fn check_path(path: &Path) -> Result<Value, ApiError> {
     Ok(json!({"diagnostics": ds, "errors": errors, "warnings": diags.len() - errors}))
 }
 
-/// Where `verify` reads and writes offline tubes.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub enum CacheChoice {
-    /// `$ISLC_CACHE_DIR`, `$XDG_CACHE_HOME/islc` or `~/.cache/islc` (skipped with a warning
-    /// when it cannot be opened).
-    #[default]
-    Default,
-    /// This directory (an error when it cannot be opened).
-    Dir(PathBuf),
-    /// No cache.
-    Off,
-}
+pub use crate::driver::CacheChoice;
 
 /// The options of `islc verify` that make sense in a library call.
 #[derive(Clone, Debug)]
@@ -137,46 +123,22 @@ pub struct Verified {
 
 /// `islc verify --format json --quiet`: solve, write the results directory, return the report.
 pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
-    let text = crate::source::read_source(&req.path).map_err(ApiError::Io)?;
-    let mut map = SourceMap::new();
-    let id = map.add(req.path.display().to_string(), text, false);
-    let (hir, diags) = check_source(&mut map, id, &FsLoader);
-    let diags = diags.sorted();
+    use crate::driver::{LoadError, LoadOptions};
+    let grid = crate::driver::grid_override(req.grid.as_deref(), req.grid_scale).map_err(ApiError::Usage)?;
     let as_json =
         |map: &SourceMap, ds: &[Diagnostic]| ds.iter().map(|d| render::json_value(map, d)).collect();
-    let Some(mut hir) = hir else {
-        return Err(ApiError::Diagnostics(as_json(&map, &diags)));
-    };
-    let mut warnings: Vec<Value> = as_json(&map, &diags);
-    let over = match (&req.grid, req.grid_scale) {
-        (Some(g), _) => {
-            Some(GridOverride::parse_counts(g).map_err(|m| ApiError::Usage(format!("invalid grid: {m}")))?)
+    let scenario = match crate::driver::load(&req.path, &LoadOptions { grid, max_memory: req.max_memory }) {
+        Ok(s) => s,
+        Err(LoadError::Read(m)) => return Err(ApiError::Io(m)),
+        Err(LoadError::Rejected { usage: Some(m), .. }) => return Err(ApiError::Usage(m)),
+        Err(LoadError::Rejected { map, diagnostics, usage: None }) => {
+            return Err(ApiError::Diagnostics(as_json(&map, &diagnostics)));
         }
-        (None, Some(f)) => Some(GridOverride::Scale(f)),
-        (None, None) => None,
     };
-    let mut overridden = false;
-    if let Some(o) = &over {
-        overridden = o.apply(&mut hir).map_err(|m| ApiError::Usage(format!("invalid grid: {m}")))?;
-    }
-    // As `islc verify`: before the cache is opened or anything is allocated, a run that cannot
-    // fit is refused (E0406).
-    if let Err(e) = crate::verify::check_memory(&hir, req.max_memory) {
-        return Err(ApiError::Diagnostics(as_json(&map, &[e.into_diagnostic()])));
-    }
-    let cache = match &req.cache {
-        CacheChoice::Off => None,
-        CacheChoice::Dir(d) => {
-            Some(Cache::open(d).map_err(|e| ApiError::Diagnostics(as_json(&map, &[e.into_diagnostic()])))?)
-        }
-        CacheChoice::Default => match Cache::open(Cache::default_dir()) {
-            Ok(c) => Some(c),
-            Err(e) => {
-                warnings.extend(as_json(&map, &[crate::verify::cache::cache_unavailable_warning(&e)]));
-                None
-            }
-        },
-    };
+    let map = &scenario.map;
+    let mut warnings: Vec<Value> = as_json(map, &scenario.warnings);
+    let (cache, cache_warning) = req.cache.open().map_err(|d| ApiError::Diagnostics(as_json(map, &[*d])))?;
+    warnings.extend(as_json(map, cache_warning.as_slice()));
     let out = req.out.clone().unwrap_or_else(|| {
         let stem = req.path.file_stem().map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from("islc-out").join(stem)
@@ -186,28 +148,21 @@ pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
         cache,
         out: Some(out.clone()),
         input: req.path.display().to_string(),
-        grid_overridden: overridden,
+        grid_overridden: scenario.grid_overridden,
     };
     let mut progress = Progress::new(ProgressMode::Quiet);
     if let Some(flag) = &req.interrupt {
         progress = progress.with_interrupt(flag.clone());
     }
-    let result = match req.threads {
-        Some(0) => return Err(ApiError::Usage("threads must be at least 1".into())),
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .map_err(|e| ApiError::Usage(format!("cannot start {n} threads: {e}")))?
-            .install(|| verify(&hir, &opts, &progress)),
-        None => verify(&hir, &opts, &progress),
-    };
+    let result = crate::driver::with_threads(req.threads, || verify(&scenario.hir, &opts, &progress))
+        .map_err(ApiError::Usage)?;
     let outcome = match result {
         Ok(o) => o,
-        Err(VerifyError::Analysis(ds)) => return Err(ApiError::Diagnostics(as_json(&map, &ds))),
+        Err(VerifyError::Analysis(ds)) => return Err(ApiError::Diagnostics(as_json(map, &ds))),
         Err(VerifyError::Interrupted) => return Err(ApiError::Interrupted),
-        Err(e) => return Err(ApiError::Diagnostics(as_json(&map, &[e.into_diagnostic()]))),
+        Err(e) => return Err(ApiError::Diagnostics(as_json(map, &[e.into_diagnostic()]))),
     };
-    warnings.extend(as_json(&map, &outcome.warnings));
+    warnings.extend(as_json(map, &outcome.warnings));
     let report_json = outcome.report.to_json();
     let report = serde_json::from_str(&report_json)
         .map_err(|e| ApiError::Io(format!("the report is not JSON: {e}")))?;
@@ -216,25 +171,25 @@ pub fn verify_path(req: &VerifyRequest) -> Result<Verified, ApiError> {
 
 /// The grid of a results directory (from its validated `manifest.json`), axis by axis in state
 /// order: `[{"name", "unit", "periodic", "values": [node coordinates]}]`; the coordinates are
-/// the runtime's own ([`crate::verify::output::AxisInfo::coord`]).
+/// the runtime's own ([`crate::results::AxisInfo::coord`]).
 pub fn result_axes(dir: &Path) -> Result<Value, ApiError> {
-    let m = crate::results_guard::read_manifest(dir).map_err(|e| ApiError::Io(e.to_string()))?;
+    let m = crate::results::guard::read_manifest(dir).map_err(|e| ApiError::Io(e.to_string()))?;
     Ok(axes_of(&m))
 }
 
-/// A results directory read as untrusted input ([`crate::results_guard::read_manifest`]: plain
+/// A results directory read as untrusted input ([`crate::results::guard::read_manifest`]: plain
 /// vehicle names, plain `.npy` file names of regular files inside it, shapes checked; no FIFO,
 /// device or link is opened): `{"manifest": ..., "axes": ...}` (the axes as [`result_axes`]).
 /// What the Python package's `open_results` reads, so that no path of a manifest is joined
 /// unchecked.
 pub fn results(dir: &Path) -> Result<Value, ApiError> {
-    let m = crate::results_guard::read_manifest(dir).map_err(|e| ApiError::Io(e.to_string()))?;
+    let m = crate::results::guard::read_manifest(dir).map_err(|e| ApiError::Io(e.to_string()))?;
     let manifest =
         serde_json::to_value(&m).map_err(|e| ApiError::Io(format!("the manifest is not JSON: {e}")))?;
     Ok(json!({"manifest": manifest, "axes": axes_of(&m)}))
 }
 
-fn axes_of(m: &crate::verify::output::Manifest) -> Value {
+fn axes_of(m: &crate::results::Manifest) -> Value {
     let axes: Vec<Value> = m
         .axes
         .iter()

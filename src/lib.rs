@@ -16,10 +16,14 @@
 //!   and [`opt::plan::Plan::build`] in one call (what `islc check` and `islc tlt` run);
 //! - [`verify::run::verify`]: checks nothing itself; it builds the plan and executes it
 //!   ([`verify::run::execute`]) with the `hj` solver, the tube cache ([`verify::cache`]) and
-//!   the results writer ([`verify::output`]);
+//!   the results directory's writer ([`results`]);
+//! - [`driver`]: the front door every command, the Python API, the manager and the language
+//!   server go through: [`driver::check_file`] (`islc check`), [`driver::load`] (read, check,
+//!   grid override, memory budget: what every solve starts with);
 //! - around them: [`fmt::format_source`] (the canonical layout, which never changes the checked
 //!   meaning, [`fmt::meaning`]), [`lsp::serve`] (the language server's message loop),
-//!   [`control`] and [`sim`] (queries and closed-loop simulation of a results directory),
+//!   [`control`] and [`sim`] (queries and closed-loop simulation of a results directory, read
+//!   through [`results::guard`]),
 //!   [`plot`], and [`cli`] (one file per subcommand; every exit code is defined in [`exit`]).
 //!
 //! Each stage is a plain function from the previous stage's type to its own, plus diagnostics;
@@ -57,7 +61,7 @@ pub mod model;
 pub mod opt;
 #[cfg(feature = "plot")]
 pub mod plot;
-pub mod results_guard;
+pub mod results;
 #[cfg(feature = "serve")]
 pub mod serve;
 pub mod sim;

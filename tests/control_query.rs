@@ -3,7 +3,7 @@
 
 use islc::hj::{Grid, interpolate};
 use islc::model::GridSpec;
-use islc::verify::output::{self, TubeKind};
+use islc::results::{self, TubeKind};
 use ndarray::Axis;
 use std::path::{Path, PathBuf};
 use std::process::Command;

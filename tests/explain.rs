@@ -7,7 +7,7 @@
 use islc::check::{FsLoader, check_source};
 use islc::hj::Accuracy;
 use islc::source::SourceMap;
-use islc::verify::output::{Reason, Report, human_summary};
+use islc::results::{Reason, Report, human_summary};
 use islc::verify::progress::{Progress, ProgressMode};
 use islc::verify::{RunOptions, verify};
 use std::path::Path;

@@ -20,7 +20,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("hj", 4),
     ("mapped", 4),
     ("verify", 5),
-    ("results_guard", 5),
+    ("results", 5),
     ("driver", 5),
     ("control", 6),
     ("sim", 6),
@@ -40,7 +40,8 @@ const SAME_LAYER: &[(&str, &str)] = &[
     ("fmt", "check"),
     ("tlt", "opt"),
     ("opt", "tlt"),
-    ("results_guard", "verify"),
+    ("verify", "results"),
+    ("driver", "results"),
     ("driver", "verify"),
     ("sim", "control"),
 ];
@@ -126,4 +127,97 @@ fn the_rule_refuses_the_edges_it_is_about() {
     {
         assert!(allowed(from, to, &layer), "{from} -> {to}");
     }
+}
+
+/// The sibling modules each file of `src/<dir>/` names (`super::m` or `crate::<dir>::m`, outside
+/// comments), by file.
+fn sibling_imports(dir: &str) -> BTreeMap<String, std::collections::BTreeSet<String>> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src").join(dir);
+    let names: std::collections::BTreeSet<String> = std::fs::read_dir(&root)
+        .expect("the directory is readable")
+        .flatten()
+        .filter_map(|e| {
+            let p = e.path();
+            let stem = p.file_stem()?.to_string_lossy().to_string();
+            (p.extension().is_some_and(|x| x == "rs") && stem != "mod").then_some(stem)
+        })
+        .collect();
+    let re = regex::Regex::new(&format!(r"(?:\bsuper|crate::{dir})::([a-z_]+)")).expect("regex");
+    let mut out = BTreeMap::new();
+    for m in &names {
+        let text = std::fs::read_to_string(root.join(format!("{m}.rs"))).expect("readable");
+        // A file's own unit tests (`mod tests`, at its end) name its items through `super::`.
+        let code = text.split("#[cfg(test)]\nmod tests").next().unwrap_or(&text);
+        let mut to = std::collections::BTreeSet::new();
+        for line in code.lines().filter(|l| !l.trim_start().starts_with("//")) {
+            for c in re.captures_iter(line) {
+                if names.contains(&c[1]) && &c[1] != m {
+                    to.insert(c[1].to_string());
+                }
+            }
+        }
+        out.insert(m.clone(), to);
+    }
+    out
+}
+
+/// A cycle of the graph, if it has one (the modules along it).
+fn a_cycle(graph: &BTreeMap<String, std::collections::BTreeSet<String>>) -> Option<Vec<String>> {
+    fn visit(
+        n: &str,
+        g: &BTreeMap<String, std::collections::BTreeSet<String>>,
+        state: &mut BTreeMap<String, u8>,
+        stack: &mut Vec<String>,
+    ) -> Option<Vec<String>> {
+        state.insert(n.to_string(), 1);
+        stack.push(n.to_string());
+        for m in g.get(n).into_iter().flatten() {
+            match state.get(m.as_str()).copied().unwrap_or(0) {
+                1 => {
+                    let at = stack.iter().position(|s| s == m).unwrap_or(0);
+                    let mut c = stack[at..].to_vec();
+                    c.push(m.clone());
+                    return Some(c);
+                }
+                0 => {
+                    if let Some(c) = visit(m, g, state, stack) {
+                        return Some(c);
+                    }
+                }
+                _ => {}
+            }
+        }
+        stack.pop();
+        state.insert(n.to_string(), 2);
+        None
+    }
+    let mut state = BTreeMap::new();
+    for n in graph.keys() {
+        if state.get(n.as_str()).copied().unwrap_or(0) == 0
+            && let Some(c) = visit(n, graph, &mut state, &mut Vec::new())
+        {
+            return Some(c);
+        }
+    }
+    None
+}
+
+#[test]
+fn the_executor_has_no_import_cycle() {
+    for dir in ["verify"] {
+        let g = sibling_imports(dir);
+        let edges: usize = g.values().map(|s| s.len()).sum();
+        assert!(edges > 3, "src/{dir}: only {edges} imports between its files found");
+        if let Some(c) = a_cycle(&g) {
+            panic!("src/{dir} has an import cycle: {}", c.join(" -> "));
+        }
+    }
+    // The check finds a cycle where there is one.
+    let g: BTreeMap<String, std::collections::BTreeSet<String>> = [
+        ("a".to_string(), ["b".to_string()].into()),
+        ("b".to_string(), ["c".to_string()].into()),
+        ("c".to_string(), ["a".to_string()].into()),
+    ]
+    .into();
+    assert_eq!(a_cycle(&g).map(|c| c.len()), Some(4));
 }

@@ -9,7 +9,7 @@ use islc::diagnostic::Code;
 use islc::hj::Accuracy;
 use islc::source::SourceMap;
 use islc::verify::cache::Cache;
-use islc::verify::output::{self, Manifest, PassKind, Report, TubeKind};
+use islc::results::{self, Manifest, PassKind, Report, TubeKind};
 use islc::verify::progress::{Progress, ProgressMode};
 use islc::verify::{Outcome, RunOptions, verify};
 use ndarray::{ArrayD, Axis};

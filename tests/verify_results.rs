@@ -9,7 +9,7 @@ use std::time::Instant;
 use islc::diagnostic::Code;
 use islc::plot::plot_dir;
 use islc::verify::cache::{Cache, CacheLookup, corrupt_entry_warning};
-use islc::verify::output::{
+use islc::results::{
     self, AxisInfo, BoxKind, CacheInfo, PassKind, PassReport, RegionKind, Report, ResultsWriter, RunInfo,
     SchemeInfo, TimeInfo, TubeKind, VehicleReport,
 };

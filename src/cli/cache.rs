@@ -126,7 +126,7 @@ fn now() -> u64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0)
 }
 
-use crate::verify::output::human_bytes as size;
+use crate::results::human_bytes as size;
 
 /// `12 s`, `5 min`, `3 h`, `2 d` ago.
 fn age(modified: Option<u64>, now: u64) -> String {

@@ -7,7 +7,6 @@
 //! 1 errors in the scenario (or an output that does not check), 2 usage or I/O.
 
 use super::{ColorChoice, EXIT_ERRORS, EXIT_OK, EXIT_USAGE};
-use crate::check::{FsLoader, check_source};
 use crate::diagnostic::{Code, Diagnostic, render};
 use crate::import::commonroad::{self, Options};
 use crate::source::{SourceMap, read_source};
@@ -96,13 +95,8 @@ pub fn import_one(
                 .collect());
         }
     };
-    let mut map = SourceMap::new();
-    let src = map.add(name, text.clone(), false);
-    let (hir, mut diags) = check_source(&mut map, src, &FsLoader);
-    if let Some(Ok(an)) = hir.as_ref().map(|h| crate::opt::analyze(h, "default")) {
-        diags.extend(an.diagnostics.sorted());
-    }
-    let errors: Vec<Diagnostic> = diags.sorted().into_iter().filter(Diagnostic::is_error).collect();
+    let (map, diags) = crate::driver::check_text(&name, text.clone());
+    let errors: Vec<Diagnostic> = diags.into_iter().filter(Diagnostic::is_error).collect();
     if !errors.is_empty() {
         return Err(errors
             .into_iter()

@@ -98,6 +98,23 @@ impl ColorChoice {
 }
 
 /// Exit status of a command (defined in [`crate::exit`]).
+/// Print why [`crate::driver::load`] gave no scenario (the diagnostics, then a usage error's
+/// message); the exit code.
+pub fn print_load_error(e: &crate::driver::LoadError, color: bool) -> i32 {
+    match e {
+        crate::driver::LoadError::Read(msg) => eprintln!("islc: error[E0701]: {msg}"),
+        crate::driver::LoadError::Rejected { map, diagnostics, usage } => {
+            if !diagnostics.is_empty() {
+                eprint!("{}", crate::diagnostic::render::human(map, diagnostics, color));
+            }
+            if let Some(msg) = usage {
+                eprintln!("islc: error: {msg}");
+            }
+        }
+    }
+    e.exit_code()
+}
+
 pub use crate::exit::{ERRORS as EXIT_ERRORS, OK as EXIT_OK, USAGE as EXIT_USAGE};
 
 /// Run the command line and return the process exit code.

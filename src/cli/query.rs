@@ -16,7 +16,7 @@ use crate::control::{ControlQuery, query};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::model::Model;
 use crate::source::SourceMap;
-use crate::verify::output::TubeKind;
+use crate::results::TubeKind;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 

@@ -11,18 +11,15 @@
 //! cannot be read, the address cannot be bound, a bad flag).
 
 use super::check::read_source;
-use super::verify::{AccuracyArg, MAX_GRID_SCALE};
+use super::verify::AccuracyArg;
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
 use crate::check::hir::Hir;
-use crate::check::{FsLoader, check_source};
-use crate::cli::grid::GridOverride;
+use crate::driver::{CacheChoice, Scenario};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::serve::admit::Routes;
 use crate::serve::db::Db;
 use crate::serve::engine::Manager;
 use crate::serve::http::{Limits, Server};
-use crate::source::SourceMap;
-use crate::verify::cache::{Cache, cache_unavailable_warning};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -59,83 +56,28 @@ impl ScenarioArgs {
     /// plan every route; diagnostics go to stderr, and a failure is the exit code.
     pub fn routes(&self) -> Result<(Hir, Routes), i32> {
         let color = self.color.enabled();
-        let text = match read_source(&self.file) {
-            Ok(t) => t,
-            Err(msg) => {
-                eprintln!("islc: error[E0701]: {msg}");
-                return Err(EXIT_USAGE);
-            }
-        };
-        if let Some(f) = self.grid_scale
-            && !(f.is_finite() && f > 0.0 && f <= MAX_GRID_SCALE)
-        {
-            eprintln!("islc: error: invalid --grid-scale {f}: give a factor in (0, {MAX_GRID_SCALE}]");
-            return Err(EXIT_USAGE);
-        }
-        let over = match (&self.grid, self.grid_scale) {
-            (Some(g), _) => match GridOverride::parse_counts(g) {
-                Ok(o) => Some(o),
-                Err(msg) => {
-                    eprintln!("islc: error: invalid --grid: {msg}");
-                    return Err(EXIT_USAGE);
-                }
-            },
-            (None, Some(f)) => Some(GridOverride::Scale(f)),
-            (None, None) => None,
-        };
-        let mut map = SourceMap::new();
-        let id = map.add(self.file.display().to_string(), text, false);
-        let (hir, diags) = check_source(&mut map, id, &FsLoader);
-        let diags = diags.sorted();
+        let grid = crate::driver::grid_override(self.grid.as_deref(), self.grid_scale).map_err(|msg| {
+            eprintln!("islc: error: {msg}");
+            EXIT_USAGE
+        })?;
+        let opts = crate::driver::LoadOptions { grid, max_memory: self.max_memory };
+        let scenario =
+            crate::driver::load(&self.file, &opts).map_err(|e| super::print_load_error(&e, color))?;
+        let Scenario { map, hir, warnings, .. } = scenario;
         let print = |ds: &[Diagnostic]| {
             if !ds.is_empty() {
                 eprint!("{}", render::human(&map, ds, color));
             }
         };
-        let Some(mut hir) = hir else {
-            print(&diags);
-            return Err(EXIT_ERRORS);
-        };
-        match &over {
-            None => print(&diags),
-            Some(o) => {
-                // The grid lints are for the grid that is solved: the file's grid's go (as verify).
-                let head = |s| crate::check::lints::decl_head(&map, s);
-                let file_grid = crate::check::lints::grid_lints(&hir, &head);
-                match o.apply(&mut hir) {
-                    Ok(true) => {
-                        let mut ds: Vec<Diagnostic> =
-                            diags.iter().filter(|d| !file_grid.contains(d)).cloned().collect();
-                        ds.extend(crate::check::lints::grid_lints(&hir, &head));
-                        print(&ds);
-                    }
-                    Ok(false) => print(&diags),
-                    Err(msg) => {
-                        print(&diags);
-                        eprintln!("islc: error: invalid --grid: {msg}");
-                        return Err(EXIT_USAGE);
-                    }
-                }
+        print(&warnings);
+        let cache = match CacheChoice::from_flags(self.no_cache, self.cache.as_deref()).open() {
+            Ok((cache, warning)) => {
+                print(warning.as_slice());
+                cache
             }
-        }
-        if let Err(e) = crate::verify::check_memory(&hir, self.max_memory) {
-            print(&[e.into_diagnostic()]);
-            return Err(EXIT_ERRORS);
-        }
-        let cache = if self.no_cache {
-            None
-        } else {
-            let dir = self.cache.clone().unwrap_or_else(Cache::default_dir);
-            match Cache::open(&dir) {
-                Ok(c) => Some(c),
-                Err(e) if self.cache.is_some() => {
-                    print(&[e.into_diagnostic()]);
-                    return Err(EXIT_ERRORS);
-                }
-                Err(e) => {
-                    print(&[cache_unavailable_warning(&e)]);
-                    None
-                }
+            Err(d) => {
+                print(&[*d]);
+                return Err(EXIT_ERRORS);
             }
         };
         match Routes::new(&hir, self.accuracy.into(), cache) {

@@ -21,7 +21,7 @@ use crate::control::results::{VehicleResults, load_vehicle, manifest_grid};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::hj::Grid;
 use crate::model::GridSpec;
-use crate::results_guard::read_manifest;
+use crate::results::guard::read_manifest;
 use crate::sim::joint::{
     Controller, JointSettings, JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario,
     summarize,
@@ -31,7 +31,7 @@ use crate::sim::{
     Between, Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate,
 };
 use crate::source::SourceMap;
-use crate::verify::output::TubeKind;
+use crate::results::TubeKind;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -306,7 +306,7 @@ fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
     // A vehicle that is not admitted never enters the scene (the manager refuses it, lower
     // vehicles are verified without it): the joint simulation leaves it out. Results without a
     // report keep every vehicle.
-    let admitted: Vec<String> = match crate::results_guard::read_report(dir).ok() {
+    let admitted: Vec<String> = match crate::results::guard::read_report(dir).ok() {
         Some(r) => manifest
             .vehicles
             .iter()
@@ -394,8 +394,8 @@ fn load_joint(dir: &Path) -> Result<(Vec<JointVehicle>, f64), Box<Diagnostic>> {
 }
 
 /// Per vehicle (in `names`' order): the margins its report gives.
-fn read_report_margins(dir: &Path, names: &[String]) -> Vec<Option<crate::verify::output::Margins>> {
-    let report = crate::results_guard::read_report(dir).ok();
+fn read_report_margins(dir: &Path, names: &[String]) -> Vec<Option<crate::results::Margins>> {
+    let report = crate::results::guard::read_report(dir).ok();
     names
         .iter()
         .map(|n| {

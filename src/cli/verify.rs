@@ -8,16 +8,14 @@
 
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
 use crate::check::hir::Hir;
-use crate::check::{FsLoader, check_source};
 use crate::cli::grid::GridOverride;
+use crate::driver::{CacheChoice, LoadError, LoadOptions};
 use crate::diagnostic::Code;
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
 use crate::hj::Accuracy;
-use crate::source::SourceMap;
-use crate::source::read_source;
-use crate::verify::cache::{Cache, cache_unavailable_warning};
-use crate::verify::output::{RefineReport, RefineVehicle, percent};
-use crate::verify::output::{human_bytes, human_summary};
+use crate::verify::cache::Cache;
+use crate::results::{RefineReport, RefineVehicle, percent};
+use crate::results::{human_bytes, human_summary};
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::{RunOptions, VerifyError, verify};
 use std::path::{Path, PathBuf};
@@ -40,8 +38,7 @@ pub fn max_threads() -> usize {
     (cores * 4).max(64)
 }
 
-/// Largest `--grid-scale` factor (a scale of 100 already multiplies a 3-D grid by a million).
-pub const MAX_GRID_SCALE: f64 = 100.0;
+pub use crate::driver::MAX_GRID_SCALE;
 
 /// clap's value (for help and completions) to the accuracy, through its one reader.
 impl From<AccuracyArg> for Accuracy {
@@ -110,7 +107,7 @@ pub struct VerifyArgs {
 /// in the results directory would look current: rename them to `*.stale`. Returns the files
 /// renamed.
 pub fn mark_stale(dir: &Path) -> Vec<PathBuf> {
-    use crate::verify::output::{MANIFEST_FILE, REPORT_FILE};
+    use crate::results::{MANIFEST_FILE, REPORT_FILE};
     let mut renamed = Vec::new();
     for f in [REPORT_FILE, MANIFEST_FILE] {
         let p = dir.join(f);
@@ -163,35 +160,18 @@ fn default_out(file: &Path) -> PathBuf {
 pub fn run(a: &VerifyArgs) -> i32 {
     let started = Instant::now();
     let color = a.color.enabled();
-    let text = match read_source(&a.file) {
-        Ok(t) => t,
-        Err(msg) => {
-            eprintln!("islc: error[E0701]: {msg}");
-            return EXIT_USAGE;
-        }
-    };
     if let Some(n) = a.threads
         && !(1..=max_threads()).contains(&n)
     {
         eprintln!("islc: error: invalid --threads {n}: give 1 to {} worker threads", max_threads());
         return EXIT_USAGE;
     }
-    if let Some(f) = a.grid_scale
-        && !(f.is_finite() && f > 0.0 && f <= MAX_GRID_SCALE)
-    {
-        eprintln!("islc: error: invalid --grid-scale {f}: give a factor in (0, {MAX_GRID_SCALE}]");
-        return EXIT_USAGE;
-    }
-    let over = match (&a.grid, a.grid_scale) {
-        (Some(g), _) => match GridOverride::parse_counts(g) {
-            Ok(o) => Some(o),
-            Err(msg) => {
-                eprintln!("islc: error: invalid --grid: {msg}");
-                return EXIT_USAGE;
-            }
-        },
-        (None, Some(f)) => Some(GridOverride::Scale(f)),
-        (None, None) => None,
+    let grid = match crate::driver::grid_override(a.grid.as_deref(), a.grid_scale) {
+        Ok(g) => g,
+        Err(msg) => {
+            eprintln!("islc: error: {msg}");
+            return EXIT_USAGE;
+        }
     };
     let out_dir = a.out.clone().unwrap_or_else(|| default_out(&a.file));
     let stale = |code: i32| {
@@ -200,68 +180,29 @@ pub fn run(a: &VerifyArgs) -> i32 {
         }
         code
     };
-    let mut map = SourceMap::new();
-    let id = map.add(a.file.display().to_string(), text, false);
-    let (hir, diags) = check_source(&mut map, id, &FsLoader);
-    let diags = diags.sorted();
+    let scenario = match crate::driver::load(&a.file, &LoadOptions { grid, max_memory: a.max_memory }) {
+        Ok(s) => s,
+        Err(e) => {
+            let code = super::print_load_error(&e, color);
+            return if matches!(e, LoadError::Read(_)) { code } else { stale(code) };
+        }
+    };
+    let (map, hir) = (&scenario.map, &scenario.hir);
     let print = |ds: &[Diagnostic]| {
         if !ds.is_empty() {
-            eprint!("{}", render::human(&map, ds, color));
+            eprint!("{}", render::human(map, ds, color));
         }
     };
-    let Some(mut hir) = hir else {
-        print(&diags);
-        return stale(EXIT_ERRORS);
-    };
-    let mut overridden = false;
-    if let Some(o) = &over {
-        let head = |s| crate::check::lints::decl_head(&map, s);
-        let file_grid = crate::check::lints::grid_lints(&hir, &head);
-        match o.apply(&mut hir) {
-            Ok(c) => {
-                overridden = c;
-                // The grid lints are for the grid that is solved: the file's grid's go.
-                if c {
-                    let mut ds: Vec<Diagnostic> =
-                        diags.iter().filter(|d| !file_grid.contains(d)).cloned().collect();
-                    ds.extend(crate::check::lints::grid_lints(&hir, &head));
-                    print(&ds);
-                } else {
-                    print(&diags);
-                }
-            }
-            Err(msg) => {
-                print(&diags);
-                eprintln!("islc: error: invalid --grid: {msg}");
-                return stale(EXIT_USAGE);
-            }
-        }
-    } else {
-        print(&diags);
-    }
-    // Before the cache is opened or anything is allocated: a run that cannot fit is refused.
-    if let Err(e) = crate::verify::check_memory(&hir, a.max_memory) {
-        print(&[e.into_diagnostic()]);
-        return stale(EXIT_ERRORS);
-    }
+    print(&scenario.warnings);
     remove_stale_temporaries(&out_dir);
-    let cache = if a.no_cache {
-        None
-    } else if let Some(dir) = &a.cache {
-        match Cache::open(dir) {
-            Ok(c) => Some(c),
-            Err(e) => {
-                print(&[e.into_diagnostic()]);
-                return EXIT_ERRORS;
-            }
+    let cache = match CacheChoice::from_flags(a.no_cache, a.cache.as_deref()).open() {
+        Ok((cache, warning)) => {
+            print(warning.as_slice());
+            cache
         }
-    } else {
-        match Cache::open(Cache::default_dir()) {
-            Ok(c) => Some(c),
-            Err(e) => {
-                print(&[cache_unavailable_warning(&e)]);
-                None
-            }
+        Err(d) => {
+            print(&[*d]);
+            return EXIT_ERRORS;
         }
     };
     let opts = RunOptions {
@@ -269,22 +210,19 @@ pub fn run(a: &VerifyArgs) -> i32 {
         cache,
         out: Some(out_dir.clone()),
         input: a.file.display().to_string(),
-        grid_overridden: overridden,
+        grid_overridden: scenario.grid_overridden,
     };
     let cache_bytes = |c: &Option<Cache>| {
         c.as_ref().and_then(|c| Cache::list(c.dir()).ok()).map(|es| es.iter().map(|e| e.bytes).sum::<u64>())
     };
     let cache_before = cache_bytes(&opts.cache);
     let progress = Progress::new(ProgressMode::auto(a.quiet));
-    let result = match a.threads {
-        Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
-            Ok(pool) => pool.install(|| verify(&hir, &opts, &progress)),
-            Err(e) => {
-                eprintln!("islc: error: cannot start {n} threads: {e}");
-                return EXIT_USAGE;
-            }
-        },
-        None => verify(&hir, &opts, &progress),
+    let result = match crate::driver::with_threads(a.threads, || verify(hir, &opts, &progress)) {
+        Ok(r) => r,
+        Err(msg) => {
+            eprintln!("islc: error: {msg}");
+            return EXIT_USAGE;
+        }
     };
     let mut outcome = match result {
         Ok(o) => o,
@@ -300,19 +238,12 @@ pub fn run(a: &VerifyArgs) -> i32 {
     // Middle-end warnings carry spans; runtime warnings (W05xx) have none.
     print(&outcome.warnings);
     if a.refine {
-        let run = |hir: &Hir, opts: &RunOptions| match a.threads {
-            Some(n) => rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map_err(|e| VerifyError::Unsupported {
-                    vehicle: "-".into(),
-                    what: e.to_string(),
-                    span: None,
-                })
-                .and_then(|pool| pool.install(|| verify(hir, opts, &progress))),
-            None => verify(hir, opts, &progress),
+        let run = |hir: &Hir, opts: &RunOptions| {
+            crate::driver::with_threads(a.threads, || verify(hir, opts, &progress)).unwrap_or_else(|what| {
+                Err(VerifyError::Unsupported { vehicle: "-".into(), what, span: None })
+            })
         };
-        match refine(&hir, &opts, &outcome.report, a.max_memory, run) {
+        match refine(hir, &opts, &outcome.report, a.max_memory, run) {
             Ok((r, warnings)) => {
                 print(&warnings);
                 outcome.report.warnings.extend(warnings.iter().map(crate::verify::error::warning_line));
@@ -327,7 +258,7 @@ pub fn run(a: &VerifyArgs) -> i32 {
     outcome.report.total_seconds = started.elapsed().as_secs_f64();
     if let Some(dir) = &opts.out {
         // Rewrite the report with the total including parsing and checking.
-        let path = dir.join(crate::verify::output::REPORT_FILE);
+        let path = dir.join(crate::results::REPORT_FILE);
         if let Err(e) = std::fs::write(&path, outcome.report.to_json()) {
             eprintln!("islc: error: cannot write `{}`: {e}", path.display());
             return EXIT_ERRORS;
@@ -362,7 +293,7 @@ pub fn run(a: &VerifyArgs) -> i32 {
 fn refine(
     hir: &Hir,
     opts: &RunOptions,
-    coarse: &crate::verify::output::Report,
+    coarse: &crate::results::Report,
     max_memory: Option<u64>,
     run: impl Fn(&Hir, &RunOptions) -> Result<crate::verify::Outcome, VerifyError>,
 ) -> Result<(RefineReport, Vec<Diagnostic>), Box<Diagnostic>> {
@@ -399,7 +330,7 @@ fn refine(
     for (c, f) in coarse.vehicles.iter().zip(&outcome.report.vehicles) {
         let stable = RefineVehicle::agrees(c, f);
         if !stable {
-            let verdict = |v: &crate::verify::output::VehicleReport| {
+            let verdict = |v: &crate::results::VehicleReport| {
                 format!(
                     "{} ({})",
                     if v.feasible { "feasible" } else { "infeasible" },

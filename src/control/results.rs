@@ -12,9 +12,9 @@ use crate::check::{FsLoader, check_source};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
 use crate::hj::Grid;
 use crate::model::{GridSpec, Model};
-use crate::results_guard::{read_manifest, read_report};
+use crate::results::guard::{read_manifest, read_report};
 use crate::source::SourceMap;
-use crate::verify::output::{Manifest, Report, TubeKind};
+use crate::results::{Manifest, Report, TubeKind};
 use std::path::Path;
 
 /// What a query or a simulation of one vehicle needs.

@@ -103,7 +103,11 @@ impl Analysis {
         let root = map.add(name, text, false);
         // One parse of each source, shared by the checker, the index and the load sites (each
         // parsed every source again: three parses where `islc check` makes one).
-        let (hir, diags, files) = check_source_parsed(&mut map, root, loader);
+        let (hir, mut diags, files) = check_source_parsed(&mut map, root, loader);
+        // What `islc check` adds: the middle end's lints (E03xx, W03xx).
+        if let Some(h) = &hir {
+            diags.extend(crate::driver::lints(h));
+        }
         let diagnostics = diags.sorted();
         let mut defs = Vec::new();
         let mut uses = Vec::new();

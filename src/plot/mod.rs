@@ -1,6 +1,6 @@
 //! `islc plot DIR`: PNG figures of a results directory, in the manner of the paper's Figure 2.
 //!
-//! Input: a directory written by [`crate::verify::output::ResultsWriter`] (`manifest.json`,
+//! Input: a directory written by [`crate::results::ResultsWriter`] (`manifest.json`,
 //! optional `report.json`, `.npy` tubes). Output, in `--out` (default `DIR/plots`):
 //!
 //! - `<vehicle>.png` for each vehicle: a 2 × 3 grid of x–y panels at six sample times spread
@@ -30,7 +30,7 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
-use crate::verify::output::{
+use crate::results::{
     self, BoxKind, Manifest, OutputError, RegionKind, Report, TubeEntry, TubeKind, VehicleReport,
 };
 use raster::{Field, NodeAxis, Raster};
@@ -112,9 +112,9 @@ fn register_font() -> Result<(), PlotError> {
 pub fn plot_dir(dir: &Path, out: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> {
     register_font()?;
     // Untrusted input: names, files and .npy headers are checked before anything is read.
-    let manifest = crate::results_guard::read_manifest(dir)?;
+    let manifest = crate::results::guard::read_manifest(dir)?;
     // The report only adds verdicts to titles; plots of a directory without one still work.
-    let report = crate::results_guard::read_report(dir).ok();
+    let report = crate::results::guard::read_report(dir).ok();
     if manifest.times.is_empty() || manifest.vehicles.is_empty() {
         return Err(PlotError::Empty);
     }

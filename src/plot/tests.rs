@@ -3,8 +3,8 @@
 //! Set `ISLC_PLOT_TEST_OUT=DIR` to keep the figures for looking at them.
 
 use super::*;
-use crate::verify::output::tests::sample_report;
-use crate::verify::output::{AxisInfo, ResultsWriter, project_tube_xy};
+use crate::results::tests::sample_report;
+use crate::results::{AxisInfo, ResultsWriter, project_tube_xy};
 use ndarray::{Array, Array2, IxDyn};
 use std::collections::BTreeSet;
 
@@ -279,7 +279,7 @@ fn trajectory_overlays_and_joint_frames_are_drawn() {
 #[test]
 fn frame_samples_span_the_scenario() {
     let tr =
-        |a: f64, b: f64| crate::verify::output::Track { t: vec![a, b], xy: vec![[0.0, 0.0], [1.0, 1.0]] };
+        |a: f64, b: f64| crate::results::Track { t: vec![a, b], xy: vec![[0.0, 0.0], [1.0, 1.0]] };
     let scene = traj::JointScene {
         index: 0,
         passed: true,

@@ -30,8 +30,8 @@ use super::{
     Area, BACKGROUND, Chart, FONT, Layer, PlotError, ROAD_FILL, ROAD_LINE, Scene, Swatch, draw_legend,
     draw_panel, draw_title, render_err, rgb,
 };
-use crate::verify::output::Track;
-use crate::verify::output::{Manifest, OutputError};
+use crate::results::Track;
+use crate::results::{Manifest, OutputError};
 
 /// Satisfied trajectories drawn per vehicle figure, at most.
 pub const MAX_OVERLAID: usize = 40;
@@ -103,7 +103,7 @@ fn malformed(path: &Path, reason: String) -> PlotError {
 
 fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>, PlotError> {
     // A FIFO or a link in place of a trajectory file is refused, never read.
-    if crate::results_guard::regular_file(path, crate::results_guard::MAX_JSON_BYTES)
+    if crate::results::guard::regular_file(path, crate::results::guard::MAX_JSON_BYTES)
         .map_err(PlotError::Results)?
         .is_none()
     {

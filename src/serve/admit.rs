@@ -9,7 +9,8 @@
 //! The plan is lowered and optimized by the default pipeline, so `R`'s offline tube is the
 //! very node (and cache key) a batch run computes.
 //!
-//! **Running it** ([`crate::verify::run::execute_serve`]): `P`'s tube and corridor steps are not
+//! **Running it** ([`crate::verify::run::execute_with`], with [`ServeHooks`], this module's
+//! [`crate::verify::hooks::RunHooks`]): `P`'s tube and corridor steps are not
 //! run (only set steps, which `R` may share); `P` counts as admitted, and the danger step that
 //! reads `P`'s corridor is built from the reservations instead: each reservation's x–y corridor
 //! cells, shifted into the newcomer's frame ([`super::engine::shift_cells`]), through the same
@@ -27,15 +28,55 @@ use crate::diagnostic::{Code, Diagnostic};
 use crate::hj::{Accuracy, Dynamics, Grid};
 use crate::opt::plan::{Op, Plan};
 use crate::verify::cache::{Cache, CacheLookup};
-use crate::verify::output::Reason;
+use crate::results::Reason;
 use crate::verify::progress::{Progress, ProgressMode};
-use crate::verify::run::{RunOptions, execute_serve};
-use crate::verify::serve::{ExternalCorridor, ServeHooks, ServeResult};
+use crate::verify::hooks::{ExternalCorridor, HandedBack, RunHooks};
+use crate::verify::run::{RunOptions, execute_with};
 use crate::verify::{VerifyError, danger};
 use ndarray::{Array3, ArrayD};
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
+
+/// How a route's plan is run against the active reservations: [`PLACEHOLDER`] stands for them.
+struct ServeHooks {
+    /// What the danger step reads in place of the placeholder's corridor, one per reservation.
+    reservations: Vec<ExternalCorridor>,
+    /// Offline tubes kept in memory by cache key, shared by every run of the manager.
+    offline: Offline,
+    keep_tubes: bool,
+    explain: bool,
+    /// Out: what the route's run produced.
+    result: Mutex<Option<HandedBack>>,
+}
+
+impl RunHooks for ServeHooks {
+    fn placeholder(&self) -> VehicleId {
+        PLACEHOLDER
+    }
+    fn external(&self) -> &[ExternalCorridor] {
+        &self.reservations
+    }
+    fn kept_offline(&self, key: &str) -> Option<Arc<ArrayD<f32>>> {
+        self.offline.lock().ok()?.get(key).cloned()
+    }
+    fn keep_offline(&self, key: &str, tube: &Arc<ArrayD<f32>>) {
+        if let Ok(mut m) = self.offline.lock() {
+            m.insert(key.to_string(), tube.clone());
+        }
+    }
+    fn keep_tubes(&self) -> bool {
+        self.keep_tubes
+    }
+    fn explain(&self) -> bool {
+        self.explain
+    }
+    fn hand_back(&self, result: HandedBack) {
+        if let Ok(mut r) = self.result.lock() {
+            *r = Some(result);
+        }
+    }
+}
 
 /// The placeholder vehicle's id in every route's scenario (the route itself is 0).
 const PLACEHOLDER: VehicleId = VehicleId(1);
@@ -97,7 +138,7 @@ type FastChoice = (Decision, Option<[f64; 2]>);
 /// What one admission computed, with the tubes when asked for (the traffic replay).
 pub struct Admitted {
     pub decision: Decision,
-    pub tubes: Option<ServeResult>,
+    pub tubes: Option<HandedBack>,
 }
 
 fn describe(w: &Window) -> String {
@@ -358,7 +399,6 @@ impl Routes {
             })
             .collect();
         let hooks = ServeHooks {
-            placeholder: PLACEHOLDER,
             reservations,
             offline: self.offline.clone(),
             keep_tubes,
@@ -373,7 +413,7 @@ impl Routes {
             grid_overridden: false,
         };
         self.solves += 1;
-        let outcome = execute_serve(plan, &opts, &Progress::new(ProgressMode::Quiet), &hooks)?;
+        let outcome = execute_with(plan, &opts, &Progress::new(ProgressMode::Quiet), &hooks)?;
         let report =
             outcome.report.vehicles.iter().find(|v| v.name == self.infos[r].name).ok_or_else(|| {
                 VerifyError::Unsupported {
@@ -723,7 +763,7 @@ impl Routes {
             let d = danger::danger_xy(&shifted, spacing, m.total, self.big).map_err(|source| {
                 VerifyError::Solve {
                     vehicle: self.infos[r].name.clone(),
-                    pass: crate::verify::output::PassKind::Online,
+                    pass: crate::results::PassKind::Online,
                     source,
                     labels: vec![],
                 }

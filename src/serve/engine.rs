@@ -14,7 +14,7 @@
 //! the reservation's samples `⌊d⌋ + j` and `⌊d⌋ + j + 1`, and [`shift_cells`] marks both (see
 //! there for why that keeps a batch verdict's guarantee).
 
-use crate::verify::output::Reason;
+use crate::results::Reason;
 use ndarray::{Array3, Axis, Zip};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};

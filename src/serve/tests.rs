@@ -4,7 +4,7 @@
 use super::db::{Db, DbError};
 use super::engine::*;
 use super::http::{BODY_LIMIT, Server};
-use crate::verify::output::{Reason, ReasonKind};
+use crate::results::{Reason, ReasonKind};
 use ndarray::Array3;
 use serde_json::{Value, json};
 use std::sync::Arc;

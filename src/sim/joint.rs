@@ -65,12 +65,12 @@ pub struct JointVehicle {
     /// them); `None` when no vehicle is below it.
     pub slack: Option<f64>,
     /// Its margins to the vehicles above it (`report.json`), when it has any.
-    pub margins: Option<crate::verify::output::Margins>,
+    pub margins: Option<crate::results::Margins>,
 }
 
 /// The slack a vehicle's lower vehicles keep for it: the least `grid + sampling + numerics`
 /// of their margins (`None` when none has margins).
-pub fn slack_below(lower: &[Option<crate::verify::output::Margins>]) -> Option<f64> {
+pub fn slack_below(lower: &[Option<crate::results::Margins>]) -> Option<f64> {
     lower.iter().flatten().map(|m| m.grid + m.sampling + m.numerics).reduce(f64::min)
 }
 
@@ -141,7 +141,7 @@ pub struct Scenario {
     pub pairs: Vec<PairResult>,
 }
 
-pub use crate::verify::output::Track;
+pub use crate::results::Track;
 
 impl Track {
     pub fn of(tr: &Trajectory, position: [usize; 2]) -> Track {
@@ -795,7 +795,7 @@ mod tests {
         let marks = crate::sim::adversarial::Marks::from_xy(&cells, &h.corridor, h.position);
         let mut l = vehicle("L");
         l.footprint = 0.05;
-        l.margins = Some(crate::verify::output::Margins {
+        l.margins = Some(crate::results::Margins {
             clearance: 0.1,
             footprints: 0.1,
             grid: 0.07,

@@ -462,12 +462,12 @@ mod tests {
         let b = Array::from_shape_fn(IxDyn(&[3, 5, 4, 3]), |ix| wave(ix, 2.0) - 0.5);
         let periodic = [false, false, true];
         let position = [0, 2];
-        let whole = crate::verify::output::project_tube_xy(
+        let whole = crate::results::project_tube_xy(
             &corridor_cells(&[&f, &b], &periodic, 7.0).view(),
             position,
         );
         let per = corridor_cells_projected(&[f.view(), b.view()], &periodic, 7.0, |s| {
-            crate::verify::output::project_tube_xy(&s.insert_axis(Axis(0)), position)
+            crate::results::project_tube_xy(&s.insert_axis(Axis(0)), position)
         });
         assert_eq!(per.len(), 3);
         for (k, p) in per.iter().enumerate() {

@@ -6,7 +6,7 @@ use super::error::{VerifyError, no_arrival_warning};
 use super::exec::{Exec, SolveSpec, VehicleState, embed, empty_tube, end_reads, operands};
 use super::field::{Field, held_index};
 use super::keys::cells_key;
-use super::output::{self, PassKind};
+use crate::results::{self, PassKind};
 use super::window::{self, SampleRange};
 use crate::opt::plan::{Op, Phase, Plan, VehiclePlan};
 use crate::tlt::ir::{NodeId, TubeWindow};

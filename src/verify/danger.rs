@@ -30,7 +30,7 @@
 //! function, interpolated, is its true one), a lower vehicle inside its satisfaction set is at
 //! least `clearance + footprints` away from every admitted higher vehicle at every time.
 
-use super::output::Margins;
+use crate::results::Margins;
 use crate::hj::{self, SolveError};
 use ndarray::{Array3, Axis, Zip};
 

@@ -3,7 +3,7 @@
 use super::error::VerifyError;
 use super::exec::{Exec, VehicleState};
 use super::field::Field;
-use super::output::{self, BoxKind, RegionKind, ResultsWriter, TubeKind};
+use crate::results::{self, BoxKind, RegionKind, ResultsWriter, TubeKind};
 use crate::opt::plan::{Op, VehiclePlan};
 use ndarray::Array2;
 

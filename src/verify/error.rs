@@ -1,7 +1,7 @@
 //! The errors and run-level warnings of `islc verify`.
 
 use super::cache::CacheError;
-use super::output::{OutputError, PassKind};
+use crate::results::{OutputError, PassKind};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
 use crate::hj::{DynTerm, SolveError};
 use crate::model::{Expr, Model};

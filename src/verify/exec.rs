@@ -5,10 +5,9 @@ use super::cache::{CacheLookup, corrupt_entry_warning};
 use super::error::VerifyError;
 use super::field::Field;
 use super::keys::cache_key;
-use super::online::HigherCorridor;
-use super::output::{self, PassKind, PassReport};
+use crate::results::{self, PassKind, PassReport};
 use super::progress::Progress;
-use super::run::RunOptions;
+use super::options::RunOptions;
 use super::window::SampleRange;
 use crate::check::hir::ModelId;
 use crate::diagnostic::Diagnostic;
@@ -72,9 +71,25 @@ pub(super) struct VehicleState {
     /// Each admitted higher vehicle's danger set, `[n_times, n_x, n_y]`, by name.
     pub(super) danger_parts: Vec<(String, Arc<Array3<f32>>)>,
     /// The online pass's offline tube and target, when one ran.
-    pub(super) online: Option<super::online::OnlineInputs>,
+    pub(super) online: Option<OnlineInputs>,
     /// Higher vehicles whose corridors were left out (not admitted).
     pub(super) verified_without: Vec<String>,
+}
+
+/// A higher-priority corridor a danger step reads.
+pub(super) struct HigherCorridor {
+    pub(super) node: NodeId,
+    pub(super) vehicle: crate::check::hir::VehicleId,
+    pub(super) name: String,
+    pub(super) footprint: f64,
+}
+
+/// What an online pass reads besides its constraint, kept so that a verdict can re-run it with
+/// less danger (to find the vehicles that block).
+#[derive(Clone, Copy)]
+pub(super) struct OnlineInputs {
+    pub(super) offline: NodeId,
+    pub(super) target: NodeId,
 }
 
 pub(super) struct Exec<'a> {
@@ -100,8 +115,8 @@ pub(super) struct Exec<'a> {
     pub(super) vehicle_models: BTreeMap<crate::check::hir::VehicleId, ModelId>,
     /// Per corridor node: its x–y cells `[n_times, n_x, n_y]` (see [`super::cells`]).
     pub(super) cells_xy: BTreeMap<NodeId, Arc<Array3<f32>>>,
-    /// `islc serve`'s changes to the run ([`super::serve`]).
-    pub(super) hooks: Option<&'a super::serve::ServeHooks>,
+    /// A caller's changes to the run ([`super::hooks`]; the manager's routes).
+    pub(super) hooks: Option<&'a dyn super::hooks::RunHooks>,
     /// Cache keys of the online segments, by online node (empty without a cache or in serve).
     pub(super) online_keys: BTreeMap<NodeId, String>,
     /// Every step of the plan by node: a vehicle reads nodes that an earlier vehicle's steps

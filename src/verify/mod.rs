@@ -13,8 +13,8 @@
 //! - `verdict`: a vehicle's verdict, its reason and its report; `emit`: its files.
 //! - [`keys`]: cache keys; [`cache`]: the tube cache (checksums, corrupt entries reported,
 //!   never trusted); [`error`]: [`VerifyError`] and run warnings.
-//! - [`output`]: the results directory (report, manifest, tubes as `.npy`, projections, the
-//!   terminal table); [`progress`]: per-pass progress; [`field`]: node values; [`window`]:
+//! - the results directory (report, manifest, tubes as `.npy`, projections, the terminal
+//!   table) is [`crate::results`]'s, which this module writes through; [`progress`]: per-pass progress; [`field`]: node values; [`window`]:
 //!   departure and arrival windows.
 //!
 //! Exit codes are defined once, in [`crate::exit`], and recorded in every report.
@@ -26,15 +26,17 @@ pub mod danger;
 mod emit;
 pub mod error;
 mod exec;
+mod external;
 pub mod field;
+pub mod hooks;
 pub mod keys;
 mod online;
-pub mod output;
+mod options;
 pub mod progress;
 pub mod run;
-pub mod serve;
 mod verdict;
 pub mod window;
 
 pub use error::VerifyError;
-pub use run::{Outcome, RunOptions, check_memory, execute, verify};
+pub use options::RunOptions;
+pub use run::{Outcome, check_memory, execute, verify};

@@ -2,21 +2,13 @@
 
 use super::cache::CacheLookup;
 use super::error::VerifyError;
-use super::exec::{Exec, SolveSpec, VehicleState};
+use super::exec::{Exec, HigherCorridor, OnlineInputs, SolveSpec, VehicleState};
 use super::field::Field;
-use super::output::{self, PassKind, PassReport};
+use crate::results::{self, PassKind, PassReport};
 use crate::opt::plan::VehiclePlan;
 use crate::tlt::ir::NodeId;
 use ndarray::{Array3, ArrayD, Axis};
 use std::sync::Arc;
-
-/// A higher-priority corridor a danger step reads.
-pub(super) struct HigherCorridor {
-    pub(super) node: NodeId,
-    pub(super) vehicle: crate::check::hir::VehicleId,
-    pub(super) name: String,
-    pub(super) footprint: f64,
-}
 
 impl Exec<'_> {
     /// The danger set from the admitted higher-priority corridors (see [`super::danger`]):
@@ -250,14 +242,6 @@ pub(super) struct OnlinePass {
     pub(super) t_a: usize,
     pub(super) t_b: usize,
     pub(super) seconds: f64,
-}
-
-/// What an online pass reads besides its constraint, kept so that a verdict can re-run it with
-/// less danger (to find the vehicles that block).
-#[derive(Clone, Copy)]
-pub(super) struct OnlineInputs {
-    pub(super) offline: NodeId,
-    pub(super) target: NodeId,
 }
 
 #[cfg(test)]

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use super::output::PassKind;
+use crate::results::PassKind;
 
 /// Anything the runtime can report finished output samples to.
 pub trait SampleProgress {

@@ -48,16 +48,16 @@
 //! danger sets read is kept as its x–y projection. On the reference grid (2.29 M nodes, one
 //! 51-sample f32 tube = 468 MB) at most about five tubes are alive at once.
 
-use super::cache::Cache;
 use super::corridor::corridor_replaceable;
 use super::error::{VerifyError, warning_line};
 use super::exec::{Exec, ModelCtx, VehicleState, end_reads, operands};
 use super::keys::{corridor_cache_key, scheme_id, scheme_name};
-use super::output::{
+use crate::results::{
     AxisInfo, CacheInfo, Manifest, PassKind, RegionKind, Report, ResultsWriter, RunInfo, SchemeInfo, TimeInfo,
 };
 use super::progress::Progress;
-use super::serve::ServeHooks;
+pub use super::options::RunOptions;
+use super::hooks::RunHooks;
 use crate::check::hir::Hir;
 use crate::diagnostic::{Diagnostic, Severity};
 use crate::hj::{self, Accuracy, Dynamics, Grid, SolverSettings};
@@ -66,20 +66,6 @@ use ndarray::Array2;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// How to run.
-#[derive(Debug)]
-pub struct RunOptions {
-    pub accuracy: Accuracy,
-    /// `None`: `--no-cache` (or the cache is unavailable).
-    pub cache: Option<Cache>,
-    /// The results directory; `None` writes no files.
-    pub out: Option<PathBuf>,
-    /// The input file as given (recorded in the report).
-    pub input: String,
-    /// Whether `--grid` / `--grid-scale` changed the file's grid.
-    pub grid_overridden: bool,
-}
 
 /// A finished run.
 #[derive(Debug)]
@@ -115,12 +101,12 @@ pub fn execute(plan: &Plan, opts: &RunOptions, progress: &Progress) -> Result<Ou
     run_plan(plan, opts, progress, None)
 }
 
-/// Execute a route's plan for `islc serve` ([`super::serve`]).
-pub fn execute_serve(
+/// Execute `plan` with corridors held outside it ([`super::hooks`]; the manager's routes).
+pub fn execute_with(
     plan: &Plan,
     opts: &RunOptions,
     progress: &Progress,
-    hooks: &ServeHooks,
+    hooks: &dyn RunHooks,
 ) -> Result<Outcome, VerifyError> {
     run_plan(plan, opts, progress, Some(hooks))
 }
@@ -129,7 +115,7 @@ fn run_plan(
     plan: &Plan,
     opts: &RunOptions,
     progress: &Progress,
-    hooks: Option<&ServeHooks>,
+    hooks: Option<&dyn RunHooks>,
 ) -> Result<Outcome, VerifyError> {
     let started = Instant::now();
     let settings = SolverSettings::with_accuracy(opts.accuracy);
@@ -293,7 +279,7 @@ fn run_plan(
     let weights: Vec<usize> = plan
         .vehicles
         .iter()
-        .map(|v| if hooks.is_some_and(|h| h.placeholder == v.vehicle) { 0 } else { weight(v) })
+        .map(|v| if hooks.is_some_and(|h| h.placeholder() == v.vehicle) { 0 } else { weight(v) })
         .collect();
     let (total_weight, mut done_weight) = (weights.iter().sum::<usize>(), 0usize);
     let counted = weights.iter().filter(|&&w| w > 0).count();
@@ -301,11 +287,11 @@ fn run_plan(
     let mut g = 0usize;
     for (vi, v) in plan.vehicles.iter().enumerate() {
         let mut st = VehicleState::default();
-        if hooks.is_some_and(|h| h.placeholder == v.vehicle) {
+        if hooks.is_some_and(|h| h.placeholder() == v.vehicle) {
             // The reservations: their sets (the route may share them) and any other step the
             // route reads (`share` merges a route's offline tube with the placeholder's
             // backward tube when its rules fold away), never their corridor; admitted, no report.
-            let needed = super::serve::placeholder_steps_read(plan, v);
+            let needed = super::external::placeholder_steps_read(plan, v);
             for s in &v.steps {
                 if s.phase == Phase::Sets || needed.contains(&s.node) {
                     ex.step(v, s, g, &mut st).map_err(|e| e.at_step(plan, v, s))?;
@@ -318,7 +304,7 @@ fn run_plan(
             g += 1;
             continue;
         }
-        // A serve run's corridor depends on the reservations, which its plan hash cannot name.
+        // A run with hooks: its corridor depends on the external corridors, which its plan hash cannot name.
         let corridor_key = match (&opts.cache, replaceable[vi], node_hashes.get(&v.corridor)) {
             _ if hooks.is_some() => None,
             (Some(_), true, Some(h)) => {

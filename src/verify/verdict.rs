@@ -25,7 +25,7 @@
 use super::error::VerifyError;
 use super::exec::{Exec, VehicleState};
 use super::field::Field;
-use super::output::{PassKind, PassReport, Reason, ReasonKind, ResultsWriter, VehicleReport, XyRegion};
+use crate::results::{PassKind, PassReport, Reason, ReasonKind, ResultsWriter, VehicleReport, XyRegion};
 use super::window::{self, SampleRange};
 use crate::opt::plan::{Op, VehiclePlan};
 use crate::tlt::ir::{NodeId, TubeWindow};
@@ -369,7 +369,7 @@ impl Exec<'_> {
     ) -> Result<Reason, VerifyError> {
         let parts = st.danger_parts.clone();
         let mut blockers: Vec<usize> = Vec::new();
-        let explain = self.hooks.is_none_or(|h| h.explain);
+        let explain = self.hooks.is_none_or(|h| h.explain());
         if let (true, Some(inputs), Some(c)) = (explain, st.online, rules_node(v)) {
             let off = self.value(v, inputs.offline)?.to_tube(self.samples, shape);
             let target = self.value(v, inputs.target)?;
@@ -449,7 +449,7 @@ impl Exec<'_> {
         let position = self.position(v)?;
         let shape = &self.ctx(v.model).shape;
         let off = alone.to_tube(self.samples, shape);
-        let off_xy = super::output::project_tube_xy(&off.view(), position);
+        let off_xy = crate::results::project_tube_xy(&off.view(), position);
         let (nx, ny) = (off_xy.shape()[1], off_xy.shape()[2]);
         let mut hit = Array3::from_elem((self.samples, nx, ny), false);
         for d in dangers {

@@ -7,7 +7,7 @@
 use islc::check::{FsLoader, check_source};
 use islc::hj::Accuracy;
 use islc::source::SourceMap;
-use islc::verify::output::Report;
+use islc::results::Report;
 use islc::verify::progress::{Progress, ProgressMode};
 use islc::verify::{RunOptions, verify};
 

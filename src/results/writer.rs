@@ -350,7 +350,7 @@ pub(super) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, 
 }
 
 /// Reads `DIR/report.json`.
-pub fn read_report(dir: &Path) -> Result<Report, OutputError> {
+pub(super) fn read_report_unguarded(dir: &Path) -> Result<Report, OutputError> {
     let path = dir.join(REPORT_FILE);
     let r: Report = read_json(&path)?;
     if r.format_version != RESULTS_FORMAT_VERSION {
@@ -363,7 +363,7 @@ pub fn read_report(dir: &Path) -> Result<Report, OutputError> {
 }
 
 /// Reads and validates `DIR/manifest.json`.
-pub fn read_manifest(dir: &Path) -> Result<Manifest, OutputError> {
+pub(super) fn read_manifest_unguarded(dir: &Path) -> Result<Manifest, OutputError> {
     let path = dir.join(MANIFEST_FILE);
     let m: Manifest = read_json(&path)?;
     m.validate().map_err(|reason| OutputError::Malformed { path, reason })?;

@@ -1,5 +1,6 @@
-//! The results directory of `islc verify --out DIR`: what a run found, in files a user, numpy,
-//! `islc plot` and (later) `islc query` can read.
+//! The results directory of `islc verify --out DIR`, and its one owner: the types of the report
+//! and the manifest, the writer `verify` uses, and the reader ([`guard`]) through which `plot`,
+//! `query`, `simulate`, the manager's replay and the Python package read it, as untrusted input.
 //!
 //! ```text
 //! DIR/report.json      verdicts, entry fractions, t_a, t_b, pass times and cache hits, the run's
@@ -34,6 +35,7 @@ pub const RESULTS_FORMAT_VERSION: u32 = 1;
 pub const DTYPE: &str = "<f4";
 
 mod error;
+pub mod guard;
 mod human;
 mod manifest;
 mod project;
@@ -50,3 +52,5 @@ pub use project::*;
 pub use report::*;
 pub use track::Track;
 pub use writer::*;
+/// The readers: every reader of a results directory goes through the guard.
+pub use guard::{read_manifest, read_report};

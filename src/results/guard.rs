@@ -1,7 +1,7 @@
 //! Reading a results directory of `islc verify` as untrusted input.
 //!
 //! `islc plot`, `simulate` and `query` read directories anyone may have written. Before the
-//! readers of [`crate::verify::output`] touch anything, every name and file the manifest lists
+//! parsers of [`crate::results`] touch anything, every name and file the manifest lists
 //! is checked here:
 //! - vehicle names are plain identifiers (they become file names: `plots/<vehicle>.png`), so a
 //!   vehicle `../../x` can never make a figure land outside `--out`;
@@ -13,7 +13,7 @@
 //! - `manifest.json`, `report.json` and trajectory files are regular files of at most
 //!   [`MAX_JSON_BYTES`].
 
-use crate::verify::output::{self, Manifest, OutputError, Report};
+use super::{self as output, Manifest, OutputError, Report};
 use std::io::Read;
 use std::path::Path;
 
@@ -140,13 +140,13 @@ fn check_npy(dir: &Path, file: &str, shape: &[usize]) -> Result<(), OutputError>
     Ok(())
 }
 
-/// [`output::read_manifest`] with every name and file checked (see the module docs).
+/// The manifest ([`output::read_manifest_unguarded`]) with every name and file checked (see the module docs).
 pub fn read_manifest(dir: &Path) -> Result<Manifest, OutputError> {
     let path = dir.join(output::MANIFEST_FILE);
     if regular_file(&path, MAX_JSON_BYTES)?.is_none() {
         return Err(OutputError::Read { path, source: std::io::Error::from(std::io::ErrorKind::NotFound) });
     }
-    let m = output::read_manifest(dir)?;
+    let m = output::read_manifest_unguarded(dir)?;
     let bad_name = |what: &str, name: &str| {
         malformed(&path, format!("{what} `{}` is not a plain identifier", name.escape_debug()))
     };
@@ -169,13 +169,13 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest, OutputError> {
     Ok(m)
 }
 
-/// [`output::read_report`] from a regular, bounded file, with plain vehicle names.
+/// The report ([`output::read_report_unguarded`]) from a regular, bounded file, with plain vehicle names.
 pub fn read_report(dir: &Path) -> Result<Report, OutputError> {
     let path = dir.join(output::REPORT_FILE);
     if regular_file(&path, MAX_JSON_BYTES)?.is_none() {
         return Err(OutputError::Read { path, source: std::io::Error::from(std::io::ErrorKind::NotFound) });
     }
-    let r = output::read_report(dir)?;
+    let r = output::read_report_unguarded(dir)?;
     if let Some(v) = r.vehicles.iter().find(|v| !is_plain_name(&v.name)) {
         return Err(malformed(
             &path,
