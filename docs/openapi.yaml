@@ -11,9 +11,12 @@ info:
     no clock of its own, and time goes forward only (a request earlier than the latest time
     already answered is refused with `time-backwards`).
 
-    Requests (`POST /requests`) and cancellations (`DELETE /reservations/{id}`) are decided one at
-    a time by a single admission worker, in the order they reach it. The read-only endpoints are
-    answered by the HTTP worker threads from the state published after each decision.
+    Requests (`POST /requests`) and cancellations (`DELETE /reservations/{id}`) go to a single
+    admission worker, in the order they reach it: that order is the admission order (`seq`).
+    A request that needs a solve waits for it on a solver thread while the worker answers the
+    requests after it; meanwhile a provisional hold (its route's corridor without reservations)
+    stands for it (`POST /requests`). The read-only endpoints are answered by the HTTP worker
+    threads from the state published after each decision.
 
     Authentication: started with a token (`--token-file FILE` or `ISLC_TOKEN`), the manager
     requires `Authorization: Bearer <token>` on the two operations that change reservations,
@@ -57,6 +60,7 @@ paths:
                     status: ready
                     progress: null
                     active_reservations: 2
+                    pending_requests: 1
                     latest: 1.3
                     answered_since_start: 6
                 loading:
@@ -111,6 +115,23 @@ paths:
         of an answered one (same route and time) gets that answer again; another request under
         that id is `409 id-conflict`.
 
+        Order and waiting: a request takes its place in the admission order (`seq`) when it
+        reaches the admission worker, and is decided against every active reservation before
+        it. One that the fast path admits (or the situation cache decides) is answered at once.
+        One that needs a solve waits for it; solves run one at a time, in the admission order,
+        on a thread of their own, so the requests after it are answered meanwhile. Until its
+        answer a provisional hold stands for it: its route's corridor without reservations over
+        its whole departure window, which contains whatever corridor the solve admits (the
+        manager checks that it does, and refuses the request if not). A later request is
+        admitted at once only if the fast path finds its whole corridor clear of every
+        reservation and hold; otherwise it waits too, and its solve sees the final corridors
+        of the requests before it. So any two admitted vehicles are kept apart in the order of
+        their `seq`, whichever answer came first; `seq` is not the order of the answers.
+        Without `Prefer: respond-async` the response comes when the request is decided; with
+        it, a request that waits is answered `202` at once with `Location: /requests/{id}`,
+        where its answer is polled (`GET /requests/{id}`). `--inline-solves` decides every
+        request in turn instead, holding the queue during each solve.
+
         The reservation contract: an admitted vehicle may depart at any output sample of its
         `departure` window, from an entry state inside its corridor, wait at its entry as its
         model allows, obey its `always` rules, and reach its exit inside its `arrival` window;
@@ -133,6 +154,14 @@ paths:
         paths keep the contract above; a fast-path reservation is larger than the solve's would
         be, so later requests may be refused where the solve's smaller one would have let them
         in, and a sub-window may start later than the solve's window would.
+      parameters:
+        - name: Prefer
+          in: header
+          required: false
+          description: "`respond-async` (RFC 7240): a request that waits for its solve is answered `202` at once."
+          schema:
+            type: string
+          example: respond-async
       requestBody:
         required: true
         content:
@@ -193,6 +222,29 @@ paths:
                     seconds: 0.064990835
                     cached: false
                     path: slow
+        "202":
+          description: "With `Prefer: respond-async`: the request waits for its solve; its answer will be at the `Location`."
+          headers:
+            Location:
+              description: "`/requests/{id}`"
+              schema:
+                type: string
+            Retry-After:
+              description: Seconds before polling again (1).
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Pending"
+              examples:
+                pending:
+                  value:
+                    id: r7
+                    seq: 7
+                    route: B
+                    earliest_departure: 2.1
+                    status: pending
         "400":
           description: The body is not JSON, not a request, or holds a bad time or id.
           x-error-codes: [malformed-json, bad-request, bad-time, bad-id, bad-body]
@@ -271,10 +323,87 @@ paths:
             application/json:
               schema:
                 $ref: "#/components/schemas/Error"
+  /requests/{id}:
+    get:
+      operationId: answer
+      summary: The answer to a request, or that it still waits for its solve.
+      parameters:
+        - name: id
+          in: path
+          required: true
+          schema:
+            $ref: "#/components/schemas/Id"
+      responses:
+        "200":
+          description: The answer (as `POST /requests` gives it).
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Answer"
+              examples:
+                answered:
+                  value:
+                    id: r7
+                    seq: 7
+                    route: B
+                    earliest_departure: 2.1
+                    admitted: true
+                    departure: [2.1, 2.9000000000000004]
+                    arrival: [4.1, 4.9]
+                    reason: null
+                    suggested_departure: null
+                    seconds: 0.031
+                    cached: false
+                    path: slow
+        "202":
+          description: It waits for its solve.
+          headers:
+            Retry-After:
+              description: Seconds before polling again (1).
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Pending"
+        "400":
+          description: Not a valid id.
+          x-error-codes: [bad-id]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+        "404":
+          description: No request has this id (never made, or it failed and recorded nothing).
+          x-error-codes: [unknown-request]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+              examples:
+                unknown:
+                  value:
+                    error:
+                      code: unknown-request
+                      message: no request `r99`
+        "500":
+          description: The worker stopped.
+          x-error-codes: [internal]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+        "503":
+          description: Still loading, or stopping.
+          x-error-codes: [loading, stopping]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
   /reservations:
     get:
       operationId: reservations
-      summary: The active reservations, in admission order, and the latest time answered.
+      summary: The active reservations, in admission order, the requests waiting for their solve, and the latest time answered.
       responses:
         "200":
           description: The active reservations (expired and cancelled ones are not listed).
@@ -296,6 +425,11 @@ paths:
                         route: B
                         departure: [0.1, 2.9000000000000004]
                         arrival: [3.3000000000000003, 4.1]
+                    pending:
+                      - id: r3
+                        seq: 3
+                        route: A
+                        earliest_departure: 0.1
                     latest: 0.1
   /reservations/{id}:
     delete:
@@ -351,6 +485,13 @@ paths:
                     error:
                       code: unauthorized
                       message: "DELETE /reservations/{id} needs the manager's token: send `Authorization: Bearer <token>`"
+        "409":
+          description: The request with this id still waits for its solve (cancel its reservation once it is answered).
+          x-error-codes: [pending]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
         "404":
           description: No active reservation has this id (never admitted, expired, or cancelled before).
           x-error-codes: [unknown-reservation]
@@ -383,10 +524,11 @@ paths:
       operationId: metrics
       summary: Prometheus text exposition format.
       description: |
-        `islc_http_requests_total{endpoint}` (endpoint: health, routes, requests, reservations,
-        reservation, metrics, other), `islc_http_errors_total{code}`, `islc_admissions_total`,
-        `islc_refusals_total`, `islc_admission_seconds` (histogram of decision seconds, buckets
-        0.001 to 100), `islc_active_reservations`, `islc_situation_cache_hits`,
+        `islc_http_requests_total{endpoint}` (endpoint: health, routes, requests, request,
+        reservations, reservation, metrics, other), `islc_http_errors_total{code}`,
+        `islc_admissions_total`, `islc_refusals_total`, `islc_admission_seconds` (histogram of
+        decision seconds, from arrival to answer, buckets 0.001 to 100),
+        `islc_active_reservations`, `islc_pending_requests`, `islc_situation_cache_hits`,
         `islc_situation_cache_misses`.
       responses:
         "200":
@@ -517,7 +659,7 @@ components:
     HealthReady:
       type: object
       additionalProperties: false
-      required: [status, progress, active_reservations, latest, answered_since_start]
+      required: [status, progress, active_reservations, pending_requests, latest, answered_since_start]
       properties:
         status:
           const: ready
@@ -526,6 +668,10 @@ components:
         active_reservations:
           type: integer
           minimum: 0
+        pending_requests:
+          type: integer
+          minimum: 0
+          description: Requests waiting for their solve.
         latest:
           type: [number, "null"]
           description: The latest `earliest_departure` answered (restored from the database); null before any.
@@ -636,7 +782,7 @@ components:
         seq:
           type: integer
           minimum: 1
-          description: Position in the admission order, over every answered request.
+          description: Position in the admission order (given on arrival; a request that waited for its solve may be answered after later ones).
         route:
           type: string
         earliest_departure:
@@ -667,7 +813,7 @@ components:
         seconds:
           type: number
           minimum: 0
-          description: Seconds spent deciding (the admission and the suggestion search).
+          description: Seconds from its arrival at the admission worker to its answer (the admission and the suggestion search, and for a request that waited, the wait).
         cached:
           type: boolean
           description: Whether the decision came from the situation cache.
@@ -698,15 +844,37 @@ components:
           $ref: "#/components/schemas/Window"
         arrival:
           $ref: "#/components/schemas/Window"
+    Pending:
+      type: object
+      additionalProperties: false
+      required: [id, seq, route, earliest_departure]
+      properties:
+        id:
+          $ref: "#/components/schemas/Id"
+        seq:
+          type: integer
+          minimum: 1
+          description: Its place in the admission order, given when it arrived.
+        route:
+          type: string
+        earliest_departure:
+          type: number
+        status:
+          const: pending
     Reservations:
       type: object
       additionalProperties: false
-      required: [reservations, latest]
+      required: [reservations, pending, latest]
       properties:
         reservations:
           type: array
           items:
             $ref: "#/components/schemas/Reservation"
+        pending:
+          type: array
+          description: Requests waiting for their solve, in admission order.
+          items:
+            $ref: "#/components/schemas/Pending"
         latest:
           type: [number, "null"]
     Cancelled:
@@ -737,6 +905,8 @@ components:
                 - unauthorized
                 - unknown-route
                 - unknown-reservation
+                - unknown-request
+                - pending
                 - not-found
                 - method-not-allowed
                 - time-backwards

@@ -60,7 +60,7 @@ fn query_answers_from_the_tube_and_rejects_bad_input() {
     let out = tmp.path().join("out");
     verified(&out);
     let dir = out.display().to_string();
-    let manifest = output::read_manifest(&out).expect("manifest");
+    let manifest = results::read_manifest(&out).expect("manifest");
     let entry = manifest.tube("B", TubeKind::Satisfaction).expect("satisfaction tube");
     let tube = manifest.load_tube(&out, entry).expect("tube");
     let grid =

@@ -6,8 +6,8 @@
 
 use islc::check::{FsLoader, check_source};
 use islc::hj::Accuracy;
-use islc::source::SourceMap;
 use islc::results::{Reason, Report, human_summary};
+use islc::source::SourceMap;
 use islc::verify::progress::{Progress, ProgressMode};
 use islc::verify::{RunOptions, verify};
 use std::path::Path;

@@ -771,7 +771,8 @@ fn simulate_traffic_reports_progress_and_a_replay_without_violation() {
     let report: Value = serde_json::from_slice(&out.stdout).expect("a JSON report");
     let n = report["requests"].as_u64().expect("requests");
     assert!(n >= 2, "{report}");
-    assert!(stderr.contains(&format!("{n}/{n} answered")), "the last progress line:\n{stderr}");
+    assert!(stderr.contains(&format!("{n}/{n} sent")), "the last sending line:\n{stderr}");
+    assert!(stderr.contains(&format!("{n} of {n} answered")), "the last progress line:\n{stderr}");
     assert!(report["throughput"].as_f64().is_some_and(|t| t > 0.0), "{report}");
     assert_eq!(report["mismatches"], serde_json::json!([]), "{report}");
     let adv = &report["adversarial"];
@@ -891,6 +892,70 @@ fn the_fast_path_admits_only_what_the_solve_admits_on_generated_arrivals() {
     );
     assert!(fast >= 3, "the fast path was taken {fast} times");
     assert!(slow_only + refused >= 3, "the solve decided {slow_only} admissions and {refused} refusals");
+}
+
+/// Solves aside (#29): on generated arrival sequences over `crossing_2d`, a manager whose
+/// requests wait for their solves (run in between later arrivals, as a solver thread would)
+/// answers every request exactly as a manager deciding them one at a time in the same order
+/// does: same admissions, windows, reasons and suggestions, the same `seq`. And it is not
+/// vacuous: requests do wait, and later ones are answered while they do.
+#[test]
+fn requests_that_wait_for_their_solve_get_the_answers_of_deciding_in_turn() {
+    use islc::serve::engine::{Reply, solve};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move |n: u64| {
+        state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (state >> 33) % n
+    };
+    let (mut waited, mut overtaken) = (0, 0);
+    for sequence in 0..3 {
+        let ((r, infos), frame) = routes(&cache);
+        let mut aside =
+            Manager::new(r, NoStore, infos.clone(), frame, Restored::default(), frame.samples - 1)
+                .solve_aside(true);
+        let mut solver = aside.solver().expect("a solver");
+        let mut answers: Vec<Answer> = Vec::new();
+        let mut requests = Vec::new();
+        let mut t0 = 0.0;
+        for i in 0..8 {
+            let route = infos[next(infos.len() as u64) as usize].name.clone();
+            t0 += next(8) as f64 * frame.step + if next(4) == 0 { 0.07 } else { 0.0 };
+            let req = Request { route, earliest_departure: t0, id: Some(format!("s{sequence}r{i}")) };
+            requests.push(req.clone());
+            match aside.submit(req).expect("submitted") {
+                Reply::Answered(a) => {
+                    if !aside.pending().is_empty() {
+                        overtaken += 1;
+                    }
+                    answers.push(a)
+                }
+                Reply::Pending(_) => waited += 1,
+            }
+            // The solver ends a solve now and then, between arrivals.
+            if next(3) == 0
+                && let Some(job) = aside.next_solve()
+            {
+                let solved = solve(&mut solver, &job);
+                answers.push(aside.finish(&job, solved).expect("answered"));
+            }
+        }
+        while let Some(job) = aside.next_solve() {
+            let solved = solve(&mut solver, &job);
+            answers.push(aside.finish(&job, solved).expect("answered"));
+        }
+        answers.sort_by_key(|a| a.seq);
+        assert_eq!(answers.iter().map(|a| a.seq).collect::<Vec<_>>(), (1..=8).collect::<Vec<u64>>());
+        let ((r, infos), frame) = routes(&cache);
+        let mut inline = Manager::new(r, NoStore, infos, frame, Restored::default(), frame.samples - 1);
+        for (req, a) in requests.into_iter().zip(&answers) {
+            let again = inline.request(req).expect("decided");
+            assert_eq!(decided(&again), decided(a), "sequence {sequence}");
+        }
+    }
+    eprintln!("{waited} requests waited for their solve; {overtaken} answered while an earlier one waited");
+    assert!(waited >= 3 && overtaken >= 1, "waited {waited}, overtaken {overtaken}");
 }
 
 /// The fast path's departure sub-windows: runs of the route's `min` samples (1 for an explicit

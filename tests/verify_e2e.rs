@@ -7,9 +7,9 @@ use islc::check::{FsLoader, check_source};
 use islc::cli::grid::GridOverride;
 use islc::diagnostic::Code;
 use islc::hj::Accuracy;
+use islc::results::{self, Manifest, PassKind, Report, TubeKind};
 use islc::source::SourceMap;
 use islc::verify::cache::Cache;
-use islc::results::{self, Manifest, PassKind, Report, TubeKind};
 use islc::verify::progress::{Progress, ProgressMode};
 use islc::verify::{Outcome, RunOptions, verify};
 use ndarray::{ArrayD, Axis};
@@ -97,7 +97,7 @@ fn crossing_example_verdicts_results_and_plots() {
     assert!(d[0] >= 0.0 && d[1] <= 3.0 + 1e-9, "{d:?}");
 
     // report.json and manifest.json read back; shapes of every saved tube.
-    let back = output::read_report(&out).expect("report");
+    let back = results::read_report(&out).expect("report");
     assert_eq!((back.exit_code, &back.warnings, back.vehicles.len()), (r.exit_code, &r.warnings, 2));
     for (x, y) in back.vehicles.iter().zip(&r.vehicles) {
         assert_eq!(
@@ -105,7 +105,7 @@ fn crossing_example_verdicts_results_and_plots() {
             (&y.name, y.feasible, y.t_a.is_some(), y.passes.len())
         );
     }
-    let m = output::read_manifest(&out).expect("manifest");
+    let m = results::read_manifest(&out).expect("manifest");
     let written = o.manifest.as_ref().expect("manifest returned");
     assert_eq!(
         (&m.tubes, &m.regions, &m.boxes, &m.axes),
@@ -395,7 +395,7 @@ fn command_line_verify_and_plot() {
     assert!(report.run.grid_overridden && report.run.threads == 1);
     assert_eq!(report.run.grid[0].count, 31);
     assert!(!stderr.contains("samples"), "--quiet prints no progress: {stderr}");
-    let back = output::read_report(&out).expect("report.json");
+    let back = results::read_report(&out).expect("report.json");
     assert_eq!(
         back.vehicles.iter().map(|v| v.feasible).collect::<Vec<_>>(),
         report.vehicles.iter().map(|v| v.feasible).collect::<Vec<_>>()

@@ -8,11 +8,11 @@ use std::time::Instant;
 
 use islc::diagnostic::Code;
 use islc::plot::plot_dir;
-use islc::verify::cache::{Cache, CacheLookup, corrupt_entry_warning};
 use islc::results::{
     self, AxisInfo, BoxKind, CacheInfo, PassKind, PassReport, RegionKind, Report, ResultsWriter, RunInfo,
     SchemeInfo, TimeInfo, TubeKind, VehicleReport,
 };
+use islc::verify::cache::{Cache, CacheLookup, corrupt_entry_warning};
 use islc::verify::progress::{Progress, ProgressMode};
 use ndarray::{Array, Array2, ArrayD, IxDyn};
 
@@ -104,7 +104,7 @@ fn verify_once(cache: &Cache, out: &Path) -> (Report, bool) {
     let mut w = ResultsWriter::create(out, g.clone(), [0, 1], times, vec!["V1".into(), "V2".into()]).unwrap();
     w.write_tube("V1", TubeKind::Satisfaction, &offline.view()).unwrap();
     w.write_tube("V1", TubeKind::Corridor, &offline.view()).unwrap();
-    let danger = output::project_tube_xy(&offline.view(), [0, 1]).mapv(|v| v - 0.1);
+    let danger = results::project_tube_xy(&offline.view(), [0, 1]).mapv(|v| v - 0.1);
     let mut noop = |_: usize, _: usize| {};
     let v2 = fake_solve(&g, |t| (0.25, -0.9 + 1.5 * t), &mut noop);
     w.write_tube("V2", TubeKind::Satisfaction, &v2.view()).unwrap();
@@ -162,7 +162,7 @@ fn verify_like_runs_cache_write_read_and_plot() {
 
     let (first, cached) = verify_once(&cache, &out);
     assert!(!cached, "first run computes the offline tube");
-    assert_eq!(first.exit_code, output::EXIT_INFEASIBLE);
+    assert_eq!(first.exit_code, results::EXIT_INFEASIBLE);
     let (_, cached) = verify_once(&cache, &out);
     assert!(cached, "second run reuses it");
 
@@ -177,14 +177,14 @@ fn verify_like_runs_cache_write_read_and_plot() {
     assert!(matches!(cache.get("5e1f00d0c0ffee").unwrap(), CacheLookup::Hit(_)));
 
     // Readers see what was written.
-    let report = output::read_report(&out).unwrap();
+    let report = results::read_report(&out).unwrap();
     assert_eq!(report.vehicles.len(), 2);
     assert_eq!(report.vehicles[1].t_b, Some(0.8));
-    let manifest = output::read_manifest(&out).unwrap();
+    let manifest = results::read_manifest(&out).unwrap();
     assert_eq!(manifest.tube_shape(), vec![TIMES, 25, 25, 6, 3, 4]);
     let sat = manifest.load_tube(&out, manifest.tube("V1", TubeKind::Satisfaction).unwrap()).unwrap();
     assert_eq!(sat.shape(), &[TIMES, 25, 25, 6, 3, 4]);
-    let summary = output::human_summary(&report);
+    let summary = results::human_summary(&report);
     assert!(summary.contains("V2") && summary.contains("NO") && summary.contains("exit code 3"), "{summary}");
 
     // And the plotter renders it.
@@ -212,7 +212,7 @@ fn cache_throughput_at_reference_size() {
     let get = t.elapsed();
     assert_eq!(hit.values.shape(), tube.shape());
     let t = Instant::now();
-    let xy = output::project_tube_xy(&tube.view(), [0, 1]);
+    let xy = results::project_tube_xy(&tube.view(), [0, 1]);
     let proj = t.elapsed();
     assert_eq!(xy.shape(), &[51, 31, 31]);
     println!("put {put:?}, get {get:?}, x-y projection {proj:?} for {} MB", tube.len() * 4 / 1_000_000);
@@ -233,7 +233,7 @@ fn numpy_loads_the_tubes() {
     let cache = Cache::open(tmp.path().join("cache")).unwrap();
     let out = tmp.path().join("results");
     verify_once(&cache, &out);
-    let manifest = output::read_manifest(&out).unwrap();
+    let manifest = results::read_manifest(&out).unwrap();
     let script = r#"
 import json, sys, numpy as np
 d = sys.argv[1]

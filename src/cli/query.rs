@@ -15,8 +15,8 @@ use crate::control::results::load_vehicle;
 use crate::control::{ControlQuery, query};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::model::Model;
-use crate::source::SourceMap;
 use crate::results::TubeKind;
+use crate::source::SourceMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 

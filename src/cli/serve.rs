@@ -1,6 +1,6 @@
 //! `islc serve FILE [--listen ADDR] [--db PATH] [--cache DIR | --no-cache]
 //! [--grid AXIS=N,... | --grid-scale F] [--accuracy ...] [--http-threads N] [--max-connections N] [--idle-timeout S] [--suggest-within S]
-//! [--max-memory SIZE] [--no-fast-path] [--no-sub-windows] [--token-file FILE]`
+//! [--max-memory SIZE] [--no-fast-path] [--no-sub-windows] [--inline-solves] [--token-file FILE]`
 //!
 //! The intersection manager (`docs/src/commands/serve.md`): checks the file, listens, loads or
 //! computes every route's offline tube (`/health` says `loading` with progress meanwhile),
@@ -10,12 +10,11 @@
 //! Exit codes: 1 errors in the file, the database or the tubes; 2 usage or I/O errors (the file
 //! cannot be read, the address cannot be bound, a bad flag).
 
-use super::check::read_source;
 use super::verify::AccuracyArg;
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
 use crate::check::hir::Hir;
-use crate::driver::{CacheChoice, Scenario};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
+use crate::driver::{CacheChoice, Scenario};
 use crate::serve::admit::Routes;
 use crate::serve::db::Db;
 use crate::serve::engine::Manager;
@@ -123,6 +122,11 @@ pub struct ServeArgs {
     /// corridor per run of `min` samples, computed at start-up and cached)
     #[arg(long)]
     pub no_sub_windows: bool,
+    /// Decide a request that needs a solve in turn, holding the queue until its solve ends
+    /// (by default it waits for its solve on a thread of its own, behind a provisional hold,
+    /// while the requests after it are answered)
+    #[arg(long)]
+    pub inline_solves: bool,
     /// File holding the token that `POST /requests` and `DELETE /reservations/{id}` need
     /// (`Authorization: Bearer <token>`; at least 16 characters); required to listen beyond
     /// loopback [default: the `ISLC_TOKEN` environment variable, else no token]
@@ -257,7 +261,7 @@ pub fn run(a: &ServeArgs) -> i32 {
         restored.active.len(),
         restored.latest.map_or("none".into(), |t| format!("{t} s"))
     );
-    let manager = Manager::new(routes, db, infos, frame, restored, suggest);
+    let manager = Manager::new(routes, db, infos, frame, restored, suggest).solve_aside(!a.inline_solves);
     println!("islc serve: ready");
     let _ = std::io::stdout().flush();
     server.serve(manager);

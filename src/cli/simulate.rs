@@ -21,6 +21,7 @@ use crate::control::results::{VehicleResults, load_vehicle, manifest_grid};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic, render};
 use crate::hj::Grid;
 use crate::model::GridSpec;
+use crate::results::TubeKind;
 use crate::results::guard::read_manifest;
 use crate::sim::joint::{
     Controller, JointSettings, JointSummary, JointVehicle, Scenario, StartSet, draw_starts, run_scenario,
@@ -31,7 +32,6 @@ use crate::sim::{
     Between, Danger, Origin, Rng, SimSettings, Spec, Summary, Trajectory, sample_initial, simulate,
 };
 use crate::source::SourceMap;
-use crate::results::TubeKind;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 

@@ -143,9 +143,10 @@ fn print_human(r: &TrafficReport) {
         ms(r.decision_slow.max)
     );
     println!(
-        "  round trip: median {:.2} ms, p95 {:.2} ms; throughput {} requests/s ({:.2} s wall)",
+        "  round trip (POST): median {:.2} ms, p95 {:.2} ms; {} waited for their solve (202, polled); throughput {} requests/s ({:.2} s wall)",
         ms(r.round_trip.median),
         ms(r.round_trip.p95),
+        r.waited,
         significant(r.throughput),
         r.wall_seconds
     );

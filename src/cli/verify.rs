@@ -9,13 +9,13 @@
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
 use crate::check::hir::Hir;
 use crate::cli::grid::GridOverride;
-use crate::driver::{CacheChoice, LoadError, LoadOptions};
 use crate::diagnostic::Code;
 use crate::diagnostic::{Diagnostic, IntoDiagnostic, render};
+use crate::driver::{CacheChoice, LoadError, LoadOptions};
 use crate::hj::Accuracy;
-use crate::verify::cache::Cache;
 use crate::results::{RefineReport, RefineVehicle, percent};
 use crate::results::{human_bytes, human_summary};
+use crate::verify::cache::Cache;
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::{RunOptions, VerifyError, verify};
 use std::path::{Path, PathBuf};

@@ -13,8 +13,8 @@ use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
 use crate::hj::Grid;
 use crate::model::{GridSpec, Model};
 use crate::results::guard::{read_manifest, read_report};
-use crate::source::SourceMap;
 use crate::results::{Manifest, Report, TubeKind};
+use crate::source::SourceMap;
 use std::path::Path;
 
 /// What a query or a simulation of one vehicle needs.

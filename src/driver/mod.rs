@@ -175,7 +175,9 @@ impl CacheChoice {
     pub fn open(&self) -> Result<(Option<Cache>, Option<Diagnostic>), Box<Diagnostic>> {
         match self {
             CacheChoice::Off => Ok((None, None)),
-            CacheChoice::Dir(d) => Cache::open(d).map(|c| (Some(c), None)).map_err(|e| Box::new(e.into_diagnostic())),
+            CacheChoice::Dir(d) => {
+                Cache::open(d).map(|c| (Some(c), None)).map_err(|e| Box::new(e.into_diagnostic()))
+            }
             CacheChoice::Default => match Cache::open(Cache::default_dir()) {
                 Ok(c) => Ok((Some(c), None)),
                 Err(e) => Ok((None, Some(cache_unavailable_warning(&e)))),
@@ -231,20 +233,29 @@ mod tests {
 
         let bad = file(dir.path(), "vehicle V: nosuch {}\n");
         let e = load(&bad, &LoadOptions::default()).unwrap_err();
-        assert!(matches!(&e, LoadError::Rejected { diagnostics, usage: None, .. }
-            if diagnostics.iter().any(Diagnostic::is_error)), "{e:?}");
+        assert!(
+            matches!(&e, LoadError::Rejected { diagnostics, usage: None, .. }
+            if diagnostics.iter().any(Diagnostic::is_error)),
+            "{e:?}"
+        );
         assert_eq!(e.exit_code(), 1);
 
         let example = Path::new("examples/crossing_2d.isl");
         let axis = LoadOptions { grid: Some(GridOverride::Counts(vec![("q".into(), 3)])), max_memory: None };
         let e = load(example, &axis).unwrap_err();
-        assert!(matches!(&e, LoadError::Rejected { usage: Some(m), .. } if m.contains("no grid axis `q`")), "{e:?}");
+        assert!(
+            matches!(&e, LoadError::Rejected { usage: Some(m), .. } if m.contains("no grid axis `q`")),
+            "{e:?}"
+        );
         assert_eq!(e.exit_code(), 2);
 
         let tiny = LoadOptions { grid: None, max_memory: Some(1024) };
         let e = load(example, &tiny).unwrap_err();
-        assert!(matches!(&e, LoadError::Rejected { diagnostics, usage: None, .. }
-            if diagnostics.last().is_some_and(|d| d.code == Code::E0406)), "{e:?}");
+        assert!(
+            matches!(&e, LoadError::Rejected { diagnostics, usage: None, .. }
+            if diagnostics.last().is_some_and(|d| d.code == Code::E0406)),
+            "{e:?}"
+        );
 
         let s = load(example, &LoadOptions::default()).expect("the example loads");
         assert!(!s.grid_overridden && s.warnings.iter().all(|d| !d.is_error()));
@@ -268,7 +279,8 @@ mod tests {
         assert!(narrow(&c.warnings) > 0, "{:?}", c.warnings);
         let head = |s| crate::check::lints::decl_head(&c.map, s);
         let solved = crate::check::lints::grid_lints(&c.hir, &head);
-        let of_file = crate::check::lints::grid_lints(&fine.hir, &|s| crate::check::lints::decl_head(&fine.map, s));
+        let of_file =
+            crate::check::lints::grid_lints(&fine.hir, &|s| crate::check::lints::decl_head(&fine.map, s));
         for d in &c.warnings {
             assert!(!of_file.contains(d) || solved.contains(d), "a lint of the file's grid is left: {d:?}");
         }

@@ -231,7 +231,7 @@ fn load_xy(dir: &Path, m: &Manifest, entry: &TubeEntry) -> Result<Array3<f32>, P
             reason: format!("tube over axes {:?} is neither full nor x-y", entry.axes),
         }));
     }
-    Ok(output::project_tube_xy(&t.view(), m.position_axes))
+    Ok(results::project_tube_xy(&t.view(), m.position_axes))
 }
 
 fn rgb(c: [u8; 3]) -> RGBColor {
@@ -392,7 +392,7 @@ fn verdict_text(v: Option<&VehicleReport>) -> String {
             None => "INFEASIBLE".to_string(),
             Some(r) => format!("INFEASIBLE ({})", r.kind),
         },
-        output::percent(v.entry_fraction),
+        results::percent(v.entry_fraction),
         t(v.t_a),
         t(v.t_b)
     )

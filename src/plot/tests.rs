@@ -278,8 +278,7 @@ fn trajectory_overlays_and_joint_frames_are_drawn() {
 
 #[test]
 fn frame_samples_span_the_scenario() {
-    let tr =
-        |a: f64, b: f64| crate::results::Track { t: vec![a, b], xy: vec![[0.0, 0.0], [1.0, 1.0]] };
+    let tr = |a: f64, b: f64| crate::results::Track { t: vec![a, b], xy: vec![[0.0, 0.0], [1.0, 1.0]] };
     let scene = traj::JointScene {
         index: 0,
         passed: true,

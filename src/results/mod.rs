@@ -46,11 +46,11 @@ mod track;
 mod writer;
 
 pub use error::*;
+/// The readers: every reader of a results directory goes through the guard.
+pub use guard::{read_manifest, read_report};
 pub use human::*;
 pub use manifest::*;
 pub use project::*;
 pub use report::*;
 pub use track::Track;
 pub use writer::*;
-/// The readers: every reader of a results directory goes through the guard.
-pub use guard::{read_manifest, read_report};

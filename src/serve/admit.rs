@@ -27,10 +27,10 @@ use crate::check::hir::{Formula, FormulaKind, Hir, Vehicle, VehicleId, Window};
 use crate::diagnostic::{Code, Diagnostic};
 use crate::hj::{Accuracy, Dynamics, Grid};
 use crate::opt::plan::{Op, Plan};
-use crate::verify::cache::{Cache, CacheLookup};
 use crate::results::Reason;
-use crate::verify::progress::{Progress, ProgressMode};
+use crate::verify::cache::{Cache, CacheLookup};
 use crate::verify::hooks::{ExternalCorridor, HandedBack, RunHooks};
+use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::run::{RunOptions, execute_with};
 use crate::verify::{VerifyError, danger};
 use ndarray::{Array3, ArrayD};
@@ -831,6 +831,37 @@ pub fn clear_of(cells: &Array3<f32>, danger: &Array3<f32>, reach: f64) -> bool {
 impl Admission for Routes {
     fn decide(&mut self, route: usize, higher: &[Blocker<'_>], explain: bool) -> Result<Decision, String> {
         self.admit(route, higher, false, explain).map(|a| a.decision).map_err(|e| e.to_string())
+    }
+
+    fn fast(
+        &mut self,
+        route: usize,
+        higher: &[Blocker<'_>],
+        sub_windows: bool,
+    ) -> Result<Option<Decision>, String> {
+        if !self.fast_path {
+            return Ok(None);
+        }
+        let keep = self.sub_windows;
+        self.sub_windows = keep && sub_windows;
+        let d = self.fast(route, higher);
+        self.sub_windows = keep;
+        d.map_err(|e| e.to_string())
+    }
+
+    fn alone(&mut self, route: usize) -> Result<Option<Decision>, String> {
+        self.base(route).map(Some).map_err(|e| e.to_string())
+    }
+
+    /// The solver thread's copy: it reads the sub-window corridors from the cache as this one
+    /// does (without a cache it tries none, rather than solving them before its first answer).
+    fn twin(&self) -> Option<Box<dyn Admission>> {
+        let mut t = Routes::twin(self);
+        t.subs_inline = self.subs_inline;
+        if self.cache.is_none() {
+            t.sub_windows = false;
+        }
+        Some(Box::new(t))
     }
 }
 

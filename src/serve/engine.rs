@@ -14,7 +14,7 @@
 //! the reservation's samples `⌊d⌋ + j` and `⌊d⌋ + j + 1`, and [`shift_cells`] marks both (see
 //! there for why that keeps a batch verdict's guarantee).
 
-use crate::results::Reason;
+use crate::results::{Reason, ReasonKind};
 use ndarray::{Array3, Axis, Zip};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -147,6 +147,54 @@ pub enum Path {
 /// name them all.
 pub trait Admission: Send {
     fn decide(&mut self, route: usize, higher: &[Blocker<'_>], explain: bool) -> Result<Decision, String>;
+
+    /// The fast path alone (no solve): `Some` when it admits `route` against `higher`; with
+    /// `sub_windows` false only the route's whole departure window is tried. An admission
+    /// without a fast path never decides here.
+    fn fast(
+        &mut self,
+        route: usize,
+        higher: &[Blocker<'_>],
+        sub_windows: bool,
+    ) -> Result<Option<Decision>, String> {
+        let _ = (route, higher, sub_windows);
+        Ok(None)
+    }
+
+    /// The route's decision against no reservation: when admitted, its corridor contains every
+    /// corridor a solve against reservations gives the route (what a provisional hold reserves
+    /// while that solve runs). `None`: not known without a solve.
+    fn alone(&mut self, route: usize) -> Result<Option<Decision>, String> {
+        let _ = route;
+        Ok(None)
+    }
+
+    /// An admission of the same routes that decides on another thread (solves against
+    /// reservations while this one answers the fast path). `None`: every solve runs in turn
+    /// on the manager's own thread.
+    fn twin(&self) -> Option<Box<dyn Admission>> {
+        None
+    }
+}
+
+impl Admission for Box<dyn Admission> {
+    fn decide(&mut self, route: usize, higher: &[Blocker<'_>], explain: bool) -> Result<Decision, String> {
+        (**self).decide(route, higher, explain)
+    }
+    fn fast(
+        &mut self,
+        route: usize,
+        higher: &[Blocker<'_>],
+        sub_windows: bool,
+    ) -> Result<Option<Decision>, String> {
+        (**self).fast(route, higher, sub_windows)
+    }
+    fn alone(&mut self, route: usize) -> Result<Option<Decision>, String> {
+        (**self).alone(route)
+    }
+    fn twin(&self) -> Option<Box<dyn Admission>> {
+        (**self).twin()
+    }
 }
 
 /// A request, as posted.
@@ -289,7 +337,69 @@ fn rename(reason: &mut Reason, map: &[(String, String)]) {
     }
 }
 
+/// What [`Manager::request`] gives: the answer, or that the request waits for a solve.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Reply {
+    Answered(Answer),
+    /// The request needs a solve ([`Manager::next_solve`]); its answer comes from
+    /// [`Manager::finish`]. Until then a provisional hold stands for it (see [`Manager`]).
+    Pending(PendingView),
+}
+
+/// A request waiting for its solve.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PendingView {
+    pub id: String,
+    /// Its position in the admission order, given on arrival.
+    pub seq: u64,
+    pub route: String,
+    pub earliest_departure: f64,
+}
+
+/// A request waiting for its solve, with the hold that stands for it.
+struct Pending {
+    view: PendingView,
+    route: usize,
+    started: Instant,
+    /// The route's corridor against no reservation over its whole departure window, as a
+    /// reservation at the request's origin (`None`: the route is not admitted even alone).
+    hold: Option<Reservation>,
+}
+
+/// One solve to run off the manager's thread ([`solve`]), against the reservations it must
+/// keep out of: every active reservation earlier in the admission order.
+#[derive(Clone, Debug)]
+pub struct SolveJob {
+    pub id: String,
+    pub seq: u64,
+    pub route: usize,
+    pub t0: f64,
+    pub reservations: Vec<Reservation>,
+    pub frame: Frame,
+    pub suggest_samples: usize,
+}
+
+/// What [`solve`] found.
+#[derive(Clone, Debug)]
+pub struct Solved {
+    pub decision: Decision,
+    pub suggested: Option<f64>,
+}
+
 /// The manager.
+///
+/// **Order.** Every request gets its place in the admission order (`seq`) when it arrives,
+/// and is decided against every active reservation earlier in that order. Most are decided on
+/// arrival. With an admission that has a [`Admission::twin`], a request that needs a solve
+/// waits for it (answered by [`Manager::finish`]) while later requests are answered; until its
+/// answer, a **provisional hold** stands for it: its route's corridor against no reservation
+/// over the whole departure window, which contains whatever corridor the solve admits. A later
+/// request is admitted on arrival only by the fast path over its whole window, clear of every
+/// hold and reservation; otherwise it waits too. Solves run one at a time in the admission
+/// order, each against the reservations earlier in the order, all decided by then (the holds
+/// of later requests are not danger to it: those requests keep out of it). So any two admitted
+/// vehicles were checked against each other in the order of their `seq`, the later one
+/// against the earlier one's corridor or against a set containing it, as without holds.
 pub struct Manager<A: Admission, S: Store> {
     admission: A,
     store: S,
@@ -303,6 +413,12 @@ pub struct Manager<A: Admission, S: Store> {
     memo_order: VecDeque<SituationKey>,
     /// Samples after a refused request's departure that the suggestion search tries.
     suggest_samples: usize,
+    /// Whether a request that needs a solve waits for it off the manager's thread.
+    solve_aside: bool,
+    /// Requests waiting for their solve, in the admission order; the first one's solve may
+    /// be running ([`Manager::next_solve`]).
+    pending: VecDeque<Pending>,
+    solving: bool,
     /// Situation cache hits and misses.
     pub hits: u64,
     pub misses: u64,
@@ -330,9 +446,25 @@ impl<A: Admission, S: Store> Manager<A, S> {
             memo: HashMap::new(),
             memo_order: VecDeque::new(),
             suggest_samples,
+            solve_aside: false,
+            pending: VecDeque::new(),
+            solving: false,
             hits: 0,
             misses: 0,
         }
+    }
+
+    /// Let requests that need a solve wait for it (run by [`solve`] with the admission's
+    /// [`Admission::twin`], the answer given by [`Manager::finish`]) instead of deciding them
+    /// in turn. The caller must then run every [`Manager::next_solve`].
+    pub fn solve_aside(mut self, on: bool) -> Self {
+        self.solve_aside = on && self.admission.twin().is_some();
+        self
+    }
+
+    /// An admission for the thread that runs the solves, when they run aside.
+    pub fn solver(&self) -> Option<Box<dyn Admission>> {
+        if self.solve_aside { self.admission.twin() } else { None }
     }
 
     pub fn routes(&self) -> &[RouteInfo] {
@@ -356,22 +488,62 @@ impl<A: Admission, S: Store> Manager<A, S> {
             .collect()
     }
 
-    /// Decide a request, record it, and answer. A request whose id was answered before gets
-    /// that answer again (a client retrying after a lost connection or a restart).
+    /// The requests waiting for their solve, in the admission order.
+    pub fn pending(&self) -> Vec<PendingView> {
+        self.pending.iter().map(|p| p.view.clone()).collect()
+    }
+
+    /// The answer to request `id`, or that it waits (`None`: no such request).
+    pub fn lookup(&self, id: &str) -> Option<Reply> {
+        if let Some(a) = self.answers.get(id) {
+            return Some(Reply::Answered(a.clone()));
+        }
+        self.pending.iter().find(|p| p.view.id == id).map(|p| Reply::Pending(p.view.clone()))
+    }
+
+    /// Decide a request, record it, and answer: [`Manager::submit`], with any solve it waits
+    /// for run here (and the solves of the requests before it).
     pub fn request(&mut self, req: Request) -> Result<Answer, ApiError> {
+        match self.submit(req)? {
+            Reply::Answered(a) => Ok(a),
+            Reply::Pending(p) => {
+                self.run_solves()?;
+                match self.lookup(&p.id) {
+                    Some(Reply::Answered(a)) => Ok(a),
+                    _ => Err(internal(format!("request `{}` was not answered", p.id))),
+                }
+            }
+        }
+    }
+
+    /// Run every waiting solve here, in order (each request's answer is recorded).
+    pub fn run_solves(&mut self) -> Result<(), ApiError> {
+        while let Some(job) = self.next_solve() {
+            let solved = solve(&mut self.admission, &job);
+            self.finish(&job, solved)?;
+        }
+        Ok(())
+    }
+
+    /// Decide a request, record it, and answer (or, with solves aside, let it wait). A request
+    /// whose id was answered before gets that answer again (a client retrying after a lost
+    /// connection or a restart); one that waits is waiting still.
+    pub fn submit(&mut self, req: Request) -> Result<Reply, ApiError> {
         if let Some(id) = &req.id {
             check_id(id)?;
-            if let Some(a) = self.answers.get(id) {
-                if a.route == req.route && a.earliest_departure == req.earliest_departure {
-                    return Ok(a.clone());
+            let before = match self.lookup(id) {
+                Some(Reply::Answered(a)) => Some((a.route.clone(), a.earliest_departure, Reply::Answered(a))),
+                Some(Reply::Pending(p)) => Some((p.route.clone(), p.earliest_departure, Reply::Pending(p))),
+                None => None,
+            };
+            if let Some((route, t, reply)) = before {
+                if route == req.route && t == req.earliest_departure {
+                    return Ok(reply);
                 }
                 return Err(ApiError::new(
                     409,
                     "id-conflict",
-                    format!(
-                        "request `{id}` was answered before, for route {} at {}",
-                        a.route, a.earliest_departure
-                    ),
+                    format!("request `{id}` was answered before, for route {route} at {t}"),
                 ));
             }
         }
@@ -403,32 +575,215 @@ impl<A: Admission, S: Store> Manager<A, S> {
             ));
         }
         let started = Instant::now();
-        // Reservations whose arrival window ended before t0 have left the scene.
-        let expired: Vec<String> =
-            self.active.iter().filter(|r| r.arrival[1] < t0).map(|r| r.id.clone()).collect();
-        let (decision, cached) = self.decide(route, t0, true).map_err(internal)?;
-        let mut suggested = None;
-        if !decision.admitted {
-            for m in 1..=self.suggest_samples {
-                let t = t0 + m as f64 * self.frame.step;
-                let (d, _) = self.decide(route, t, false).map_err(internal)?;
-                if d.admitted {
-                    suggested = Some(t);
-                    break;
-                }
-            }
-        }
         let seq = self.next_seq;
         let id = match req.id {
             Some(id) => id,
             None => {
                 let mut n = seq;
-                while self.answers.contains_key(&format!("r{n}")) {
+                while self.answers.contains_key(&format!("r{n}"))
+                    || self.pending.iter().any(|p| p.view.id == format!("r{n}"))
+                {
                     n += 1;
                 }
                 format!("r{n}")
             }
         };
+        if self.solve_aside {
+            return self.arrive(id, seq, route, req.route, t0, started);
+        }
+        let (decision, cached) = self.decide(route, t0, true).map_err(internal)?;
+        let suggested = if decision.admitted { None } else { self.suggest(route, t0)? };
+        let answer = self.record(id, seq, route, req.route, t0, decision, suggested, cached, started)?;
+        self.next_seq += 1;
+        Ok(Reply::Answered(answer))
+    }
+
+    /// With solves aside: decide on arrival by the fast path (or the situation cache) when it
+    /// can, else let the request wait behind a hold.
+    fn arrive(
+        &mut self,
+        id: String,
+        seq: u64,
+        route: usize,
+        name: String,
+        t0: f64,
+        started: Instant,
+    ) -> Result<Reply, ApiError> {
+        let holds_in_scene = in_scene_of(self.pending.iter().filter_map(|p| p.hold.as_ref()), t0, self.frame)
+            .map_err(internal)?
+            .len();
+        let decided = if holds_in_scene == 0 {
+            // No hold in the scene: as without solves aside, but no solve on this thread.
+            self.decide_now(route, t0)?
+        } else {
+            // A hold stands for a corridor that will be smaller: the fast path over the
+            // whole window only (which the real corridor then keeps clear of too), and no
+            // situation cache (its entries were decided against final corridors).
+            let mut scene = in_scene(&self.active, t0, self.frame).map_err(internal)?;
+            scene.extend(
+                in_scene_of(self.pending.iter().filter_map(|p| p.hold.as_ref()), t0, self.frame)
+                    .map_err(internal)?,
+            );
+            let blockers: Vec<Blocker<'_>> = scene
+                .iter()
+                .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
+                .collect();
+            self.admission.fast(route, &blockers, false).map_err(internal)?.map(|d| (d, false))
+        };
+        self.next_seq += 1;
+        // A refusal (from the situation cache) waits too: its suggestion needs solves.
+        if let Some((decision, cached)) = decided.filter(|(d, _)| d.admitted) {
+            let answer = self.record(id, seq, route, name, t0, decision, None, cached, started)?;
+            return Ok(Reply::Answered(answer));
+        }
+        let hold = match self.admission.alone(route).map_err(internal)? {
+            Some(Decision {
+                admitted: true,
+                departure: Some([d0, d1]),
+                arrival: Some([a0, a1]),
+                cells: Some(cells),
+                ..
+            }) => Some(Reservation {
+                id: id.clone(),
+                seq,
+                route,
+                origin: t0,
+                departure: [t0 + d0, t0 + d1],
+                arrival: [t0 + a0, t0 + a1],
+                hash: cells_hash(&cells),
+                cells,
+            }),
+            Some(Decision { admitted: false, .. }) => None,
+            _ => return Err(internal("a route's corridor alone is not known".into())),
+        };
+        self.latest = Some(self.latest.map_or(t0, |l| l.max(t0)));
+        let view = PendingView { id, seq, route: name, earliest_departure: t0 };
+        self.pending.push_back(Pending { view: view.clone(), route, started, hold });
+        Ok(Reply::Pending(view))
+    }
+
+    /// The situation cache's decision, else the fast path's (no solve); `None`: it needs one.
+    fn decide_now(&mut self, route: usize, t0: f64) -> Result<Option<(Decision, bool)>, ApiError> {
+        let higher = in_scene(&self.active, t0, self.frame).map_err(internal)?;
+        let (key, to_ids) = situation(route, true, &higher);
+        if let Some(d) = cached(&self.memo, &key, &to_ids) {
+            self.hits += 1;
+            return Ok(Some((d, true)));
+        }
+        let blockers: Vec<Blocker<'_>> = higher
+            .iter()
+            .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
+            .collect();
+        Ok(self.admission.fast(route, &blockers, true).map_err(internal)?.map(|d| (d, false)))
+    }
+
+    /// The next solve to run, when none is running and a request waits: against every active
+    /// reservation earlier in the admission order (all decided by now).
+    pub fn next_solve(&mut self) -> Option<SolveJob> {
+        if self.solving {
+            return None;
+        }
+        let p = self.pending.front()?;
+        self.solving = true;
+        Some(SolveJob {
+            id: p.view.id.clone(),
+            seq: p.view.seq,
+            route: p.route,
+            t0: p.view.earliest_departure,
+            reservations: self.active.iter().filter(|r| r.seq < p.view.seq).cloned().collect(),
+            frame: self.frame,
+            suggest_samples: self.suggest_samples,
+        })
+    }
+
+    /// Record the solve of the first waiting request and answer it.
+    pub fn finish(&mut self, job: &SolveJob, solved: Result<Solved, String>) -> Result<Answer, ApiError> {
+        if self.pending.front().is_none_or(|p| p.view.id != job.id) {
+            return Err(internal(format!(
+                "a solve for `{}`, which is not the first waiting request",
+                job.id
+            )));
+        }
+        self.solving = false;
+        let p = self.pending.pop_front().ok_or_else(|| internal("no waiting request".into()))?;
+        let mut solved = solved.map_err(internal)?;
+        if let Ok(higher) = in_scene(&job.reservations, job.t0, self.frame) {
+            let (key, to_ids) = situation(p.route, true, &higher);
+            self.remember(key, &to_ids, &solved.decision);
+        }
+        // Later requests were admitted against the hold: the corridor must lie inside it.
+        if let (true, Some(cells), Some(hold)) = (solved.decision.admitted, &solved.decision.cells, &p.hold)
+            && !inside(cells, &hold.cells)
+        {
+            let later: Vec<String> =
+                self.active.iter().filter(|r| r.seq > p.view.seq).map(|r| r.id.clone()).collect();
+            let named: Vec<String> = later.iter().map(|id| format!("`{id}`")).collect();
+            solved = Solved {
+                decision: Decision {
+                    admitted: false,
+                    departure: None,
+                    arrival: None,
+                    reason: Some(Reason {
+                        vehicles: later,
+                        ..Reason::new(
+                            ReasonKind::Blocked,
+                            format!(
+                                "its corridor reaches beyond the hold that stood for it, which later reservations ({}) keep out of",
+                                if named.is_empty() { "none now".to_string() } else { named.join(", ") }
+                            ),
+                        )
+                    }),
+                    cells: None,
+                    path: Path::Slow,
+                },
+                suggested: None,
+            };
+        }
+        self.record(
+            p.view.id.clone(),
+            p.view.seq,
+            p.route,
+            p.view.route.clone(),
+            p.view.earliest_departure,
+            solved.decision,
+            solved.suggested,
+            false,
+            p.started,
+        )
+    }
+
+    /// The earliest later departure (whole samples, within `suggest_samples`) that would be
+    /// admitted against the same reservations.
+    fn suggest(&mut self, route: usize, t0: f64) -> Result<Option<f64>, ApiError> {
+        for m in 1..=self.suggest_samples {
+            let t = t0 + m as f64 * self.frame.step;
+            let (d, _) = self.decide(route, t, false).map_err(internal)?;
+            if d.admitted {
+                return Ok(Some(t));
+            }
+        }
+        Ok(None)
+    }
+
+    /// Record a decision made for request `id` (place `seq`) and make its reservation.
+    #[allow(clippy::too_many_arguments)]
+    fn record(
+        &mut self,
+        id: String,
+        seq: u64,
+        route: usize,
+        name: String,
+        t0: f64,
+        decision: Decision,
+        suggested: Option<f64>,
+        cached: bool,
+        started: Instant,
+    ) -> Result<Answer, ApiError> {
+        // Reservations whose arrival window ended before t0 (and before every waiting
+        // request's: its solve may still need them) have left the scene.
+        let gone = self.pending.iter().map(|p| p.view.earliest_departure).fold(t0, f64::min);
+        let expired: Vec<String> =
+            self.active.iter().filter(|r| r.arrival[1] < gone).map(|r| r.id.clone()).collect();
         // A refusal reserves nothing and promises no window, whatever windows the verdict
         // computed on the way (a `grid` refusal can come with a departure window).
         let abs = |w: Option<[f64; 2]>| w.map(|[a, b]| [t0 + a, t0 + b]);
@@ -436,7 +791,7 @@ impl<A: Admission, S: Store> Manager<A, S> {
         let answer = Answer {
             id: id.clone(),
             seq,
-            route: req.route,
+            route: name,
             earliest_departure: t0,
             admitted: decision.admitted,
             departure: promised(decision.departure),
@@ -470,7 +825,6 @@ impl<A: Admission, S: Store> Manager<A, S> {
         self.store
             .record(&answer, reservation.as_ref(), &expired, latest)
             .map_err(|e| ApiError::new(503, "database", format!("the answer could not be recorded: {e}")))?;
-        self.next_seq += 1;
         self.latest = Some(latest);
         self.active.retain(|r| !expired.contains(&r.id));
         if let Some(r) = reservation {
@@ -483,6 +837,15 @@ impl<A: Admission, S: Store> Manager<A, S> {
     /// Cancel an active reservation (its vehicle left, or will not come).
     pub fn cancel(&mut self, id: &str) -> Result<ReservationView, ApiError> {
         let Some(i) = self.active.iter().position(|r| r.id == id) else {
+            if self.pending.iter().any(|p| p.view.id == id) {
+                return Err(ApiError::new(
+                    409,
+                    "pending",
+                    format!(
+                        "request `{id}` is still being decided: cancel its reservation once it is answered"
+                    ),
+                ));
+            }
             return Err(ApiError::new(404, "unknown-reservation", format!("no active reservation `{id}`")));
         };
         self.store.cancel(id).map_err(|e| {
@@ -498,39 +861,10 @@ impl<A: Admission, S: Store> Manager<A, S> {
         })
     }
 
-    /// The decision for a newcomer of `route` departing at `t0`, against the reservations
-    /// still in the scene then; from the situation cache when the same route met the same
-    /// corridors at the same shifts before.
-    fn decide(&mut self, route: usize, t0: f64, explain: bool) -> Result<(Decision, bool), String> {
-        let mut higher = in_scene(&self.active, t0, self.frame)?;
-        higher.sort_by_key(|(r, s)| (r.route, r.hash, *s));
-        let key: Vec<(usize, [u8; 32], Shift)> = higher.iter().map(|(r, s)| (r.route, r.hash, *s)).collect();
-        let key = (route, explain, key);
-        // `#k` ↔ the id of the situation's `k`-th reservation.
-        let to_ids: Vec<(String, String)> =
-            higher.iter().enumerate().map(|(k, (r, _))| (format!("#{k}"), r.id.clone())).collect();
-        if let Some(d) = self.memo.get(&key) {
-            self.hits += 1;
-            let mut d = d.clone();
-            if let Some(r) = &mut d.reason {
-                rename(r, &to_ids);
-            }
-            return Ok((d, true));
-        }
-        self.misses += 1;
-        let blockers: Vec<Blocker<'_>> = higher
-            .iter()
-            .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
-            .collect();
-        let d = self.admission.decide(route, &blockers, explain)?;
-        if let Some(c) = &d.cells
-            && c.len_of(Axis(0)) != self.frame.samples
-        {
-            return Err(format!(
-                "corridor cells with {} samples, expected {}",
-                c.len_of(Axis(0)),
-                self.frame.samples
-            ));
+    /// Keep a decision in the situation cache (its reason with the situation's marks).
+    fn remember(&mut self, key: SituationKey, to_ids: &[(String, String)], d: &Decision) {
+        if self.memo.contains_key(&key) {
+            return;
         }
         if self.memo_order.len() >= SITUATION_CACHE_ENTRIES
             && let Some(old) = self.memo_order.pop_front()
@@ -545,21 +879,120 @@ impl<A: Admission, S: Store> Manager<A, S> {
             rename(r, &to_marks);
         }
         self.memo.insert(key, kept);
+    }
+
+    /// The decision for a newcomer of `route` departing at `t0`, against the reservations
+    /// still in the scene then; from the situation cache when the same route met the same
+    /// corridors at the same shifts before.
+    fn decide(&mut self, route: usize, t0: f64, explain: bool) -> Result<(Decision, bool), String> {
+        let higher = in_scene(&self.active, t0, self.frame)?;
+        let (key, to_ids) = situation(route, explain, &higher);
+        if let Some(d) = cached(&self.memo, &key, &to_ids) {
+            self.hits += 1;
+            return Ok((d, true));
+        }
+        self.misses += 1;
+        let d = decide_against(&mut self.admission, route, &higher, explain, self.frame)?;
+        self.remember(key, &to_ids, &d);
         Ok((d, false))
     }
+}
+
+/// A decision from the situation cache, renamed to this situation's ids.
+fn cached(
+    memo: &HashMap<SituationKey, Decision>,
+    key: &SituationKey,
+    to_ids: &[(String, String)],
+) -> Option<Decision> {
+    let mut d = memo.get(key)?.clone();
+    if let Some(r) = &mut d.reason {
+        rename(r, to_ids);
+    }
+    Some(d)
+}
+
+/// The situation cache's key of a newcomer of `route` among `higher`, and the map from its
+/// marks `#k` to the ids of the situation's reservations.
+fn situation(
+    route: usize,
+    explain: bool,
+    higher: &[(&Reservation, Shift)],
+) -> (SituationKey, Vec<(String, String)>) {
+    let mut higher: Vec<&(&Reservation, Shift)> = higher.iter().collect();
+    higher.sort_by_key(|(r, s)| (r.route, r.hash, *s));
+    let key: Vec<(usize, [u8; 32], Shift)> = higher.iter().map(|(r, s)| (r.route, r.hash, *s)).collect();
+    // `#k` ↔ the id of the situation's `k`-th reservation.
+    let to_ids = higher.iter().enumerate().map(|(k, (r, _))| (format!("#{k}"), r.id.clone())).collect();
+    ((route, explain, key), to_ids)
+}
+
+/// The admission's decision on a newcomer of `route` among `higher`, its cells checked.
+fn decide_against<A: Admission + ?Sized>(
+    admission: &mut A,
+    route: usize,
+    higher: &[(&Reservation, Shift)],
+    explain: bool,
+    frame: Frame,
+) -> Result<Decision, String> {
+    let mut higher: Vec<&(&Reservation, Shift)> = higher.iter().collect();
+    higher.sort_by_key(|(r, s)| (r.route, r.hash, *s));
+    let blockers: Vec<Blocker<'_>> = higher
+        .iter()
+        .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
+        .collect();
+    let d = admission.decide(route, &blockers, explain)?;
+    if let Some(c) = &d.cells
+        && c.len_of(Axis(0)) != frame.samples
+    {
+        return Err(format!("corridor cells with {} samples, expected {}", c.len_of(Axis(0)), frame.samples));
+    }
+    Ok(d)
+}
+
+/// Run a waiting request's solve (on any thread): its decision against the job's
+/// reservations, and for a refusal the earliest later departure that would be admitted
+/// against them.
+pub fn solve<A: Admission + ?Sized>(admission: &mut A, job: &SolveJob) -> Result<Solved, String> {
+    let higher = in_scene(&job.reservations, job.t0, job.frame)?;
+    let decision = decide_against(admission, job.route, &higher, true, job.frame)?;
+    let mut suggested = None;
+    if !decision.admitted {
+        for m in 1..=job.suggest_samples {
+            let t = job.t0 + m as f64 * job.frame.step;
+            let higher = in_scene(&job.reservations, t, job.frame)?;
+            if decide_against(admission, job.route, &higher, false, job.frame)?.admitted {
+                suggested = Some(t);
+                break;
+            }
+        }
+    }
+    Ok(Solved { decision, suggested })
 }
 
 /// The reservations still in the scene for a newcomer departing at `t0` (their arrival
 /// window has not ended and their horizon reaches `t0`), with their shifts.
 pub fn in_scene(active: &[Reservation], t0: f64, frame: Frame) -> Result<Vec<(&Reservation, Shift)>, String> {
+    in_scene_of(active.iter(), t0, frame)
+}
+
+fn in_scene_of<'a>(
+    reservations: impl Iterator<Item = &'a Reservation>,
+    t0: f64,
+    frame: Frame,
+) -> Result<Vec<(&'a Reservation, Shift)>, String> {
     let mut out = Vec::new();
-    for r in active.iter().filter(|r| r.arrival[1] >= t0) {
+    for r in reservations.filter(|r| r.arrival[1] >= t0) {
         let shift = Shift::of(t0 - r.origin, frame.step).ok_or("a reservation departs after the newcomer")?;
         if shift.whole < frame.samples {
             out.push((r, shift));
         }
     }
     Ok(out)
+}
+
+/// Whether every cell `cells` marks (`≤ 0`) is marked in `hold` too (same shape).
+fn inside(cells: &Array3<f32>, hold: &Array3<f32>) -> bool {
+    cells.shape() == hold.shape() && Zip::from(cells).and(hold).all(|&c, &h| c > 0.0 || h <= 0.0)
 }
 
 fn internal(msg: String) -> ApiError {

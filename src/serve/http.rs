@@ -1,15 +1,18 @@
 //! The HTTP + JSON API: HTTP/1.1 by hyper, routed by axum, on a tokio runtime of a few worker
 //! threads. Handlers answer the read-only endpoints from a view the admission worker publishes;
-//! `POST /requests` and `DELETE /reservations/{id}` go through one FIFO queue to the single
-//! admission worker (the thread that calls [`Server::serve`]), so requests are decided one at a
-//! time in the order they arrived in the queue.
+//! `POST /requests`, `GET /requests/{id}` and `DELETE /reservations/{id}` go through one FIFO
+//! queue to the single admission worker (the thread that calls [`Server::serve`]), so requests
+//! take their place in the admission order in the order they arrived in the queue. A request
+//! that needs a solve waits for it on the solver thread, behind a provisional hold
+//! ([`Manager`]), while the worker answers the requests after it.
 //!
 //! | endpoint | answer |
 //! |---|---|
 //! | `GET /health` | `{"status": "loading"\|"ready", "progress": {"done", "total", "current"}, ...}` |
 //! | `GET /routes` | the routes and the sampling |
-//! | `POST /requests` | `{"route", "earliest_departure", "id"?}` → an [`Answer`] |
-//! | `GET /reservations` | the active reservations |
+//! | `POST /requests` | `{"route", "earliest_departure", "id"?}` → an [`Answer`] (`200`), or with `Prefer: respond-async` a waiting request (`202`, `Location: /requests/{id}`) |
+//! | `GET /requests/{id}` | the [`Answer`] (`200`), or the waiting request (`202`) |
+//! | `GET /reservations` | the active reservations and the waiting requests |
 //! | `DELETE /reservations/{id}` | the cancelled reservation |
 //! | `GET /metrics` | Prometheus text format |
 //!
@@ -28,10 +31,12 @@
 //!   is answered 400 `bad-http` with the JSON body, whether it opens its connection or follows
 //!   good requests on a kept-alive one (their answers are sent first; [`Guard`]);
 //! - [`Stopper::stop`] (and SIGTERM or SIGINT, with [`Server::stop_on_signals`]) stops accepting,
-//!   answers the requests already queued, lets open connections finish for `grace`, and ends.
+//!   answers the requests already queued and the solves still to run, lets open connections
+//!   finish for `grace`, and ends.
 
 use super::engine::{
-    Admission, Answer, ApiError, Frame, Manager, Request, ReservationView, RouteInfo, Store,
+    self, Admission, Answer, ApiError, Frame, Manager, PendingView, Reply, Request, ReservationView,
+    RouteInfo, SolveJob, Solved, Store,
 };
 use super::metrics::Metrics;
 use axum::Router;
@@ -45,6 +50,7 @@ use hyper_util::rt::{TokioIo, TokioTimer};
 use hyper_util::server::graceful::{GracefulShutdown, Watcher};
 use hyper_util::service::TowerToHyperService;
 use serde_json::{Value, json};
+use std::collections::HashMap;
 use std::io;
 use std::net::SocketAddr;
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -103,8 +109,15 @@ pub enum Phase {
 }
 
 enum Job {
-    Request(Request, oneshot::Sender<Result<Answer, ApiError>>),
+    /// A request, whether its client takes a `202` while it waits for its solve
+    /// (`Prefer: respond-async`), and where its reply goes.
+    Request(Request, bool, oneshot::Sender<Result<Reply, ApiError>>),
     Cancel(String, oneshot::Sender<Result<ReservationView, ApiError>>),
+    Lookup(String, oneshot::Sender<Option<Reply>>),
+    /// A solve ended (on the solver thread).
+    Solved(Box<SolveJob>, Result<Solved, String>),
+    /// The queue is closed ([`Stopper::stop`]): what is already in it is still answered.
+    Stop,
 }
 
 #[derive(Default)]
@@ -112,6 +125,7 @@ struct View {
     routes: Vec<RouteInfo>,
     frame: Option<Frame>,
     reservations: Vec<ReservationView>,
+    pending: Vec<PendingView>,
     latest: Option<f64>,
     answered: u64,
     scenario: String,
@@ -276,42 +290,133 @@ impl Server {
         }
     }
 
-    /// Say ready and decide requests until the server is stopped (by [`Stopper::stop`]).
+    /// Say ready and decide requests until the server is stopped (by [`Stopper::stop`]). With
+    /// solves aside ([`Manager::solve_aside`]), a solver thread runs the solves one at a time
+    /// while this one answers the rest; a stop answers what is queued and waits for every
+    /// solve still to run.
     pub fn serve<A: Admission, S: Store>(self, manager: Manager<A, S>) {
         let (tx, rx) = mpsc::channel::<Job>();
+        // The worker's own sender, for the solver's results, until the queue is closed and no
+        // request waits; the loop ends when every sender is gone.
+        let mut back = Some(tx.clone());
         if let Ok(mut q) = self.shared.queue.lock() {
             // A stop before this point leaves the queue closed.
             if !*self.stop.borrow() {
                 *q = Some(tx);
             }
         }
+        if self.shared.queue.lock().map_or(true, |q| q.is_none()) {
+            back = None;
+        }
         let mut manager = manager;
+        // Solves run one at a time on this thread, each result sent back on the sender it
+        // comes with.
+        let (solve_tx, solve_rx) = mpsc::channel::<(SolveJob, mpsc::Sender<Job>)>();
+        let solver = manager.solver().map(|mut admission| {
+            std::thread::Builder::new().name("islc-solver".into()).spawn(move || {
+                for (job, reply) in solve_rx {
+                    let r = catch_unwind(AssertUnwindSafe(|| engine::solve(&mut admission, &job)))
+                        .unwrap_or_else(|_| Err("the solve panicked".into()));
+                    let _ = reply.send(Job::Solved(Box::new(job), r));
+                }
+            })
+        });
+        let solver = match solver {
+            Some(Ok(handle)) => Some(handle),
+            Some(Err(e)) => {
+                eprintln!("islc serve: warning: no solver thread ({e})");
+                None
+            }
+            None => None,
+        };
         publish(&self.shared, &manager, 0);
         if let Ok(mut p) = self.shared.phase.write() {
             *p = Phase::Ready;
         }
         let mut answered = 0u64;
-        for job in rx {
+        let mut waiting: HashMap<String, Vec<oneshot::Sender<Result<Reply, ApiError>>>> = HashMap::new();
+        let mut stopping = back.is_none();
+        let mut inline: Option<mpsc::Receiver<Job>> = None;
+        loop {
+            // A solve started after the stop answers on its own channel.
+            let job = match inline.take() {
+                Some(once) => match once.recv() {
+                    Ok(job) => job,
+                    Err(_) => continue,
+                },
+                None => match rx.recv() {
+                    Ok(job) => job,
+                    Err(_) => break,
+                },
+            };
             let m = &self.shared.metrics;
+            let count = |r: &Result<Answer, ApiError>, answered: &mut u64| {
+                if let Ok(a) = r {
+                    *answered += 1;
+                    m.latency.observe(a.seconds);
+                    if a.admitted { m.admissions.inc() } else { m.refusals.inc() }
+                }
+            };
             match job {
-                Job::Request(req, reply) => {
-                    let r = catch_unwind(AssertUnwindSafe(|| manager.request(req)))
+                Job::Request(req, respond_async, reply) => {
+                    let r = catch_unwind(AssertUnwindSafe(|| manager.submit(req)))
                         .unwrap_or_else(|_| Err(ApiError::new(500, "internal", "the admission panicked")));
-                    if let Ok(a) = &r {
-                        answered += 1;
-                        m.latency.observe(a.seconds);
-                        if a.admitted { m.admissions.inc() } else { m.refusals.inc() }
+                    match r {
+                        Ok(Reply::Pending(p)) if !respond_async => {
+                            waiting.entry(p.id.clone()).or_default().push(reply);
+                        }
+                        r => {
+                            if let Ok(Reply::Answered(a)) = &r {
+                                count(&Ok(a.clone()), &mut answered);
+                            }
+                            let _ = reply.send(r);
+                        }
                     }
-                    publish(&self.shared, &manager, answered);
-                    let _ = reply.send(r);
+                }
+                Job::Solved(job, result) => {
+                    let r = catch_unwind(AssertUnwindSafe(|| manager.finish(&job, result)))
+                        .unwrap_or_else(|_| Err(ApiError::new(500, "internal", "the admission panicked")));
+                    count(&r, &mut answered);
+                    for w in waiting.remove(&job.id).unwrap_or_default() {
+                        let _ = w.send(r.clone().map(Reply::Answered));
+                    }
+                }
+                Job::Lookup(id, reply) => {
+                    let _ = reply.send(manager.lookup(&id));
                 }
                 Job::Cancel(id, reply) => {
                     let r = catch_unwind(AssertUnwindSafe(|| manager.cancel(&id)))
                         .unwrap_or_else(|_| Err(ApiError::new(500, "internal", "the cancellation panicked")));
-                    publish(&self.shared, &manager, answered);
                     let _ = reply.send(r);
                 }
+                Job::Stop => stopping = true,
             }
+            if let Some(job) = manager.next_solve() {
+                let reply = match &back {
+                    Some(b) => b.clone(),
+                    None => {
+                        let (once_tx, once_rx) = mpsc::channel();
+                        inline = Some(once_rx);
+                        once_tx
+                    }
+                };
+                if let Err(mpsc::SendError((job, _))) = solve_tx.send((job, reply)) {
+                    // No solver thread: the solve fails, and so does the request.
+                    inline = None;
+                    let r = manager.finish(&job, Err("the solver thread is gone".into()));
+                    for w in waiting.remove(&job.id).unwrap_or_default() {
+                        let _ = w.send(r.clone().map(Reply::Answered));
+                    }
+                }
+            }
+            if stopping && manager.pending().is_empty() {
+                back = None;
+            }
+            publish(&self.shared, &manager, answered);
+        }
+        drop(solve_tx);
+        if let Some(h) = solver {
+            let _ = h.join();
         }
     }
 
@@ -331,8 +436,10 @@ pub struct Stopper {
 
 impl Stopper {
     pub fn stop(self) {
-        if let Ok(mut q) = self.shared.queue.lock() {
-            q.take();
+        if let Ok(mut q) = self.shared.queue.lock()
+            && let Some(tx) = q.take()
+        {
+            let _ = tx.send(Job::Stop);
         }
         self.stop.send_replace(true);
     }
@@ -782,6 +889,7 @@ pub const ENDPOINTS: &[Endpoint] = &[
     Endpoint { method: "GET", path: "/health", label: "health" },
     Endpoint { method: "GET", path: "/routes", label: "routes" },
     Endpoint { method: "POST", path: "/requests", label: "requests" },
+    Endpoint { method: "GET", path: "/requests/{id}", label: "request" },
     Endpoint { method: "GET", path: "/reservations", label: "reservations" },
     Endpoint { method: "DELETE", path: "/reservations/{id}", label: "reservation" },
     Endpoint { method: "GET", path: "/metrics", label: "metrics" },
@@ -870,7 +978,11 @@ async fn answer(shared: &Shared, e: Endpoint, req: HttpRequest<Body>) -> Respons
             );
             return r;
         }
-        "/requests" => post_request(shared, req).await,
+        "/requests" => return reply_response(shared, post_request(shared, req).await),
+        "/requests/{id}" => {
+            let id = req.uri().path().strip_prefix("/requests/").unwrap_or("").to_string();
+            return reply_response(shared, lookup(shared, &id).await);
+        }
         "/reservations/{id}" => {
             let id = req.uri().path().strip_prefix("/reservations/").unwrap_or("").to_string();
             cancel(shared, &id).await
@@ -914,6 +1026,8 @@ fn error_response(shared: &Shared, e: &ApiError) -> Response {
 fn publish<A: Admission, S: Store>(shared: &Shared, m: &Manager<A, S>, answered: u64) {
     if let Ok(mut v) = shared.view.write() {
         v.reservations = m.reservations();
+        v.pending = m.pending();
+        shared.metrics.pending.set(v.pending.len() as i64);
         v.latest = m.latest();
         v.answered = answered;
         shared.metrics.active.set(v.reservations.len() as i64);
@@ -925,9 +1039,9 @@ fn publish<A: Admission, S: Store>(shared: &Shared, m: &Manager<A, S>, answered:
 fn health(shared: &Shared) -> Value {
     let phase = shared.phase.read().map(|p| p.clone()).unwrap_or(Phase::Ready);
     let v = shared.view.read();
-    let (active, latest, answered) = match &v {
-        Ok(v) => (v.reservations.len(), v.latest, v.answered),
-        Err(_) => (0, None, 0),
+    let (active, pending, latest, answered) = match &v {
+        Ok(v) => (v.reservations.len(), v.pending.len(), v.latest, v.answered),
+        Err(_) => (0, 0, None, 0),
     };
     match phase {
         Phase::Loading { done, total, current } => json!({
@@ -938,6 +1052,7 @@ fn health(shared: &Shared) -> Value {
             "status": "ready",
             "progress": null,
             "active_reservations": active,
+            "pending_requests": pending,
             "latest": latest,
             "answered_since_start": answered,
         }),
@@ -959,7 +1074,7 @@ fn routes(shared: &Shared) -> Value {
 
 fn reservations(shared: &Shared) -> Value {
     match shared.view.read() {
-        Ok(v) => json!({ "reservations": v.reservations, "latest": v.latest }),
+        Ok(v) => json!({ "reservations": v.reservations, "pending": v.pending, "latest": v.latest }),
         Err(_) => json!({ "reservations": [] }),
     }
 }
@@ -1007,7 +1122,17 @@ async fn read_body(req: HttpRequest<Body>) -> Result<Vec<u8>, ApiError> {
     if seen > BODY_LIMIT as u64 { Err(too_large()) } else { Ok(buf) }
 }
 
-async fn post_request(shared: &Shared, req: HttpRequest<Body>) -> Result<(u16, Value), ApiError> {
+/// Whether the request says `Prefer: respond-async` (RFC 7240): a request that waits for its
+/// solve is then answered `202` at once, with the location to poll.
+fn respond_async(req: &HttpRequest<Body>) -> bool {
+    req.headers().get_all("prefer").iter().filter_map(|v| v.to_str().ok()).any(|v| {
+        v.split(',')
+            .any(|p| p.split(';').next().is_some_and(|t| t.trim().eq_ignore_ascii_case("respond-async")))
+    })
+}
+
+async fn post_request(shared: &Shared, req: HttpRequest<Body>) -> Result<Reply, ApiError> {
+    let async_ok = respond_async(&req);
     let body = read_body(req).await?;
     let value: Value = serde_json::from_slice(&body)
         .map_err(|e| ApiError::new(400, "malformed-json", format!("the body is not JSON: {e}")))?;
@@ -1020,10 +1145,40 @@ async fn post_request(shared: &Shared, req: HttpRequest<Body>) -> Result<(u16, V
     })?;
     let (tx, rx) = oneshot::channel();
     queue(shared)?
-        .send(Job::Request(request, tx))
+        .send(Job::Request(request, async_ok, tx))
         .map_err(|_| ApiError::new(503, "stopping", "the manager is stopping"))?;
-    let answer = rx.await.map_err(|_| ApiError::new(500, "internal", "the admission worker stopped"))??;
-    Ok((200, serde_json::to_value(&answer).unwrap_or(Value::Null)))
+    rx.await.map_err(|_| ApiError::new(500, "internal", "the admission worker stopped"))?
+}
+
+/// `GET /requests/{id}`: the answer, or that it still waits.
+async fn lookup(shared: &Shared, id: &str) -> Result<Reply, ApiError> {
+    super::engine::check_id(id)?;
+    let (tx, rx) = oneshot::channel();
+    queue(shared)?
+        .send(Job::Lookup(id.to_string(), tx))
+        .map_err(|_| ApiError::new(503, "stopping", "the manager is stopping"))?;
+    rx.await
+        .map_err(|_| ApiError::new(500, "internal", "the admission worker stopped"))?
+        .ok_or_else(|| ApiError::new(404, "unknown-request", format!("no request `{id}`")))
+}
+
+/// A reply as an HTTP response: `200` and the answer, or `202` with the waiting request and
+/// `Location: /requests/{id}`.
+fn reply_response(shared: &Shared, r: Result<Reply, ApiError>) -> Response {
+    match r {
+        Ok(Reply::Answered(a)) => json_response(200, &serde_json::to_value(&a).unwrap_or(Value::Null)),
+        Ok(Reply::Pending(p)) => {
+            let mut body = serde_json::to_value(&p).unwrap_or(Value::Null);
+            body["status"] = json!("pending");
+            let mut r = json_response(202, &body);
+            if let Ok(v) = HeaderValue::from_str(&format!("/requests/{}", p.id)) {
+                r.headers_mut().insert(header::LOCATION, v);
+            }
+            r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+            r
+        }
+        Err(e) => error_response(shared, &e),
+    }
 }
 
 async fn cancel(shared: &Shared, id: &str) -> Result<(u16, Value), ApiError> {

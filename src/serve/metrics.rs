@@ -16,6 +16,8 @@ pub struct Metrics {
     /// Seconds deciding one request (admission and suggestion search).
     pub latency: Histogram,
     pub active: IntGauge,
+    /// Requests waiting for their solve (each behind a provisional hold).
+    pub pending: IntGauge,
     pub cache_hits: IntGauge,
     pub cache_misses: IntGauge,
     /// Connections open now (served, not counting those refused `busy`).
@@ -51,6 +53,9 @@ impl Metrics {
         .expect("invariant: valid metric");
         let active = IntGauge::new("islc_active_reservations", "Reservations active now")
             .expect("invariant: valid metric");
+        let pending =
+            IntGauge::new("islc_pending_requests", "Requests waiting for their solve, each behind a hold")
+                .expect("invariant: valid metric");
         let cache_hits =
             IntGauge::new("islc_situation_cache_hits", "Decisions taken from the situation cache")
                 .expect("invariant: valid metric");
@@ -71,6 +76,7 @@ impl Metrics {
             Box::new(refusals.clone()),
             Box::new(latency.clone()),
             Box::new(active.clone()),
+            Box::new(pending.clone()),
             Box::new(cache_hits.clone()),
             Box::new(cache_misses.clone()),
             Box::new(connections.clone()),
@@ -86,6 +92,7 @@ impl Metrics {
             refusals,
             latency,
             active,
+            pending,
             cache_hits,
             cache_misses,
             connections,

@@ -554,3 +554,292 @@ fn a_refusal_promises_no_window() {
     assert_eq!((a.departure, a.arrival), (None, None), "{a:?}");
     assert!(m.reservations().is_empty());
 }
+
+/// [`Fake`] with solves aside: routes in `fast` are admitted by the fast path when no shifted
+/// reservation marks their column at their sample 0; a route alone reserves its column from
+/// sample `hold.0` to `hold.1` (its hold), and the solve is [`Fake`]'s (samples 2 to 5).
+#[derive(Clone)]
+struct Aside {
+    fast: Vec<bool>,
+    hold: (usize, usize),
+    solves: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    /// How long a solve takes.
+    delay: std::time::Duration,
+}
+
+impl Aside {
+    fn new(fast: [bool; 3], hold: (usize, usize)) -> Aside {
+        Aside { fast: fast.to_vec(), hold, solves: Default::default(), delay: std::time::Duration::ZERO }
+    }
+    fn column_clear(route: usize, higher: &[Blocker<'_>]) -> bool {
+        higher.iter().all(|b| shift_cells(b.cells, b.shift, 1.0)[[0, 0, route % 2]] > 0.0)
+    }
+    fn marked(route: usize, (from, to): (usize, usize)) -> Array3<f32> {
+        let mut cells = Array3::from_elem((SAMPLES, 1, 2), 1.0f32);
+        for k in from..=to {
+            cells[[k, 0, route % 2]] = -1.0;
+        }
+        cells
+    }
+}
+
+impl Admission for Aside {
+    fn decide(&mut self, route: usize, higher: &[Blocker<'_>], explain: bool) -> Result<Decision, String> {
+        self.solves.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        std::thread::sleep(self.delay);
+        Fake { calls: 0 }.decide(route, higher, explain)
+    }
+    fn fast(
+        &mut self,
+        route: usize,
+        higher: &[Blocker<'_>],
+        _subs: bool,
+    ) -> Result<Option<Decision>, String> {
+        if !(self.fast[route] && Aside::column_clear(route, higher)) {
+            return Ok(None);
+        }
+        Ok(Some(Decision {
+            admitted: true,
+            departure: Some([0.0, 0.4]),
+            arrival: Some([0.6, 1.0]),
+            reason: None,
+            cells: Some(Arc::new(Aside::marked(route, self.hold))),
+            path: Path::Fast,
+        }))
+    }
+    fn alone(&mut self, route: usize) -> Result<Option<Decision>, String> {
+        Ok(Some(Decision {
+            admitted: true,
+            departure: Some([0.0, 0.4]),
+            arrival: Some([0.6, 1.0]),
+            reason: None,
+            cells: Some(Arc::new(Aside::marked(route, self.hold))),
+            path: Path::Slow,
+        }))
+    }
+    fn twin(&self) -> Option<Box<dyn Admission>> {
+        Some(Box::new(self.clone()))
+    }
+}
+
+fn aside(fast: [bool; 3], hold: (usize, usize)) -> Manager<Aside, NoStore> {
+    Manager::new(Aside::new(fast, hold), NoStore, routes(), frame(), Restored::default(), SAMPLES - 1)
+        .solve_aside(true)
+}
+
+fn answered(r: Reply) -> Answer {
+    match r {
+        Reply::Answered(a) => a,
+        Reply::Pending(p) => panic!("`{}` waits", p.id),
+    }
+}
+
+fn waits(r: Reply) -> PendingView {
+    match r {
+        Reply::Pending(p) => p,
+        Reply::Answered(a) => panic!("`{}` was answered: {a:?}", a.id),
+    }
+}
+
+#[test]
+fn a_request_that_needs_a_solve_waits_behind_its_hold_while_later_ones_are_answered() {
+    let mut m = aside([false, true, false], (1, 6));
+    // A needs a solve: it waits, first in the admission order.
+    let a = waits(m.submit(req("A", 0.0, None)).expect("submitted"));
+    assert_eq!((a.id.as_str(), a.seq), ("r1", 1));
+    // B (the other column) is clear of A's hold: answered at once, second in the order.
+    let b = answered(m.submit(req("B", 0.2, None)).expect("submitted"));
+    assert_eq!((b.seq, b.admitted, b.path), (2, true, Path::Fast));
+    // C shares A's column; A's hold marks it at C's sample 0 (A's sample 1): C waits too,
+    // although A's corridor (samples 2 to 5) will not.
+    let c = waits(m.submit(req("C", 0.2, Some("c"))).expect("submitted"));
+    assert_eq!(c.seq, 3);
+    assert_eq!(m.pending().iter().map(|p| p.id.as_str()).collect::<Vec<_>>(), ["r1", "c"]);
+    // A retry of a waiting request waits with it; another request under its id is a conflict;
+    // it has no reservation to cancel yet.
+    assert_eq!(m.submit(req("C", 0.2, Some("c"))), Ok(Reply::Pending(c.clone())));
+    assert_eq!(m.submit(req("A", 0.4, Some("c"))).expect_err("conflict").code, "id-conflict");
+    assert_eq!(m.cancel("c").expect_err("waits").code, "pending");
+    assert_eq!(m.lookup("c"), Some(Reply::Pending(c)));
+    assert_eq!(m.lookup("nobody"), None);
+    // One solve at a time, in the admission order, each against the reservations before it.
+    let job = m.next_solve().expect("A's solve");
+    assert!(m.next_solve().is_none(), "a second solve while the first runs");
+    assert_eq!((job.id.as_str(), job.reservations.len()), ("r1", 0));
+    let mut solver = m.solver().expect("a solver");
+    let solved = solve(&mut solver, &job);
+    let a = m.finish(&job, solved).expect("A's answer");
+    assert_eq!((a.seq, a.admitted, a.path), (1, true, Path::Slow));
+    let job = m.next_solve().expect("C's solve");
+    let seen: Vec<&str> = job.reservations.iter().map(|r| r.id.as_str()).collect();
+    assert_eq!(seen, ["r2", "r1"], "C's solve keeps out of B and of A's corridor, not A's hold");
+    let solved = solve(&mut solver, &job);
+    let c = m.finish(&job, solved).expect("C's answer");
+    // Against A's corridor (its sample 1 is clear) C is admitted, as without solves aside.
+    assert_eq!((c.seq, c.admitted), (3, true));
+    assert!(m.pending().is_empty());
+    assert_eq!(m.lookup("c"), Some(Reply::Answered(c)));
+    // The same arrivals decided in turn give the same verdicts.
+    let mut inline = Manager::new(
+        Aside::new([false, true, false], (1, 6)),
+        NoStore,
+        routes(),
+        frame(),
+        Restored::default(),
+        SAMPLES - 1,
+    );
+    let verdicts: Vec<(u64, bool)> = [req("A", 0.0, None), req("B", 0.2, None), req("C", 0.2, Some("c"))]
+        .into_iter()
+        .map(|r| inline.request(r).map(|a| (a.seq, a.admitted)).expect("answered"))
+        .collect();
+    assert_eq!(verdicts, [(1, true), (2, true), (3, true)]);
+}
+
+#[test]
+fn a_later_request_is_decided_against_a_waiting_ones_hold_not_its_absence() {
+    // A waits; B in A's column departs when A's hold (samples 0 to 8) covers its sample 0:
+    // B cannot be admitted by the fast path past the hold, so it waits, and its solve sees
+    // A's corridor.
+    let mut m = aside([false, false, true], (0, 8));
+    waits(m.submit(req("A", 0.0, None)).expect("submitted"));
+    let c = waits(m.submit(req("C", 0.4, None)).expect("submitted"));
+    m.run_solves().expect("solves");
+    let Some(Reply::Answered(c)) = m.lookup(&c.id) else { panic!("C is answered") };
+    // Against A's corridor (samples 2 to 5), C's sample 0 is A's sample 2: blocked by A.
+    assert!(!c.admitted);
+    assert_eq!(c.reason.as_ref().map(|r| r.vehicles.clone()), Some(vec!["r1".to_string()]));
+}
+
+#[test]
+fn a_corridor_outside_the_hold_that_stood_for_it_is_refused() {
+    // The hold (samples 3 to 4) does not contain the corridor the solve gives (2 to 5): a
+    // later request admitted against the hold may meet it, so the waiting one is refused.
+    let mut m = aside([false, true, true], (3, 4));
+    waits(m.submit(req("A", 0.0, None)).expect("submitted"));
+    let c = answered(m.submit(req("C", 0.0, None)).expect("submitted"));
+    assert!(c.admitted, "C is clear of A's hold at its sample 0");
+    m.run_solves().expect("solves");
+    let Some(Reply::Answered(a)) = m.lookup("r1") else { panic!("A is answered") };
+    assert!(!a.admitted);
+    let reason = a.reason.expect("a reason");
+    assert!(reason.message.contains("beyond the hold"), "{}", reason.message);
+    assert_eq!(reason.vehicles, [c.id]);
+}
+
+#[test]
+fn a_reservation_stays_while_a_request_before_its_end_waits() {
+    // E (route B, arrival until 1.0) is admitted at 0; A waits from 0.8; B again at 2.0 would
+    // expire E, but A's solve must still keep out of it.
+    let mut m = aside([false, true, false], (1, 6));
+    let e = answered(m.submit(req("B", 0.0, Some("e"))).expect("submitted"));
+    assert!(e.admitted);
+    waits(m.submit(req("A", 0.8, None)).expect("submitted"));
+    assert!(answered(m.submit(req("B", 2.0, None)).expect("submitted")).admitted);
+    let job = m.next_solve().expect("A's solve");
+    assert!(job.reservations.iter().any(|r| r.id == "e"), "E is gone before A's solve");
+    let solved = solve(&mut m.solver().expect("a solver"), &job);
+    m.finish(&job, solved).expect("answered");
+    // Once A is answered, a later request expires E.
+    answered(m.submit(req("B", 3.0, None)).expect("submitted"));
+    assert!(m.reservations().iter().all(|r| r.id != "e"));
+}
+
+#[test]
+fn the_http_api_answers_202_while_a_request_waits_and_its_answer_at_its_location() {
+    let server = Server::start("127.0.0.1:0", 4).expect("listen");
+    let base = format!("http://{}", server.addr());
+    server.shared().set_routes(routes(), frame(), "test".into());
+    let stopper = server.stopper();
+    let worker = std::thread::spawn(move || server.serve(aside([false, true, false], (1, 6))));
+    let ag = agent();
+    assert!((0..200).any(|_| {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        call(&ag, "GET", &format!("{base}/health"), None).1.contains("\"ready\"")
+    }));
+    let post_async = |b: &str| {
+        let mut r = ag
+            .post(format!("{base}/requests"))
+            .header("Content-Type", "application/json")
+            .header("Prefer", "wait=5, respond-async")
+            .send(b)
+            .expect("a response");
+        let location = r.headers().get("location").and_then(|v| v.to_str().ok()).map(String::from);
+        (r.status().as_u16(), location, r.body_mut().read_to_string().unwrap_or_default())
+    };
+    let (s, location, body) = post_async(r#"{"route":"A","earliest_departure":1.0,"id":"a"}"#);
+    let v: Value = serde_json::from_str(&body).expect("json");
+    // A's solve may already have ended: 202 with its location, else its answer.
+    if s == 202 {
+        assert_eq!(
+            (location.as_deref(), v["status"].as_str(), v["seq"].as_u64()),
+            (Some("/requests/a"), Some("pending"), Some(1))
+        );
+    } else {
+        assert_eq!((s, v["seq"].as_u64()), (200, Some(1)), "{body}");
+    }
+    // Without the preference a request waits for its answer.
+    let (s, body) =
+        call(&ag, "POST", &format!("{base}/requests"), Some(r#"{"route":"C","earliest_departure":1.2}"#));
+    let c: Answer = serde_json::from_str(&body).expect("an answer");
+    assert_eq!((s, c.seq), (200, 2));
+    let answer = (0..500).find_map(|_| {
+        let (s, body) = call(&ag, "GET", &format!("{base}/requests/a"), None);
+        if s == 200 {
+            return Some(serde_json::from_str::<Answer>(&body).expect("an answer"));
+        }
+        assert_eq!(s, 202, "{body}");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        None
+    });
+    let a = answer.expect("A is answered");
+    assert_eq!((a.id.as_str(), a.seq, a.admitted), ("a", 1, true));
+    let (s, b) = call(&ag, "GET", &format!("{base}/requests/nope"), None);
+    assert_eq!((s, error_code(&b).as_str()), (404, "unknown-request"));
+    let (s, b) = call(&ag, "GET", &format!("{base}/requests/a%20b"), None);
+    assert_eq!((s, error_code(&b).as_str()), (400, "bad-id"));
+    let (_, body) = call(&ag, "GET", &format!("{base}/health"), None);
+    let h: Value = serde_json::from_str(&body).expect("json");
+    assert_eq!(h["pending_requests"], 0);
+    let (_, text) = call(&ag, "GET", &format!("{base}/metrics"), None);
+    assert!(text.lines().any(|l| l == "islc_pending_requests 0"), "{text}");
+    stopper.stop();
+    worker.join().expect("the worker ends");
+}
+
+#[test]
+fn a_stop_answers_the_requests_that_wait_for_their_solve() {
+    let server = Server::start("127.0.0.1:0", 2).expect("listen");
+    let base = format!("http://{}", server.addr());
+    server.shared().set_routes(routes(), frame(), "test".into());
+    let stopper = server.stopper();
+    let mut slow = Aside::new([false, false, false], (0, 8));
+    slow.delay = std::time::Duration::from_millis(400);
+    let solves = slow.solves.clone();
+    let m = Manager::new(slow, NoStore, routes(), frame(), Restored::default(), 0).solve_aside(true);
+    let worker = std::thread::spawn(move || server.serve(m));
+    let ag = agent();
+    assert!((0..200).any(|_| {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        call(&ag, "GET", &format!("{base}/health"), None).1.contains("\"ready\"")
+    }));
+    let waiting: Vec<_> = (0..3)
+        .map(|k| {
+            let (ag, base) = (ag.clone(), base.clone());
+            std::thread::spawn(move || {
+                // Apart in time and space: each is admitted, after a 0.4 s solve.
+                let body = format!(r#"{{"route":"A","earliest_departure":{}}}"#, 1.0 + k as f64 * 3.0);
+                std::thread::sleep(std::time::Duration::from_millis(20 * k));
+                call(&ag, "POST", &format!("{base}/requests"), Some(&body))
+            })
+        })
+        .collect();
+    // All three are queued (the first one's solve runs); then the stop.
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    stopper.stop();
+    for w in waiting {
+        let (s, body) = w.join().expect("a client");
+        assert_eq!(s, 200, "{body}");
+    }
+    worker.join().expect("the worker ends");
+    assert_eq!(solves.load(std::sync::atomic::Ordering::SeqCst), 3);
+}

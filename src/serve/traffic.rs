@@ -4,8 +4,10 @@
 //! 1. **Arrivals.** Requests arrive as a Poisson process of rate `R` per second of the clients'
 //!    clock over `S` seconds (exponential gaps, route drawn uniformly), starting at the
 //!    manager's latest answered time; they are sent one after another, as fast as the manager
-//!    answers (it keeps no clock), and each answer and its round-trip time is recorded.
-//! 2. **Replay.** The admitted vehicles are decided again in process, in admission order, each
+//!    answers (it keeps no clock), each with `Prefer: respond-async`: one that waits for its
+//!    solve is answered `202` and its answer polled while the next ones are sent. Each answer
+//!    and each `POST`'s round-trip time is recorded.
+//! 2. **Replay.** The admitted vehicles are decided again in process, in admission order (`seq`), each
 //!    against the earlier ones still in the scene at its departure (the same shifted corridor
 //!    cells as the manager's): the decision must be the manager's (else a *mismatch*), and the
 //!    run hands back the vehicle's satisfaction and corridor tubes.
@@ -93,8 +95,11 @@ pub struct TrafficReport {
     /// Wall seconds sending the requests, and answered requests per wall second.
     pub wall_seconds: f64,
     pub throughput: f64,
-    /// Round trips seen by the client.
+    /// Round trips seen by the client (of the `POST`: a request that waits for its solve is
+    /// answered `202` at once and its answer polled).
     pub round_trip: Latency,
+    /// Requests that waited for their solve (answered `202`, then polled).
+    pub waited: usize,
     /// The manager's own decision times (`seconds` of the answers): all, admissions, refusals
     /// (a refusal includes the search for a later departure).
     pub decision: Latency,
@@ -170,10 +175,15 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
     if s.progress {
         eprintln!("simulate-traffic: {total} requests to send, one after another");
     }
+    let mut waiting: Vec<String> = Vec::new();
+    let mut waited = 0;
     for (i, (route, t)) in arrivals.iter().enumerate() {
         let body = serde_json::json!({ "route": route, "earliest_departure": t }).to_string();
         let sent = Instant::now();
-        let mut post = agent.post(format!("{base}/requests")).header("Content-Type", "application/json");
+        let mut post = agent
+            .post(format!("{base}/requests"))
+            .header("Content-Type", "application/json")
+            .header("Prefer", "respond-async");
         if let Some(t) = &s.token {
             post = post.header("Authorization", format!("Bearer {t}"));
         }
@@ -187,23 +197,41 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
                 Some(_) => format!("the manager at {base} refused the token given"),
             });
         }
-        if status == 200 {
-            answers.push(serde_json::from_value(v).map_err(|e| format!("an answer: {e}"))?);
-        } else {
-            errors.push(format!("{status} {}", v["error"]["code"].as_str().unwrap_or("?")));
+        match status {
+            200 => answers.push(serde_json::from_value(v).map_err(|e| format!("an answer: {e}"))?),
+            202 => {
+                waited += 1;
+                waiting.push(v["id"].as_str().ok_or("a 202 without an id")?.to_string());
+            }
+            _ => errors.push(format!("{status} {}", v["error"]["code"].as_str().unwrap_or("?"))),
         }
+        // Answers of earlier requests that waited, as they come.
+        collect(&agent, base, &mut waiting, &mut answers, &mut errors, false)?;
         // A line every 5 s (and after the last answer), with the rate so far and what is left.
         let done = i + 1;
         if s.progress && (said.elapsed() >= Duration::from_secs(5) || done == total) {
             let elapsed = sending.elapsed().as_secs_f64();
             let eta = elapsed / done as f64 * (total - done) as f64;
             eprintln!(
-                "simulate-traffic: {done}/{total} answered ({} admitted), {elapsed:.1} s, ETA {eta:.1} s",
-                answers.iter().filter(|a| a.admitted).count()
+                "simulate-traffic: {done}/{total} sent, {} answered ({} admitted), {} waiting for a solve, {elapsed:.1} s, ETA {eta:.1} s",
+                answers.len(),
+                answers.iter().filter(|a| a.admitted).count(),
+                waiting.len()
             );
             said = Instant::now();
         }
     }
+    collect(&agent, base, &mut waiting, &mut answers, &mut errors, true)?;
+    if s.progress {
+        eprintln!(
+            "simulate-traffic: {} of {total} answered ({} admitted), {} errors",
+            answers.len(),
+            answers.iter().filter(|a| a.admitted).count(),
+            errors.len()
+        );
+    }
+    // The admission order.
+    answers.sort_by_key(|a| a.seq);
     let wall = sending.elapsed().as_secs_f64();
     let admitted: Vec<&Answer> = answers.iter().filter(|a| a.admitted).collect();
     let mut report = TrafficReport {
@@ -219,6 +247,7 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
         wall_seconds: wall,
         throughput: if wall > 0.0 { answers.len() as f64 / wall } else { 0.0 },
         round_trip: Latency::of(&round_trips),
+        waited,
         decision: Latency::of(&answers.iter().map(|a| a.seconds).collect::<Vec<_>>()),
         decision_admitted: Latency::of(&admitted.iter().map(|a| a.seconds).collect::<Vec<_>>()),
         decision_refused: Latency::of(
@@ -249,6 +278,38 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
         report.adversarial = Some(adversarial(&replayed.vehicles, &replayed.origins, hir.clearance, s));
     }
     Ok(report)
+}
+
+/// Poll the requests that wait for their solve (`GET /requests/{id}`), oldest first: their
+/// solves end in that order. Without `all`, stop at the first still waiting; with it, until
+/// none waits.
+fn collect(
+    agent: &ureq::Agent,
+    base: &str,
+    waiting: &mut Vec<String>,
+    answers: &mut Vec<Answer>,
+    errors: &mut Vec<String>,
+    all: bool,
+) -> Result<(), String> {
+    while let Some(id) = waiting.first().cloned() {
+        let url = format!("{base}/requests/{id}");
+        let mut r = agent.get(&url).call().map_err(|e| format!("GET {url}: {e}"))?;
+        let status = r.status().as_u16();
+        let v: serde_json::Value = r.body_mut().read_json().map_err(|e| format!("GET {url}: {e}"))?;
+        match status {
+            202 if all => std::thread::sleep(Duration::from_millis(50)),
+            202 => return Ok(()),
+            200 => {
+                answers.push(serde_json::from_value(v).map_err(|e| format!("an answer: {e}"))?);
+                waiting.remove(0);
+            }
+            _ => {
+                errors.push(format!("{status} {}", v["error"]["code"].as_str().unwrap_or("?")));
+                waiting.remove(0);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// What the replay found.

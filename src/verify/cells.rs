@@ -462,10 +462,8 @@ mod tests {
         let b = Array::from_shape_fn(IxDyn(&[3, 5, 4, 3]), |ix| wave(ix, 2.0) - 0.5);
         let periodic = [false, false, true];
         let position = [0, 2];
-        let whole = crate::results::project_tube_xy(
-            &corridor_cells(&[&f, &b], &periodic, 7.0).view(),
-            position,
-        );
+        let whole =
+            crate::results::project_tube_xy(&corridor_cells(&[&f, &b], &periodic, 7.0).view(), position);
         let per = corridor_cells_projected(&[f.view(), b.view()], &periodic, 7.0, |s| {
             crate::results::project_tube_xy(&s.insert_axis(Axis(0)), position)
         });

@@ -6,9 +6,9 @@ use super::error::{VerifyError, no_arrival_warning};
 use super::exec::{Exec, SolveSpec, VehicleState, embed, empty_tube, end_reads, operands};
 use super::field::{Field, held_index};
 use super::keys::cells_key;
-use crate::results::{self, PassKind};
 use super::window::{self, SampleRange};
 use crate::opt::plan::{Op, Phase, Plan, VehiclePlan};
+use crate::results::{self, PassKind};
 use crate::tlt::ir::{NodeId, TubeWindow};
 use ndarray::{ArrayD, Axis};
 use serde_json::json;
@@ -288,7 +288,7 @@ impl Exec<'_> {
         let position = self.position(v)?;
         let held = b.slice_axis(Axis(0), ndarray::Slice::from(first..first + len));
         let per_sample = super::cells::corridor_cells_projected(&[f.view(), held], &periodic, big, |s| {
-            output::project_tube_xy(&s.insert_axis(Axis(0)), position)
+            results::project_tube_xy(&s.insert_axis(Axis(0)), position)
         });
         let [nx, ny] = [shape[position[0]], shape[position[1]]];
         let empty = ndarray::Array3::from_elem((1, nx, ny), big);

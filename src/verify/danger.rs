@@ -30,8 +30,8 @@
 //! function, interpolated, is its true one), a lower vehicle inside its satisfaction set is at
 //! least `clearance + footprints` away from every admitted higher vehicle at every time.
 
-use crate::results::Margins;
 use crate::hj::{self, SolveError};
+use crate::results::Margins;
 use ndarray::{Array3, Axis, Zip};
 
 pub use crate::model::FRONT_CELLS;

@@ -3,8 +3,8 @@
 use super::error::VerifyError;
 use super::exec::{Exec, VehicleState};
 use super::field::Field;
-use crate::results::{self, BoxKind, RegionKind, ResultsWriter, TubeKind};
 use crate::opt::plan::{Op, VehiclePlan};
+use crate::results::{self, BoxKind, RegionKind, ResultsWriter, TubeKind};
 use ndarray::Array2;
 
 impl Exec<'_> {
@@ -44,7 +44,7 @@ impl Exec<'_> {
             [g.axes[position[1]].lo, g.axes[position[1]].hi],
         ];
         for (node, kind) in [(v.entry, BoxKind::Entry), (v.exit, BoxKind::Exit)] {
-            if let Some(poly) = self.exprs.get(&node).and_then(|e| output::xy_outline(e, position, bounds)) {
+            if let Some(poly) = self.exprs.get(&node).and_then(|e| results::xy_outline(e, position, bounds)) {
                 w.add_box(&v.name, kind, poly)?;
             }
         }
@@ -53,7 +53,7 @@ impl Exec<'_> {
             _ => None,
         });
         if let Some(Field::Static(c)) = constraint.and_then(|c| self.values.get(&c)) {
-            let xy = output::project_xy(&c.view(), position);
+            let xy = results::project_xy(&c.view(), position);
             w.write_region(Some(&v.name), RegionKind::Constraint, &xy.view())?;
             match road {
                 None => *road = Some(xy),

@@ -1,11 +1,11 @@
 //! The errors and run-level warnings of `islc verify`.
 
 use super::cache::CacheError;
-use crate::results::{OutputError, PassKind};
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
 use crate::hj::{DynTerm, SolveError};
 use crate::model::{Expr, Model};
 use crate::opt::plan::{ModelSource, Plan, Step, VehiclePlan};
+use crate::results::{OutputError, PassKind};
 use crate::source::Span;
 
 #[derive(Debug, thiserror::Error)]

@@ -5,15 +5,15 @@ use super::cache::{CacheLookup, corrupt_entry_warning};
 use super::error::VerifyError;
 use super::field::Field;
 use super::keys::cache_key;
-use crate::results::{self, PassKind, PassReport};
-use super::progress::Progress;
 use super::options::RunOptions;
+use super::progress::Progress;
 use super::window::SampleRange;
 use crate::check::hir::ModelId;
 use crate::diagnostic::Diagnostic;
 use crate::hj::{self, Dynamics, Grid, Problem, SolverSettings, TimeField};
 use crate::model::{GridSpec, Model, SetExpr, TimeSpec};
 use crate::opt::plan::{Op, Step, VehiclePlan};
+use crate::results::{self, PassKind, PassReport};
 use crate::tlt::ir::{NodeId, TubeWindow};
 use ndarray::{Array3, ArrayD, Axis, IxDyn};
 use rayon::prelude::*;
@@ -67,7 +67,7 @@ pub(super) struct VehicleState {
     /// arrival window is resolved over these).
     pub(super) arrive: Vec<bool>,
     /// The largest margins kept to an admitted higher vehicle.
-    pub(super) margins: Option<output::Margins>,
+    pub(super) margins: Option<results::Margins>,
     /// Each admitted higher vehicle's danger set, `[n_times, n_x, n_y]`, by name.
     pub(super) danger_parts: Vec<(String, Arc<Array3<f32>>)>,
     /// The online pass's offline tube and target, when one ran.
@@ -239,7 +239,7 @@ impl Exec<'_> {
             .collect();
         for n in project {
             if let Some(Field::Tube(t)) = self.values.remove(&n) {
-                let xy = output::project_tube_xy(&t.view(), position);
+                let xy = results::project_tube_xy(&t.view(), position);
                 self.values.insert(n, Field::Xy { xy: Arc::new(xy), axes: position });
             }
         }
@@ -505,10 +505,10 @@ impl Exec<'_> {
     ) -> Result<Arc<Array3<f32>>, VerifyError> {
         Ok(match self.value(v, n)? {
             Field::Xy { xy, axes } if axes == position => xy,
-            Field::Tube(t) => Arc::new(output::project_tube_xy(&t.view(), position)),
+            Field::Tube(t) => Arc::new(results::project_tube_xy(&t.view(), position)),
             f => {
                 let t = f.to_tube(self.samples, &self.ctx(v.model).shape);
-                Arc::new(output::project_tube_xy(&t.view(), position))
+                Arc::new(results::project_tube_xy(&t.view(), position))
             }
         })
     }

@@ -4,8 +4,8 @@ use super::cache::CacheLookup;
 use super::error::VerifyError;
 use super::exec::{Exec, HigherCorridor, OnlineInputs, SolveSpec, VehicleState};
 use super::field::Field;
-use crate::results::{self, PassKind, PassReport};
 use crate::opt::plan::VehiclePlan;
+use crate::results::{self, PassKind, PassReport};
 use crate::tlt::ir::NodeId;
 use ndarray::{Array3, ArrayD, Axis};
 use std::sync::Arc;
@@ -165,7 +165,7 @@ impl Exec<'_> {
     ) -> Result<Option<OnlinePass>, VerifyError> {
         let position = self.position(v)?;
         let shape = self.ctx(v.model).shape.clone();
-        let off_xy = output::project_tube_xy(&off.view(), position);
+        let off_xy = results::project_tube_xy(&off.view(), position);
         let overlap: Vec<usize> = (0..self.samples)
             .filter(|&k| {
                 ndarray::Zip::from(off_xy.index_axis(Axis(0), k))

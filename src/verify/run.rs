@@ -51,20 +51,19 @@
 use super::corridor::corridor_replaceable;
 use super::error::{VerifyError, warning_line};
 use super::exec::{Exec, ModelCtx, VehicleState, end_reads, operands};
+use super::hooks::RunHooks;
 use super::keys::{corridor_cache_key, scheme_id, scheme_name};
+pub use super::options::RunOptions;
+use super::progress::Progress;
+use crate::check::hir::Hir;
+use crate::diagnostic::{Diagnostic, Severity};
+use crate::hj::{self, Dynamics, Grid, SolverSettings};
+use crate::opt::plan::{Op, Phase, Plan};
 use crate::results::{
     AxisInfo, CacheInfo, Manifest, PassKind, RegionKind, Report, ResultsWriter, RunInfo, SchemeInfo, TimeInfo,
 };
-use super::progress::Progress;
-pub use super::options::RunOptions;
-use super::hooks::RunHooks;
-use crate::check::hir::Hir;
-use crate::diagnostic::{Diagnostic, Severity};
-use crate::hj::{self, Accuracy, Dynamics, Grid, SolverSettings};
-use crate::opt::plan::{Op, Phase, Plan};
 use ndarray::Array2;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::time::Instant;
 
 /// A finished run.

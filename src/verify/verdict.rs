@@ -25,9 +25,9 @@
 use super::error::VerifyError;
 use super::exec::{Exec, VehicleState};
 use super::field::Field;
-use crate::results::{PassKind, PassReport, Reason, ReasonKind, ResultsWriter, VehicleReport, XyRegion};
 use super::window::{self, SampleRange};
 use crate::opt::plan::{Op, VehiclePlan};
+use crate::results::{PassKind, PassReport, Reason, ReasonKind, ResultsWriter, VehicleReport, XyRegion};
 use crate::tlt::ir::{NodeId, TubeWindow};
 use ndarray::{Array2, Array3, Axis};
 use rayon::prelude::*;
