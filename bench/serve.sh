@@ -11,7 +11,8 @@
 # (adversarial replay scenarios, default 100; 0 skips the replay), SUGGEST (the server's
 # `--suggest-within`, seconds; default the horizon), SEED (default 1), FAST (0: the server runs
 # with `--no-fast-path`, every request decided by the solve; default 1), SUBS (0: the server runs
-# with `--no-sub-windows`, the fast path tries only each route's whole window). The machine's load
+# with `--no-sub-windows`, the fast path tries only each route's whole window), INLINE (1: the
+# server runs with `--inline-solves`, each solve holding the queue). The machine's load
 # (`uptime`) is printed before the server starts, when it is ready and after the client ends: the
 # times mean little without it. `bench/serve_suite.sh` runs the measured configurations.
 set -euo pipefail
@@ -25,6 +26,7 @@ suggest=()
 if [[ -n "${SUGGEST:-}" ]]; then suggest=(--suggest-within "$SUGGEST"); fi
 if [[ "${FAST:-1}" == 0 ]]; then suggest+=(--no-fast-path); fi
 if [[ "${SUBS:-1}" == 0 ]]; then suggest+=(--no-sub-windows); fi
+if [[ "${INLINE:-0}" == 1 ]]; then suggest+=(--inline-solves); fi
 "$bin" serve "$file" --listen 127.0.0.1:0 --db "$dir/bench.db" --color never "${suggest[@]}" "$@" \
     >"$dir/serve.out" 2>"$dir/serve.err" &
 pid=$!
@@ -52,7 +54,7 @@ print(f"  admissions: median {ms(da['median'])}, p95 {ms(da['p95'])}; refusals (
 df, dsl = r["decision_fast"], r["decision_slow"]
 us = lambda x: f"{1e6 * x:.0f} µs"
 print(f"  fast path: {r['fast']} answers, median {us(df['median'])}, p95 {us(df['p95'])}, max {us(df['max'])}; slow path: median {ms(dsl['median'])}, p95 {ms(dsl['p95'])}, max {ms(dsl['max'])}")
-print(f"round trip: median {ms(t['median'])}, p95 {ms(t['p95'])}; throughput {r['throughput']:.2f} requests/s")
+print(f"round trip (POST): median {ms(t['median'])}, p95 {ms(t['p95'])}; {r.get('waited', 0)} waited for their solve; throughput {r['throughput']:.2f} requests/s over {r['wall_seconds']:.1f} s")
 a = r.get("adversarial")
 if a:
     print(f"replay: {len(r['mismatches'])} mismatches, {len(r['fast_only'])} fast-path admissions the solve would refuse; {a['scenarios']} adversarial scenarios, min distance {a['min_distance']}, violations {len(a['violations'])}, trapped {a['trapped']}")

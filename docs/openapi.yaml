@@ -14,7 +14,7 @@ info:
     Requests (`POST /requests`) and cancellations (`DELETE /reservations/{id}`) go to a single
     admission worker, in the order they reach it: that order is the admission order (`seq`).
     A request that needs a solve waits for it on a solver thread while the worker answers the
-    requests after it; meanwhile a provisional hold (its route's corridor without reservations)
+    requests after it; meanwhile a provisional hold (its route's corridor without reservations over the horizon)
     stands for it (`POST /requests`). The read-only endpoints are answered by the HTTP worker
     threads from the state published after each decision.
 
@@ -120,8 +120,8 @@ paths:
         it. One that the fast path admits (or the situation cache decides) is answered at once.
         One that needs a solve waits for it; solves run one at a time, in the admission order,
         on a thread of their own, so the requests after it are answered meanwhile. Until its
-        answer a provisional hold stands for it: its route's corridor without reservations over
-        its whole departure window, which contains whatever corridor the solve admits (the
+        answer a provisional hold stands for it: its route's corridor without reservations with
+        both windows widened to the horizon, which contains whatever corridor the solve admits (the
         manager checks that it does, and refuses the request if not). A later request is
         admitted at once only if the fast path finds its whole corridor clear of every
         reservation and hold; otherwise it waits too, and its solve sees the final corridors
@@ -425,11 +425,7 @@ paths:
                         route: B
                         departure: [0.1, 2.9000000000000004]
                         arrival: [3.3000000000000003, 4.1]
-                    pending:
-                      - id: r3
-                        seq: 3
-                        route: A
-                        earliest_departure: 0.1
+                    pending: []
                     latest: 0.1
   /reservations/{id}:
     delete:

@@ -204,13 +204,11 @@ fn a_cycle(graph: &BTreeMap<String, std::collections::BTreeSet<String>>) -> Opti
 
 #[test]
 fn the_executor_has_no_import_cycle() {
-    for dir in ["verify"] {
-        let g = sibling_imports(dir);
-        let edges: usize = g.values().map(|s| s.len()).sum();
-        assert!(edges > 3, "src/{dir}: only {edges} imports between its files found");
-        if let Some(c) = a_cycle(&g) {
-            panic!("src/{dir} has an import cycle: {}", c.join(" -> "));
-        }
+    let g = sibling_imports("verify");
+    let edges: usize = g.values().map(|s| s.len()).sum();
+    assert!(edges > 3, "src/verify: only {edges} imports between its files found");
+    if let Some(c) = a_cycle(&g) {
+        panic!("src/verify has an import cycle: {}", c.join(" -> "));
     }
     // The check finds a cycle where there is one.
     let g: BTreeMap<String, std::collections::BTreeSet<String>> = [

@@ -898,7 +898,9 @@ fn the_fast_path_admits_only_what_the_solve_admits_on_generated_arrivals() {
 /// requests wait for their solves (run in between later arrivals, as a solver thread would)
 /// answers every request exactly as a manager deciding them one at a time in the same order
 /// does: same admissions, windows, reasons and suggestions, the same `seq`. And it is not
-/// vacuous: requests do wait, and later ones are answered while they do.
+/// vacuous: requests do wait. (On `crossing_2d` the routes cross, so a waiting request's hold
+/// covers every later request's way and none is answered before it: overtaking is checked by
+/// the engine's unit tests, on routes apart.)
 #[test]
 fn requests_that_wait_for_their_solve_get_the_answers_of_deciding_in_turn() {
     use islc::serve::engine::{Reply, solve};
@@ -955,7 +957,7 @@ fn requests_that_wait_for_their_solve_get_the_answers_of_deciding_in_turn() {
         }
     }
     eprintln!("{waited} requests waited for their solve; {overtaken} answered while an earlier one waited");
-    assert!(waited >= 3 && overtaken >= 1, "waited {waited}, overtaken {overtaken}");
+    assert!(waited >= 3, "waited {waited}");
 }
 
 /// The fast path's departure sub-windows: runs of the route's `min` samples (1 for an explicit
@@ -1002,7 +1004,7 @@ fn deferred_sub_windows_are_picked_up_from_the_cache_once_computed() {
     main.defer_sub_windows();
     main.load(|_, _, _| {}).expect("tubes");
     let n = main.infos().len();
-    assert_eq!(main.solves(), n, "one solve per route: its base decision");
+    assert_eq!(main.solves(), 2 * n, "two solves per route: its base decision and its hold");
     assert!((0..n).all(|r| main.ready_sub_windows(r).is_empty()), "none ready yet");
     let mut twin = main.twin();
     let mut counts = Vec::new();
@@ -1017,7 +1019,7 @@ fn deferred_sub_windows_are_picked_up_from_the_cache_once_computed() {
             assert_eq!(a.cells.as_deref(), b.cells.as_deref());
         }
     }
-    assert_eq!(main.solves(), n, "the manager itself solved nothing more");
+    assert_eq!(main.solves(), 2 * n, "the manager itself solved nothing more");
 }
 
 /// A restarted manager reads every route's decision against no reservation (the fast path's

@@ -103,6 +103,8 @@ pub struct Routes {
     /// Per route: its decision against no reservation (computed by [`Routes::load`], or on
     /// first use), whose corridor the fast path tries first.
     base: Vec<Option<Decision>>,
+    /// Each route's hold ([`Routes::hold`]), once known.
+    holds: Vec<Option<Decision>>,
     /// Per route: its decisions against no reservation with the departure window narrowed to
     /// each sub-window of the base one (earliest first; see [`Routes::sub_windows`]), which the
     /// fast path tries when the whole corridor is not clear.
@@ -322,6 +324,7 @@ impl Routes {
             offline: Arc::new(Mutex::new(HashMap::new())),
             key,
             base: vec![None; hir.vehicles.len()],
+            holds: vec![None; hir.vehicles.len()],
             subs: vec![None; hir.vehicles.len()],
             hir: hir.clone(),
             spacing,
@@ -359,6 +362,9 @@ impl Routes {
             let name = self.infos[r].name.clone();
             progress(r, n, &name);
             self.base(r)?;
+            if self.fast_path {
+                self.hold(r)?;
+            }
             if self.fast_path && self.sub_windows && self.subs_inline {
                 self.subs(r)?;
             }
@@ -444,8 +450,12 @@ impl Routes {
     /// (every route's corridor hash, the grid, sampling, accuracy, clearance, corridor rule and
     /// front error) and the route.
     fn base_key(&self, r: usize) -> String {
+        self.route_key("serve-base-v1", r)
+    }
+
+    fn route_key(&self, what: &str, r: usize) -> String {
         let mut h = Sha256::new();
-        h.update(format!("serve-base-v1\n{}\n{}\n", self.key, self.infos[r].name));
+        h.update(format!("{what}\n{}\n{}\n", self.key, self.infos[r].name));
         h.finalize().iter().map(|b| format!("{b:02x}")).collect()
     }
 
@@ -556,6 +566,7 @@ impl Routes {
             offline: self.offline.clone(),
             key: self.key.clone(),
             base: self.base.clone(),
+            holds: self.holds.clone(),
             subs: self.subs.clone(),
             hir: self.hir.clone(),
             spacing: self.spacing,
@@ -655,11 +666,11 @@ impl Routes {
         if let Some(d) = &self.base[r] {
             return Ok(d.clone());
         }
-        let d = match self.cached_base(r) {
+        let d = match self.cached_decision(&self.base_key(r)) {
             Some(d) => d,
             None => {
                 let d = self.run(r, &[], false, false)?.decision;
-                self.store_base(r, &d);
+                self.store_decision(&self.base_key(r), r, "a route's decision against no reservation", &d);
                 d
             }
         };
@@ -667,11 +678,51 @@ impl Routes {
         Ok(d)
     }
 
+    /// Route `r`'s hold: its corridor against no reservation with its departure and arrival
+    /// windows widened to the whole horizon (kept, else from the tube cache, else solved and put
+    /// in the cache). It contains every corridor a solve against reservations can give the
+    /// route: danger only removes states, and whatever windows the solve finds (a rule "within
+    /// `w` of earliest" moves with the danger) lie in the horizon. While a request of the route
+    /// waits for its solve, the manager reserves this for it ([`Admission::hold`]).
+    pub fn hold(&mut self, r: usize) -> Result<Decision, VerifyError> {
+        if let Some(d) = &self.holds[r] {
+            return Ok(d.clone());
+        }
+        let key = self.route_key("serve-hold-v1", r);
+        let d = match self.cached_decision(&key) {
+            Some(d) => d,
+            None => {
+                let horizon = self.frame.horizon();
+                let mut hir = self.hir.clone();
+                let whole = Window::Explicit(crate::check::hir::Interval { lo: 0.0, hi: horizon });
+                hir.vehicles[r].departure = whole.clone();
+                hir.vehicles[r].arrival = whole;
+                let scenario = route_scenario(&hir, r);
+                let analysis =
+                    crate::opt::analyze(&scenario, "default").map_err(|e| VerifyError::Unsupported {
+                        vehicle: self.infos[r].name.clone(),
+                        what: format!("the plan of a route's hold: {e}"),
+                        span: None,
+                    })?;
+                let d = self.execute(&analysis.plan, r, &[], false, false)?.decision;
+                self.store_decision(
+                    &key,
+                    r,
+                    "a route's hold (its corridor alone over the whole horizon)",
+                    &d,
+                );
+                d
+            }
+        };
+        self.holds[r] = Some(d.clone());
+        Ok(d)
+    }
+
     /// Route `r`'s decision against no reservation, from the tube cache when it holds a sound
     /// entry for it (a missing, damaged or mismatched entry is recomputed, and rewritten).
-    fn cached_base(&self, r: usize) -> Option<Decision> {
+    fn cached_decision(&self, key: &str) -> Option<Decision> {
         let cache = self.cache.as_ref()?;
-        let CacheLookup::Hit(hit) = cache.get(&self.base_key(r)).ok()? else { return None };
+        let CacheLookup::Hit(hit) = cache.get(key).ok()? else { return None };
         let m = &hit.meta;
         let admitted = m.get("admitted")?.as_bool()?;
         let window = |k: &str| serde_json::from_value::<Option<[f64; 2]>>(m.get(k)?.clone()).ok();
@@ -695,10 +746,10 @@ impl Routes {
 
     /// Keep route `r`'s decision against no reservation in the tube cache (a restarted manager
     /// is ready without solving it again). A cache that cannot be written costs only that.
-    fn store_base(&self, r: usize, d: &Decision) {
+    fn store_decision(&self, key: &str, r: usize, what: &str, d: &Decision) {
         let Some(cache) = &self.cache else { return };
         let meta = serde_json::json!({
-            "what": "islc serve: a route's decision against no reservation",
+            "what": format!("islc serve: {what}"),
             "route": self.infos[r].name,
             "admitted": d.admitted,
             "departure": d.departure,
@@ -710,7 +761,7 @@ impl Routes {
             Some(c) => c.view().into_dyn(),
             None => none.view(),
         };
-        let _ = cache.put(&self.base_key(r), &values, &meta);
+        let _ = cache.put(key, &values, &meta);
     }
 
     /// The fast path: route `r`'s decision against no reservation, when its corridor is clear
@@ -849,8 +900,8 @@ impl Admission for Routes {
         d.map_err(|e| e.to_string())
     }
 
-    fn alone(&mut self, route: usize) -> Result<Option<Decision>, String> {
-        self.base(route).map(Some).map_err(|e| e.to_string())
+    fn hold(&mut self, route: usize) -> Result<Option<Decision>, String> {
+        Routes::hold(self, route).map(Some).map_err(|e| e.to_string())
     }
 
     /// The solver thread's copy: it reads the sub-window corridors from the cache as this one

@@ -161,10 +161,10 @@ pub trait Admission: Send {
         Ok(None)
     }
 
-    /// The route's decision against no reservation: when admitted, its corridor contains every
-    /// corridor a solve against reservations gives the route (what a provisional hold reserves
-    /// while that solve runs). `None`: not known without a solve.
-    fn alone(&mut self, route: usize) -> Result<Option<Decision>, String> {
+    /// What a provisional hold reserves for a request of `route` while its solve runs: a
+    /// decision whose corridor contains every corridor a solve against reservations can give
+    /// the route (not admitted: no solve admits it). `None`: not known.
+    fn hold(&mut self, route: usize) -> Result<Option<Decision>, String> {
         let _ = route;
         Ok(None)
     }
@@ -189,8 +189,8 @@ impl Admission for Box<dyn Admission> {
     ) -> Result<Option<Decision>, String> {
         (**self).fast(route, higher, sub_windows)
     }
-    fn alone(&mut self, route: usize) -> Result<Option<Decision>, String> {
-        (**self).alone(route)
+    fn hold(&mut self, route: usize) -> Result<Option<Decision>, String> {
+        (**self).hold(route)
     }
     fn twin(&self) -> Option<Box<dyn Admission>> {
         (**self).twin()
@@ -338,6 +338,8 @@ fn rename(reason: &mut Reason, map: &[(String, String)]) {
 }
 
 /// What [`Manager::request`] gives: the answer, or that the request waits for a solve.
+// Replies live for one hand-over between threads: boxing the answer would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Reply {
     Answered(Answer),
@@ -361,8 +363,8 @@ struct Pending {
     view: PendingView,
     route: usize,
     started: Instant,
-    /// The route's corridor against no reservation over its whole departure window, as a
-    /// reservation at the request's origin (`None`: the route is not admitted even alone).
+    /// The route's hold ([`Admission::hold`]: a corridor containing any its solve can give), as
+    /// a reservation at the request's origin (`None`: the route is not admitted even alone).
     hold: Option<Reservation>,
 }
 
@@ -392,8 +394,9 @@ pub struct Solved {
 /// and is decided against every active reservation earlier in that order. Most are decided on
 /// arrival. With an admission that has a [`Admission::twin`], a request that needs a solve
 /// waits for it (answered by [`Manager::finish`]) while later requests are answered; until its
-/// answer, a **provisional hold** stands for it: its route's corridor against no reservation
-/// over the whole departure window, which contains whatever corridor the solve admits. A later
+/// answer, a **provisional hold** stands for it ([`Admission::hold`]: its route's corridor
+/// against no reservation with both windows widened to the horizon, which contains whatever
+/// corridor the solve admits; [`Manager::finish`] checks that it does). A later
 /// request is admitted on arrival only by the fast path over its whole window, clear of every
 /// hold and reservation; otherwise it waits too. Solves run one at a time in the admission
 /// order, each against the reservations earlier in the order, all decided by then (the holds
@@ -636,7 +639,7 @@ impl<A: Admission, S: Store> Manager<A, S> {
             let answer = self.record(id, seq, route, name, t0, decision, None, cached, started)?;
             return Ok(Reply::Answered(answer));
         }
-        let hold = match self.admission.alone(route).map_err(internal)? {
+        let hold = match self.admission.hold(route).map_err(internal)? {
             Some(Decision {
                 admitted: true,
                 departure: Some([d0, d1]),
@@ -654,7 +657,7 @@ impl<A: Admission, S: Store> Manager<A, S> {
                 cells,
             }),
             Some(Decision { admitted: false, .. }) => None,
-            _ => return Err(internal("a route's corridor alone is not known".into())),
+            _ => return Err(internal("a route's hold is not known".into())),
         };
         self.latest = Some(self.latest.map_or(t0, |l| l.max(t0)));
         let view = PendingView { id, seq, route: name, earliest_departure: t0 };

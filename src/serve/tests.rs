@@ -607,7 +607,7 @@ impl Admission for Aside {
             path: Path::Fast,
         }))
     }
-    fn alone(&mut self, route: usize) -> Result<Option<Decision>, String> {
+    fn hold(&mut self, route: usize) -> Result<Option<Decision>, String> {
         Ok(Some(Decision {
             admitted: true,
             departure: Some([0.0, 0.4]),
@@ -740,7 +740,7 @@ fn a_reservation_stays_while_a_request_before_its_end_waits() {
     let solved = solve(&mut m.solver().expect("a solver"), &job);
     m.finish(&job, solved).expect("answered");
     // Once A is answered, a later request expires E.
-    answered(m.submit(req("B", 3.0, None)).expect("submitted"));
+    answered(m.submit(req("B", 3.4, None)).expect("submitted"));
     assert!(m.reservations().iter().all(|r| r.id != "e"));
 }
 
