@@ -695,7 +695,7 @@ impl Routes {
                 let horizon = self.frame.horizon();
                 let mut hir = self.hir.clone();
                 let whole = Window::Explicit(crate::check::hir::Interval { lo: 0.0, hi: horizon });
-                hir.vehicles[r].departure = whole.clone();
+                hir.vehicles[r].departure = whole;
                 hir.vehicles[r].arrival = whole;
                 let scenario = route_scenario(&hir, r);
                 let analysis =
@@ -788,10 +788,9 @@ impl Routes {
         Ok(Some(Admitted { decision, tubes }))
     }
 
-    /// [`Routes::fast`] with the sub-window rule that gave it (`None`: the whole window).
-    fn fast_rule(&mut self, r: usize, higher: &[Blocker<'_>]) -> Result<Option<FastChoice>, VerifyError> {
-        let base = self.base(r)?;
-        let (true, Some(cells)) = (base.admitted, &base.cells) else { return Ok(None) };
+    /// The danger set of each reservation in `higher` for a newcomer of route `r` (as a solve
+    /// builds it: the same shifted cells, functions and margins), and the newcomer's reach.
+    fn dangers(&self, r: usize, higher: &[Blocker<'_>]) -> Result<(Vec<Array3<f32>>, f64), VerifyError> {
         let step = self.frame.step;
         let spacing = self.spacing;
         // How far the newcomer may truly be from a marked node of its corridor cells during a
@@ -821,6 +820,21 @@ impl Routes {
             })?;
             dangers.push(d);
         }
+        Ok((dangers, reach))
+    }
+
+    /// Whether a vehicle of route `r` with corridor cells `cells` keeps out of the danger set
+    /// of every reservation in `higher` ([`clear_of`], the fast path's test).
+    pub fn clear(&self, r: usize, cells: &Array3<f32>, higher: &[Blocker<'_>]) -> Result<bool, VerifyError> {
+        let (dangers, reach) = self.dangers(r, higher)?;
+        Ok(dangers.iter().all(|d| clear_of(cells, d, reach)))
+    }
+
+    /// [`Routes::fast`] with the sub-window rule that gave it (`None`: the whole window).
+    fn fast_rule(&mut self, r: usize, higher: &[Blocker<'_>]) -> Result<Option<FastChoice>, VerifyError> {
+        let base = self.base(r)?;
+        let (true, Some(cells)) = (base.admitted, &base.cells) else { return Ok(None) };
+        let (dangers, reach) = self.dangers(r, higher)?;
         let clear = |cells: &Array3<f32>| dangers.iter().all(|d| clear_of(cells, d, reach));
         if clear(cells) {
             return Ok(Some((Decision { path: Path::Fast, ..base }, None)));
@@ -902,6 +916,10 @@ impl Admission for Routes {
 
     fn hold(&mut self, route: usize) -> Result<Option<Decision>, String> {
         Routes::hold(self, route).map(Some).map_err(|e| e.to_string())
+    }
+
+    fn clear(&mut self, route: usize, cells: &Array3<f32>, higher: &[Blocker<'_>]) -> Result<bool, String> {
+        Routes::clear(self, route, cells, higher).map_err(|e| e.to_string())
     }
 
     /// The solver thread's copy: it reads the sub-window corridors from the cache as this one

@@ -169,6 +169,14 @@ pub trait Admission: Send {
         Ok(None)
     }
 
+    /// Whether a vehicle of `route` with corridor cells `cells` keeps out of every corridor in
+    /// `higher` (the fast path's test, for cells other than the route's own). An admission
+    /// without one says no.
+    fn clear(&mut self, route: usize, cells: &Array3<f32>, higher: &[Blocker<'_>]) -> Result<bool, String> {
+        let _ = (route, cells, higher);
+        Ok(false)
+    }
+
     /// An admission of the same routes that decides on another thread (solves against
     /// reservations while this one answers the fast path). `None`: every solve runs in turn
     /// on the manager's own thread.
@@ -191,6 +199,9 @@ impl Admission for Box<dyn Admission> {
     }
     fn hold(&mut self, route: usize) -> Result<Option<Decision>, String> {
         (**self).hold(route)
+    }
+    fn clear(&mut self, route: usize, cells: &Array3<f32>, higher: &[Blocker<'_>]) -> Result<bool, String> {
+        (**self).clear(route, cells, higher)
     }
     fn twin(&self) -> Option<Box<dyn Admission>> {
         (**self).twin()
@@ -714,33 +725,49 @@ impl<A: Admission, S: Store> Manager<A, S> {
             let (key, to_ids) = situation(p.route, true, &higher);
             self.remember(key, &to_ids, &solved.decision);
         }
-        // Later requests were admitted against the hold: the corridor must lie inside it.
+        // Later requests were admitted against the hold: the corridor must lie inside it, or
+        // else each of them must keep out of the corridor itself (the fast path's test, with
+        // the corridor seen from that request's frame).
         if let (true, Some(cells), Some(hold)) = (solved.decision.admitted, &solved.decision.cells, &p.hold)
             && !inside(cells, &hold.cells)
         {
-            let later: Vec<String> =
-                self.active.iter().filter(|r| r.seq > p.view.seq).map(|r| r.id.clone()).collect();
-            let named: Vec<String> = later.iter().map(|id| format!("`{id}`")).collect();
-            solved = Solved {
-                decision: Decision {
-                    admitted: false,
-                    departure: None,
-                    arrival: None,
-                    reason: Some(Reason {
-                        vehicles: later,
-                        ..Reason::new(
-                            ReasonKind::Blocked,
-                            format!(
-                                "its corridor reaches beyond the hold that stood for it, which later reservations ({}) keep out of",
-                                if named.is_empty() { "none now".to_string() } else { named.join(", ") }
-                            ),
-                        )
-                    }),
-                    cells: None,
-                    path: Path::Slow,
-                },
-                suggested: None,
-            };
+            let mut meets = Vec::new();
+            for r in self.active.iter().filter(|r| r.seq > p.view.seq) {
+                let Some(shift) = Shift::of(r.origin - p.view.earliest_departure, self.frame.step) else {
+                    continue;
+                };
+                if shift.whole >= self.frame.samples {
+                    continue;
+                }
+                let corridor = Arc::clone(cells);
+                let blocker = Blocker { id: &p.view.id, route: p.route, cells: &corridor, shift };
+                if !self.admission.clear(r.route, &r.cells, &[blocker]).map_err(internal)? {
+                    meets.push(r.id.clone());
+                }
+            }
+            if !meets.is_empty() {
+                let named: Vec<String> = meets.iter().map(|id| format!("`{id}`")).collect();
+                solved = Solved {
+                    decision: Decision {
+                        admitted: false,
+                        departure: None,
+                        arrival: None,
+                        reason: Some(Reason {
+                            vehicles: meets,
+                            ..Reason::new(
+                                ReasonKind::Blocked,
+                                format!(
+                                    "its corridor reaches beyond the hold that stood for it while it waited, into the way of {}, admitted meanwhile",
+                                    named.join(", ")
+                                ),
+                            )
+                        }),
+                        cells: None,
+                        path: Path::Slow,
+                    },
+                    suggested: None,
+                };
+            }
         }
         self.record(
             p.view.id.clone(),

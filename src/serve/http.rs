@@ -369,6 +369,8 @@ impl Server {
                             if let Ok(Reply::Answered(a)) = &r {
                                 count(&Ok(a.clone()), &mut answered);
                             }
+                            // What a client reads next (`GET /reservations`) includes its answer.
+                            publish(&self.shared, &manager, answered);
                             let _ = reply.send(r);
                         }
                     }
@@ -377,6 +379,7 @@ impl Server {
                     let r = catch_unwind(AssertUnwindSafe(|| manager.finish(&job, result)))
                         .unwrap_or_else(|_| Err(ApiError::new(500, "internal", "the admission panicked")));
                     count(&r, &mut answered);
+                    publish(&self.shared, &manager, answered);
                     for w in waiting.remove(&job.id).unwrap_or_default() {
                         let _ = w.send(r.clone().map(Reply::Answered));
                     }
@@ -387,6 +390,7 @@ impl Server {
                 Job::Cancel(id, reply) => {
                     let r = catch_unwind(AssertUnwindSafe(|| manager.cancel(&id)))
                         .unwrap_or_else(|_| Err(ApiError::new(500, "internal", "the cancellation panicked")));
+                    publish(&self.shared, &manager, answered);
                     let _ = reply.send(r);
                 }
                 Job::Stop => stopping = true,
@@ -404,6 +408,7 @@ impl Server {
                     // No solver thread: the solve fails, and so does the request.
                     inline = None;
                     let r = manager.finish(&job, Err("the solver thread is gone".into()));
+                    publish(&self.shared, &manager, answered);
                     for w in waiting.remove(&job.id).unwrap_or_default() {
                         let _ = w.send(r.clone().map(Reply::Answered));
                     }
