@@ -235,7 +235,11 @@ def test_verify_refuses_a_run_past_its_memory_budget_as_the_cli_does(tmp_path):
     # for memory was allocated until the machine ran out.
     with pytest.raises(islc.IslcError) as e:
         islc.verify(CROSSING, grid="x=21,y=21", max_memory="1K", cache=False, out=tmp_path / "o")
-    assert [d["code"] for d in e.value.diagnostics] == ["E0406"], e.value.diagnostics
+    # As the CLI prints them: the check's warnings for the grid that is solved (W0106 on this
+    # coarse one), then the refusal.
+    codes = [d["code"] for d in e.value.diagnostics]
+    assert codes[-1] == "E0406" and [c for c in codes if c.startswith("E")] == ["E0406"], codes
+    assert "W0106" in codes, codes
     with pytest.raises(islc.IslcError) as e:
         islc.verify(CROSSING, grid="x=20001,y=20001", cache=False, out=tmp_path / "o")
     assert [d["code"] for d in e.value.diagnostics] == ["E0406"], e.value.diagnostics

@@ -728,8 +728,10 @@ impl<A: Admission, S: Store> Manager<A, S> {
         // Later requests were admitted against the hold: the corridor must lie inside it, or
         // else each of them must keep out of the corridor itself (the fast path's test, with
         // the corridor seen from that request's frame).
-        if let (true, Some(cells), Some(hold)) = (solved.decision.admitted, &solved.decision.cells, &p.hold)
-            && !inside(cells, &hold.cells)
+        // (A route with no hold is not admitted even alone: a solve that admits it anyway is
+        // held to the same test.)
+        if let (true, Some(cells)) = (solved.decision.admitted, &solved.decision.cells)
+            && !p.hold.as_ref().is_some_and(|hold| inside(cells, &hold.cells))
         {
             let mut meets = Vec::new();
             for r in self.active.iter().filter(|r| r.seq > p.view.seq) {
