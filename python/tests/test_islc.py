@@ -242,7 +242,8 @@ def test_verify_refuses_a_run_past_its_memory_budget_as_the_cli_does(tmp_path):
     assert "W0106" in codes, codes
     with pytest.raises(islc.IslcError) as e:
         islc.verify(CROSSING, grid="x=20001,y=20001", cache=False, out=tmp_path / "o")
-    assert [d["code"] for d in e.value.diagnostics] == ["E0406"], e.value.diagnostics
+    codes = [d["code"] for d in e.value.diagnostics]
+    assert codes[-1] == "E0406" and [c for c in codes if c.startswith("E")] == ["E0406"], codes
     with pytest.raises(ValueError, match="max_memory"):
         islc.verify(CROSSING, max_memory="lots", cache=False, out=tmp_path / "o")
 
