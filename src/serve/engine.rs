@@ -623,10 +623,9 @@ impl<A: Admission, S: Store> Manager<A, S> {
         t0: f64,
         started: Instant,
     ) -> Result<Reply, ApiError> {
-        let holds_in_scene = in_scene_of(self.pending.iter().filter_map(|p| p.hold.as_ref()), t0, self.frame)
-            .map_err(internal)?
-            .len();
-        let decided = if holds_in_scene == 0 {
+        let holds = in_scene_of(self.pending.iter().filter_map(|p| p.hold.as_ref()), t0, self.frame)
+            .map_err(internal)?;
+        let decided = if holds.is_empty() {
             // No hold in the scene: as without solves aside, but no solve on this thread.
             self.decide_now(route, t0)?
         } else {
@@ -634,15 +633,8 @@ impl<A: Admission, S: Store> Manager<A, S> {
             // whole window only (which the real corridor then keeps clear of too), and no
             // situation cache (its entries were decided against final corridors).
             let mut scene = in_scene(&self.active, t0, self.frame).map_err(internal)?;
-            scene.extend(
-                in_scene_of(self.pending.iter().filter_map(|p| p.hold.as_ref()), t0, self.frame)
-                    .map_err(internal)?,
-            );
-            let blockers: Vec<Blocker<'_>> = scene
-                .iter()
-                .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
-                .collect();
-            self.admission.fast(route, &blockers, false).map_err(internal)?.map(|d| (d, false))
+            scene.extend(holds);
+            self.admission.fast(route, &blockers(&scene), false).map_err(internal)?.map(|d| (d, false))
         };
         self.next_seq += 1;
         // A refusal (from the situation cache) waits too: its suggestion needs solves.
@@ -684,11 +676,7 @@ impl<A: Admission, S: Store> Manager<A, S> {
             self.hits += 1;
             return Ok(Some((d, true)));
         }
-        let blockers: Vec<Blocker<'_>> = higher
-            .iter()
-            .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
-            .collect();
-        Ok(self.admission.fast(route, &blockers, true).map_err(internal)?.map(|d| (d, false)))
+        Ok(self.admission.fast(route, &blockers(&higher), true).map_err(internal)?.map(|d| (d, false)))
     }
 
     /// The next solve to run, when none is running and a request waits: against every active
@@ -958,6 +946,14 @@ fn situation(
     ((route, explain, key), to_ids)
 }
 
+/// The reservations of a scene as an admission reads them.
+fn blockers<'a, 'b: 'a>(scene: impl IntoIterator<Item = &'a (&'b Reservation, Shift)>) -> Vec<Blocker<'a>> {
+    scene
+        .into_iter()
+        .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
+        .collect()
+}
+
 /// The admission's decision on a newcomer of `route` among `higher`, its cells checked.
 fn decide_against<A: Admission + ?Sized>(
     admission: &mut A,
@@ -968,11 +964,7 @@ fn decide_against<A: Admission + ?Sized>(
 ) -> Result<Decision, String> {
     let mut higher: Vec<&(&Reservation, Shift)> = higher.iter().collect();
     higher.sort_by_key(|(r, s)| (r.route, r.hash, *s));
-    let blockers: Vec<Blocker<'_>> = higher
-        .iter()
-        .map(|(r, s)| Blocker { id: &r.id, route: r.route, cells: &r.cells, shift: *s })
-        .collect();
-    let d = admission.decide(route, &blockers, explain)?;
+    let d = admission.decide(route, &blockers(higher), explain)?;
     if let Some(c) = &d.cells
         && c.len_of(Axis(0)) != frame.samples
     {
