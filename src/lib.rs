@@ -64,6 +64,8 @@ pub mod plot;
 pub mod results;
 #[cfg(feature = "serve")]
 pub mod serve;
+#[cfg(feature = "serve")]
+pub mod view;
 pub mod sim;
 pub mod source;
 pub mod syntax;

@@ -16,6 +16,7 @@ pub mod simulate;
 pub mod tlt;
 pub mod traffic;
 pub mod verify;
+pub mod view;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
@@ -37,6 +38,9 @@ pub enum Command {
     Verify(verify::VerifyArgs),
     /// Draw PNG figures of an `islc verify` results directory.
     Plot(plot::PlotArgs),
+    /// Open an `islc verify` results directory in the browser (time slider, slices, queries),
+    /// or write it as one self-contained HTML file with `--export`.
+    View(view::ViewArgs),
     /// Format `.isl` files in the canonical layout (or check that they are).
     Fmt(fmt::FmtArgs),
     /// Run the Language Server Protocol server on stdin/stdout (for editors).
@@ -132,6 +136,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Tlt(a) => tlt::run(&a),
         Command::Verify(a) => verify::run(&a),
         Command::Plot(a) => plot::run(&a),
+        Command::View(a) => view::run(&a),
         Command::Fmt(a) => fmt::run(&a),
         Command::Lsp => crate::lsp::run(),
         Command::Query(a) => query::run(&a),

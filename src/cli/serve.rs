@@ -228,7 +228,7 @@ pub fn run(a: &ServeArgs) -> i32 {
             eprintln!("islc serve: route {current} ({}/{total})", done + 1);
         }
     });
-    if let Err(e) = loaded {
+    if let Err(e) = loaded.and_then(|()| routes.map().map(|m| shared.set_map(m))) {
         let d = e.into_diagnostic();
         eprintln!("islc: error[{}]: {}", d.code, d.message);
         return EXIT_ERRORS;

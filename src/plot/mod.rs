@@ -594,4 +594,4 @@ fn overview_figure(
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -50,7 +50,7 @@ fn disk_tube(path: impl Fn(f64) -> (f64, f64), r: f64) -> ndarray::ArrayD<f32> {
     })
 }
 
-fn write_scene(dir: &Path) {
+pub(crate) fn write_scene(dir: &Path) {
     let names = vec!["V1".to_string(), "V2".to_string(), "V3".to_string()];
     let times: Vec<f64> = (0..NT).map(|k| k as f64 * 0.5).collect();
     let mut w = ResultsWriter::create(dir, axes(), [0, 1], times, names).unwrap();

@@ -9,6 +9,7 @@
 //!                      saved array (tubes, x–y outlines) and the entry/exit boxes as polygons
 //! DIR/<vehicle>.<kind>.npy      tubes: f32, shape [n_times, n_1, ..., n_d], C order
 //! DIR/<vehicle>.<kind>_xy.npy   x–y arrays: [n_times, n_x, n_y] tubes or [n_x, n_y] outlines
+//! DIR/<vehicle>.trajectories.json, DIR/joint.trajectories.json   written by `islc simulate`
 //! ```
 //!
 //! Every array is an implicit surface: a value `≤ 0` means "inside". Axis order in the arrays is
@@ -43,6 +44,7 @@ mod report;
 #[cfg(test)]
 pub(crate) mod tests;
 mod track;
+mod trajectories;
 mod writer;
 
 pub use error::*;
@@ -53,4 +55,5 @@ pub use manifest::*;
 pub use project::*;
 pub use report::*;
 pub use track::Track;
+pub use trajectories::*;
 pub use writer::*;

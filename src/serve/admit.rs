@@ -336,6 +336,41 @@ impl Routes {
         })
     }
 
+    /// What the manager's page draws under the reservations: the x–y axes of the grid every
+    /// route shares and, per route, its lane: the cells its corridor against no reservation
+    /// covers at some sample ([`crate::view::data::pack_mask`], base64; `null` for a route
+    /// that is not feasible alone).
+    pub fn map(&mut self) -> Result<serde_json::Value, VerifyError> {
+        let md = self.hir.model(self.hir.vehicles[0].model);
+        let [px, py] = md.model.position.unwrap_or([0, 1]);
+        let axis = |i: usize| {
+            let (a, s) = (&md.grid.axes[i], &md.model.states[i]);
+            serde_json::json!({"name": s.name, "unit": s.unit, "lo": a.lo, "hi": a.hi, "n": a.n})
+        };
+        let (x, y) = (axis(px), axis(py));
+        let mut lanes = Vec::new();
+        for r in 0..self.infos.len() {
+            let d = self.base(r)?;
+            let lane = d.cells.map(|c| {
+                let lane = c.fold_axis(ndarray::Axis(0), f32::INFINITY, |a, b| a.min(*b));
+                base64::Engine::encode(
+                    &base64::engine::general_purpose::STANDARD,
+                    crate::view::data::pack_mask(&lane.view()),
+                )
+            });
+            lanes.push(serde_json::json!({"route": self.infos[r].name, "lane": lane}));
+        }
+        Ok(serde_json::json!({
+            "mode": "manager",
+            "x": x,
+            "y": y,
+            "step": self.frame.step,
+            "samples": self.frame.samples,
+            "clearance": self.clearance,
+            "routes": lanes,
+        }))
+    }
+
     pub fn infos(&self) -> Vec<RouteInfo> {
         self.infos.clone()
     }

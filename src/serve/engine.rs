@@ -502,6 +502,12 @@ impl<A: Admission, S: Store> Manager<A, S> {
             .collect()
     }
 
+    /// Each active reservation's id, origin (its request's `earliest_departure`) and corridor
+    /// cells (`[n_samples, n_x, n_y]` in its frame), for the manager's page.
+    pub fn reservation_cells(&self) -> Vec<(String, f64, Arc<Array3<f32>>)> {
+        self.active.iter().map(|r| (r.id.clone(), r.origin, r.cells.clone())).collect()
+    }
+
     /// The requests waiting for their solve, in the admission order.
     pub fn pending(&self) -> Vec<PendingView> {
         self.pending.iter().map(|p| p.view.clone()).collect()

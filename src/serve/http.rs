@@ -129,7 +129,17 @@ struct View {
     latest: Option<f64>,
     answered: u64,
     scenario: String,
+    /// What the page draws under the reservations ([`super::admit::Routes::map`]).
+    map: Option<Value>,
+    /// Each active reservation's corridor cells and origin, for `GET /cells/{id}`.
+    cells: HashMap<String, (f64, Arc<ndarray::Array3<f32>>)>,
+    /// The latest decisions, for `GET /events` (at most [`EVENTS_KEPT`]), numbered from 1.
+    events: std::collections::VecDeque<Value>,
+    events_seen: u64,
 }
+
+/// Decisions `GET /events` keeps.
+pub const EVENTS_KEPT: usize = 500;
 
 /// State shared by the handlers and the worker.
 pub struct Shared {
@@ -161,6 +171,40 @@ impl Shared {
         if let Ok(mut p) = self.phase.write() {
             *p = Phase::Loading { done, total, current: current.to_string() };
         }
+    }
+
+    /// What the page draws under the reservations: the grid's x–y axes and each route's lane.
+    pub fn set_map(&self, map: Value) {
+        if let Ok(mut v) = self.view.write() {
+            v.map = Some(map);
+        }
+    }
+
+    /// One more decision for `GET /events`: `kind` is `admitted`, `refused`, `pending` or
+    /// `cancelled`.
+    fn record(&self, kind: &str, detail: Value) {
+        if let Ok(mut v) = self.view.write() {
+            v.events_seen += 1;
+            let mut e = json!({ "n": v.events_seen, "kind": kind });
+            if let (Some(e), Value::Object(d)) = (e.as_object_mut(), detail) {
+                e.extend(d);
+            }
+            v.events.push_back(e);
+            while v.events.len() > EVENTS_KEPT {
+                v.events.pop_front();
+            }
+        }
+    }
+
+    fn record_answer(&self, a: &Answer) {
+        self.record(
+            if a.admitted { "admitted" } else { "refused" },
+            json!({
+                "id": a.id, "seq": a.seq, "route": a.route, "earliest_departure": a.earliest_departure,
+                "departure": a.departure, "arrival": a.arrival, "path": a.path,
+                "reason": a.reason.as_ref().map(|r| json!({"kind": r.kind, "message": r.message})),
+            }),
+        );
     }
 
     /// The routes, the sampling and the scenario key (clients check they replay the same).
@@ -203,6 +247,40 @@ impl Server {
         limits: Limits,
         token: Option<super::auth::Token>,
     ) -> Result<Server, String> {
+        let (runtime, listener, local, limits) = Server::bind(addr, threads, limits)?;
+        Ok(Server::launch_secured(runtime, listener, local, limits, token))
+    }
+
+    /// Serve `app` (another router than the manager's: the viewer's) with the same connection
+    /// layer and [`Limits`]; [`Server::serve`] is not called then, and [`Server::wait`] serves.
+    pub fn start_app(addr: &str, threads: usize, limits: Limits, app: Router) -> Result<Server, String> {
+        let (runtime, listener, local, limits) = Server::bind(addr, threads, limits)?;
+        let shared = Arc::new(Shared::with_token(None));
+        Ok(Server::launch_app(runtime, listener, local, limits, shared, app))
+    }
+
+    /// Until stopped (see [`Server::stop_on_signals`]): for a server of [`Server::start_app`].
+    pub fn wait(mut self) {
+        let mut stopped = self.stop.subscribe();
+        if let Some(rt) = &self.runtime {
+            rt.block_on(async {
+                while !*stopped.borrow() {
+                    if stopped.changed().await.is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        if let Some(drained) = self.drained.take() {
+            let _ = drained.recv_timeout(self.limits.grace + Duration::from_secs(1));
+        }
+    }
+
+    fn bind(
+        addr: &str,
+        threads: usize,
+        limits: Limits,
+    ) -> Result<(tokio::runtime::Runtime, TcpAccept, SocketAddr, Limits), String> {
         let nofile = raise_fd_limit();
         let mut limits = limits;
         if !limits.explicit
@@ -227,7 +305,7 @@ impl Server {
             tokio::net::TcpListener::from_std(std_listener)
                 .map_err(|e| format!("cannot listen on {addr}: {e}"))?
         };
-        Ok(Server::launch_secured(runtime, TcpAccept(listener), local, limits, token))
+        Ok((runtime, TcpAccept(listener), local, limits))
     }
 
     /// Serve the connections `listener` gives on `runtime`.
@@ -250,9 +328,20 @@ impl Server {
         token: Option<super::auth::Token>,
     ) -> Server {
         let shared = Arc::new(Shared::with_token(token));
+        let app = router(shared.clone());
+        Server::launch_app(runtime, listener, local, limits, shared, app)
+    }
+
+    fn launch_app<L: Accept>(
+        runtime: tokio::runtime::Runtime,
+        listener: L,
+        local: SocketAddr,
+        limits: Limits,
+        shared: Arc<Shared>,
+        app: Router,
+    ) -> Server {
         let (stop, stopped) = watch::channel(false);
         let (done_tx, drained) = mpsc::channel();
-        let app = router(shared.clone());
         runtime.spawn(accept_loop(listener, app, shared.clone(), limits, stopped, done_tx));
         Server {
             shared,
@@ -350,8 +439,10 @@ impl Server {
                 },
             };
             let m = &self.shared.metrics;
+            let shared = &self.shared;
             let count = |r: &Result<Answer, ApiError>, answered: &mut u64| {
                 if let Ok(a) = r {
+                    shared.record_answer(a);
                     *answered += 1;
                     m.latency.observe(a.seconds);
                     if a.admitted { m.admissions.inc() } else { m.refusals.inc() }
@@ -361,6 +452,12 @@ impl Server {
                 Job::Request(req, respond_async, reply) => {
                     let r = catch_unwind(AssertUnwindSafe(|| manager.submit(req)))
                         .unwrap_or_else(|_| Err(ApiError::new(500, "internal", "the admission panicked")));
+                    if let Ok(Reply::Pending(p)) = &r {
+                        self.shared.record(
+                            "pending",
+                            json!({"id": p.id, "seq": p.seq, "route": p.route, "earliest_departure": p.earliest_departure}),
+                        );
+                    }
                     match r {
                         Ok(Reply::Pending(p)) if !respond_async => {
                             waiting.entry(p.id.clone()).or_default().push(reply);
@@ -390,6 +487,9 @@ impl Server {
                 Job::Cancel(id, reply) => {
                     let r = catch_unwind(AssertUnwindSafe(|| manager.cancel(&id)))
                         .unwrap_or_else(|_| Err(ApiError::new(500, "internal", "the cancellation panicked")));
+                    if let Ok(c) = &r {
+                        self.shared.record("cancelled", json!({"id": c.id, "seq": c.seq, "route": c.route}));
+                    }
                     publish(&self.shared, &manager, answered);
                     let _ = reply.send(r);
                 }
@@ -898,6 +998,12 @@ pub const ENDPOINTS: &[Endpoint] = &[
     Endpoint { method: "GET", path: "/reservations", label: "reservations" },
     Endpoint { method: "DELETE", path: "/reservations/{id}", label: "reservation" },
     Endpoint { method: "GET", path: "/metrics", label: "metrics" },
+    Endpoint { method: "GET", path: "/", label: "page" },
+    Endpoint { method: "GET", path: "/viewer.js", label: "asset" },
+    Endpoint { method: "GET", path: "/viewer.css", label: "asset" },
+    Endpoint { method: "GET", path: "/map", label: "map" },
+    Endpoint { method: "GET", path: "/cells/{id}", label: "cells" },
+    Endpoint { method: "GET", path: "/events", label: "events" },
 ];
 
 /// Whether `path` (without its query) is an instance of the template `tmpl`.
@@ -983,6 +1089,25 @@ async fn answer(shared: &Shared, e: Endpoint, req: HttpRequest<Body>) -> Respons
             );
             return r;
         }
+        "/" => return crate::view::http::index("manager"),
+        "/viewer.js" | "/viewer.css" => {
+            return crate::view::http::asset(&e.path[1..])
+                .unwrap_or_else(|| error_response(shared, &ApiError::new(404, "not-found", "no such asset")));
+        }
+        "/map" => guarded(|| map(shared)),
+        "/cells/{id}" => {
+            let id = req.uri().path().strip_prefix("/cells/").unwrap_or("").to_string();
+            guarded(|| cells(shared, &id))
+        }
+        "/events" => {
+            let after = req.uri().query().unwrap_or("").split('&').find_map(|kv| kv.strip_prefix("after="));
+            let after = match after.map(str::parse::<u64>) {
+                None => Ok(0),
+                Some(Ok(n)) => Ok(n),
+                Some(Err(_)) => Err(ApiError::new(400, "bad-request", "`after` is not a whole number")),
+            };
+            after.and_then(|after| guarded(|| Ok((200, events(shared, after)))))
+        }
         "/requests" => return reply_response(shared, post_request(shared, req).await),
         "/requests/{id}" => {
             let id = req.uri().path().strip_prefix("/requests/").unwrap_or("").to_string();
@@ -1031,6 +1156,7 @@ fn error_response(shared: &Shared, e: &ApiError) -> Response {
 fn publish<A: Admission, S: Store>(shared: &Shared, m: &Manager<A, S>, answered: u64) {
     if let Ok(mut v) = shared.view.write() {
         v.reservations = m.reservations();
+        v.cells = m.reservation_cells().into_iter().map(|(id, origin, cells)| (id, (origin, cells))).collect();
         v.pending = m.pending();
         shared.metrics.pending.set(v.pending.len() as i64);
         v.latest = m.latest();
@@ -1081,6 +1207,48 @@ fn reservations(shared: &Shared) -> Value {
     match shared.view.read() {
         Ok(v) => json!({ "reservations": v.reservations, "pending": v.pending, "latest": v.latest }),
         Err(_) => json!({ "reservations": [] }),
+    }
+}
+
+fn map(shared: &Shared) -> Result<(u16, Value), ApiError> {
+    let v = shared.view.read().map_err(|_| ApiError::new(500, "internal", "the view is poisoned"))?;
+    match &v.map {
+        Some(m) => Ok((200, m.clone())),
+        None => Err(ApiError::new(503, "loading", "the manager is still loading its routes")),
+    }
+}
+
+/// A reservation's corridor cells at every sample of its frame, one mask each
+/// ([`crate::view::data::pack_mask`]), base64.
+fn cells(shared: &Shared, id: &str) -> Result<(u16, Value), ApiError> {
+    engine::check_id(id)?;
+    let v = shared.view.read().map_err(|_| ApiError::new(500, "internal", "the view is poisoned"))?;
+    let (origin, cells) =
+        v.cells.get(id).ok_or_else(|| ApiError::new(404, "unknown-reservation", format!("no active reservation `{id}`")))?;
+    let mut masks = Vec::new();
+    for t in 0..cells.shape()[0] {
+        masks.extend(crate::view::data::pack_mask(&cells.index_axis(ndarray::Axis(0), t)));
+    }
+    Ok((
+        200,
+        json!({
+            "id": id,
+            "origin": origin,
+            "samples": cells.shape()[0],
+            "step": v.frame.map(|f| f.step),
+            "masks": base64::Engine::encode(&base64::engine::general_purpose::STANDARD, &masks),
+        }),
+    ))
+}
+
+fn events(shared: &Shared, after: u64) -> Value {
+    match shared.view.read() {
+        Ok(v) => {
+            let events: Vec<&Value> =
+                v.events.iter().filter(|e| e["n"].as_u64().is_some_and(|n| n > after)).collect();
+            json!({ "events": events, "last": v.events_seen })
+        }
+        Err(_) => json!({ "events": [], "last": after }),
     }
 }
 
