@@ -521,7 +521,7 @@ paths:
       summary: Prometheus text exposition format.
       description: |
         `islc_http_requests_total{endpoint}` (endpoint: health, routes, requests, request,
-        reservations, reservation, metrics, other), `islc_http_errors_total{code}`,
+        reservations, reservation, metrics, page, asset, map, cells, events, other), `islc_http_errors_total{code}`,
         `islc_admissions_total`, `islc_refusals_total`, `islc_admission_seconds` (histogram of
         decision seconds, from arrival to answer, buckets 0.001 to 100),
         `islc_active_reservations`, `islc_pending_requests`, `islc_situation_cache_hits`,
@@ -540,6 +540,183 @@ paths:
                 # HELP islc_admissions_total Requests admitted
                 # TYPE islc_admissions_total counter
                 islc_admissions_total 3
+  /:
+    get:
+      operationId: page
+      summary: The manager's page (the viewer in manager mode), read-only; never needs the token.
+      description: |
+        The viewer of `islc view`, embedded in the binary, in its manager mode: the routes' lanes on
+        the x–y grid (`GET /map`), the active reservations' corridor cells over the clients' clock
+        (`GET /reservations`, `GET /cells/{id}`), arrivals and refusals as they happen
+        (`GET /events`, polled four times a second) and the metrics.
+      responses:
+        "200":
+          description: The page; its script and style are `GET /viewer.js` and `GET /viewer.css`.
+          content:
+            text/html; charset=utf-8:
+              schema:
+                type: string
+  /viewer.js:
+    get:
+      operationId: viewer_script
+      summary: The page's script (no dependencies).
+      responses:
+        "200":
+          description: The script.
+          content:
+            text/javascript; charset=utf-8:
+              schema:
+                type: string
+  /viewer.css:
+    get:
+      operationId: viewer_style
+      summary: The page's style sheet.
+      responses:
+        "200":
+          description: The style sheet.
+          content:
+            text/css; charset=utf-8:
+              schema:
+                type: string
+  /map:
+    get:
+      operationId: map
+      summary: The x–y grid of the corridors and each route's lane (the cells its corridor without reservations ever occupies).
+      responses:
+        "200":
+          description: |
+            The position axes and one mask per route. A mask is `nx·ny` bits, one per x–y cell in
+            C order (cell `(ix, iy)` is bit `ix·ny + iy`), least significant bit first, padded to
+            whole bytes, base64; a set bit is a cell inside the set.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Map"
+              examples:
+                crossing_2d:
+                  value:
+                    mode: manager
+                    x: {name: x, unit: m, lo: -2.0, hi: 2.0, n: 41}
+                    y: {name: y, unit: m, lo: -2.0, hi: 2.0, n: 41}
+                    step: 0.1
+                    samples: 61
+                    clearance: 0.5
+                    routes:
+                      - route: A
+                        lane: "AAAA"
+                      - route: B
+                        lane: "AAAA"
+        "500":
+          description: The manager's state could not be read.
+          x-error-codes: [internal]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+        "503":
+          description: The manager is still loading its routes.
+          x-error-codes: [loading]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+  /cells/{id}:
+    get:
+      operationId: cells
+      summary: An active reservation's corridor cells at every sample of its frame.
+      parameters:
+        - name: id
+          in: path
+          required: true
+          schema:
+            $ref: "#/components/schemas/Id"
+      responses:
+        "200":
+          description: |
+            `samples` masks (as in `GET /map`), one after the other, for the times
+            `origin + k·step`, `k = 0 … samples−1` on the clients' clock.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Cells"
+              examples:
+                r1:
+                  value:
+                    id: r1
+                    origin: 0.0
+                    samples: 2
+                    step: 0.1
+                    masks: "AAAA"
+        "400":
+          description: Not a valid id.
+          x-error-codes: [bad-id]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+        "404":
+          description: No active reservation has this id.
+          x-error-codes: [unknown-reservation]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+        "500":
+          description: The manager's state could not be read.
+          x-error-codes: [internal]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
+  /events:
+    get:
+      operationId: events
+      summary: The manager's decisions after number `after` (the latest 500 are kept).
+      parameters:
+        - name: after
+          in: query
+          required: false
+          description: The number (`n`) of the last event the client has; 0 or absent for all that are kept.
+          schema:
+            type: integer
+            minimum: 0
+      responses:
+        "200":
+          description: |
+            The events numbered above `after`, oldest first, and the number of the latest
+            (`last`). Each is an admission, a refusal, a request that waits for its solve, or a
+            cancellation, with the request's fields.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Events"
+              examples:
+                two:
+                  value:
+                    events:
+                      - n: 1
+                        kind: admitted
+                        id: r1
+                        seq: 1
+                        route: A
+                        earliest_departure: 0.0
+                        departure: [0.0, 0.8]
+                        arrival: [2.0, 2.8000000000000003]
+                        path: fast
+                        reason: null
+                      - n: 2
+                        kind: cancelled
+                        id: r1
+                        seq: 1
+                        route: A
+                    last: 2
+        "400":
+          description: "`after` is not a whole number."
+          x-error-codes: [bad-request]
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Error"
 components:
   securitySchemes:
     bearer:
@@ -880,6 +1057,93 @@ components:
       properties:
         cancelled:
           $ref: "#/components/schemas/Reservation"
+    Axis:
+      type: object
+      additionalProperties: false
+      required: [name, unit, lo, hi, n]
+      properties:
+        name:
+          type: string
+        unit:
+          type: string
+        lo:
+          type: number
+        hi:
+          type: number
+        n:
+          type: integer
+          minimum: 1
+    Map:
+      type: object
+      additionalProperties: false
+      required: [mode, x, y, step, samples, clearance, routes]
+      properties:
+        mode:
+          const: manager
+        x:
+          $ref: "#/components/schemas/Axis"
+        y:
+          $ref: "#/components/schemas/Axis"
+        step:
+          type: number
+          description: Seconds between samples.
+        samples:
+          type: integer
+          minimum: 1
+        clearance:
+          type: number
+          description: The safety distance between reference points, metres.
+        routes:
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [route, lane]
+            properties:
+              route:
+                type: string
+              lane:
+                type: [string, "null"]
+                description: The lane mask, base64 (null for a route without a corridor).
+    Cells:
+      type: object
+      additionalProperties: false
+      required: [id, origin, samples, step, masks]
+      properties:
+        id:
+          $ref: "#/components/schemas/Id"
+        origin:
+          type: number
+          description: The clients' time of the first mask, seconds.
+        samples:
+          type: integer
+          minimum: 0
+        step:
+          type: [number, "null"]
+        masks:
+          type: string
+          description: The masks, base64.
+    Events:
+      type: object
+      additionalProperties: false
+      required: [events, last]
+      properties:
+        events:
+          type: array
+          items:
+            type: object
+            required: [n, kind, id]
+            properties:
+              n:
+                type: integer
+                minimum: 1
+              kind:
+                enum: [admitted, refused, pending, cancelled]
+              id:
+                type: string
+        last:
+          type: integer
+          minimum: 0
     Error:
       type: object
       additionalProperties: false

@@ -26,6 +26,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("sim", 6),
     ("plot", 6),
     ("serve", 7),
+    ("view", 7),
     ("lsp", 7),
     ("api", 7),
     ("import", 7),
@@ -44,6 +45,7 @@ const SAME_LAYER: &[(&str, &str)] = &[
     ("driver", "results"),
     ("driver", "verify"),
     ("sim", "control"),
+    ("serve", "view"),
 ];
 
 /// The numeric core knows models and grids, not the language: all `hj` and `mapped` may import.

@@ -552,6 +552,37 @@ fn the_openapi_file_describes_the_live_api() {
     let (_, list) = check("GET", "/reservations", "/reservations", None);
     assert_eq!(shape(&list), shape(&example("/reservations", "get", "200", "two")));
     let id = admitted["id"].as_str().expect("an id");
+    // What the manager's page reads (#33): open, like every read.
+    let (_, map) = check_as(None, "GET", "/map", "/map", None);
+    assert_eq!(shape(&map), shape(&example("/map", "get", "200", "crossing_2d")));
+    let (status, cells) = check_as(None, "GET", "/cells/{id}", &format!("/cells/{id}"), None);
+    assert_eq!(status, 200, "{cells}");
+    assert_eq!(shape(&cells), shape(&example("/cells/{id}", "get", "200", "r1")));
+    let (nx, ny) = (map["x"]["n"].as_u64().expect("nx"), map["y"]["n"].as_u64().expect("ny"));
+    let bytes = base64::Engine::decode(
+        &base64::engine::general_purpose::STANDARD,
+        cells["masks"].as_str().expect("masks"),
+    )
+    .expect("base64");
+    let samples = cells["samples"].as_u64().expect("samples");
+    assert!(samples > 0 && bytes.len() as u64 == samples * (nx * ny).div_ceil(8), "{} bytes", bytes.len());
+    assert!(bytes.iter().any(|b| *b != 0), "the corridor has cells");
+    assert_eq!(check_as(None, "GET", "/cells/{id}", "/cells/nobody", None).0, 404);
+    let (_, events) = check_as(None, "GET", "/events", "/events", None);
+    let kinds: Vec<&str> = events["events"].as_array().expect("events").iter().filter_map(|e| e["kind"].as_str()).collect();
+    let decided = kinds.iter().filter(|k| matches!(**k, "admitted" | "refused")).count();
+    assert_eq!(decided, 4, "one event per decision (and one per wait for a solve): {events}");
+    assert!(kinds.contains(&"admitted") && kinds.contains(&"refused"), "{kinds:?}");
+    let last = events["last"].as_u64().expect("last");
+    assert_eq!(last as usize, kinds.len(), "{events}");
+    let (_, later) = check_as(None, "GET", "/events", &format!("/events?after={}", last - 1), None);
+    assert_eq!(later["events"].as_array().map(Vec::len), Some(1), "{later}");
+    assert_eq!(check_as(None, "GET", "/events", "/events?after=soon", None).0, 400);
+    for (path, says) in [("/", "<canvas"), ("/viewer.js", "window.islc"), ("/viewer.css", "#map")] {
+        let (status, text) = check_as(None, "GET", path, path, None);
+        assert_eq!(status, 200);
+        assert!(text.as_str().is_some_and(|t| t.contains(says)), "{path}: {text}");
+    }
     let one = format!("/reservations/{id}");
     let (status, cancelled) = check("DELETE", "/reservations/{id}", &one, None);
     assert_eq!(status, 200);

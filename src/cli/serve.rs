@@ -218,7 +218,7 @@ pub fn run(a: &ServeArgs) -> i32 {
             "islc serve: requests and cancellations need the token (`Authorization: Bearer`); reads are open"
         );
     }
-    server.stop_on_signals();
+    server.stop_on_signals("islc serve: stopping: answering the requests already queued");
     let _ = std::io::stdout().flush();
     let shared = server.shared();
     shared.set_routes(routes.infos(), routes.frame(), routes.scenario_key());

@@ -366,13 +366,14 @@ impl Server {
         self.limits
     }
 
-    /// Stop as [`Stopper::stop`] does on SIGTERM or SIGINT (Unix; elsewhere, Ctrl-C).
-    pub fn stop_on_signals(&self) {
+    /// Stop as [`Stopper::stop`] does on SIGTERM or SIGINT (Unix; elsewhere, Ctrl-C), saying
+    /// `message` on stderr.
+    pub fn stop_on_signals(&self, message: &'static str) {
         let stopper = self.stopper();
         if let Some(rt) = &self.runtime {
             rt.spawn(async move {
                 if wait_for_signal().await {
-                    eprintln!("islc serve: stopping: answering the requests already queued");
+                    eprintln!("{message}");
                     stopper.stop();
                 }
             });

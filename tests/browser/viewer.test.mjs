@@ -291,5 +291,12 @@ test("first paint and slider steps (measured, reported)", async () => {
   const median = steps[Math.floor(steps.length / 2)], worst = steps[steps.length - 1];
   console.log(`# ${dir}: first paint ${paint.toFixed(0)} ms after navigation (${loadMs} ms to ready), slider step median ${median.toFixed(1)} ms, worst ${worst.toFixed(1)} ms over ${steps.length}`);
   assert.ok(paint > 0 && steps.length > 0);
+  if (shots && process.env.ISLC_VIEW_DIR) {
+    await page.evaluate(async () => {
+      const s = window.islc.state.scene;
+      await window.islc.step(s.times.findIndex((t) => t >= 2.6 - 1e-9));
+    });
+    await page.screenshot({ path: join(shots, "view_reference.png") });
+  }
   await context.close();
 });
