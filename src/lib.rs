@@ -64,13 +64,13 @@ pub mod plot;
 pub mod results;
 #[cfg(feature = "serve")]
 pub mod serve;
-#[cfg(feature = "serve")]
-pub mod view;
 pub mod sim;
 pub mod source;
 pub mod syntax;
 pub mod tlt;
 pub mod verify;
+#[cfg(feature = "serve")]
+pub mod view;
 
 /// The library's own unit tests run with the allocator that frees the cache's file-backed tubes
 /// ([`mapped`]), as the `islc` binary does; the library itself installs none (an embedder keeps

@@ -569,7 +569,8 @@ fn the_openapi_file_describes_the_live_api() {
     assert!(bytes.iter().any(|b| *b != 0), "the corridor has cells");
     assert_eq!(check_as(None, "GET", "/cells/{id}", "/cells/nobody", None).0, 404);
     let (_, events) = check_as(None, "GET", "/events", "/events", None);
-    let kinds: Vec<&str> = events["events"].as_array().expect("events").iter().filter_map(|e| e["kind"].as_str()).collect();
+    let kinds: Vec<&str> =
+        events["events"].as_array().expect("events").iter().filter_map(|e| e["kind"].as_str()).collect();
     let decided = kinds.iter().filter(|k| matches!(**k, "admitted" | "refused")).count();
     assert_eq!(decided, 4, "one event per decision (and one per wait for a solve): {events}");
     assert!(kinds.contains(&"admitted") && kinds.contains(&"refused"), "{kinds:?}");

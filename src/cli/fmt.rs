@@ -18,15 +18,36 @@ use crate::source::read_source;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Replace `path`'s contents with `text` without ever leaving it truncated: write a temporary
+/// Replace `path`'s contents with `text` (or create it) without ever leaving it truncated: write a temporary
 /// file next to it (same file system, so the rename is atomic), copy the permissions, fsync,
 /// rename, fsync the directory. A symbolic link is followed: its target is replaced.
 pub fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {
-    let target = std::fs::canonicalize(path)?;
-    let dir = target.parent().unwrap_or(Path::new("."));
+    // An existing file keeps its permissions (and a link its target); a new one is made 0644,
+    // not the temporary file's private 0600.
+    let (target, permissions) = match std::fs::canonicalize(path) {
+        Ok(t) => {
+            let p = std::fs::metadata(&t)?.permissions();
+            (t, Some(p))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => (path.to_path_buf(), None),
+        Err(e) => return Err(e),
+    };
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
     let mut tmp = tempfile::Builder::new().prefix(".islc-fmt-").suffix(".tmp").tempfile_in(dir)?;
     tmp.write_all(text.as_bytes())?;
-    tmp.as_file().set_permissions(std::fs::metadata(&target)?.permissions())?;
+    match permissions {
+        Some(p) => tmp.as_file().set_permissions(p)?,
+        #[cfg(unix)]
+        None => {
+            use std::os::unix::fs::PermissionsExt;
+            tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o644))?
+        }
+        #[cfg(not(unix))]
+        None => {}
+    }
     tmp.as_file().sync_all()?;
     tmp.persist(&target).map_err(|e| e.error)?;
     if let Ok(d) = std::fs::File::open(dir) {

@@ -65,7 +65,11 @@ pub fn run(a: &ViewArgs) -> i32 {
         }
     };
     println!("islc view: http://{}/", server.addr());
-    eprintln!("islc view: {} read in {:.2} s; Ctrl-C stops", a.dir.display(), started.elapsed().as_secs_f64());
+    eprintln!(
+        "islc view: {} read in {:.2} s; Ctrl-C stops",
+        a.dir.display(),
+        started.elapsed().as_secs_f64()
+    );
     let _ = std::io::stdout().flush();
     server.stop_on_signals("islc view: stopping");
     server.wait();

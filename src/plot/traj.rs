@@ -29,9 +29,9 @@ use super::{
     Area, BACKGROUND, Chart, FONT, Layer, PlotError, ROAD_FILL, ROAD_LINE, Scene, Swatch, draw_legend,
     draw_panel, draw_title, render_err, rgb,
 };
+use crate::results::Manifest;
 use crate::results::Track;
 pub use crate::results::{JointScene, load_joint};
-use crate::results::Manifest;
 
 /// Satisfied trajectories drawn per vehicle figure, at most.
 pub const MAX_OVERLAID: usize = 40;
@@ -55,7 +55,9 @@ pub fn load_vehicle_tracks(
     vehicle: &str,
     position: [usize; 2],
 ) -> Result<Option<Vec<SimTrack>>, PlotError> {
-    let Some(file) = crate::results::load_vehicle_trajectories(dir, vehicle, position)? else { return Ok(None) };
+    let Some(file) = crate::results::load_vehicle_trajectories(dir, vehicle, position)? else {
+        return Ok(None);
+    };
     let mut drawn = 0;
     let out = file
         .into_iter()

@@ -125,7 +125,6 @@ pub fn load_joint(dir: &Path) -> Result<Option<JointScene>, OutputError> {
     }))
 }
 
-
 /// The trajectories of `dir/<vehicle>.trajectories.json` as `(x–y track, satisfied)`, in the
 /// file's order (`None` when there is no such file).
 pub fn load_vehicle_trajectories(
@@ -135,5 +134,9 @@ pub fn load_vehicle_trajectories(
 ) -> Result<Option<Vec<(Track, bool)>>, OutputError> {
     let path = dir.join(format!("{vehicle}.trajectories.json"));
     let Some(file) = read_json::<VehicleFileIn>(&path)? else { return Ok(None) };
-    file.trajectories.iter().map(|t| Ok((to_track(&path, t, position)?, t.satisfied))).collect::<Result<_, _>>().map(Some)
+    file.trajectories
+        .iter()
+        .map(|t| Ok((to_track(&path, t, position)?, t.satisfied)))
+        .collect::<Result<_, _>>()
+        .map(Some)
 }

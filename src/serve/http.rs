@@ -1092,8 +1092,9 @@ async fn answer(shared: &Shared, e: Endpoint, req: HttpRequest<Body>) -> Respons
         }
         "/" => return crate::view::http::index("manager"),
         "/viewer.js" | "/viewer.css" => {
-            return crate::view::http::asset(&e.path[1..])
-                .unwrap_or_else(|| error_response(shared, &ApiError::new(404, "not-found", "no such asset")));
+            return crate::view::http::asset(&e.path[1..]).unwrap_or_else(|| {
+                error_response(shared, &ApiError::new(404, "not-found", "no such asset"))
+            });
         }
         "/map" => guarded(|| map(shared)),
         "/cells/{id}" => {
@@ -1157,7 +1158,8 @@ fn error_response(shared: &Shared, e: &ApiError) -> Response {
 fn publish<A: Admission, S: Store>(shared: &Shared, m: &Manager<A, S>, answered: u64) {
     if let Ok(mut v) = shared.view.write() {
         v.reservations = m.reservations();
-        v.cells = m.reservation_cells().into_iter().map(|(id, origin, cells)| (id, (origin, cells))).collect();
+        v.cells =
+            m.reservation_cells().into_iter().map(|(id, origin, cells)| (id, (origin, cells))).collect();
         v.pending = m.pending();
         shared.metrics.pending.set(v.pending.len() as i64);
         v.latest = m.latest();
@@ -1224,8 +1226,10 @@ fn map(shared: &Shared) -> Result<(u16, Value), ApiError> {
 fn cells(shared: &Shared, id: &str) -> Result<(u16, Value), ApiError> {
     engine::check_id(id)?;
     let v = shared.view.read().map_err(|_| ApiError::new(500, "internal", "the view is poisoned"))?;
-    let (origin, cells) =
-        v.cells.get(id).ok_or_else(|| ApiError::new(404, "unknown-reservation", format!("no active reservation `{id}`")))?;
+    let (origin, cells) = v
+        .cells
+        .get(id)
+        .ok_or_else(|| ApiError::new(404, "unknown-reservation", format!("no active reservation `{id}`")))?;
     let mut masks = Vec::new();
     for t in 0..cells.shape()[0] {
         masks.extend(crate::view::data::pack_mask(&cells.index_axis(ndarray::Axis(0), t)));

@@ -113,18 +113,19 @@ impl ResultsView {
         let report = read_report(dir).map_err(diag)?;
         let grid = manifest_grid(&manifest)?;
         let position = manifest.position_axes;
-        let footprints = crate::control::results::recheck(&report).ok().map(|hir| {
-            hir.vehicles.iter().map(|v| (v.name.clone(), v.footprint)).collect::<Vec<_>>()
-        });
+        let footprints = crate::control::results::recheck(&report)
+            .ok()
+            .map(|hir| hir.vehicles.iter().map(|v| (v.name.clone(), v.footprint)).collect::<Vec<_>>());
         let mut vehicles = Vec::new();
         for name in &manifest.vehicles {
             let xy = |kind: TubeKind| -> Result<Option<Array3<f32>>, Box<Diagnostic>> {
                 let Some(e) = manifest.tube(name, kind) else { return Ok(None) };
                 let a = manifest.load_tube(dir, e).map_err(diag)?;
                 a.into_dimensionality::<Ix3>().map(Some).map_err(|_| {
-                    Box::new(Diagnostic::error(Code::E0503, "cannot read the results directory").with_note(
-                        format!("the {} tube of `{name}` is not an x–y tube", kind.as_str()),
-                    ))
+                    Box::new(
+                        Diagnostic::error(Code::E0503, "cannot read the results directory")
+                            .with_note(format!("the {} tube of `{name}` is not an x–y tube", kind.as_str())),
+                    )
                 })
             };
             let (tube, model) = match load_vehicle(dir, name, TubeKind::Satisfaction) {
@@ -144,10 +145,8 @@ impl ResultsView {
                 }
             };
             let projected = project_tube_xy(&tube.values.view(), position);
-            let footprint = footprints
-                .as_ref()
-                .and_then(|f| f.iter().find(|(n, _)| n == name))
-                .map_or(0.0, |(_, r)| *r);
+            let footprint =
+                footprints.as_ref().and_then(|f| f.iter().find(|(n, _)| n == name)).map_or(0.0, |(_, r)| *r);
             vehicles.push(VehicleView {
                 name: name.clone(),
                 tube,
@@ -193,7 +192,10 @@ impl ResultsView {
 
     /// The layers of every frame, in the order their masks come.
     pub fn layers(&self) -> Vec<LayerInfo> {
-        self.layers.iter().map(|&(v, kind)| LayerInfo { vehicle: self.vehicles[v].name.clone(), kind }).collect()
+        self.layers
+            .iter()
+            .map(|&(v, kind)| LayerInfo { vehicle: self.vehicles[v].name.clone(), kind })
+            .collect()
     }
 
     /// The axes the satisfaction sets can be sliced along (every non-position axis).
@@ -225,14 +227,18 @@ impl ResultsView {
         let axes = self.slice_axes();
         let mut held = vec![None; axes.len()];
         for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-            let (name, k) = part.split_once(':').ok_or_else(|| bad(format!("`{part}` is not `axis:index`")))?;
+            let (name, k) =
+                part.split_once(':').ok_or_else(|| bad(format!("`{part}` is not `axis:index`")))?;
             let a = axes
                 .iter()
                 .position(|a| a.name == name || a.axis.to_string() == name)
                 .ok_or_else(|| bad(format!("`{name}` is not an axis that can be sliced")))?;
             let k: usize = k.parse().map_err(|_| bad(format!("`{k}` is not a node index")))?;
             if k >= axes[a].values.len() {
-                return Err(bad(format!("`{name}` has {} nodes: index {k} is past its end", axes[a].values.len())));
+                return Err(bad(format!(
+                    "`{name}` has {} nodes: index {k} is past its end",
+                    axes[a].values.len()
+                )));
             }
             held[a] = Some(k);
         }
@@ -243,7 +249,10 @@ impl ResultsView {
         if t < self.manifest.times.len() {
             Ok(t)
         } else {
-            Err(bad(format!("sample {t} is past the last one ({})", self.manifest.times.len().saturating_sub(1))))
+            Err(bad(format!(
+                "sample {t} is past the last one ({})",
+                self.manifest.times.len().saturating_sub(1)
+            )))
         }
     }
 
@@ -351,7 +360,8 @@ impl ResultsView {
             if !(c.is_finite() && c >= lo && c <= hi) {
                 return Err(bad(format!("{} = {c} is outside the grid's [{lo}, {hi}]", a.name)));
             }
-            let h = if a.periodic { (hi - lo) / a.count as f64 } else { (hi - lo) / (a.count - 1).max(1) as f64 };
+            let h =
+                if a.periodic { (hi - lo) / a.count as f64 } else { (hi - lo) / (a.count - 1).max(1) as f64 };
             Ok((((c - lo) / h).round() as usize).min(a.count - 1))
         };
         let (ix, iy) = (node(&m.axes[px], xy[0])?, node(&m.axes[py], xy[1])?);

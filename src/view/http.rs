@@ -68,13 +68,14 @@ fn number(p: &HashMap<String, String>, name: &str) -> Result<f64, Response> {
 async fn frame(State(v): State<Arc<ResultsView>>, Query(p): Params) -> Response {
     let run = || -> Result<Vec<u8>, Response> {
         let t = sample(&p)?;
-        let slice = v.parse_slice(p.get("slice").map_or("", String::as_str)).map_err(|e| error(400, "bad-query", e.0))?;
+        let slice = v
+            .parse_slice(p.get("slice").map_or("", String::as_str))
+            .map_err(|e| error(400, "bad-query", e.0))?;
         v.frame(t, &slice).map_err(|e| error(400, "bad-query", e.0))
     };
     match run() {
-        Ok(bytes) => {
-            ([(header::CONTENT_TYPE, HeaderValue::from_static("application/octet-stream"))], bytes).into_response()
-        }
+        Ok(bytes) => ([(header::CONTENT_TYPE, HeaderValue::from_static("application/octet-stream"))], bytes)
+            .into_response(),
         Err(r) => r,
     }
 }
@@ -84,7 +85,9 @@ async fn query(State(v): State<Arc<ResultsView>>, Query(p): Params) -> Response 
         let t = sample(&p)?;
         let vehicle = p.get("vehicle").ok_or_else(|| error(400, "bad-query", "give `vehicle`"))?;
         let xy = [number(&p, "x")?, number(&p, "y")?];
-        let slice = v.parse_slice(p.get("slice").map_or("", String::as_str)).map_err(|e| error(400, "bad-query", e.0))?;
+        let slice = v
+            .parse_slice(p.get("slice").map_or("", String::as_str))
+            .map_err(|e| error(400, "bad-query", e.0))?;
         v.query(vehicle, t, xy, &slice).map_err(|e| error(400, "bad-query", e.0))
     };
     match run() {
@@ -97,9 +100,18 @@ async fn query(State(v): State<Arc<ResultsView>>, Query(p): Params) -> Response 
 pub fn router(view: Arc<ResultsView>) -> Router {
     Router::new()
         .route("/", get(|| async { index("results") }))
-        .route("/viewer.js", get(|| async { asset("viewer.js").unwrap_or_else(|| error(404, "not-found", "")) }))
-        .route("/viewer.css", get(|| async { asset("viewer.css").unwrap_or_else(|| error(404, "not-found", "")) }))
-        .route("/api/scene", get(|State(v): State<Arc<ResultsView>>| async move { json_answer(200, &v.scene()) }))
+        .route(
+            "/viewer.js",
+            get(|| async { asset("viewer.js").unwrap_or_else(|| error(404, "not-found", "")) }),
+        )
+        .route(
+            "/viewer.css",
+            get(|| async { asset("viewer.css").unwrap_or_else(|| error(404, "not-found", "")) }),
+        )
+        .route(
+            "/api/scene",
+            get(|State(v): State<Arc<ResultsView>>| async move { json_answer(200, &v.scene()) }),
+        )
         .route("/api/frame", get(frame))
         .route("/api/query", get(query))
         .route(
@@ -107,10 +119,16 @@ pub fn router(view: Arc<ResultsView>) -> Router {
             get(|State(v): State<Arc<ResultsView>>| async move {
                 match v.trajectories() {
                     Some(t) => json_answer(200, t),
-                    None => error(404, "no-trajectories", "no joint.trajectories.json: run `islc simulate DIR --joint`"),
+                    None => error(
+                        404,
+                        "no-trajectories",
+                        "no joint.trajectories.json: run `islc simulate DIR --joint`",
+                    ),
                 }
             }),
         )
-        .fallback(|uri: axum::http::Uri| async move { error(404, "not-found", format!("no endpoint {}", uri.path())) })
+        .fallback(|uri: axum::http::Uri| async move {
+            error(404, "not-found", format!("no endpoint {}", uri.path()))
+        })
         .with_state(view)
 }

@@ -42,7 +42,10 @@ pub fn page(boot: &Value, inline: bool) -> String {
     let (style, script) = if inline {
         (format!("<style>\n{STYLE}</style>"), format!("<script>\n{}</script>", SCRIPT.replace("</", "<\\/")))
     } else {
-        ("<link rel=\"stylesheet\" href=\"viewer.css\">".to_string(), "<script src=\"viewer.js\"></script>".to_string())
+        (
+            "<link rel=\"stylesheet\" href=\"viewer.css\">".to_string(),
+            "<script src=\"viewer.js\"></script>".to_string(),
+        )
     };
     INDEX
         .replace("<!--STYLE-->", &style)

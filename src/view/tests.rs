@@ -31,7 +31,9 @@ fn layers(view: &ResultsView, frame: &[u8]) -> Vec<Vec<bool>> {
 
 #[test]
 fn masks_are_one_bit_per_cell_in_c_order() {
-    let a = Array2::from_shape_fn((3, 5), |(i, j)| if (i, j) == (0, 0) || (i, j) == (1, 2) || (i, j) == (2, 4) { -1.0 } else { 1.0 });
+    let a = Array2::from_shape_fn((3, 5), |(i, j)| {
+        if (i, j) == (0, 0) || (i, j) == (1, 2) || (i, j) == (2, 4) { -1.0 } else { 1.0 }
+    });
     let mut with_nan = a.clone();
     with_nan[(0, 1)] = f32::NAN;
     with_nan[(0, 2)] = 0.0;
@@ -40,8 +42,12 @@ fn masks_are_one_bit_per_cell_in_c_order() {
     let set: Vec<usize> = bits(&m, 15).iter().enumerate().filter(|(_, b)| **b).map(|(i, _)| i).collect();
     assert_eq!(set, vec![0, 7, 14]);
     // Zero is inside, NaN is not.
-    let set: Vec<usize> =
-        bits(&pack_mask(&with_nan.view()), 15).iter().enumerate().filter(|(_, b)| **b).map(|(i, _)| i).collect();
+    let set: Vec<usize> = bits(&pack_mask(&with_nan.view()), 15)
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| **b)
+        .map(|(i, _)| i)
+        .collect();
     assert_eq!(set, vec![0, 2, 7, 14]);
 }
 
@@ -74,7 +80,11 @@ fn frames_are_the_saved_arrays_projected_or_sliced() {
                             }
                         }
                         LayerKind::Danger | LayerKind::Corridor => {
-                            let tk = if *kind == LayerKind::Danger { TubeKind::Danger } else { TubeKind::CorridorCells };
+                            let tk = if *kind == LayerKind::Danger {
+                                TubeKind::Danger
+                            } else {
+                                TubeKind::CorridorCells
+                            };
                             let a = tube(dir.path(), &m, vehicle, tk);
                             for ix in 0..nx {
                                 for iy in 0..ny {
@@ -106,9 +116,12 @@ fn slices_are_parsed_by_axis_name_or_index_and_checked() {
     assert_eq!(view.parse_slice("").expect("empty"), Slice(vec![None]));
     assert_eq!(view.parse_slice("theta:3").expect("by name"), Slice(vec![Some(3)]));
     assert_eq!(view.parse_slice("2:7").expect("by index"), Slice(vec![Some(7)]));
-    for (bad, says) in
-        [("theta:8", "past its end"), ("x:1", "cannot be sliced"), ("theta", "axis:index"), ("theta:-1", "node index")]
-    {
+    for (bad, says) in [
+        ("theta:8", "past its end"),
+        ("x:1", "is not an axis that can be sliced"),
+        ("theta", "axis:index"),
+        ("theta:-1", "node index"),
+    ] {
         let e = view.parse_slice(bad).expect_err(bad).0;
         assert!(e.contains(says), "{bad}: {e}");
     }
@@ -129,14 +142,21 @@ fn a_query_without_the_scenario_file_says_why() {
 fn the_export_embeds_every_frame_and_single_axis_slice() {
     let (_dir, view) = scene();
     let html = super::export(&view).expect("export");
-    assert!(!html.contains("src=\"viewer.js\"") && !html.contains("href=\"viewer.css\""), "no external assets");
+    assert!(
+        !html.contains("src=\"viewer.js\"") && !html.contains("href=\"viewer.css\""),
+        "no external assets"
+    );
     assert!(!html.contains("http://") && !html.contains("https://"), "nothing fetched from a network");
     // The boot object parses, and its masks decompress to what the viewer computes.
     let start = html.find("window.ISLC_BOOT = ").expect("boot") + "window.ISLC_BOOT = ".len();
     let end = start + html[start..].find(";</script>").expect("end of boot");
-    let boot: serde_json::Value = serde_json::from_str(&html[start..end].replace("<\\/", "</")).expect("JSON");
-    let packed = base64::Engine::decode(&base64::engine::general_purpose::STANDARD, boot["masks"].as_str().expect("masks"))
-        .expect("base64");
+    let boot: serde_json::Value =
+        serde_json::from_str(&html[start..end].replace("<\\/", "</")).expect("JSON");
+    let packed = base64::Engine::decode(
+        &base64::engine::general_purpose::STANDARD,
+        boot["masks"].as_str().expect("masks"),
+    )
+    .expect("base64");
     let mut masks = Vec::new();
     flate2::read::ZlibDecoder::new(&packed[..]).read_to_end(&mut masks).expect("zlib");
     assert_eq!(masks.len() as u64, boot["masks_bytes"].as_u64().expect("size"));
@@ -153,7 +173,11 @@ fn the_export_embeds_every_frame_and_single_axis_slice() {
                     (LayerKind::Satisfaction, Some(k)) => at + 1 + k,
                     _ => at,
                 };
-                assert_eq!(&masks[offset * mb..(offset + 1) * mb], &frame[i * mb..(i + 1) * mb], "sample {t}, layer {i}, {k:?}");
+                assert_eq!(
+                    &masks[offset * mb..(offset + 1) * mb],
+                    &frame[i * mb..(i + 1) * mb],
+                    "sample {t}, layer {i}, {k:?}"
+                );
                 at += export_stride(l.kind, &axes);
             }
         }

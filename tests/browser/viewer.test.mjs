@@ -68,6 +68,13 @@ async function pixel(page, ix, iy) {
     return Array.from(document.getElementById("map").getContext("2d").getImageData(px, py, 1, 1).data.slice(0, 3));
   }, [ix, iy]);
 }
+/** Run `action` and wait for the frame it draws (the wait is armed before the action, so a
+ *  draw that finishes at once is not missed). */
+async function drawnBy(page, action) {
+  await page.evaluate(() => { window.__islcDrawn = window.islc.nextFrame(); });
+  await action();
+  await page.evaluate(() => window.__islcDrawn);
+}
 async function stepTo(page, t) {
   await page.evaluate((t) => window.islc.step(t), t);
 }
@@ -140,12 +147,11 @@ test("the slider moves the frame: a corridor cell changes colour at the sample i
   assert.notDeepEqual(at, before, `cell (${ix}, ${iy}) changes colour at sample ${found.t}`);
   // The time slider itself: an input event at that sample draws the same pixel.
   await stepTo(page, found.t - 1);
-  await page.evaluate((t) => {
+  await drawnBy(page, () => page.evaluate((t) => {
     const s = document.getElementById("time");
     s.value = String(t);
     s.dispatchEvent(new Event("input"));
-  }, found.t);
-  await page.evaluate(() => window.islc.nextFrame());
+  }, found.t));
   assert.deepEqual(await pixel(page, ix, iy), at, "the slider draws the sample");
   // The joint trajectories are drawn when shown.
   assert.ok(await page.evaluate(() => window.islc.state.trajectories.tracks.length) >= 2);
@@ -154,9 +160,10 @@ test("the slider moves the frame: a corridor cell changes colour at the sample i
   const box = await page.locator("#map").boundingBox();
   const scale = box.width / (await page.evaluate(() => document.getElementById("map").width));
   await page.mouse.click(box.x + px * scale, box.y + py * scale);
-  await page.waitForFunction(() => /value -?\d/.test(document.getElementById("query").textContent));
+  // The answer, or the error the page shows instead.
+  await page.waitForFunction(() => !document.getElementById("query").textContent.startsWith("Click the map"), null, { timeout: 10000 });
   const q = await page.textContent("#query");
-  assert.match(q, /admissible/);
+  assert.match(q, /value -?\d[\s\S]*admissible/, `the query's answer: ${q}`);
   if (shots) {
     await stepTo(page, found.t);
     await page.evaluate(() => { document.getElementById("show-traj").checked = true; });
@@ -189,9 +196,7 @@ test("a slice of θ redraws the satisfaction sets", async () => {
   const ix = Math.floor(found.i / scene.y.n), iy = found.i % scene.y.n;
   await stepTo(page, t);
   const before = await pixel(page, ix, iy);
-  const drawn = page.evaluate(() => window.islc.nextFrame());
-  await page.selectOption(`select[data-axis="${axis.name}"]`, String(found.k));
-  await drawn;
+  await drawnBy(page, () => page.selectOption(`select[data-axis="${axis.name}"]`, String(found.k)));
   assert.notDeepEqual(await pixel(page, ix, iy), before, "the slice redraws the cell");
   if (shots) await page.screenshot({ path: join(shots, "view-slice.png") });
   assert.deepEqual(errors, []);
@@ -218,9 +223,7 @@ test("the exported file opens offline and draws the same frames", async () => {
   // One slice axis at a time in an export: the same pixels as the live slice.
   const axis = scene.slice_axes[0].name;
   for (const p of [live.page, off.page]) {
-    const drawn = p.evaluate(() => window.islc.nextFrame());
-    await p.selectOption(`select[data-axis="${axis}"]`, "3");
-    await drawn;
+    await drawnBy(p, () => p.selectOption(`select[data-axis="${axis}"]`, "3"));
   }
   for (const [ix, iy] of cells) {
     assert.deepEqual(await pixel(off.page, ix, iy), await pixel(live.page, ix, iy), `θ node 3, cell (${ix}, ${iy})`);
@@ -264,6 +267,8 @@ test("the manager's page shows a reservation within a second of its admission", 
   const shown = Date.now() - admitted;
   console.log(`# manager page: the reservation shown ${shown} ms after its admission (${admitted - sent} ms to admit)`);
   assert.ok(shown <= 1000, `${shown} ms`);
+  // The metrics panel follows within its 2 s poll.
+  await page.waitForFunction(() => /^islc_active_reservations 1$/m.test(document.getElementById("metrics").textContent), null, { timeout: 3000 });
   if (shots) await page.screenshot({ path: join(shots, "view-manager.png") });
   assert.deepEqual(errors, []);
   await context.close();
