@@ -16,28 +16,10 @@ static ALLOCATOR: islc::mapped::Allocator = islc::mapped::Allocator;
 #[path = "../tests/hj_common/mod.rs"]
 mod hj_common;
 
-use hj_common::{bicycle, bicycle_grid};
-use islc::hj::{self, Accuracy, Dynamics, Grid, Isa, Problem, Progress, SolverSettings, TimeField, surface};
-use islc::model::{SetExpr, TimeSpec};
-use ndarray::ArrayD;
-use std::f64::consts::PI;
+use hj_common::{bicycle, bicycle_grid, v1_surfaces};
+use islc::hj::{self, Accuracy, Dynamics, Grid, Isa, Problem, Progress, SolverSettings, TimeField};
+use islc::model::TimeSpec;
 use std::time::Instant;
-
-fn iv(axis: usize, lo: f64, hi: f64) -> SetExpr {
-    SetExpr::Interval { axis, lo, hi }
-}
-
-/// The V1 road rules of `examples/t_intersection.isl` (x = 0, y = 1, θ = 2, v = 4).
-fn v1_rules() -> SetExpr {
-    let west = SetExpr::AngleInterval { axis: 2, lo: 4.0 * PI / 5.0, hi: -4.0 * PI / 5.0 };
-    let south = SetExpr::AngleInterval { axis: 2, lo: -PI / 2.0 - PI / 5.0, hi: -PI / 2.0 + PI / 5.0 };
-    let inf = f64::INFINITY;
-    let east_westbound = SetExpr::Intersection(vec![iv(0, 0.0, inf), iv(1, 0.6, 1.1), iv(4, 0.4, inf), west]);
-    let stem_southbound =
-        SetExpr::Intersection(vec![iv(0, -0.5, 0.0), iv(1, -inf, 0.5), iv(4, 0.4, inf), south]);
-    let crossing = SetExpr::Intersection(vec![iv(0, -0.5, 0.5), iv(1, 0.2, 1.1), iv(4, 0.7, inf)]);
-    SetExpr::Union(vec![east_westbound, stem_southbound, crossing])
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -61,10 +43,8 @@ fn main() {
     };
     let setup = Instant::now();
     let grid = Grid::new(&bicycle_grid(nxy, nth, nde, nv)).expect("grid");
-    let target = SetExpr::Box { axes: vec![0, 1], lo: vec![-0.4, -1.0], hi: vec![-0.1, -0.7] };
-    let l: ArrayD<f32> = surface::evaluate(&target, &grid).expect("target");
     // g > 0 where the rules are violated: the implicit surface of the allowed set itself.
-    let g: ArrayD<f32> = surface::evaluate(&v1_rules(), &grid).expect("constraint");
+    let (l, g) = v1_surfaces::<f32>(&grid);
     let dy = Dynamics::<f32>::new(&bicycle(), &grid).expect("dynamics");
     let isa = opt("--isa").map(|s| Isa::from_name(&s).expect("--isa baseline|avx2|avx512"));
     let settings = SolverSettings::with_accuracy(preset).isa(isa);

@@ -32,11 +32,20 @@ fn single_integrator_box_target_grows_by_t_per_axis() {
     let l: ArrayD<f64> = surface::evaluate(&target, &grid).expect("surface");
     let dy = Dynamics::<f64>::new(&single_integrator(2), &grid).expect("dynamics");
     let times = TimeSpec { horizon: 0.5, step: 0.25 };
-    for acc in Accuracy::ALL {
+    // Every preset, and the `high` scheme (WENO3) with each SSP integrator at CFL 0.75.
+    let mut cases: Vec<(String, SolverSettings)> =
+        Accuracy::ALL.iter().map(|&a| (format!("{a:?}"), SolverSettings::with_accuracy(a))).collect();
+    for integ in [hj::TimeIntegrator::Ssp43, hj::TimeIntegrator::Ssp104] {
+        cases.push((
+            format!("High, {integ:?}"),
+            SolverSettings::with_accuracy(Accuracy::High).integrator(integ),
+        ));
+    }
+    for (acc, settings) in cases {
         let tube = hj::solve(
             &grid,
             &dy,
-            &SolverSettings::with_accuracy(acc),
+            &settings,
             &times,
             &Problem::BackwardReach { target: TimeField::Constant(l.view()) },
             &mut no_progress,
@@ -57,7 +66,7 @@ fn single_integrator_box_target_grows_by_t_per_axis() {
         }
         // Kinks of the max-form give O(dx) errors; dx = 0.05.
         // The max-form has kinks, where Lax-Friedrichs smears by O(dx) (dx = 0.05).
-        assert!(worst < 0.1, "{acc:?}: max error {worst}");
+        assert!(worst < 0.1, "{acc}: max error {worst}");
         // The set itself: [-0.7, 0.7]^2 at t = 0, exactly on nodes.
         let v0 = tube.at(0);
         let inside = |x: f64| x.abs() <= 0.7 + 1e-9;
@@ -66,7 +75,7 @@ fn single_integrator_box_target_grows_by_t_per_axis() {
                 let (x, y) = (grid.coords[0][i], grid.coords[1][j]);
                 let far = (x.abs() - 0.7).abs() > 0.051 && (y.abs() - 0.7).abs() > 0.051;
                 if far {
-                    assert_eq!(v0[[i, j]] <= 0.0, inside(x) && inside(y), "{acc:?} at ({x}, {y})");
+                    assert_eq!(v0[[i, j]] <= 0.0, inside(x) && inside(y), "{acc} at ({x}, {y})");
                 }
             }
         }
@@ -116,27 +125,9 @@ fn ball_under_isotropic_speed_grows_to_radius_r_plus_t() {
 
 /// Linear advection ẋ = 1 on a periodic domain, no post-processing: V(x, 0) = V_T(x + T).
 fn advection_error(n: usize, acc: Accuracy) -> f64 {
-    use std::f64::consts::PI;
-    let spec = GridSpec { axes: vec![axis(0.0, 2.0 * PI, n, true)] };
-    let grid = Grid::new(&spec).expect("grid");
-    let m = model(&[Some(2.0 * PI)], vec![], vec![], vec![c(1.0)], vec![vec![]], vec![vec![]]);
-    let dy = Dynamics::<f64>::new(&m, &grid).expect("dynamics");
-    let seed = ArrayD::from_shape_fn(ndarray::IxDyn(&[n]), |ix| grid.coords[0][ix[0]].sin());
-    let tube = hj::solve(
-        &grid,
-        &dy,
-        &SolverSettings::with_accuracy(acc).cfl(0.5),
-        &TimeSpec { horizon: 1.0, step: 1.0 },
-        &Problem::ReachAvoid {
-            target: TimeField::None,
-            constraint: TimeField::None,
-            terminal: Some(seed.view()),
-        },
-        &mut no_progress,
-    )
-    .expect("solve");
-    let v0 = tube.at(0);
-    (0..n).map(|i| (v0[[i]] - (grid.coords[0][i] + 1.0).sin()).abs()).fold(0.0, f64::max)
+    let (v0, _) = advect_sin(n, &SolverSettings::with_accuracy(acc).cfl(0.5));
+    let dx = 2.0 * std::f64::consts::PI / n as f64;
+    v0.iter().enumerate().map(|(i, v)| (v - (i as f64 * dx + 1.0).sin()).abs()).fold(0.0, f64::max)
 }
 
 #[test]
@@ -490,5 +481,116 @@ fn a_fixed_point_stops_the_stepping_with_the_same_bits() {
         assert!(stopped.stats.steps < stepped.stats.steps);
         assert!(same_bits(&stepped, &stopped), "{acc:?}");
         eprintln!("{acc:?}: {} of 150 intervals skipped", stopped.stats.skipped_intervals);
+    }
+}
+
+/// Advection ẋ = 1 of `seed` (periodic on [0, 2π), `n` nodes, f64, no post-processing) with
+/// `settings` over `times`.
+fn advect(n: usize, settings: &SolverSettings, seed: impl Fn(f64) -> f64, times: TimeSpec) -> hj::Tube<f64> {
+    use std::f64::consts::PI;
+    let spec = GridSpec { axes: vec![axis(0.0, 2.0 * PI, n, true)] };
+    let grid = Grid::new(&spec).expect("grid");
+    let m = model(&[Some(2.0 * PI)], vec![], vec![], vec![c(1.0)], vec![vec![]], vec![vec![]]);
+    let dy = Dynamics::<f64>::new(&m, &grid).expect("dynamics");
+    let seed = ArrayD::from_shape_fn(ndarray::IxDyn(&[n]), |ix| seed(grid.coords[0][ix[0]]));
+    let problem = Problem::ReachAvoid {
+        target: TimeField::None,
+        constraint: TimeField::None,
+        terminal: Some(seed.view()),
+    };
+    hj::solve(&grid, &dy, settings, &times, &problem, &mut no_progress).expect("solve")
+}
+
+/// [`advect`] of `sin` over 1 s: V(·, 0) at the nodes `2π i / n`, and the stats.
+fn advect_sin(n: usize, settings: &SolverSettings) -> (Vec<f64>, hj::SolveStats) {
+    let tube = advect(n, settings, f64::sin, TimeSpec { horizon: 1.0, step: 1.0 });
+    (tube.at(0).iter().copied().collect(), tube.stats)
+}
+
+fn weno5(integrator: hj::TimeIntegrator, cfl: f64) -> SolverSettings {
+    SolverSettings::with_accuracy(Accuracy::VeryHigh).integrator(integrator).cfl(cfl)
+}
+
+#[test]
+fn each_integrator_converges_in_time_at_its_order_and_steps_by_its_ssp_coefficient() {
+    use hj::TimeIntegrator as I;
+    // The time error alone: the same grid and scheme, against SSPRK(10,4) at a CFL of 0.02
+    // (its own error there is below 1e-11, far under the differences measured).
+    let n = 64;
+    let (reference, _) = advect_sin(n, &weno5(I::Ssp104, 0.02));
+    let err = |v: &[f64]| v.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    for integ in I::ALL {
+        let (a, sa) = advect_sin(n, &weno5(integ, 0.8));
+        let (b, sb) = advect_sin(n, &weno5(integ, 0.4));
+        // A step is c · cfl forward-Euler steps: dx = 2π/64 and |ẋ| = 1, so 1 s takes
+        // ⌈1 / (c · cfl · dx)⌉ steps.
+        let dx = 2.0 * std::f64::consts::PI / n as f64;
+        let want = (1.0 / (integ.ssp_coefficient() * 0.8 * dx) - 1e-9).ceil() as u64;
+        assert_eq!(sa.steps, want, "{integ:?}: steps at CFL 0.8");
+        assert_eq!(sa.stages, want * integ.stages());
+        let (ea, eb) = (err(&a), err(&b));
+        let order = (ea / eb).log2();
+        assert!(
+            order > integ.order() as f64 - 0.35,
+            "{integ:?}: time errors {ea:.3e} (CFL 0.8), {eb:.3e} (0.4): order {order:.2}, expected {}",
+            integ.order()
+        );
+        eprintln!("{integ:?}: {} stages, time error {ea:.2e} at CFL 0.8, order {order:.2}", sa.stages);
+        assert!(sb.steps > sa.steps);
+    }
+}
+
+#[test]
+fn ssp_integrators_keep_the_monotone_schemes_maximum_principle_at_their_largest_step() {
+    use hj::TimeIntegrator as I;
+    // First-order upwind with forward Euler is monotone for CFL ≤ 1: no new extrema. A method
+    // with SSP coefficient c keeps that for steps up to c forward-Euler steps, so SSPRK(4,3)
+    // (2 steps) and SSPRK(10,4) (6 steps) at CFL 1 must not overshoot a square wave either.
+    use std::f64::consts::PI;
+    let n = 100;
+    let square = |x: f64| if x < PI { 1.0 } else { -1.0 };
+    for integ in I::ALL {
+        let settings = SolverSettings::with_accuracy(Accuracy::Low).integrator(integ).cfl(1.0);
+        let tube = advect(n, &settings, square, TimeSpec { horizon: 2.0, step: 0.5 });
+        let (lo, hi) =
+            tube.values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+        assert!(lo >= -1.0 - 1e-12 && hi <= 1.0 + 1e-12, "{integ:?}: values in [{lo}, {hi}]");
+        // And the wave moved (the test is not passed by doing nothing).
+        let v0 = tube.at(0);
+        let moved =
+            (0..n).filter(|&i| (v0[[i]] - square(2.0 * PI * i as f64 / n as f64)).abs() > 0.5).count();
+        assert!(moved >= 20, "{integ:?}: {moved} nodes changed");
+    }
+}
+
+#[test]
+fn ssp_integrators_are_closer_to_the_converged_reach_avoid_answer_in_fewer_stages() {
+    use hj::TimeIntegrator as I;
+    // A reach-avoid problem, against the time-converged answer on the same grid (TVD-RK3 at a
+    // CFL of 0.02, the reference's own method refined): each SSP method at CFL 0.75, in fewer
+    // stages, is at least as close to it as TVD-RK3 at 0.75, in the sign of every node and in
+    // the value near the zero level. (TVD-RK3 clamps once per step and loses nodes at the
+    // constraint's edge; the SSP methods clamp every stage.)
+    let high = || SolverSettings::with_accuracy(Accuracy::High);
+    let converged = bicycle_solve::<f64>(&high().cfl(0.02), 2, 1.0);
+    let distance = |t: &hj::Tube<f64>| {
+        let pairs = || converged.values.iter().zip(t.values.iter());
+        let signs = pairs().filter(|(a, b)| (**a <= 0.0) != (**b <= 0.0)).count();
+        let near = pairs().filter(|(a, _)| a.abs() < 0.1).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        (signs, near)
+    };
+    let rk3 = bicycle_solve::<f64>(&high(), 2, 1.0);
+    let (rk3_signs, rk3_near) = distance(&rk3);
+    assert!(rk3_signs > 0, "the comparison can tell the methods apart");
+    for integ in [I::Ssp43, I::Ssp104] {
+        let t = bicycle_solve::<f64>(&high().integrator(integ), 2, 1.0);
+        let (signs, near) = distance(&t);
+        eprintln!(
+            "{integ:?}: {} stages, {signs} signs and max |ΔV| {near:.2e} off the converged answer \
+             (TVD-RK3: {} stages, {rk3_signs}, {rk3_near:.2e})",
+            t.stats.stages, rk3.stats.stages
+        );
+        assert!(t.stats.stages < rk3.stats.stages, "{integ:?}: {} stages", t.stats.stages);
+        assert!(signs <= rk3_signs && near <= rk3_near, "{integ:?}: {signs} signs, {near:.3e} off");
     }
 }

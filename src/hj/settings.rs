@@ -64,12 +64,89 @@ impl Scheme {
     }
 }
 
-/// Total-variation-diminishing Runge-Kutta (Shu & Osher 1988).
+/// Strong-stability-preserving (SSP, also "TVD") Runge-Kutta methods in Shu-Osher form: each
+/// keeps the forward-Euler stability of the spatial operator for steps up to `c` times the
+/// forward-Euler step, `c` its SSP coefficient ([`ssp_coefficient`](Self::ssp_coefficient)).
+/// The CFL number of [`SolverSettings`] is per forward-Euler step: a solve steps by
+/// `c · cfl / rate`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum TimeIntegrator {
+    /// Forward Euler (TVD-RK1): 1 stage, c = 1, first order.
     Rk1,
+    /// Heun's method (TVD-RK2, Shu & Osher 1988): 2 stages, c = 1, second order.
     Rk2,
+    /// TVD-RK3 (Shu & Osher 1988; the reference's): 3 stages, c = 1, third order.
     Rk3,
+    /// SSPRK(4,3) (Kraaijevanger 1991; Spiteri & Ruuth 2002): 4 stages, c = 2, third order,
+    /// 0.5 forward-Euler steps per stage against TVD-RK3's 0.33.
+    Ssp43,
+    /// SSPRK(10,4) (Ketcheson 2008, its two-register form): 10 stages, c = 6, fourth order,
+    /// 0.6 forward-Euler steps per stage.
+    Ssp104,
+}
+
+impl TimeIntegrator {
+    pub const ALL: [TimeIntegrator; 5] = [
+        TimeIntegrator::Rk1,
+        TimeIntegrator::Rk2,
+        TimeIntegrator::Rk3,
+        TimeIntegrator::Ssp43,
+        TimeIntegrator::Ssp104,
+    ];
+
+    /// Evaluations of the spatial operator per step.
+    pub fn stages(self) -> u64 {
+        match self {
+            TimeIntegrator::Rk1 => 1,
+            TimeIntegrator::Rk2 => 2,
+            TimeIntegrator::Rk3 => 3,
+            TimeIntegrator::Ssp43 => 4,
+            TimeIntegrator::Ssp104 => 10,
+        }
+    }
+
+    /// The SSP coefficient: the stable step in forward-Euler steps.
+    pub fn ssp_coefficient(self) -> f64 {
+        match self {
+            TimeIntegrator::Rk1 | TimeIntegrator::Rk2 | TimeIntegrator::Rk3 => 1.0,
+            TimeIntegrator::Ssp43 => 2.0,
+            TimeIntegrator::Ssp104 => 6.0,
+        }
+    }
+
+    /// The order of accuracy in time.
+    pub fn order(self) -> u32 {
+        match self {
+            TimeIntegrator::Rk1 => 1,
+            TimeIntegrator::Rk2 => 2,
+            TimeIntegrator::Rk3 | TimeIntegrator::Ssp43 => 3,
+            TimeIntegrator::Ssp104 => 4,
+        }
+    }
+
+    /// The name in reports and the verify header: `tvd-rk1`, `tvd-rk2`, `tvd-rk3`, `ssprk(4,3)`,
+    /// `ssprk(10,4)`.
+    pub fn display_name(self) -> &'static str {
+        match self {
+            TimeIntegrator::Rk1 => "tvd-rk1",
+            TimeIntegrator::Rk2 => "tvd-rk2",
+            TimeIntegrator::Rk3 => "tvd-rk3",
+            TimeIntegrator::Ssp43 => "ssprk(4,3)",
+            TimeIntegrator::Ssp104 => "ssprk(10,4)",
+        }
+    }
+
+    /// The name in scheme ids and cache keys: `tvdrk1`, `tvdrk2`, `tvdrk3` (as
+    /// always), `ssprk43`, `ssprk104`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TimeIntegrator::Rk1 => "tvdrk1",
+            TimeIntegrator::Rk2 => "tvdrk2",
+            TimeIntegrator::Rk3 => "tvdrk3",
+            TimeIntegrator::Ssp43 => "ssprk43",
+            TimeIntegrator::Ssp104 => "ssprk104",
+        }
+    }
 }
 
 /// Lax-Friedrichs dissipation coefficients.
@@ -133,6 +210,18 @@ impl SolverSettings {
             isa: None,
             fixed_point_stop: true,
         }
+    }
+
+    pub fn integrator(mut self, integrator: TimeIntegrator) -> Self {
+        self.integrator = integrator;
+        self
+    }
+
+    /// The step of a solve whose dynamics have CFL rate `rate` (`Σ_i α_i / Δx_i`, the
+    /// forward-Euler step being `1 / rate`): `c · cfl / rate`, with `c` the integrator's SSP
+    /// coefficient; infinite without motion.
+    pub fn step_for_rate(&self, rate: f64) -> f64 {
+        if rate > 0.0 { self.integrator.ssp_coefficient() * self.cfl / rate } else { f64::INFINITY }
     }
 
     pub fn cfl(mut self, cfl: f64) -> Self {

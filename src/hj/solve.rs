@@ -230,7 +230,7 @@ pub fn solve<T: Real>(
     if needed > settings.memory_limit {
         return Err(SolveError::MemoryLimit { needed, limit: settings.memory_limit });
     }
-    let dt_cfl = if dynamics.cfl_rate > 0.0 { settings.cfl / dynamics.cfl_rate } else { f64::INFINITY };
+    let dt_cfl = settings.step_for_rate(dynamics.cfl_rate);
     let steps_per = (times.step / dt_cfl).ceil().max(1.0) as u64;
     if steps_per > settings.max_steps_per_interval {
         return Err(SolveError::TooManySteps {
@@ -336,11 +336,7 @@ pub fn solve<T: Real>(
     let isa = Isa::resolve(settings.isa);
     stats.isa = isa;
     let start = Instant::now();
-    let stages = match settings.integrator {
-        TimeIntegrator::Rk1 => 1,
-        TimeIntegrator::Rk2 => 2,
-        TimeIntegrator::Rk3 => 3,
-    };
+    let stages = settings.integrator.stages();
     // Early stop at a fixed point. One output interval maps `v` to `Φ(v)`, where `Φ` is a
     // deterministic function of `v`, the interval's length (which fixes the sub-step sequence)
     // and the surfaces `l(k)`, `g(k)` of the sample it ends on. If an interval gave back its
@@ -438,8 +434,12 @@ fn step<T: Real>(
     }
 }
 
-/// One full TVD-RK step (Shu & Osher 1988) with the value post-processor fused into the last
-/// stage; the result is left in `v`.
+/// One full Runge-Kutta step; the result is left in `v`. TVD-RK1-3 (Shu & Osher 1988) apply the
+/// value post-processor once, fused into the last stage, as the reference does. The SSP
+/// methods, whose steps are 2 and 6 forward-Euler steps long, apply it after every stage
+/// (each stage is a convex combination of forward-Euler steps of at most 0.75 of the
+/// forward-Euler limit): once per long step would let the value cross a thin constraint
+/// region between two clamps, a satisfaction set larger than the reachable one.
 fn step_with<T: Real, S: Stencil>(
     integ: TimeIntegrator,
     x: &StepArgs<'_, T>,
@@ -465,6 +465,47 @@ fn step_with<T: Real, S: Stencil>(
             kernel::stage::<T, S>(x.isa, x.lay, x.dy, a, v, c(0.75, 0.25), none, b, scratch);
             kernel::stage::<T, S>(x.isa, x.lay, x.dy, b, v, c(1.0 / 3.0, 2.0 / 3.0), x.post, a, scratch);
             std::mem::swap(v, a);
+        }
+        TimeIntegrator::Ssp43 => {
+            // u1 = u + h/2 L(u); u2 = u1 + h/2 L(u1); u3 = 2/3 u + 1/3 (u2 + h/2 L(u2));
+            // u⁺ = u3 + h/2 L(u3).
+            let half = StageCoefs { dt: x.dt * T::from_f64(0.5), ..c(0.0, 1.0) };
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, v, v, half, x.post, a, scratch);
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, a, v, half, x.post, b, scratch);
+            let third = StageCoefs { c0: T::from_f64(2.0 / 3.0), c1: T::from_f64(1.0 / 3.0), ..half };
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, b, v, third, x.post, a, scratch);
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, a, v, half, x.post, b, scratch);
+            std::mem::swap(v, b);
+        }
+        TimeIntegrator::Ssp104 => {
+            // Ketcheson (2008), two registers: q1 = q2 = u; five times q1 += h/6 L(q1);
+            // q2 = q2/25 + 9 q1/25; q1 = 15 q2 − 5 q1; four times q1 += h/6 L(q1);
+            // u⁺ = q2 + 3/5 (q1 + h/6 L(q1)). Here q2 lives in `v`, q1 moves between `a` and `b`.
+            let sixth = StageCoefs { dt: x.dt * T::from_f64(1.0 / 6.0), ..c(0.0, 1.0) };
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, v, v, sixth, x.post, a, scratch);
+            for _ in 1..5 {
+                kernel::stage::<T, S>(x.isa, x.lay, x.dy, a, v, sixth, x.post, b, scratch);
+                std::mem::swap(a, b);
+            }
+            // 15 q2 − 5 q1 is 3/5 u + 2/5 q1 (q2 still holds u here): computed as that convex
+            // combination, which keeps every register inside the post-processor's bounds and
+            // does not amplify rounding by 20.
+            let (k25, k925, k35, k25b) =
+                (T::from_f64(1.0 / 25.0), T::from_f64(9.0 / 25.0), T::from_f64(0.6), T::from_f64(0.4));
+            v.par_chunks_mut(1 << 14).zip(a.par_chunks_mut(1 << 14)).for_each(|(q2, q1)| {
+                for (u, q1) in q2.iter_mut().zip(q1.iter_mut()) {
+                    let (u0, q) = (*u, *q1);
+                    *u = k25 * u0 + k925 * q;
+                    *q1 = k35 * u0 + k25b * q;
+                }
+            });
+            for _ in 5..9 {
+                kernel::stage::<T, S>(x.isa, x.lay, x.dy, a, v, sixth, x.post, b, scratch);
+                std::mem::swap(a, b);
+            }
+            let last = StageCoefs { c0: T::ONE, c1: T::from_f64(3.0 / 5.0), ..sixth };
+            kernel::stage::<T, S>(x.isa, x.lay, x.dy, a, v, last, x.post, b, scratch);
+            std::mem::swap(v, b);
         }
     }
 }

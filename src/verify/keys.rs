@@ -19,7 +19,7 @@ pub fn scheme_id(s: &SolverSettings) -> String {
     format!(
         "{}-{}-{}-cfl{}-f32",
         scheme_name(s.scheme),
-        format!("{:?}", s.integrator).to_lowercase().replace("rk", "tvdrk"),
+        s.integrator.name(),
         match s.dissipation {
             hj::Dissipation::Global => "global-lf",
             hj::Dissipation::Local => "local-lf",

@@ -356,7 +356,7 @@ fn run_plan(
         times: TimeInfo { horizon: plan.time.horizon, step: plan.time.step, samples: plan.samples },
         scheme: SchemeInfo {
             space: scheme_name(s.scheme).into(),
-            time: format!("{:?}", s.integrator).to_lowercase().replace("rk", "tvd-rk"),
+            time: s.integrator.display_name().into(),
             dissipation: match s.dissipation {
                 hj::Dissipation::Global => "global-lax-friedrichs".into(),
                 hj::Dissipation::Local => "local-lax-friedrichs".into(),

@@ -113,3 +113,31 @@ pub fn reach_avoid<'a, T>(l: &'a ndarray::ArrayD<T>, g: &'a ndarray::ArrayD<T>) 
         terminal: None,
     }
 }
+
+pub fn iv(axis: usize, lo: f64, hi: f64) -> islc::model::SetExpr {
+    islc::model::SetExpr::Interval { axis, lo, hi }
+}
+
+/// The V1 road rules of `examples/t_intersection.isl` (x = 0, y = 1, θ = 2, v = 4).
+pub fn v1_rules() -> islc::model::SetExpr {
+    use islc::model::SetExpr;
+    use std::f64::consts::PI;
+    let west = SetExpr::AngleInterval { axis: 2, lo: 4.0 * PI / 5.0, hi: -4.0 * PI / 5.0 };
+    let south = SetExpr::AngleInterval { axis: 2, lo: -PI / 2.0 - PI / 5.0, hi: -PI / 2.0 + PI / 5.0 };
+    let inf = f64::INFINITY;
+    let east_westbound = SetExpr::Intersection(vec![iv(0, 0.0, inf), iv(1, 0.6, 1.1), iv(4, 0.4, inf), west]);
+    let stem_southbound =
+        SetExpr::Intersection(vec![iv(0, -0.5, 0.0), iv(1, -inf, 0.5), iv(4, 0.4, inf), south]);
+    let crossing = SetExpr::Intersection(vec![iv(0, -0.5, 0.5), iv(1, 0.2, 1.1), iv(4, 0.7, inf)]);
+    SetExpr::Union(vec![east_westbound, stem_southbound, crossing])
+}
+
+/// The V1 offline problem of the reference scenario on `grid`: the target box exit2 and the
+/// road rules as the constraint (`g > 0` where a rule is broken), as `benches/offline.rs` solves.
+pub fn v1_surfaces<T: islc::hj::Real>(grid: &islc::hj::Grid) -> (ndarray::ArrayD<T>, ndarray::ArrayD<T>) {
+    use islc::model::SetExpr;
+    let target = SetExpr::Box { axes: vec![0, 1], lo: vec![-0.4, -1.0], hi: vec![-0.1, -0.7] };
+    let l = islc::hj::surface::evaluate(&target, grid).expect("target");
+    let g = islc::hj::surface::evaluate(&v1_rules(), grid).expect("constraint");
+    (l, g)
+}
