@@ -353,10 +353,7 @@ impl Routes {
             let d = self.base(r)?;
             let lane = d.cells.map(|c| {
                 let lane = c.fold_axis(ndarray::Axis(0), f32::INFINITY, |a, b| a.min(*b));
-                base64::Engine::encode(
-                    &base64::engine::general_purpose::STANDARD,
-                    crate::view::data::pack_mask(&lane.view()),
-                )
+                crate::view::data::base64(&crate::view::data::pack_mask(&lane.view()))
             });
             lanes.push(serde_json::json!({"route": self.infos[r].name, "lane": lane}));
         }

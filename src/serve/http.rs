@@ -1241,7 +1241,7 @@ fn cells(shared: &Shared, id: &str) -> Result<(u16, Value), ApiError> {
             "origin": origin,
             "samples": cells.shape()[0],
             "step": v.frame.map(|f| f.step),
-            "masks": base64::Engine::encode(&base64::engine::general_purpose::STANDARD, &masks),
+            "masks": crate::view::data::base64(&masks),
         }),
     ))
 }

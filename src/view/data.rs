@@ -100,7 +100,8 @@ pub fn pack_mask(cells: &ArrayView2<f32>) -> Vec<u8> {
     out
 }
 
-fn base64(bytes: &[u8]) -> String {
+/// `bytes` in standard base64: how masks travel inside JSON.
+pub fn base64(bytes: &[u8]) -> String {
     base64::engine::general_purpose::STANDARD.encode(bytes)
 }
 
@@ -360,9 +361,8 @@ impl ResultsView {
             if !(c.is_finite() && c >= lo && c <= hi) {
                 return Err(bad(format!("{} = {c} is outside the grid's [{lo}, {hi}]", a.name)));
             }
-            let h =
-                if a.periodic { (hi - lo) / a.count as f64 } else { (hi - lo) / (a.count - 1).max(1) as f64 };
-            Ok((((c - lo) / h).round() as usize).min(a.count - 1))
+            // A one-node axis has no spacing: every point is its node (NaN casts to 0).
+            Ok((((c - lo) / a.grid_axis().spacing()).round() as usize).min(a.count - 1))
         };
         let (ix, iy) = (node(&m.axes[px], xy[0])?, node(&m.axes[py], xy[1])?);
         // The nodes of the other axes: held, or the least value's over the projected ones.

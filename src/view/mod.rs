@@ -19,7 +19,6 @@ pub mod http;
 
 use std::io::Write as _;
 
-use base64::Engine as _;
 use serde_json::{Value, json};
 
 pub use data::ResultsView;
@@ -66,7 +65,7 @@ pub fn export(view: &ResultsView) -> std::io::Result<String> {
         "mode": "export",
         "scene": scene,
         "trajectories": view.trajectories(),
-        "masks": base64::engine::general_purpose::STANDARD.encode(&packed),
+        "masks": data::base64(&packed),
         "masks_bytes": masks.len(),
     });
     Ok(page(&boot, true))
