@@ -53,14 +53,16 @@ impl Exec<'_> {
         key: &str,
         st: &mut VehicleState,
     ) -> Result<(), VerifyError> {
-        let Some((f, secs, meta)) = self.cached(v, key, PassKind::Corridor)? else { return Ok(()) };
+        let Some((f, secs, meta)) = self.cx.cached(v, key, PassKind::Corridor, &mut self.warnings)? else {
+            return Ok(());
+        };
         // `None`: the key is missing or malformed; `Some(None)`: no window.
         let range = |x: Option<&serde_json::Value>| -> Option<Option<SampleRange>> {
             match x? {
                 serde_json::Value::Null => Some(None),
                 x => {
                     let a: [usize; 2] = serde_json::from_value(x.clone()).ok()?;
-                    (a[0] <= a[1] && a[1] < self.samples)
+                    (a[0] <= a[1] && a[1] < self.cx.samples)
                         .then_some(Some(SampleRange { first: a[0], last: a[1] }))
                 }
             }
@@ -70,7 +72,7 @@ impl Exec<'_> {
             _ => (None, None),
         };
         let (Some(release), Some(arrival)) = windows else {
-            let path = self.opts.cache.as_ref().map(|c| c.entry_path(key)).transpose()?;
+            let path = self.cx.opts.cache.as_ref().map(|c| c.entry_path(key)).transpose()?;
             if let Some(path) = path {
                 self.warnings
                     .push(corrupt_entry_warning(&path, "it is not a corridor entry with its windows"));
@@ -78,10 +80,10 @@ impl Exec<'_> {
             return Ok(());
         };
         // The corridor's x–y cells are a second entry; without them the corridor is recomputed.
-        let position = self.position(v)?;
-        let ctx = self.ctx(v.model);
-        let want = [self.samples, ctx.shape[position[0]], ctx.shape[position[1]]];
-        let Some(cache) = &self.opts.cache else { return Ok(()) };
+        let position = self.cx.position(v)?;
+        let ctx = self.cx.ctx(v.model);
+        let want = [self.cx.samples, ctx.shape[position[0]], ctx.shape[position[1]]];
+        let Some(cache) = &self.cx.opts.cache else { return Ok(()) };
         let ck = cells_key(key);
         let cells = match cache.get(&ck)? {
             CacheLookup::Hit(t) if t.values.shape() == want => {
@@ -98,8 +100,8 @@ impl Exec<'_> {
         if release.is_some() && arrival.is_none() {
             self.warnings.push(no_arrival_warning(&v.name));
         }
-        self.cells_xy.insert(v.corridor, Arc::new(cells));
-        self.values.insert(v.corridor, f);
+        self.nodes.cells_xy.insert(v.corridor, Arc::new(cells));
+        self.nodes.values.insert(v.corridor, f);
         st.arrival = arrival;
         st.corridor_seconds = secs;
         st.corridor_ran = true;
@@ -110,19 +112,21 @@ impl Exec<'_> {
     /// Stores the vehicle's corridor (just computed) with its windows; a failure to write is a
     /// warning (W0502), as for offline tubes.
     pub(super) fn store_corridor(&mut self, v: &VehiclePlan, key: &str, st: &VehicleState) {
-        let (Some(cache), Some(f)) = (&self.opts.cache, self.values.get(&v.corridor)) else { return };
+        let (Some(cache), Some(f)) = (&self.cx.opts.cache, self.nodes.values.get(&v.corridor)) else {
+            return;
+        };
         let range = |r: Option<SampleRange>| r.map(|r| [r.first, r.last]);
         let meta = json!({
             "kind": "corridor",
             "vehicle": v.name,
-            "scheme": self.scheme,
-            "grid": self.ctx(v.model).spec,
+            "scheme": self.cx.scheme,
+            "grid": self.cx.ctx(v.model).spec,
             "release": range(st.forward.as_ref().and_then(|f| f.1)),
             "arrival": range(st.arrival),
         });
-        let t = f.to_tube(self.samples, &self.ctx(v.model).shape);
+        let t = f.to_tube(self.cx.samples, &self.cx.ctx(v.model).shape);
         let mut stored = cache.put(key, &t.view(), &meta);
-        if let (Ok(()), Some(c)) = (&stored, self.cells_xy.get(&v.corridor)) {
+        if let (Ok(()), Some(c)) = (&stored, self.nodes.cells_xy.get(&v.corridor)) {
             let meta = json!({ "kind": "corridor-cells", "vehicle": v.name });
             stored = cache.put(&cells_key(key), &c.view().into_dyn(), &meta);
         }
@@ -147,10 +151,10 @@ impl Exec<'_> {
         window: TubeWindow,
         st: &mut VehicleState,
     ) -> Result<Field, VerifyError> {
-        let ctx = self.ctx(v.model);
-        let (shape, big, samples, step) = (ctx.shape.clone(), ctx.big, self.samples, self.step);
-        let src = self.value(v, source)?;
-        let con = self.value(v, constraint)?;
+        let ctx = self.cx.ctx(v.model);
+        let (shape, big, samples, step) = (ctx.shape.clone(), ctx.big, self.cx.samples, self.cx.step);
+        let src = self.nodes.value(v, source)?;
+        let con = self.nodes.value(v, constraint)?;
         let release = Field::intersection(vec![src, con.clone()]);
         let mut buf = vec![0f32; shape.iter().product()];
         let mask: Vec<bool> = (0..samples).map(|k| release.nonempty_at(k, &shape, &mut buf)).collect();
@@ -167,10 +171,10 @@ impl Exec<'_> {
             _ => None,
         });
         let exit = match arrival {
-            Some((t, _)) => Some(Field::intersection(vec![self.value(v, t)?, con.clone()])),
+            Some((t, _)) => Some(Field::intersection(vec![self.nodes.value(v, t)?, con.clone()])),
             None => None,
         };
-        let periodic = self.periodic(v.model);
+        let periodic = self.cx.periodic(v.model);
         let last = samples - 1;
         let n: usize = shape.iter().product();
         // Samples `w.first..` in order, as far as they are computed. The capacity is reserved
@@ -194,7 +198,7 @@ impl Exec<'_> {
                 if w.contains(k) { release.fill(k, &shape, out) } else { out.fill(big) }
             };
             let cst = |sub: usize, out: &mut [f32]| con.fill(k1 - sub, &shape, out);
-            let (sub, secs) = self.solve(SolveSpec {
+            let (sub, secs) = self.cx.solve(SolveSpec {
                 vehicle: &v.name,
                 kind: PassKind::Corridor,
                 model: v.model,
@@ -271,21 +275,21 @@ impl Exec<'_> {
         backward: NodeId,
         g: usize,
     ) -> Result<Field, VerifyError> {
-        let ctx = self.ctx(v.model);
-        let (shape, big, samples) = (ctx.shape.clone(), ctx.big, self.samples);
+        let ctx = self.cx.ctx(v.model);
+        let (shape, big, samples) = (ctx.shape.clone(), ctx.big, self.cx.samples);
         let periodic: Vec<bool> = ctx.spec.axes.iter().map(|a| a.periodic).collect();
         // The forward tube over the samples it holds (`first..first + len`); every other
         // sample of it is empty (`big` at every node).
-        let (f, first) = match self.value(v, forward)? {
+        let (f, first) = match self.nodes.value(v, forward)? {
             Field::Window { tube, first, big: b } if b == big => (tube, first),
             other => (other.to_tube(samples, &shape), 0),
         };
         let len = f.len_of(Axis(0));
-        let b = self.value(v, backward)?.to_tube(samples, &shape);
+        let b = self.nodes.value(v, backward)?.to_tube(samples, &shape);
         // What lower vehicles avoid: the x–y cells (sound whatever the corridor's width),
         // projected a sample at a time, so no cell-wise tube is ever whole in memory. Where the
         // forward tube is empty, so is the sample's cell-wise intersection: `big` everywhere.
-        let position = self.position(v)?;
+        let position = self.cx.position(v)?;
         let held = b.slice_axis(Axis(0), ndarray::Slice::from(first..first + len));
         let per_sample = super::cells::corridor_cells_projected(&[f.view(), held], &periodic, big, |s| {
             results::project_tube_xy(&s.insert_axis(Axis(0)), position)
@@ -300,11 +304,11 @@ impl Exec<'_> {
             .collect();
         let xy = ndarray::concatenate(Axis(0), &views).expect("invariant: samples of one grid's projection");
         drop(per_sample);
-        self.cells_xy.insert(node, Arc::new(xy));
+        self.nodes.cells_xy.insert(node, Arc::new(xy));
         // The corridor as a value function (controllers, plots): both tubes at the nodes. When
         // this step is the backward tube's last reader, its buffer becomes the corridor's.
-        if self.last_use.get(&backward).is_some_and(|&u| u <= g) {
-            self.values.remove(&backward);
+        if self.nodes.last_use.get(&backward).is_some_and(|&u| u <= g) {
+            self.nodes.values.remove(&backward);
         }
         let mut c = Arc::unwrap_or_clone(b);
         for (k, mut ck) in c.axis_iter_mut(Axis(0)).enumerate() {
@@ -328,10 +332,10 @@ impl Exec<'_> {
         window: TubeWindow,
         st: &mut VehicleState,
     ) -> Result<Field, VerifyError> {
-        let ctx = self.ctx(v.model);
-        let (shape, big, samples) = (ctx.shape.clone(), ctx.big, self.samples);
-        let tgt0 = self.value(v, target)?;
-        let con = self.value(v, constraint)?;
+        let ctx = self.cx.ctx(v.model);
+        let (shape, big, samples) = (ctx.shape.clone(), ctx.big, self.cx.samples);
+        let tgt0 = self.nodes.value(v, target)?;
+        let con = self.nodes.value(v, constraint)?;
         // Inside a corridor: reach the exit inside the arrival window from the departure
         // window's start on, staying in the satisfaction set (not in the forward tube:
         // a forward tube thinner than a cell has no node, and constraining to its nodes
@@ -356,7 +360,7 @@ impl Exec<'_> {
             })
             .collect();
         drop(buf);
-        let win = window::resolve(window, &mask, self.step);
+        let win = window::resolve(window, &mask, self.cx.step);
         if st.forward.is_some_and(|(c, _)| c == constraint) {
             st.arrival = win;
             if win.is_none() {
@@ -371,7 +375,7 @@ impl Exec<'_> {
                     if w.contains(k) { arrive.fill(k, &shape, out) } else { out.fill(big) }
                 };
                 let cst = |sub: usize, out: &mut [f32]| con.fill(start + sub, &shape, out);
-                let (sub, secs) = self.solve(SolveSpec {
+                let (sub, secs) = self.cx.solve(SolveSpec {
                     vehicle: &v.name,
                     kind: PassKind::Corridor,
                     model: v.model,

@@ -4,22 +4,22 @@
 use super::cache::{CacheLookup, corrupt_entry_warning};
 use super::error::VerifyError;
 use super::field::Field;
-use super::keys::cache_key;
+use super::hooks::RunHooks;
+use super::keys::scheme_id;
 use super::options::RunOptions;
 use super::progress::Progress;
 use super::window::SampleRange;
-use crate::check::hir::ModelId;
+use crate::check::hir::{ModelId, VehicleId};
 use crate::diagnostic::Diagnostic;
 use crate::hj::{self, Dynamics, Grid, Problem, SolverSettings, TimeField};
 use crate::model::{GridSpec, Model, SetExpr, TimeSpec};
-use crate::opt::plan::{Op, Step, VehiclePlan};
+use crate::opt::plan::{Op, Plan, Step, VehiclePlan};
 use crate::results::{self, PassKind, PassReport};
 use crate::tlt::ir::{NodeId, TubeWindow};
 use ndarray::{Array3, ArrayD, Axis, IxDyn};
 use rayon::prelude::*;
-use serde_json::json;
 use std::collections::BTreeMap;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
 pub(super) struct ModelCtx {
@@ -29,7 +29,7 @@ pub(super) struct ModelCtx {
     pub(super) shape: Vec<usize>,
     pub(super) forward: Dynamics<f32>,
     /// The reversed dynamics (`Dynamics::build(.., reversed = true)`), built on first use.
-    pub(super) reversed: Option<Dynamics<f32>>,
+    pub(super) reversed: OnceLock<Dynamics<f32>>,
     pub(super) big: f32,
 }
 
@@ -79,7 +79,7 @@ pub(super) struct VehicleState {
 /// A higher-priority corridor a danger step reads.
 pub(super) struct HigherCorridor {
     pub(super) node: NodeId,
-    pub(super) vehicle: crate::check::hir::VehicleId,
+    pub(super) vehicle: VehicleId,
     pub(super) name: String,
     pub(super) footprint: f64,
 }
@@ -92,36 +92,50 @@ pub(super) struct OnlineInputs {
     pub(super) target: NodeId,
 }
 
-pub(super) struct Exec<'a> {
+/// What every step of a run reads and none changes: the options, the solver, the models and
+/// the plan's clock, and who the vehicles are. Built once, before the first step
+/// ([`Context::new`]); a phase that needs only this takes `&Context`.
+pub(super) struct Context<'a> {
     pub(super) opts: &'a RunOptions,
     pub(super) progress: &'a Progress,
     pub(super) settings: SolverSettings,
     pub(super) scheme: String,
     pub(super) models: BTreeMap<ModelId, ModelCtx>,
-    pub(super) values: BTreeMap<NodeId, Field>,
-    pub(super) exprs: BTreeMap<NodeId, SetExpr>,
-    /// Per node: (global index of the last step or vehicle end reading it, whether every read
-    /// after the owner's end is a danger step).
-    pub(super) last_use: BTreeMap<NodeId, usize>,
-    pub(super) non_danger_use: BTreeMap<NodeId, usize>,
-    pub(super) warnings: Vec<Diagnostic>,
     pub(super) samples: usize,
     pub(super) step: f64,
-    /// Per vehicle (by id): whether it was admitted (feasible), once its verdict is known.
-    pub(super) admitted: BTreeMap<crate::check::hir::VehicleId, bool>,
     /// Per model: the planar speed bound of its dynamics.
     pub(super) speeds: BTreeMap<ModelId, f64>,
     /// Each vehicle's model.
-    pub(super) vehicle_models: BTreeMap<crate::check::hir::VehicleId, ModelId>,
-    /// Per corridor node: its x–y cells `[n_times, n_x, n_y]` (see [`super::cells`]).
-    pub(super) cells_xy: BTreeMap<NodeId, Arc<Array3<f32>>>,
+    pub(super) vehicle_models: BTreeMap<VehicleId, ModelId>,
     /// A caller's changes to the run ([`super::hooks`]; the manager's routes).
-    pub(super) hooks: Option<&'a dyn super::hooks::RunHooks>,
-    /// Cache keys of the online segments, by online node (empty without a cache or in serve).
-    pub(super) online_keys: BTreeMap<NodeId, String>,
+    pub(super) hooks: Option<&'a dyn RunHooks>,
     /// Every step of the plan by node: a vehicle reads nodes that an earlier vehicle's steps
     /// compute (`share`), and messages name them by those steps.
     pub(super) steps_by_node: BTreeMap<NodeId, &'a Step>,
+}
+
+/// The plan's node values, and when each is last read: what the steps write and read.
+#[derive(Default)]
+pub(super) struct Nodes {
+    pub(super) values: BTreeMap<NodeId, Field>,
+    pub(super) exprs: BTreeMap<NodeId, SetExpr>,
+    /// Per node: the global index of the last step or vehicle end reading it ([`Nodes::new`]).
+    pub(super) last_use: BTreeMap<NodeId, usize>,
+    /// The same, counting only the reads that are not danger steps.
+    pub(super) non_danger_use: BTreeMap<NodeId, usize>,
+    /// Per corridor node: its x–y cells `[n_times, n_x, n_y]` (see [`super::cells`]).
+    pub(super) cells_xy: BTreeMap<NodeId, Arc<Array3<f32>>>,
+    /// Cache keys of the online segments, by online node (empty without a cache or in serve).
+    pub(super) online_keys: BTreeMap<NodeId, String>,
+}
+
+/// The plan interpreter: the run's context, its node values, and what it has found so far.
+pub(super) struct Exec<'a> {
+    pub(super) cx: Context<'a>,
+    pub(super) nodes: Nodes,
+    pub(super) warnings: Vec<Diagnostic>,
+    /// Per vehicle: whether it was admitted (feasible), once its verdict is known.
+    pub(super) admitted: BTreeMap<VehicleId, bool>,
 }
 
 pub(super) fn operands(op: &Op) -> Vec<NodeId> {
@@ -163,7 +177,62 @@ pub(super) fn end_reads(v: &VehiclePlan) -> Vec<NodeId> {
     r
 }
 
-impl Exec<'_> {
+impl<'a> Context<'a> {
+    /// The context of a run of `plan`: every model's grid and dynamics (a grid or dynamics
+    /// that cannot be built is a diagnostic on the model, before any solve).
+    pub(super) fn new(
+        plan: &'a Plan,
+        opts: &'a RunOptions,
+        progress: &'a Progress,
+        hooks: Option<&'a dyn RunHooks>,
+        settings: SolverSettings,
+    ) -> Result<Self, VerifyError> {
+        let mut models = BTreeMap::new();
+        let mut speeds = BTreeMap::new();
+        for pm in &plan.models {
+            let user = plan.vehicles.iter().find(|v| v.model == pm.id);
+            let grid = Grid::new(&pm.grid).map_err(|source| VerifyError::Solve {
+                vehicle: user.map(|v| v.name.clone()).unwrap_or_default(),
+                pass: PassKind::Offline,
+                source,
+                labels: pm
+                    .source
+                    .grid
+                    .map(|s| (s, format!("the grid of `{}`", pm.model.name)))
+                    .into_iter()
+                    .collect(),
+            })?;
+            let forward = Dynamics::new(&pm.model, &grid)
+                .map_err(|source| super::error::dynamics_error(plan, &pm.model, &pm.source, pm.id, source))?;
+            if let Some(p) = pm.model.position {
+                speeds.insert(pm.id, forward.max_planar_speed(p));
+            }
+            let ctx = ModelCtx {
+                model: pm.model.clone(),
+                spec: pm.grid.clone(),
+                shape: grid.shape().to_vec(),
+                big: grid.big() as f32,
+                grid,
+                forward,
+                reversed: OnceLock::new(),
+            };
+            models.insert(pm.id, ctx);
+        }
+        Ok(Context {
+            opts,
+            progress,
+            scheme: scheme_id(&settings),
+            settings,
+            models,
+            samples: plan.samples,
+            step: plan.time.step,
+            speeds,
+            vehicle_models: plan.vehicles.iter().map(|v| (v.vehicle, v.model)).collect(),
+            hooks,
+            steps_by_node: plan.vehicles.iter().flat_map(|v| &v.steps).map(|s| (s.node, s)).collect(),
+        })
+    }
+
     pub(super) fn ctx(&self, m: ModelId) -> &ModelCtx {
         &self.models[&m]
     }
@@ -209,43 +278,7 @@ impl Exec<'_> {
         self.ctx(m).spec.axes.iter().map(|a| a.periodic).collect()
     }
 
-    pub(super) fn value(&self, v: &VehiclePlan, n: NodeId) -> Result<Field, VerifyError> {
-        self.values.get(&n).cloned().ok_or_else(|| VerifyError::Unsupported {
-            vehicle: v.name.clone(),
-            what: format!("{n} is read before it is computed (internal error)"),
-            span: None,
-        })
-    }
-
-    /// Drop values nobody reads after global index `g`; at a vehicle's end, keep a corridor that
-    /// only danger steps read as its x–y projection.
-    pub(super) fn release(&mut self, g: usize, vehicle_end: bool) {
-        let dead: Vec<NodeId> =
-            self.values.keys().copied().filter(|n| self.last_use.get(n).is_none_or(|&u| u <= g)).collect();
-        for n in dead {
-            self.values.remove(&n);
-        }
-        if !vehicle_end {
-            return;
-        }
-        let Some(position) = self.models.values().next().and_then(|m| m.model.position) else { return };
-        let project: Vec<NodeId> = self
-            .values
-            .iter()
-            .filter(|(n, f)| {
-                self.non_danger_use.get(n).is_none_or(|&u| u <= g) && matches!(f, Field::Tube(_))
-            })
-            .map(|(n, _)| *n)
-            .collect();
-        for n in project {
-            if let Some(Field::Tube(t)) = self.values.remove(&n) {
-                let xy = results::project_tube_xy(&t.view(), position);
-                self.values.insert(n, Field::Xy { xy: Arc::new(xy), axes: position });
-            }
-        }
-    }
-
-    pub(super) fn solve(&mut self, s: SolveSpec<'_>) -> Result<(ArrayD<f32>, f64), VerifyError> {
+    pub(super) fn solve(&self, s: SolveSpec<'_>) -> Result<(ArrayD<f32>, f64), VerifyError> {
         // Every pass comes here: an embedder's stop is honoured before any of its work.
         if self.progress.interrupted() {
             return Err(VerifyError::Interrupted);
@@ -256,14 +289,13 @@ impl Exec<'_> {
             source,
             labels: vec![],
         };
-        if s.reversed && self.models[&s.model].reversed.is_none() {
-            let ctx = &self.models[&s.model];
-            let rev = Dynamics::build(&ctx.model, &ctx.grid, hj::Dissipation::Global, true).map_err(err)?;
-            self.models.get_mut(&s.model).expect("invariant: model exists").reversed = Some(rev);
-        }
         let ctx = &self.models[&s.model];
-        let dy =
-            if s.reversed { ctx.reversed.as_ref().expect("invariant: built above") } else { &ctx.forward };
+        if s.reversed && ctx.reversed.get().is_none() {
+            let rev = Dynamics::build(&ctx.model, &ctx.grid, hj::Dissipation::Global, true).map_err(err)?;
+            // A run's steps are sequential: nobody else sets it meanwhile.
+            let _ = ctx.reversed.set(rev);
+        }
+        let dy = if s.reversed { ctx.reversed.get().expect("invariant: built above") } else { &ctx.forward };
         let times = TimeSpec { horizon: (s.samples - 1) as f64 * self.step, step: self.step };
         let problem = match (s.target, s.terminal) {
             (None, None) => Problem::Invariance { constraint: tf(s.constraint) },
@@ -281,102 +313,163 @@ impl Exec<'_> {
         Ok((tube.values, started.elapsed().as_secs_f64()))
     }
 
-    pub(super) fn step(
-        &mut self,
+    /// A tube of the whole horizon from the cache, with its metadata; a corrupt entry or one of
+    /// the wrong shape is W0501 and `None` (the caller recomputes it and rewrites the entry).
+    pub(super) fn cached(
+        &self,
         v: &VehiclePlan,
-        s: &Step,
-        g: usize,
-        st: &mut VehicleState,
-    ) -> Result<(), VerifyError> {
+        key: &str,
+        kind: PassKind,
+        warnings: &mut Vec<Diagnostic>,
+    ) -> Result<Option<(Field, f64, serde_json::Value)>, VerifyError> {
+        let Some(cache) = &self.opts.cache else { return Ok(None) };
+        let started = Instant::now();
+        let mut expected = vec![self.samples];
+        expected.extend_from_slice(&self.ctx(v.model).shape);
+        match cache.get(key)? {
+            CacheLookup::Hit(t) if t.values.shape() == expected.as_slice() => {
+                let secs = started.elapsed();
+                self.progress.cached(&v.name, kind, secs);
+                Ok(Some((Field::Tube(Arc::new(t.values)), secs.as_secs_f64(), t.meta)))
+            }
+            CacheLookup::Hit(t) => {
+                let reason = format!("shape {:?}, expected {expected:?}", t.values.shape());
+                warnings.push(corrupt_entry_warning(&cache.entry_path(key)?, &reason));
+                Ok(None)
+            }
+            CacheLookup::Miss => Ok(None),
+            CacheLookup::Corrupt(reason) => {
+                warnings.push(corrupt_entry_warning(&cache.entry_path(key)?, &reason));
+                Ok(None)
+            }
+        }
+    }
+
+    pub(super) fn position(&self, v: &VehiclePlan) -> Result<[usize; 2], VerifyError> {
         let ctx = self.ctx(v.model);
-        let (_shape, _big, _samples) = (ctx.shape.clone(), ctx.big, self.samples);
-        let value = match &s.op {
-            Op::EvalSet { model, expr, .. } => {
-                let grid = &self.ctx(*model).grid;
-                let a = hj::surface::evaluate::<f32>(expr, grid).map_err(|source| VerifyError::Solve {
-                    vehicle: v.name.clone(),
-                    pass: PassKind::Offline,
-                    source,
-                    labels: vec![],
-                })?;
-                self.exprs.insert(s.node, expr.clone());
-                Field::Static(Arc::new(a))
+        ctx.model.position.ok_or_else(|| VerifyError::Unsupported {
+            vehicle: v.name.clone(),
+            what: format!("model `{}` declares no position axes (x, y)", ctx.model.name),
+            span: None,
+        })
+    }
+
+    /// A tube over the whole horizon: `reach` (reach-avoid) or `rci` (invariance), with a
+    /// bounded window turning the target (or constraint) on only at the samples inside it.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn whole_tube(
+        &self,
+        nodes: &Nodes,
+        v: &VehiclePlan,
+        kind: PassKind,
+        tube: &str,
+        target: Option<NodeId>,
+        constraint: NodeId,
+        window: TubeWindow,
+    ) -> Result<(ArrayD<f32>, f64), VerifyError> {
+        let ctx = self.ctx(v.model);
+        let (shape, big) = (ctx.shape.clone(), ctx.big);
+        let step = self.step;
+        let inside = move |k: usize| match window {
+            TubeWindow::Horizon => true,
+            TubeWindow::Within { lo, hi } => {
+                let t = k as f64 * step;
+                t >= lo - 1e-9 && t <= hi + 1e-9
             }
-            Op::Complement { of } => self.value(v, *of)?.complement(),
-            Op::Union { of } => Field::union(of.iter().map(|n| self.value(v, *n)).collect::<Result<_, _>>()?),
-            Op::Intersection { of } => self.intersection(v, g, of)?,
-            Op::OfflineTube { tube, target, constraint, window, hash } => {
-                let key = cache_key(hash, &self.scheme, &self.ctx(v.model).spec);
-                if let Some(t) = self.kept_offline(&key) {
-                    st.passes.push(PassReport { kind: PassKind::Offline, seconds: 0.0, cached: true });
-                    Field::Tube(t)
-                } else if let Some((f, secs, _)) = self.cached(v, &key, PassKind::Offline)? {
-                    st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: true });
-                    if let Field::Tube(t) = &f {
-                        self.keep_offline(&key, t);
-                    }
-                    f
-                } else {
-                    let (values, secs) =
-                        self.whole_tube(v, PassKind::Offline, tube, *target, *constraint, *window)?;
-                    st.passes.push(PassReport { kind: PassKind::Offline, seconds: secs, cached: false });
-                    if let Some(cache) = &self.opts.cache {
-                        let meta = json!({
-                            "kind": "offline", "plan_hash": hash, "scheme": self.scheme, "vehicle": v.name,
-                            "grid": self.ctx(v.model).spec,
-                        });
-                        if let Err(e) = cache.put(&key, &values.view(), &meta) {
-                            self.warnings.push(super::cache::cache_unavailable_warning(&e));
-                        }
-                    }
-                    let t = Arc::new(values);
-                    self.keep_offline(&key, &t);
-                    Field::Tube(t)
-                }
-            }
-            Op::Tube { tube, target, constraint, window } => {
-                let kind = if s.phase == crate::opt::plan::Phase::Corridor {
-                    PassKind::Corridor
-                } else {
-                    PassKind::Online
-                };
-                let (values, secs) = self.whole_tube(v, kind, tube, *target, *constraint, *window)?;
-                if kind == PassKind::Corridor {
-                    st.corridor_seconds += secs;
-                    st.corridor_ran = true;
-                } else {
-                    st.passes.push(PassReport { kind, seconds: secs, cached: false });
-                }
-                Field::Tube(Arc::new(values))
-            }
-            Op::Danger { corridors, vehicles, from, clearance, footprint, footprints } => {
-                let higher: Vec<HigherCorridor> = corridors
-                    .iter()
-                    .zip(vehicles)
-                    .zip(from)
-                    .zip(footprints)
-                    .map(|(((&node, &vehicle), name), &footprint)| HigherCorridor {
-                        node,
-                        vehicle,
-                        name: name.clone(),
-                        footprint,
-                    })
-                    .collect();
-                self.danger(v, &higher, *clearance, *footprint, st)?
-            }
-            Op::Corridor { forward, backward } => self.corridor_node(v, s.node, *forward, *backward, g)?,
-            Op::OnlineTube { offline, target, constraint, .. } => {
-                self.online(v, s.node, *offline, *target, *constraint, st)?
-            }
-            Op::ForwardTube { source, constraint, window } => {
-                self.forward_tube(v, *source, *constraint, *window, st)?
-            }
-            Op::BackwardTube { target, constraint, window } => {
-                self.backward_tube(v, *target, *constraint, *window, st)?
-            }
+            TubeWindow::WithinEarliest { .. } => true,
         };
-        self.values.insert(s.node, value);
-        Ok(())
+        if matches!(window, TubeWindow::WithinEarliest { .. }) {
+            return Err(VerifyError::Unsupported {
+                vehicle: v.name.clone(),
+                what: "a tube other than a corridor has an 'earliest feasible' window".into(),
+                span: None,
+            });
+        }
+        let con = nodes.value(v, constraint)?;
+        let rci = tube == "rci";
+        let tgt = match target {
+            Some(t) if !rci => Some(nodes.value(v, t)?),
+            _ => None,
+        };
+        let cst = |k: usize, out: &mut [f32]| {
+            if rci && !inside(k) { out.fill(-big) } else { con.fill(k, &shape, out) }
+        };
+        let tg = |k: usize, out: &mut [f32]| match &tgt {
+            Some(t) if inside(k) => t.fill(k, &shape, out),
+            _ => out.fill(big),
+        };
+        self.solve(SolveSpec {
+            vehicle: &v.name,
+            kind,
+            model: v.model,
+            reversed: false,
+            samples: self.samples,
+            target: if rci { None } else { Some(&tg) },
+            constraint: Some(&cst),
+            terminal: None,
+        })
+    }
+}
+
+impl Nodes {
+    /// No values yet, and the liveness of `plan`'s nodes: global indices of steps, with one
+    /// extra index per vehicle end.
+    pub(super) fn new(plan: &Plan) -> Self {
+        let mut nodes = Nodes::default();
+        let mut g = 0usize;
+        for v in &plan.vehicles {
+            for s in &v.steps {
+                for n in operands(&s.op) {
+                    nodes.last_use.insert(n, g);
+                    if !matches!(s.op, Op::Danger { .. }) {
+                        nodes.non_danger_use.insert(n, g);
+                    }
+                }
+                g += 1;
+            }
+            for n in end_reads(v) {
+                nodes.last_use.entry(n).and_modify(|e| *e = (*e).max(g)).or_insert(g);
+                nodes.non_danger_use.entry(n).and_modify(|e| *e = (*e).max(g)).or_insert(g);
+            }
+            g += 1;
+        }
+        nodes
+    }
+
+    pub(super) fn value(&self, v: &VehiclePlan, n: NodeId) -> Result<Field, VerifyError> {
+        self.values.get(&n).cloned().ok_or_else(|| VerifyError::Unsupported {
+            vehicle: v.name.clone(),
+            what: format!("{n} is read before it is computed (internal error)"),
+            span: None,
+        })
+    }
+
+    /// Drop values nobody reads after global index `g`; at a vehicle's end, keep a corridor that
+    /// only danger steps read as its x–y projection.
+    pub(super) fn release(&mut self, g: usize, vehicle_end: bool, position: Option<[usize; 2]>) {
+        let dead: Vec<NodeId> =
+            self.values.keys().copied().filter(|n| self.last_use.get(n).is_none_or(|&u| u <= g)).collect();
+        for n in dead {
+            self.values.remove(&n);
+        }
+        if !vehicle_end {
+            return;
+        }
+        let Some(position) = position else { return };
+        let project: Vec<NodeId> = self
+            .values
+            .iter()
+            .filter(|(n, f)| {
+                self.non_danger_use.get(n).is_none_or(|&u| u <= g) && matches!(f, Field::Tube(_))
+            })
+            .map(|(n, _)| *n)
+            .collect();
+        for n in project {
+            if let Some(Field::Tube(t)) = self.values.remove(&n) {
+                let xy = results::project_tube_xy(&t.view(), position);
+                self.values.insert(n, Field::Xy { xy: Arc::new(xy), axes: position });
+            }
+        }
     }
 
     /// Intersection; when every operand is a tube read for the last time, computed in place.
@@ -411,114 +504,22 @@ impl Exec<'_> {
         Ok(Field::Tube(Arc::new(acc)))
     }
 
-    /// A tube of the whole horizon from the cache, with its metadata; a corrupt entry or one of
-    /// the wrong shape is W0501 and `None` (the caller recomputes it and rewrites the entry).
-    pub(super) fn cached(
-        &mut self,
-        v: &VehiclePlan,
-        key: &str,
-        kind: PassKind,
-    ) -> Result<Option<(Field, f64, serde_json::Value)>, VerifyError> {
-        let Some(cache) = &self.opts.cache else { return Ok(None) };
-        let started = Instant::now();
-        let mut expected = vec![self.samples];
-        expected.extend_from_slice(&self.ctx(v.model).shape);
-        match cache.get(key)? {
-            CacheLookup::Hit(t) if t.values.shape() == expected.as_slice() => {
-                let secs = started.elapsed();
-                self.progress.cached(&v.name, kind, secs);
-                Ok(Some((Field::Tube(Arc::new(t.values)), secs.as_secs_f64(), t.meta)))
-            }
-            CacheLookup::Hit(t) => {
-                let reason = format!("shape {:?}, expected {expected:?}", t.values.shape());
-                self.warnings.push(corrupt_entry_warning(&cache.entry_path(key)?, &reason));
-                Ok(None)
-            }
-            CacheLookup::Miss => Ok(None),
-            CacheLookup::Corrupt(reason) => {
-                self.warnings.push(corrupt_entry_warning(&cache.entry_path(key)?, &reason));
-                Ok(None)
-            }
-        }
-    }
-
-    /// A tube over the whole horizon: `reach` (reach-avoid) or `rci` (invariance), with a
-    /// bounded window turning the target (or constraint) on only at the samples inside it.
-    pub(super) fn whole_tube(
-        &mut self,
-        v: &VehiclePlan,
-        kind: PassKind,
-        tube: &str,
-        target: Option<NodeId>,
-        constraint: NodeId,
-        window: TubeWindow,
-    ) -> Result<(ArrayD<f32>, f64), VerifyError> {
-        let ctx = self.ctx(v.model);
-        let (shape, big) = (ctx.shape.clone(), ctx.big);
-        let step = self.step;
-        let inside = move |k: usize| match window {
-            TubeWindow::Horizon => true,
-            TubeWindow::Within { lo, hi } => {
-                let t = k as f64 * step;
-                t >= lo - 1e-9 && t <= hi + 1e-9
-            }
-            TubeWindow::WithinEarliest { .. } => true,
-        };
-        if matches!(window, TubeWindow::WithinEarliest { .. }) {
-            return Err(VerifyError::Unsupported {
-                vehicle: v.name.clone(),
-                what: "a tube other than a corridor has an 'earliest feasible' window".into(),
-                span: None,
-            });
-        }
-        let con = self.value(v, constraint)?;
-        let rci = tube == "rci";
-        let tgt = match target {
-            Some(t) if !rci => Some(self.value(v, t)?),
-            _ => None,
-        };
-        let cst = |k: usize, out: &mut [f32]| {
-            if rci && !inside(k) { out.fill(-big) } else { con.fill(k, &shape, out) }
-        };
-        let tg = |k: usize, out: &mut [f32]| match &tgt {
-            Some(t) if inside(k) => t.fill(k, &shape, out),
-            _ => out.fill(big),
-        };
-        self.solve(SolveSpec {
-            vehicle: &v.name,
-            kind,
-            model: v.model,
-            reversed: false,
-            samples: self.samples,
-            target: if rci { None } else { Some(&tg) },
-            constraint: Some(&cst),
-            terminal: None,
-        })
-    }
-
-    /// The x–y projection of a node's value, `[n_times, n_x, n_y]`.
+    /// The x–y projection of a node's value, `[n_times, n_x, n_y]` (`samples` samples of
+    /// `shape`: a static set is repeated).
     pub(super) fn xy_of(
         &self,
         v: &VehiclePlan,
         n: NodeId,
         position: [usize; 2],
+        (samples, shape): (usize, &[usize]),
     ) -> Result<Arc<Array3<f32>>, VerifyError> {
         Ok(match self.value(v, n)? {
             Field::Xy { xy, axes } if axes == position => xy,
             Field::Tube(t) => Arc::new(results::project_tube_xy(&t.view(), position)),
             f => {
-                let t = f.to_tube(self.samples, &self.ctx(v.model).shape);
+                let t = f.to_tube(samples, shape);
                 Arc::new(results::project_tube_xy(&t.view(), position))
             }
-        })
-    }
-
-    pub(super) fn position(&self, v: &VehiclePlan) -> Result<[usize; 2], VerifyError> {
-        let ctx = self.ctx(v.model);
-        ctx.model.position.ok_or_else(|| VerifyError::Unsupported {
-            vehicle: v.name.clone(),
-            what: format!("model `{}` declares no position axes (x, y)", ctx.model.name),
-            span: None,
         })
     }
 }

@@ -2,7 +2,7 @@
 //! danger the external corridors make, the offline tubes kept in memory, what is handed back.
 
 use super::error::VerifyError;
-use super::exec::{Exec, VehicleState, end_reads, operands};
+use super::exec::{Context, Nodes, VehicleState, end_reads, operands};
 use super::hooks::HandedBack;
 use crate::check::hir::VehicleId;
 use crate::opt::plan::{Op, Plan, VehiclePlan};
@@ -34,7 +34,7 @@ pub(super) fn placeholder_steps_read(plan: &Plan, p: &VehiclePlan) -> BTreeSet<N
     needed
 }
 
-impl Exec<'_> {
+impl Context<'_> {
     /// The offline tube kept in memory under `key`.
     pub(super) fn kept_offline(&self, key: &str) -> Option<Arc<ArrayD<f32>>> {
         self.hooks?.kept_offline(key)
@@ -46,7 +46,6 @@ impl Exec<'_> {
             h.keep_offline(key, t);
         }
     }
-
     /// Whether `h` is the placeholder: then `acc` gets the external corridors' danger (the minimum
     /// with each one's, with its margins) and the caller skips `h`.
     pub(super) fn reservations_danger(
@@ -73,12 +72,12 @@ impl Exec<'_> {
     }
 
     /// Hand back the vehicle's corridor cells (and tubes) after its verdict.
-    pub(super) fn hand_back(&self, v: &VehiclePlan) {
+    pub(super) fn hand_back(&self, nodes: &Nodes, v: &VehiclePlan) {
         let Some(h) = self.hooks else { return };
         let shape = self.ctx(v.model).shape.clone();
-        let tube = |n| self.values.get(&n).map(|f| f.to_tube(self.samples, &shape));
+        let tube = |n| nodes.values.get(&n).map(|f| f.to_tube(self.samples, &shape));
         h.hand_back(HandedBack {
-            cells: self.cells_xy.get(&v.corridor).cloned(),
+            cells: nodes.cells_xy.get(&v.corridor).cloned(),
             satisfaction: if h.keep_tubes() { tube(v.satisfaction) } else { None },
             corridor: if h.keep_tubes() { tube(v.corridor) } else { None },
         });

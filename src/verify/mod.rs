@@ -23,6 +23,7 @@ pub mod cache;
 pub mod cells;
 mod corridor;
 pub mod danger;
+mod dispatch;
 mod emit;
 pub mod error;
 mod exec;

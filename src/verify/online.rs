@@ -2,8 +2,9 @@
 
 use super::cache::CacheLookup;
 use super::error::VerifyError;
-use super::exec::{Exec, HigherCorridor, OnlineInputs, SolveSpec, VehicleState};
+use super::exec::{Context, Exec, HigherCorridor, OnlineInputs, SolveSpec, VehicleState};
 use super::field::Field;
+use crate::diagnostic::Diagnostic;
 use crate::opt::plan::VehiclePlan;
 use crate::results::{self, PassKind, PassReport};
 use crate::tlt::ir::NodeId;
@@ -23,14 +24,14 @@ impl Exec<'_> {
         footprint: f64,
         st: &mut VehicleState,
     ) -> Result<Field, VerifyError> {
-        let position = self.position(v)?;
-        let ctx = self.ctx(v.model);
+        let position = self.cx.position(v)?;
+        let ctx = self.cx.ctx(v.model);
         let spacing = [ctx.grid.spacing[position[0]], ctx.grid.spacing[position[1]]];
         let big = ctx.big;
         let [nx, ny] = [ctx.shape[position[0]], ctx.shape[position[1]]];
-        let mut acc = Array3::from_elem((self.samples, nx, ny), big);
+        let mut acc = Array3::from_elem((self.cx.samples, nx, ny), big);
         for h in higher {
-            if self.reservations_danger(v, h.vehicle, (clearance, footprint, spacing), &mut acc, st)? {
+            if self.cx.reservations_danger(v, h.vehicle, (clearance, footprint, spacing), &mut acc, st)? {
                 continue;
             }
             if !self.admitted.get(&h.vehicle).copied().unwrap_or(false) {
@@ -39,13 +40,15 @@ impl Exec<'_> {
                 }
                 continue;
             }
-            let model = self.vehicle_models.get(&h.vehicle).copied().unwrap_or(v.model);
-            let speed = self.speeds.get(&model).copied().unwrap_or(0.0);
-            let m = super::danger::margins(clearance, footprint + h.footprint, spacing, speed, self.step);
+            let model = self.cx.vehicle_models.get(&h.vehicle).copied().unwrap_or(v.model);
+            let speed = self.cx.speeds.get(&model).copied().unwrap_or(0.0);
+            let m = super::danger::margins(clearance, footprint + h.footprint, spacing, speed, self.cx.step);
             st.margins = Some(super::danger::widest(st.margins, m));
-            let xy = match self.cells_xy.get(&h.node) {
+            let xy = match self.nodes.cells_xy.get(&h.node) {
                 Some(c) => c.clone(),
-                None => self.xy_of(v, h.node, position)?,
+                None => {
+                    self.nodes.xy_of(v, h.node, position, (self.cx.samples, &self.cx.ctx(v.model).shape))?
+                }
             };
             let d = super::danger::danger_xy(&xy, spacing, m.total, big).map_err(|source| {
                 VerifyError::Solve { vehicle: v.name.clone(), pass: PassKind::Online, source, labels: vec![] }
@@ -77,34 +80,34 @@ impl Exec<'_> {
         constraint: NodeId,
         st: &mut VehicleState,
     ) -> Result<Field, VerifyError> {
-        let shape = self.ctx(v.model).shape.clone();
-        let off = self.value(v, offline)?.to_tube(self.samples, &shape);
+        let shape = self.cx.ctx(v.model).shape.clone();
+        let off = self.nodes.value(v, offline)?.to_tube(self.cx.samples, &shape);
         let danger = st.danger.clone().ok_or_else(|| VerifyError::Unsupported {
             vehicle: v.name.clone(),
             what: "an online tube without a danger set".into(),
             span: None,
         })?;
-        let tgt = self.value(v, target)?;
-        let con = self.value(v, constraint)?;
+        let tgt = self.nodes.value(v, target)?;
+        let con = self.nodes.value(v, constraint)?;
         st.online = Some(OnlineInputs { offline, target });
-        let key = self.online_keys.get(&node).cloned();
+        let key = self.nodes.online_keys.get(&node).cloned();
         if let Some(key) = &key
-            && let Some(pass) = self.cached_online(v, key, &off)?
+            && let Some(pass) = self.cx.cached_online(v, key, &off, &mut self.warnings)?
         {
-            st.t_a = Some(pass.t_a as f64 * self.step);
-            st.t_b = Some(pass.t_b as f64 * self.step);
+            st.t_a = Some(pass.t_a as f64 * self.cx.step);
+            st.t_b = Some(pass.t_b as f64 * self.cx.step);
             st.passes.push(PassReport { kind: PassKind::Online, seconds: pass.seconds, cached: true });
             return Ok(Field::Tube(pass.sat));
         }
-        let pass = self.online_pass(v, &off, &tgt, &con, &danger)?;
+        let pass = self.cx.online_pass(v, &off, &tgt, &con, &danger)?;
         let Some(pass) = pass else { return Ok(Field::Tube(off)) };
-        st.t_a = Some(pass.t_a as f64 * self.step);
-        st.t_b = Some(pass.t_b as f64 * self.step);
+        st.t_a = Some(pass.t_a as f64 * self.cx.step);
+        st.t_b = Some(pass.t_b as f64 * self.cx.step);
         st.passes.push(PassReport { kind: PassKind::Online, seconds: pass.seconds, cached: false });
-        if let (Some(key), Some(cache)) = (&key, &self.opts.cache) {
+        if let (Some(key), Some(cache)) = (&key, &self.cx.opts.cache) {
             let sub = pass.sat.slice_axis(Axis(0), ndarray::Slice::from(0..pass.t_b + 1));
             let meta = serde_json::json!({
-                "kind": "online", "vehicle": v.name, "scheme": self.scheme, "grid": self.ctx(v.model).spec,
+                "kind": "online", "vehicle": v.name, "scheme": self.cx.scheme, "grid": self.cx.ctx(v.model).spec,
                 "t_a": pass.t_a, "t_b": pass.t_b,
             });
             if let Err(e) = cache.put(key, &sub, &meta) {
@@ -113,15 +116,18 @@ impl Exec<'_> {
         }
         Ok(Field::Tube(pass.sat))
     }
+}
 
+impl Context<'_> {
     /// Looks a vehicle's online segment up in the cache (the re-solved samples `0..=t_b` with
     /// `t_a`, `t_b`) and puts it over the offline tube `off`; `seconds` is the read time. An
     /// entry whose windows or shape do not fit is corrupt (W0501) and recomputed.
     fn cached_online(
-        &mut self,
+        &self,
         v: &VehiclePlan,
         key: &str,
         off: &ArrayD<f32>,
+        warnings: &mut Vec<Diagnostic>,
     ) -> Result<Option<OnlinePass>, VerifyError> {
         let Some(cache) = &self.opts.cache else { return Ok(None) };
         let started = std::time::Instant::now();
@@ -149,14 +155,14 @@ impl Exec<'_> {
             }
         };
         let path = cache.entry_path(key)?;
-        self.warnings.push(super::cache::corrupt_entry_warning(&path, &reason));
+        warnings.push(super::cache::corrupt_entry_warning(&path, &reason));
         Ok(None)
     }
 
     /// One online pass against `danger`: `None` when the offline tube never meets it (the
     /// satisfaction tube is then the offline one).
     pub(super) fn online_pass(
-        &mut self,
+        &self,
         v: &VehiclePlan,
         off: &Arc<ArrayD<f32>>,
         target: &Field,

@@ -50,17 +50,17 @@
 
 use super::corridor::corridor_replaceable;
 use super::error::{VerifyError, warning_line};
-use super::exec::{Exec, ModelCtx, VehicleState, end_reads, operands};
+use super::exec::{Context, Exec, Nodes, VehicleState};
 use super::hooks::RunHooks;
-use super::keys::{corridor_cache_key, scheme_id, scheme_name};
+use super::keys::{corridor_cache_key, scheme_name};
 pub use super::options::RunOptions;
 use super::progress::Progress;
 use crate::check::hir::Hir;
 use crate::diagnostic::{Diagnostic, Severity};
-use crate::hj::{self, Dynamics, Grid, SolverSettings};
+use crate::hj::{self, SolverSettings};
 use crate::opt::plan::{Op, Phase, Plan};
 use crate::results::{
-    AxisInfo, CacheInfo, Manifest, PassKind, RegionKind, Report, ResultsWriter, RunInfo, SchemeInfo, TimeInfo,
+    AxisInfo, CacheInfo, Manifest, RegionKind, Report, ResultsWriter, RunInfo, SchemeInfo, TimeInfo,
 };
 use ndarray::Array2;
 use std::collections::BTreeMap;
@@ -119,88 +119,24 @@ fn run_plan(
     let started = Instant::now();
     let settings = SolverSettings::with_accuracy(opts.accuracy);
     let mut ex = Exec {
-        opts,
-        progress,
-        scheme: scheme_id(&settings),
-        settings,
-        models: BTreeMap::new(),
-        values: BTreeMap::new(),
-        exprs: BTreeMap::new(),
-        last_use: BTreeMap::new(),
-        non_danger_use: BTreeMap::new(),
+        cx: Context::new(plan, opts, progress, hooks, settings)?,
+        nodes: Nodes::new(plan),
         warnings: Vec::new(),
-        samples: plan.samples,
-        step: plan.time.step,
         admitted: BTreeMap::new(),
-        speeds: BTreeMap::new(),
-        vehicle_models: plan.vehicles.iter().map(|v| (v.vehicle, v.model)).collect(),
-        cells_xy: BTreeMap::new(),
-        hooks,
-        online_keys: BTreeMap::new(),
-        steps_by_node: plan.vehicles.iter().flat_map(|v| &v.steps).map(|s| (s.node, s)).collect(),
     };
-    // Liveness: global indices of steps, with one extra index per vehicle end.
-    let mut g = 0usize;
-    for v in &plan.vehicles {
-        for s in &v.steps {
-            for n in operands(&s.op) {
-                ex.last_use.insert(n, g);
-                if !matches!(s.op, Op::Danger { .. }) {
-                    ex.non_danger_use.insert(n, g);
-                }
-            }
-            g += 1;
-        }
-        for n in end_reads(v) {
-            ex.last_use.entry(n).and_modify(|e| *e = (*e).max(g)).or_insert(g);
-            ex.non_danger_use.entry(n).and_modify(|e| *e = (*e).max(g)).or_insert(g);
-        }
-        g += 1;
-    }
-    for pm in &plan.models {
-        let user = plan.vehicles.iter().find(|v| v.model == pm.id);
-        let grid = Grid::new(&pm.grid).map_err(|source| VerifyError::Solve {
-            vehicle: user.map(|v| v.name.clone()).unwrap_or_default(),
-            pass: PassKind::Offline,
-            source,
-            labels: pm
-                .source
-                .grid
-                .map(|s| (s, format!("the grid of `{}`", pm.model.name)))
-                .into_iter()
-                .collect(),
-        })?;
-        let forward = Dynamics::new(&pm.model, &grid)
-            .map_err(|source| super::error::dynamics_error(plan, &pm.model, &pm.source, pm.id, source))?;
-        if let Some(p) = pm.model.position {
-            ex.speeds.insert(pm.id, forward.max_planar_speed(p));
-        }
-        ex.models.insert(
-            pm.id,
-            ModelCtx {
-                model: pm.model.clone(),
-                spec: pm.grid.clone(),
-                shape: grid.shape().to_vec(),
-                big: grid.big() as f32,
-                grid,
-                forward,
-                reversed: None,
-            },
-        );
-    }
     let first = plan.vehicles.first().ok_or_else(|| VerifyError::Unsupported {
         vehicle: "-".into(),
         what: "the scenario has no vehicle".into(),
         span: None,
     })?;
-    let m0 = &ex.models[&first.model];
+    let m0 = &ex.cx.models[&first.model];
     let position = m0.model.position.ok_or_else(|| VerifyError::Unsupported {
         vehicle: first.name.clone(),
         what: format!("model `{}` declares no position axes (x, y)", m0.model.name),
         span: first.source.model,
     })?;
     for v in &plan.vehicles {
-        let m = &ex.models[&v.model];
+        let m = &ex.cx.models[&v.model];
         if m.spec != m0.spec || m.model.position != Some(position) {
             return Err(VerifyError::Unsupported {
                 vehicle: v.name.clone(),
@@ -247,8 +183,9 @@ fn run_plan(
         for v in &plan.vehicles {
             for s in v.steps.iter().filter(|s| matches!(s.op, Op::OnlineTube { .. })) {
                 if let Some(h) = node_hashes.get(&s.node) {
-                    let key = super::keys::online_cache_key(h, &ex.scheme, &ex.ctx(v.model).spec, &plan.time);
-                    ex.online_keys.insert(s.node, key);
+                    let key =
+                        super::keys::online_cache_key(h, &ex.cx.scheme, &ex.cx.ctx(v.model).spec, &plan.time);
+                    ex.nodes.online_keys.insert(s.node, key);
                 }
             }
         }
@@ -295,11 +232,11 @@ fn run_plan(
                 if s.phase == Phase::Sets || needed.contains(&s.node) {
                     ex.step(v, s, g, &mut st).map_err(|e| e.at_step(plan, v, s))?;
                 }
-                ex.release(g, false);
+                ex.nodes.release(g, false, Some(position));
                 g += 1;
             }
             ex.admitted.insert(v.vehicle, true);
-            ex.release(g, true);
+            ex.nodes.release(g, true, Some(position));
             g += 1;
             continue;
         }
@@ -307,7 +244,7 @@ fn run_plan(
         let corridor_key = match (&opts.cache, replaceable[vi], node_hashes.get(&v.corridor)) {
             _ if hooks.is_some() => None,
             (Some(_), true, Some(h)) => {
-                Some(corridor_cache_key(h, &ex.scheme, &ex.ctx(v.model).spec, &plan.time))
+                Some(corridor_cache_key(h, &ex.cx.scheme, &ex.cx.ctx(v.model).spec, &plan.time))
             }
             _ => None,
         };
@@ -322,7 +259,7 @@ fn run_plan(
             if !(s.phase == Phase::Corridor && st.corridor_cached) {
                 ex.step(v, s, g, &mut st).map_err(|e| e.at_step(plan, v, s))?;
             }
-            ex.release(g, false);
+            ex.nodes.release(g, false, Some(position));
             g += 1;
         }
         if let Some(key) = &corridor_key
@@ -331,14 +268,14 @@ fn run_plan(
         {
             ex.store_corridor(v, key, &st);
         }
-        let report = ex.finish_vehicle(v, &mut st, writer.as_mut(), &mut road, position)?;
-        ex.hand_back(v);
+        let report = ex.cx.finish_vehicle(&ex.nodes, v, &mut st, writer.as_mut(), &mut road, position)?;
+        ex.cx.hand_back(&ex.nodes, v);
         ex.admitted.insert(v.vehicle, report.admitted);
         reports.push(report);
         finished += 1;
         done_weight += weights[vi];
         progress.overall(&v.name, [finished, counted], done_weight, total_weight, started.elapsed());
-        ex.release(g, true);
+        ex.nodes.release(g, true, Some(position));
         g += 1;
     }
     if let (Some(w), Some(r)) = (writer.as_mut(), &road) {
@@ -348,7 +285,7 @@ fn run_plan(
     if let Some(w) = writer.as_mut() {
         w.wait()?;
     }
-    let s = &ex.settings;
+    let s = &ex.cx.settings;
     let run = RunInfo {
         input: opts.input.clone(),
         grid: axes,

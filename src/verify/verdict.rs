@@ -23,7 +23,7 @@
 //! knows when to refine the grid (`islc verify --refine` checks).
 
 use super::error::VerifyError;
-use super::exec::{Exec, VehicleState};
+use super::exec::{Context, Nodes, VehicleState};
 use super::field::Field;
 use super::window::{self, SampleRange};
 use crate::opt::plan::{Op, VehiclePlan};
@@ -33,10 +33,11 @@ use ndarray::{Array2, Array3, Axis};
 use rayon::prelude::*;
 use std::sync::Arc;
 
-impl Exec<'_> {
+impl Context<'_> {
     /// Verdict, report and outputs of one vehicle.
     pub(super) fn finish_vehicle(
-        &mut self,
+        &self,
+        nodes: &Nodes,
         v: &VehiclePlan,
         st: &mut VehicleState,
         writer: Option<&mut ResultsWriter>,
@@ -44,8 +45,8 @@ impl Exec<'_> {
         position: [usize; 2],
     ) -> Result<VehicleReport, VerifyError> {
         let shape = self.ctx(v.model).shape.clone();
-        let sat = self.value(v, v.satisfaction)?;
-        let entry = self.value(v, v.entry)?.sample(0, &shape);
+        let sat = nodes.value(v, v.satisfaction)?;
+        let entry = nodes.value(v, v.entry)?.sample(0, &shape);
         let entry = entry.as_slice().map(<[f32]>::to_vec).unwrap_or_else(|| entry.iter().copied().collect());
         let in_entry = entry.iter().filter(|&&e| e <= 0.0).count();
         let sat_counts = self.entry_counts(&sat, &entry, &shape);
@@ -59,7 +60,7 @@ impl Exec<'_> {
         let by_rule = window::resolve(v.departure, &mask, self.step);
         let (dep, counts) = match (by_rule, st.arrival) {
             (Some(w), Some(_)) if needs_arrival => {
-                let corridor = self.value(v, v.corridor)?;
+                let corridor = nodes.value(v, v.corridor)?;
                 let counts = self.entry_counts(&corridor, &entry, &shape);
                 (window::narrow(v.departure, w, |k| counts[k] > 0), counts)
             }
@@ -78,9 +79,9 @@ impl Exec<'_> {
         st.departure = dep;
         let exit_nodes = {
             let mut buf = vec![0f32; entry.len()];
-            self.value(v, v.exit)?.nonempty_at(0, &shape, &mut buf)
+            nodes.value(v, v.exit)?.nonempty_at(0, &shape, &mut buf)
         };
-        let corridor_gap = match (dep, st.arrival, self.cells_xy.get(&v.corridor)) {
+        let corridor_gap = match (dep, st.arrival, nodes.cells_xy.get(&v.corridor)) {
             (Some(_), Some(_), Some(c)) => {
                 let live: Vec<bool> =
                     c.axis_iter(Axis(0)).map(|plane| plane.iter().any(|&x| x <= 0.0)).collect();
@@ -106,7 +107,7 @@ impl Exec<'_> {
             // rules and the goal hold then, and the danger is already in the corridor).
             if let (Some(w), None) = (by_rule, dep) {
                 *r = self.cut_by_arrival(&facts, w, st.arrival, &counts);
-            } else if let Some(better) = self.explain(v, st, &facts, &entry, &shape, dep)? {
+            } else if let Some(better) = self.explain(nodes, v, st, &facts, &entry, &shape, dep)? {
                 *r = better;
             }
             r.grid = self.grid_suspects(v, st);
@@ -131,7 +132,7 @@ impl Exec<'_> {
             });
         }
         if let Some(w) = writer {
-            self.write_vehicle(v, st, &sat, w, road, position)?;
+            self.write_vehicle(nodes, v, st, &sat, w, road, position)?;
         }
         let feasible = reason.is_none();
         Ok(VehicleReport {
@@ -203,8 +204,10 @@ impl Exec<'_> {
 
     /// The first reason of the order in the module doc that holds for an infeasible vehicle
     /// whose entry and exit hold grid nodes; `None` keeps the reason [`verdict_reason`] gave.
+    #[allow(clippy::too_many_arguments)]
     fn explain(
-        &mut self,
+        &self,
+        nodes: &Nodes,
         v: &VehiclePlan,
         st: &mut VehicleState,
         facts: &VerdictFacts,
@@ -215,13 +218,13 @@ impl Exec<'_> {
         let horizon = (self.samples - 1) as f64 * self.step;
         // 2. The rules: no entry node satisfies the `always` constraint.
         if let Some(c) = rules_node(v) {
-            let rules = self.value(v, c)?;
+            let rules = nodes.value(v, c)?;
             if self.entry_counts(&rules, entry, shape)[0] == 0 {
                 let excluding: Vec<String> = self
                     .conjuncts(v, c)
                     .into_iter()
                     .filter_map(|n| {
-                        let f = self.value(v, n).ok()?;
+                        let f = nodes.value(v, n).ok()?;
                         (self.entry_counts(&f, entry, shape)[0] == 0)
                             .then(|| format!("`{}`", self.label(v, n)))
                     })
@@ -244,7 +247,7 @@ impl Exec<'_> {
         }
         // 3. Alone: the offline tube (no danger) against the entry.
         let alone = match v.tube.offline.as_ref() {
-            Some(o) => Some(self.value(v, o.node)?),
+            Some(o) => Some(nodes.value(v, o.node)?),
             None => None,
         };
         let alone_mask: Option<Vec<bool>> =
@@ -263,7 +266,7 @@ impl Exec<'_> {
             let alone_dep = window::resolve(v.departure, m, self.step);
             // 4. Blocked: it could depart alone inside its window, but not with the danger.
             if dep.is_none() && alone_dep.is_some() && !st.danger_parts.is_empty() {
-                return self.blocked(v, st, entry, shape, alone.as_ref(), need).map(Some);
+                return self.blocked(nodes, v, st, entry, shape, alone.as_ref(), need).map(Some);
             }
             // 5. The departure window: alone it cannot depart inside it.
             if dep.is_none() {
@@ -358,8 +361,10 @@ impl Exec<'_> {
 
     /// `blocked`: which higher vehicles' danger sets remove every departure inside the window
     /// (each left out in turn; if no single one is enough, all of them together), when and where.
+    #[allow(clippy::too_many_arguments)]
     fn blocked(
-        &mut self,
+        &self,
+        nodes: &Nodes,
         v: &VehiclePlan,
         st: &mut VehicleState,
         entry: &[f32],
@@ -371,9 +376,9 @@ impl Exec<'_> {
         let mut blockers: Vec<usize> = Vec::new();
         let explain = self.hooks.is_none_or(|h| h.explain());
         if let (true, Some(inputs), Some(c)) = (explain, st.online, rules_node(v)) {
-            let off = self.value(v, inputs.offline)?.to_tube(self.samples, shape);
-            let target = self.value(v, inputs.target)?;
-            let rules = self.value(v, c)?;
+            let off = nodes.value(v, inputs.offline)?.to_tube(self.samples, shape);
+            let target = nodes.value(v, inputs.target)?;
+            let rules = nodes.value(v, c)?;
             let position = self.position(v)?;
             for i in 0..parts.len() {
                 let rest: Vec<&Arc<Array3<f32>>> =
