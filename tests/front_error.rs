@@ -13,6 +13,7 @@
 mod bridge_common;
 
 use bridge_common::Bridge;
+use islc::hj::Accuracy;
 use ndarray::Array3;
 
 /// The distance from `p` to what the marked nodes of one sample represent: the x–y rectangles
@@ -75,14 +76,38 @@ fn family() -> Vec<Bridge> {
 /// lag is reported per lane width in cells (the price of the term is the difference).
 #[test]
 fn true_positions_lie_within_the_numerics_term_of_the_corridor_cells() {
+    front_within_the_numerics_term(Accuracy::High);
+}
+
+// The other presets: the term is one number for all of them. `low` (and `medium`, by the same
+// rule) is raised to `high` in a run whose corridors are read (W0506): at `low` itself the
+// front lagged 15 cells here, and at `medium` exactly the 2.5 the term keeps.
+#[test]
+fn true_positions_lie_within_the_numerics_term_at_low_accuracy() {
+    front_within_the_numerics_term(Accuracy::Low);
+}
+
+#[test]
+fn true_positions_lie_within_the_numerics_term_at_very_high_accuracy() {
+    front_within_the_numerics_term(Accuracy::VeryHigh);
+}
+
+fn front_within_the_numerics_term(accuracy: Accuracy) {
     let cases = family();
     let mut failures = Vec::new();
+    let mut refused = Vec::new();
     let mut worst: std::collections::BTreeMap<usize, f64> = Default::default();
     for (i, c) in cases.iter().enumerate() {
         let dir = tempfile::tempdir().expect("tempdir");
         let src = c.source();
-        let r = bridge_common::run(&src, Some(dir.path()));
+        let r = bridge_common::run_at(&src, Some(dir.path()), accuracy);
         let a = &r.vehicles[0];
+        // A crosses in well under the horizon; a dissipative preset may still call it infeasible
+        // where the lane is a few cells wide (conservative: there is then no corridor to check).
+        if !a.feasible && accuracy != Accuracy::High {
+            refused.push(i);
+            continue;
+        }
         assert!(a.feasible, "case {i}: A alone crosses in well under the horizon\n{src}");
         let (dep, arr) = (a.departure.expect("window"), a.arrival.expect("window"));
         let numerics = r.vehicles[1].margins.expect("B keeps margins to A").numerics;
@@ -121,11 +146,21 @@ fn true_positions_lie_within_the_numerics_term_of_the_corridor_cells() {
         }
     }
     eprintln!(
-        "front error: {} cases; worst distance of a true position from the cells, in cells of the larger spacing, by lane width in cells: {worst:?} (the term keeps {})",
+        "front error at {accuracy:?}: {} cases; worst distance of a true position from the cells, in cells of the larger spacing, by lane width in cells: {worst:?} (the term keeps {})",
         cases.len(),
         islc::verify::danger::FRONT_CELLS
     );
-    assert!(failures.is_empty(), "{} of {}:\n{}", failures.len(), cases.len(), failures.join("\n"));
-    // The family must show the lag it is about, or it proves nothing: narrow lanes lag most.
-    assert!(worst[&2] > 1.0 && worst[&2] >= worst[&8], "{worst:?}");
+    assert!(
+        failures.is_empty(),
+        "{accuracy:?}: {} of {}:\n{}",
+        failures.len(),
+        cases.len(),
+        failures.join("\n")
+    );
+    // The family must show the lag it is about, or it proves nothing: narrow lanes lag most
+    // (at `high`, more than a cell; the other presets lag less or refuse the narrowest lanes).
+    eprintln!("{accuracy:?}: A refused in cases {refused:?}");
+    assert!(refused.len() * 4 <= cases.len(), "{accuracy:?}: A refused in {} cases", refused.len());
+    let lag = if accuracy == Accuracy::High { 1.0 } else { 0.5 };
+    assert!(worst[&2] > lag && worst[&2] >= worst[&8], "{accuracy:?}: {worst:?}");
 }

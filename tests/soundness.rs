@@ -21,6 +21,7 @@ mod bridge_common;
 
 use bridge_common::{Bridge, Lcg};
 use islc::check::{FsLoader, check_source};
+use islc::hj::Accuracy;
 use islc::source::SourceMap;
 
 impl Bridge {
@@ -94,14 +95,35 @@ fn family(n: usize, seed: u64) -> Vec<Bridge> {
         .collect()
 }
 
+// The family at every accuracy preset: a preset is chosen by the accuracy it delivers, and
+// none may buy its speed with a verdict that is not sound.
 #[test]
 fn one_lane_bridge_family_has_no_unsound_feasible_verdict() {
+    family_is_sound(Accuracy::High);
+}
+
+#[test]
+fn one_lane_bridge_family_has_no_unsound_feasible_verdict_at_low_accuracy() {
+    family_is_sound(Accuracy::Low);
+}
+
+#[test]
+fn one_lane_bridge_family_has_no_unsound_feasible_verdict_at_medium_accuracy() {
+    family_is_sound(Accuracy::Medium);
+}
+
+#[test]
+fn one_lane_bridge_family_has_no_unsound_feasible_verdict_at_very_high_accuracy() {
+    family_is_sound(Accuracy::VeryHigh);
+}
+
+fn family_is_sound(accuracy: Accuracy) {
     let cases = family(240, 2026);
     let mut unsound = Vec::new();
     let (mut truly_feasible, mut called_infeasible, mut b_blocked) = (0, 0, 0);
     for (i, case) in cases.iter().enumerate() {
         let src = case.source();
-        let r = bridge_common::run(&src, None);
+        let r = bridge_common::run_at(&src, None, accuracy);
         let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
         if a.feasible && !case.a_truth() {
             unsound.push(format!("case {i}: A feasible, truly infeasible\n{src}"));
@@ -121,10 +143,10 @@ fn one_lane_bridge_family_has_no_unsound_feasible_verdict() {
         b_blocked += usize::from(a.admitted && !truth);
     }
     eprintln!(
-        "bridge family: {} cases, B truly feasible in {truly_feasible}, of which islc calls {called_infeasible} infeasible; B truly blocked by an admitted A in {b_blocked}",
+        "bridge family at {accuracy:?}: {} cases, B truly feasible in {truly_feasible}, of which islc calls {called_infeasible} infeasible; B truly blocked by an admitted A in {b_blocked}",
         cases.len()
     );
-    assert!(unsound.is_empty(), "{} unsound verdicts:\n{}", unsound.len(), unsound.join("\n"));
+    assert!(unsound.is_empty(), "{accuracy:?}: {} unsound verdicts:\n{}", unsound.len(), unsound.join("\n"));
     // The family must exercise both answers, or it proves nothing.
     assert!(b_blocked >= 40 && truly_feasible >= 40, "blocked {b_blocked}, feasible {truly_feasible}");
 }
@@ -134,6 +156,12 @@ fn one_lane_bridge_family_has_no_unsound_feasible_verdict() {
 /// The old node-wise corridor had no node from 0.4 s to 5.2 s and B was called feasible.
 #[test]
 fn slow_higher_vehicle_on_a_one_lane_bridge_blocks_the_other_on_every_grid() {
+    for accuracy in Accuracy::ALL {
+        slow_higher_vehicle_blocks(accuracy);
+    }
+}
+
+fn slow_higher_vehicle_blocks(accuracy: Accuracy) {
     for (nx, ny) in [(41, 21), (21, 11), (11, 5), (81, 41)] {
         let case = Bridge {
             half_length: 2.0,
@@ -150,12 +178,12 @@ fn slow_higher_vehicle_on_a_one_lane_bridge_blocks_the_other_on_every_grid() {
             arrive_a_by: 10.0,
             depart_b: [0.0, 4.0],
         };
-        let r = bridge_common::run(&case.source(), None);
+        let r = bridge_common::run_at(&case.source(), None, accuracy);
         let (a, b) = (&r.vehicles[0], &r.vehicles[1]);
-        eprintln!("{nx}x{ny}: A {} ({:?}), B {}", a.admitted, a.reason, b.feasible);
+        eprintln!("{accuracy:?} {nx}x{ny}: A {} ({:?}), B {}", a.admitted, a.reason, b.feasible);
         if a.admitted {
             assert!(!case.b_truth(Some((a.departure.unwrap(), a.arrival.unwrap()))));
-            assert!(!b.feasible, "{nx}x{ny}: B cannot pass A: {b:?}");
+            assert!(!b.feasible, "{accuracy:?} {nx}x{ny}: B cannot pass A: {b:?}");
         } else {
             // The grid cannot represent A's corridor (or even its satisfaction set): A is
             // refused, with the reason, and B is verified without it.
@@ -163,7 +191,7 @@ fn slow_higher_vehicle_on_a_one_lane_bridge_blocks_the_other_on_every_grid() {
             assert_eq!(b.verified_without, ["A"]);
         }
         if nx >= 41 {
-            assert!(a.admitted, "{nx}x{ny}: A's corridor is representable: {a:?}");
+            assert!(a.admitted, "{accuracy:?} {nx}x{ny}: A's corridor is representable: {a:?}");
         }
         assert_eq!(r.exit_code, 3);
     }
@@ -325,4 +353,70 @@ fn departure_windows_longer_than_the_arrival_window_allows_are_narrowed() {
     assert!(unsound.is_empty(), "{} unsound:\n{}", unsound.len(), unsound.join("\n"));
     // The family must exercise the narrowing, or it proves nothing.
     assert!(a_feasible >= 30 && narrowed >= 30, "feasible {a_feasible}, narrowed {narrowed}");
+}
+
+/// `low` and `medium` lag more than the danger margins keep (`tests/front_error.rs`), so a run
+/// in which a vehicle avoids another's corridor is solved at `high`, with W0506 naming whose
+/// corridors, and `report.json` keeps the preset asked for; a run whose corridors nobody reads
+/// keeps the preset.
+#[test]
+fn low_and_medium_are_raised_to_high_where_a_corridor_is_read() {
+    use islc::verify::progress::{Progress, ProgressMode};
+    use islc::verify::{RunOptions, verify};
+    let case = Bridge {
+        half_length: 1.0,
+        box_len: 0.3,
+        lane: 0.1,
+        clearance: 0.22,
+        nx: 21,
+        ny: 7,
+        speed_a: 1.0,
+        speed_b: 1.0,
+        horizon: 6.0,
+        step: 0.2,
+        depart_a: [0.0, 1.0],
+        arrive_a_by: 6.0,
+        depart_b: [0.0, 6.0],
+    };
+    let run = |src: &str, accuracy: Accuracy| {
+        let mut map = SourceMap::new();
+        let id = map.add("bridge.isl", src.to_string(), false);
+        let hir = check_source(&mut map, id, &FsLoader).0.expect("checks");
+        let opts = RunOptions {
+            accuracy,
+            cache: None,
+            out: None,
+            input: "bridge.isl".into(),
+            grid_overridden: false,
+        };
+        verify(&hir, &opts, &Progress::new(ProgressMode::Quiet)).expect("runs")
+    };
+    let avoided = case.source();
+    let alone = avoided.replace(" and always not conflict(higher)", "");
+    assert_ne!(alone, avoided);
+    for accuracy in Accuracy::ALL {
+        let raised = matches!(accuracy, Accuracy::Low | Accuracy::Medium);
+        let out = run(&avoided, accuracy);
+        let w0506: Vec<_> = out.warnings.iter().filter(|d| d.code.as_str() == "W0506").collect();
+        assert_eq!(w0506.len(), usize::from(raised), "{accuracy:?}: {:?}", out.warnings);
+        if raised {
+            let text = format!("{:?}", w0506[0]);
+            assert!(text.contains("`A`") && !text.contains("`B`"), "{text}");
+        }
+        let space = &out.report.run.scheme.space;
+        let expected = match accuracy {
+            Accuracy::VeryHigh => "weno5",
+            _ => "weno3",
+        };
+        assert_eq!(space, expected, "{accuracy:?}");
+        assert_eq!(out.report.run.scheme.accuracy_asked.as_deref(), raised.then(|| accuracy.name()));
+        // Nobody reads a corridor: the preset asked for is the one solved at.
+        let out = run(&alone, accuracy);
+        assert!(out.warnings.iter().all(|d| d.code.as_str() != "W0506"), "{accuracy:?}");
+        assert!(out.report.run.scheme.accuracy_asked.is_none());
+        let space = &out.report.run.scheme.space;
+        let expected =
+            ["upwind1", "eno2", "weno3", "weno5"][Accuracy::ALL.iter().position(|a| *a == accuracy).unwrap()];
+        assert_eq!(space, expected, "{accuracy:?} alone");
+    }
 }

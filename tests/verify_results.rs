@@ -68,6 +68,7 @@ fn run_info(cache: &Path) -> RunInfo {
             dissipation: "global-lax-friedrichs".into(),
             cfl: 0.75,
             precision: "f32".into(),
+            accuracy_asked: None,
         },
         threads: 1,
         cache: CacheInfo { enabled: true, dir: Some(cache.display().to_string()) },

@@ -68,7 +68,9 @@ def test_verify_returns_the_report_and_writes_the_results(crossing):
     assert report["exit_code"] == (0 if all(v["feasible"] for v in report["vehicles"]) else 3)
     grid = {a["name"]: a["count"] for a in report["grid"]}
     assert grid == {"x": 21, "y": 21} and report["grid_overridden"] is True
-    assert report["scheme"]["space"] == "upwind1"  # accuracy="low"
+    # accuracy="low", raised to high: B avoids A's corridor (W0506), and the report says so.
+    assert report["scheme"]["space"] == "weno3" and report["scheme"]["accuracy_asked"] == "low"
+    assert "W0506" in [d["code"] for d in report["diagnostics"]], report["diagnostics"]
     assert report["cache"]["enabled"] is False
     assert isinstance(report["diagnostics"], list)
 

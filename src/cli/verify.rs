@@ -83,7 +83,8 @@ pub struct VerifyArgs {
     /// Do not read or write the tube cache (offline tubes and corridors)
     #[arg(long)]
     pub no_cache: bool,
-    /// Numerical scheme preset (hj_reachability's `with_accuracy`)
+    /// Numerical scheme preset (hj_reachability's `with_accuracy`); `low` and `medium` are
+    /// raised to `high` where a vehicle avoids another's corridor (W0506)
     #[arg(long, value_enum, default_value = "high")]
     pub accuracy: AccuracyArg,
     /// Output format of the summary

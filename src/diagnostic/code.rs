@@ -106,6 +106,7 @@ codes! {
     W0503 => "a vehicle has no arrival window: it is infeasible and not admitted",
     W0504 => "a verdict does not hold on a finer grid (`--refine`)",
     W0505 => "`--refine` was skipped (the finer grid does not fit, or its run failed)",
+    W0506 => "the accuracy was raised to `high`: a corridor that lower vehicles avoid is never solved coarser",
 
     // ---- E06xx: control queries and closed-loop simulation (owned by control/, sim/) --------
     E0601 => "unknown vehicle in a results directory",

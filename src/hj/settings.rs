@@ -30,6 +30,22 @@ impl Accuracy {
         }
     }
 
+    /// The preset a run whose corridors are read (a corridor is a forward reachable tube whose
+    /// x–y cells become lower vehicles' danger) is solved at: at least `high`. A dissipative scheme makes a forward front lag;
+    /// the danger margins keep the lag of `high` and finer (`FRONT_CELLS` cells of the larger
+    /// position spacing), but first-order upwind lags without bound (15 cells after 1.8 s in
+    /// a lane two cells wide, where the true front had reached the exit), and second-order ENO
+    /// lags exactly the margin there, with nothing to spare. The corridor is an
+    /// over-approximation a lower vehicle trusts, and it is cut to the vehicle's own
+    /// satisfaction tube (the states from which its goal is still reachable), which a
+    /// dissipative scheme shrinks too; so the whole run is solved at this preset.
+    pub fn for_corridors(self) -> Accuracy {
+        match self {
+            Accuracy::Low | Accuracy::Medium | Accuracy::High => Accuracy::High,
+            Accuracy::VeryHigh => Accuracy::VeryHigh,
+        }
+    }
+
     /// The one reader of accuracy names (the CLI, the Python package and the API all come
     /// here): a [`name`](Self::name), in any case, with `-` for `_` (`very-high`, as the CLI
     /// spells it).

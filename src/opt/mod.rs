@@ -130,9 +130,10 @@ impl PassManager {
     pub fn run_observed(&self, tlt: &mut Tlt, diags: &mut Diagnostics, mut after: impl FnMut(&str, &Tlt)) {
         for p in &self.passes {
             p.run(tlt, diags);
-            if cfg!(debug_assertions) {
-                check_ir(tlt, p.name, diags);
-            }
+            // Always, not only in debug builds: the tests run optimized (`cargo test --release`),
+            // and the validator holds the soundness invariants (a danger set is never an
+            // under-approximation); it costs microseconds on a scenario's tree.
+            check_ir(tlt, p.name, diags);
             after(p.name, tlt);
         }
     }

@@ -100,6 +100,10 @@ pub struct SchemeInfo {
     pub cfl: f64,
     /// `"f32"` or `"f64"`: the precision values are stored in.
     pub precision: String,
+    /// The preset asked for, where the run was solved at another: `low` and `medium` are
+    /// raised to `high` when a corridor is read (W0506; `hj::Accuracy::for_corridors`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accuracy_asked: Option<String>,
 }
 
 /// Where offline tubes were looked up.

@@ -36,6 +36,7 @@ pub(crate) fn sample_report(feasible: [bool; 2]) -> Report {
             dissipation: "global-lax-friedrichs".into(),
             cfl: 0.75,
             precision: "f32".into(),
+            accuracy_asked: None,
         },
         threads: 2,
         cache: CacheInfo { enabled: true, dir: Some("/tmp/cache".into()) },

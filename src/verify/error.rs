@@ -2,6 +2,7 @@
 
 use super::cache::CacheError;
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
+use crate::hj::Accuracy;
 use crate::hj::{DynTerm, SolveError};
 use crate::model::{Expr, Model};
 use crate::opt::plan::{ModelSource, Plan, Step, VehiclePlan};
@@ -105,6 +106,23 @@ pub(super) fn no_arrival_warning(vehicle: &str) -> Diagnostic {
     Diagnostic::warning(Code::W0503, format!("`{vehicle}` has no arrival window"))
         .with_note("its forward tube never meets the exit for long enough")
         .with_note("it is infeasible and not admitted: lower-priority vehicles are verified without it")
+}
+
+/// W0506: `--accuracy low` or `medium` on a run in which some vehicle avoids another's
+/// corridor (or the manager's reservations): the whole run is solved at `high`.
+pub(super) fn accuracy_raised_warning(asked: Accuracy, avoided: &[String]) -> Diagnostic {
+    let whose = if avoided.is_empty() {
+        "the manager's reservations".to_string()
+    } else {
+        format!(
+            "the corridors of {}",
+            avoided.iter().map(|v| format!("`{v}`")).collect::<Vec<_>>().join(", ")
+        )
+    };
+    Diagnostic::warning(Code::W0506, format!("accuracy `{}` raised to `high`", asked.name()))
+        .with_note(format!("lower vehicles avoid {whose}, and a corridor must cover every position its vehicle may truly take"))
+        .with_note("at `low` and `medium` the forward front lags more than the danger margins keep (first-order upwind by up to 15 cells in a lane two cells wide), so a corridor solved there would admit lower vehicles where a higher one can be")
+        .with_help("for a quicker look, coarsen the grid instead (`--grid-scale 0.5`): every grid keeps the guarantee")
 }
 
 impl VerifyError {

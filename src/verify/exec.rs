@@ -11,7 +11,7 @@ use super::progress::Progress;
 use super::window::SampleRange;
 use crate::check::hir::{ModelId, VehicleId};
 use crate::diagnostic::Diagnostic;
-use crate::hj::{self, Dynamics, Grid, Problem, SolverSettings, TimeField};
+use crate::hj::{self, Accuracy, Dynamics, Grid, Problem, SolverSettings, TimeField};
 use crate::model::{GridSpec, Model, SetExpr, TimeSpec};
 use crate::opt::plan::{Op, Plan, Step, VehiclePlan};
 use crate::results::{self, PassKind, PassReport};
@@ -100,6 +100,9 @@ pub(super) struct Context<'a> {
     pub(super) progress: &'a Progress,
     pub(super) settings: SolverSettings,
     pub(super) scheme: String,
+    /// The preset the run is solved at: the one asked for, raised to `high` where a corridor
+    /// is read ([`Context::new`]).
+    pub(super) accuracy: Accuracy,
     pub(super) models: BTreeMap<ModelId, ModelCtx>,
     pub(super) samples: usize,
     pub(super) step: f64,
@@ -185,8 +188,21 @@ impl<'a> Context<'a> {
         opts: &'a RunOptions,
         progress: &'a Progress,
         hooks: Option<&'a dyn RunHooks>,
-        settings: SolverSettings,
+        accuracy: Accuracy,
     ) -> Result<Self, VerifyError> {
+        // A corridor that a lower vehicle avoids (or that the manager keeps as a reservation)
+        // is an over-approximation others trust: never solved below `high`
+        // ([`Accuracy::for_corridors`]). Its tube chain starts at the vehicle's own tubes, so
+        // the whole run is raised.
+        let reads_corridors = hooks.is_some()
+            || plan
+                .vehicles
+                .iter()
+                .flat_map(|v| &v.steps)
+                .any(|s| matches!(&s.op, Op::Danger { corridors, .. } if !corridors.is_empty()));
+        let accuracy = if reads_corridors { accuracy.for_corridors() } else { accuracy };
+        let settings = SolverSettings::with_accuracy(accuracy);
+        let scheme = scheme_id(&settings);
         let mut models = BTreeMap::new();
         let mut speeds = BTreeMap::new();
         for pm in &plan.models {
@@ -221,8 +237,9 @@ impl<'a> Context<'a> {
         Ok(Context {
             opts,
             progress,
-            scheme: scheme_id(&settings),
+            scheme,
             settings,
+            accuracy,
             models,
             samples: plan.samples,
             step: plan.time.step,

@@ -57,7 +57,7 @@ pub use super::options::RunOptions;
 use super::progress::Progress;
 use crate::check::hir::Hir;
 use crate::diagnostic::{Diagnostic, Severity};
-use crate::hj::{self, SolverSettings};
+use crate::hj;
 use crate::opt::plan::{Op, Phase, Plan};
 use crate::results::{
     AxisInfo, CacheInfo, Manifest, RegionKind, Report, ResultsWriter, RunInfo, SchemeInfo, TimeInfo,
@@ -117,13 +117,28 @@ fn run_plan(
     hooks: Option<&dyn RunHooks>,
 ) -> Result<Outcome, VerifyError> {
     let started = Instant::now();
-    let settings = SolverSettings::with_accuracy(opts.accuracy);
     let mut ex = Exec {
-        cx: Context::new(plan, opts, progress, hooks, settings)?,
+        cx: Context::new(plan, opts, progress, hooks, opts.accuracy)?,
         nodes: Nodes::new(plan),
         warnings: Vec::new(),
         admitted: BTreeMap::new(),
     };
+    if ex.cx.accuracy != opts.accuracy {
+        // Whose corridors are read, in priority order (none named for the manager's reservations).
+        let mut avoided: Vec<String> = Vec::new();
+        if hooks.is_none() {
+            for s in plan.vehicles.iter().flat_map(|v| &v.steps) {
+                if let Op::Danger { from, .. } = &s.op {
+                    for f in from {
+                        if !avoided.contains(f) {
+                            avoided.push(f.clone());
+                        }
+                    }
+                }
+            }
+        }
+        ex.warnings.push(super::error::accuracy_raised_warning(opts.accuracy, &avoided));
+    }
     let first = plan.vehicles.first().ok_or_else(|| VerifyError::Unsupported {
         vehicle: "-".into(),
         what: "the scenario has no vehicle".into(),
@@ -300,6 +315,7 @@ fn run_plan(
             },
             cfl: s.cfl,
             precision: "f32".into(),
+            accuracy_asked: (ex.cx.accuracy != opts.accuracy).then(|| opts.accuracy.name().to_string()),
         },
         threads: rayon::current_num_threads(),
         cache: CacheInfo {

@@ -71,12 +71,17 @@ impl Bridge {
 
 /// Verify `src` (at high accuracy, without a cache), writing the results to `out` when given.
 pub fn run(src: &str, out: Option<&std::path::Path>) -> Report {
+    run_at(src, out, Accuracy::High)
+}
+
+/// Verify `src` at `accuracy` (without a cache), writing the results to `out` when given.
+pub fn run_at(src: &str, out: Option<&std::path::Path>, accuracy: Accuracy) -> Report {
     let mut map = SourceMap::new();
     let id = map.add("bridge.isl", src.to_string(), false);
     let (hir, diags) = check_source(&mut map, id, &FsLoader);
     let hir = hir.unwrap_or_else(|| panic!("bridge checks: {:?}\n{src}", diags.sorted()));
     let opts = RunOptions {
-        accuracy: Accuracy::High,
+        accuracy,
         cache: None,
         out: out.map(std::path::Path::to_path_buf),
         input: "bridge.isl".into(),
