@@ -79,7 +79,11 @@ impl ScenarioArgs {
                 return Err(EXIT_ERRORS);
             }
         };
-        match Routes::new(&hir, self.accuracy.into(), cache) {
+        let accuracy: crate::hj::Accuracy = self.accuracy.into();
+        if accuracy.for_corridors() != accuracy {
+            print(&[crate::verify::error::accuracy_raised_warning(accuracy, &[])]);
+        }
+        match Routes::new(&hir, accuracy, cache) {
             Ok(r) => Ok((hir, r)),
             Err(ds) => {
                 print(&ds);

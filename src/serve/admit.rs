@@ -221,7 +221,11 @@ pub fn route_scenario(hir: &Hir, r: usize) -> Hir {
 
 impl Routes {
     /// Plan every route of `hir` (checked, with any grid override applied).
+    ///
+    /// Every route's corridor is a reservation that later requests avoid, so `low` and
+    /// `medium` are solved at `high` ([`Accuracy::for_corridors`]; the CLI says so, W0506).
     pub fn new(hir: &Hir, accuracy: Accuracy, cache: Option<Cache>) -> Result<Routes, Vec<Diagnostic>> {
+        let accuracy = accuracy.for_corridors();
         let internal = |m: String| vec![Diagnostic::internal(m)];
         if hir.vehicles.is_empty() {
             return Err(vec![

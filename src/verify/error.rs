@@ -110,7 +110,7 @@ pub(super) fn no_arrival_warning(vehicle: &str) -> Diagnostic {
 
 /// W0506: `--accuracy low` or `medium` on a run in which some vehicle avoids another's
 /// corridor (or the manager's reservations): the whole run is solved at `high`.
-pub(super) fn accuracy_raised_warning(asked: Accuracy, avoided: &[String]) -> Diagnostic {
+pub fn accuracy_raised_warning(asked: Accuracy, avoided: &[String]) -> Diagnostic {
     let whose = if avoided.is_empty() {
         "the manager's reservations".to_string()
     } else {

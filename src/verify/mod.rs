@@ -4,8 +4,10 @@
 //!
 //! - [`run`]: the entry points ([`verify`]: lower, optimize, execute; [`execute`]: a plan),
 //!   the vehicle loop and the run's report; the module doc describes the passes.
-//! - `exec`: the interpreter's state, liveness, set evaluation and set operations,
-//!   whole-horizon tubes and the solver call.
+//! - `exec`: the interpreter in parts: its `Context` (options, solver, models, clock, hooks;
+//!   read-only once built), its `Nodes` (values and liveness) and `Exec`, which owns both with
+//!   the run's warnings and admissions; set operations, whole-horizon tubes and the solver call.
+//! - `dispatch`: each plan step to the phase that computes it.
 //! - `online`: danger sets from the admitted higher-priority corridors ([`danger`] holds the
 //!   geometry: sweeping, inflation, margins) and the online pass over `[0, t_b]`.
 //! - `corridor`: departure and arrival windows, forward and backward corridor tubes, the

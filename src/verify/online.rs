@@ -241,7 +241,7 @@ pub(super) fn over_offline(segment: ArrayD<f32>, off: &ArrayD<f32>) -> ArrayD<f3
         .expect("invariant: the segment has the offline tube's shape but for its first axis")
 }
 
-/// The result of [`Exec::online_pass`]: the satisfaction tube, the samples `t_a`, `t_b`, and
+/// The result of [`Context::online_pass`]: the satisfaction tube, the samples `t_a`, `t_b`, and
 /// the solve's time.
 pub(super) struct OnlinePass {
     pub(super) sat: Arc<ArrayD<f32>>,

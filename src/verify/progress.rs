@@ -1,8 +1,8 @@
 //! Progress of the runtime's passes, for `islc verify`.
 //!
 //! The runtime knows nothing of terminals: `hj::solve` calls a closure with an `hj::Progress`
-//! once per output time sample it has finished. The executor (`verify/exec.rs`) makes one
-//! [`PassProgress`] per pass from a [`Progress`] and forwards each call to
+//! once per output time sample it has finished. The executor (`Context::solve`, in
+//! `verify/exec.rs`) makes one [`PassProgress`] per pass from a [`Progress`] and forwards each call to
 //! [`PassProgress::update`]. ([`SampleProgress`] is that `(done, total)` interface as a trait,
 //! which any `FnMut(done, total)` and [`PassProgress`] implement; [`PassProgress::callback`]
 //! gives it as a closure.) What the user sees depends on the [`ProgressMode`]:

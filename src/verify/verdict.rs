@@ -608,7 +608,7 @@ pub(super) struct VerdictFacts {
 }
 
 /// The verdict: `None` (feasible) or a first reason the vehicle is infeasible (refined by
-/// [`Exec::explain`]). A vehicle is feasible only if its entry and exit hold grid nodes (a
+/// [`Context::explain`]). A vehicle is feasible only if its entry and exit hold grid nodes (a
 /// goal with no node can be "reached" only through the boundary rule's extrapolation), it can
 /// depart inside its departure window, and, when it has a corridor, it can arrive inside its
 /// arrival window (a vehicle that cannot arrive has no corridor to reserve, so it cannot be
