@@ -13,7 +13,8 @@ use std::path::PathBuf;
 pub struct CacheArgs {
     #[command(subcommand)]
     pub action: Option<CacheAction>,
-    /// The cache directory [default: $ISLC_CACHE_DIR, $XDG_CACHE_HOME/islc or ~/.cache/islc]
+    /// The cache directory [default: $ISLC_CACHE_DIR, $XDG_CACHE_HOME/islc or ~/.cache/islc],
+    /// or a remote cache's URL (`s3://bucket/prefix`, …: `list` and `clear` its objects)
     #[arg(long, global = true)]
     pub cache: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "human", global = true)]
@@ -44,6 +45,11 @@ pub enum CacheFormat {
 }
 
 pub fn run(a: &CacheArgs) -> i32 {
+    if let Some(url) =
+        a.cache.as_ref().map(|c| c.to_string_lossy().into_owned()).filter(|u| crate::verify::store::is_url(u))
+    {
+        return run_remote(a, &url);
+    }
     let dir = a.cache.clone().unwrap_or_else(Cache::default_dir);
     let fail = |e: crate::verify::cache::CacheError| {
         eprint!("{}", render::human(&SourceMap::new(), &[e.into_diagnostic()], a.color.enabled()));
@@ -232,5 +238,64 @@ mod tests {
         );
         insta::assert_snapshot!(text);
         assert_eq!(human_list("/c", &[], 0), "cache /c: 0 entries, 0 bytes\n");
+    }
+}
+
+/// `islc cache list|clear --cache URL`: the remote cache's objects. A remote is not trimmed by
+/// islc (`gc`): its provider's lifecycle rules (e.g. an S3 expiration rule) do that.
+fn run_remote(a: &CacheArgs, url: &str) -> i32 {
+    use crate::verify::store::Store;
+    let store = match crate::verify::remote::ObjectStoreBackend::from_url(url) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("islc: error[E0501]: cannot open the remote cache `{url}`: {e}");
+            return EXIT_ERRORS;
+        }
+    };
+    let objects = match store.list() {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("islc: error[E0501]: cannot list the remote cache `{url}`: {e}");
+            return EXIT_ERRORS;
+        }
+    };
+    match a.action.clone().unwrap_or(CacheAction::List) {
+        CacheAction::List => {
+            let total: u64 = objects.iter().map(|o| o.1).sum();
+            match a.format {
+                CacheFormat::Json => {
+                    let list: Vec<_> =
+                        objects.iter().map(|(n, b)| serde_json::json!({ "object": n, "bytes": b })).collect();
+                    println!("{}", serde_json::json!({ "url": url, "objects": list, "total_bytes": total }));
+                }
+                CacheFormat::Human => {
+                    for (n, b) in &objects {
+                        println!("{:>10}  {n}", crate::results::human_bytes(*b));
+                    }
+                    println!(
+                        "{} objects, {} (compressed) in {url}",
+                        objects.len(),
+                        crate::results::human_bytes(total)
+                    );
+                }
+            }
+            EXIT_OK
+        }
+        CacheAction::Clear => {
+            for (n, _) in &objects {
+                if let Err(e) = store.delete(n) {
+                    eprintln!("islc: error[E0501]: cannot delete `{n}` from `{url}`: {e}");
+                    return EXIT_ERRORS;
+                }
+            }
+            println!("deleted {} objects from {url}", objects.len());
+            EXIT_OK
+        }
+        CacheAction::Gc { .. } => {
+            eprintln!(
+                "islc: error: `islc cache gc` trims a local directory; a remote cache is trimmed by its provider's lifecycle rules (e.g. an S3 expiration rule on the prefix)"
+            );
+            super::EXIT_USAGE
+        }
     }
 }

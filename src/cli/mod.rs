@@ -3,6 +3,7 @@
 //!
 //! Each subcommand lives in its own file; `check` is [`check`].
 
+pub mod batch;
 pub mod cache;
 pub mod check;
 pub mod completions;
@@ -36,6 +37,9 @@ pub enum Command {
     /// Verify a scenario: solve every vehicle's tubes, write results, print verdicts
     /// (exit 0 all feasible, 3 some infeasible, 1 errors, 2 usage).
     Verify(verify::VerifyArgs),
+    /// Join the `--format json` summaries of a sharded `islc verify` into the batch's (exit:
+    /// the batch's worst, 1 when a shard is missing).
+    MergeSummaries(batch::MergeArgs),
     /// Draw PNG figures of an `islc verify` results directory.
     Plot(plot::PlotArgs),
     /// Open an `islc verify` results directory in the browser (time slider, slices, queries),
@@ -135,6 +139,7 @@ pub fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> i32 {
         Command::Check(a) => check::run(&a),
         Command::Tlt(a) => tlt::run(&a),
         Command::Verify(a) => verify::run(&a),
+        Command::MergeSummaries(a) => batch::run_merge(&a),
         Command::Plot(a) => plot::run(&a),
         Command::View(a) => view::run(&a),
         Command::Fmt(a) => fmt::run(&a),

@@ -1,7 +1,9 @@
-//! `islc verify FILE [--out DIR] [--grid AXIS=N,... | --grid-scale F] [--threads N]
+//! `islc verify FILE... [--shard I/N | auto] [--out DIR] [--grid AXIS=N,... | --grid-scale F] [--threads N]
 //! [--max-memory SIZE] [--cache DIR | --no-cache] [--accuracy low|medium|high|very-high]
 //! [--format human|json]
 //! [--quiet] [--color auto|always|never]`
+//!
+//! One file is verified here; several, or a shard of them, are a batch ([`super::batch`]).
 //!
 //! Exit codes: 0 every vehicle feasible; 3 the run completed and some vehicle is infeasible;
 //! 1 errors in the file or in the run; 2 usage or I/O errors (unreadable file, bad `--grid`).
@@ -59,11 +61,19 @@ pub enum ReportFormat {
 
 #[derive(clap::Args, Debug)]
 pub struct VerifyArgs {
-    /// The `.isl` file to verify
-    pub file: PathBuf,
-    /// Results directory [default: `islc-out/<file stem>`]
+    /// The `.isl` files to verify (paths or quoted globs such as `'rules/**/*.isl'`); with more
+    /// than one, or with `--shard`, a batch (docs/src/commands/verify.md)
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Results directory [default: `islc-out/<file stem>`]; of a batch, the directory that holds
+    /// one `<file stem>` directory per file [default: `islc-out`]
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Verify only shard I of N of the files (`2/4`), or `auto`: the index the scheduler sets
+    /// (ISLC_SHARD, JOB_COMPLETION_INDEX with ISLC_SHARD_COUNT, SLURM_ARRAY_TASK_ID,
+    /// CI_NODE_INDEX, BUILDKITE_PARALLEL_JOB); files that share an offline tube stay on one shard
+    #[arg(long)]
+    pub shard: Option<String>,
     /// Override grid node counts, e.g. `x=11,y=11,theta=11,delta=5,v=5`
     #[arg(long, conflicts_with = "grid_scale")]
     pub grid: Option<String>,
@@ -77,7 +87,9 @@ pub struct VerifyArgs {
     /// [default: the physical memory]
     #[arg(long, value_parser = crate::hj::memory::parse_bytes)]
     pub max_memory: Option<u64>,
-    /// Offline-tube cache directory [default: $ISLC_CACHE_DIR, $XDG_CACHE_HOME/islc or ~/.cache/islc]
+    /// Offline-tube cache directory, or a shared remote cache (`s3://bucket/prefix`, `gs://`, `az://`,
+    /// `file://`) read through the default local directory [default: $ISLC_CACHE_URL, else
+    /// $ISLC_CACHE_DIR, $XDG_CACHE_HOME/islc or ~/.cache/islc]
     #[arg(long, conflicts_with = "no_cache")]
     pub cache: Option<PathBuf>,
     /// Do not read or write the tube cache (offline tubes and corridors)
@@ -153,39 +165,60 @@ fn remove_stale_temporaries(dir: &Path) {
     }
 }
 
+/// The results directory's name for `file` (its stem) under `islc-out` or a batch's `--out`.
+pub(super) fn file_stem(file: &Path) -> String {
+    file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into())
+}
+
 fn default_out(file: &Path) -> PathBuf {
-    let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
-    PathBuf::from("islc-out").join(stem)
+    PathBuf::from("islc-out").join(file_stem(file))
 }
 
 pub fn run(a: &VerifyArgs) -> i32 {
+    match (a.files.as_slice(), &a.shard) {
+        ([file], None) if !super::batch::is_pattern(file) => {
+            let out = a.out.clone().unwrap_or_else(|| default_out(file));
+            run_file(a, file, &out, Some(a.format)).0
+        }
+        _ => super::batch::run(a),
+    }
+}
+
+/// `islc verify FILE` with the results in `out_dir`: the exit code, and the report when the
+/// run completed. `format` is what goes to stdout (`None`: nothing; a batch's summary).
+pub(super) fn run_file(
+    a: &VerifyArgs,
+    file: &Path,
+    out_dir: &Path,
+    format: Option<ReportFormat>,
+) -> (i32, Option<crate::results::Report>) {
     let started = Instant::now();
     let color = a.color.enabled();
     if let Some(n) = a.threads
         && !(1..=max_threads()).contains(&n)
     {
         eprintln!("islc: error: invalid --threads {n}: give 1 to {} worker threads", max_threads());
-        return EXIT_USAGE;
+        return (EXIT_USAGE, None);
     }
     let grid = match crate::driver::grid_override(a.grid.as_deref(), a.grid_scale) {
         Ok(g) => g,
         Err(msg) => {
             eprintln!("islc: error: {msg}");
-            return EXIT_USAGE;
+            return (EXIT_USAGE, None);
         }
     };
-    let out_dir = a.out.clone().unwrap_or_else(|| default_out(&a.file));
+    let out_dir = out_dir.to_path_buf();
     let stale = |code: i32| {
         for p in mark_stale(&out_dir) {
             eprintln!("islc: note: the previous run's results are out of date: renamed to `{}`", p.display());
         }
         code
     };
-    let scenario = match crate::driver::load(&a.file, &LoadOptions { grid, max_memory: a.max_memory }) {
+    let scenario = match crate::driver::load(file, &LoadOptions { grid, max_memory: a.max_memory }) {
         Ok(s) => s,
         Err(e) => {
             let code = super::print_load_error(&e, color);
-            return if matches!(e, LoadError::Read(_)) { code } else { stale(code) };
+            return (if matches!(e, LoadError::Read(_)) { code } else { stale(code) }, None);
         }
     };
     let (map, hir) = (&scenario.map, &scenario.hir);
@@ -203,14 +236,14 @@ pub fn run(a: &VerifyArgs) -> i32 {
         }
         Err(d) => {
             print(&[*d]);
-            return EXIT_ERRORS;
+            return (EXIT_ERRORS, None);
         }
     };
     let opts = RunOptions {
         accuracy: a.accuracy.into(),
         cache,
         out: Some(out_dir.clone()),
-        input: a.file.display().to_string(),
+        input: file.display().to_string(),
         grid_overridden: scenario.grid_overridden,
     };
     let cache_bytes = |c: &Option<Cache>| {
@@ -222,18 +255,18 @@ pub fn run(a: &VerifyArgs) -> i32 {
         Ok(r) => r,
         Err(msg) => {
             eprintln!("islc: error: {msg}");
-            return EXIT_USAGE;
+            return (EXIT_USAGE, None);
         }
     };
     let mut outcome = match result {
         Ok(o) => o,
         Err(VerifyError::Analysis(ds)) => {
             print(&ds);
-            return EXIT_ERRORS;
+            return (EXIT_ERRORS, None);
         }
         Err(e) => {
             print(&[e.into_diagnostic()]);
-            return EXIT_ERRORS;
+            return (EXIT_ERRORS, None);
         }
     };
     // Middle-end warnings carry spans; runtime warnings (W05xx) have none.
@@ -262,11 +295,12 @@ pub fn run(a: &VerifyArgs) -> i32 {
         let path = dir.join(crate::results::REPORT_FILE);
         if let Err(e) = std::fs::write(&path, outcome.report.to_json()) {
             eprintln!("islc: error: cannot write `{}`: {e}", path.display());
-            return EXIT_ERRORS;
+            return (EXIT_ERRORS, None);
         }
     }
-    match a.format {
-        ReportFormat::Human => {
+    match format {
+        None => {}
+        Some(ReportFormat::Human) => {
             print!("{}", human_summary(&outcome.report));
             if let Some(dir) = &opts.out {
                 println!("results in {} ({})", dir.display(), human_bytes(tree_bytes(dir)));
@@ -282,10 +316,13 @@ pub fn run(a: &VerifyArgs) -> i32 {
                     human_bytes(c.max_bytes())
                 );
             }
+            if let Some(r) = &outcome.report.run.cache.remote {
+                println!("{}", r.line());
+            }
         }
-        ReportFormat::Json => println!("{}", outcome.report.to_json()),
+        Some(ReportFormat::Json) => println!("{}", outcome.report.to_json()),
     }
-    outcome.report.exit_code
+    (outcome.report.exit_code, Some(outcome.report))
 }
 
 /// `--refine`: the run again at 1.5× the nodes per axis, without results files, compared

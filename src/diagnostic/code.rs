@@ -107,6 +107,8 @@ codes! {
     W0504 => "a verdict does not hold on a finer grid (`--refine`)",
     W0505 => "`--refine` was skipped (the finer grid does not fit, or its run failed)",
     W0506 => "the accuracy was raised to `high`: a corridor that lower vehicles avoid is never solved coarser",
+    W0507 => "the remote tube cache is unreachable, slow or refused a request: tubes are computed, and uploaded when it returns",
+    W0508 => "a damaged remote tube cache entry was deleted and its tube recomputed",
 
     // ---- E06xx: control queries and closed-loop simulation (owned by control/, sim/) --------
     E0601 => "unknown vehicle in a results directory",

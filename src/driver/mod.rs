@@ -11,6 +11,7 @@
 //!   [`CacheChoice::open`] opens the tube cache as every command does; [`with_threads`] runs a
 //!   solve on a pool of the user's size.
 
+pub mod batch;
 pub mod grid;
 
 use crate::check::hir::Hir;
@@ -156,22 +157,38 @@ pub enum CacheChoice {
     Default,
     /// This directory (an error when it cannot be opened).
     Dir(PathBuf),
+    /// A shared remote cache (`s3://bucket/prefix`, `gs://`, `az://`, `file://`, …) read through
+    /// the default local directory, which bounds what is kept on this machine.
+    Remote(String),
     /// No cache.
     Off,
 }
 
 impl CacheChoice {
-    /// `--no-cache` and `--cache DIR` as the user gave them.
+    /// `--no-cache` and `--cache DIR|URL` as the user gave them; without either, the URL in
+    /// `ISLC_CACHE_URL` when it is set.
     pub fn from_flags(no_cache: bool, dir: Option<&Path>) -> CacheChoice {
+        Self::from_flags_env(no_cache, dir, std::env::var(crate::verify::store::URL_ENV).ok())
+    }
+
+    fn from_flags_env(no_cache: bool, dir: Option<&Path>, env_url: Option<String>) -> CacheChoice {
+        use crate::verify::store::is_url;
         match (no_cache, dir) {
             (true, _) => CacheChoice::Off,
+            (false, Some(d)) if is_url(&d.to_string_lossy()) => {
+                CacheChoice::Remote(d.to_string_lossy().into_owned())
+            }
             (false, Some(d)) => CacheChoice::Dir(d.to_path_buf()),
-            (false, None) => CacheChoice::Default,
+            (false, None) => match env_url.filter(|u| !u.is_empty()) {
+                Some(u) => CacheChoice::Remote(u),
+                None => CacheChoice::Default,
+            },
         }
     }
 
     /// Open the cache: the default directory that cannot be opened is a warning (W0502) and no
-    /// cache; a directory the user named is an error.
+    /// cache; a directory the user named is an error; a remote that cannot be set up is a
+    /// warning (W0507) and the local directory alone.
     pub fn open(&self) -> Result<(Option<Cache>, Option<Diagnostic>), Box<Diagnostic>> {
         match self {
             CacheChoice::Off => Ok((None, None)),
@@ -182,8 +199,30 @@ impl CacheChoice {
                 Ok(c) => Ok((Some(c), None)),
                 Err(e) => Ok((None, Some(cache_unavailable_warning(&e)))),
             },
+            CacheChoice::Remote(url) => {
+                let local = Cache::open(Cache::default_dir()).map_err(|e| Box::new(e.into_diagnostic()))?;
+                Ok(open_remote(local, url))
+            }
         }
     }
+}
+
+#[cfg(feature = "remote-cache")]
+fn open_remote(local: Cache, url: &str) -> (Option<Cache>, Option<Diagnostic>) {
+    match crate::verify::remote::open(url, local.dir()) {
+        Ok(tier) => (Some(local.with_remote(tier)), None),
+        Err(w) => (Some(local), Some(*w)),
+    }
+}
+
+#[cfg(not(feature = "remote-cache"))]
+fn open_remote(local: Cache, url: &str) -> (Option<Cache>, Option<Diagnostic>) {
+    let w = Diagnostic::warning(
+        crate::diagnostic::Code::W0507,
+        "remote tube cache unavailable; continuing with the local cache",
+    )
+    .with_note(format!("`{url}`: this build of islc has no remote cache (the `remote-cache` feature)"));
+    (Some(local), Some(w))
 }
 
 /// Run `f` on a pool of `threads` workers (the global pool when `None`). `Err` is the usage
@@ -297,7 +336,23 @@ mod tests {
         assert!(c.is_some() && w.is_none());
         assert!(matches!(CacheChoice::Off.open(), Ok((None, None))));
         assert_eq!(CacheChoice::from_flags(true, Some(&plain)), CacheChoice::Off);
-        assert_eq!(CacheChoice::from_flags(false, Some(&plain)), CacheChoice::Dir(plain));
+        assert_eq!(CacheChoice::from_flags_env(false, Some(&plain), None), CacheChoice::Dir(plain.clone()));
+        // A URL is a remote cache, from the flag or from ISLC_CACHE_URL; the flag wins.
+        let s3 = Path::new("s3://bucket/prefix");
+        assert_eq!(
+            CacheChoice::from_flags_env(false, Some(s3), None),
+            CacheChoice::Remote("s3://bucket/prefix".into())
+        );
+        assert_eq!(
+            CacheChoice::from_flags_env(false, None, Some("gs://b/p".into())),
+            CacheChoice::Remote("gs://b/p".into())
+        );
+        assert_eq!(
+            CacheChoice::from_flags_env(false, Some(&plain), Some("gs://b".into())),
+            CacheChoice::Dir(plain)
+        );
+        assert_eq!(CacheChoice::from_flags_env(false, None, Some(String::new())), CacheChoice::Default);
+        assert_eq!(CacheChoice::from_flags_env(true, None, Some("gs://b".into())), CacheChoice::Off);
     }
 
     #[test]

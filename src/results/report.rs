@@ -112,6 +112,51 @@ pub struct CacheInfo {
     pub enabled: bool,
     /// The cache directory, when enabled.
     pub dir: Option<String>,
+    /// The shared remote cache behind it (`islc verify --cache s3://...`) and what was
+    /// transferred.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remote: Option<RemoteInfo>,
+}
+
+/// What a run transferred to and from a shared remote cache.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RemoteInfo {
+    pub url: String,
+    /// Entries downloaded (local misses the remote had), and their compressed bytes.
+    pub hits: u64,
+    pub downloaded_bytes: u64,
+    /// Local misses the remote did not have either.
+    pub misses: u64,
+    /// Entries uploaded, their compressed bytes and their bytes before compression.
+    pub uploads: u64,
+    pub uploaded_bytes: u64,
+    pub uploaded_raw_bytes: u64,
+    /// Entries another writer had already uploaded.
+    pub already_there: u64,
+    /// Whether the remote failed during the run (W0507: the rest of it went without).
+    pub unavailable: bool,
+}
+
+impl RemoteInfo {
+    /// The summary's line.
+    pub fn line(&self) -> String {
+        let ratio = if self.uploaded_bytes > 0 {
+            format!(", {:.2}x compressed", self.uploaded_raw_bytes as f64 / self.uploaded_bytes as f64)
+        } else {
+            String::new()
+        };
+        format!(
+            "remote {}: {} hits ({} down), {} misses, {} uploads ({} up{ratio}), {} already there{}",
+            self.url,
+            self.hits,
+            super::human_bytes(self.downloaded_bytes),
+            self.misses,
+            self.uploads,
+            super::human_bytes(self.uploaded_bytes),
+            self.already_there,
+            if self.unavailable { "; unavailable (W0507)" } else { "" }
+        )
+    }
 }
 
 /// One vehicle's verdict.

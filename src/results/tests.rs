@@ -39,7 +39,7 @@ pub(crate) fn sample_report(feasible: [bool; 2]) -> Report {
             accuracy_asked: None,
         },
         threads: 2,
-        cache: CacheInfo { enabled: true, dir: Some("/tmp/cache".into()) },
+        cache: CacheInfo { enabled: true, dir: Some("/tmp/cache".into()), remote: None },
     };
     let v1 = VehicleReport {
         name: "V1".into(),

@@ -79,6 +79,7 @@
 use std::fs::{self, File};
 use std::io::{self, BufReader, BufWriter, Read, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use blake3::Hasher;
 use ndarray::{ArrayD, ArrayViewD, IxDyn};
@@ -111,11 +112,29 @@ pub const DEFAULT_MAX_BYTES: u64 = 10 << 30;
 /// Environment variable with the size limit (`512M`, `20G`, bytes).
 pub const MAX_ENV: &str = "ISLC_CACHE_MAX";
 
-/// An open cache directory.
+/// An open cache directory, with a shared remote tier behind it when one is configured.
 #[derive(Clone, Debug)]
 pub struct Cache {
     dir: PathBuf,
     max_bytes: u64,
+    remote: Option<Arc<dyn Tier>>,
+}
+
+/// A second tier behind the local directory (a shared remote cache, `verify::remote`): asked on
+/// every local miss, offered every entry written. It never fails a run: what goes wrong is a
+/// warning it keeps ([`Tier::take_warnings`]), and the run goes on as without it.
+pub trait Tier: Send + Sync + std::fmt::Debug {
+    /// Download `name`'s entry to a temporary file in `dir` (the local directory); `None` when
+    /// the tier has none or cannot be reached.
+    fn fetch(&self, name: &str, dir: &Path) -> Option<tempfile::NamedTempFile>;
+    /// Upload the complete local entry `path` as `name`, unless the tier has it.
+    fn offer(&self, name: &str, path: &Path);
+    /// `name`'s downloaded entry failed its checks (`reason`): delete the tier's copy.
+    fn damaged(&self, name: &str, reason: &str);
+    /// The warnings kept since the last call.
+    fn take_warnings(&self) -> Vec<Diagnostic>;
+    /// What the tier did so far (the report's `cache.remote`).
+    fn info(&self) -> crate::results::RemoteInfo;
 }
 
 /// The size limit from `ISLC_CACHE_MAX`, else [`DEFAULT_MAX_BYTES`]; an unparsable value is
@@ -138,6 +157,11 @@ pub struct Collected {
     /// Bytes of entries kept.
     pub kept_bytes: u64,
     pub limit: u64,
+}
+
+/// An entry's file name (its name in a remote tier too).
+fn file_name(path: &Path) -> String {
+    path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
 }
 
 /// Remove whatever sits at `path` (a file, a link, a FIFO, a directory tree).
@@ -246,7 +270,7 @@ impl Cache {
             return Err(CacheError::NotADirectory { dir });
         }
         fs::create_dir_all(&dir).map_err(|source| CacheError::Dir { dir: dir.clone(), source })?;
-        let cache = Cache { dir, max_bytes: max_bytes_from_env() };
+        let cache = Cache { dir, max_bytes: max_bytes_from_env(), remote: None };
         // Best effort: a leftover that cannot be removed now is tried again next time.
         let _ = cache.remove_stale_temporaries(STALE_TMP_SECS);
         Ok(cache)
@@ -259,6 +283,22 @@ impl Cache {
     }
 
     /// The size limit the directory is trimmed to after each write.
+    /// This cache with `tier` behind its directory.
+    pub fn with_remote(mut self, tier: Arc<dyn Tier>) -> Cache {
+        self.remote = Some(tier);
+        self
+    }
+
+    /// The remote tier, if any.
+    pub fn remote(&self) -> Option<&Arc<dyn Tier>> {
+        self.remote.as_ref()
+    }
+
+    /// The remote tier's warnings since the last call (none without one).
+    pub fn take_warnings(&self) -> Vec<Diagnostic> {
+        self.remote.as_ref().map(|r| r.take_warnings()).unwrap_or_default()
+    }
+
     pub fn max_bytes(&self) -> u64 {
         self.max_bytes
     }
@@ -347,6 +387,34 @@ impl Cache {
     /// Looks `key` up. I/O errors other than "not found" while reading an existing entry are
     /// reported as [`CacheLookup::Corrupt`] too: the entry cannot be used either way.
     pub fn get(&self, key: &str) -> Result<CacheLookup, CacheError> {
+        let found = self.get_local(key)?;
+        let Some(tier) = self.remote.as_ref().filter(|_| matches!(found, CacheLookup::Miss)) else {
+            return Ok(found);
+        };
+        let path = self.entry_path(key)?;
+        let name = file_name(&path);
+        let Some(tmp) = tier.fetch(&name, &self.dir) else { return Ok(CacheLookup::Miss) };
+        if let Err(e) = tmp.persist(&path) {
+            // A concurrent writer put the entry in place meanwhile: read that one.
+            if !path.is_file() {
+                return Err(CacheError::Write { path, source: e.error });
+            }
+        }
+        Ok(match self.get_local(key)? {
+            CacheLookup::Corrupt(reason) => {
+                tier.damaged(&name, &reason);
+                let _ = fs::remove_file(&path);
+                CacheLookup::Miss
+            }
+            found => {
+                let _ = self.gc(Some(&path));
+                found
+            }
+        })
+    }
+
+    /// [`Cache::get`] in the local directory only.
+    fn get_local(&self, key: &str) -> Result<CacheLookup, CacheError> {
         let path = self.entry_path(key)?;
         // `stat` first: opening a FIFO planted under an entry's name would block forever.
         match fs::metadata(&path) {
@@ -470,6 +538,9 @@ impl Cache {
             // same key has just put an equivalent complete entry there: that is success.
             Err(_) if path.is_file() => {}
             Err(e) => return Err(write_err(e.error)),
+        }
+        if let Some(tier) = &self.remote {
+            tier.offer(&file_name(&path), &path);
         }
         // Keep the directory within its size limit; the entry just written stays.
         self.gc(Some(&path))?;

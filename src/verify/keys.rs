@@ -85,6 +85,27 @@ fn node_key(kind: &str, node_hash: &str, scheme: &str, grid: &GridSpec, time: &T
     sha256_hex(canon.to_string().as_bytes())
 }
 
+/// The cache keys of the offline tubes a run of `plan` asked at `accuracy` reads or solves, in
+/// plan order, without solving (the accuracy raised as the run raises it, W0506): two files
+/// whose keys meet share a tube, which is what `islc verify --shard` keeps on one shard. Each
+/// key comes with its grid's node count (what the tube costs, roughly).
+pub fn offline_keys(plan: &crate::opt::plan::Plan, accuracy: hj::Accuracy) -> Vec<(String, u64)> {
+    let scheme = scheme_id(&SolverSettings::with_accuracy(super::exec::run_accuracy(plan, false, accuracy)));
+    let mut keys = Vec::new();
+    for v in &plan.vehicles {
+        let Some(grid) = plan.models.iter().find(|m| m.id == v.model).map(|m| &m.grid) else { continue };
+        for s in &v.steps {
+            if let crate::opt::plan::Op::OfflineTube { hash, .. } = &s.op {
+                let key = cache_key(hash, &scheme, grid);
+                if !keys.iter().any(|(k, _)| *k == key) {
+                    keys.push((key, grid.axes.iter().map(|a| a.n as u64).product()));
+                }
+            }
+        }
+    }
+    keys
+}
+
 /// The cache key of a corridor's x–y cells, derived from the corridor's key.
 pub(super) fn cells_key(corridor_key: &str) -> String {
     sha256_hex(format!("{corridor_key}/corridor-cells").as_bytes())

@@ -36,7 +36,10 @@ pub mod keys;
 mod online;
 mod options;
 pub mod progress;
+#[cfg(feature = "remote-cache")]
+pub mod remote;
 pub mod run;
+pub mod store;
 mod verdict;
 pub mod window;
 

@@ -321,8 +321,13 @@ fn run_plan(
         cache: CacheInfo {
             enabled: opts.cache.is_some(),
             dir: opts.cache.as_ref().map(|c| c.dir().display().to_string()),
+            remote: opts.cache.as_ref().and_then(|c| c.remote()).map(|r| r.info()),
         },
     };
+    // The remote tier's warnings (W0507, W0508) are the run's.
+    if let Some(c) = &opts.cache {
+        ex.warnings.extend(c.take_warnings());
+    }
     let warnings = std::mem::take(&mut ex.warnings);
     let report = Report::new(
         run,
