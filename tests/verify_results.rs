@@ -71,7 +71,7 @@ fn run_info(cache: &Path) -> RunInfo {
             accuracy_asked: None,
         },
         threads: 1,
-        cache: CacheInfo { enabled: true, dir: Some(cache.display().to_string()) },
+        cache: CacheInfo { enabled: true, dir: Some(cache.display().to_string()), remote: None },
     }
 }
 

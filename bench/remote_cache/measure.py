@@ -95,8 +95,13 @@ def library(dir):
     for order, (window, w) in itertools.product(
         itertools.permutations(["M", "R", "S"]), [("0.4 s", "w04"), ("0.8 s", "w08")]
     ):
-        text = base.replace("priority M > R > S;", f"priority {' > '.join(order)};").replace(
-            "depart in [0 s, 0.4 s]", f"depart in [0 s, {window}]"
+        avoid = {v: "" if v == order[0] else " and always not conflict(higher)" for v in order}
+        text = (
+            base.replace("priority M > R > S;", f"priority {' > '.join(order)};")
+            .replace("depart in [0 s, 0.4 s]", f"depart in [0 s, {window}]")
+            .replace("spec eventually[0 s, 5 s] goal and always roads;", f"spec eventually[0 s, 5 s] goal and always roads{avoid['M']};")
+            .replace("spec eventually goal and always roads and always not conflict(M);", f"spec eventually goal and always roads{avoid['R']};")
+            .replace("spec eventually goal and always roads and always not conflict(higher);", f"spec eventually goal and always roads{avoid['S']};")
         )
         files.append((dir / f"merge_{''.join(order).lower()}_{w}.isl", text))
     for path, text in files:
@@ -109,6 +114,7 @@ def main():
     ap.add_argument("--islc", default=str(REPO / "target" / "release" / "islc"))
     ap.add_argument("--grid-scale", type=float)
     ap.add_argument("--json")
+    ap.add_argument("--library-only", action="store_true", help="skip the reference scenario")
     a = ap.parse_args()
     port = free_port()
     server = ThreadedMotoServer(ip_address="127.0.0.1", port=port, verbose=False)
@@ -131,27 +137,32 @@ def main():
             print(f"  {name:<24} {wall:8.1f} s  {json.dumps(report['cache'].get('remote', {}))}", flush=True)
             return wall, report
 
-        print("reference scenario:", flush=True)
-        cold_local, _ = ref(tmp / "only-local", str(tmp / "only-local"), "cold-local-only")
-        cold, r_cold = ref(tmp / "machine1", "s3://ref/islc", "cold-with-remote")
-        hit, _ = ref(tmp / "machine1", "s3://ref/islc", "local-hit")
-        warm, r_warm = ref(tmp / "machine2", "s3://ref/islc", "warm-remote-first-run")
-        up = r_cold["cache"]["remote"]
-        down = r_warm["cache"]["remote"]
-        out["reference"] = {
-            "cold_local_only_s": cold_local,
-            "cold_with_remote_s": cold,
-            "local_hit_s": hit,
-            "warm_remote_first_run_s": warm,
-            "warm_over_local_hit": warm / hit,
-            "warm_over_cold": warm / cold_local,
-            "uploaded_raw_bytes": up["uploaded_raw_bytes"],
-            "uploaded_bytes": up["uploaded_bytes"],
-            "compression_ratio": up["uploaded_raw_bytes"] / max(up["uploaded_bytes"], 1),
-            "downloaded_bytes": down["downloaded_bytes"],
-            "downloads": down["hits"],
-            "warm_run_solves": offline_solves([r_warm]),
-        }
+        if not a.library_only:
+            print("reference scenario:", flush=True)
+            cold_local, _ = ref(tmp / "only-local", str(tmp / "only-local"), "cold-local-only")
+            cold, r_cold = ref(tmp / "machine1", "s3://ref/islc", "cold-with-remote")
+            hit, r_hit = ref(tmp / "machine1", "s3://ref/islc", "local-hit")
+            warm, r_warm = ref(tmp / "machine2", "s3://ref/islc", "warm-remote-first-run")
+            up = r_cold["cache"]["remote"]
+            down = r_warm["cache"]["remote"]
+            out["reference"] = {
+                "cold_local_only_s": cold_local,
+                "cold_with_remote_s": cold,
+                "local_hit_s": hit,
+                "warm_remote_first_run_s": warm,
+                "warm_over_local_hit": warm / hit,
+                "warm_over_cold": warm / cold_local,
+                "uploaded_raw_bytes": up["uploaded_raw_bytes"],
+                "uploaded_bytes": up["uploaded_bytes"],
+                "compression_ratio": up["uploaded_raw_bytes"] / max(up["uploaded_bytes"], 1),
+                "downloaded_bytes": down["downloaded_bytes"],
+                "downloads": down["hits"],
+                "warm_run_solves": offline_solves([r_warm]),
+                # What a second run still computes (not from any cache).
+                "local_hit_uncached_passes": [
+                    (v["name"], p["kind"], round(p["seconds"], 1)) for v in r_hit["vehicles"] for p in v["passes"] if not p["cached"]
+                ],
+            }
         # 2. The rule library in four shards against one bucket.
         lib = tmp / "lib"
         lib.mkdir()

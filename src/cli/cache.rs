@@ -201,46 +201,6 @@ fn human_list(dir: &str, entries: &[EntryInfo], now: u64) -> String {
     out
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sizes_and_ages_read_naturally() {
-        // One formatter for every size islc prints (binary units, as `--max` reads them).
-        assert_eq!(size(512), "512 bytes");
-        assert_eq!(size(468_000_000), "446.3 MiB");
-        assert_eq!(size(2_810_000_000), "2.6 GiB");
-        assert_eq!(size(crate::hj::memory::parse_bytes("2G").expect("2G")), "2.0 GiB");
-        assert_eq!(age(Some(100), 112), "12 s ago");
-        assert_eq!(age(Some(0), 7200), "2 h ago");
-        assert_eq!(age(None, 5), "-");
-    }
-
-    #[test]
-    fn listing_names_kind_vehicle_and_problems() {
-        let entry = |kind: Option<&str>, problem: Option<&str>| EntryInfo {
-            file: "ab.v1.tube".into(),
-            key: "abcdef0123456789".into(),
-            bytes: 468_000_000,
-            modified: Some(1000),
-            shape: problem.is_none().then(|| vec![51, 31, 31]),
-            meta: match kind {
-                Some(k) => serde_json::json!({ "kind": k, "vehicle": "V2" }),
-                None => serde_json::json!({ "vehicle": "V1" }),
-            },
-            problem: problem.map(str::to_string),
-        };
-        let text = human_list(
-            "/c",
-            &[entry(None, None), entry(Some("corridor"), None), entry(None, Some("format version 0"))],
-            1000 + 300,
-        );
-        insta::assert_snapshot!(text);
-        assert_eq!(human_list("/c", &[], 0), "cache /c: 0 entries, 0 bytes\n");
-    }
-}
-
 /// `islc cache list|clear --cache URL`: the remote cache's objects. A remote is not trimmed by
 /// islc (`gc`): its provider's lifecycle rules (e.g. an S3 expiration rule) do that.
 fn run_remote(a: &CacheArgs, url: &str) -> i32 {
@@ -297,5 +257,45 @@ fn run_remote(a: &CacheArgs, url: &str) -> i32 {
             );
             super::EXIT_USAGE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_ages_read_naturally() {
+        // One formatter for every size islc prints (binary units, as `--max` reads them).
+        assert_eq!(size(512), "512 bytes");
+        assert_eq!(size(468_000_000), "446.3 MiB");
+        assert_eq!(size(2_810_000_000), "2.6 GiB");
+        assert_eq!(size(crate::hj::memory::parse_bytes("2G").expect("2G")), "2.0 GiB");
+        assert_eq!(age(Some(100), 112), "12 s ago");
+        assert_eq!(age(Some(0), 7200), "2 h ago");
+        assert_eq!(age(None, 5), "-");
+    }
+
+    #[test]
+    fn listing_names_kind_vehicle_and_problems() {
+        let entry = |kind: Option<&str>, problem: Option<&str>| EntryInfo {
+            file: "ab.v1.tube".into(),
+            key: "abcdef0123456789".into(),
+            bytes: 468_000_000,
+            modified: Some(1000),
+            shape: problem.is_none().then(|| vec![51, 31, 31]),
+            meta: match kind {
+                Some(k) => serde_json::json!({ "kind": k, "vehicle": "V2" }),
+                None => serde_json::json!({ "vehicle": "V1" }),
+            },
+            problem: problem.map(str::to_string),
+        };
+        let text = human_list(
+            "/c",
+            &[entry(None, None), entry(Some("corridor"), None), entry(None, Some("format version 0"))],
+            1000 + 300,
+        );
+        insta::assert_snapshot!(text);
+        assert_eq!(human_list("/c", &[], 0), "cache /c: 0 entries, 0 bytes\n");
     }
 }

@@ -180,18 +180,6 @@ pub(super) fn end_reads(v: &VehiclePlan) -> Vec<NodeId> {
     r
 }
 
-/// The accuracy a run of `plan` asked for `accuracy` is solved at: raised to `high` where a
-/// corridor is read (by a lower vehicle, or as the manager's reservation, `hooks`).
-pub(super) fn run_accuracy(plan: &Plan, hooks: bool, accuracy: Accuracy) -> Accuracy {
-    let reads_corridors = hooks
-        || plan
-            .vehicles
-            .iter()
-            .flat_map(|v| &v.steps)
-            .any(|s| matches!(&s.op, Op::Danger { corridors, .. } if !corridors.is_empty()));
-    if reads_corridors { accuracy.for_corridors() } else { accuracy }
-}
-
 impl<'a> Context<'a> {
     /// The context of a run of `plan`: every model's grid and dynamics (a grid or dynamics
     /// that cannot be built is a diagnostic on the model, before any solve).
@@ -206,7 +194,7 @@ impl<'a> Context<'a> {
         // is an over-approximation others trust: never solved below `high`
         // ([`Accuracy::for_corridors`]). Its tube chain starts at the vehicle's own tubes, so
         // the whole run is raised.
-        let accuracy = run_accuracy(plan, hooks.is_some(), accuracy);
+        let accuracy = super::keys::run_accuracy(plan, hooks.is_some(), accuracy);
         let settings = SolverSettings::with_accuracy(accuracy);
         let scheme = scheme_id(&settings);
         let mut models = BTreeMap::new();

@@ -85,12 +85,26 @@ fn node_key(kind: &str, node_hash: &str, scheme: &str, grid: &GridSpec, time: &T
     sha256_hex(canon.to_string().as_bytes())
 }
 
+/// The accuracy a run of `plan` asked for `accuracy` is solved at: raised to `high` where a
+/// corridor is read (by a lower vehicle, or as the manager's reservation, `hooks`).
+pub(super) fn run_accuracy(
+    plan: &crate::opt::plan::Plan,
+    hooks: bool,
+    accuracy: hj::Accuracy,
+) -> hj::Accuracy {
+    let reads_corridors = hooks
+        || plan.vehicles.iter().flat_map(|v| &v.steps).any(
+            |s| matches!(&s.op, crate::opt::plan::Op::Danger { corridors, .. } if !corridors.is_empty()),
+        );
+    if reads_corridors { accuracy.for_corridors() } else { accuracy }
+}
+
 /// The cache keys of the offline tubes a run of `plan` asked at `accuracy` reads or solves, in
 /// plan order, without solving (the accuracy raised as the run raises it, W0506): two files
 /// whose keys meet share a tube, which is what `islc verify --shard` keeps on one shard. Each
 /// key comes with its grid's node count (what the tube costs, roughly).
 pub fn offline_keys(plan: &crate::opt::plan::Plan, accuracy: hj::Accuracy) -> Vec<(String, u64)> {
-    let scheme = scheme_id(&SolverSettings::with_accuracy(super::exec::run_accuracy(plan, false, accuracy)));
+    let scheme = scheme_id(&SolverSettings::with_accuracy(run_accuracy(plan, false, accuracy)));
     let mut keys = Vec::new();
     for v in &plan.vehicles {
         let Some(grid) = plan.models.iter().find(|m| m.id == v.model).map(|m| &m.grid) else { continue };
@@ -104,6 +118,13 @@ pub fn offline_keys(plan: &crate::opt::plan::Plan, accuracy: hj::Accuracy) -> Ve
         }
     }
     keys
+}
+
+/// The cache key of one answer of a refused vehicle's blocker search: whether leaving out the
+/// danger set of `without` frees a departure (derived from the online segment's key, which
+/// covers the danger chain).
+pub(super) fn blocker_key(online_key: &str, without: &str) -> String {
+    sha256_hex(format!("{online_key}/blocked-without/{without}").as_bytes())
 }
 
 /// The cache key of a corridor's x–y cells, derived from the corridor's key.

@@ -159,9 +159,11 @@ impl Store for ObjectStoreBackend {
 
     fn put_if_absent(&self, name: &str, bytes: Vec<u8>) -> Result<bool, StoreError> {
         let path = self.path(name);
+        // A payload is shared buffers: cloning it copies no bytes.
+        let payload = PutPayload::from(bytes);
         self.block_on(async {
             let opts = PutOptions { mode: PutMode::Create, ..Default::default() };
-            match self.store.put_opts(&path, PutPayload::from(bytes.clone()), opts).await {
+            match self.store.put_opts(&path, payload.clone(), opts).await {
                 Ok(_) => Ok(true),
                 Err(object_store::Error::AlreadyExists { .. }) => Ok(false),
                 // A store without conditional writes (HTTP/WebDAV): look first. Two writers may
@@ -169,7 +171,7 @@ impl Store for ObjectStoreBackend {
                 Err(object_store::Error::NotImplemented { .. }) => match self.store.head(&path).await {
                     Ok(_) => Ok(false),
                     Err(object_store::Error::NotFound { .. }) => {
-                        self.store.put(&path, PutPayload::from(bytes)).await.map(|_| true).map_err(err)
+                        self.store.put(&path, payload).await.map(|_| true).map_err(err)
                     }
                     Err(e) => Err(err(e)),
                 },

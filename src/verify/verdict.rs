@@ -359,6 +359,27 @@ impl Context<'_> {
         Ok(None)
     }
 
+    /// A yes/no answer cached under `key` (a one-element entry); `None` when absent or unusable
+    /// (then recomputed and stored again).
+    fn cached_flag(&self, key: &str) -> Option<bool> {
+        match self.opts.cache.as_ref()?.get(key) {
+            Ok(crate::verify::cache::CacheLookup::Hit(t)) if t.values.len() == 1 => {
+                Some(t.values.iter().all(|&x| x > 0.5))
+            }
+            _ => None,
+        }
+    }
+
+    /// Store a yes/no answer of the blocker search (best effort: a failed write only costs
+    /// the next run the search).
+    fn store_flag(&self, key: &str, flag: bool, vehicle: &str, without: &str) {
+        if let Some(cache) = &self.opts.cache {
+            let v = ndarray::arr1(&[if flag { 1.0f32 } else { 0.0 }]).into_dyn();
+            let meta = serde_json::json!({ "kind": "blocker-search", "vehicle": vehicle, "without": without, "freed": flag });
+            let _ = cache.put(key, &v.view(), &meta);
+        }
+    }
+
     /// `blocked`: which higher vehicles' danger sets remove every departure inside the window
     /// (each left out in turn; if no single one is enough, all of them together), when and where.
     #[allow(clippy::too_many_arguments)]
@@ -380,7 +401,21 @@ impl Context<'_> {
             let target = nodes.value(v, inputs.target)?;
             let rules = nodes.value(v, c)?;
             let position = self.position(v)?;
+            // Each leave-one-out answer is cached beside the online segment it varies (its key
+            // covers the danger chain): a second run of a refused vehicle solves nothing.
+            let online_key = v
+                .steps
+                .iter()
+                .find(|s| matches!(s.op, Op::OnlineTube { .. }))
+                .and_then(|s| nodes.online_keys.get(&s.node));
             for i in 0..parts.len() {
+                let key = online_key.map(|k| super::keys::blocker_key(k, &parts[i].0));
+                if let Some(freed) = key.as_deref().and_then(|k| self.cached_flag(k)) {
+                    if freed {
+                        blockers.push(i);
+                    }
+                    continue;
+                }
                 let rest: Vec<&Arc<Array3<f32>>> =
                     parts.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, p)| &p.1).collect();
                 let freed = match rest.split_first() {
@@ -404,6 +439,9 @@ impl Context<'_> {
                         window::resolve(v.departure, &mask, self.step).is_some()
                     }
                 };
+                if let Some(k) = &key {
+                    self.store_flag(k, freed, &v.name, &parts[i].0);
+                }
                 if freed {
                     blockers.push(i);
                 }

@@ -12,6 +12,7 @@ import os
 import socket
 import subprocess
 import time
+import urllib.request
 import uuid
 
 import boto3
@@ -67,14 +68,14 @@ def s3():
         pass
 
 
-def env_for(endpoint, local):
+def env_for(endpoint, local, keys=("testing", "testing")):
     env = dict(os.environ)
     for k in list(env):
         if k.startswith("AWS_") or k in ("ISLC_CACHE_URL",):
             del env[k]
     env.update(
-        AWS_ACCESS_KEY_ID="testing",
-        AWS_SECRET_ACCESS_KEY="testing",
+        AWS_ACCESS_KEY_ID=keys[0],
+        AWS_SECRET_ACCESS_KEY=keys[1],
         AWS_DEFAULT_REGION="us-east-1",
         AWS_ENDPOINT=endpoint,
         AWS_ALLOW_HTTP="true",
@@ -84,14 +85,14 @@ def env_for(endpoint, local):
     return env
 
 
-def verify(tmp_path, s3, local, example="crossing_2d.isl", grid=None, url=None, endpoint=None, wait=True):
+def verify(tmp_path, s3, local, example="crossing_2d.isl", grid=None, url=None, endpoint=None, wait=True, keys=("testing", "testing")):
     endpoint = endpoint or s3.endpoint
     url = url or s3.url
     out = tmp_path / f"out-{local.name}"
     args = [ISLC, "verify", str(REPO / "examples" / example), "--cache", url, "--out", str(out), "--quiet", "--format", "json"]
     if grid:
         args += ["--grid", grid]
-    p = subprocess.Popen(args, env=env_for(endpoint, local), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(args, env=env_for(endpoint, local, keys), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     if not wait:
         return p
     stdout, stderr = p.communicate(timeout=600)
@@ -207,3 +208,31 @@ def test_an_unusable_remote_never_fails_a_run(tmp_path, s3, where):
     # The local directory still works: the next run with the same one solves nothing.
     code, again, _ = verify(tmp_path, s3, tmp_path / "m", url=url, endpoint=endpoint)
     assert all(p["cached"] for p in passes(again))
+
+
+def test_a_bucket_without_permission_never_fails_a_run(tmp_path, s3):
+    """Credentials that may list the bucket but not read or write it (moto enforcing IAM)."""
+    iam = boto3.client(
+        "iam", endpoint_url=s3.endpoint, aws_access_key_id="testing", aws_secret_access_key="testing", region_name="us-east-1"
+    )
+
+    def auth(count):
+        # moto's server: the next `count` requests unauthenticated, then IAM is enforced.
+        req = urllib.request.Request(f"{s3.endpoint}/moto-api/reset-auth", data=count, method="POST", headers={"Content-Type": "text/plain"})
+        urllib.request.urlopen(req)
+
+    auth(b"4")
+    try:
+        iam.create_user(UserName="ci")
+        policy = {"Version": "2012-10-17", "Statement": [{"Effect": "Allow", "Action": ["s3:ListBucket"], "Resource": "*"}]}
+        iam.put_user_policy(UserName="ci", PolicyName="list-only", PolicyDocument=json.dumps(policy))
+        k = iam.create_access_key(UserName="ci")["AccessKey"]
+        keys = (k["AccessKeyId"], k["SecretAccessKey"])
+        code, r, err = verify(tmp_path, s3, tmp_path / "m", keys=keys)
+        assert code == 0, err
+        w = [w for w in r["warnings"] if w.startswith("W0507")]
+        assert w and ("Access Denied" in w[0] or "403" in w[0]), r["warnings"]
+        assert r["cache"]["remote"]["unavailable"]
+    finally:
+        auth(b"inf")
+    assert s3.objects() == {}, "nothing was written"
