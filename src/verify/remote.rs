@@ -363,8 +363,13 @@ impl Tier for RemoteTier {
             t.downloaded += bytes.len() as u64;
         });
         let mut tmp = tempfile::Builder::new().prefix(".tmp-").tempfile_in(dir).ok()?;
-        let decoded =
-            zstd::stream::copy_decode(&bytes[..], tmp.as_file_mut()).and_then(|_| tmp.as_file().sync_all());
+        // No fsync: a downloaded entry is checked on every read (its checksum), so one that a
+        // crash left incomplete on disk is a corrupt entry, recomputed, never a wrong tube.
+        let decoded = {
+            use std::io::Write;
+            let mut w = std::io::BufWriter::with_capacity(8 << 20, tmp.as_file_mut());
+            zstd::stream::copy_decode(&bytes[..], &mut w).and_then(|_| w.flush())
+        };
         if let Err(e) = decoded {
             self.damaged(name, &format!("not a complete zstd frame: {e}"));
             return None;
