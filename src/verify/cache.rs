@@ -282,7 +282,6 @@ impl Cache {
         self
     }
 
-    /// The size limit the directory is trimmed to after each write.
     /// This cache with `tier` behind its directory.
     pub fn with_remote(mut self, tier: Arc<dyn Tier>) -> Cache {
         self.remote = Some(tier);
@@ -299,6 +298,7 @@ impl Cache {
         self.remote.as_ref().map(|r| r.take_warnings()).unwrap_or_default()
     }
 
+    /// The size limit the directory is trimmed to after each write.
     pub fn max_bytes(&self) -> u64 {
         self.max_bytes
     }

@@ -3,6 +3,7 @@
 use crate::hj::{self, Scheme, SolverSettings};
 use crate::model::{GridSpec, TimeSpec};
 use crate::opt::hash::sha256_hex;
+use crate::tlt::ir::TubeWindow;
 use serde_json::json;
 
 /// Bumped when the executor's meaning of an offline tube changes (part of the cache key).
@@ -121,10 +122,13 @@ pub fn offline_keys(plan: &crate::opt::plan::Plan, accuracy: hj::Accuracy) -> Ve
 }
 
 /// The cache key of one answer of a refused vehicle's blocker search: whether leaving out the
-/// danger set of `without` frees a departure (derived from the online segment's key, which
-/// covers the danger chain).
-pub(super) fn blocker_key(online_key: &str, without: &str) -> String {
-    sha256_hex(format!("{online_key}/blocked-without/{without}").as_bytes())
+/// danger set of `without` frees a departure. It derives from the online segment's key (the
+/// offline tube, target, rules and the danger chain) and adds what the answer reads beyond the
+/// segment: the departure window and the entry set's node values.
+pub(super) fn blocker_key(online_key: &str, without: &str, departure: &TubeWindow, entry: &[f32]) -> String {
+    let entry = blake3::hash(bytemuck::cast_slice(entry));
+    let departure = serde_json::to_string(departure).expect("invariant: a window serializes");
+    sha256_hex(format!("{online_key}/blocked-without/{without}/{departure}/{entry}").as_bytes())
 }
 
 /// The cache key of a corridor's x–y cells, derived from the corridor's key.
@@ -137,6 +141,23 @@ mod tests {
     use super::*;
     use crate::hj::Accuracy;
     use crate::model::GridAxis;
+
+    #[test]
+    fn a_blocker_answer_is_keyed_by_what_it_reads_beyond_the_online_segment() {
+        let w = TubeWindow::Within { lo: 0.0, hi: 3.0 };
+        let entry = [1.0f32, -0.5, 2.0];
+        let k = blocker_key("abc", "V1", &w, &entry);
+        assert_eq!(k, blocker_key("abc", "V1", &w, &entry));
+        assert!(k.chars().all(|c| c.is_ascii_hexdigit()));
+        assert_ne!(k, blocker_key("abd", "V1", &w, &entry), "the online segment");
+        assert_ne!(k, blocker_key("abc", "V2", &w, &entry), "the vehicle left out");
+        assert_ne!(
+            k,
+            blocker_key("abc", "V1", &TubeWindow::Within { lo: 0.0, hi: 2.0 }, &entry),
+            "the window"
+        );
+        assert_ne!(k, blocker_key("abc", "V1", &w, &[1.0, 0.5, 2.0]), "the entry set");
+    }
 
     #[test]
     fn cache_keys_cover_scheme_and_grid_and_are_plain_hex() {

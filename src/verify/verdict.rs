@@ -401,15 +401,15 @@ impl Context<'_> {
             let target = nodes.value(v, inputs.target)?;
             let rules = nodes.value(v, c)?;
             let position = self.position(v)?;
-            // Each leave-one-out answer is cached beside the online segment it varies (its key
-            // covers the danger chain): a second run of a refused vehicle solves nothing.
+            // Each leave-one-out answer is cached beside the online segment it varies (with the
+            // window and entry it reads): a second run of a refused vehicle solves nothing.
             let online_key = v
                 .steps
                 .iter()
                 .find(|s| matches!(s.op, Op::OnlineTube { .. }))
                 .and_then(|s| nodes.online_keys.get(&s.node));
             for i in 0..parts.len() {
-                let key = online_key.map(|k| super::keys::blocker_key(k, &parts[i].0));
+                let key = online_key.map(|k| super::keys::blocker_key(k, &parts[i].0, &v.departure, entry));
                 if let Some(freed) = key.as_deref().and_then(|k| self.cached_flag(k)) {
                     if freed {
                         blockers.push(i);
