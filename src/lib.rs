@@ -15,7 +15,7 @@
 //! - [`opt::analyze`]: lowering, the named pass pipeline ([`opt::registry`]), the W03xx lints
 //!   and [`opt::plan::Plan::build`] in one call (what `islc check` and `islc tlt` run);
 //! - [`verify::run::verify`]: checks nothing itself; it builds the plan and executes it
-//!   ([`verify::run::execute`]) with the `hj` solver, the tube cache ([`verify::cache`]) and
+//!   ([`verify::run::execute`]) with the `hj` solver, the tube cache ([`cache`]) and
 //!   the results directory's writer ([`results`]);
 //! - [`driver`]: the front door every command, the Python API, the manager and the language
 //!   server go through: [`driver::check_file`] (`islc check`), [`driver::load`] (read, check,
@@ -41,6 +41,7 @@
 #![warn(clippy::todo, clippy::dbg_macro)]
 
 pub mod api;
+pub mod cache;
 pub mod check;
 #[cfg(feature = "cli")]
 pub mod cli;

@@ -3,8 +3,8 @@
 //! nothing, and cache entries are read into memory with the same values.
 #![cfg(all(target_os = "linux", target_endian = "little"))]
 
+use islc::cache::{Cache, CacheLookup};
 use islc::mapped::{MIN_BYTES, Mapping, installed, is_mapped};
-use islc::verify::cache::{Cache, CacheLookup};
 use ndarray::{Array, IxDyn};
 
 #[test]

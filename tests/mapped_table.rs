@@ -8,8 +8,8 @@
 #[global_allocator]
 static ALLOCATOR: islc::mapped::Allocator = islc::mapped::Allocator;
 
+use islc::cache::{Cache, CacheLookup};
 use islc::mapped::{MIN_BYTES, Mapping, is_mapped};
-use islc::verify::cache::{Cache, CacheLookup};
 use ndarray::{Array, IxDyn};
 use std::io::Write;
 

@@ -3,11 +3,11 @@
 //! same database; 50 concurrent clients; and the manager's admissions against a batch
 //! `islc verify` of the same priority order.
 
+use islc::cache::Cache;
 use islc::check::{FsLoader, check_source};
 use islc::serve::admit::Routes;
 use islc::serve::engine::{Answer, Frame, Manager, NoStore, Request, Restored};
 use islc::source::SourceMap;
-use islc::verify::cache::Cache;
 use islc::verify::progress::{Progress, ProgressMode};
 use islc::verify::run::{RunOptions, verify};
 use serde_json::Value;

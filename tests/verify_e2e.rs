@@ -2,6 +2,7 @@
 //! executed with the HJ runtime, written, read back and plotted; the offline cache across
 //! runs (hits, a priority change, a corrupt entry); the command line's exit codes.
 
+use islc::cache::Cache;
 use islc::check::hir::Hir;
 use islc::check::{FsLoader, check_source};
 use islc::cli::grid::GridOverride;
@@ -9,7 +10,6 @@ use islc::diagnostic::Code;
 use islc::hj::Accuracy;
 use islc::results::{self, Manifest, PassKind, Report, TubeKind};
 use islc::source::SourceMap;
-use islc::verify::cache::Cache;
 use islc::verify::progress::{Progress, ProgressMode};
 use islc::verify::{Outcome, RunOptions, verify};
 use ndarray::{ArrayD, Axis};
@@ -252,7 +252,7 @@ fn second_run_is_a_cache_hit_and_a_corrupt_entry_is_recomputed() {
         .into_iter()
         .find(|e| e.meta["kind"] == "corridor" && e.meta["vehicle"] == "A")
         .expect("A's corridor is cached");
-    let islc::verify::cache::CacheLookup::Hit(hit) = c.get(&entry.key).expect("get") else {
+    let islc::cache::CacheLookup::Hit(hit) = c.get(&entry.key).expect("get") else {
         panic!("the entry reads back");
     };
     c.put(&entry.key, &hit.values.view(), &serde_json::json!({"kind": "corridor", "vehicle": "A"}))

@@ -6,13 +6,13 @@
 use std::path::Path;
 use std::time::Instant;
 
+use islc::cache::{Cache, CacheLookup, corrupt_entry_warning};
 use islc::diagnostic::Code;
 use islc::plot::plot_dir;
 use islc::results::{
     self, AxisInfo, BoxKind, CacheInfo, PassKind, PassReport, RegionKind, Report, ResultsWriter, RunInfo,
     SchemeInfo, TimeInfo, TubeKind, VehicleReport,
 };
-use islc::verify::cache::{Cache, CacheLookup, corrupt_entry_warning};
 use islc::verify::progress::{Progress, ProgressMode};
 use ndarray::{Array, Array2, ArrayD, IxDyn};
 

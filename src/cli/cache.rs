@@ -1,12 +1,13 @@
-//! `islc cache [list|clear|gc [--max SIZE]] [--cache DIR] [--format human|json]`: what the tube
-//! cache of `islc verify` holds (offline tubes and corridors), emptying it, and trimming it to
-//! its size limit (`ISLC_CACHE_MAX`, default 10 GiB; least recently used entries go first).
+//! `islc cache [list|clear|gc [--max SIZE]|test-store] [--cache DIR|URL] [--format human|json]`:
+//! what the tube cache of `islc verify` holds (offline tubes and corridors), emptying it,
+//! trimming it to its size limit (`ISLC_CACHE_MAX`, default 10 GiB; least recently used entries
+//! go first), and checking that a store works as a shared cache.
 //! Exit codes: 0 done; 1 the directory cannot be read or an entry cannot be deleted.
 
 use super::{ColorChoice, EXIT_ERRORS, EXIT_OK};
+use crate::cache::{Cache, EntryInfo};
 use crate::diagnostic::{IntoDiagnostic, render};
 use crate::source::SourceMap;
-use crate::verify::cache::{Cache, EntryInfo};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -36,6 +37,10 @@ pub enum CacheAction {
         #[arg(long, value_parser = crate::hj::memory::parse_bytes)]
         max: Option<u64>,
     },
+    /// Check that the store works as a shared cache (objects round-trip, also streamed;
+    /// put-if-absent keeps the first writer's object; list and delete; concurrent writers),
+    /// under a scratch prefix that is deleted afterwards
+    TestStore,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -45,13 +50,16 @@ pub enum CacheFormat {
 }
 
 pub fn run(a: &CacheArgs) -> i32 {
+    if a.action == Some(CacheAction::TestStore) {
+        return test_store(a);
+    }
     if let Some(url) =
-        a.cache.as_ref().map(|c| c.to_string_lossy().into_owned()).filter(|u| crate::verify::store::is_url(u))
+        a.cache.as_ref().map(|c| c.to_string_lossy().into_owned()).filter(|u| crate::cache::store::is_url(u))
     {
         return run_remote(a, &url);
     }
     let dir = a.cache.clone().unwrap_or_else(Cache::default_dir);
-    let fail = |e: crate::verify::cache::CacheError| {
+    let fail = |e: crate::cache::CacheError| {
         eprint!("{}", render::human(&SourceMap::new(), &[e.into_diagnostic()], a.color.enabled()));
         EXIT_ERRORS
     };
@@ -113,6 +121,7 @@ pub fn run(a: &CacheArgs) -> i32 {
                 Err(e) => fail(e),
             }
         }
+        CacheAction::TestStore => test_store(a),
         CacheAction::Clear => match Cache::clear(&dir) {
             Ok(c) => {
                 match a.format {
@@ -204,8 +213,8 @@ fn human_list(dir: &str, entries: &[EntryInfo], now: u64) -> String {
 /// `islc cache list|clear --cache URL`: the remote cache's objects. A remote is not trimmed by
 /// islc (`gc`): its provider's lifecycle rules (e.g. an S3 expiration rule) do that.
 fn run_remote(a: &CacheArgs, url: &str) -> i32 {
-    use crate::verify::store::Store;
-    let store = match crate::verify::remote::ObjectStoreBackend::from_url(url) {
+    use crate::cache::store::Store;
+    let store = match crate::cache::remote::ObjectStoreBackend::from_url(url) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("islc: error[E0501]: cannot open the remote cache `{url}`: {e}");
@@ -251,6 +260,7 @@ fn run_remote(a: &CacheArgs, url: &str) -> i32 {
             println!("deleted {} objects from {url}", objects.len());
             EXIT_OK
         }
+        CacheAction::TestStore => test_store(a),
         CacheAction::Gc { .. } => {
             eprintln!(
                 "islc: error: `islc cache gc` trims a local directory; a remote cache is trimmed by its provider's lifecycle rules (e.g. an S3 expiration rule on the prefix)"
@@ -258,6 +268,66 @@ fn run_remote(a: &CacheArgs, url: &str) -> i32 {
             super::EXIT_USAGE
         }
     }
+}
+
+/// `islc cache test-store [--cache DIR|URL]`: the store test-suite every backend passes
+/// (`cache::store::suite`), run against the user's store under a scratch prefix of its own:
+/// what to run once to know that a bucket, its credentials and its conditional writes work.
+fn test_store(a: &CacheArgs) -> i32 {
+    use crate::cache::store::{DirStore, Store, StoreError, is_url};
+    let base = a.cache.as_ref().map(|c| c.to_string_lossy().into_owned());
+    let scratch = format!(
+        "islc-test-store-{}-{}",
+        std::process::id(),
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos())
+    );
+    let (location, store): (String, Result<Box<dyn Store>, StoreError>) = match base {
+        Some(url) if is_url(&url) => {
+            let at = format!("{}/{scratch}", url.trim_end_matches('/'));
+            (
+                url,
+                crate::cache::remote::ObjectStoreBackend::from_url(&at)
+                    .map(|s| Box::new(s) as Box<dyn Store>),
+            )
+        }
+        dir => {
+            let dir = dir.map(PathBuf::from).unwrap_or_else(Cache::default_dir);
+            let at = dir.join(format!(".{scratch}"));
+            (dir.display().to_string(), DirStore::open(&at).map(|s| Box::new(s) as Box<dyn Store>))
+        }
+    };
+    let started = std::time::Instant::now();
+    let outcome = store.map_err(|e| format!("cannot open it: {e}")).and_then(|s| {
+        let r = crate::cache::store::suite(s.as_ref());
+        if r.is_err() {
+            // Best effort: leave nothing behind under the scratch prefix.
+            for (n, _) in s.list().unwrap_or_default() {
+                let _ = s.delete(&n);
+            }
+        }
+        r
+    });
+    let seconds = started.elapsed().as_secs_f64();
+    if !is_url(&location) {
+        let _ = std::fs::remove_dir_all(PathBuf::from(&location).join(format!(".{scratch}")));
+    }
+    match a.format {
+        CacheFormat::Json => println!(
+            "{}",
+            serde_json::json!({
+                "store": location, "ok": outcome.is_ok(), "error": outcome.as_ref().err(), "seconds": seconds,
+            })
+        ),
+        CacheFormat::Human => match &outcome {
+            Ok(()) => println!(
+                "store {location}: every check passed (round trips, streamed reads, put-if-absent, list, delete, concurrent writers) in {seconds:.1} s"
+            ),
+            Err(e) => eprintln!(
+                "islc: error[E0501]: the store `{location}` cannot serve as a shared cache: {e}\n  = help: check the URL, the network and the credentials in the provider's environment (AWS_*, GOOGLE_*, AZURE_*)"
+            ),
+        },
+    }
+    if outcome.is_ok() { EXIT_OK } else { EXIT_ERRORS }
 }
 
 #[cfg(test)]

@@ -9,6 +9,7 @@
 //! 1 errors in the file or in the run; 2 usage or I/O errors (unreadable file, bad `--grid`).
 
 use super::{ColorChoice, EXIT_ERRORS, EXIT_USAGE};
+use crate::cache::Cache;
 use crate::check::hir::Hir;
 use crate::cli::grid::GridOverride;
 use crate::diagnostic::Code;
@@ -17,7 +18,6 @@ use crate::driver::{CacheChoice, LoadError, LoadOptions};
 use crate::hj::Accuracy;
 use crate::results::{RefineReport, RefineVehicle, percent};
 use crate::results::{human_bytes, human_summary};
-use crate::verify::cache::Cache;
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::{RunOptions, VerifyError, verify};
 use std::path::{Path, PathBuf};
@@ -158,7 +158,7 @@ fn remove_stale_temporaries(dir: &Path) {
             .filter(|md| md.is_file())
             .and_then(|md| md.modified().ok())
             .and_then(|t| t.elapsed().ok())
-            .is_some_and(|age| age.as_secs() >= crate::verify::cache::STALE_TMP_SECS);
+            .is_some_and(|age| age.as_secs() >= crate::cache::STALE_TMP_SECS);
         if old {
             let _ = std::fs::remove_file(e.path());
         }

@@ -14,11 +14,11 @@
 pub mod batch;
 pub mod grid;
 
+use crate::cache::{Cache, cache_unavailable_warning};
 use crate::check::hir::Hir;
 use crate::check::{FsLoader, check_source};
 use crate::diagnostic::{Diagnostic, IntoDiagnostic};
 use crate::source::{SourceMap, read_source};
-use crate::verify::cache::{Cache, cache_unavailable_warning};
 use grid::GridOverride;
 use std::path::{Path, PathBuf};
 
@@ -168,11 +168,11 @@ impl CacheChoice {
     /// `--no-cache` and `--cache DIR|URL` as the user gave them; without either, the URL in
     /// `ISLC_CACHE_URL` when it is set.
     pub fn from_flags(no_cache: bool, dir: Option<&Path>) -> CacheChoice {
-        Self::from_flags_env(no_cache, dir, std::env::var(crate::verify::store::URL_ENV).ok())
+        Self::from_flags_env(no_cache, dir, std::env::var(crate::cache::store::URL_ENV).ok())
     }
 
     fn from_flags_env(no_cache: bool, dir: Option<&Path>, env_url: Option<String>) -> CacheChoice {
-        use crate::verify::store::is_url;
+        use crate::cache::store::is_url;
         match (no_cache, dir) {
             (true, _) => CacheChoice::Off,
             (false, Some(d)) if is_url(&d.to_string_lossy()) => {
@@ -209,7 +209,7 @@ impl CacheChoice {
 
 #[cfg(feature = "remote-cache")]
 fn open_remote(local: Cache, url: &str) -> (Option<Cache>, Option<Diagnostic>) {
-    match crate::verify::remote::open(url, local.dir()) {
+    match crate::cache::remote::open(url, local.dir()) {
         Ok(tier) => (Some(local.with_remote(tier)), None),
         Err(w) => (Some(local), Some(*w)),
     }

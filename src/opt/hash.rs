@@ -106,7 +106,7 @@ pub fn canonical_key(tlt: &Tlt, id: NodeId, scheme: &str) -> Value {
 }
 
 /// The SHA-256 of the canonical key as 64 lowercase hex digits (a plain hex string, as the
-/// offline cache (`verify::cache`) requires of its keys: it is used as a file name).
+/// offline cache (`cache`) requires of its keys: it is used as a file name).
 pub fn content_hash(tlt: &Tlt, id: NodeId, scheme: &str) -> String {
     let bytes = serde_json::to_vec(&canonical_key(tlt, id, scheme)).unwrap_or_default();
     sha256_hex(&bytes)

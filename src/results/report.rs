@@ -124,7 +124,11 @@ pub struct RemoteInfo {
     pub url: String,
     /// Entries downloaded (local misses the remote had), and their compressed bytes.
     pub hits: u64,
+    /// Bytes downloaded (compressed), also of entries fetched ahead and then not read.
     pub downloaded_bytes: u64,
+    /// Hits that were downloaded ahead of their read, while the run worked.
+    #[serde(default)]
+    pub prefetched: u64,
     /// Local misses the remote did not have either.
     pub misses: u64,
     /// Entries uploaded, their compressed bytes and their bytes before compression.
@@ -146,9 +150,10 @@ impl RemoteInfo {
             String::new()
         };
         format!(
-            "remote {}: {} hits ({} down), {} misses, {} uploads ({} up{ratio}), {} already there{}",
+            "remote {}: {} hits ({} prefetched, {} down), {} misses, {} uploads ({} up{ratio}), {} already there{}",
             self.url,
             self.hits,
+            self.prefetched,
             super::human_bytes(self.downloaded_bytes),
             self.misses,
             self.uploads,

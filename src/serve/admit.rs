@@ -23,12 +23,12 @@
 //! a restarted manager reads it instead of solving it.
 
 use super::engine::{Admission, Blocker, Decision, Frame, Path, RouteInfo, shift_cells};
+use crate::cache::{Cache, CacheLookup};
 use crate::check::hir::{Formula, FormulaKind, Hir, Vehicle, VehicleId, Window};
 use crate::diagnostic::{Code, Diagnostic};
 use crate::hj::{Accuracy, Dynamics, Grid};
 use crate::opt::plan::{Op, Plan};
 use crate::results::Reason;
-use crate::verify::cache::{Cache, CacheLookup};
 use crate::verify::hooks::{ExternalCorridor, HandedBack, RunHooks};
 use crate::verify::progress::{Progress, ProgressMode};
 use crate::verify::run::{RunOptions, execute_with};

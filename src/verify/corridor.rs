@@ -1,12 +1,12 @@
 //! Corridors (the paper's passes 3 and 4): departure and arrival windows, the forward and
 //! backward tubes, the cell-wise corridor node, and corridors in the cache.
 
-use super::cache::{CacheLookup, corrupt_entry_warning};
 use super::error::{VerifyError, no_arrival_warning};
 use super::exec::{Exec, SolveSpec, VehicleState, embed, empty_tube, end_reads, operands};
 use super::field::{Field, held_index};
 use super::keys::cells_key;
 use super::window::{self, SampleRange};
+use crate::cache::{CacheLookup, corrupt_entry_warning};
 use crate::opt::plan::{Op, Phase, Plan, VehiclePlan};
 use crate::results::{self, PassKind};
 use crate::tlt::ir::{NodeId, TubeWindow};
@@ -131,7 +131,7 @@ impl Exec<'_> {
             stored = cache.put(&cells_key(key), &c.view().into_dyn(), &meta);
         }
         if let Err(e) = stored {
-            self.warnings.push(super::cache::cache_unavailable_warning(&e));
+            self.warnings.push(crate::cache::cache_unavailable_warning(&e));
         }
     }
 

@@ -1,11 +1,11 @@
 //! The dispatcher: each step of a plan to the phase that computes it (`exec` for sets and whole
 //! tubes, `online` for danger and the online pass, `corridor` for the corridor's tubes).
 
-use super::cache::cache_unavailable_warning;
 use super::error::VerifyError;
 use super::exec::{Exec, HigherCorridor, VehicleState};
 use super::field::Field;
 use super::keys::cache_key;
+use crate::cache::cache_unavailable_warning;
 use crate::hj;
 use crate::opt::plan::{Op, Phase, Step, VehiclePlan};
 use crate::results::{PassKind, PassReport};

@@ -1,6 +1,6 @@
 //! The errors and run-level warnings of `islc verify`.
 
-use super::cache::CacheError;
+use crate::cache::CacheError;
 use crate::diagnostic::{Code, Diagnostic, IntoDiagnostic};
 use crate::hj::Accuracy;
 use crate::hj::{DynTerm, SolveError};

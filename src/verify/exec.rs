@@ -1,7 +1,6 @@
 //! The plan interpreter's state and the steps shared by every phase: set evaluation, set
 //! operations, liveness, whole-horizon tubes and the solver call.
 
-use super::cache::{CacheLookup, corrupt_entry_warning};
 use super::error::VerifyError;
 use super::field::Field;
 use super::hooks::RunHooks;
@@ -9,6 +8,7 @@ use super::keys::scheme_id;
 use super::options::RunOptions;
 use super::progress::Progress;
 use super::window::SampleRange;
+use crate::cache::{CacheLookup, corrupt_entry_warning};
 use crate::check::hir::{ModelId, VehicleId};
 use crate::diagnostic::Diagnostic;
 use crate::hj::{self, Accuracy, Dynamics, Grid, Problem, SolverSettings, TimeField};

@@ -46,7 +46,7 @@ pub fn cache_key(plan_hash: &str, scheme: &str, grid: &GridSpec) -> String {
         "scheme": scheme,
         "precision": "f32",
         "grid": grid,
-        "cache_format": super::cache::FORMAT_VERSION,
+        "cache_format": crate::cache::FORMAT_VERSION,
         "executor": EXECUTOR_VERSION,
     });
     sha256_hex(canon.to_string().as_bytes())
@@ -76,7 +76,7 @@ fn node_key(kind: &str, node_hash: &str, scheme: &str, grid: &GridSpec, time: &T
         "precision": "f32",
         "grid": grid,
         "time": { "horizon": time.horizon, "step": time.step, "samples": time.num_samples() },
-        "cache_format": super::cache::FORMAT_VERSION,
+        "cache_format": crate::cache::FORMAT_VERSION,
         "executor": EXECUTOR_VERSION,
         "corridor_rule": CORRIDOR_RULE_VERSION,
         // The danger sets' front-error term (a measured constant: a new measurement changes

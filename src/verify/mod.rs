@@ -21,7 +21,6 @@
 //!
 //! Exit codes are defined once, in [`crate::exit`], and recorded in every report.
 
-pub mod cache;
 pub mod cells;
 mod corridor;
 pub mod danger;
@@ -36,10 +35,7 @@ pub mod keys;
 mod online;
 mod options;
 pub mod progress;
-#[cfg(feature = "remote-cache")]
-pub mod remote;
 pub mod run;
-pub mod store;
 mod verdict;
 pub mod window;
 

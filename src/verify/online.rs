@@ -1,9 +1,9 @@
 //! Danger sets from the admitted higher-priority corridors, and the online pass over `[0, t_b]`.
 
-use super::cache::CacheLookup;
 use super::error::VerifyError;
 use super::exec::{Context, Exec, HigherCorridor, OnlineInputs, SolveSpec, VehicleState};
 use super::field::Field;
+use crate::cache::CacheLookup;
 use crate::diagnostic::Diagnostic;
 use crate::opt::plan::VehiclePlan;
 use crate::results::{self, PassKind, PassReport};
@@ -111,7 +111,7 @@ impl Exec<'_> {
                 "t_a": pass.t_a, "t_b": pass.t_b,
             });
             if let Err(e) = cache.put(key, &sub, &meta) {
-                self.warnings.push(super::cache::cache_unavailable_warning(&e));
+                self.warnings.push(crate::cache::cache_unavailable_warning(&e));
             }
         }
         Ok(Field::Tube(pass.sat))
@@ -155,7 +155,7 @@ impl Context<'_> {
             }
         };
         let path = cache.entry_path(key)?;
-        warnings.push(super::cache::corrupt_entry_warning(&path, &reason));
+        warnings.push(crate::cache::corrupt_entry_warning(&path, &reason));
         Ok(None)
     }
 
@@ -297,7 +297,7 @@ mod tests {
     /// same tube as the copying path, for segments ending on and off a page boundary.
     #[test]
     fn a_cached_segment_over_a_cached_offline_tube_is_put_together_exactly() {
-        use crate::verify::cache::{Cache, CacheLookup};
+        use crate::cache::{Cache, CacheLookup};
         let dir = tempfile::tempdir().unwrap();
         let cache = Cache::open(dir.path()).unwrap();
         // 9 samples of 1000 × 301 values (1.2 MB, over the smallest mapped payload): a sample

@@ -1,6 +1,6 @@
 //! How a plan is run: the options every entry point of [`super::run`] takes.
 
-use super::cache::Cache;
+use crate::cache::Cache;
 use crate::hj::Accuracy;
 use std::path::PathBuf;
 

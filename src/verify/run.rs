@@ -206,6 +206,29 @@ fn run_plan(
         }
     }
     let replaceable = corridor_replaceable(plan);
+    // Every entry the run may read, in the order it reads them (all are named by the plan's
+    // content): a remote tier downloads those missing locally while the run works.
+    if let Some(cache) = opts.cache.as_ref().filter(|_| hooks.is_none()) {
+        let mut keys = Vec::new();
+        for (vi, v) in plan.vehicles.iter().enumerate() {
+            let grid = &ex.cx.ctx(v.model).spec;
+            for s in &v.steps {
+                match &s.op {
+                    Op::OfflineTube { hash, .. } => {
+                        keys.push(super::keys::cache_key(hash, &ex.cx.scheme, grid))
+                    }
+                    Op::OnlineTube { .. } => keys.extend(ex.nodes.online_keys.get(&s.node).cloned()),
+                    _ => {}
+                }
+            }
+            if let (true, Some(h)) = (replaceable[vi], node_hashes.get(&v.corridor)) {
+                let corridor = corridor_cache_key(h, &ex.cx.scheme, grid, &plan.time);
+                keys.push(super::keys::cells_key(&corridor));
+                keys.insert(keys.len() - 1, corridor);
+            }
+        }
+        cache.prefetch(&keys);
+    }
     // The overall ETA's weights: each vehicle's planned tube passes, one per sample each (a
     // corridor counts as one pass), so a vehicle with online and corridor passes weighs more
     // than one whose tube is only offline.
@@ -299,6 +322,11 @@ fn run_plan(
     // The run's total includes writing its results.
     if let Some(w) = writer.as_mut() {
         w.wait()?;
+    }
+    // The uploads of this run's entries end before its report counts them (a manager's
+    // admissions do not wait: what a stopped manager had not uploaded is pending, `cache::tier`).
+    if let Some(c) = opts.cache.as_ref().filter(|_| hooks.is_none()) {
+        c.flush();
     }
     let s = &ex.cx.settings;
     let run = RunInfo {

@@ -363,7 +363,7 @@ impl Context<'_> {
     /// (then recomputed and stored again).
     fn cached_flag(&self, key: &str) -> Option<bool> {
         match self.opts.cache.as_ref()?.get(key) {
-            Ok(crate::verify::cache::CacheLookup::Hit(t)) if t.values.len() == 1 => {
+            Ok(crate::cache::CacheLookup::Hit(t)) if t.values.len() == 1 => {
                 Some(t.values.iter().all(|&x| x > 0.5))
             }
             _ => None,

@@ -187,7 +187,7 @@ def test_two_concurrent_writers_of_the_same_tubes(tmp_path, s3):
     assert codes[0] == codes[1] and codes[0] in (0, 3), [r[1] for r in results]
     reports = [json.loads(r[0]) for r in results]
     assert verdicts(reports[0]) == verdicts(reports[1])
-    assert all(not w.startswith(("W0507", "W0508")) for r in reports for w in r["warnings"])
+    assert all(not w.startswith(("W0507", "W0508")) for r in reports for w in r["warnings"]), [r["warnings"] for r in reports]
     code, r3, _ = verify(tmp_path, s3, tmp_path / "reader", example="dubins_merge.isl")
     assert code == codes[0]
     assert all(p["cached"] for p in passes(r3)), "one complete object per key"
@@ -236,3 +236,21 @@ def test_a_bucket_without_permission_never_fails_a_run(tmp_path, s3):
     finally:
         auth(b"inf")
     assert s3.objects() == {}, "nothing was written"
+
+
+def run_test_store(env, cache):
+    p = subprocess.run([ISLC, "cache", "test-store", "--cache", cache, "--format", "json"], env=env, capture_output=True, text=True, timeout=120)
+    return p.returncode, json.loads(p.stdout), p.stderr
+
+
+def test_the_bucket_passes_the_store_suite_and_a_read_only_one_does_not(tmp_path, s3):
+    """`islc cache test-store`: the suite every backend passes in the Rust tests, against moto."""
+    code, doc, err = run_test_store(env_for(s3.endpoint, tmp_path / "m"), s3.url)
+    assert code == 0 and doc["ok"] and doc["error"] is None, (doc, err)
+    assert s3.objects() == {}, "the scratch prefix is cleaned up"
+    # A local directory passes the same suite.
+    code, doc, _ = run_test_store(env_for(s3.endpoint, tmp_path / "m"), str(tmp_path / "dir-store"))
+    assert code == 0 and doc["ok"], doc
+    # A bucket that is not there fails it, with the reason.
+    code, doc, _ = run_test_store(env_for(s3.endpoint, tmp_path / "m"), "s3://no-such-bucket/p")
+    assert code == 1 and not doc["ok"] and "fail" in doc["error"], doc
