@@ -12,7 +12,8 @@
 # `--suggest-within`, seconds; default the horizon), SEED (default 1), FAST (0: the server runs
 # with `--no-fast-path`, every request decided by the solve; default 1), SUBS (0: the server runs
 # with `--no-sub-windows`, the fast path tries only each route's whole window), INLINE (1: the
-# server runs with `--inline-solves`, each solve holding the queue). The machine's load
+# server runs with `--inline-solves`, each solve holding the queue), REALTIME (1: the client
+# sends each request at its arrival, `--real-time`, instead of all at once). The machine's load
 # (`uptime`) is printed before the server starts, when it is ready and after the client ends: the
 # times mean little without it. `bench/serve_suite.sh` runs the measured configurations.
 set -euo pipefail
@@ -39,7 +40,9 @@ done
 url=$(sed -n 's/^islc serve: listening on //p' "$dir/serve.out")
 echo "bench: $file ready at $url after $(( $(date +%s) - started )) s (offline tubes loaded or computed)"
 echo "bench: load when ready: $(uptime)"
-"$bin" simulate-traffic "$file" --rate "$rate" --duration "$duration" --server "$url" \
+client=()
+if [[ "${REALTIME:-0}" == 1 ]]; then client+=(--real-time); fi
+"$bin" simulate-traffic "$file" --rate "$rate" --duration "$duration" --server "$url" "${client[@]}" \
     --scenarios "${SCENARIOS:-100}" --seed "${SEED:-1}" --color never "$@" --format json >"$out" || true
 echo "bench: load at the end: $(uptime)"
 python3 - "$out" <<'PY'

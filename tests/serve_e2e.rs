@@ -827,6 +827,38 @@ fn simulate_traffic_reports_progress_and_a_replay_without_violation() {
     assert_eq!(metric("islc_admissions_total"), report["admitted"].as_u64().expect("admitted"), "{text}");
 }
 
+/// `islc simulate-traffic --real-time` sends each request when the clients' clock reaches its
+/// arrival: the run lasts until the last arrival at least, and every request is answered.
+#[test]
+fn simulate_traffic_in_real_time_sends_each_request_at_its_arrival() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let s = Served::start(&dir.path().join("m.db"), &cache);
+    let started = std::time::Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_islc"))
+        .args(["simulate-traffic", example().to_str().expect("utf-8"), "--rate", "2", "--duration", "3"])
+        .args(["--real-time", "--server", &s.base, "--scenarios", "0", "--format", "json", "--cache"])
+        .arg(&cache)
+        .output()
+        .expect("simulate-traffic runs");
+    let wall = started.elapsed().as_secs_f64();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let report: Value = serde_json::from_slice(&out.stdout).expect("a JSON report");
+    assert_eq!(report["real_time"], true, "{report}");
+    let last = report["last_arrival"].as_f64().expect("last_arrival");
+    let n = report["requests"].as_u64().expect("requests");
+    assert!(n >= 2 && last > 0.5, "the seed's arrivals span more than half a second: {report}");
+    assert!(report["wall_seconds"].as_f64().expect("wall") >= last - 0.01, "sent in real time: {report}");
+    assert!(wall >= last, "{wall} s against the last arrival at {last} s");
+    assert_eq!(
+        report["admitted"].as_u64().unwrap_or(0) + report["refused"].as_u64().unwrap_or(0),
+        n,
+        "{report}"
+    );
+    assert!(stderr.contains("each at its arrival"), "{stderr}");
+}
+
 /// The fast path (#29) against the solve, on generated arrival sequences over `crossing_2d`:
 /// whenever a route's corridor without danger is clear of the reservations, the solve against
 /// them admits too, with windows inside the fast path's (its reservation is the larger one);

@@ -21,6 +21,7 @@ import itertools
 import json
 import os
 import pathlib
+import shutil
 import socket
 import subprocess
 import sys
@@ -115,6 +116,7 @@ def main():
     ap.add_argument("--grid-scale", type=float)
     ap.add_argument("--json")
     ap.add_argument("--library-only", action="store_true", help="skip the reference scenario")
+    ap.add_argument("--repeat", type=int, default=1, help="local hits and warm-remote first runs (fresh machines) to measure; the median is reported")
     a = ap.parse_args()
     port = free_port()
     server = ThreadedMotoServer(ip_address="127.0.0.1", port=port, verbose=False)
@@ -135,21 +137,30 @@ def main():
             args = [a.islc, "verify", example, "--cache", cache, "--out", str(tmp / name), "--quiet", "--format", "json"]
             wall, report = run(args + extra, env_for(endpoint, local))
             print(f"  {name:<24} {wall:8.1f} s  {json.dumps(report['cache'].get('remote', {}))}", flush=True)
+            # The results (3.9 GB on the full grid) are not what is measured.
+            shutil.rmtree(tmp / name, ignore_errors=True)
             return wall, report
 
         if not a.library_only:
             print("reference scenario:", flush=True)
             cold_local, _ = ref(tmp / "only-local", str(tmp / "only-local"), "cold-local-only")
             cold, r_cold = ref(tmp / "machine1", "s3://ref/islc", "cold-with-remote")
-            hit, r_hit = ref(tmp / "machine1", "s3://ref/islc", "local-hit")
-            warm, r_warm = ref(tmp / "machine2", "s3://ref/islc", "warm-remote-first-run")
+            hits, warms = [], []
+            for i in range(a.repeat):
+                hits.append(ref(tmp / "machine1", "s3://ref/islc", f"local-hit-{i + 1}"))
+                warms.append(ref(tmp / f"machine{i + 2}", "s3://ref/islc", f"warm-remote-first-run-{i + 1}"))
+            median = lambda runs: sorted(runs, key=lambda r: r[0])[len(runs) // 2]
+            hit, r_hit = median(hits)
+            warm, r_warm = median(warms)
             up = r_cold["cache"]["remote"]
             down = r_warm["cache"]["remote"]
             out["reference"] = {
                 "cold_local_only_s": cold_local,
                 "cold_with_remote_s": cold,
                 "local_hit_s": hit,
+                "local_hit_runs_s": [w for w, _ in hits],
                 "warm_remote_first_run_s": warm,
+                "warm_remote_runs_s": [w for w, _ in warms],
                 "warm_over_local_hit": warm / hit,
                 "warm_over_cold": warm / cold_local,
                 "uploaded_raw_bytes": up["uploaded_raw_bytes"],
@@ -157,6 +168,7 @@ def main():
                 "compression_ratio": up["uploaded_raw_bytes"] / max(up["uploaded_bytes"], 1),
                 "downloaded_bytes": down["downloaded_bytes"],
                 "downloads": down["hits"],
+                "prefetched": down.get("prefetched", 0),
                 "warm_run_solves": offline_solves([r_warm]),
                 # What a second run still computes (not from any cache).
                 "local_hit_uncached_passes": [

@@ -36,8 +36,11 @@ pub const PREFETCHERS: usize = 2;
 /// What a [`RemoteTier`] did in a run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Transfers {
+    /// Local misses read from the store, and local misses it did not have either (an entry
+    /// asked ahead and never read counts as neither).
     pub hits: u64,
     pub misses: u64,
+    /// Compressed bytes downloaded, also of entries asked ahead and never read.
     pub downloaded: u64,
     /// Hits that were downloaded ahead of their read ([`Tier::prefetch`]).
     pub prefetched: u64,
@@ -86,8 +89,27 @@ struct Work {
 enum Download {
     Queued,
     Running,
-    /// Downloaded (or not there: `None`), waiting for its reader.
-    Done(Option<tempfile::NamedTempFile>),
+    /// Downloaded, waiting for its reader.
+    Done(Got),
+}
+
+/// What a download found.
+#[derive(Debug)]
+enum Got {
+    Entry(tempfile::NamedTempFile),
+    /// The store has no such object.
+    Absent,
+    /// The store failed (W0507) or the object was damaged (W0508).
+    Failed,
+}
+
+impl Got {
+    fn entry(self) -> Option<tempfile::NamedTempFile> {
+        match self {
+            Got::Entry(t) => Some(t),
+            Got::Absent | Got::Failed => None,
+        }
+    }
 }
 
 /// The object name of an entry file.
@@ -286,11 +308,13 @@ impl Inner {
 
     /// Download `name`'s entry into a temporary file of the local directory, decompressing it
     /// as it arrives.
-    fn download(&self, name: &str) -> Option<tempfile::NamedTempFile> {
+    fn download(&self, name: &str) -> Got {
         if self.off.load(Ordering::SeqCst) {
-            return None;
+            return Got::Failed;
         }
-        let mut tmp = tempfile::Builder::new().prefix(".tmp-").tempfile_in(&self.local).ok()?;
+        let Ok(mut tmp) = tempfile::Builder::new().prefix(".tmp-").tempfile_in(&self.local) else {
+            return Got::Failed;
+        };
         // No fsync: a downloaded entry is checked on every read (its checksum), so one that a
         // crash left incomplete on disk is a corrupt entry, recomputed, never a wrong tube.
         let got = {
@@ -310,17 +334,14 @@ impl Inner {
         };
         let n = match got {
             Ok(Some(n)) => n,
-            Ok(None) => {
-                self.count(|t| t.misses += 1);
-                return None;
-            }
+            Ok(None) => return Got::Absent,
             Err(GetError::Store(e)) => {
                 self.unavailable("cannot read from", &e);
-                return None;
+                return Got::Failed;
             }
             Err(GetError::Sink(e)) => {
                 self.damaged(name, &format!("not a complete zstd frame: {e}"));
-                return None;
+                return Got::Failed;
             }
         };
         self.count(|t| t.downloaded += n);
@@ -329,7 +350,20 @@ impl Inner {
             use std::os::unix::fs::PermissionsExt;
             let _ = tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o644));
         }
-        Some(tmp)
+        Got::Entry(tmp)
+    }
+
+    /// A read's download: counted as a hit (`prefetched` when it came ahead) or a miss.
+    fn read(&self, got: Got, ahead: bool) -> Option<tempfile::NamedTempFile> {
+        self.count(|t| match &got {
+            Got::Entry(_) => {
+                t.hits += 1;
+                t.prefetched += u64::from(ahead);
+            }
+            Got::Absent => t.misses += 1,
+            Got::Failed => {}
+        });
+        got.entry()
     }
 
     fn damaged(&self, name: &str, reason: &str) {
@@ -377,23 +411,11 @@ impl Tier for RemoteTier {
                     w.downloads.insert(name.to_string(), Download::Running);
                     w = self.inner.changed.wait(w).unwrap_or_else(|p| p.into_inner());
                 }
-                Some(Download::Done(got)) => {
-                    if got.is_some() {
-                        self.inner.count(|t| {
-                            t.hits += 1;
-                            t.prefetched += 1;
-                        });
-                    }
-                    return got;
-                }
+                Some(Download::Done(got)) => return self.inner.read(got, true),
                 // Still queued (the prefetch thread skips it now) or never asked: download it.
                 Some(Download::Queued) | None => {
                     drop(w);
-                    let got = self.inner.download(name);
-                    if got.is_some() {
-                        self.inner.count(|t| t.hits += 1);
-                    }
-                    return got;
+                    return self.inner.read(self.inner.download(name), false);
                 }
             }
         }
@@ -557,7 +579,7 @@ mod tests {
         asked.push("d4".into()); // not in the bucket
         two.prefetch(&asked);
         let started = std::time::Instant::now();
-        while t2.transfers().downloaded < stored || t2.transfers().misses < 1 {
+        while t2.transfers().downloaded < stored {
             assert!(
                 started.elapsed().as_secs() < 60,
                 "the prefetch threads did not finish: {:?}",

@@ -1,5 +1,5 @@
-//! `islc simulate-traffic FILE --rate R --duration S [--server URL] [--token-file F] [--seed N] [--scenarios K]
-//! [--format human|json] [--quiet]` and the scenario flags of `islc serve` (the same file, grid and
+//! `islc simulate-traffic FILE --rate R --duration S [--real-time] [--server URL] [--token-file F] [--seed N]
+//! [--scenarios K] [--format human|json] [--quiet]` and the scenario flags of `islc serve` (the same file, grid and
 //! accuracy as the manager's: the client checks the scenario key).
 //!
 //! Sends Poisson arrivals to a running manager, then replays the admitted vehicles in the joint
@@ -49,6 +49,10 @@ pub struct TrafficArgs {
     /// No progress lines on stderr
     #[arg(long)]
     pub quiet: bool,
+    /// Send each request when the clients' clock reaches its arrival (the run then takes
+    /// `--duration` seconds at least), instead of all at once as fast as the manager takes them
+    #[arg(long)]
+    pub real_time: bool,
 }
 
 /// Exit code when a violation or a mismatch was found.
@@ -83,6 +87,7 @@ pub fn run(a: &TrafficArgs) -> i32 {
         scenarios: a.scenarios,
         substeps: a.substeps,
         progress: !a.quiet,
+        real_time: a.real_time,
     };
     let report = match run_traffic(&hir, &mut routes, &settings) {
         Ok(r) => r,
@@ -108,8 +113,13 @@ pub fn run(a: &TrafficArgs) -> i32 {
 fn print_human(r: &TrafficReport) {
     let ms = |x: f64| x * 1e3;
     println!(
-        "traffic: {} requests ({} per s over {} s, seed {}) to {}",
-        r.requests, r.rate, r.duration, r.seed, r.server
+        "traffic: {} requests ({} per s over {} s, seed {}{}) to {}",
+        r.requests,
+        r.rate,
+        r.duration,
+        r.seed,
+        if r.real_time { ", in real time" } else { "" },
+        r.server
     );
     println!(
         "  admitted {}, refused {} ({} with a later departure), errors {}",

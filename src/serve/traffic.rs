@@ -46,6 +46,10 @@ pub struct TrafficSettings {
     pub substeps: usize,
     /// Progress lines on stderr while the requests are answered and the replay runs.
     pub progress: bool,
+    /// Send each request when the clients' clock reaches its arrival (one second of the clock
+    /// per second of wall time) instead of all of them at once: the answer latencies are then
+    /// those of a manager that sees the traffic as it comes.
+    pub real_time: bool,
 }
 
 /// `x` with three significant digits (`0.0112`, `3.40`, `1250`): a rate of one request a
@@ -85,6 +89,11 @@ pub struct TrafficReport {
     pub rate: f64,
     pub duration: f64,
     pub seed: u64,
+    /// Whether the requests were sent in real time (`--real-time`) or all at once.
+    pub real_time: bool,
+    /// Seconds of the clients' clock from the start to the last arrival (in real time, the
+    /// least wall time the run can take).
+    pub last_arrival: f64,
     pub requests: usize,
     pub admitted: usize,
     pub refused: usize,
@@ -173,11 +182,26 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
     let mut said = Instant::now();
     let total = arrivals.len();
     if s.progress {
-        eprintln!("simulate-traffic: {total} requests to send, one after another");
+        if s.real_time {
+            eprintln!(
+                "simulate-traffic: {total} requests to send, each at its arrival, over {} s",
+                s.duration
+            );
+        } else {
+            eprintln!("simulate-traffic: {total} requests to send, one after another");
+        }
     }
     let mut waiting: Vec<String> = Vec::new();
     let mut waited = 0;
     for (i, (route, t)) in arrivals.iter().enumerate() {
+        if s.real_time {
+            // Until the arrival, collect the answers of the requests that wait for their solve.
+            let due = sending + Duration::from_secs_f64(t - start);
+            while let Some(left) = due.checked_duration_since(Instant::now()) {
+                collect(&agent, base, &mut waiting, &mut answers, &mut errors, false)?;
+                std::thread::sleep(left.min(Duration::from_millis(50)));
+            }
+        }
         let body = serde_json::json!({ "route": route, "earliest_departure": t }).to_string();
         let sent = Instant::now();
         let mut post = agent
@@ -211,7 +235,12 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
         let done = i + 1;
         if s.progress && (said.elapsed() >= Duration::from_secs(5) || done == total) {
             let elapsed = sending.elapsed().as_secs_f64();
-            let eta = elapsed / done as f64 * (total - done) as f64;
+            // In real time the last request goes when the clock reaches its arrival.
+            let eta = if s.real_time {
+                (arrivals.last().map_or(0.0, |(_, t)| t - start) - elapsed).max(0.0)
+            } else {
+                elapsed / done as f64 * (total - done) as f64
+            };
             eprintln!(
                 "simulate-traffic: {done}/{total} sent, {} answered ({} admitted), {} waiting for a solve, {elapsed:.1} s, ETA {eta:.1} s",
                 answers.len(),
@@ -220,6 +249,9 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
             );
             said = Instant::now();
         }
+    }
+    if s.progress && !waiting.is_empty() {
+        eprintln!("simulate-traffic: all sent; waiting for {} solves, oldest first", waiting.len());
     }
     collect(&agent, base, &mut waiting, &mut answers, &mut errors, true)?;
     if s.progress {
@@ -239,6 +271,8 @@ pub fn run(hir: &Hir, routes: &mut Routes, s: &TrafficSettings) -> Result<Traffi
         rate: s.rate,
         duration: s.duration,
         seed: s.seed,
+        real_time: s.real_time,
+        last_arrival: arrivals.last().map_or(0.0, |(_, t)| t - start),
         requests: arrivals.len(),
         admitted: admitted.len(),
         refused: answers.len() - admitted.len(),
