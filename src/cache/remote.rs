@@ -4,8 +4,10 @@
 //!
 //! Credentials come from each provider's standard environment (`AWS_*`, `GOOGLE_*`, `AZURE_*`,
 //! the Azure emulator with `AZURE_STORAGE_USE_EMULATOR=true`), never from a `.isl` file.
-//! Requests time out (5 s to connect, 120 s a request) and are retried twice, so a remote that
-//! is gone costs seconds, not minutes. Downloads are streamed ([`Store::get_into`]); an upload
+//! Requests time out (5 s to connect, 30 s without a byte, 30 minutes in all, each unless the
+//! provider's environment sets it: `AWS_TIMEOUT`, `AZURE_READ_TIMEOUT`, ...) and are retried
+//! twice, so a remote that is gone or stalls costs seconds, not minutes, and a large entry on a
+//! slow link is not cut. Downloads are streamed ([`Store::get_into`]); an upload
 //! is one request (`PutMode::Create`, the provider's conditional write).
 
 use super::store::{GetError, Store, StoreError};
@@ -37,6 +39,33 @@ fn err(e: impl std::fmt::Display) -> StoreError {
     StoreError(e.to_string())
 }
 
+/// islc's timeouts on a provider's builder, each unless the provider's environment sets it
+/// (`is_set("TIMEOUT")` for `AWS_TIMEOUT`, ...): 5 s to connect, 30 s without a byte read (a
+/// stalled transfer), 30 minutes a request (object_store's default of 30 s a request would cut
+/// a large entry's download on a slow link). Every other client option the environment sets (a
+/// proxy, plain HTTP on loopback) is kept. `$client` is the provider's config key for client
+/// options (`AmazonS3ConfigKey::Client`, ...).
+macro_rules! with_default_timeouts {
+    ($builder:expr, $client:path, $is_set:expr) => {{
+        let mut b = $builder;
+        for (key, var, value) in [
+            (object_store::ClientConfigKey::ConnectTimeout, "CONNECT_TIMEOUT", "5s"),
+            (object_store::ClientConfigKey::ReadTimeout, "READ_TIMEOUT", "30s"),
+            (object_store::ClientConfigKey::Timeout, "TIMEOUT", "30m"),
+        ] {
+            if !$is_set(var) {
+                b = b.with_config($client(key), value);
+            }
+        }
+        b
+    }};
+}
+
+/// Whether the environment variable `<provider>_<var>` is set.
+fn env_set(provider: &'static str) -> impl Fn(&str) -> bool {
+    move |var| std::env::var_os(format!("{provider}_{var}")).is_some()
+}
+
 impl ObjectStoreBackend {
     /// The store a URL names, configured from the provider's environment.
     pub fn from_url(url: &str) -> Result<ObjectStoreBackend, StoreError> {
@@ -49,46 +78,51 @@ impl ObjectStoreBackend {
             max_retries: 2,
             retry_timeout: Duration::from_secs(20),
         };
-        // The timeouts replace the builder's client options, so the provider's own
-        // `<PROVIDER>_ALLOW_HTTP` (a test server on loopback) is read again; an `http://` URL allows it.
-        let allowed =
-            |provider: &str| std::env::var(format!("{provider}_ALLOW_HTTP")).is_ok_and(|v| v == "true");
-        let client = |allow_http: bool| {
-            ClientOptions::new()
-                .with_connect_timeout(Duration::from_secs(5))
-                .with_timeout(Duration::from_secs(120))
-                .with_allow_http(allow_http)
-        };
         let store: Arc<dyn ObjectStore> = match scheme {
             ObjectStoreScheme::AmazonS3 => Arc::new(
-                object_store::aws::AmazonS3Builder::from_env()
-                    .with_url(url)
-                    .with_retry(retry)
-                    .with_client_options(client(allowed("AWS")))
-                    .build()
-                    .map_err(err)?,
+                with_default_timeouts!(
+                    object_store::aws::AmazonS3Builder::from_env(),
+                    object_store::aws::AmazonS3ConfigKey::Client,
+                    env_set("AWS")
+                )
+                .with_url(url)
+                .with_retry(retry)
+                .build()
+                .map_err(err)?,
             ),
             ObjectStoreScheme::GoogleCloudStorage => Arc::new(
-                object_store::gcp::GoogleCloudStorageBuilder::from_env()
-                    .with_url(url)
-                    .with_retry(retry)
-                    .with_client_options(client(allowed("GOOGLE")))
-                    .build()
-                    .map_err(err)?,
+                with_default_timeouts!(
+                    object_store::gcp::GoogleCloudStorageBuilder::from_env(),
+                    object_store::gcp::GoogleConfigKey::Client,
+                    env_set("GOOGLE")
+                )
+                .with_url(url)
+                .with_retry(retry)
+                .build()
+                .map_err(err)?,
             ),
             ObjectStoreScheme::MicrosoftAzure => Arc::new(
-                object_store::azure::MicrosoftAzureBuilder::from_env()
-                    .with_url(url)
-                    .with_retry(retry)
-                    .with_client_options(client(allowed("AZURE")))
-                    .build()
-                    .map_err(err)?,
+                with_default_timeouts!(
+                    object_store::azure::MicrosoftAzureBuilder::from_env(),
+                    object_store::azure::AzureConfigKey::Client,
+                    env_set("AZURE")
+                )
+                .with_url(url)
+                .with_retry(retry)
+                .build()
+                .map_err(err)?,
             ),
             ObjectStoreScheme::Http => Arc::new(
                 object_store::http::HttpBuilder::new()
                     .with_url(&parsed[..url::Position::BeforePath])
                     .with_retry(retry)
-                    .with_client_options(client(parsed.scheme() == "http"))
+                    .with_client_options(
+                        ClientOptions::new()
+                            .with_connect_timeout(Duration::from_secs(5))
+                            .with_read_timeout(Duration::from_secs(30))
+                            .with_timeout(Duration::from_secs(30 * 60))
+                            .with_allow_http(parsed.scheme() == "http"),
+                    )
                     .build()
                     .map_err(err)?,
             ),
@@ -252,6 +286,26 @@ mod tests {
         let url = url::Url::from_directory_path(tmp.path().join("bucket")).unwrap().to_string();
         let fs = ObjectStoreBackend::from_url(&url).unwrap();
         crate::cache::store::suite(&fs).unwrap();
+    }
+
+    #[test]
+    fn the_environment_s_timeouts_win_over_islc_s_and_its_other_options_are_kept() {
+        use object_store::ClientConfigKey::{AllowHttp, ConnectTimeout, ReadTimeout, Timeout};
+        use object_store::aws::{AmazonS3Builder, AmazonS3ConfigKey::Client};
+        let none = |_: &str| false;
+        let b = with_default_timeouts!(AmazonS3Builder::new(), Client, none);
+        assert_eq!(b.get_config_value(&Client(Timeout)).as_deref(), Some("30m"));
+        assert_eq!(b.get_config_value(&Client(ReadTimeout)).as_deref(), Some("30s"));
+        assert_eq!(b.get_config_value(&Client(ConnectTimeout)).as_deref(), Some("5s"));
+        // The values parse (the client is built).
+        assert!(b.with_bucket_name("b").with_region("us-east-1").build().is_ok());
+        // `AWS_TIMEOUT=7s` and `AWS_ALLOW_HTTP=true` in the environment (what `from_env` reads).
+        let given =
+            AmazonS3Builder::new().with_config(Client(Timeout), "7s").with_config(Client(AllowHttp), "true");
+        let b = with_default_timeouts!(given, Client, |v: &str| v == "TIMEOUT");
+        assert_eq!(b.get_config_value(&Client(Timeout)).as_deref(), Some("7s"));
+        assert_eq!(b.get_config_value(&Client(ConnectTimeout)).as_deref(), Some("5s"));
+        assert_eq!(b.get_config_value(&Client(AllowHttp)).as_deref(), Some("true"));
     }
 
     #[test]
