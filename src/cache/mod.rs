@@ -81,9 +81,9 @@ pub struct Cache {
 pub trait Tier: Send + Sync + std::fmt::Debug {
     /// The entries `names` will be read soon, first first: start downloading them.
     fn prefetch(&self, _names: &[String]) {}
-    /// Download `name`'s entry to a temporary file in `dir` (the local directory); `None` when
-    /// the tier has none or cannot be reached.
-    fn fetch(&self, name: &str, dir: &Path) -> Option<tempfile::NamedTempFile>;
+    /// Download `name`'s entry to a temporary file in the local directory (the one the tier
+    /// was opened over); `None` when the tier has none or cannot be reached.
+    fn fetch(&self, name: &str) -> Option<tempfile::NamedTempFile>;
     /// Upload the complete local entry `path` as `name`, unless the tier has it (possibly
     /// later: [`Tier::flush`] waits).
     fn offer(&self, name: &str, path: &Path);
@@ -274,7 +274,7 @@ impl Cache {
         };
         let path = self.entry_path(key)?;
         let name = file_name(&path);
-        let Some(tmp) = tier.fetch(&name, &self.dir) else { return Ok(CacheLookup::Miss) };
+        let Some(tmp) = tier.fetch(&name) else { return Ok(CacheLookup::Miss) };
         if let Err(e) = tmp.persist(&path) {
             // A concurrent writer put the entry in place meanwhile: read that one.
             if !path.is_file() {

@@ -39,20 +39,24 @@ fn err(e: impl std::fmt::Display) -> StoreError {
     StoreError(e.to_string())
 }
 
-/// islc's timeouts on a provider's builder, each unless the provider's environment sets it
-/// (`is_set("TIMEOUT")` for `AWS_TIMEOUT`, ...): 5 s to connect, 30 s without a byte read (a
-/// stalled transfer), 30 minutes a request (object_store's default of 30 s a request would cut
-/// a large entry's download on a slow link). Every other client option the environment sets (a
-/// proxy, plain HTTP on loopback) is kept. `$client` is the provider's config key for client
-/// options (`AmazonS3ConfigKey::Client`, ...).
+/// islc's timeouts, each with the variable (after the provider's prefix: `AWS_TIMEOUT`, ...)
+/// that overrides it: 5 s to connect, 30 s without a byte read (a stalled transfer), 30 minutes a
+/// request (object_store's default of 30 s a request would cut a large entry's download on a
+/// slow link).
+const TIMEOUTS: [(object_store::ClientConfigKey, &str, &str); 3] = [
+    (object_store::ClientConfigKey::ConnectTimeout, "CONNECT_TIMEOUT", "5s"),
+    (object_store::ClientConfigKey::ReadTimeout, "READ_TIMEOUT", "30s"),
+    (object_store::ClientConfigKey::Timeout, "TIMEOUT", "30m"),
+];
+
+/// [`TIMEOUTS`] on a provider's builder, each unless `$is_set(variable)` (the provider's
+/// environment sets it); every other client option the environment sets (a proxy, plain HTTP on
+/// loopback) is kept. `$client` is the provider's config key for client options
+/// (`AmazonS3ConfigKey::Client`, ...).
 macro_rules! with_default_timeouts {
     ($builder:expr, $client:path, $is_set:expr) => {{
         let mut b = $builder;
-        for (key, var, value) in [
-            (object_store::ClientConfigKey::ConnectTimeout, "CONNECT_TIMEOUT", "5s"),
-            (object_store::ClientConfigKey::ReadTimeout, "READ_TIMEOUT", "30s"),
-            (object_store::ClientConfigKey::Timeout, "TIMEOUT", "30m"),
-        ] {
+        for (key, var, value) in TIMEOUTS {
             if !$is_set(var) {
                 b = b.with_config($client(key), value);
             }
@@ -69,7 +73,7 @@ fn env_set(provider: &'static str) -> impl Fn(&str) -> bool {
 impl ObjectStoreBackend {
     /// The store a URL names, configured from the provider's environment.
     pub fn from_url(url: &str) -> Result<ObjectStoreBackend, StoreError> {
-        use object_store::{BackoffConfig, ClientOptions, RetryConfig};
+        use object_store::{BackoffConfig, ClientOptions, RetryConfig, aws, azure, gcp};
         let parsed = url::Url::parse(url).map_err(|e| StoreError(format!("`{url}` is not a URL: {e}")))?;
         let (scheme, path) =
             ObjectStoreScheme::parse(&parsed).map_err(|e| StoreError(format!("`{url}`: {e}")))?;
@@ -78,49 +82,36 @@ impl ObjectStoreBackend {
             max_retries: 2,
             retry_timeout: Duration::from_secs(20),
         };
+        // A provider's builder from its environment, with islc's timeouts, retries and URL.
+        macro_rules! cloud {
+            ($builder:ty, $client:path, $env:literal) => {{
+                Arc::new(
+                    with_default_timeouts!(<$builder>::from_env(), $client, env_set($env))
+                        .with_url(url)
+                        .with_retry(retry)
+                        .build()
+                        .map_err(err)?,
+                )
+            }};
+        }
         let store: Arc<dyn ObjectStore> = match scheme {
-            ObjectStoreScheme::AmazonS3 => Arc::new(
-                with_default_timeouts!(
-                    object_store::aws::AmazonS3Builder::from_env(),
-                    object_store::aws::AmazonS3ConfigKey::Client,
-                    env_set("AWS")
-                )
-                .with_url(url)
-                .with_retry(retry)
-                .build()
-                .map_err(err)?,
-            ),
-            ObjectStoreScheme::GoogleCloudStorage => Arc::new(
-                with_default_timeouts!(
-                    object_store::gcp::GoogleCloudStorageBuilder::from_env(),
-                    object_store::gcp::GoogleConfigKey::Client,
-                    env_set("GOOGLE")
-                )
-                .with_url(url)
-                .with_retry(retry)
-                .build()
-                .map_err(err)?,
-            ),
-            ObjectStoreScheme::MicrosoftAzure => Arc::new(
-                with_default_timeouts!(
-                    object_store::azure::MicrosoftAzureBuilder::from_env(),
-                    object_store::azure::AzureConfigKey::Client,
-                    env_set("AZURE")
-                )
-                .with_url(url)
-                .with_retry(retry)
-                .build()
-                .map_err(err)?,
-            ),
+            ObjectStoreScheme::AmazonS3 => {
+                cloud!(aws::AmazonS3Builder, aws::AmazonS3ConfigKey::Client, "AWS")
+            }
+            ObjectStoreScheme::GoogleCloudStorage => {
+                cloud!(gcp::GoogleCloudStorageBuilder, gcp::GoogleConfigKey::Client, "GOOGLE")
+            }
+            ObjectStoreScheme::MicrosoftAzure => {
+                cloud!(azure::MicrosoftAzureBuilder, azure::AzureConfigKey::Client, "AZURE")
+            }
             ObjectStoreScheme::Http => Arc::new(
                 object_store::http::HttpBuilder::new()
                     .with_url(&parsed[..url::Position::BeforePath])
                     .with_retry(retry)
                     .with_client_options(
-                        ClientOptions::new()
-                            .with_connect_timeout(Duration::from_secs(5))
-                            .with_read_timeout(Duration::from_secs(30))
-                            .with_timeout(Duration::from_secs(30 * 60))
+                        TIMEOUTS
+                            .iter()
+                            .fold(ClientOptions::new(), |o, &(key, _, value)| o.with_config(key, value))
                             .with_allow_http(parsed.scheme() == "http"),
                     )
                     .build()

@@ -403,7 +403,7 @@ impl Tier for RemoteTier {
         }
     }
 
-    fn fetch(&self, name: &str, _dir: &Path) -> Option<tempfile::NamedTempFile> {
+    fn fetch(&self, name: &str) -> Option<tempfile::NamedTempFile> {
         let mut w = lock(&self.inner.work);
         loop {
             match w.downloads.remove(name) {

@@ -281,21 +281,22 @@ fn test_store(a: &CacheArgs) -> i32 {
         std::process::id(),
         std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos())
     );
-    let (location, store): (String, Result<Box<dyn Store>, StoreError>) = match base {
-        Some(url) if is_url(&url) => {
-            let at = format!("{}/{scratch}", url.trim_end_matches('/'));
-            (
-                url,
-                crate::cache::remote::ObjectStoreBackend::from_url(&at)
-                    .map(|s| Box::new(s) as Box<dyn Store>),
-            )
-        }
-        dir => {
-            let dir = dir.map(PathBuf::from).unwrap_or_else(Cache::default_dir);
-            let at = dir.join(format!(".{scratch}"));
-            (dir.display().to_string(), DirStore::open(&at).map(|s| Box::new(s) as Box<dyn Store>))
-        }
-    };
+    // A directory store's scratch directory, removed afterwards.
+    let (location, scratch_dir, store): (String, Option<PathBuf>, Result<Box<dyn Store>, StoreError>) =
+        match base {
+            Some(url) if is_url(&url) => {
+                let at = format!("{}/{scratch}", url.trim_end_matches('/'));
+                let store = crate::cache::remote::ObjectStoreBackend::from_url(&at)
+                    .map(|s| Box::new(s) as Box<dyn Store>);
+                (url, None, store)
+            }
+            dir => {
+                let dir = dir.map(PathBuf::from).unwrap_or_else(Cache::default_dir);
+                let at = dir.join(format!(".{scratch}"));
+                let store = DirStore::open(&at).map(|s| Box::new(s) as Box<dyn Store>);
+                (dir.display().to_string(), Some(at), store)
+            }
+        };
     let started = std::time::Instant::now();
     let outcome = store.map_err(|e| format!("cannot open it: {e}")).and_then(|s| {
         let r = crate::cache::store::suite(s.as_ref());
@@ -308,8 +309,8 @@ fn test_store(a: &CacheArgs) -> i32 {
         r
     });
     let seconds = started.elapsed().as_secs_f64();
-    if !is_url(&location) {
-        let _ = std::fs::remove_dir_all(PathBuf::from(&location).join(format!(".{scratch}")));
+    if let Some(d) = scratch_dir {
+        let _ = std::fs::remove_dir_all(d);
     }
     match a.format {
         CacheFormat::Json => println!(

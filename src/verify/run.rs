@@ -223,8 +223,8 @@ fn run_plan(
             }
             if let (true, Some(h)) = (replaceable[vi], node_hashes.get(&v.corridor)) {
                 let corridor = corridor_cache_key(h, &ex.cx.scheme, grid, &plan.time);
-                keys.push(super::keys::cells_key(&corridor));
-                keys.insert(keys.len() - 1, corridor);
+                let cells = super::keys::cells_key(&corridor);
+                keys.extend([corridor, cells]);
             }
         }
         cache.prefetch(&keys);
